@@ -1,0 +1,39 @@
+"""mspp: interactive volume illumination with multi-slice-per-pass (MSPP) volume shadows.
+
+The public API::
+
+    import mspp
+    vol = mspp.load("engine.nrrd")                  # or mspp.Volume(array, spacing=...)
+    img = mspp.render(vol, tf="engine", method="mspp", slices_per_pass=4)   # (H, W, 4) uint8
+    with mspp.Renderer(size=(512, 512)) as r:       # reuse GPU resources across frames
+        img = r.render(vol, camera=mspp.Camera(azimuth=40))
+        print(r.stats)
+
+See ALGORITHMS.md (shipped in the docs) for what each method computes.
+"""
+
+from .data import default_volume
+from .errors import GLError, InputError, MsppError
+from .io import load
+from .methods import METHODS
+from .renderer import FrameStats, Renderer, render
+from .scene import Camera, DirectionalLight, RenderSettings, TransferFunction, Volume
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "METHODS",
+    "Camera",
+    "DirectionalLight",
+    "FrameStats",
+    "GLError",
+    "InputError",
+    "MsppError",
+    "RenderSettings",
+    "Renderer",
+    "TransferFunction",
+    "Volume",
+    "default_volume",
+    "load",
+    "render",
+]

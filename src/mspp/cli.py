@@ -1,0 +1,394 @@
+"""The ``mspp`` command: ``render``, ``demo`` and ``info``.
+
+Scene options are declared once (:func:`add_scene_arguments`) and turned into scene objects once
+(:func:`scene_from_args`), so every command that draws a volume (render, demo, and later view and
+bench) takes the same flags with the same meaning.
+
+User mistakes print one line ``mspp: error: ...`` and exit with status 2, without a traceback
+and without writing any output file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import MsppError
+from .io import READERS, load
+from .methods import METHODS
+from .renderer import Renderer
+from .scene import PRESETS, Camera, DirectionalLight, RenderSettings, TransferFunction, Volume
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage dump) and exit status 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"mspp: error: {message} (see '{self.prog} --help')\n")
+
+
+# -- value parsers ---------------------------------------------------------------------------
+
+
+def _floats(text: str, count: int, what: str) -> tuple[float, ...]:
+    parts = text.replace(" ", "").split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != count or not all(np.isfinite(values)):
+        raise argparse.ArgumentTypeError(
+            f"{what} must be {count} comma-separated numbers, got {text!r}"
+        )
+    return values
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``WxH`` -> ``(W, H)``."""
+    parts = text.lower().split("x")
+    try:
+        w, h = (int(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must look like 512x512, got {text!r}") from None
+    if not (1 <= w <= 16384 and 1 <= h <= 16384):
+        raise argparse.ArgumentTypeError(f"size must be 1..16384 on each side, got {text!r}")
+    return w, h
+
+
+def parse_vec3(text: str) -> tuple[float, float, float]:
+    """``X,Y,Z`` -> three floats."""
+    return _floats(text, 3, "value")  # type: ignore[return-value]
+
+
+def parse_pair(text: str) -> tuple[float, float]:
+    """``LO,HI`` -> two floats."""
+    return _floats(text, 2, "value")  # type: ignore[return-value]
+
+
+def parse_colour(text: str) -> tuple[float, float, float]:
+    """``R,G,B`` in [0, 1] (or 0..255 integers) -> three floats in [0, 1]."""
+    v = _floats(text, 3, "colour")
+    if all(0 <= x <= 1 for x in v):
+        return v  # type: ignore[return-value]
+    if all(0 <= x <= 255 and float(x).is_integer() for x in v):
+        return tuple(x / 255 for x in v)  # type: ignore[return-value]
+    raise argparse.ArgumentTypeError(f"colour components must be in 0..1 or 0..255, got {text!r}")
+
+
+def _positive_int(lo: int, hi: int, what: str):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{what} must be an integer, got {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{what} must be in {lo}..{hi}, got {v}")
+        return v
+
+    return parse
+
+
+# -- shared scene options --------------------------------------------------------------------
+
+DEFAULTS = RenderSettings()
+
+
+def add_scene_arguments(p: argparse.ArgumentParser) -> None:
+    """The scene and render options shared by every command that draws a volume."""
+    g = p.add_argument_group("rendering")
+    g.add_argument(
+        "--size",
+        type=parse_size,
+        default=(512, 512),
+        metavar="WxH",
+        help="image size (default 512x512)",
+    )
+    g.add_argument(
+        "--method",
+        choices=list(METHODS),
+        default=DEFAULTS.method,
+        help=f"rendering method (default {DEFAULTS.method})",
+    )
+    g.add_argument(
+        "--slices",
+        type=_positive_int(1, 8192, "--slices"),
+        default=DEFAULTS.slices,
+        metavar="N",
+        help=f"number of slices (default {DEFAULTS.slices})",
+    )
+    g.add_argument(
+        "--slices-per-pass",
+        type=_positive_int(1, 64, "--slices-per-pass"),
+        default=DEFAULTS.slices_per_pass,
+        metavar="n",
+        help=f"MSPP slices per pass, 1..8 (default {DEFAULTS.slices_per_pass})",
+    )
+    g.add_argument("--no-shadows", action="store_true", help="turn volume shadows off")
+    g.add_argument(
+        "--light-size",
+        type=_positive_int(8, 8192, "--light-size"),
+        default=DEFAULTS.light_size,
+        metavar="R",
+        help=f"light buffer resolution R x R (default {DEFAULTS.light_size})",
+    )
+    g.add_argument(
+        "--precision",
+        choices=("float32", "float16"),
+        default=DEFAULTS.precision,
+        help="eye/light buffer format (default float32)",
+    )
+    g.add_argument(
+        "--background",
+        type=parse_colour,
+        default=DEFAULTS.background,
+        metavar="R,G,B",
+        help="background colour, 0..1 or 0..255",
+    )
+    s = p.add_argument_group("scene")
+    s.add_argument(
+        "--tf",
+        default=None,
+        metavar="PRESET|FILE.json",
+        help=f"transfer function: {', '.join(PRESETS)} or a JSON file",
+    )
+    s.add_argument(
+        "--window",
+        type=parse_pair,
+        default=None,
+        metavar="LO,HI",
+        help="value window mapped onto the transfer function (default: data range)",
+    )
+    s.add_argument("--azimuth", type=float, default=Camera.azimuth, metavar="DEG")
+    s.add_argument("--elevation", type=float, default=Camera.elevation, metavar="DEG")
+    s.add_argument("--distance", type=float, default=None, help="eye distance (default: fit)")
+    s.add_argument("--fov", type=float, default=Camera.fov, metavar="DEG")
+    s.add_argument("--orthographic", action="store_true", help="orthographic projection")
+    s.add_argument(
+        "--up",
+        choices=("+y", "-y", "+z", "-z", "+x", "-x"),
+        default=None,
+        help="world axis shown upwards (default +y; the demo uses -z, as VTK does for headsq)",
+    )
+    s.add_argument(
+        "--light-dir",
+        type=parse_vec3,
+        default=DirectionalLight.direction,
+        metavar="X,Y,Z",
+        help="direction the light travels, in camera space (x right, y up, z towards"
+        " the viewer; default 1,-1,-1: from the upper left front)",
+    )
+    s.add_argument(
+        "--light-space",
+        choices=("view", "world"),
+        default="view",
+        help="frame of --light-dir (default view: the light turns with the camera)",
+    )
+    s.add_argument(
+        "--ambient",
+        type=float,
+        default=DirectionalLight.ambient,
+        help=f"unshadowed light fraction 0..1 (default {DirectionalLight.ambient})",
+    )
+
+
+@dataclass
+class Scene:
+    """Everything a render needs besides the volume, built from command-line arguments."""
+
+    volume: Volume
+    tf: TransferFunction
+    camera: Camera
+    light: DirectionalLight
+    settings: RenderSettings
+    size: tuple[int, int]
+
+
+def transfer_function(spec: str | None, default: str = "grayscale") -> TransferFunction:
+    """A preset name or a JSON file path."""
+    if spec is None:
+        return TransferFunction.preset(default)
+    if spec in PRESETS:
+        return TransferFunction.preset(spec)
+    if spec.lower().endswith(".json") or os.sep in spec:
+        return TransferFunction.load(spec)
+    return TransferFunction.preset(spec)  # raises with the list of presets
+
+
+def scene_from_args(
+    args: argparse.Namespace, volume: Volume, default_tf: str = "grayscale", default_up: str = "+y"
+) -> Scene:
+    """Validate the shared options and build the scene objects (raises :class:`MsppError`)."""
+    if args.window is not None:
+        volume = volume.with_window(args.window)
+    settings = RenderSettings(
+        method=args.method,
+        slices=args.slices,
+        slices_per_pass=args.slices_per_pass,
+        shadows=not args.no_shadows,
+        light_size=args.light_size,
+        precision=args.precision,
+        background=args.background,
+    )
+    METHODS[settings.method].check(settings.slices_per_pass, 8)
+    camera = Camera(
+        azimuth=args.azimuth,
+        elevation=args.elevation,
+        distance=args.distance,
+        fov=args.fov,
+        projection="orthographic" if args.orthographic else "perspective",
+        up=args.up or default_up,
+    )
+    light = DirectionalLight(direction=args.light_dir, ambient=args.ambient, space=args.light_space)
+    return Scene(volume, transfer_function(args.tf, default_tf), camera, light, settings, args.size)
+
+
+# -- commands --------------------------------------------------------------------------------
+
+
+def _check_output(path: Path) -> None:
+    if path.suffix.lower() not in IMAGE_SUFFIXES:
+        raise MsppError(f"output {path} must end in one of {', '.join(IMAGE_SUFFIXES)}")
+    if not path.parent.resolve().is_dir():
+        raise MsppError(f"output folder {path.parent} does not exist")
+
+
+def save_image(image: np.ndarray, path: Path) -> None:
+    """Write atomically: a temporary file in the same folder, then a rename."""
+    from PIL import Image
+
+    pil = Image.fromarray(image)
+    if path.suffix.lower() in (".jpg", ".jpeg", ".bmp"):
+        pil = pil.convert("RGB")
+    fd, tmp = tempfile.mkstemp(prefix=".mspp-", suffix=path.suffix, dir=path.parent.resolve())
+    os.close(fd)
+    try:
+        pil.save(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _print_stats(renderer: Renderer) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"frame statistics ({renderer.gl_description})", show_header=False)
+    for label, value in renderer.stats.as_rows():
+        table.add_row(label, value)
+    Console().print(table)
+
+
+def _render_scene(scene: Scene, out: Path, stats: bool) -> None:
+    with Renderer(size=scene.size, settings=scene.settings) as r:
+        image = r.render(scene.volume, tf=scene.tf, camera=scene.camera, light=scene.light)
+        save_image(image, out)
+        if stats:
+            _print_stats(r)
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    out = Path(args.output)
+    _check_output(out)
+    volume = load(args.input)
+    _render_scene(scene_from_args(args, volume), out, args.stats)
+    print(f"wrote {out}")
+    return 0
+
+
+DEMO_TF = "ct-bone"
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from .data import default_volume
+
+    out = Path(args.output)
+    _check_output(out)
+    volume = default_volume()
+    _render_scene(
+        scene_from_args(args, volume, default_tf=DEMO_TF, default_up="-z"), out, args.stats
+    )
+    print(f"wrote {out} ({volume.name}, embedded default dataset)")
+    return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    v = load(args.input)
+    lo, hi = v.value_range
+    nx, ny, nz = v.dims
+    ex, ey, ez = v.extents
+    rows = [
+        ("file", str(args.input)),
+        ("format", Path(args.input).suffix.lower().lstrip(".")),
+        ("dims (x, y, z)", f"{nx} x {ny} x {nz}"),
+        ("dtype", str(v.data.dtype)),
+        ("spacing", ", ".join(f"{s:g}" for s in v.spacing)),
+        ("box extents", f"{ex:.3f}, {ey:.3f}, {ez:.3f}"),
+        ("value range", f"{lo:g} .. {hi:g}"),
+        ("memory", f"{v.data.nbytes / 2**20:.1f} MiB"),
+    ]
+    width = max(len(k) for k, _ in rows)
+    for k, val in rows:
+        print(f"{k:<{width}}  {val}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full ``mspp`` argument parser."""
+    parser = _Parser(prog="mspp", description="Volume rendering with MSPP volume shadows.")
+    parser.add_argument("--version", action="version", version=f"mspp {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    r = sub.add_parser(
+        "render",
+        help="render a volume file to an image",
+        description="Render a volume to an image.",
+    )
+    r.add_argument("input", metavar="INPUT", help=f"volume file ({', '.join(READERS)})")
+    r.add_argument("-o", "--output", required=True, metavar="OUT.png")
+    r.add_argument("--stats", action="store_true", help="print frame statistics")
+    add_scene_arguments(r)
+    r.set_defaults(func=cmd_render)
+
+    d = sub.add_parser(
+        "demo",
+        help="render the embedded default dataset",
+        description="Render the embedded default dataset (VTK headsq, BSD-3).",
+    )
+    d.add_argument("-o", "--output", default="demo.png", metavar="OUT.png")
+    d.add_argument("--stats", action="store_true", help="print frame statistics")
+    add_scene_arguments(d)
+    d.set_defaults(func=cmd_demo)
+
+    i = sub.add_parser("info", help="describe a volume file")
+    i.add_argument("input", metavar="INPUT")
+    i.set_defaults(func=cmd_info)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit status (2 for user errors)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except MsppError as exc:
+        print(f"mspp: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("mspp: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

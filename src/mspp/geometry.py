@@ -1,0 +1,246 @@
+"""Slice geometry in NumPy: plane/box polygons, slice stacks and their order (ALGORITHMS.md §3-5).
+
+The volume's box is centred at the origin with the given extents. A slice is the polygon where a
+plane ``dot(normal, x) = d`` cuts the box: 3 to 6 vertices, ordered counter-clockwise about the
+normal. A :class:`SliceStack` is the ``N`` slices an algorithm draws, in the order it draws them,
+triangulated into one vertex array where each vertex carries its slice number.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "BOX_EDGES",
+    "SliceStack",
+    "box_corners",
+    "half_angle_direction",
+    "half_angle_stack",
+    "light_matrix",
+    "plane_box_polygon",
+    "slice_distances",
+    "view_aligned_stack",
+]
+
+# Corner i has coordinate bit k set when it lies on the + side of axis k.
+BOX_EDGES = np.array(
+    [(a, a | (1 << k)) for a in range(8) for k in range(3) if not a & (1 << k)], dtype=np.int64
+)
+"""The 12 box edges as pairs of corner indices into :func:`box_corners`."""
+
+_EPS = 1e-9
+
+
+def box_corners(extents: np.ndarray) -> np.ndarray:
+    """The 8 corners ``(8, 3)`` of the origin-centred box with the given extents."""
+    half = 0.5 * np.asarray(extents, dtype=np.float64)
+    bits = (np.arange(8)[:, None] >> np.arange(3)[None, :]) & 1
+    return (2 * bits - 1) * half
+
+
+def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors ``u, v`` with ``(u, v, normal)`` right-handed and orthonormal."""
+    n = normal / np.linalg.norm(normal)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(helper, n)
+    u /= np.linalg.norm(u)
+    return u, np.cross(n, u)
+
+
+def _edge_hits(normal: np.ndarray, d: np.ndarray, extents: np.ndarray):
+    """Points where planes ``dot(normal, x) = d[i]`` cross each box edge: ``(N, 12, 3)``, mask."""
+    c = box_corners(extents)
+    p0, p1 = c[BOX_EDGES[:, 0]], c[BOX_EDGES[:, 1]]
+    a, b = p0 @ normal, p1 @ normal  # (12,)
+    denom = b - a
+    parallel = np.abs(denom) < _EPS
+    t = (d[:, None] - a[None, :]) / np.where(parallel, 1.0, denom)[None, :]
+    valid = (~parallel)[None, :] & (t >= -_EPS) & (t <= 1 + _EPS)
+    t = np.clip(t, 0.0, 1.0)
+    pts = p0[None] + t[..., None] * (p1 - p0)[None]
+    return pts, valid
+
+
+def _order(normal: np.ndarray, pts: np.ndarray, valid: np.ndarray):
+    """Sort each plane's valid points by angle about their centroid (invalid ones last)."""
+    u, v = _plane_basis(normal)
+    w = valid[..., None].astype(np.float64)
+    count = valid.sum(axis=1)
+    centroid = (pts * w).sum(axis=1) / np.maximum(count, 1)[:, None]
+    rel = pts - centroid[:, None, :]
+    angle = np.arctan2(rel @ v, rel @ u)
+    angle = np.where(valid, angle, np.inf)
+    order = np.argsort(angle, axis=1, kind="stable")
+    return np.take_along_axis(pts, order[..., None], axis=1), count
+
+
+def plane_box_polygon(normal, d: float, extents) -> np.ndarray:
+    """The polygon where the plane ``dot(normal, x) = d`` cuts the box.
+
+    Parameters
+    ----------
+    normal : array_like, shape (3,)
+        Plane normal (need not be unit; ``d`` is measured in its units).
+    d : float
+        Plane offset.
+    extents : array_like, shape (3,)
+        Box size; the box is centred at the origin.
+
+    Returns
+    -------
+    numpy.ndarray, shape (k, 3)
+        ``k`` in 3..6 distinct vertices ordered counter-clockwise about ``normal``, or
+        ``k == 0`` when the plane misses the box or only touches it.
+    """
+    normal = np.asarray(normal, dtype=np.float64)
+    pts, valid = _edge_hits(normal, np.array([float(d)]), np.asarray(extents, dtype=np.float64))
+    pts = pts[0][valid[0]]
+    if len(pts) == 0:
+        return np.zeros((0, 3))
+    scale = float(np.max(np.abs(extents)))
+    keep: list[np.ndarray] = []
+    for p in pts:  # at most 12 points: drop duplicates at corners
+        if all(np.linalg.norm(p - q) > 1e-7 * scale for q in keep):
+            keep.append(p)
+    if len(keep) < 3:
+        return np.zeros((0, 3))
+    ordered, _ = _order(normal, np.array(keep)[None], np.ones((1, len(keep)), dtype=bool))
+    return ordered[0]
+
+
+def slice_distances(normal, extents, count: int) -> tuple[np.ndarray, float]:
+    """Offsets ``d_k = d_min + (k + 1/2) dh`` of ``count`` planes across the box along ``normal``.
+
+    Returns the increasing offsets and the spacing ``dh``; ``[d_min, d_max]`` is the box's extent
+    along the unit ``normal`` (ALGORITHMS.md §4).
+    """
+    n = np.asarray(normal, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    proj = box_corners(extents) @ n
+    d_min, d_max = proj.min(), proj.max()
+    dh = (d_max - d_min) / count
+    return d_min + (np.arange(count) + 0.5) * dh, float(dh)
+
+
+def half_angle_direction(wv, wl) -> tuple[np.ndarray, bool]:
+    """The half-angle slice normal ``h`` and whether eye compositing is front-to-back.
+
+    ``h = normalize(wv + wl)`` (front-to-back) when ``dot(wv, wl) >= 0``, else
+    ``normalize(-wv + wl)`` (back-to-front); either way ``dot(h, wl) > 0`` (ALGORITHMS.md §4).
+    """
+    wv = np.asarray(wv, dtype=np.float64)
+    wl = np.asarray(wl, dtype=np.float64)
+    wv, wl = wv / np.linalg.norm(wv), wl / np.linalg.norm(wl)
+    front_to_back = bool(np.dot(wv, wl) >= 0)
+    h = (wv if front_to_back else -wv) + wl
+    norm = np.linalg.norm(h)
+    if norm < 1e-6:  # light exactly against the view: any plane through wl works, use wl
+        return wl, front_to_back
+    return h / norm, front_to_back
+
+
+@dataclass(frozen=True)
+class SliceStack:
+    """The slices one frame draws, in drawing order, triangulated.
+
+    Attributes
+    ----------
+    normal : numpy.ndarray
+        Unit plane normal shared by all slices.
+    distances : numpy.ndarray
+        Plane offsets in drawing order.
+    spacing : float
+        Distance ``dh`` between neighbouring planes.
+    front_to_back : bool
+        Eye compositing order: "under" (True) or "over" (False).
+    vertices : numpy.ndarray, shape (M, 3), float32
+        Triangle-list positions; slice ``k``'s triangles are ``vertices[first[k]:first[k+1]]``.
+    slice_ids : numpy.ndarray, shape (M,), int32
+        Each vertex's slice number in drawing order.
+    first : numpy.ndarray, shape (N + 1,), int64
+        Vertex offsets of each slice; a run of slices is one contiguous range.
+    """
+
+    normal: np.ndarray
+    distances: np.ndarray
+    spacing: float
+    front_to_back: bool
+    vertices: np.ndarray
+    slice_ids: np.ndarray
+    first: np.ndarray
+
+    @property
+    def count(self) -> int:
+        """Number of slices ``N``."""
+        return len(self.distances)
+
+    def vertex_range(self, start: int, stop: int) -> tuple[int, int]:
+        """``(first_vertex, vertex_count)`` of slices ``start..stop-1``."""
+        a, b = int(self.first[start]), int(self.first[stop])
+        return a, b - a
+
+    def interleaved(self) -> np.ndarray:
+        """Vertex records ``(x, y, z, slice)`` as float32 / int32 bytes for one vertex buffer."""
+        rec = np.empty(len(self.vertices), dtype=[("p", "<f4", 3), ("s", "<i4")])
+        rec["p"] = self.vertices
+        rec["s"] = self.slice_ids
+        return rec
+
+
+def _stack(normal, distances, spacing, front_to_back, extents) -> SliceStack:
+    normal = np.asarray(normal, dtype=np.float64)
+    pts, valid = _edge_hits(normal, distances, np.asarray(extents, dtype=np.float64))
+    ordered, count = _order(normal, pts, valid)
+    # Fan (0, j, j+1) for j = 1..10; a triangle exists when j + 1 < count. Duplicate points at
+    # box corners give zero-area triangles, which rasterise to nothing.
+    j = np.arange(1, 11)
+    tri_ok = (j[None, :] + 1) < count[:, None]  # (N, 10)
+    idx = np.stack([np.zeros_like(j), j, j + 1], axis=1)  # (10, 3)
+    tris = ordered[:, idx, :]  # (N, 10, 3, 3)
+    verts = tris[tri_ok].reshape(-1, 3).astype(np.float32)
+    per_slice = tri_ok.sum(axis=1) * 3
+    first = np.concatenate([[0], np.cumsum(per_slice)]).astype(np.int64)
+    ids = np.repeat(np.arange(len(distances), dtype=np.int32), per_slice)
+    return SliceStack(normal, distances, float(spacing), front_to_back, verts, ids, first)
+
+
+def view_aligned_stack(wv, extents, count: int) -> SliceStack:
+    """``count`` planes perpendicular to ``wv``, back-to-front (ALGORITHMS.md §3)."""
+    wv = np.asarray(wv, dtype=np.float64)
+    wv = wv / np.linalg.norm(wv)
+    d, dh = slice_distances(wv, extents, count)
+    return _stack(wv, d[::-1].copy(), dh, False, extents)
+
+
+def half_angle_stack(wv, wl, extents, count: int) -> SliceStack:
+    """``count`` planes perpendicular to the half-angle vector, nearest the light first (§4)."""
+    h, front_to_back = half_angle_direction(wv, wl)
+    d, dh = slice_distances(h, extents, count)
+    return _stack(h, d, dh, front_to_back, extents)
+
+
+def light_matrix(wl: np.ndarray, extents: np.ndarray, margin: float = 1.01) -> np.ndarray:
+    """World -> light clip: orthographic along ``wl`` covering the box's shadow (§4).
+
+    The light plane is square (isotropic texels), centred on the box's projection, slightly
+    larger than the projection so bilinear reads at the edge stay inside.
+    """
+    wl = np.asarray(wl, dtype=np.float64)
+    wl = wl / np.linalg.norm(wl)
+    helper = np.array([0.0, 1.0, 0.0]) if abs(wl[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    u = np.cross(helper, wl)
+    u /= np.linalg.norm(u)
+    v = np.cross(wl, u)
+    c = box_corners(extents)
+    pu, pv, pd = c @ u, c @ v, c @ wl
+    cu, cv, cd = (pu.max() + pu.min()) / 2, (pv.max() + pv.min()) / 2, (pd.max() + pd.min()) / 2
+    half = margin * max(pu.max() - pu.min(), pv.max() - pv.min()) / 2
+    half_d = margin * (pd.max() - pd.min()) / 2
+    m = np.zeros((4, 4))
+    m[0, :3], m[0, 3] = u / half, -cu / half
+    m[1, :3], m[1, 3] = v / half, -cv / half
+    m[2, :3], m[2, 3] = wl / half_d, -cd / half_d
+    m[3, 3] = 1.0
+    return m

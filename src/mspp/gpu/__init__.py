@@ -1,0 +1,1 @@
+"""GPU side: context creation, shader composition, render targets and pass primitives."""

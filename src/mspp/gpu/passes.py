@@ -1,0 +1,279 @@
+"""The few pass primitives every method is built from (ALGORITHMS.md §3-5).
+
+A method is a sequence of passes; a pass binds one render target with one blend state and draws
+slices or a full-screen triangle into it. :class:`Passes` offers those steps by their meaning
+(eye pass, light pass, MRT light pass, attenuation pass, resolve), keeps the programs and vertex
+arrays cached by their defines, and counts what a frame did: passes, render-target switches and
+draw calls.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import moderngl
+import numpy as np
+
+from ..geometry import SliceStack
+from .shader import compose
+from .targets import UNIT_EYE, UNIT_L0, UNIT_LUT, UNIT_T, UNIT_VOLUME, Targets
+
+# Blend states by name: ((src factor, dst factor), equation).
+_BLEND = {
+    # front-to-back "under": C += (1 - A) * a * c, A += (1 - A) * a
+    "under": ((moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE), moderngl.FUNC_ADD),
+    # back-to-front "over": C = a * c + (1 - a) * C
+    "over": ((moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA), moderngl.FUNC_ADD),
+    # light attenuation: dst = dst * src
+    "multiply": ((moderngl.ZERO, moderngl.SRC_COLOR), moderngl.FUNC_ADD),
+    # MSPP light targets: a slice adds its alpha to its own target and 0 to the others
+    "add": ((moderngl.ONE, moderngl.ONE), moderngl.FUNC_ADD),
+    # maximum intensity projection
+    "max": ((moderngl.ONE, moderngl.ONE), moderngl.MAX),
+}
+
+SHADOW_NONE, SHADOW_SINGLE, SHADOW_MULTI = 0, 1, 2
+COMPOSITE_EA, COMPOSITE_MIP = 0, 1
+
+
+@dataclass
+class Frame:
+    """Per-frame inputs of the passes: matrices, steps, shading constants and the slices."""
+
+    size: tuple[int, int]
+    light_size: int
+    precision: str
+    stack: SliceStack
+    eye_vp: np.ndarray
+    light_vp: np.ndarray
+    extent: np.ndarray
+    eye_exponent: float  # eye step / reference step
+    light_exponent: float  # light step / reference step
+    light_color: np.ndarray  # linear RGB
+    ambient: float
+    background: np.ndarray  # linear RGB
+    value_map: tuple[float, float]
+    composite: int = COMPOSITE_EA
+
+
+@dataclass
+class PassCounts:
+    """What a frame did on the GPU, counted as it is issued."""
+
+    passes: int = 0
+    target_switches: int = 0
+    draw_calls: int = 0
+    _bound: object = field(default=None, repr=False)
+
+
+def _mat(m: np.ndarray) -> bytes:
+    return np.ascontiguousarray(m.T, dtype=np.float32).tobytes()  # GL wants column-major
+
+
+class Passes:
+    """Issues the passes of a frame and counts them."""
+
+    def __init__(self, ctx: moderngl.Context, targets: Targets):
+        self.ctx = ctx
+        self.targets = targets
+        self._programs: dict[tuple, moderngl.Program] = {}
+        self._vaos: dict[tuple, moderngl.VertexArray] = {}
+        self._empty_vaos: dict[tuple, moderngl.VertexArray] = {}
+        self.frame: Frame | None = None
+        self.counts = PassCounts()
+
+    # -- programs ----------------------------------------------------------------------------
+
+    def program(self, vert: str, frag: str, **defines: int) -> moderngl.Program:
+        """A compiled program, cached by its files and defines, with samplers bound to units."""
+        key = (vert, frag, tuple(sorted(defines.items())))
+        prog = self._programs.get(key)
+        if prog is None:
+            vdefs = {}  # vertex shaders take no defines
+            prog = self.ctx.program(
+                vertex_shader=compose(vert, **vdefs), fragment_shader=compose(frag, **defines)
+            )
+            units = {"u_volume": UNIT_VOLUME, "u_lut": UNIT_LUT, "u_T": UNIT_T, "u_eye": UNIT_EYE}
+            for name, unit in units.items():
+                if name in prog:
+                    prog[name].value = unit
+            if "u_L" in prog:
+                n = prog["u_L"].array_length
+                prog["u_L"].value = [UNIT_L0 + j for j in range(n)] if n > 1 else UNIT_L0
+            self._programs[key] = prog
+        return prog
+
+    def _vao(self, prog: moderngl.Program) -> moderngl.VertexArray:
+        key = (id(prog), self.targets.vbo_generation)
+        vao = self._vaos.get(key)
+        if vao is None:
+            for old in [k for k in self._vaos if k[0] == id(prog)]:
+                self._vaos.pop(old).release()
+            # A program that never reads the slice number has it optimised away: skip it.
+            layout = (
+                (self.targets.vbo, "3f 1i", "in_pos", "in_slice")
+                if "in_slice" in prog
+                else (self.targets.vbo, "3f 4x", "in_pos")
+            )
+            vao = self.ctx.vertex_array(prog, [layout])
+            self._vaos[key] = vao
+        return vao
+
+    def _empty_vao(self, prog: moderngl.Program) -> moderngl.VertexArray:
+        key = (id(prog),)
+        vao = self._empty_vaos.get(key)
+        if vao is None:
+            vao = self._empty_vaos[key] = self.ctx.vertex_array(prog, [])
+        return vao
+
+    # -- frame -------------------------------------------------------------------------------
+
+    def begin_frame(self, frame: Frame) -> None:
+        """Upload the frame's slices and reset the counters."""
+        self.frame = frame
+        self.counts = PassCounts()
+        self.targets.upload_vertices(frame.stack.interleaved())
+        self.targets.bind_scene()
+
+    def _uniforms(self, prog: moderngl.Program, **values) -> None:
+        f = self.frame
+        common = {
+            "u_light_vp": _mat(f.light_vp),
+            "u_extent": tuple(float(x) for x in f.extent),
+            "u_value_map": f.value_map,
+            "u_light_color": tuple(float(x) for x in f.light_color),
+            "u_ambient": f.ambient,
+            "u_background": tuple(float(x) for x in f.background),
+            "u_eye_exponent": f.eye_exponent,
+            "u_light_exponent": f.light_exponent,
+        }
+        common.update(values)
+        for name, value in common.items():
+            if name in prog:
+                if isinstance(value, bytes):
+                    prog[name].write(value)
+                else:
+                    prog[name].value = value
+
+    def _bind(self, fbo: moderngl.Framebuffer, viewport, blend: str | None) -> None:
+        c = self.counts
+        c.passes += 1
+        if c._bound is not fbo:
+            c.target_switches += 1
+            c._bound = fbo
+        fbo.use()
+        self.ctx.viewport = viewport
+        if blend is None:
+            self.ctx.disable(moderngl.BLEND)
+        else:
+            func, eq = _BLEND[blend]
+            self.ctx.enable(moderngl.BLEND)
+            self.ctx.blend_func = func
+            self.ctx.blend_equation = eq
+
+    def _draw_slices(self, prog, start: int, stop: int) -> None:
+        first, count = self.frame.stack.vertex_range(start, stop)
+        if count:
+            self._vao(prog).render(moderngl.TRIANGLES, vertices=count, first=first)
+            self.counts.draw_calls += 1
+
+    def _draw_fullscreen(self, prog) -> None:
+        self._empty_vao(prog).render(moderngl.TRIANGLES, vertices=3)
+        self.counts.draw_calls += 1
+
+    # -- targets -----------------------------------------------------------------------------
+
+    def _eye_fbo(self):
+        f = self.frame
+        return self.targets.eye(f.size, f.precision), (0, 0, *f.size)
+
+    def _light_viewport(self):
+        r = self.frame.light_size
+        return (0, 0, r, r)
+
+    def clear_eye(self) -> None:
+        """Eye buffer to transparent black (C = 0, A = 0)."""
+        fbo, _ = self._eye_fbo()
+        fbo.clear(0.0, 0.0, 0.0, 0.0)
+
+    def clear_light(self) -> None:
+        """Light / attenuation buffer to full transmittance 1."""
+        f = self.frame
+        self.targets.attenuation(f.light_size, f.precision).clear(1.0, 1.0, 1.0, 1.0)
+
+    # -- passes ------------------------------------------------------------------------------
+
+    def eye_pass(self, start: int, stop: int, shadow: int = SHADOW_NONE, n: int = 1) -> None:
+        """Draw slices ``start..stop-1`` into the eye buffer in one draw call.
+
+        ``shadow`` selects where ``T`` comes from (none, the single buffer, or ``A`` and the
+        group's ``n`` light buffers with ``start`` as the group's first slice).
+        """
+        f = self.frame
+        fbo, viewport = self._eye_fbo()
+        if shadow == SHADOW_SINGLE:
+            self.targets.attenuation(f.light_size, f.precision)
+        elif shadow == SHADOW_MULTI:
+            self.targets.attenuation(f.light_size, f.precision)
+            self.targets.light_mrt(n, f.light_size, f.precision)
+        if f.composite == COMPOSITE_MIP:
+            blend = "max"
+        else:
+            blend = "under" if f.stack.front_to_back else "over"
+        self._bind(fbo, viewport, blend)
+        prog = self.program(
+            "slice.vert",
+            "eye.frag",
+            SHADOW=shadow,
+            N_LIGHT=n if shadow == SHADOW_MULTI else 1,
+            COMPOSITE=f.composite,
+        )
+        self._uniforms(prog, u_mvp=_mat(f.eye_vp), u_group_first=start)
+        self._draw_slices(prog, start, stop)
+
+    def light_pass(self, start: int, stop: int) -> None:
+        """Attenuate the single light buffer by slices ``start..stop-1`` (half-angle, §4)."""
+        f = self.frame
+        fbo = self.targets.attenuation(f.light_size, f.precision)
+        self._bind(fbo, self._light_viewport(), "multiply")
+        prog = self.program("slice.vert", "light.frag", N_TARGETS=0)
+        self._uniforms(prog, u_mvp=_mat(f.light_vp))
+        self._draw_slices(prog, start, stop)
+
+    def light_mrt_pass(self, start: int, n: int) -> None:
+        """Render the group's slices ``start..start+n-1`` into ``L_0..L_{n-1}`` at once (§5)."""
+        f = self.frame
+        stop = min(start + n, f.stack.count)
+        fbo = self.targets.light_mrt(n, f.light_size, f.precision)
+        fbo.clear(0.0, 0.0, 0.0, 0.0)
+        self._bind(fbo, self._light_viewport(), "add")
+        prog = self.program("slice.vert", "light.frag", N_TARGETS=n)
+        self._uniforms(prog, u_mvp=_mat(f.light_vp), u_group_first=start)
+        self._draw_slices(prog, start, stop)
+
+    def attenuation_pass(self, n: int) -> None:
+        """``A <- A * prod_j (1 - L_j)``: one full-screen pass in light space (§5)."""
+        f = self.frame
+        self.targets.light_mrt(n, f.light_size, f.precision)
+        fbo = self.targets.attenuation(f.light_size, f.precision)
+        self._bind(fbo, self._light_viewport(), "multiply")
+        self._draw_fullscreen(self.program("fullscreen.vert", "attenuate.frag", N_LIGHT=n))
+
+    def resolve(self) -> moderngl.Framebuffer:
+        """Composite the eye buffer over the background into the sRGB 8-bit target."""
+        f = self.frame
+        self.targets.eye(f.size, f.precision)
+        fbo = self.targets.resolve(f.size)
+        self._bind(fbo, (0, 0, *f.size), None)
+        prog = self.program("fullscreen.vert", "resolve.frag", COMPOSITE=f.composite)
+        self._uniforms(prog)
+        self._draw_fullscreen(prog)
+        return fbo
+
+    def release(self) -> None:
+        """Free programs and vertex arrays."""
+        for vao in (*self._vaos.values(), *self._empty_vaos.values()):
+            vao.release()
+        for prog in self._programs.values():
+            prog.release()
+        self._vaos, self._empty_vaos, self._programs = {}, {}, {}

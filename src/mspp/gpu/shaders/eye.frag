@@ -1,0 +1,48 @@
+// Eye pass: shade slice fragments per ALGORITHMS.md §2 and emit premultiplied colour for the
+// blend state the pass sets ("under" or "over"), or the scalar for maximum intensity projection.
+//! requires: SHADOW N_LIGHT COMPOSITE
+// SHADOW 0: no shadow (T = 1); 1: one light buffer T (half-angle, §4);
+//        2: attenuation A and N_LIGHT per-slice light buffers L_j of the group (MSPP, §5).
+// COMPOSITE 0: emission-absorption; 1: maximum intensity projection.
+
+#include "common.glsl"
+#include "light_lookup.glsl"
+
+in vec3 v_tex;
+in vec2 v_light_uv;
+flat in int v_slice;
+
+uniform float u_eye_exponent;   // eye step / reference step
+uniform vec3 u_light_color;     // linear RGB
+uniform float u_ambient;
+uniform sampler2D u_T;          // SHADOW 1: T; SHADOW 2: A
+#if SHADOW == 2
+uniform sampler2D u_L[N_LIGHT];
+uniform int u_group_first;      // slice number of the group's first slice
+#endif
+
+out vec4 frag;
+
+void main() {
+    float s = sample_s(v_tex);
+#if COMPOSITE == 1
+    frag = vec4(s, s, s, 1.0);
+#else
+    vec4 c = transfer(s);
+    float a = correct_opacity(c.a, u_eye_exponent);
+    if (a <= 0.0) discard;  // blend-neutral: skip the shadow reads
+    float T = 1.0;
+#if SHADOW == 1
+    T = bilinear(textureGather(u_T, v_light_uv), bilinear_weights(u_T, v_light_uv));
+#elif SHADOW == 2
+    int i = v_slice - u_group_first;
+    vec4 g = textureGather(u_T, v_light_uv);
+    for (int j = 0; j < N_LIGHT; ++j) {
+        if (j < i) g *= vec4(1.0) - textureGather(u_L[j], v_light_uv);
+    }
+    T = bilinear(g, bilinear_weights(u_T, v_light_uv));
+#endif
+    vec3 col = c.rgb * u_light_color * (u_ambient + (1.0 - u_ambient) * T);
+    frag = vec4(col * a, a);
+#endif
+}

@@ -1,0 +1,33 @@
+// Light pass: attenuate the light by the slice's opacity for the light-path step.
+//! requires: N_TARGETS
+// N_TARGETS 0: one buffer, T <- T * (1 - alpha) by multiplicative blending (half-angle, §4).
+// N_TARGETS n: MRT; a fragment of group slice i writes alpha to L_i and blend-neutral 0 to the
+//              others (additive blending onto targets cleared to 0; MSPP, §5).
+
+#include "common.glsl"
+
+in vec3 v_tex;
+in vec2 v_light_uv;
+flat in int v_slice;
+
+uniform float u_light_exponent;  // light step / reference step
+
+#if N_TARGETS == 0
+out vec4 frag;
+#else
+uniform int u_group_first;
+layout(location = 0) out vec4 frag[N_TARGETS];
+#endif
+
+void main() {
+    float a = correct_opacity(transfer(sample_s(v_tex)).a, u_light_exponent);
+    if (a <= 0.0) discard;
+#if N_TARGETS == 0
+    frag = vec4(1.0 - a);
+#else
+    int i = v_slice - u_group_first;
+    for (int j = 0; j < N_TARGETS; ++j) {
+        frag[j] = vec4(j == i ? a : 0.0);
+    }
+#endif
+}

@@ -1,0 +1,61 @@
+"""What a rendering method is: how it slices the box and which passes it issues."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from ..geometry import SliceStack, half_angle_stack
+from ..gpu.passes import COMPOSITE_EA, Passes
+
+
+class Method:
+    """A rendering method: an entry of :data:`mspp.methods.METHODS`.
+
+    Subclasses set the class attributes and implement :meth:`slices` and :meth:`run`; everything
+    else (targets, programs, counting, read-back) is shared.
+    """
+
+    name: str = ""
+    description: str = ""
+    casts_shadows: bool = False  # whether ``shadows=True`` means anything
+    multi_slice: bool = False  # whether ``slices_per_pass`` means anything
+    composite: int = COMPOSITE_EA
+
+    def max_slices_per_pass(self, max_targets: int) -> int:
+        """Largest ``n`` this method can draw per pass given the GPU's colour attachments."""
+        return 1
+
+    def check(self, slices_per_pass: int, max_targets: int) -> None:
+        """Raise :class:`InputError` if ``slices_per_pass`` is out of range for this method."""
+        if not self.multi_slice:
+            return
+        hi = self.max_slices_per_pass(max_targets)
+        if not 1 <= slices_per_pass <= hi:
+            raise InputError(
+                f"{self.name} takes 1..{hi} slices per pass on this GPU, got {slices_per_pass}"
+            )
+
+    def slices(self, wv: np.ndarray, wl: np.ndarray, extents: np.ndarray, count: int) -> SliceStack:
+        """The slice stack of one frame, in drawing order."""
+        raise NotImplementedError
+
+    def steps(self, stack: SliceStack, wv: np.ndarray, wl: np.ndarray) -> tuple[float, float]:
+        """Eye and light path lengths of one slice step: ``dh / |dot(w, h)|`` (§4)."""
+        h = stack.normal
+        eye = stack.spacing / max(abs(float(np.dot(wv, h))), 1e-6)
+        light = stack.spacing / max(abs(float(np.dot(wl, h))), 1e-6)
+        return eye, light
+
+    def run(self, p: Passes, shadows: bool, n: int) -> None:
+        """Issue the frame's passes (the eye buffer is cleared, the light buffer is not)."""
+        raise NotImplementedError
+
+
+class HalfAngleSlicing(Method):
+    """Base for methods that slice along the half-angle vector (§4, §5)."""
+
+    casts_shadows = True
+
+    def slices(self, wv, wl, extents, count):
+        return half_angle_stack(wv, wl, extents, count)

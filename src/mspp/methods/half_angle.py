@@ -1,0 +1,25 @@
+"""Half-angle slicing (Kniss), the baseline for volume shadows (ALGORITHMS.md §4).
+
+Per slice: an eye pass that reads the light buffer T, then a light pass that attenuates T by the
+slice: 2 render-target switches per slice. Without shadows it keeps one draw per slice (the
+paper's Table 1 case B).
+"""
+
+from __future__ import annotations
+
+from ..gpu.passes import SHADOW_NONE, SHADOW_SINGLE, Passes
+from .base import HalfAngleSlicing
+
+
+class HalfAngle(HalfAngleSlicing):
+    name = "half-angle"
+    description = "half-angle slicing: eye and light pass per slice (§4)"
+
+    def run(self, p: Passes, shadows: bool, n: int) -> None:
+        count = p.frame.stack.count
+        if shadows:
+            p.clear_light()
+        for k in range(count):
+            p.eye_pass(k, k + 1, SHADOW_SINGLE if shadows else SHADOW_NONE)
+            if shadows:
+                p.light_pass(k, k + 1)

@@ -1,0 +1,34 @@
+"""MSPP: multi-slice per pass (Luo, Lin, Zhang 2021; ALGORITHMS.md §5).
+
+Slices are taken in consecutive groups of ``n``. Per group: one MRT light pass writes each
+slice's light-step opacity into its own target ``L_i``; one eye pass draws the ``n`` slices,
+slice ``i`` lit by ``A * prod_{j<i} (1 - L_j)``; one attenuation pass folds the group into ``A``.
+3 passes per ``n`` slices instead of half-angle's ``2n``, the same samples and arithmetic.
+"""
+
+from __future__ import annotations
+
+from ..gpu.passes import SHADOW_MULTI, SHADOW_NONE, Passes
+from .base import HalfAngleSlicing
+
+
+class MSPP(HalfAngleSlicing):
+    name = "mspp"
+    description = "multi-slice per pass: 3 passes per n slices with n light targets (§5)"
+    multi_slice = True
+
+    def max_slices_per_pass(self, max_targets: int) -> int:
+        return max_targets
+
+    def run(self, p: Passes, shadows: bool, n: int) -> None:
+        count = p.frame.stack.count
+        if shadows:
+            p.clear_light()
+        for start in range(0, count, n):
+            stop = min(start + n, count)
+            if shadows:
+                p.light_mrt_pass(start, n)
+                p.eye_pass(start, stop, SHADOW_MULTI, n)
+                p.attenuation_pass(n)
+            else:
+                p.eye_pass(start, stop, SHADOW_NONE)

@@ -1,0 +1,288 @@
+"""The renderer: owns the GL context's resources, runs a method, collects statistics, reads back.
+
+``Renderer`` is a context manager. Textures, framebuffers, programs and buffers are created on
+first use and reused by later frames; :meth:`Renderer.release` (or leaving the ``with`` block)
+frees them. :func:`render` is the one-shot form.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import moderngl
+import numpy as np
+
+from .errors import InputError
+from .geometry import light_matrix
+from .gpu.context import create_context, describe, max_color_attachments
+from .gpu.passes import Frame, Passes
+from .gpu.targets import Targets
+from .methods import get_method
+from .scene import (
+    Camera,
+    DirectionalLight,
+    RenderSettings,
+    TransferFunction,
+    Volume,
+    srgb_to_linear,
+)
+
+__all__ = ["FrameStats", "Renderer", "render"]
+
+
+@dataclass(frozen=True)
+class FrameStats:
+    """Statistics of one frame.
+
+    Attributes
+    ----------
+    passes : int
+        Rendering passes: one target bound with one blend state and drawn into (the final
+        resolve included).
+    target_switches : int
+        Times the bound framebuffer changed.
+    draw_calls : int
+        Draw calls issued.
+    gpu_ms : float
+        GPU time of the frame from a timer query.
+    wall_ms : float
+        CPU wall time of the frame, read-back included.
+    """
+
+    method: str
+    slices: int
+    slices_per_pass: int
+    shadows: bool
+    size: tuple[int, int]
+    light_size: int
+    passes: int
+    target_switches: int
+    draw_calls: int
+    gpu_ms: float
+    wall_ms: float
+    buffer_bytes: int
+
+    def as_rows(self) -> list[tuple[str, str]]:
+        """``(label, value)`` pairs for printing."""
+        return [
+            ("method", self.method),
+            ("slices", str(self.slices)),
+            ("slices per pass", str(self.slices_per_pass)),
+            ("shadows", "on" if self.shadows else "off"),
+            ("image", f"{self.size[0]}x{self.size[1]}"),
+            ("light buffer", f"{self.light_size}x{self.light_size}"),
+            ("passes", str(self.passes)),
+            ("render-target switches", str(self.target_switches)),
+            ("draw calls", str(self.draw_calls)),
+            ("GPU time", f"{self.gpu_ms:.2f} ms"),
+            ("wall time", f"{self.wall_ms:.2f} ms"),
+            ("buffer memory", f"{self.buffer_bytes / 2**20:.1f} MiB"),
+        ]
+
+
+def _size(size: Sequence[int]) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in size)
+    except (TypeError, ValueError):
+        raise InputError(f"size must be two integers (W, H), got {size!r}") from None
+    if not (1 <= w <= 16384 and 1 <= h <= 16384):
+        raise InputError(f"image size must be 1..16384 on each side, got {w}x{h}")
+    return w, h
+
+
+class Renderer:
+    """Offscreen volume renderer that keeps its GPU resources between frames.
+
+    Parameters
+    ----------
+    size : tuple of int
+        Image size ``(W, H)``.
+    ctx : moderngl.Context, optional
+        An existing context to render with (not released by this object). By default a
+        standalone EGL context is created and owned.
+    settings : RenderSettings, optional
+        Default settings for :meth:`render`; keywords given there override them.
+
+    Examples
+    --------
+    >>> with mspp.Renderer(size=(512, 512)) as r:          # doctest: +SKIP
+    ...     img = r.render(volume, method="mspp", slices_per_pass=4)
+    ...     print(r.stats.gpu_ms)
+    """
+
+    def __init__(
+        self,
+        size: Sequence[int] = (512, 512),
+        *,
+        ctx: moderngl.Context | None = None,
+        settings: RenderSettings | None = None,
+    ):
+        self.size = _size(size)
+        self.settings = settings or RenderSettings()
+        self._owns_ctx = ctx is None
+        self.ctx = create_context() if ctx is None else ctx
+        self.targets = Targets(self.ctx)
+        self.passes = Passes(self.ctx, self.targets)
+        self.max_targets = max_color_attachments(self.ctx)
+        self.stats: FrameStats | None = None
+        self._query = self.ctx.query(time=True)
+
+    @property
+    def gl_description(self) -> str:
+        """``renderer / version`` of the GL context."""
+        return describe(self.ctx)
+
+    # -- context manager -------------------------------------------------------------------
+
+    def __enter__(self) -> Renderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+    def release(self) -> None:
+        """Free all GL resources (and the context, when this renderer created it)."""
+        if self.ctx is None:
+            return
+        self.passes.release()
+        self.targets.release()
+        if self._owns_ctx:
+            self.ctx.release()
+        self.ctx = None
+
+    # -- rendering -------------------------------------------------------------------------
+
+    def resolve_settings(self, **overrides) -> RenderSettings:
+        """This renderer's settings with the non-``None`` keywords replaced (validated)."""
+        given = {k: v for k, v in overrides.items() if v is not None}
+        if "background" in given:
+            given["background"] = tuple(given["background"])
+        return replace(self.settings, **given)
+
+    def render(
+        self,
+        volume: Volume,
+        *,
+        tf: TransferFunction | str | None = None,
+        camera: Camera | None = None,
+        light: DirectionalLight | None = None,
+        method: str | None = None,
+        slices: int | None = None,
+        slices_per_pass: int | None = None,
+        shadows: bool | None = None,
+        size: Sequence[int] | None = None,
+        background: Sequence[float] | None = None,
+        light_size: int | None = None,
+        precision: str | None = None,
+    ) -> np.ndarray:
+        """Render one frame.
+
+        Parameters
+        ----------
+        volume : Volume
+            The data; uploaded once and reused while the same array is passed.
+        tf : TransferFunction or str, optional
+            Transfer function or preset name (default ``grayscale``).
+        camera, light : optional
+            Default :class:`Camera` and :class:`DirectionalLight`.
+        method, slices, slices_per_pass, shadows, background, light_size, precision
+            Override the :class:`RenderSettings` fields of the same names.
+        size : tuple of int, optional
+            Image size; changes this renderer's size.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(H, W, 4)`` uint8 sRGB image, row 0 at the top. :attr:`stats` holds the frame's
+            :class:`FrameStats`.
+        """
+        if self.ctx is None:
+            raise InputError("this Renderer was released; create a new one")
+        if not isinstance(volume, Volume):
+            raise InputError(f"render() needs a mspp.Volume, got {type(volume).__name__}")
+        if size is not None:
+            self.size = _size(size)
+        s = self.resolve_settings(
+            method=method,
+            slices=slices,
+            slices_per_pass=slices_per_pass,
+            shadows=shadows,
+            background=background,
+            light_size=light_size,
+            precision=precision,
+        )
+        tf = TransferFunction.preset(tf) if isinstance(tf, str) else tf
+        tf = tf or TransferFunction.preset("grayscale")
+        camera = camera or Camera()
+        light = light or DirectionalLight()
+        m = get_method(s.method)
+        m.check(s.slices_per_pass, self.max_targets)
+        n = s.slices_per_pass if m.multi_slice else 1
+        shadows_on = s.shadows and m.casts_shadows
+
+        t0 = time.perf_counter()
+        extents = volume.extents
+        wv = camera.view_direction()
+        wl = light.world_direction(camera)
+        stack = m.slices(wv, wl, extents, s.slices)
+        eye_step, light_step = m.steps(stack, wv, wl)
+        d0 = volume.reference_step
+        w, h = self.size
+        eye_vp = camera.projection_matrix(extents, w / h) @ camera.view_matrix(extents)
+
+        self.targets.set_volume(volume)
+        self.targets.set_lut(tf.lut())
+        frame = Frame(
+            size=self.size,
+            light_size=s.light_size,
+            precision=s.precision,
+            stack=stack,
+            eye_vp=eye_vp,
+            light_vp=light_matrix(wl, extents),
+            extent=extents,
+            eye_exponent=eye_step / d0,
+            light_exponent=light_step / d0,
+            light_color=srgb_to_linear(light.color),
+            ambient=light.ambient,
+            background=srgb_to_linear(s.background),
+            value_map=self.targets.value_map,
+            composite=m.composite,
+        )
+        p = self.passes
+        with self._query:
+            p.begin_frame(frame)
+            p.clear_eye()
+            m.run(p, shadows_on, n)
+            fbo = p.resolve()
+        data = fbo.read(components=4, alignment=1)
+        image = np.frombuffer(data, dtype=np.uint8).reshape(h, w, 4)[::-1].copy()
+        wall = (time.perf_counter() - t0) * 1e3
+        c = p.counts
+        self.stats = FrameStats(
+            method=m.name,
+            slices=s.slices,
+            slices_per_pass=n,
+            shadows=shadows_on,
+            size=self.size,
+            light_size=s.light_size,
+            passes=c.passes,
+            target_switches=c.target_switches,
+            draw_calls=c.draw_calls,
+            gpu_ms=self._query.elapsed / 1e6,
+            wall_ms=wall,
+            buffer_bytes=self.targets.light_bytes()
+            + w * h * (16 if s.precision == "float32" else 8)
+            + w * h * 4,
+        )
+        return image
+
+
+def render(volume: Volume, *, size: Sequence[int] = (512, 512), **kwargs) -> np.ndarray:
+    """Render one image with a temporary :class:`Renderer` (keywords as :meth:`Renderer.render`).
+
+    Returns an ``(H, W, 4)`` uint8 sRGB array.
+    """
+    with Renderer(size=size) as r:
+        return r.render(volume, **kwargs)

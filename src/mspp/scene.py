@@ -1,0 +1,554 @@
+"""Scene description: plain dataclasses with validation and no GL objects (ALGORITHMS.md §1-2).
+
+`Volume`, `TransferFunction`, `Camera`, `DirectionalLight` and `RenderSettings` hold only state.
+The renderer maps them onto GPU resources. Everything here is NumPy and can be used, compared and
+serialised without an OpenGL context.
+
+Colours a user gives (transfer-function colours, light colour, background) are sRGB values in
+[0, 1], as a colour picker shows them; the renderer works in linear RGB (`srgb_to_linear`) and
+converts the final image back to sRGB.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from .errors import InputError
+import itertools
+
+__all__ = [
+    "Camera",
+    "DirectionalLight",
+    "RenderSettings",
+    "TransferFunction",
+    "Volume",
+    "linear_to_srgb",
+    "srgb_to_linear",
+]
+
+Vec3 = tuple[float, float, float]
+
+
+def srgb_to_linear(c: np.ndarray | Sequence[float]) -> np.ndarray:
+    """Convert sRGB values in [0, 1] to linear RGB (IEC 61966-2-1)."""
+    c = np.clip(np.asarray(c, dtype=np.float64), 0.0, 1.0)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def linear_to_srgb(c: np.ndarray | Sequence[float]) -> np.ndarray:
+    """Convert linear RGB values in [0, 1] to sRGB (IEC 61966-2-1)."""
+    c = np.clip(np.asarray(c, dtype=np.float64), 0.0, 1.0)
+    return np.where(c <= 0.0031308, c * 12.92, 1.055 * c ** (1.0 / 2.4) - 0.055)
+
+
+def _vec3(value: Sequence[float], name: str) -> Vec3:
+    try:
+        v = tuple(float(x) for x in value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be three numbers, got {value!r}") from None
+    if len(v) != 3 or not all(math.isfinite(x) for x in v):
+        raise InputError(f"{name} must be three finite numbers, got {value!r}")
+    return v  # type: ignore[return-value]
+
+
+def _colour(value: Sequence[float], name: str) -> Vec3:
+    v = _vec3(value, name)
+    if not all(0.0 <= x <= 1.0 for x in v):
+        raise InputError(f"{name} components must lie in [0, 1], got {value!r}")
+    return v
+
+
+# --------------------------------------------------------------------------------------------
+# Volume
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(eq=False)
+class Volume:
+    """A scalar volume.
+
+    Parameters
+    ----------
+    data : numpy.ndarray
+        Three-dimensional array indexed ``[z][y][x]`` (x varies fastest).
+    spacing : tuple of float
+        Voxel size ``(sx, sy, sz)``, all positive. Shapes the box (ALGORITHMS.md §1).
+    window : tuple of float, optional
+        Value window ``(lo, hi)`` mapped onto ``s in [0, 1]``. Default: the data's min..max.
+    name : str
+        A label for messages and statistics (the file name when loaded).
+    """
+
+    data: np.ndarray
+    spacing: Vec3 = (1.0, 1.0, 1.0)
+    window: tuple[float, float] | None = None
+    name: str = "volume"
+    _range: tuple[float, float] | None = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        data = self.data
+        if not isinstance(data, np.ndarray):
+            data = np.asarray(data)
+        if data.ndim != 3:
+            raise InputError(f"volume data must be 3-D [z][y][x], got shape {data.shape}")
+        if min(data.shape) < 1:
+            raise InputError(f"volume has an empty axis: shape {data.shape}")
+        if data.dtype.kind not in "uif":
+            raise InputError(f"volume dtype {data.dtype} is not a real number type")
+        self.data = data
+        sp = _vec3(self.spacing, "spacing")
+        if not all(x > 0 for x in sp):
+            raise InputError(f"spacing must be positive, got {self.spacing!r}")
+        self.spacing = sp
+        if self.window is not None:
+            self.window = self._check_window(self.window)
+
+    @staticmethod
+    def _check_window(window: Sequence[float]) -> tuple[float, float]:
+        try:
+            lo, hi = (float(x) for x in window)
+        except (TypeError, ValueError):
+            raise InputError(f"window must be two numbers LO,HI, got {window!r}") from None
+        if not (math.isfinite(lo) and math.isfinite(hi)) or not lo < hi:
+            raise InputError(f"window needs finite LO < HI, got {lo:g},{hi:g}")
+        return lo, hi
+
+    @property
+    def dims(self) -> tuple[int, int, int]:
+        """Voxel counts ``(nx, ny, nz)``."""
+        nz, ny, nx = self.data.shape
+        return nx, ny, nz
+
+    @property
+    def extents(self) -> np.ndarray:
+        """Box size in world units ``(ex, ey, ez)``: dims * spacing scaled so the largest is 1."""
+        size = np.asarray(self.dims, dtype=np.float64) * np.asarray(self.spacing)
+        return size / size.max()
+
+    @property
+    def reference_step(self) -> float:
+        """The step ``d0`` that transfer-function opacities are defined for: 1 / max(dims)."""
+        return 1.0 / max(self.dims)
+
+    @property
+    def value_range(self) -> tuple[float, float]:
+        """Finite min and max of the data (computed once)."""
+        if self._range is None:
+            finite = (
+                self.data if self.data.dtype.kind in "ui" else self.data[np.isfinite(self.data)]
+            )
+            if finite.size == 0:
+                self._range = (0.0, 1.0)
+            else:
+                self._range = (float(finite.min()), float(finite.max()))
+        return self._range
+
+    @property
+    def effective_window(self) -> tuple[float, float]:
+        """The window in use: the explicit one, or the value range (widened if constant)."""
+        if self.window is not None:
+            return self.window
+        lo, hi = self.value_range
+        if not hi > lo:
+            hi = lo + 1.0
+        return lo, hi
+
+    def with_window(self, window: Sequence[float] | None) -> Volume:
+        """A copy sharing the data with another value window."""
+        return replace(self, window=None if window is None else self._check_window(window))
+
+    def normalized(self) -> np.ndarray:
+        """The data mapped through the window onto ``s`` in [0, 1] (float32), NaN as 0."""
+        lo, hi = self.effective_window
+        s = (self.data.astype(np.float32) - np.float32(lo)) / np.float32(hi - lo)
+        return np.nan_to_num(np.clip(s, 0.0, 1.0), nan=0.0)
+
+
+# --------------------------------------------------------------------------------------------
+# Transfer function
+# --------------------------------------------------------------------------------------------
+
+LUT_SIZE = 256
+
+
+@dataclass(frozen=True)
+class TransferFunction:
+    """A 1-D transfer function: piecewise-linear colour and opacity over ``s`` in [0, 1].
+
+    Parameters
+    ----------
+    color : sequence of (s, r, g, b)
+        Colour control points, sRGB in [0, 1], ``s`` increasing.
+    opacity : sequence of (s, a)
+        Opacity control points; ``a`` is the opacity of one reference step (one voxel of the
+        largest dimension, ALGORITHMS.md §1) and is opacity-corrected for the actual step.
+    name : str
+        A label (the preset name).
+    """
+
+    color: tuple[tuple[float, float, float, float], ...]
+    opacity: tuple[tuple[float, float], ...]
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        color = tuple(tuple(float(x) for x in p) for p in self.color)
+        opacity = tuple(tuple(float(x) for x in p) for p in self.opacity)
+        if not color or any(len(p) != 4 for p in color):
+            raise InputError("transfer function colour points must be (s, r, g, b)")
+        if not opacity or any(len(p) != 2 for p in opacity):
+            raise InputError("transfer function opacity points must be (s, a)")
+        for kind, pts in (("colour", color), ("opacity", opacity)):
+            s = [p[0] for p in pts]
+            if any(b < a for a, b in itertools.pairwise(s)):
+                raise InputError(f"transfer function {kind} points must have increasing s")
+            if not all(0.0 <= v <= 1.0 for p in pts for v in p):
+                raise InputError(f"transfer function {kind} values must lie in [0, 1]")
+        object.__setattr__(self, "color", color)
+        object.__setattr__(self, "opacity", opacity)
+
+    def lut(self, size: int = LUT_SIZE) -> np.ndarray:
+        """The lookup table: ``(size, 4)`` float32, linear RGB and reference opacity ``alpha0``.
+
+        Entry ``i`` holds the function at ``s = i / (size - 1)``.
+        """
+        s = np.linspace(0.0, 1.0, size)
+        c = np.asarray(self.color)
+        o = np.asarray(self.opacity)
+        rgb = np.stack([np.interp(s, c[:, 0], c[:, k]) for k in (1, 2, 3)], axis=1)
+        alpha = np.interp(s, o[:, 0], o[:, 1])
+        return np.concatenate([srgb_to_linear(rgb), alpha[:, None]], axis=1).astype(np.float32)
+
+    @property
+    def is_empty(self) -> bool:
+        """True when every opacity is zero (nothing is drawn)."""
+        return all(a == 0.0 for _, a in self.opacity)
+
+    # -- serialisation ---------------------------------------------------------------------
+
+    def to_dict(self) -> dict:
+        """The JSON schema: ``{"name", "color": [[s, r, g, b], ...], "opacity": [[s, a], ...]}``."""
+        return {
+            "name": self.name,
+            "color": [list(p) for p in self.color],
+            "opacity": [list(p) for p in self.opacity],
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TransferFunction:
+        """Build from the :meth:`to_dict` schema."""
+        if not isinstance(d, dict) or "color" not in d or "opacity" not in d:
+            raise InputError('transfer function JSON needs "color" and "opacity" lists')
+        try:
+            return cls(color=d["color"], opacity=d["opacity"], name=str(d.get("name", "custom")))
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, InputError):
+                raise
+            raise InputError(f"transfer function JSON is malformed: {exc}") from None
+
+    @classmethod
+    def load(cls, path: str | Path) -> TransferFunction:
+        """Read a transfer function from a JSON file (schema of :meth:`to_dict`)."""
+        path = Path(path)
+        try:
+            d = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise InputError(f"transfer function file not found: {path}") from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise InputError(f"cannot read transfer function {path}: {exc}") from None
+        return cls.from_dict(d)
+
+    def save(self, path: str | Path) -> None:
+        """Write the transfer function as JSON."""
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+
+    @classmethod
+    def preset(cls, name: str) -> TransferFunction:
+        """A named preset; see :data:`PRESETS` for the names."""
+        try:
+            return PRESETS[name]()
+        except KeyError:
+            raise InputError(
+                f"unknown transfer function preset {name!r}; choose one of {', '.join(PRESETS)}"
+            ) from None
+
+
+def _grayscale() -> TransferFunction:
+    return TransferFunction(
+        color=((0.0, 0.0, 0.0, 0.0), (1.0, 1.0, 1.0, 1.0)),
+        opacity=((0.0, 0.0), (0.1, 0.0), (1.0, 0.35)),
+        name="grayscale",
+    )
+
+
+def _ct_bone() -> TransferFunction:
+    return TransferFunction(
+        color=(
+            (0.0, 0.55, 0.25, 0.15),
+            (0.35, 0.9, 0.6, 0.45),
+            (0.6, 1.0, 0.95, 0.85),
+            (1.0, 1.0, 1.0, 1.0),
+        ),
+        opacity=((0.0, 0.0), (0.3, 0.0), (0.42, 0.35), (1.0, 0.9)),
+        name="ct-bone",
+    )
+
+
+def _ct_soft() -> TransferFunction:
+    return TransferFunction(
+        color=(
+            (0.0, 0.6, 0.2, 0.15),
+            (0.2, 0.85, 0.45, 0.35),
+            (0.35, 0.95, 0.75, 0.6),
+            (1.0, 1.0, 1.0, 0.95),
+        ),
+        opacity=((0.0, 0.0), (0.12, 0.0), (0.2, 0.04), (0.3, 0.06), (0.42, 0.5), (1.0, 0.8)),
+        name="ct-soft",
+    )
+
+
+def _engine() -> TransferFunction:
+    # Engine (uint8): air below ~90, the block's metal at 120..170, dense parts above 220.
+    return TransferFunction(
+        color=(
+            (0.0, 0.35, 0.45, 0.6),
+            (0.45, 0.55, 0.65, 0.8),
+            (0.65, 0.8, 0.82, 0.85),
+            (0.85, 0.95, 0.6, 0.3),
+            (1.0, 1.0, 0.9, 0.7),
+        ),
+        opacity=((0.0, 0.0), (0.36, 0.0), (0.47, 0.02), (0.62, 0.05), (0.8, 0.3), (1.0, 0.9)),
+        name="engine",
+    )
+
+
+PRESETS: dict[str, Callable[[], TransferFunction]] = {
+    "grayscale": _grayscale,
+    "ct-bone": _ct_bone,
+    "ct-soft": _ct_soft,
+    "engine": _engine,
+}
+"""Transfer-function presets by name; :meth:`TransferFunction.preset` builds one."""
+
+
+# --------------------------------------------------------------------------------------------
+# Camera and light
+# --------------------------------------------------------------------------------------------
+
+
+# For each "up" axis: the world directions of the canonical right, up and back (eye) axes.
+_UP_FRAMES = {
+    "+y": np.array([[1.0, 0, 0], [0, 1, 0], [0, 0, 1]]),
+    "-y": np.array([[-1.0, 0, 0], [0, -1, 0], [0, 0, 1]]),
+    "+z": np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]),
+    "-z": np.array([[-1.0, 0, 0], [0, 0, -1], [0, -1, 0]]),
+    "+x": np.array([[0.0, 0, -1], [1, 0, 0], [0, -1, 0]]),
+    "-x": np.array([[0.0, 0, 1], [-1, 0, 0], [0, -1, 0]]),
+}
+
+
+@dataclass(frozen=True)
+class Camera:
+    """An orbit camera around ``target``.
+
+    Parameters
+    ----------
+    azimuth, elevation : float
+        Degrees. ``(0, 0)`` looks along -z with +y up; azimuth turns about +y, elevation lifts
+        the eye towards +y.
+    distance : float, optional
+        Eye distance from the target; default fits the box's bounding sphere in the view.
+    fov : float
+        Vertical field of view in degrees (for orthographic, it sets the view height together
+        with ``distance``: half-height = distance * tan(fov / 2)).
+    projection : {"perspective", "orthographic"}
+    target : tuple of float
+        The point orbited (pan moves it).
+    up : {"+y", "-y", "+z", "-z", "+x", "-x"}
+        The world axis shown upwards, about which azimuth turns. ``+z`` suits medical volumes
+        (superior up); there ``(0, 0)`` looks from -y (anterior in LPS) towards +y.
+    """
+
+    azimuth: float = 30.0
+    elevation: float = 20.0
+    distance: float | None = None
+    fov: float = 30.0
+    projection: Literal["perspective", "orthographic"] = "perspective"
+    target: Vec3 = (0.0, 0.0, 0.0)
+    up: str = "+y"
+
+    def __post_init__(self) -> None:
+        if self.up not in _UP_FRAMES:
+            raise InputError(f"camera up must be one of {', '.join(_UP_FRAMES)}, got {self.up!r}")
+        for name in ("azimuth", "elevation", "fov"):
+            if not math.isfinite(getattr(self, name)):
+                raise InputError(f"camera {name} must be finite")
+        if not 1.0 <= self.fov <= 150.0:
+            raise InputError(f"camera fov must lie in [1, 150] degrees, got {self.fov:g}")
+        if self.distance is not None and not (math.isfinite(self.distance) and self.distance > 0):
+            raise InputError(f"camera distance must be positive, got {self.distance!r}")
+        if self.projection not in ("perspective", "orthographic"):
+            raise InputError(
+                f"camera projection must be perspective or orthographic, got {self.projection!r}"
+            )
+        object.__setattr__(self, "target", _vec3(self.target, "camera target"))
+
+    def basis(self) -> np.ndarray:
+        """Rows: camera right, up and backward (eye direction from the target) in world space."""
+        az, el = math.radians(self.azimuth), math.radians(self.elevation)
+        back = np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
+        right = np.array([math.cos(az), 0.0, -math.sin(az)])
+        up = np.cross(back, right)
+        # Orbit in a canonical frame (right x, up y, back z), then turn it onto the chosen axes.
+        return np.stack([right, up, back]) @ _UP_FRAMES[self.up]
+
+    def resolved_distance(self, extents: np.ndarray) -> float:
+        """The eye distance: explicit, or fitting the box's bounding sphere into the view."""
+        if self.distance is not None:
+            return float(self.distance)
+        radius = 0.5 * float(np.linalg.norm(extents))
+        return 1.04 * radius / math.sin(math.radians(self.fov) / 2)
+
+    def eye(self, extents: np.ndarray) -> np.ndarray:
+        """Eye position in world space."""
+        return np.asarray(self.target) + self.basis()[2] * self.resolved_distance(extents)
+
+    def view_direction(self) -> np.ndarray:
+        """Unit ``wv``: from the eye into the scene along the central ray."""
+        return -self.basis()[2]
+
+    def view_matrix(self, extents: np.ndarray) -> np.ndarray:
+        """World -> eye (4x4, column vectors)."""
+        b = self.basis()
+        m = np.eye(4)
+        m[:3, :3] = b
+        m[:3, 3] = -b @ self.eye(extents)
+        return m
+
+    def projection_matrix(self, extents: np.ndarray, aspect: float) -> np.ndarray:
+        """Eye -> clip (4x4, OpenGL conventions) with near/far planes around the box."""
+        dist = self.resolved_distance(extents)
+        radius = 0.5 * float(np.linalg.norm(extents)) + 1e-3
+        offset = float(np.linalg.norm(np.asarray(self.target)))
+        t = math.tan(math.radians(self.fov) / 2)
+        far = dist + offset + radius
+        if self.projection == "orthographic":
+            near = dist - offset - radius
+            top = dist * t
+            right = top * aspect
+            return np.array(
+                [
+                    [1 / right, 0, 0, 0],
+                    [0, 1 / top, 0, 0],
+                    [0, 0, -2 / (far - near), -(far + near) / (far - near)],
+                    [0, 0, 0, 1],
+                ]
+            )
+        near = max(dist - offset - radius, far * 1e-3)
+        return np.array(
+            [
+                [1 / (t * aspect), 0, 0, 0],
+                [0, 1 / t, 0, 0],
+                [0, 0, -(far + near) / (far - near), -2 * far * near / (far - near)],
+                [0, 0, -1, 0],
+            ]
+        )
+
+
+@dataclass(frozen=True)
+class DirectionalLight:
+    """A directional light (ALGORITHMS.md §1-2).
+
+    Parameters
+    ----------
+    direction : tuple of float
+        The direction in which the light travels (from the light into the scene).
+    color : tuple of float
+        sRGB colour ``Lc`` in [0, 1].
+    ambient : float
+        Fraction ``ka`` in [0, 1] of light that reaches every sample unshadowed.
+    space : {"view", "world"}
+        ``view``: ``direction`` is in camera coordinates (x right, y up, z towards the viewer),
+        so the light turns with the camera; ``world``: fixed in the volume's frame.
+    """
+
+    direction: Vec3 = (1.0, -1.0, -1.0)
+    color: Vec3 = (1.0, 1.0, 1.0)
+    ambient: float = 0.2
+    space: Literal["view", "world"] = "view"
+
+    def __post_init__(self) -> None:
+        d = _vec3(self.direction, "light direction")
+        if math.hypot(*d) < 1e-9:
+            raise InputError("light direction must not be zero")
+        object.__setattr__(self, "direction", d)
+        object.__setattr__(self, "color", _colour(self.color, "light colour"))
+        if not (math.isfinite(self.ambient) and 0.0 <= self.ambient <= 1.0):
+            raise InputError(f"light ambient must lie in [0, 1], got {self.ambient!r}")
+        if self.space not in ("view", "world"):
+            raise InputError(f"light space must be view or world, got {self.space!r}")
+
+    def world_direction(self, camera: Camera) -> np.ndarray:
+        """Unit ``wl`` in world space."""
+        d = np.asarray(self.direction, dtype=np.float64)
+        if self.space == "view":
+            d = camera.basis().T @ d
+        return d / np.linalg.norm(d)
+
+
+# --------------------------------------------------------------------------------------------
+# Render settings
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """How to render: method and its parameters, shared by `render`, `Renderer` and the CLI.
+
+    Parameters
+    ----------
+    method : str
+        A name in :data:`mspp.methods.METHODS` (``view-aligned``, ``half-angle``, ``mspp``).
+    slices : int
+        Number of slices ``N`` across the box.
+    slices_per_pass : int
+        ``n`` for the multi-slice methods (1..8 for ``mspp``).
+    shadows : bool
+        Volume shadows on or off (methods without shadows ignore it).
+    light_size : int
+        Light and attenuation buffer resolution ``R`` (``R x R``).
+    precision : {"float32", "float16"}
+        Eye, light and attenuation buffer format. float16 halves memory and bandwidth but
+        moves a 512-slice shadowed image by several 1/255 (docs/precision).
+    background : tuple of float
+        sRGB background colour.
+    """
+
+    method: str = "mspp"
+    slices: int = 256
+    slices_per_pass: int = 4
+    shadows: bool = True
+    light_size: int = 512
+    precision: Literal["float32", "float16"] = "float32"
+    background: Vec3 = (0.1, 0.1, 0.1)
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in (
+            ("slices", 1, 8192),
+            ("slices_per_pass", 1, 64),
+            ("light_size", 8, 8192),
+        ):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
+                raise InputError(f"{name} must be an integer in [{lo}, {hi}], got {v!r}")
+            object.__setattr__(self, name, int(v))
+        if self.precision not in ("float32", "float16"):
+            raise InputError(f"precision must be float32 or float16, got {self.precision!r}")
+        object.__setattr__(self, "background", _colour(self.background, "background"))
+        object.__setattr__(self, "shadows", bool(self.shadows))

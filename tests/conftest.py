@@ -1,0 +1,65 @@
+"""Shared fixtures: one standalone EGL context for the session, GL error checks around each test,
+renderers on that context, and the shared datasets folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mspp.gpu.context import create_context
+from mspp.renderer import Renderer
+
+DATASETS = Path(__file__).resolve().parents[1].parent / "shared" / "datasets"
+
+
+@pytest.fixture(scope="session")
+def ctx():
+    """The session's standalone OpenGL context (EGL, llvmpipe here)."""
+    c = create_context()
+    yield c
+    c.release()
+
+
+@pytest.fixture
+def gl(ctx):
+    """The context, with ``GL_NO_ERROR`` asserted before and after the test."""
+    assert ctx.error == "GL_NO_ERROR"
+    yield ctx
+    assert ctx.error == "GL_NO_ERROR"
+
+
+@pytest.fixture
+def make_renderer(gl):
+    """Factory for renderers on the shared context; all are released after the test."""
+    made: list[Renderer] = []
+
+    def make(size=(64, 64), **kwargs) -> Renderer:
+        r = Renderer(size=size, ctx=gl, **kwargs)
+        made.append(r)
+        return r
+
+    yield make
+    for r in made:
+        r.release()
+
+
+@pytest.fixture(scope="session")
+def datasets() -> Path:
+    """``../shared/datasets`` beside the checkout (tests that need it skip without it)."""
+    if not DATASETS.is_dir():
+        pytest.skip(f"shared datasets not found at {DATASETS}")
+    return DATASETS
+
+
+@pytest.fixture(scope="session")
+def is_llvmpipe(ctx) -> bool:
+    """Whether the context is Mesa's llvmpipe (tolerances below were measured on it)."""
+    return "llvmpipe" in ctx.info["GL_RENDERER"]
+
+
+@pytest.fixture
+def rng():
+    """A seeded generator: no test depends on chance."""
+    return np.random.default_rng(20211)

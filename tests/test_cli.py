@@ -1,0 +1,138 @@
+"""The ``mspp`` command: good runs write images; bad input gets one line, exit 2, no output."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from mspp.cli import main
+
+
+def _npy(tmp_path, shape=(20, 24, 28)):
+    z, y, x = np.mgrid[0 : shape[0], 0 : shape[1], 0 : shape[2]]
+    r2 = (x - shape[2] / 2) ** 2 + (y - shape[1] / 2) ** 2 + (z - shape[0] / 2) ** 2
+    path = tmp_path / "ball.npy"
+    np.save(path, (r2 < (min(shape) / 3) ** 2).astype(np.float32))
+    return path
+
+
+def test_render_npy_with_stats(tmp_path, gl, capsys):
+    src, out = _npy(tmp_path), tmp_path / "out.png"
+    code = main(
+        [
+            "render",
+            str(src),
+            "-o",
+            str(out),
+            "--size",
+            "48x40",
+            "--slices",
+            "32",
+            "--stats",
+            "--tf",
+            "grayscale",
+            "--light-dir",
+            "1,-1,-1",
+        ]
+    )
+    assert code == 0
+    img = np.asarray(Image.open(out))
+    assert img.shape == (40, 48, 4)
+    text = capsys.readouterr().out
+    assert "render-target switches" in text and "GPU time" in text
+
+
+def test_engine_mspp_matches_half_angle_and_no_shadows_is_brighter(tmp_path, gl, datasets):
+    eng = str(datasets / "engine.nrrd")
+    common = ["--size", "160x160", "--slices", "128", "--light-size", "160", "--tf", "engine"]
+    a, b, c = (tmp_path / f"{k}.png" for k in "abc")
+    assert (
+        main(["render", eng, "-o", str(a), "--method", "mspp", "--slices-per-pass", "4", *common])
+        == 0
+    )
+    assert main(["render", eng, "-o", str(b), "--method", "half-angle", *common]) == 0
+    assert main(["render", eng, "-o", str(c), "--no-shadows", *common]) == 0
+    ia, ib, ic = (np.asarray(Image.open(p)).astype(int) for p in (a, b, c))
+    assert np.abs(ia - ib).max() <= 2
+    assert ic[..., :3].mean() > ia[..., :3].mean() + 2
+
+
+def test_demo_and_info(tmp_path, gl, capsys):
+    out = tmp_path / "demo.png"
+    assert main(["demo", "-o", str(out), "--size", "64x64", "--slices", "48"]) == 0
+    assert np.asarray(Image.open(out)).shape == (64, 64, 4)
+    src = _npy(tmp_path)
+    assert main(["info", str(src)]) == 0
+    text = capsys.readouterr().out
+    assert "28 x 24 x 20" in text and "float32" in text
+
+
+BAD = [
+    (["render", "{missing}", "-o", "{out}"], "input not found"),
+    (["render", "{src}", "-o", "{out}", "--size", "12by5"], "size must look like"),
+    (["render", "{src}", "-o", "{out}", "--size", "0x5"], "size must be"),
+    (["render", "{src}", "-o", "{out}", "--slices-per-pass", "9"], "1..8 slices per pass"),
+    (["render", "{src}", "-o", "{out}", "--slices-per-pass", "0"], "--slices-per-pass"),
+    (["render", "{src}", "-o", "{out}", "--method", "raycast"], "invalid choice"),
+    (["render", "{src}", "-o", "{out}", "--light-dir", "1,2"], "3 comma-separated"),
+    (["render", "{src}", "-o", "{out}", "--light-dir", "0,0,0"], "must not be zero"),
+    (["render", "{src}", "-o", "{out}", "--window", "5,1"], "LO < HI"),
+    (["render", "{src}", "-o", "{out}", "--tf", "rainbowz"], "unknown transfer function"),
+    (["render", "{src}", "-o", "{out}", "--tf", "{missing}.json"], "not found"),
+    (["render", "{src}", "-o", "{out}", "--background", "0.5,1.5,0"], "colour components"),
+    (["render", "{txt}", "-o", "{out}"], "unknown volume format"),
+    (["render", "{src}", "-o", "{dir}/nope/x.png"], "does not exist"),
+    (["render", "{src}", "-o", "{dir}/x.gif2"], "must end in"),
+    (["info", "{missing}"], "input not found"),
+    (["render", "{badnpy}", "-o", "{out}"], "cannot read NumPy"),
+]
+
+
+@pytest.mark.parametrize("argv,message", BAD, ids=[m for _, m in BAD])
+def test_bad_input_one_line_exit_2_no_output(tmp_path, capsys, argv, message):
+    txt = tmp_path / "notes.txt"
+    txt.write_text("hello")
+    badnpy = tmp_path / "bad.npy"
+    badnpy.write_bytes(b"\x93NUMPY garbage")
+    names = dict(
+        src=_npy(tmp_path),
+        out=tmp_path / "out.png",
+        missing=tmp_path / "missing.nrrd",
+        txt=txt,
+        dir=tmp_path,
+        badnpy=badnpy,
+    )
+    args = [a.format(**names) for a in argv]
+    with pytest.raises(SystemExit) as exc:
+        code = main(args)
+        raise SystemExit(code)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("mspp: error:") and message in lines[0]
+    assert "Traceback" not in err
+    assert not (tmp_path / "out.png").exists()
+    assert not list(tmp_path.glob(".mspp-*"))
+
+
+def test_console_script_has_no_traceback(tmp_path):
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mspp.cli",
+            "render",
+            str(tmp_path / "no.nrrd"),
+            "-o",
+            str(tmp_path / "o.png"),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0 and "Traceback" not in r.stderr
