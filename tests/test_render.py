@@ -295,7 +295,7 @@ def test_frame_statistics(make_renderer, method, n, shadows, passes, draws):
         assert s.target_switches == 2
     if shadows and method != "view-aligned":
         assert s.target_switches == passes
-    assert s.gpu_ms >= 0 and s.wall_ms > 0
+    assert (s.gpu_ms >= 0 or np.isnan(s.gpu_ms)) and s.wall_ms > 0
 
 
 def test_float16_buffers_close_to_float32(make_renderer):

@@ -283,7 +283,9 @@ def _print_stats(renderer: Renderer) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"frame statistics ({renderer.gl_description})", show_header=False)
+    table = Table(
+        title=f"frame statistics, warm frame ({renderer.gl_description})", show_header=False
+    )
     for label, value in renderer.stats.as_rows():
         table.add_row(label, value)
     Console().print(table)
@@ -294,6 +296,9 @@ def _render_scene(scene: Scene, out: Path, stats: bool) -> None:
         image = r.render(scene.volume, tf=scene.tf, camera=scene.camera, light=scene.light)
         save_image(image, out)
         if stats:
+            # A second, warm frame: the first pays for shader compilation and uploads, and
+            # llvmpipe gives no timer result for it.
+            r.render(scene.volume, tf=scene.tf, camera=scene.camera, light=scene.light)
             _print_stats(r)
 
 

@@ -191,10 +191,25 @@ class SliceStack:
 
 def _stack(normal, distances, spacing, front_to_back, extents) -> SliceStack:
     normal = np.asarray(normal, dtype=np.float64)
-    pts, valid = _edge_hits(normal, distances, np.asarray(extents, dtype=np.float64))
+    extents = np.asarray(extents, dtype=np.float64)
+    pts, valid = _edge_hits(normal, distances, extents)
     ordered, count = _order(normal, pts, valid)
-    # Fan (0, j, j+1) for j = 1..10; a triangle exists when j + 1 < count. Duplicate points at
-    # box corners give zero-area triangles, which rasterise to nothing.
+    # A plane through a box corner meets it on several edges: after the angular sort the copies
+    # are neighbours (or first and last). Drop them so each slice has its 3..6 vertices.
+    slot = np.arange(pts.shape[1])[None, :]
+    live = slot < count[:, None]
+    tol = 1e-9 * float(extents.max())
+    dup = np.zeros_like(live)
+    dup[:, 1:] = np.linalg.norm(ordered[:, 1:] - ordered[:, :-1], axis=-1) < tol
+    last = np.take_along_axis(ordered, np.maximum(count - 1, 0)[:, None, None], axis=1)[:, 0]
+    wrap = (np.linalg.norm(last - ordered[:, 0], axis=-1) < tol) & (count > 1)
+    dup[np.arange(len(count)), np.maximum(count - 1, 0)] |= wrap
+    keep = live & ~dup
+    order = np.argsort(~keep, axis=1, kind="stable")
+    ordered = np.take_along_axis(ordered, order[..., None], axis=1)
+    count = keep.sum(axis=1)
+    # Fan (0, j, j+1); a triangle exists when j + 1 < count (up to 6 after de-duplication; the
+    # fan allows all 12 edge points so near-coincident points never drop a sliver).
     j = np.arange(1, 11)
     tri_ok = (j[None, :] + 1) < count[:, None]  # (N, 10)
     idx = np.stack([np.zeros_like(j), j, j + 1], axis=1)  # (10, 3)

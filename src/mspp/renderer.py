@@ -46,7 +46,8 @@ class FrameStats:
     draw_calls : int
         Draw calls issued.
     gpu_ms : float
-        GPU time of the frame from a timer query.
+        GPU time of the frame from a timer query (NaN where the driver gave none: llvmpipe's
+        first timed frame of a context).
     wall_ms : float
         CPU wall time of the frame, read-back included.
     """
@@ -151,6 +152,11 @@ class Renderer:
         if self._owns_ctx:
             self.ctx.release()
         self.ctx = None
+
+    def _gpu_ms(self) -> float:
+        ns = self._query.elapsed
+        # llvmpipe answers the first timed frame of a context with 2**32 - 1 ns: not a time.
+        return float("nan") if ns >= 2**32 - 1 or ns < 0 else ns / 1e6
 
     # -- rendering -------------------------------------------------------------------------
 
@@ -270,7 +276,7 @@ class Renderer:
             passes=c.passes,
             target_switches=c.target_switches,
             draw_calls=c.draw_calls,
-            gpu_ms=self._query.elapsed / 1e6,
+            gpu_ms=self._gpu_ms(),
             wall_ms=wall,
             buffer_bytes=self.targets.light_bytes()
             + w * h * (16 if s.precision == "float32" else 8)
