@@ -89,3 +89,16 @@ def test_settings_validation():
         RenderSettings(precision="float64")
     with pytest.raises(mspp.InputError, match="background"):
         RenderSettings(background=(1, 1))
+
+
+def test_suggested_window_leaves_out_the_background(rng):
+    # noisy background around 60, an object at 150..250 in a quarter of the voxels
+    a = rng.normal(60, 5, size=(32, 32, 32))
+    a[8:24, 8:24, 8:24] = rng.uniform(150, 250, size=(16, 16, 16))
+    v = Volume(np.clip(a, 0, 255).astype(np.uint8))
+    lo, hi = v.suggested_window()
+    assert 70 < lo < 150 and hi == v.value_range[1]
+    # no background peak to leave out: a uniform ramp keeps its range
+    ramp = Volume(np.arange(4096, dtype=np.float32).reshape(16, 16, 16))
+    assert ramp.suggested_window()[0] < 100
+    assert Volume(np.full((4, 4, 4), 7.0)).suggested_window() == (7.0, 8.0)

@@ -70,6 +70,13 @@ def parse_vec3(text: str) -> tuple[float, float, float]:
     return _floats(text, 3, "value")  # type: ignore[return-value]
 
 
+def parse_window(text: str) -> tuple[float, float] | str:
+    """``LO,HI``, ``auto`` (leave the background out) or ``full`` (the data range)."""
+    if text in ("auto", "full"):
+        return text
+    return parse_pair(text)
+
+
 def parse_pair(text: str) -> tuple[float, float]:
     """``LO,HI`` -> two floats."""
     return _floats(text, 2, "value")  # type: ignore[return-value]
@@ -163,10 +170,11 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     )
     s.add_argument(
         "--window",
-        type=parse_pair,
+        type=parse_window,
         default=None,
-        metavar="LO,HI",
-        help="value window mapped onto the transfer function (default: data range)",
+        metavar="LO,HI|auto|full",
+        help="value window mapped onto the transfer function: auto (default for render) starts"
+        " above the histogram's background peak, full is the data range",
     )
     s.add_argument("--azimuth", type=float, default=Camera.azimuth, metavar="DEG")
     s.add_argument("--elevation", type=float, default=Camera.elevation, metavar="DEG")
@@ -225,11 +233,20 @@ def transfer_function(spec: str | None, default: str = "grayscale") -> TransferF
 
 
 def scene_from_args(
-    args: argparse.Namespace, volume: Volume, default_tf: str = "grayscale", default_up: str = "+y"
+    args: argparse.Namespace,
+    volume: Volume,
+    default_tf: str = "grayscale",
+    default_up: str = "+y",
+    default_window: str = "auto",
 ) -> Scene:
     """Validate the shared options and build the scene objects (raises :class:`MsppError`)."""
-    if args.window is not None:
-        volume = volume.with_window(args.window)
+    window = args.window if args.window is not None else default_window
+    if window == "auto":
+        volume = volume.with_window(volume.suggested_window())
+    elif window == "full":
+        volume = volume.with_window(None)
+    else:
+        volume = volume.with_window(window)
     settings = RenderSettings(
         method=args.method,
         slices=args.slices,
@@ -321,7 +338,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
     _check_output(out)
     volume = default_volume()
     _render_scene(
-        scene_from_args(args, volume, default_tf=DEMO_TF, default_up="-z"), out, args.stats
+        scene_from_args(args, volume, default_tf=DEMO_TF, default_up="-z", default_window="full"),
+        out,
+        args.stats,
     )
     print(f"wrote {out} ({volume.name}, embedded default dataset)")
     return 0
@@ -340,6 +359,7 @@ def cmd_info(args: argparse.Namespace) -> int:
         ("spacing", ", ".join(f"{s:g}" for s in v.spacing)),
         ("box extents", f"{ex:.3f}, {ey:.3f}, {ez:.3f}"),
         ("value range", f"{lo:g} .. {hi:g}"),
+        ("suggested window", "{:g},{:g}".format(*v.suggested_window())),
         ("memory", f"{v.data.nbytes / 2**20:.1f} MiB"),
     ]
     width = max(len(k) for k, _ in rows)

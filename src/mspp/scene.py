@@ -160,6 +160,32 @@ class Volume:
             hi = lo + 1.0
         return lo, hi
 
+    def suggested_window(self) -> tuple[float, float]:
+        """A window that leaves out the background: from the end of the histogram's tallest
+        peak (the first valley after it, or where it falls to 1 % of its height) to the max.
+
+        Falls back to the value range when the data has no such structure.
+        """
+        lo, hi = self.value_range
+        if not hi > lo:
+            return lo, lo + 1.0
+        data = self.data
+        step = max(1, round((data.size / 4e6) ** (1 / 3)))  # a few million voxels are plenty
+        sample = data[::step, ::step, ::step]
+        if sample.dtype.kind == "f":
+            sample = sample[np.isfinite(sample)]
+        bins = 128
+        h, edges = np.histogram(sample, bins=bins, range=(lo, hi))
+        h = np.convolve(h, np.ones(5) / 5, mode="same")
+        peak = int(np.argmax(h))
+        i = peak
+        while i + 1 < bins and h[i + 1] <= h[i] and h[i + 1] > 0.01 * h[peak]:
+            i += 1
+        start = float(edges[i + 1])
+        if not start < hi or (sample >= start).mean() < 1e-4:
+            return lo, hi
+        return start, hi
+
     def with_window(self, window: Sequence[float] | None) -> Volume:
         """A copy sharing the data with another value window."""
         return replace(self, window=None if window is None else self._check_window(window))
