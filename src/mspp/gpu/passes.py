@@ -134,6 +134,22 @@ class Passes:
         self.counts = PassCounts()
         self.targets.upload_vertices(frame.stack.interleaved())
         self.targets.bind_scene()
+        # Light-buffer texel coordinates of every slice vertex, for per-group light regions.
+        v = frame.stack.vertices.astype(np.float64)
+        clip = v @ frame.light_vp[:3, :3].T + frame.light_vp[:3, 3]
+        self._light_texels = (clip[:, :2] * 0.5 + 0.5) * frame.light_size
+
+    def light_region(self, start: int, stop: int) -> tuple[int, int, int, int]:
+        """The light-buffer rectangle ``(x, y, w, h)`` that slices ``start..stop-1`` cover,
+        grown by two texels for the 2 x 2 footprint of the bilinear reads."""
+        first, count = self.frame.stack.vertex_range(start, stop)
+        r = self.frame.light_size
+        if count == 0:
+            return (0, 0, 0, 0)
+        t = self._light_texels[first : first + count]
+        lo = np.clip(np.floor(t.min(axis=0)) - 2, 0, r).astype(int)
+        hi = np.clip(np.ceil(t.max(axis=0)) + 2, 0, r).astype(int)
+        return (int(lo[0]), int(lo[1]), int(hi[0] - lo[0]), int(hi[1] - lo[1]))
 
     def _uniforms(self, prog: moderngl.Program, **values) -> None:
         f = self.frame
@@ -245,19 +261,25 @@ class Passes:
         f = self.frame
         stop = min(start + n, f.stack.count)
         fbo = self.targets.light_mrt(n, f.light_size, f.precision)
-        fbo.clear(0.0, 0.0, 0.0, 0.0)
+        # Only the group's region needs zeros: every later read of L_j (eye pass, attenuation
+        # pass) stays inside it.
+        region = self.light_region(start, stop)
+        fbo.clear(0.0, 0.0, 0.0, 0.0, viewport=region)
         self._bind(fbo, self._light_viewport(), "add")
         prog = self.program("slice.vert", "light.frag", N_TARGETS=n)
         self._uniforms(prog, u_mvp=_mat(f.light_vp), u_group_first=start)
         self._draw_slices(prog, start, stop)
 
-    def attenuation_pass(self, n: int) -> None:
-        """``A <- A * prod_j (1 - L_j)``: one full-screen pass in light space (§5)."""
+    def attenuation_pass(self, start: int, n: int) -> None:
+        """``A <- A * prod_j (1 - L_j)`` for the group starting at ``start``: one full-screen
+        pass in light space (§5), scissored to the group's region (outside it all L_j = 0)."""
         f = self.frame
         self.targets.light_mrt(n, f.light_size, f.precision)
         fbo = self.targets.attenuation(f.light_size, f.precision)
         self._bind(fbo, self._light_viewport(), "multiply")
+        fbo.scissor = self.light_region(start, min(start + n, f.stack.count))
         self._draw_fullscreen(self.program("fullscreen.vert", "attenuate.frag", N_LIGHT=n))
+        fbo.scissor = None
 
     def resolve(self) -> moderngl.Framebuffer:
         """Composite the eye buffer over the background into the sRGB 8-bit target."""

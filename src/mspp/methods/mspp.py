@@ -29,6 +29,6 @@ class MSPP(HalfAngleSlicing):
             if shadows:
                 p.light_mrt_pass(start, n)
                 p.eye_pass(start, stop, SHADOW_MULTI, n)
-                p.attenuation_pass(n)
+                p.attenuation_pass(start, n)
             else:
                 p.eye_pass(start, stop, SHADOW_NONE)
