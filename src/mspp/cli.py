@@ -290,6 +290,9 @@ def save_image(image: np.ndarray, path: Path) -> None:
     os.close(fd)
     try:
         pil.save(tmp)
+        umask = os.umask(0)  # mkstemp makes 0600 files: give the image the usual mode
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -80,6 +80,8 @@ class Passes:
         self._vaos: dict[tuple, moderngl.VertexArray] = {}
         self._empty_vaos: dict[tuple, moderngl.VertexArray] = {}
         self.frame: Frame | None = None
+        self._common: dict = {}
+        self._light_texels = np.zeros((0, 2))
         self.counts = PassCounts()
 
     # -- programs ----------------------------------------------------------------------------
@@ -134,6 +136,7 @@ class Passes:
         self.counts = PassCounts()
         self.targets.upload_vertices(frame.stack.interleaved())
         self.targets.bind_scene()
+        self._common = self._frame_uniforms(frame)
         # Light-buffer texel coordinates of every slice vertex, for per-group light regions.
         v = frame.stack.vertices.astype(np.float64)
         clip = v @ frame.light_vp[:3, :3].T + frame.light_vp[:3, 3]
@@ -151,19 +154,21 @@ class Passes:
         hi = np.clip(np.ceil(t.max(axis=0)) + 2, 0, r).astype(int)
         return (int(lo[0]), int(lo[1]), int(hi[0] - lo[0]), int(hi[1] - lo[1]))
 
-    def _uniforms(self, prog: moderngl.Program, **values) -> None:
-        f = self.frame
-        common = {
+    def _frame_uniforms(self, f: Frame) -> dict:
+        return {
             "u_light_vp": _mat(f.light_vp),
             "u_extent": tuple(float(x) for x in f.extent),
-            "u_value_map": f.value_map,
+            "u_value_map": tuple(float(x) for x in f.value_map),
             "u_light_color": tuple(float(x) for x in f.light_color),
-            "u_ambient": f.ambient,
+            "u_ambient": float(f.ambient),
             "u_background": tuple(float(x) for x in f.background),
-            "u_eye_exponent": f.eye_exponent,
-            "u_light_exponent": f.light_exponent,
+            "u_eye_exponent": float(f.eye_exponent),
+            "u_light_exponent": float(f.light_exponent),
+            "u_eye_mvp": _mat(f.eye_vp),
         }
-        common.update(values)
+
+    def _uniforms(self, prog: moderngl.Program, **values) -> None:
+        common = {**self._common, **values}
         for name, value in common.items():
             if name in prog:
                 if isinstance(value, bytes):
@@ -244,7 +249,7 @@ class Passes:
             N_LIGHT=n if shadow == SHADOW_MULTI else 1,
             COMPOSITE=f.composite,
         )
-        self._uniforms(prog, u_mvp=_mat(f.eye_vp), u_group_first=start)
+        self._uniforms(prog, u_mvp=self._common["u_eye_mvp"], u_group_first=start)
         self._draw_slices(prog, start, stop)
 
     def light_pass(self, start: int, stop: int) -> None:
@@ -253,7 +258,7 @@ class Passes:
         fbo = self.targets.attenuation(f.light_size, f.precision)
         self._bind(fbo, self._light_viewport(), "multiply")
         prog = self.program("slice.vert", "light.frag", N_TARGETS=0)
-        self._uniforms(prog, u_mvp=_mat(f.light_vp))
+        self._uniforms(prog, u_mvp=self._common["u_light_vp"])
         self._draw_slices(prog, start, stop)
 
     def light_mrt_pass(self, start: int, n: int) -> None:
@@ -267,7 +272,7 @@ class Passes:
         fbo.clear(0.0, 0.0, 0.0, 0.0, viewport=region)
         self._bind(fbo, self._light_viewport(), "add")
         prog = self.program("slice.vert", "light.frag", N_TARGETS=n)
-        self._uniforms(prog, u_mvp=_mat(f.light_vp), u_group_first=start)
+        self._uniforms(prog, u_mvp=self._common["u_light_vp"], u_group_first=start)
         self._draw_slices(prog, start, stop)
 
     def attenuation_pass(self, start: int, n: int) -> None:
