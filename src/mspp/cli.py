@@ -161,6 +161,19 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
         metavar="R,G,B",
         help="background colour, 0..1 or 0..255",
     )
+    g.add_argument(
+        "--early-termination",
+        type=float,
+        default=DEFAULTS.early_termination,
+        metavar="A",
+        help="mspp-fused: stop a ray at this eye opacity, 0.5..1, 1 = off "
+        f"(default {DEFAULTS.early_termination})",
+    )
+    g.add_argument(
+        "--no-empty-skip",
+        action="store_true",
+        help="mspp-fused: do not skip blocks where the transfer function is zero",
+    )
     s = p.add_argument_group("scene")
     s.add_argument(
         "--tf",
@@ -255,6 +268,8 @@ def scene_from_args(
         light_size=args.light_size,
         precision=args.precision,
         background=args.background,
+        early_termination=args.early_termination,
+        skip_empty=not args.no_empty_skip,
     )
     METHODS[settings.method].check(settings.slices_per_pass, 8)
     camera = Camera(

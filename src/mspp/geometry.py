@@ -259,3 +259,79 @@ def light_matrix(wl: np.ndarray, extents: np.ndarray, margin: float = 1.01) -> n
     m[2, :3], m[2, 3] = wl / half_d, -cd / half_d
     m[3, 3] = 1.0
     return m
+
+
+def convex_hull_2d(points: np.ndarray) -> np.ndarray:
+    """Indices of the 2-D convex hull of ``points`` ``(k, 2)``, counter-clockwise
+    (Andrew's monotone chain; collinear points dropped)."""
+    pts = np.asarray(points, dtype=np.float64)
+    order = np.lexsort((pts[:, 1], pts[:, 0]))
+    if len(order) < 3:
+        return order
+
+    def half(idx):
+        chain: list[int] = []
+        for i in idx:
+            while len(chain) >= 2:
+                o, a = pts[chain[-2]], pts[chain[-1]]
+                b = pts[i]
+                if (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]) > 0:
+                    break
+                chain.pop()
+            chain.append(int(i))
+        return chain
+
+    lower, upper = half(order), half(order[::-1])
+    return np.array(lower[:-1] + upper[:-1], dtype=np.int64)
+
+
+def slab_points(stack: SliceStack, start: int, stop: int, extents) -> np.ndarray:
+    """World points whose convex hull is the part of the box between slices ``start`` and
+    ``stop - 1``: both slice polygons and the box corners between their planes."""
+    a, b = stack.first[start], stack.first[start + 1]
+    c, d = stack.first[stop - 1], stack.first[stop]
+    pts = [stack.vertices[a:b], stack.vertices[c:d]]
+    lo, hi = sorted((stack.distances[start], stack.distances[stop - 1]))
+    corners = box_corners(extents)
+    proj = corners @ stack.normal
+    pts.append(corners[(proj > lo) & (proj < hi)])
+    return np.concatenate(pts).astype(np.float64)
+
+
+def slab_hulls(
+    stack: SliceStack, groups, extents, clip: np.ndarray, margin: float = 0.0
+) -> tuple[np.ndarray, list]:
+    """Screen-space covers of each group's slab: one triangle list in NDC ``(M, 2)`` float32
+    and each group's ``(first, count)`` vertex range.
+
+    ``margin`` (NDC units) grows each cover by at least that much in every direction (the
+    hull of the points shifted by ``+-margin`` along both axes). A group whose slab reaches
+    behind the eye (clip ``w <= 0``) gets the full screen.
+    """
+    full = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], dtype=np.float64)
+    out, ranges, offset = [], [], 0
+    for start, stop in groups:
+        p = slab_points(stack, start, stop, extents)
+        if len(p) == 0:
+            ranges.append((offset, 0))
+            continue
+        h = np.c_[p, np.ones(len(p))] @ clip.T
+        if np.any(h[:, 3] <= 1e-9):
+            tri = full
+        else:
+            ndc = h[:, :2] / h[:, 3:4]
+            if margin > 0:
+                shift = margin * np.array([[1, 0], [-1, 0], [0, 1], [0, -1]], dtype=np.float64)
+                ndc = (ndc[:, None, :] + shift[None]).reshape(-1, 2)
+            hull = ndc[convex_hull_2d(ndc)]
+            if len(hull) < 3:
+                ranges.append((offset, 0))
+                continue
+            k = np.arange(1, len(hull) - 1)
+            tri = np.stack([np.zeros_like(k), k, k + 1], axis=1).reshape(-1)
+            tri = hull[tri]
+        out.append(tri)
+        ranges.append((offset, len(tri)))
+        offset += len(tri)
+    verts = np.concatenate(out).astype(np.float32) if out else np.zeros((0, 2), np.float32)
+    return verts, ranges

@@ -182,6 +182,8 @@ class Renderer:
         background: Sequence[float] | None = None,
         light_size: int | None = None,
         precision: str | None = None,
+        early_termination: float | None = None,
+        skip_empty: bool | None = None,
     ) -> np.ndarray:
         """Render one frame.
 
@@ -193,7 +195,8 @@ class Renderer:
             Transfer function or preset name (default ``grayscale``).
         camera, light : optional
             Default :class:`Camera` and :class:`DirectionalLight`.
-        method, slices, slices_per_pass, shadows, background, light_size, precision
+        method, slices, slices_per_pass, shadows, background, light_size, precision, \
+early_termination, skip_empty
             Override the :class:`RenderSettings` fields of the same names.
         size : tuple of int, optional
             Image size; changes this renderer's size.
@@ -218,6 +221,8 @@ class Renderer:
             background=background,
             light_size=light_size,
             precision=precision,
+            early_termination=early_termination,
+            skip_empty=skip_empty,
         )
         tf = TransferFunction.preset(tf) if isinstance(tf, str) else tf
         tf = tf or TransferFunction.preset("grayscale")
@@ -255,8 +260,14 @@ class Renderer:
             background=srgb_to_linear(s.background),
             value_map=self.targets.value_map,
             composite=m.composite,
+            volume_dims=volume.dims,
+            early_termination=s.early_termination,
+            skip_empty=s.skip_empty and m.uses_occupancy,
         )
+        if frame.skip_empty:
+            self.targets.set_occupancy(volume, self.targets.lut, self.targets.value_map)
         p = self.passes
+        p.set_light_direction(wl)
         with self._query:
             p.begin_frame(frame)
             p.clear_eye()

@@ -554,6 +554,11 @@ class RenderSettings:
         moves a 512-slice shadowed image by several 1/255 (docs/precision).
     background : tuple of float
         sRGB background colour.
+    early_termination : float
+        Fused MSPP: a front-to-back ray stops once its eye opacity reaches this (1 disables).
+        It changes a pixel by at most ``1 - early_termination`` of full scale.
+    skip_empty : bool
+        Fused MSPP: skip samples in blocks where the transfer function is zero (exact).
     """
 
     method: str = "mspp"
@@ -563,6 +568,8 @@ class RenderSettings:
     light_size: int = 512
     precision: Literal["float32", "float16"] = "float32"
     background: Vec3 = (0.1, 0.1, 0.1)
+    early_termination: float = 0.995
+    skip_empty: bool = True
 
     def __post_init__(self) -> None:
         for name, lo, hi in (
@@ -578,3 +585,8 @@ class RenderSettings:
             raise InputError(f"precision must be float32 or float16, got {self.precision!r}")
         object.__setattr__(self, "background", _colour(self.background, "background"))
         object.__setattr__(self, "shadows", bool(self.shadows))
+        object.__setattr__(self, "skip_empty", bool(self.skip_empty))
+        et = self.early_termination
+        if isinstance(et, bool) or not isinstance(et, (int, float)) or not 0.5 <= et <= 1.0:
+            raise InputError(f"early_termination must lie in [0.5, 1], got {et!r}")
+        object.__setattr__(self, "early_termination", float(et))

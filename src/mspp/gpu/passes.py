@@ -16,7 +16,18 @@ import numpy as np
 
 from ..geometry import SliceStack
 from .shader import compose
-from .targets import UNIT_EYE, UNIT_L0, UNIT_LUT, UNIT_T, UNIT_VOLUME, Targets
+from .targets import (
+    BLOCK,
+    IMAGE_A,
+    IMAGE_EYE,
+    UNIT_EYE,
+    UNIT_L0,
+    UNIT_LUT,
+    UNIT_OCCUPANCY,
+    UNIT_T,
+    UNIT_VOLUME,
+    Targets,
+)
 
 # Blend states by name: ((src factor, dst factor), equation).
 _BLEND = {
@@ -54,6 +65,9 @@ class Frame:
     background: np.ndarray  # linear RGB
     value_map: tuple[float, float]
     composite: int = COMPOSITE_EA
+    volume_dims: tuple[int, int, int] = (1, 1, 1)
+    early_termination: float = 1.0  # eye opacity at which fused rays stop (1: never)
+    skip_empty: bool = False  # fused passes skip empty blocks
 
 
 @dataclass
@@ -82,6 +96,7 @@ class Passes:
         self.frame: Frame | None = None
         self._common: dict = {}
         self._light_texels = np.zeros((0, 2))
+        self._wl = (0.0, 0.0, 1.0)
         self.counts = PassCounts()
 
     # -- programs ----------------------------------------------------------------------------
@@ -95,13 +110,22 @@ class Passes:
             prog = self.ctx.program(
                 vertex_shader=compose(vert, **vdefs), fragment_shader=compose(frag, **defines)
             )
-            units = {"u_volume": UNIT_VOLUME, "u_lut": UNIT_LUT, "u_T": UNIT_T, "u_eye": UNIT_EYE}
+            units = {
+                "u_volume": UNIT_VOLUME,
+                "u_lut": UNIT_LUT,
+                "u_T": UNIT_T,
+                "u_eye": UNIT_EYE,
+                "u_occupancy": UNIT_OCCUPANCY,
+                "u_eye_img": IMAGE_EYE,
+                "u_A": IMAGE_A,
+            }
             for name, unit in units.items():
                 if name in prog:
                     prog[name].value = unit
-            if "u_L" in prog:
-                n = prog["u_L"].array_length
-                prog["u_L"].value = [UNIT_L0 + j for j in range(n)] if n > 1 else UNIT_L0
+            for name in ("u_L", "u_Tpack"):
+                if name in prog:
+                    n = prog[name].array_length
+                    prog[name].value = [UNIT_L0 + j for j in range(n)] if n > 1 else UNIT_L0
             self._programs[key] = prog
         return prog
 
@@ -165,6 +189,13 @@ class Passes:
             "u_eye_exponent": float(f.eye_exponent),
             "u_light_exponent": float(f.light_exponent),
             "u_eye_mvp": _mat(f.eye_vp),
+            "u_inv_eye_vp": _mat(np.linalg.inv(f.eye_vp)),
+            "u_inv_light_vp": _mat(np.linalg.inv(f.light_vp)),
+            "u_h": tuple(float(x) for x in f.stack.normal),
+            "u_size": (float(f.size[0]), float(f.size[1])),
+            "u_light_size": int(f.light_size),
+            "u_ert": float(f.early_termination),
+            "u_occ_scale": tuple(d / (BLOCK * ((d + BLOCK - 1) // BLOCK)) for d in f.volume_dims),
         }
 
     def _uniforms(self, prog: moderngl.Program, **values) -> None:
@@ -285,6 +316,76 @@ class Passes:
         fbo.scissor = self.light_region(start, min(start + n, f.stack.count))
         self._draw_fullscreen(self.program("fullscreen.vert", "attenuate.frag", N_LIGHT=n))
         fbo.scissor = None
+
+    # -- fused MSPP (§7) --------------------------------------------------------------------
+
+    def _group_uniforms(self, start: int, stop: int) -> dict:
+        st = self.frame.stack
+        step = float(st.distances[1] - st.distances[0]) if st.count > 1 else 0.0
+        return {"u_d_first": float(st.distances[start]), "u_d_step": step, "u_count": stop - start}
+
+    def fused_light_pass(self, start: int, stop: int, cover: tuple[int, int]) -> None:
+        """Walk each covered light texel's ray through slices ``start..stop-1``: write ``T_j``
+        packed four per target and fold the group into ``A`` in place (one fragment per
+        texel; outside the cover the group attenuates nothing)."""
+        f = self.frame
+        npack = (stop - start + 3) // 4
+        fbo = self.targets.light_packs(npack, f.light_size, f.precision)
+        self._bind(fbo, self._light_viewport(), None)
+        fmt = "r32f" if f.precision == "float32" else "r16f"
+        prog = self.program(
+            "hull.vert", "fused_light.frag", NPACK=npack, A_FORMAT=fmt, ESS=int(f.skip_empty)
+        )
+        self._uniforms(prog, u_wl=self._wl, **self._group_uniforms(start, stop))
+        first, count = cover
+        if count:
+            self._aux_vao(prog).render(moderngl.TRIANGLES, vertices=count, first=first)
+            self.counts.draw_calls += 1
+        self.ctx.memory_barrier()
+
+    def fused_eye_pass(self, start: int, stop: int, cover: tuple[int, int], shadow: bool) -> None:
+        """Walk each covered pixel's ray through slices ``start..stop-1``, composite in
+        registers and fold the slab into the eye buffer once (image load/store)."""
+        f = self.frame
+        npack = (stop - start + 3) // 4
+        if shadow:
+            self.targets.light_packs(npack, f.light_size, f.precision)
+        self.targets.eye(f.size, f.precision)
+        self.targets.bind_eye_image()
+        fbo = self.targets.raster(f.size)
+        self._bind(fbo, (0, 0, *f.size), None)
+        fmt = "rgba32f" if f.precision == "float32" else "rgba16f"
+        ftb = f.stack.front_to_back
+        prog = self.program(
+            "hull.vert",
+            "fused_eye.frag",
+            NPACK=npack,
+            SHADOW=int(shadow),
+            FTB=int(ftb),
+            ERT=int(ftb and f.early_termination < 1.0),
+            EYE_FORMAT=fmt,
+            ESS=int(f.skip_empty),
+        )
+        self._uniforms(prog, **self._group_uniforms(start, stop))
+        first, count = cover
+        if count:
+            self._aux_vao(prog).render(moderngl.TRIANGLES, vertices=count, first=first)
+            self.counts.draw_calls += 1
+        self.ctx.memory_barrier()
+
+    def set_light_direction(self, wl: np.ndarray) -> None:
+        """The light direction the fused light pass walks along."""
+        self._wl = tuple(float(x) for x in wl)
+
+    def _aux_vao(self, prog: moderngl.Program) -> moderngl.VertexArray:
+        key = (id(prog), "aux", self.targets.vbo_generation)
+        vao = self._vaos.get(key)
+        if vao is None:
+            for old in [k for k in self._vaos if k[:2] == (id(prog), "aux")]:
+                self._vaos.pop(old).release()
+            vao = self.ctx.vertex_array(prog, [(self.targets.aux_vbo, "2f", "in_ndc")])
+            self._vaos[key] = vao
+        return vao
 
     def resolve(self) -> moderngl.Framebuffer:
         """Composite the eye buffer over the background into the sRGB 8-bit target."""

@@ -21,6 +21,11 @@ UNIT_LUT = 1
 UNIT_T = 2  # half-angle T, or MSPP's attenuation A
 UNIT_L0 = 3  # MSPP light buffers L_0..L_7 use units 3..10
 UNIT_EYE = 12
+UNIT_OCCUPANCY = 13
+IMAGE_EYE = 0  # image units (fused MSPP)
+IMAGE_A = 1
+
+BLOCK = 8  # voxels per occupancy block edge (empty-space skipping)
 
 _FLOAT = {"float32": "f4", "float16": "f2"}
 
@@ -65,12 +70,19 @@ class Targets:
         self._lut: np.ndarray | None = None
         self._eye: tuple | None = None  # (key, texture, fbo)
         self._resolve: tuple | None = None
+        self._raster: tuple | None = None
         self._light_key: tuple | None = None
         self._attenuation: moderngl.Texture | None = None
         self._attenuation_fbo: moderngl.Framebuffer | None = None
         self._light: list[moderngl.Texture] = []
         self._light_fbos: dict[int, moderngl.Framebuffer] = {}
+        self._packs: list[moderngl.Texture] = []
+        self._pack_fbos: dict[int, moderngl.Framebuffer] = {}
+        self._occ_tex: moderngl.Texture3D | None = None
+        self._blocks: tuple | None = None  # (data, min, max) per block
+        self._occ_lut: np.ndarray | None = None
         self.vbo: moderngl.Buffer | None = None
+        self.aux_vbo: moderngl.Buffer | None = None
         self.vbo_generation = 0  # bumps when the buffer is re-allocated (VAOs must follow)
 
     # -- volume and transfer function --------------------------------------------------------
@@ -103,6 +115,11 @@ class Targets:
         if self._lut is None or not np.array_equal(self._lut, lut):
             self._lut_tex.write(lut)
             self._lut = lut.copy()
+
+    @property
+    def lut(self) -> np.ndarray:
+        """The transfer-function table last written."""
+        return self._lut
 
     def bind_scene(self) -> None:
         """Bind the volume and lookup table to their texture units."""
@@ -164,25 +181,98 @@ class Targets:
             self._light[j].use(UNIT_L0 + j)
         return self._light_fbos[n]
 
+    def light_packs(self, npack: int, size: int, precision: str) -> moderngl.Framebuffer:
+        """Fused MSPP: ``npack`` RGBA light targets holding ``T_0..T_{4 npack - 1}``, bound
+        to the light units; the attenuation buffer is bound as an image."""
+        self._ensure_light(size, precision)
+        while len(self._packs) < npack:
+            tex = self.ctx.texture((size, size), 4, dtype=_FLOAT[precision])
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            tex.repeat_x = tex.repeat_y = False
+            self._packs.append(tex)
+        if npack not in self._pack_fbos:
+            self._pack_fbos[npack] = self.ctx.framebuffer(color_attachments=self._packs[:npack])
+        for j in range(npack):
+            self._packs[j].use(UNIT_L0 + j)
+        self._attenuation.bind_to_image(IMAGE_A, read=True, write=True)
+        return self._pack_fbos[npack]
+
+    def raster(self, size: tuple[int, int]) -> moderngl.Framebuffer:
+        """A framebuffer of ``size`` whose only attachment is a dummy 8-bit renderbuffer: a
+        raster target for passes that write an image instead (llvmpipe overwrites image stores
+        into a texture that is also the bound colour attachment)."""
+        if self._raster is None or self._raster[0] != size:
+            self._release_pair(self._raster)
+            rb = self.ctx.renderbuffer(size, 1, dtype="f1")
+            self._raster = (size, rb, self.ctx.framebuffer(color_attachments=[rb]))
+        return self._raster[2]
+
+    def bind_eye_image(self) -> None:
+        """The eye buffer as a read/write image (fused MSPP composites by load/store)."""
+        self._eye[1].bind_to_image(IMAGE_EYE, read=True, write=True)
+
+    def set_occupancy(self, volume: Volume, lut: np.ndarray, value_map: tuple) -> None:
+        """The coarse block grid for empty-space skipping: 1 where a block's value range (grown
+        by a voxel for trilinear reach) meets a non-zero transfer-function opacity."""
+        if self._blocks is None or self._blocks[0] is not volume.data:
+            self._blocks = (volume.data, *_block_min_max(volume.data))
+            self._occ_lut = None
+            if self._occ_tex is not None:
+                self._occ_tex.release()
+                self._occ_tex = None
+        key = np.concatenate([lut[:, 3], np.asarray(value_map, dtype=np.float32)])
+        if self._occ_lut is not None and np.array_equal(self._occ_lut, key):
+            self._occ_tex.use(UNIT_OCCUPANCY)
+            return
+        _, bmin, bmax = self._blocks
+        scale, offset = value_map
+        texel = self._texel_scale
+        # value -> s exactly as the shader maps it (texel * scale + offset)
+        s_lo = np.clip(bmin / texel * scale + offset, 0.0, 1.0)
+        s_hi = np.clip(bmax / texel * scale + offset, 0.0, 1.0)
+        nonzero = np.concatenate([[0], np.cumsum(lut[:, 3] > 0)])
+        i_lo = np.floor(s_lo * 255).astype(int)
+        i_hi = np.minimum(np.ceil(s_hi * 255).astype(int), 255)
+        occ = (nonzero[i_hi + 1] - nonzero[i_lo]) > 0
+        data = np.ascontiguousarray(occ.astype(np.uint8) * 255)
+        if self._occ_tex is None:
+            nz, ny, nx = data.shape
+            self._occ_tex = self.ctx.texture3d((nx, ny, nz), 1, dtype="f1", alignment=1)
+            self._occ_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self._occ_tex.repeat_x = self._occ_tex.repeat_y = self._occ_tex.repeat_z = False
+        self._occ_tex.write(data)
+        self._occ_lut = key
+        self._occ_tex.use(UNIT_OCCUPANCY)
+
     def light_bytes(self) -> int:
         """GPU memory held by light-space buffers."""
         if self._light_key is None:
             return 0
         size, precision = self._light_key
-        count = len(self._light) + (self._attenuation is not None)
+        count = len(self._light) + (self._attenuation is not None) + 4 * len(self._packs)
         return count * size * size * (4 if precision == "float32" else 2)
 
     # -- geometry ----------------------------------------------------------------------------
 
-    def upload_vertices(self, records: np.ndarray) -> None:
-        """Write this frame's slice vertices, growing the buffer (by doubling) only when full."""
-        nbytes = records.nbytes
-        if self.vbo is None or self.vbo.size < nbytes:
-            if self.vbo is not None:
-                self.vbo.release()
-            self.vbo = self.ctx.buffer(reserve=max(1 << 16, 1 << (nbytes - 1).bit_length()))
+    def _write(self, buf: moderngl.Buffer | None, data: np.ndarray, least: int):
+        """Write ``data`` into ``buf``, re-allocating (doubling) only when it does not fit."""
+        nbytes = data.nbytes
+        if buf is None or buf.size < nbytes:
+            if buf is not None:
+                buf.release()
+            buf = self.ctx.buffer(reserve=max(least, 1 << max(nbytes - 1, 1).bit_length()))
             self.vbo_generation += 1
-        self.vbo.write(records.tobytes())
+        if nbytes:
+            buf.write(data.tobytes())
+        return buf
+
+    def upload_vertices(self, records: np.ndarray) -> None:
+        """Write this frame's slice vertices (:meth:`SliceStack.interleaved`)."""
+        self.vbo = self._write(self.vbo, records, 1 << 16)
+
+    def upload_aux(self, data: np.ndarray) -> None:
+        """Write the second, small per-frame vertex buffer (fused MSPP's slab covers)."""
+        self.aux_vbo = self._write(self.aux_vbo, data, 1 << 14)
 
     # -- release -----------------------------------------------------------------------------
 
@@ -194,10 +284,11 @@ class Targets:
 
     def _release_light(self) -> None:
         self._home.use()
-        for fbo in self._light_fbos.values():
+        for fbo in (*self._light_fbos.values(), *self._pack_fbos.values()):
             fbo.release()
-        for tex in self._light:
+        for tex in (*self._light, *self._packs):
             tex.release()
+        self._packs, self._pack_fbos = [], {}
         if self._attenuation is not None:
             self._attenuation_fbo.release()
             self._attenuation.release()
@@ -210,10 +301,34 @@ class Targets:
         self._release_light()
         self._release_pair(self._eye)
         self._release_pair(self._resolve)
-        self._eye = self._resolve = None
-        for obj in (self._volume_tex, self._lut_tex, self.vbo):
+        self._release_pair(self._raster)
+        self._eye = self._resolve = self._raster = None
+        for obj in (self._volume_tex, self._lut_tex, self.vbo, self.aux_vbo, self._occ_tex):
             if obj is not None:
                 obj.release()
-        self._volume_tex = self._lut_tex = self.vbo = None
+        self._volume_tex = self._lut_tex = self.vbo = self.aux_vbo = self._occ_tex = None
+        self._blocks = self._occ_lut = None
         self._volume_data = self._lut = None
         self._volume_key = None
+
+
+def _block_min_max(data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-block min and max over ``BLOCK``-voxel blocks grown by one voxel on each side (the
+    reach of trilinear filtering), as float64 arrays ``[bz][by][bx]``."""
+    d = data.astype(np.float32) if data.dtype.kind == "f" else data
+    if d.dtype.kind == "f":
+        d = np.where(np.isfinite(d), d, 0)
+    pad = [(1, (-s) % BLOCK + 1) for s in d.shape]
+    lo = np.pad(d, pad, mode="edge")
+    shape = [(s + BLOCK - 1) // BLOCK for s in d.shape]
+    # grow by one voxel: min/max over a sliding 3-voxel window, then reduce per block
+    mn, mx = lo, lo
+    for axis in range(3):
+        a = np.moveaxis(mn, axis, 0)
+        b = np.moveaxis(mx, axis, 0)
+        mn = np.moveaxis(np.minimum(np.minimum(a[:-2], a[1:-1]), a[2:]), 0, axis)
+        mx = np.moveaxis(np.maximum(np.maximum(b[:-2], b[1:-1]), b[2:]), 0, axis)
+    bz, by, bx = shape
+    mn = mn.reshape(bz, BLOCK, by, BLOCK, bx, BLOCK).min(axis=(1, 3, 5)).astype(np.float64)
+    mx = mx.reshape(bz, BLOCK, by, BLOCK, bx, BLOCK).max(axis=(1, 3, 5)).astype(np.float64)
+    return mn, mx

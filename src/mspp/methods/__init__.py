@@ -9,10 +9,11 @@ from ..errors import InputError
 from .base import Method
 from .half_angle import HalfAngle
 from .mspp import MSPP
+from .mspp_fused import MSPPFused
 from .view_aligned import MaximumIntensity, ViewAligned
 
 METHODS: dict[str, Method] = {
-    m.name: m for m in (ViewAligned(), HalfAngle(), MSPP(), MaximumIntensity())
+    m.name: m for m in (ViewAligned(), HalfAngle(), MSPP(), MSPPFused(), MaximumIntensity())
 }
 """Methods by name, in the order they are listed to users."""
 

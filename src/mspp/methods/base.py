@@ -21,6 +21,7 @@ class Method:
     casts_shadows: bool = False  # whether ``shadows=True`` means anything
     multi_slice: bool = False  # whether ``slices_per_pass`` means anything
     composite: int = COMPOSITE_EA
+    uses_occupancy: bool = False  # reads the empty-space block grid
 
     def max_slices_per_pass(self, max_targets: int) -> int:
         """Largest ``n`` this method can draw per pass given the GPU's colour attachments."""

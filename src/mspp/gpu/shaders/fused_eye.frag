@@ -1,0 +1,65 @@
+// Fused MSPP eye pass (ALGORITHMS.md §7): one fragment per pixel walks the eye ray through the
+// group's planes, shades each sample with its slice's T_j, composites the slab in registers and
+// folds it into the eye buffer once (image load/store: one fragment per pixel per pass).
+//! requires: NPACK SHADOW FTB ERT EYE_FORMAT
+// SHADOW 0: T = 1. FTB 1: front-to-back "under" (early ray termination possible), 0: "over".
+
+#include "fused_common.glsl"
+
+uniform mat4 u_inv_eye_vp;  // eye clip -> world
+uniform mat4 u_light_vp;
+uniform vec2 u_size;
+uniform float u_eye_exponent;
+uniform vec3 u_light_color;
+uniform float u_ambient;
+uniform float u_ert;  // early ray termination threshold on the eye opacity
+#if SHADOW == 1
+uniform sampler2D u_Tpack[NPACK];
+#endif
+layout(EYE_FORMAT) uniform image2D u_eye_img;
+
+void main() {
+    ivec2 pixel = ivec2(gl_FragCoord.xy);
+    vec4 dst = imageLoad(u_eye_img, pixel);
+#if FTB == 1 && ERT == 1
+    if (dst.a >= u_ert) return;
+#endif
+    vec2 ndc = gl_FragCoord.xy / u_size * 2.0 - 1.0;
+    vec4 p0 = u_inv_eye_vp * vec4(ndc, -1.0, 1.0);
+    vec4 p1 = u_inv_eye_vp * vec4(ndc, 1.0, 1.0);
+    vec3 origin = p0.xyz / p0.w;
+    vec3 dir = p1.xyz / p1.w - origin;
+    vec3 C = vec3(0.0);
+    float A = 0.0;
+    for (int j = 0; j < u_count; ++j) {
+        vec3 tex, world;
+        if (!plane_point(origin, dir, j, tex, world) || !occupied(tex)) continue;
+        vec4 c = transfer(sample_s(tex));
+        float a = correct_opacity(c.a, u_eye_exponent);
+        if (a <= 0.0) continue;
+        float T = 1.0;
+#if SHADOW == 1
+        vec4 l = u_light_vp * vec4(world, 1.0);
+        vec2 luv = l.xy / l.w * 0.5 + 0.5;
+        T = textureLod(u_Tpack[j >> 2], luv, 0.0)[j & 3];
+#endif
+        vec3 col = c.rgb * u_light_color * (u_ambient + (1.0 - u_ambient) * T) * a;
+#if FTB == 1
+        C += (1.0 - A) * col;
+        A += (1.0 - A) * a;
+#if ERT == 1
+        if (dst.a + (1.0 - dst.a) * A >= u_ert) break;
+#endif
+#else
+        C = col + (1.0 - a) * C;
+        A = a + (1.0 - a) * A;
+#endif
+    }
+    if (A <= 0.0) return;
+#if FTB == 1
+    dst += (1.0 - dst.a) * vec4(C, A);
+#else
+    dst = vec4(C, A) + (1.0 - A) * dst;
+#endif
+    imageStore(u_eye_img, pixel, dst);
+}

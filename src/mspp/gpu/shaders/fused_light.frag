@@ -1,0 +1,34 @@
+// Fused MSPP light pass (ALGORITHMS.md §7): one fragment per light texel walks the light ray
+// through the group's planes and writes the transmittance before each slice, T_0..T_{n-1},
+// packed four per RGBA target, and folds the group into the attenuation A in place.
+//! requires: NPACK A_FORMAT
+
+#include "fused_common.glsl"
+
+uniform mat4 u_inv_light_vp;  // light clip -> world
+uniform vec3 u_wl;
+uniform float u_light_exponent;
+uniform int u_light_size;
+layout(A_FORMAT) uniform image2D u_A;  // read and written by this texel only
+
+layout(location = 0) out vec4 T[NPACK];
+
+void main() {
+    ivec2 texel = ivec2(gl_FragCoord.xy);
+    vec2 ndc = gl_FragCoord.xy / float(u_light_size) * 2.0 - 1.0;
+    vec4 o = u_inv_light_vp * vec4(ndc, -1.0, 1.0);
+    vec3 origin = o.xyz / o.w;
+    float trans = imageLoad(u_A, texel).r;
+    vec4 packs[NPACK];
+    for (int p = 0; p < NPACK; ++p) packs[p] = vec4(1.0);
+    for (int j = 0; j < u_count; ++j) {
+        packs[j >> 2][j & 3] = trans;
+        vec3 tex, world;
+        if (trans > 0.0 && plane_point(origin, u_wl, j, tex, world) && occupied(tex)) {
+            float a = correct_opacity(transfer(sample_s(tex)).a, u_light_exponent);
+            trans *= 1.0 - a;
+        }
+    }
+    for (int p = 0; p < NPACK; ++p) T[p] = packs[p];
+    imageStore(u_A, texel, vec4(trans));
+}
