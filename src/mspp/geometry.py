@@ -49,9 +49,18 @@ def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return u, np.cross(n, u)
 
 
-def _edge_hits(normal: np.ndarray, d: np.ndarray, extents: np.ndarray):
+def _corners(extents, bounds=None) -> np.ndarray:
+    """Corners of the box, or of the sub-box ``bounds = (lo, hi)`` inside it."""
+    if bounds is None:
+        return box_corners(extents)
+    lo, hi = (np.asarray(b, dtype=np.float64) for b in bounds)
+    bits = (np.arange(8)[:, None] >> np.arange(3)[None, :]) & 1
+    return np.where(bits == 1, hi, lo)
+
+
+def _edge_hits(normal: np.ndarray, d: np.ndarray, extents: np.ndarray, bounds=None):
     """Points where planes ``dot(normal, x) = d[i]`` cross each box edge: ``(N, 12, 3)``, mask."""
-    c = box_corners(extents)
+    c = _corners(extents, bounds)
     p0, p1 = c[BOX_EDGES[:, 0]], c[BOX_EDGES[:, 1]]
     a, b = p0 @ normal, p1 @ normal  # (12,)
     denom = b - a
@@ -161,6 +170,9 @@ class SliceStack:
         Each vertex's slice number in drawing order.
     first : numpy.ndarray, shape (N + 1,), int64
         Vertex offsets of each slice; a run of slices is one contiguous range.
+    bounds : tuple of numpy.ndarray or None
+        The sub-box ``(lo, hi)`` the polygons were cut from (None: the whole box). The planes
+        are always those of the whole box, so the samples do not depend on it.
     """
 
     normal: np.ndarray
@@ -170,6 +182,7 @@ class SliceStack:
     vertices: np.ndarray
     slice_ids: np.ndarray
     first: np.ndarray
+    bounds: tuple | None = None
 
     @property
     def count(self) -> int:
@@ -189,10 +202,10 @@ class SliceStack:
         return rec
 
 
-def _stack(normal, distances, spacing, front_to_back, extents) -> SliceStack:
+def _stack(normal, distances, spacing, front_to_back, extents, bounds=None) -> SliceStack:
     normal = np.asarray(normal, dtype=np.float64)
     extents = np.asarray(extents, dtype=np.float64)
-    pts, valid = _edge_hits(normal, distances, extents)
+    pts, valid = _edge_hits(normal, distances, extents, bounds)
     ordered, count = _order(normal, pts, valid)
     # A plane through a box corner meets it on several edges: after the angular sort the copies
     # are neighbours (or first and last). Drop them so each slice has its 3..6 vertices.
@@ -218,7 +231,7 @@ def _stack(normal, distances, spacing, front_to_back, extents) -> SliceStack:
     per_slice = tri_ok.sum(axis=1) * 3
     first = np.concatenate([[0], np.cumsum(per_slice)]).astype(np.int64)
     ids = np.repeat(np.arange(len(distances), dtype=np.int32), per_slice)
-    return SliceStack(normal, distances, float(spacing), front_to_back, verts, ids, first)
+    return SliceStack(normal, distances, float(spacing), front_to_back, verts, ids, first, bounds)
 
 
 def view_aligned_stack(wv, extents, count: int) -> SliceStack:
@@ -229,11 +242,15 @@ def view_aligned_stack(wv, extents, count: int) -> SliceStack:
     return _stack(wv, d[::-1].copy(), dh, False, extents)
 
 
-def half_angle_stack(wv, wl, extents, count: int) -> SliceStack:
-    """``count`` planes perpendicular to the half-angle vector, nearest the light first (§4)."""
+def half_angle_stack(wv, wl, extents, count: int, bounds=None) -> SliceStack:
+    """``count`` planes perpendicular to the half-angle vector, nearest the light first (§4).
+
+    ``bounds = (lo, hi)`` cuts the polygons from that sub-box only (empty-space skipping: the
+    planes stay those of the whole box).
+    """
     h, front_to_back = half_angle_direction(wv, wl)
     d, dh = slice_distances(h, extents, count)
-    return _stack(h, d, dh, front_to_back, extents)
+    return _stack(h, d, dh, front_to_back, extents, bounds)
 
 
 def light_matrix(wl: np.ndarray, extents: np.ndarray, margin: float = 1.01) -> np.ndarray:
@@ -292,7 +309,7 @@ def slab_points(stack: SliceStack, start: int, stop: int, extents) -> np.ndarray
     c, d = stack.first[stop - 1], stack.first[stop]
     pts = [stack.vertices[a:b], stack.vertices[c:d]]
     lo, hi = sorted((stack.distances[start], stack.distances[stop - 1]))
-    corners = box_corners(extents)
+    corners = _corners(extents, stack.bounds)
     proj = corners @ stack.normal
     pts.append(corners[(proj > lo) & (proj < hi)])
     return np.concatenate(pts).astype(np.float64)

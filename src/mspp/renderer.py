@@ -15,6 +15,7 @@ import moderngl
 import numpy as np
 
 from .errors import InputError
+from .emptyspace import occupied_bounds
 from .geometry import light_matrix
 from .gpu.context import create_context, describe, max_color_attachments
 from .gpu.passes import Frame, Passes
@@ -237,14 +238,20 @@ early_termination, skip_empty
         extents = volume.extents
         wv = camera.view_direction()
         wl = light.world_direction(camera)
-        stack = m.slices(wv, wl, extents, s.slices)
+        self.targets.set_volume(volume)
+        self.targets.set_lut(tf.lut())
+        skip_empty = s.skip_empty and m.uses_occupancy
+        bounds = None
+        if skip_empty:
+            occ = self.targets.set_occupancy(volume, self.targets.lut, self.targets.value_map)
+            # Nothing occupied: an empty box still gets its (empty) slices through the box.
+            bounds = occupied_bounds(occ, volume.dims, extents)
+        stack = m.slices(wv, wl, extents, s.slices, bounds)
         eye_step, light_step = m.steps(stack, wv, wl)
         d0 = volume.reference_step
         w, h = self.size
         eye_vp = camera.projection_matrix(extents, w / h) @ camera.view_matrix(extents)
 
-        self.targets.set_volume(volume)
-        self.targets.set_lut(tf.lut())
         frame = Frame(
             size=self.size,
             light_size=s.light_size,
@@ -262,10 +269,8 @@ early_termination, skip_empty
             composite=m.composite,
             volume_dims=volume.dims,
             early_termination=s.early_termination,
-            skip_empty=s.skip_empty and m.uses_occupancy,
+            skip_empty=skip_empty,
         )
-        if frame.skip_empty:
-            self.targets.set_occupancy(volume, self.targets.lut, self.targets.value_map)
         p = self.passes
         p.set_light_direction(wl)
         with self._query:

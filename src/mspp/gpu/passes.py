@@ -16,8 +16,8 @@ import numpy as np
 
 from ..geometry import SliceStack
 from .shader import compose
+from ..emptyspace import BLOCK
 from .targets import (
-    BLOCK,
     IMAGE_A,
     IMAGE_EYE,
     UNIT_EYE,

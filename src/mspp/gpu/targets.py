@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import moderngl
 import numpy as np
 
+from ..emptyspace import block_min_max, occupancy
 from ..scene import Volume
 
 # Texture units, fixed so that programs bind their samplers once.
@@ -25,7 +26,6 @@ UNIT_OCCUPANCY = 13
 IMAGE_EYE = 0  # image units (fused MSPP)
 IMAGE_A = 1
 
-BLOCK = 8  # voxels per occupancy block edge (empty-space skipping)
 
 _FLOAT = {"float32": "f4", "float16": "f2"}
 
@@ -80,7 +80,8 @@ class Targets:
         self._pack_fbos: dict[int, moderngl.Framebuffer] = {}
         self._occ_tex: moderngl.Texture3D | None = None
         self._blocks: tuple | None = None  # (data, min, max) per block
-        self._occ_lut: np.ndarray | None = None
+        self._occ_key: np.ndarray | None = None
+        self._occ: np.ndarray | None = None
         self.vbo: moderngl.Buffer | None = None
         self.aux_vbo: moderngl.Buffer | None = None
         self.vbo_generation = 0  # bumps when the buffer is re-allocated (VAOs must follow)
@@ -120,6 +121,11 @@ class Targets:
     def lut(self) -> np.ndarray:
         """The transfer-function table last written."""
         return self._lut
+
+    @property
+    def texel_scale(self) -> float:
+        """value = texel * texel_scale for the uploaded volume."""
+        return self._texel_scale
 
     def bind_scene(self) -> None:
         """Bind the volume and lookup table to their texture units."""
@@ -211,38 +217,29 @@ class Targets:
         """The eye buffer as a read/write image (fused MSPP composites by load/store)."""
         self._eye[1].bind_to_image(IMAGE_EYE, read=True, write=True)
 
-    def set_occupancy(self, volume: Volume, lut: np.ndarray, value_map: tuple) -> None:
-        """The coarse block grid for empty-space skipping: 1 where a block's value range (grown
-        by a voxel for trilinear reach) meets a non-zero transfer-function opacity."""
+    def set_occupancy(self, volume: Volume, lut: np.ndarray, value_map: tuple) -> np.ndarray:
+        """Upload the coarse block grid for empty-space skipping (:func:`mspp.emptyspace.
+        occupancy`) unless it is unchanged; returns the grid ``[bz][by][bx]`` of bools."""
         if self._blocks is None or self._blocks[0] is not volume.data:
-            self._blocks = (volume.data, *_block_min_max(volume.data))
-            self._occ_lut = None
+            self._blocks = (volume.data, *block_min_max(volume.data))
+            self._occ_key = None
             if self._occ_tex is not None:
                 self._occ_tex.release()
                 self._occ_tex = None
         key = np.concatenate([lut[:, 3], np.asarray(value_map, dtype=np.float32)])
-        if self._occ_lut is not None and np.array_equal(self._occ_lut, key):
-            self._occ_tex.use(UNIT_OCCUPANCY)
-            return
-        _, bmin, bmax = self._blocks
-        scale, offset = value_map
-        texel = self._texel_scale
-        # value -> s exactly as the shader maps it (texel * scale + offset)
-        s_lo = np.clip(bmin / texel * scale + offset, 0.0, 1.0)
-        s_hi = np.clip(bmax / texel * scale + offset, 0.0, 1.0)
-        nonzero = np.concatenate([[0], np.cumsum(lut[:, 3] > 0)])
-        i_lo = np.floor(s_lo * 255).astype(int)
-        i_hi = np.minimum(np.ceil(s_hi * 255).astype(int), 255)
-        occ = (nonzero[i_hi + 1] - nonzero[i_lo]) > 0
-        data = np.ascontiguousarray(occ.astype(np.uint8) * 255)
-        if self._occ_tex is None:
-            nz, ny, nx = data.shape
-            self._occ_tex = self.ctx.texture3d((nx, ny, nz), 1, dtype="f1", alignment=1)
-            self._occ_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            self._occ_tex.repeat_x = self._occ_tex.repeat_y = self._occ_tex.repeat_z = False
-        self._occ_tex.write(data)
-        self._occ_lut = key
+        if self._occ_key is None or not np.array_equal(self._occ_key, key):
+            _, bmin, bmax = self._blocks
+            self._occ = occupancy(bmin, bmax, lut, value_map, self._texel_scale)
+            data = np.ascontiguousarray(self._occ.astype(np.uint8) * 255)
+            if self._occ_tex is None:
+                nz, ny, nx = data.shape
+                self._occ_tex = self.ctx.texture3d((nx, ny, nz), 1, dtype="f1", alignment=1)
+                self._occ_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+                self._occ_tex.repeat_x = self._occ_tex.repeat_y = self._occ_tex.repeat_z = False
+            self._occ_tex.write(data)
+            self._occ_key = key
         self._occ_tex.use(UNIT_OCCUPANCY)
+        return self._occ
 
     def light_bytes(self) -> int:
         """GPU memory held by light-space buffers."""
@@ -307,28 +304,6 @@ class Targets:
             if obj is not None:
                 obj.release()
         self._volume_tex = self._lut_tex = self.vbo = self.aux_vbo = self._occ_tex = None
-        self._blocks = self._occ_lut = None
+        self._blocks = self._occ_key = self._occ = None
         self._volume_data = self._lut = None
         self._volume_key = None
-
-
-def _block_min_max(data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-block min and max over ``BLOCK``-voxel blocks grown by one voxel on each side (the
-    reach of trilinear filtering), as float64 arrays ``[bz][by][bx]``."""
-    d = data.astype(np.float32) if data.dtype.kind == "f" else data
-    if d.dtype.kind == "f":
-        d = np.where(np.isfinite(d), d, 0)
-    pad = [(1, (-s) % BLOCK + 1) for s in d.shape]
-    lo = np.pad(d, pad, mode="edge")
-    shape = [(s + BLOCK - 1) // BLOCK for s in d.shape]
-    # grow by one voxel: min/max over a sliding 3-voxel window, then reduce per block
-    mn, mx = lo, lo
-    for axis in range(3):
-        a = np.moveaxis(mn, axis, 0)
-        b = np.moveaxis(mx, axis, 0)
-        mn = np.moveaxis(np.minimum(np.minimum(a[:-2], a[1:-1]), a[2:]), 0, axis)
-        mx = np.moveaxis(np.maximum(np.maximum(b[:-2], b[1:-1]), b[2:]), 0, axis)
-    bz, by, bx = shape
-    mn = mn.reshape(bz, BLOCK, by, BLOCK, bx, BLOCK).min(axis=(1, 3, 5)).astype(np.float64)
-    mx = mx.reshape(bz, BLOCK, by, BLOCK, bx, BLOCK).max(axis=(1, 3, 5)).astype(np.float64)
-    return mn, mx

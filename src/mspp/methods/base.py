@@ -37,8 +37,11 @@ class Method:
                 f"{self.name} takes 1..{hi} slices per pass on this GPU, got {slices_per_pass}"
             )
 
-    def slices(self, wv: np.ndarray, wl: np.ndarray, extents: np.ndarray, count: int) -> SliceStack:
-        """The slice stack of one frame, in drawing order."""
+    def slices(
+        self, wv: np.ndarray, wl: np.ndarray, extents: np.ndarray, count: int, bounds=None
+    ) -> SliceStack:
+        """The slice stack of one frame, in drawing order (``bounds``: the occupied sub-box
+        that polygons may be cut from, for methods that skip empty space)."""
         raise NotImplementedError
 
     def steps(self, stack: SliceStack, wv: np.ndarray, wl: np.ndarray) -> tuple[float, float]:
@@ -58,5 +61,5 @@ class HalfAngleSlicing(Method):
 
     casts_shadows = True
 
-    def slices(self, wv, wl, extents, count):
-        return half_angle_stack(wv, wl, extents, count)
+    def slices(self, wv, wl, extents, count, bounds=None):
+        return half_angle_stack(wv, wl, extents, count, bounds)

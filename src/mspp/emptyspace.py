@@ -1,0 +1,68 @@
+"""Empty-space skipping in NumPy: a coarse grid of blocks that can be skipped because the
+transfer function is zero over every value they hold (ALGORITHMS.md §7).
+
+Blocks are BLOCK^3 voxels, grown by one voxel on each side: trilinear filtering at
+any point of a block reads only voxels of the grown block, so skipping is exact.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+BLOCK = 8  # voxels per block edge
+
+
+def block_min_max(data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-block min and max over ``BLOCK``-voxel blocks grown by one voxel on each side (the
+    reach of trilinear filtering), as float64 arrays ``[bz][by][bx]``."""
+    d = data.astype(np.float32) if data.dtype.kind == "f" else data
+    if d.dtype.kind == "f":
+        d = np.where(np.isfinite(d), d, 0)
+    pad = [(1, (-s) % BLOCK + 1) for s in d.shape]
+    lo = np.pad(d, pad, mode="edge")
+    shape = [(s + BLOCK - 1) // BLOCK for s in d.shape]
+    # grow by one voxel: min/max over a sliding 3-voxel window, then reduce per block
+    mn, mx = lo, lo
+    for axis in range(3):
+        a = np.moveaxis(mn, axis, 0)
+        b = np.moveaxis(mx, axis, 0)
+        mn = np.moveaxis(np.minimum(np.minimum(a[:-2], a[1:-1]), a[2:]), 0, axis)
+        mx = np.moveaxis(np.maximum(np.maximum(b[:-2], b[1:-1]), b[2:]), 0, axis)
+    bz, by, bx = shape
+    mn = mn.reshape(bz, BLOCK, by, BLOCK, bx, BLOCK).min(axis=(1, 3, 5)).astype(np.float64)
+    mx = mx.reshape(bz, BLOCK, by, BLOCK, bx, BLOCK).max(axis=(1, 3, 5)).astype(np.float64)
+    return mn, mx
+
+
+def occupancy(
+    bmin: np.ndarray, bmax: np.ndarray, lut: np.ndarray, value_map, texel_scale: float
+) -> np.ndarray:
+    """Which blocks can contribute: a non-zero opacity somewhere in their value range.
+
+    ``value_map`` and ``texel_scale`` map a value onto ``s`` exactly as the shaders do
+    (``s = value / texel_scale * scale + offset``); the lookup table interpolates entries
+    ``floor(255 s)`` and ``ceil(255 s)``, so a range covers entries ``floor(255 s_lo)`` to
+    ``ceil(255 s_hi)``.
+    """
+    scale, offset = value_map
+    s_lo = np.clip(bmin / texel_scale * scale + offset, 0.0, 1.0)
+    s_hi = np.clip(bmax / texel_scale * scale + offset, 0.0, 1.0)
+    lo, hi = np.minimum(s_lo, s_hi), np.maximum(s_lo, s_hi)  # a negative scale swaps them
+    nonzero = np.concatenate([[0], np.cumsum(lut[:, 3] > 0)])
+    i_lo = np.floor(lo * 255).astype(int)
+    i_hi = np.minimum(np.ceil(hi * 255).astype(int), 255)
+    return (nonzero[i_hi + 1] - nonzero[i_lo]) > 0
+
+
+def occupied_bounds(occ: np.ndarray, dims, extents) -> tuple[np.ndarray, np.ndarray] | None:
+    """World-space box ``(lo, hi)`` around every occupied (grown) block, or None if none is."""
+    if not occ.any():
+        return None
+    idx = np.nonzero(occ)
+    lo_b = np.array([i.min() for i in idx])[::-1]  # (bx, by, bz)
+    hi_b = np.array([i.max() for i in idx])[::-1] + 1
+    dims = np.asarray(dims, dtype=np.float64)
+    lo_v = np.clip(lo_b * BLOCK - 1, 0, dims)
+    hi_v = np.clip(hi_b * BLOCK + 1, 0, dims)
+    ext = np.asarray(extents, dtype=np.float64)
+    return (lo_v / dims - 0.5) * ext, (hi_v / dims - 0.5) * ext
