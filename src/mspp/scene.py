@@ -555,8 +555,9 @@ class RenderSettings:
     background : tuple of float
         sRGB background colour.
     early_termination : float
-        Fused MSPP: a front-to-back ray stops once its eye opacity reaches this (1 disables).
-        It changes a pixel by at most ``1 - early_termination`` of full scale.
+        Fused MSPP: a front-to-back eye ray stops once its opacity reaches this, and a light
+        ray once its transmittance falls to ``1 - early_termination`` (1 disables both). Each
+        changes a pixel by at most ``1 - early_termination`` of full scale.
     skip_empty : bool
         Fused MSPP: skip samples in blocks where the transfer function is zero (exact).
     """

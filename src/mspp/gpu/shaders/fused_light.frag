@@ -9,6 +9,7 @@ uniform mat4 u_inv_light_vp;  // light clip -> world
 uniform vec3 u_wl;
 uniform float u_light_exponent;
 uniform int u_light_size;
+uniform float u_ert;  // early termination: stop attenuating once trans <= 1 - u_ert
 layout(A_FORMAT) uniform image2D u_A;  // read and written by this texel only
 
 layout(location = 0) out vec4 T[NPACK];
@@ -24,7 +25,7 @@ void main() {
     for (int j = 0; j < u_count; ++j) {
         packs[j >> 2][j & 3] = trans;
         vec3 tex, world;
-        if (trans > 0.0 && plane_point(origin, u_wl, j, tex, world) && occupied(tex)) {
+        if (trans > 1.0 - u_ert && plane_point(origin, u_wl, j, tex, world) && occupied(tex)) {
             float a = correct_opacity(transfer(sample_s(tex)).a, u_light_exponent);
             trans *= 1.0 - a;
         }
