@@ -154,6 +154,15 @@ class Renderer:
             self.ctx.release()
         self.ctx = None
 
+    def light_buffer(self) -> np.ndarray | None:
+        """The last frame's final light transmittance (half-angle's ``T`` after the last slice,
+        MSPP's attenuation ``A``) as float32 ``(R, R)`` in [0, 1], row 0 at the top as seen
+        from the light; None when the last frame had no shadows."""
+        if self.stats is None or not self.stats.shadows:
+            return None
+        a = self.targets.read_attenuation()
+        return None if a is None else np.clip(a[::-1], 0.0, 1.0)
+
     def _gpu_ms(self) -> float:
         ns = self._query.elapsed
         # llvmpipe answers the first timed frame of a context with 2**32 - 1 ns: not a time.

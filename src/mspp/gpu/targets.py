@@ -176,6 +176,16 @@ class Targets:
         self._attenuation.use(UNIT_T)
         return self._attenuation_fbo
 
+    def read_attenuation(self) -> np.ndarray | None:
+        """The light / attenuation buffer as float32 ``(R, R)`` (row 0 = light-clip y = -1),
+        or None before any shadowed frame."""
+        if self._attenuation is None:
+            return None
+        r = self._attenuation.size[0]
+        raw = self._attenuation.read(alignment=1)
+        dtype = np.float32 if self._light_key[1] == "float32" else np.float16
+        return np.frombuffer(raw, dtype=dtype).reshape(r, r).astype(np.float32)
+
     def light_mrt(self, n: int, size: int, precision: str) -> moderngl.Framebuffer:
         """A framebuffer of the ``n`` light buffers ``L_0..L_{n-1}`` (MSPP), bound to units."""
         self._ensure_light(size, precision)
