@@ -1,0 +1,88 @@
+"""Turntables: ``K`` frames around the orbit written as an animated GIF or an MP4 (imageio).
+
+The renderer and its GPU resources are reused for every frame; the file is written to a
+temporary name beside the target and renamed at the end, so an interrupted run leaves no
+half-written animation.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .renderer import Renderer
+from .scene import Camera, Volume
+
+ANIMATION_SUFFIXES = (".gif", ".mp4")
+
+
+def orbit(camera: Camera, frames: int) -> list[Camera]:
+    """``frames`` cameras a full turn of azimuth apart, starting at ``camera``."""
+    if frames < 1:
+        raise InputError(f"a turntable needs at least 1 frame, got {frames}")
+    return [replace(camera, azimuth=camera.azimuth + 360.0 * k / frames) for k in range(frames)]
+
+
+def write_turntable(
+    renderer: Renderer,
+    volume: Volume,
+    path: str | Path,
+    frames: int,
+    *,
+    camera: Camera | None = None,
+    fps: float = 24.0,
+    progress: Callable[[int, int], None] | None = None,
+    **render_kwargs,
+) -> None:
+    """Render ``frames`` views around the orbit and write them to ``path`` (.gif or .mp4).
+
+    ``progress(done, total)`` is called after each frame; other keywords go to
+    :meth:`Renderer.render`.
+    """
+    import imageio.v3 as iio
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in ANIMATION_SUFFIXES:
+        raise InputError(f"a turntable is written as {' or '.join(ANIMATION_SUFFIXES)}: {path}")
+    images = []
+    for k, cam in enumerate(orbit(camera or Camera(), frames)):
+        img = renderer.render(volume, camera=cam, **render_kwargs)
+        images.append(img[..., :3] if suffix == ".mp4" else img)
+        if progress is not None:
+            progress(k + 1, frames)
+    stack = np.stack(images)
+    fd, tmp = tempfile.mkstemp(prefix=".mspp-", suffix=suffix, dir=path.parent.resolve())
+    os.close(fd)
+    try:
+        if suffix == ".gif":
+            iio.imwrite(tmp, stack, extension=".gif", duration=1000.0 / fps, loop=0)
+        else:
+            h, w = stack.shape[1:3]
+            if h % 2 or w % 2:  # yuv420p needs even sides
+                stack = stack[:, : h - h % 2, : w - w % 2]
+            _write_mp4(tmp, stack, fps)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _write_mp4(path: str, stack: np.ndarray, fps: float) -> None:
+    """H.264 through the ffmpeg binary that imageio-ffmpeg ships."""
+    import imageio.v2 as iio2
+
+    with iio2.get_writer(
+        path, format="FFMPEG", fps=fps, codec="libx264", quality=8, macro_block_size=1
+    ) as w:
+        for frame in stack:
+            w.append_data(frame)
