@@ -23,3 +23,8 @@ class GLError(MsppError, RuntimeError):
 
 class ShaderError(MsppError, RuntimeError):
     """A shader failed to compose or compile (a bug in mspp, reported with the source name)."""
+
+
+class MsppWarning(UserWarning):
+    """Something mspp did to the data that the user should know about (downsampling, a
+    lossy conversion for the GPU); the CLI prints it as one ``mspp: warning: ...`` line."""

@@ -84,12 +84,16 @@ class Volume:
         Value window ``(lo, hi)`` mapped onto ``s in [0, 1]``. Default: the data's min..max.
     name : str
         A label for messages and statistics (the file name when loaded).
+    meta : dict of str to str
+        What the reader found out (``format``, ``orientation``, ``modality``, ``rescale``...),
+        shown by ``mspp info``.
     """
 
     data: np.ndarray
     spacing: Vec3 = (1.0, 1.0, 1.0)
     window: tuple[float, float] | None = None
     name: str = "volume"
+    meta: dict[str, str] = field(default_factory=dict)
     _range: tuple[float, float] | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:

@@ -1,56 +1,163 @@
 """Reading volumes: one reader module per format and :func:`load`, which picks one.
 
 Readers return a :class:`~mspp.scene.Volume` with data ``[z][y][x]`` and spacing ``(sx, sy, sz)``
-and raise :class:`~mspp.errors.InputError` for anything they cannot read.
+and raise :class:`~mspp.errors.InputError` for anything they cannot read. :func:`load` chooses
+the reader by content first (magic bytes: NRRD, NumPy, NIfTI, TIFF, DICOM, VTK, SLC), then by
+extension; raw files have no magic and are chosen by extension, layout options or a sidecar.
 """
 
 from __future__ import annotations
 
+import zlib
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 from ..errors import InputError
 from ..scene import Volume
-from . import npy, nrrd
+from . import dicom, nifti, npy, nrrd, raw, slc, tiff, vti, vtk_legacy
+from ._base import DTYPES, SNIFF_BYTES, Format, ReadOptions
 
-READERS: dict[str, Callable[[Path], Volume]] = {
-    ".nrrd": nrrd.read,
-    ".nhdr": nrrd.read,
-    ".npy": npy.read,
-    ".npz": npy.read,
+FORMATS: dict[str, Format] = {
+    f.name: f
+    for f in (
+        nrrd.FORMAT,
+        nifti.FORMAT,
+        dicom.FORMAT,
+        tiff.FORMAT,
+        raw.FORMAT,
+        npy.FORMAT,
+        vti.FORMAT,
+        vtk_legacy.FORMAT,
+        slc.FORMAT,
+    )
 }
-"""Readers by file extension (lower case)."""
+"""Every format by name, in the order the README lists them."""
+
+READERS: dict[str, Callable[..., Volume]] = {
+    ext: f.read for f in FORMATS.values() for ext in f.extensions
+}
+"""Readers by file extension (lower case): ``READERS[ext](path, options=None)``."""
 
 
-def load(path: str | Path) -> Volume:
-    """Read a volume file; the format is chosen by extension.
+def _head(path: Path) -> bytes:
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(SNIFF_BYTES)
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+    if head[:2] == b"\x1f\x8b":  # gzip: look inside (NIfTI .nii.gz)
+        try:
+            return zlib.decompressobj(zlib.MAX_WBITS | 16).decompress(head, SNIFF_BYTES)
+        except zlib.error:
+            return b""
+    return head
+
+
+def _by_extension(path: Path) -> Format | None:
+    name = path.name.lower()
+    best = None
+    for f in FORMATS.values():
+        for ext in f.extensions:
+            if name.endswith(ext) and (best is None or len(ext) > len(best[0])):
+                best = (ext, f)
+    return best[1] if best else None
+
+
+def detect(path: str | Path, options: ReadOptions | None = None) -> Format:
+    """The format of ``path``: by content, then extension, then raw layout options.
+
+    Raises
+    ------
+    InputError
+        A missing path, a folder with no volume, or a file no reader recognises.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"input not found: {path}")
+    if path.is_dir():
+        if dicom.dicom_files(path):
+            return FORMATS["dicom"]
+        if tiff.tiff_files(path):
+            return FORMATS["tiff"]
+        raise InputError(
+            f"no volume found in directory {path}: expected DICOM slices or 2-D TIFF slices"
+        )
+    if options is not None and options.has_layout:
+        return FORMATS["raw"]
+    head = _head(path)
+    for f in FORMATS.values():
+        if head and f.sniff(head):
+            return f
+    by_ext = _by_extension(path)
+    if by_ext is not None:
+        return by_ext
+    if raw.sidecar_path(path) is not None:
+        return FORMATS["raw"]
+    exts = ", ".join(ext for f in FORMATS.values() for ext in f.extensions)
+    raise InputError(
+        f"unknown volume format {path.suffix or '(no extension)'!r} for {path};"
+        f" supported: {exts}, DICOM or TIFF folders, raw with --dims"
+    )
+
+
+def load(
+    path: str | Path,
+    options: ReadOptions | None = None,
+    *,
+    format: str | None = None,
+    max_size: int | None = None,
+    max_bytes: int | None = None,
+) -> Volume:
+    """Read a volume file or folder.
 
     Parameters
     ----------
     path : str or pathlib.Path
-        A ``.nrrd`` / ``.nhdr`` (NRRD) or ``.npy`` / ``.npz`` (NumPy) file.
+        A file of any format in :data:`FORMATS`, or a folder of DICOM or TIFF slices.
+    options : ReadOptions, optional
+        Raw layout (dims, dtype, endian, header bytes) and a spacing that overrides the file's.
+    format : str, optional
+        A name in :data:`FORMATS`, to skip detection.
+    max_size, max_bytes : int, optional
+        Downsample (announced with a :class:`~mspp.errors.MsppWarning`) until every axis has at
+        most ``max_size`` voxels and the GPU texture at most ``max_bytes`` bytes.
 
     Returns
     -------
     Volume
+        ``meta["format"]`` names the reader.
 
     Raises
     ------
     InputError
         Missing file, unknown format, or data that cannot be read.
     """
+    from ..resample import fit
+
     path = Path(path)
-    if not path.exists():
-        raise InputError(f"input not found: {path}")
-    if path.is_dir():
-        raise InputError(f"input is a directory, not a volume file: {path}")
-    reader = READERS.get(path.suffix.lower())
-    if reader is None:
-        raise InputError(
-            f"unknown volume format {path.suffix or '(no extension)'!r} for {path}; "
-            f"supported: {', '.join(READERS)}"
-        )
-    return reader(path)
+    options = options or ReadOptions()
+    if format is not None:
+        if format not in FORMATS:
+            raise InputError(f"unknown format {format!r}; choose one of {', '.join(FORMATS)}")
+        if not path.exists():
+            raise InputError(f"input not found: {path}")
+        fmt = FORMATS[format]
+    else:
+        fmt = detect(path, options)
+    if path.is_dir() and not fmt.folder:
+        raise InputError(f"input is a directory, not a {fmt.name} file: {path}")
+    volume = fmt.read(path, options)
+    if options.spacing is not None and fmt.name != "raw":
+        meta = {**volume.meta, "spacing": f"given (the file says {_fmt(volume.spacing)})"}
+        volume = replace(volume, spacing=tuple(options.spacing), meta=meta)
+    if max_size is not None or max_bytes is not None:
+        volume = fit(volume, max_size, max_bytes, reason="--max-size / memory budget")
+    return volume
 
 
-__all__ = ["READERS", "load"]
+def _fmt(v) -> str:
+    return ", ".join(f"{x:g}" for x in v)
+
+
+__all__ = ["DTYPES", "FORMATS", "READERS", "Format", "ReadOptions", "detect", "load"]

@@ -1,4 +1,11 @@
-"""NRRD reader (pynrrd): attached and detached headers, spacing from the header."""
+"""NRRD reader: attached (``.nrrd``) and detached (``.nhdr`` + data file) headers; raw, gzip,
+bzip2, ASCII and hex encodings; every scalar type; spacing and axis directions from
+``space directions`` (turned onto LPS, :mod:`._orient`) or ``spacings``.
+
+pynrrd parses the header. The data is read here, so that its size is checked against the header
+before anything is allocated and compressed data can never expand past what the dims need; raw
+data is memory-mapped.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +16,42 @@ import numpy as np
 
 from ..errors import InputError
 from ..scene import Volume
+from ._base import (
+    Format,
+    ReadOptions,
+    check_dims,
+    check_fits,
+    decompress,
+    exact_size,
+    file_size,
+    native,
+    reading,
+)
+from ._orient import RAS_TO_LPS, to_world_axes
+
+_TYPES = {
+    np.int8: "signed char, int8, int8_t",
+    np.uint8: "uchar, unsigned char, uint8, uint8_t",
+    np.int16: "short, short int, signed short, signed short int, int16, int16_t",
+    np.uint16: "ushort, unsigned short, unsigned short int, uint16, uint16_t",
+    np.int32: "int, signed int, int32, int32_t",
+    np.uint32: "uint, unsigned int, uint32, uint32_t",
+    np.int64: "longlong, long long, long long int, signed long long, signed long long int,"
+    " int64, int64_t",
+    np.uint64: "ulonglong, unsigned long long, unsigned long long int, uint64, uint64_t",
+    np.float32: "float",
+    np.float64: "double",
+}
+TYPES = {name.strip(): np.dtype(t) for t, names in _TYPES.items() for name in names.split(",")}
+"""NRRD type names (the spec's table) -> NumPy dtype."""
+
+# World frames of the ``space`` field, as matrices onto LPS.
+_SPACES = {
+    "right-anterior-superior": RAS_TO_LPS,
+    "ras": RAS_TO_LPS,
+    "left-anterior-superior": np.diag([1.0, -1.0, 1.0]),
+    "las": np.diag([1.0, -1.0, 1.0]),
+}
 
 
 def spacing_from_header(header: dict) -> tuple[float, float, float]:
@@ -25,12 +68,137 @@ def spacing_from_header(header: dict) -> tuple[float, float, float]:
     return (1.0, 1.0, 1.0)
 
 
-def read(path: Path) -> Volume:
-    """Read a ``.nrrd`` or ``.nhdr`` file as a :class:`Volume`."""
-    try:
-        data, header = nrrd.read(str(path), index_order="C")
-    except Exception as exc:  # pynrrd raises NRRDError, ValueError, OSError, zlib errors...
-        raise InputError(f"cannot read NRRD {path}: {exc}") from None
-    if data.ndim != 3:
-        raise InputError(f"NRRD {path} has {data.ndim} dimensions; a volume needs 3")
-    return Volume(data, spacing=spacing_from_header(header), name=path.name)
+def _axes(header: dict) -> np.ndarray | None:
+    """Columns: world step of each index axis, in LPS when the header names a patient space."""
+    dirs = header.get("space directions")
+    if dirs is None:
+        return None
+    rows = [np.asarray(r, dtype=float) for r in dirs]
+    rows = [r for r in rows if r.ndim == 1 and r.size == 3 and np.all(np.isfinite(r))]
+    if len(rows) != 3:
+        return None
+    frame = _SPACES.get(str(header.get("space", "")).lower(), np.eye(3))
+    return frame @ np.stack(rows, axis=1)
+
+
+def _dtype(header: dict, what: str) -> np.dtype:
+    name = str(header.get("type", "")).strip()
+    dt = TYPES.get(name)
+    if dt is None:
+        raise InputError(f"{what}: unsupported type {name!r}")
+    endian = str(header.get("endian", "little")).lower()
+    if dt.itemsize > 1:
+        if endian not in ("little", "big"):
+            raise InputError(f"{what}: endian must be little or big, got {endian!r}")
+        dt = dt.newbyteorder("<" if endian == "little" else ">")
+    return dt
+
+
+def _data_bytes(header: dict, path: Path, fh, what: str) -> tuple[Path, int]:
+    """The data file and the offset where data (or its line skip) starts."""
+    data_file = header.get("data file", header.get("datafile"))
+    if data_file is None:
+        if path.suffix.lower() == ".nhdr":
+            raise InputError(f"{what}: a detached header needs a 'data file' field")
+        return path, fh.tell()
+    name = str(data_file).strip()
+    if name.upper().startswith("LIST") or len(name.split()) > 1:
+        raise InputError(f"{what}: multi-file data ('data file: {name}') is not supported")
+    target = Path(name) if Path(name).is_absolute() else path.parent / name
+    if not target.is_file():
+        raise InputError(f"{what}: data file {target} not found")
+    return target, 0
+
+
+def read(path: Path, options: ReadOptions | None = None) -> Volume:
+    """Read a ``.nrrd`` or ``.nhdr`` file as a :class:`Volume`.
+
+    Raises
+    ------
+    InputError
+        Not NRRD, an unsupported type or encoding, dims that do not match the data, corrupt
+        compressed data.
+    """
+    path = Path(path)
+    what = f"cannot read NRRD {path}"
+    with reading(f"NRRD {path}"), open(path, "rb") as fh:
+        header = nrrd.read_header(fh)
+        sizes = [int(s) for s in header.get("sizes", [])]
+        while len(sizes) > 3 and sizes[0] == 1:  # a leading 1-long axis (e.g. one channel)
+            sizes = sizes[1:]
+        if len(sizes) != 3:
+            raise InputError(f"NRRD {path} has {len(sizes)} dimensions; a volume needs 3")
+        dims = check_dims(sizes, what)
+        dtype = _dtype(header, what)
+        need = int(np.prod(dims)) * dtype.itemsize
+        data_path, offset = _data_bytes(header, path, fh, what)
+        data = _read_data(header, data_path, offset, dtype, dims, need, what)
+    axes = _axes(header)
+    note = ""
+    if axes is not None:
+        data, spacing, note = to_world_axes(data, axes)
+    else:
+        spacing = spacing_from_header(header)
+    meta = {"format": "nrrd", "encoding": str(header.get("encoding"))}
+    if header.get("space"):
+        meta["space"] = str(header["space"])
+    if note:
+        meta["orientation"] = note
+    return Volume(data, spacing=spacing, name=path.name, meta=meta)
+
+
+def _read_data(header, data_path, offset, dtype, dims, need, what) -> np.ndarray:
+    shape = dims[::-1]
+    encoding = str(header.get("encoding", "")).lower()
+    with open(data_path, "rb") as fh:
+        fh.seek(offset)
+        for _ in range(int(header.get("line skip", header.get("lineskip", 0)))):
+            fh.readline()
+        byte_skip = int(header.get("byte skip", header.get("byteskip", 0)))
+        if byte_skip < -1:
+            raise InputError(f"{what}: byte skip must be -1 or more, got {byte_skip}")
+        start = fh.tell()
+        size = file_size(data_path)
+        if encoding == "raw":
+            if byte_skip == -1:
+                start = size - need
+                check_fits(need, size, what)
+            else:
+                start += byte_skip
+                exact_size(need, max(0, size - start), what)
+            return native(np.memmap(data_path, dtype=dtype, mode="r", offset=start, shape=shape))
+        if encoding in ("gzip", "gz", "bzip2", "bz2"):
+            if byte_skip == -1:
+                raise InputError(f"{what}: byte skip -1 with {encoding} data is not supported")
+            blob = fh.read()
+            check_fits(need + byte_skip, len(blob), what, compressed=True)
+            method = "gzip" if encoding.startswith("gz") else "bzip2"
+            raw = decompress(blob, method, need + byte_skip, what)[byte_skip:]
+            return native(np.frombuffer(raw, dtype=dtype).reshape(shape))
+        if encoding in ("ascii", "text", "txt"):
+            text = fh.read().decode("ascii", errors="replace")
+            values = np.array(text.split(), dtype=np.float64)
+            if values.size != need // dtype.itemsize:
+                raise InputError(
+                    f"{what}: the header's dims need {need // dtype.itemsize} values"
+                    f" but there are {values.size}"
+                )
+            return values.astype(dtype.newbyteorder("=")).reshape(shape)
+        if encoding == "hex":
+            raw = bytes.fromhex("".join(fh.read().decode("ascii").split()))
+            exact_size(need, len(raw), what)
+            return native(np.frombuffer(raw, dtype=dtype).reshape(shape))
+        raise InputError(f"{what}: unsupported encoding {encoding!r}")
+
+
+def _sniff(head: bytes) -> bool:
+    return head.startswith(b"NRRD000")
+
+
+FORMAT = Format(
+    name="nrrd",
+    description="NRRD, attached or detached header (raw, gzip, bzip2, ascii, hex)",
+    extensions=(".nrrd", ".nhdr"),
+    sniff=_sniff,
+    read=read,
+)

@@ -1,0 +1,226 @@
+"""What every reader shares: the format record, reader options, size limits and bounded
+decompression, so that no header can make a reader allocate more than the file can hold.
+
+A reader never trusts a header's dims: :func:`check_dims` refuses zero, negative and absurd
+sizes, and every reader compares the bytes the dims need with the bytes the file has (raw data)
+or could expand to (compressed data, :data:`MAX_RATIO`) before it allocates anything.
+"""
+
+from __future__ import annotations
+
+import bz2
+import lzma
+import math
+import zlib
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError, MsppError
+
+MAX_VOXELS = 2**36
+"""More voxels than any volume mspp can render (a 4096^3 volume is 2**36): refused outright."""
+
+MAX_RATIO = 1100
+"""Deflate (zlib, gzip) expands at most ~1032:1; compressed data claiming more is refused."""
+
+DTYPES = {
+    "uint8": np.uint8,
+    "int8": np.int8,
+    "uint16": np.uint16,
+    "int16": np.int16,
+    "uint32": np.uint32,
+    "int32": np.int32,
+    "float32": np.float32,
+    "float64": np.float64,
+}
+"""The dtype names the raw reader and sidecars accept."""
+
+
+@dataclass(frozen=True)
+class ReadOptions:
+    """Options for formats whose files do not describe themselves (raw) and overrides.
+
+    Parameters
+    ----------
+    dims : tuple of int, optional
+        Raw data: voxel counts ``(nx, ny, nz)``.
+    dtype : str, optional
+        Raw data: one of :data:`DTYPES`.
+    endian : {"little", "big"}, optional
+        Raw data byte order (default little).
+    header_bytes : int, optional
+        Raw data: bytes to skip at the start of the file (default 0).
+    spacing : tuple of float, optional
+        Voxel size ``(sx, sy, sz)``; for raw data the spacing, for any other format an override
+        of what the header says.
+    """
+
+    dims: tuple[int, int, int] | None = None
+    dtype: str | None = None
+    endian: str | None = None
+    header_bytes: int | None = None
+    spacing: tuple[float, float, float] | None = None
+
+    @property
+    def has_layout(self) -> bool:
+        """True when the raw layout options (dims, dtype, ...) were given."""
+        return any(v is not None for v in (self.dims, self.dtype, self.endian, self.header_bytes))
+
+
+@dataclass(frozen=True)
+class Format:
+    """A file format: its name, how to recognise it and its reader.
+
+    Attributes
+    ----------
+    name : str
+        Short name shown by ``mspp info`` (``nrrd``, ``nifti``...).
+    description : str
+        One line for help texts and the README.
+    extensions : tuple of str
+        File name endings, lower case, with the dot (``.nii.gz`` included as one ending).
+    sniff : callable
+        ``sniff(head: bytes) -> bool`` on the first :data:`SNIFF_BYTES` of a file.
+    read : callable
+        ``read(path, options) -> Volume``.
+    """
+
+    name: str
+    description: str
+    extensions: tuple[str, ...]
+    sniff: Callable[[bytes], bool]
+    read: Callable
+    folder: bool = False
+
+
+SNIFF_BYTES = 1024
+
+
+def check_dims(dims: Sequence[int], what: str) -> tuple[int, ...]:
+    """Validate voxel counts from a header: positive integers with a sane product.
+
+    Raises
+    ------
+    InputError
+        Zero, negative or non-integer counts, or more than :data:`MAX_VOXELS` voxels.
+    """
+    out = []
+    for d in dims:
+        if isinstance(d, (float, np.floating)) and not float(d).is_integer():
+            raise InputError(f"{what}: dims must be integers, got {list(dims)}")
+        try:
+            out.append(int(d))
+        except (TypeError, ValueError, OverflowError):
+            raise InputError(f"{what}: dims must be integers, got {list(dims)}") from None
+    if any(d <= 0 for d in out):
+        raise InputError(f"{what}: dims must be positive, got {' x '.join(map(str, out))}")
+    n = math.prod(out)
+    if n > MAX_VOXELS:
+        raise InputError(
+            f"{what}: dims {' x '.join(map(str, out))} = {n:.3g} voxels is more than any"
+            f" volume mspp can hold ({MAX_VOXELS:.3g})"
+        )
+    return tuple(out)
+
+
+def check_fits(need: int, have: int, what: str, compressed: bool = False) -> None:
+    """Refuse when the header's dims need more bytes than the data could hold.
+
+    ``have`` is the number of data bytes in the file; compressed data may expand by
+    :data:`MAX_RATIO` at most.
+    """
+    limit = have * MAX_RATIO if compressed else have
+    if need > limit:
+        kind = "compressed bytes, which cannot expand to" if compressed else "bytes of data, not"
+        raise InputError(
+            f"{what}: the header's dims need {need} bytes but the file has {have} {kind} that"
+        )
+
+
+def exact_size(need: int, have: int, what: str) -> None:
+    """Refuse when the data size differs from what the header's dims need."""
+    if need != have:
+        raise InputError(
+            f"{what}: the header's dims need {need} bytes of data but there are {have}"
+        )
+
+
+def decompress(data: bytes, method: str, expected: int, what: str) -> bytes:
+    """Decompress ``data`` (``zlib``, ``gzip``, ``bzip2`` or ``xz``) into exactly ``expected``
+    bytes, never producing more than that (a corrupt or hostile stream cannot blow memory).
+
+    Raises
+    ------
+    InputError
+        Corrupt data, or data that expands to a size other than ``expected``.
+    """
+    if method in ("zlib", "gzip"):
+        d = zlib.decompressobj(zlib.MAX_WBITS | (16 if method == "gzip" else 0))
+        errors: tuple[type[Exception], ...] = (zlib.error,)
+    elif method == "bzip2":
+        d = bz2.BZ2Decompressor()
+        errors = (OSError, ValueError)
+    elif method == "xz":
+        d = lzma.LZMADecompressor()
+        errors = (lzma.LZMAError,)
+    else:  # pragma: no cover - callers pass known names
+        raise InputError(f"{what}: unsupported compression {method!r}")
+    try:
+        if method in ("zlib", "gzip"):
+            out = d.decompress(data, expected + 1)
+            # gzip files may hold several members one after the other
+            while method == "gzip" and d.eof and d.unused_data and len(out) <= expected:
+                rest = d.unused_data
+                d = zlib.decompressobj(zlib.MAX_WBITS | 16)
+                out += d.decompress(rest, expected + 1 - len(out))
+        else:
+            out = d.decompress(data, max_length=expected + 1)
+    except errors as exc:
+        raise InputError(f"{what}: corrupt {method} data ({exc})") from None
+    if len(out) > expected:
+        raise InputError(
+            f"{what}: {method} data expands to more than the {expected} bytes the dims need"
+        )
+    if len(out) < expected:
+        raise InputError(f"{what}: {method} data is truncated: {len(out)} of {expected} bytes")
+    return out
+
+
+def native(a: np.ndarray) -> np.ndarray:
+    """``a`` in native byte order (a copy only when it was not)."""
+    if a.dtype.byteorder not in ("=", "|") and a.dtype.byteorder != _NATIVE:
+        return a.astype(a.dtype.newbyteorder("="))
+    return a
+
+
+_NATIVE = "<" if np.little_endian else ">"
+
+
+def file_size(path: Path) -> int:
+    """Size of ``path`` in bytes (``InputError`` when it cannot be read)."""
+    try:
+        return path.stat().st_size
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+
+
+@contextmanager
+def reading(what: str) -> Iterator[None]:
+    """Turn any failure of a third-party parser into one :class:`InputError` line.
+
+    mspp's own errors pass through unchanged; everything else (the ``ValueError``, ``KeyError``,
+    ``struct.error``... that parsers raise on malformed input) becomes ``cannot read {what}``.
+    """
+    try:
+        yield
+    except MsppError:
+        raise
+    except MemoryError:
+        raise InputError(f"cannot read {what}: not enough memory") from None
+    except Exception as exc:
+        detail = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputError(f"cannot read {what}: {detail}") from None

@@ -1,0 +1,76 @@
+"""Putting a volume's axes the right way round: index axes turned onto the nearest world axes.
+
+The renderer draws ``data[z][y][x]`` with +x, +y, +z along its box axes. Medical formats say
+where each index axis points in patient space; mspp shows such volumes in LPS (x towards the
+patient's left, y posterior, z superior: the DICOM and NRRD convention), so that ``--up +z``
+puts the head at the top. A file whose axes run another way (NIfTI is RAS, a DICOM series may be
+sagittal, a slice stack may run feet to head or head to feet) is flipped and transposed, as NumPy
+views, onto those axes. Oblique axes go to the nearest world axis, with a note.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+RAS_TO_LPS = np.diag([-1.0, -1.0, 1.0])
+
+
+def to_world_axes(
+    data: np.ndarray, axes: np.ndarray
+) -> tuple[np.ndarray, tuple[float, float, float], str]:
+    """Flip and transpose ``data`` so that its index axes run along +x, +y, +z of the world.
+
+    Parameters
+    ----------
+    data : numpy.ndarray
+        ``[z][y][x]``.
+    axes : numpy.ndarray
+        3 x 3; column ``i`` is the world vector of one step along index axis ``i`` (x, y, z),
+        its length the spacing.
+
+    Returns
+    -------
+    data : numpy.ndarray
+        A view, ``[z][y][x]`` in world axis order.
+    spacing : tuple of float
+        ``(sx, sy, sz)`` along the world axes.
+    note : str
+        What was done ("" when nothing was), for ``mspp info``.
+    """
+    axes = np.asarray(axes, dtype=np.float64)
+    if axes.shape != (3, 3) or not np.all(np.isfinite(axes)):
+        return data, (1.0, 1.0, 1.0), "axes unknown"
+    lengths = np.linalg.norm(axes, axis=0)
+    if np.any(lengths <= 0):
+        return data, (1.0, 1.0, 1.0), "degenerate axes"
+    unit = axes / lengths
+    # Greedy assignment, largest component first, so the result is always a permutation.
+    world_of = [-1, -1, -1]
+    taken: set[int] = set()
+    for flat in np.argsort(-np.abs(unit), axis=None):
+        w, i = divmod(int(flat), 3)
+        if world_of[i] < 0 and w not in taken:
+            world_of[i] = w
+            taken.add(w)
+    signs = [float(np.sign(unit[world_of[i], i])) or 1.0 for i in range(3)]
+    angle = max(math.degrees(math.acos(min(1.0, abs(unit[world_of[i], i])))) for i in range(3))
+
+    out = data
+    notes = []
+    # array axis of index axis i is 2 - i
+    for i in range(3):
+        if signs[i] < 0:
+            out = np.flip(out, axis=2 - i)
+            notes.append(f"{'xyz'[i]} flipped")
+    # new array axis for world axis w: 2 - w; it comes from index axis i with world_of[i] == w
+    index_of = {w: i for i, w in enumerate(world_of)}
+    order = [2 - index_of[2 - a] for a in range(3)]
+    if order != [0, 1, 2]:
+        out = np.transpose(out, order)
+        notes.append("axes " + "".join("xyz"[index_of[w]] for w in range(3)) + " -> xyz")
+    spacing = tuple(float(lengths[index_of[w]]) for w in range(3))
+    if angle > 1e-3:
+        notes.append(f"oblique by up to {angle:.1f} deg, shown on the nearest axes")
+    return out, spacing, ", ".join(notes)  # type: ignore[return-value]

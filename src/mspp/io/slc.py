@@ -1,0 +1,127 @@
+"""VTK SLC (``.slc``) reader: the 8-bit volume format of VolVis, as VTK's vtkSLCReader reads it.
+
+Layout: ``11111``, then ``nx ny nz bits``, ``sx sy sz``, ``unit origin modality compression``
+as text, an icon (``w h X`` and three ``w * h`` planes, red, green, blue), then ``nz`` slices,
+each either ``nx * ny`` bytes or (compression 1) ``size X`` and ``size`` run-length encoded
+bytes: a byte ``c`` with ``c & 0x7f`` = count, then that many literal bytes when ``c & 0x80``,
+else one byte repeated count times; a zero count ends the slice.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..scene import Volume
+from ._base import Format, ReadOptions, check_dims, reading
+
+_NUMBER = re.compile(rb"\s*([-+0-9.eE]+)")
+
+
+class _Cursor:
+    def __init__(self, blob: bytes, what: str):
+        self.blob, self.pos, self.what = blob, 0, what
+
+    def number(self, kind=int):
+        m = _NUMBER.match(self.blob, self.pos)
+        if m is None:
+            raise InputError(f"{self.what}: expected a number at byte {self.pos}")
+        self.pos = m.end()
+        tok = m.group(1)
+        try:
+            return kind(tok)
+        except ValueError:
+            raise InputError(f"{self.what}: expected a number, got {tok[:20]!r}") from None
+
+    def take(self, n: int) -> bytes:
+        if n < 0 or self.pos + n > len(self.blob):
+            raise InputError(f"{self.what}: the file is truncated")
+        out = self.blob[self.pos : self.pos + n]
+        self.pos += n
+        return out
+
+    def expect_x(self, where: str) -> None:
+        """The literal ``X`` that ends the icon and slice headers (fscanf's ``"%d X"``)."""
+        while self.pos < len(self.blob) and self.blob[self.pos : self.pos + 1].isspace():
+            self.pos += 1
+        if self.blob[self.pos : self.pos + 1] != b"X":
+            raise InputError(f"{self.what}: malformed {where} header")
+        self.pos += 1
+
+
+def decode_rle(src: bytes, size: int, what: str) -> np.ndarray:
+    """Decode one run-length encoded slice of ``size`` bytes."""
+    out = np.empty(size, dtype=np.uint8)
+    i = o = 0
+    n = len(src)
+    while i < n:
+        c = src[i]
+        i += 1
+        count = c & 0x7F
+        if count == 0:
+            break
+        if o + count > size:
+            raise InputError(f"{what}: a run-length slice decodes to more than {size} bytes")
+        if c & 0x80:
+            if i + count > n:
+                raise InputError(f"{what}: a run-length slice is truncated")
+            out[o : o + count] = np.frombuffer(src, np.uint8, count, i)
+            i += count
+        else:
+            if i >= n:
+                raise InputError(f"{what}: a run-length slice is truncated")
+            out[o : o + count] = src[i]
+            i += 1
+        o += count
+    if o != size:
+        raise InputError(f"{what}: a run-length slice holds {o} of {size} bytes")
+    return out
+
+
+def read(path: Path, options: ReadOptions | None = None) -> Volume:
+    """Read a ``.slc`` file as a :class:`Volume` (uint8)."""
+    path = Path(path)
+    what = f"cannot read SLC {path}"
+    with reading(f"SLC {path}"):
+        cur = _Cursor(path.read_bytes(), what)
+        if cur.number() != 11111:
+            raise InputError(f"{what}: no 11111 magic number")
+        nx, ny, nz = check_dims([cur.number() for _ in range(3)], what)
+        bits = cur.number()
+        if bits != 8:
+            raise InputError(f"{what}: {bits} bits per voxel; SLC volumes have 8")
+        spacing = [cur.number(float) for _ in range(3)]
+        _unit, _origin, _modality, compression = (cur.number() for _ in range(4))
+        if compression not in (0, 1):
+            raise InputError(f"{what}: unknown compression {compression}")
+        iw, ih = cur.number(), cur.number()
+        cur.expect_x("icon")
+        cur.take(3 * iw * ih)
+        plane = nx * ny
+        if compression == 0 and nz * plane > len(cur.blob) - cur.pos:
+            raise InputError(f"{what}: the header's dims need {nz * plane} bytes of slices")
+        # a run of 2 bytes expands to 127 at most
+        if compression == 1 and nz * plane * 2 > (len(cur.blob) - cur.pos) * 127:
+            raise InputError(f"{what}: the file is too short for {nz} slices of {nx} x {ny}")
+        out = np.empty((nz, ny, nx), dtype=np.uint8)
+        for z in range(nz):
+            if compression == 1:
+                size = cur.number()
+                cur.expect_x(f"slice {z}")
+                out[z] = decode_rle(cur.take(size), plane, what).reshape(ny, nx)
+            else:
+                out[z] = np.frombuffer(cur.take(plane), np.uint8).reshape(ny, nx)
+    sp = tuple(abs(s) if np.isfinite(s) and s != 0 else 1.0 for s in spacing)
+    return Volume(out, spacing=sp, name=path.name, meta={"format": "slc"})
+
+
+FORMAT = Format(
+    name="slc",
+    description="VTK SLC (VolVis 8-bit, raw or run-length encoded)",
+    extensions=(".slc",),
+    sniff=lambda head: head.lstrip().startswith(b"11111"),
+    read=read,
+)
