@@ -14,6 +14,7 @@ import argparse
 import os
 import sys
 import tempfile
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,11 +22,12 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .errors import MsppError
-from .io import READERS, load
+from .errors import MsppError, MsppWarning
+from .io import DTYPES, FORMATS, READERS, ReadOptions, load
 from .methods import METHODS
 from .renderer import Renderer
 from .scene import PRESETS, Camera, DirectionalLight, RenderSettings, TransferFunction, Volume
+from .windows import WINDOW_PRESETS, resolve_window
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 
@@ -71,10 +73,37 @@ def parse_vec3(text: str) -> tuple[float, float, float]:
 
 
 def parse_window(text: str) -> tuple[float, float] | str:
-    """``LO,HI``, ``auto`` (leave the background out) or ``full`` (the data range)."""
-    if text in ("auto", "full"):
+    """``LO,HI``, ``auto`` (leave the background out), ``full`` (the data range) or a preset
+    name (:data:`mspp.windows.WINDOW_PRESETS`)."""
+    if text in ("auto", "full") or text in WINDOW_PRESETS:
         return text
+    if "," not in text:
+        raise argparse.ArgumentTypeError(
+            f"window must be LO,HI, auto, full or one of {', '.join(WINDOW_PRESETS)}; got {text!r}"
+        )
     return parse_pair(text)
+
+
+def parse_dims(text: str) -> tuple[int, int, int]:
+    """``X,Y,Z`` -> three positive integers (voxel counts)."""
+    parts = text.replace(" ", "").split(",")
+    try:
+        dims = tuple(int(p) for p in parts)
+    except ValueError:
+        dims = ()
+    if len(dims) != 3:
+        raise argparse.ArgumentTypeError(f"dims must be 3 comma-separated integers, got {text!r}")
+    if min(dims) < 1:
+        raise argparse.ArgumentTypeError(f"dims must be positive, got {text!r}")
+    return dims  # type: ignore[return-value]
+
+
+def parse_spacing(text: str) -> tuple[float, float, float]:
+    """``SX,SY,SZ`` -> three positive floats."""
+    v = _floats(text, 3, "spacing")
+    if min(v) <= 0:
+        raise argparse.ArgumentTypeError(f"spacing must be positive, got {text!r}")
+    return v  # type: ignore[return-value]
 
 
 def parse_pair(text: str) -> tuple[float, float]:
@@ -105,9 +134,76 @@ def _positive_int(lo: int, hi: int, what: str):
     return parse
 
 
-# -- shared scene options --------------------------------------------------------------------
+# -- shared input options --------------------------------------------------------------------
 
 DEFAULTS = RenderSettings()
+
+
+def add_input_arguments(p: argparse.ArgumentParser) -> None:
+    """The input options shared by every command that reads a volume (render, info, view)."""
+    p.add_argument(
+        "input",
+        metavar="INPUT",
+        help="volume file or folder (NRRD, NIfTI, DICOM folder, TIFF, raw, NumPy, VTK, SLC)",
+    )
+    g = p.add_argument_group("input")
+    g.add_argument("--format", choices=list(FORMATS), default=None, help="skip format detection")
+    g.add_argument(
+        "--dims", type=parse_dims, default=None, metavar="X,Y,Z", help="raw: voxel counts"
+    )
+    g.add_argument("--dtype", choices=list(DTYPES), default=None, help="raw: voxel type")
+    g.add_argument("--endian", choices=("little", "big"), default=None, help="raw: byte order")
+    g.add_argument(
+        "--header-bytes",
+        type=_positive_int(0, 2**62, "--header-bytes"),
+        default=None,
+        metavar="N",
+        help="raw: bytes to skip at the start",
+    )
+    g.add_argument(
+        "--spacing",
+        type=parse_spacing,
+        default=None,
+        metavar="SX,SY,SZ",
+        help="voxel size (raw; for other formats it overrides the file's)",
+    )
+    g.add_argument(
+        "--max-size",
+        type=_positive_int(1, 1 << 20, "--max-size"),
+        default=None,
+        metavar="N",
+        help="downsample (announced) until every axis has at most N voxels",
+    )
+    g.add_argument(
+        "--max-memory",
+        type=_positive_int(1, 1 << 20, "--max-memory"),
+        default=None,
+        metavar="MIB",
+        help=f"volume texture budget; larger volumes are downsampled"
+        f" (default {DEFAULTS.max_volume_mib} MiB)",
+    )
+
+
+def load_from_args(args: argparse.Namespace) -> Volume:
+    """Read ``args.input`` with the shared input options (raises :class:`MsppError`)."""
+    options = ReadOptions(
+        dims=args.dims,
+        dtype=args.dtype,
+        endian=args.endian,
+        header_bytes=args.header_bytes,
+        spacing=args.spacing,
+    )
+    mib = args.max_memory
+    return load(
+        args.input,
+        options,
+        format=args.format,
+        max_size=args.max_size,
+        max_bytes=None if mib is None else mib * 2**20,
+    )
+
+
+# -- shared scene options --------------------------------------------------------------------
 
 
 def add_scene_arguments(p: argparse.ArgumentParser) -> None:
@@ -172,9 +268,10 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
         "--window",
         type=parse_window,
         default=None,
-        metavar="LO,HI|auto|full",
+        metavar="LO,HI|auto|full|PRESET",
         help="value window mapped onto the transfer function: auto (default for render) starts"
-        " above the histogram's background peak, full is the data range",
+        " above the histogram's background peak, full is the data range; presets: "
+        + ", ".join(WINDOW_PRESETS),
     )
     s.add_argument("--azimuth", type=float, default=Camera.azimuth, metavar="DEG")
     s.add_argument("--elevation", type=float, default=Camera.elevation, metavar="DEG")
@@ -239,14 +336,20 @@ def scene_from_args(
     default_up: str = "+y",
     default_window: str = "auto",
 ) -> Scene:
-    """Validate the shared options and build the scene objects (raises :class:`MsppError`)."""
-    window = args.window if args.window is not None else default_window
-    if window == "auto":
-        volume = volume.with_window(volume.suggested_window())
-    elif window == "full":
-        volume = volume.with_window(None)
+    """Validate the shared options and build the scene objects (raises :class:`MsppError`).
+
+    The window is ``--window``, else the data range an imported (ParaView) transfer function
+    was made for, else ``default_window``.
+    """
+    tf = transfer_function(args.tf, default_tf)
+    if args.window is not None:
+        window = resolve_window(args.window, volume)
+    elif tf.data_range is not None:
+        window = tf.data_range
     else:
-        volume = volume.with_window(window)
+        window = resolve_window(default_window, volume)
+    volume = volume.with_window(window)
+    mib = getattr(args, "max_memory", None)
     settings = RenderSettings(
         method=args.method,
         slices=args.slices,
@@ -255,6 +358,7 @@ def scene_from_args(
         light_size=args.light_size,
         precision=args.precision,
         background=args.background,
+        max_volume_mib=mib or DEFAULTS.max_volume_mib,
     )
     METHODS[settings.method].check(settings.slices_per_pass, 8)
     camera = Camera(
@@ -266,7 +370,7 @@ def scene_from_args(
         up=args.up or default_up,
     )
     light = DirectionalLight(direction=args.light_dir, ambient=args.ambient, space=args.light_space)
-    return Scene(volume, transfer_function(args.tf, default_tf), camera, light, settings, args.size)
+    return Scene(volume, tf, camera, light, settings, args.size)
 
 
 # -- commands --------------------------------------------------------------------------------
@@ -325,7 +429,7 @@ def _render_scene(scene: Scene, out: Path, stats: bool) -> None:
 def cmd_render(args: argparse.Namespace) -> int:
     out = Path(args.output)
     _check_output(out)
-    volume = load(args.input)
+    volume = load_from_args(args)
     _render_scene(scene_from_args(args, volume), out, args.stats)
     print(f"wrote {out}")
     return 0
@@ -350,24 +454,18 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    v = load(args.input)
-    lo, hi = v.value_range
-    nx, ny, nz = v.dims
-    ex, ey, ez = v.extents
-    rows = [
-        ("file", str(args.input)),
-        ("format", Path(args.input).suffix.lower().lstrip(".")),
-        ("dims (x, y, z)", f"{nx} x {ny} x {nz}"),
-        ("dtype", str(v.data.dtype)),
-        ("spacing", ", ".join(f"{s:g}" for s in v.spacing)),
-        ("box extents", f"{ex:.3f}, {ey:.3f}, {ez:.3f}"),
-        ("value range", f"{lo:g} .. {hi:g}"),
-        ("suggested window", "{:g},{:g}".format(*v.suggested_window())),
-        ("memory", f"{v.data.nbytes / 2**20:.1f} MiB"),
-    ]
-    width = max(len(k) for k, _ in rows)
-    for k, val in rows:
-        print(f"{k:<{width}}  {val}")
+    from .info import describe, histogram_png
+
+    if args.histogram is not None and Path(args.histogram).suffix.lower() != ".png":
+        raise MsppError(f"--histogram {args.histogram} must end in .png")
+    v = load_from_args(args)
+    print(describe(v, str(args.input), bins=args.bins))
+    if args.histogram is not None:
+        out = Path(args.histogram)
+        if not out.parent.resolve().is_dir():
+            raise MsppError(f"output folder {out.parent} does not exist")
+        histogram_png(v, out)
+        print(f"wrote {out}")
     return 0
 
 
@@ -382,7 +480,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="render a volume file to an image",
         description="Render a volume to an image.",
     )
-    r.add_argument("input", metavar="INPUT", help=f"volume file ({', '.join(READERS)})")
+    add_input_arguments(r)
     r.add_argument("-o", "--output", required=True, metavar="OUT.png")
     r.add_argument("--stats", action="store_true", help="print frame statistics")
     add_scene_arguments(r)
@@ -398,10 +496,29 @@ def build_parser() -> argparse.ArgumentParser:
     add_scene_arguments(d)
     d.set_defaults(func=cmd_demo)
 
-    i = sub.add_parser("info", help="describe a volume file")
-    i.add_argument("input", metavar="INPUT")
+    i = sub.add_parser(
+        "info",
+        help="describe a volume file",
+        description="Format, dims, dtype, spacing, value range, NaN count, histogram and a"
+        f" suggested window of a volume ({', '.join(READERS)}, DICOM or TIFF folders).",
+    )
+    add_input_arguments(i)
+    i.add_argument(
+        "--bins", type=_positive_int(2, 200, "--bins"), default=16, help="histogram rows"
+    )
+    i.add_argument(
+        "--histogram", default=None, metavar="OUT.png", help="also plot the histogram (matplotlib)"
+    )
     i.set_defaults(func=cmd_info)
     return parser
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """mspp's own warnings as one line each; others as Python prints them."""
+    if issubclass(category, MsppWarning):
+        print(f"mspp: warning: {message}", file=sys.stderr)
+    else:
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -409,7 +526,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", MsppWarning)
+            warnings.showwarning = _show_warning
+            return args.func(args)
     except MsppError as exc:
         print(f"mspp: error: {exc}", file=sys.stderr)
         return 2

@@ -20,6 +20,7 @@ from .gpu.context import create_context, describe, max_color_attachments
 from .gpu.passes import Frame, Passes
 from .gpu.targets import Targets
 from .methods import get_method
+from .resample import fit
 from .scene import (
     Camera,
     DirectionalLight,
@@ -129,6 +130,7 @@ class Renderer:
         self.max_targets = max_color_attachments(self.ctx)
         self.stats: FrameStats | None = None
         self._query = self.ctx.query(time=True)
+        self._fitted: tuple[np.ndarray, int, Volume] | None = None
 
     @property
     def gl_description(self) -> str:
@@ -160,6 +162,29 @@ class Renderer:
 
     # -- rendering -------------------------------------------------------------------------
 
+    @property
+    def max_texture_size(self) -> int:
+        """The driver's largest 3-D texture side (``GL_MAX_3D_TEXTURE_SIZE``)."""
+        return int(self.ctx.info["GL_MAX_3D_TEXTURE_SIZE"])
+
+    def fit_volume(self, volume: Volume, budget_mib: int | None = None) -> Volume:
+        """``volume``, or its announced downsampling when it exceeds the 3-D texture limit or
+        the memory budget (``RenderSettings.max_volume_mib``). Cached per data array."""
+        budget = (budget_mib or self.settings.max_volume_mib) * 2**20
+        c = self._fitted
+        if c is None or c[0] is not volume.data or c[1] != budget:
+            fitted = fit(
+                volume,
+                self.max_texture_size,
+                budget,
+                reason="the GPU's 3-D texture size or the volume memory budget",
+            )
+            self._fitted = c = (volume.data, budget, fitted)
+        fitted = c[2]
+        if fitted.data is volume.data:
+            return volume
+        return fitted.with_window(volume.effective_window)
+
     def resolve_settings(self, **overrides) -> RenderSettings:
         """This renderer's settings with the non-``None`` keywords replaced (validated)."""
         given = {k: v for k, v in overrides.items() if v is not None}
@@ -182,6 +207,7 @@ class Renderer:
         background: Sequence[float] | None = None,
         light_size: int | None = None,
         precision: str | None = None,
+        max_volume_mib: int | None = None,
     ) -> np.ndarray:
         """Render one frame.
 
@@ -193,7 +219,7 @@ class Renderer:
             Transfer function or preset name (default ``grayscale``).
         camera, light : optional
             Default :class:`Camera` and :class:`DirectionalLight`.
-        method, slices, slices_per_pass, shadows, background, light_size, precision
+        method, slices, slices_per_pass, shadows, background, light_size, precision, max_volume_mib
             Override the :class:`RenderSettings` fields of the same names.
         size : tuple of int, optional
             Image size; changes this renderer's size.
@@ -218,6 +244,7 @@ class Renderer:
             background=background,
             light_size=light_size,
             precision=precision,
+            max_volume_mib=max_volume_mib,
         )
         tf = TransferFunction.preset(tf) if isinstance(tf, str) else tf
         tf = tf or TransferFunction.preset("grayscale")
@@ -228,6 +255,7 @@ class Renderer:
         n = s.slices_per_pass if m.multi_slice else 1
         shadows_on = s.shadows and m.casts_shadows
 
+        volume = self.fit_volume(volume, s.max_volume_mib)
         t0 = time.perf_counter()
         extents = volume.extents
         wv = camera.view_direction()
@@ -255,6 +283,7 @@ class Renderer:
             background=srgb_to_linear(s.background),
             value_map=self.targets.value_map,
             composite=m.composite,
+            masked=self.targets.masked,
         )
         p = self.passes
         with self._query:

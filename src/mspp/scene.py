@@ -191,8 +191,10 @@ class Volume:
         return start, hi
 
     def with_window(self, window: Sequence[float] | None) -> Volume:
-        """A copy sharing the data with another value window."""
-        return replace(self, window=None if window is None else self._check_window(window))
+        """A copy sharing the data (and its computed value range) with another value window."""
+        out = replace(self, window=None if window is None else self._check_window(window))
+        out._range = self._range
+        return out
 
     def normalized(self) -> np.ndarray:
         """The data mapped through the window onto ``s`` in [0, 1] (float32), NaN as 0."""
@@ -221,11 +223,16 @@ class TransferFunction:
         largest dimension, ALGORITHMS.md §1) and is opacity-corrected for the actual step.
     name : str
         A label (the preset name).
+    data_range : tuple of float, optional
+        The data values that ``s = 0`` and ``s = 1`` stand for, when the function was made for
+        absolute values (an imported ParaView colour map). The CLI uses it as the value window
+        unless ``--window`` is given; the renderer itself always uses the volume's window.
     """
 
     color: tuple[tuple[float, float, float, float], ...]
     opacity: tuple[tuple[float, float], ...]
     name: str = "custom"
+    data_range: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         color = tuple(tuple(float(x) for x in p) for p in self.color)
@@ -242,6 +249,8 @@ class TransferFunction:
                 raise InputError(f"transfer function {kind} values must lie in [0, 1]")
         object.__setattr__(self, "color", color)
         object.__setattr__(self, "opacity", opacity)
+        if self.data_range is not None:
+            object.__setattr__(self, "data_range", Volume._check_window(self.data_range))
 
     def lut(self, size: int = LUT_SIZE) -> np.ndarray:
         """The lookup table: ``(size, 4)`` float32, linear RGB and reference opacity ``alpha0``.
@@ -263,20 +272,34 @@ class TransferFunction:
     # -- serialisation ---------------------------------------------------------------------
 
     def to_dict(self) -> dict:
-        """The JSON schema: ``{"name", "color": [[s, r, g, b], ...], "opacity": [[s, a], ...]}``."""
-        return {
+        """The JSON schema: ``{"name", "color": [[s, r, g, b], ...], "opacity": [[s, a], ...]}``
+        and, when set, ``"data_range": [lo, hi]``."""
+        d = {
             "name": self.name,
             "color": [list(p) for p in self.color],
             "opacity": [list(p) for p in self.opacity],
         }
+        if self.data_range is not None:
+            d["data_range"] = list(self.data_range)
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> TransferFunction:
-        """Build from the :meth:`to_dict` schema."""
+        """Build from the :meth:`to_dict` schema, or from ParaView's exported colour map
+        (:func:`mspp.paraview.from_paraview`)."""
+        from .paraview import from_paraview, is_paraview
+
+        if is_paraview(d):
+            return from_paraview(d)
         if not isinstance(d, dict) or "color" not in d or "opacity" not in d:
             raise InputError('transfer function JSON needs "color" and "opacity" lists')
         try:
-            return cls(color=d["color"], opacity=d["opacity"], name=str(d.get("name", "custom")))
+            return cls(
+                color=d["color"],
+                opacity=d["opacity"],
+                name=str(d.get("name", "custom")),
+                data_range=d.get("data_range"),
+            )
         except (TypeError, ValueError) as exc:
             if isinstance(exc, InputError):
                 raise
@@ -284,7 +307,8 @@ class TransferFunction:
 
     @classmethod
     def load(cls, path: str | Path) -> TransferFunction:
-        """Read a transfer function from a JSON file (schema of :meth:`to_dict`)."""
+        """Read a transfer function from a JSON file (schema of :meth:`to_dict`, or ParaView's
+        exported colour map)."""
         path = Path(path)
         try:
             d = json.loads(path.read_text())
@@ -558,6 +582,9 @@ class RenderSettings:
         moves a 512-slice shadowed image by several 1/255 (docs/precision).
     background : tuple of float
         sRGB background colour.
+    max_volume_mib : int
+        GPU memory budget for the volume texture; a larger volume (or one beyond the driver's
+        3-D texture size) is downsampled, with a :class:`~mspp.errors.MsppWarning`.
     """
 
     method: str = "mspp"
@@ -567,12 +594,14 @@ class RenderSettings:
     light_size: int = 512
     precision: Literal["float32", "float16"] = "float32"
     background: Vec3 = (0.1, 0.1, 0.1)
+    max_volume_mib: int = 4096
 
     def __post_init__(self) -> None:
         for name, lo, hi in (
             ("slices", 1, 8192),
             ("slices_per_pass", 1, 64),
             ("light_size", 8, 8192),
+            ("max_volume_mib", 1, 2**20),
         ):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:

@@ -54,6 +54,7 @@ class Frame:
     background: np.ndarray  # linear RGB
     value_map: tuple[float, float]
     composite: int = COMPOSITE_EA
+    masked: bool = False  # the volume texture carries a validity channel (NaN/Inf)
 
 
 @dataclass
@@ -159,6 +160,7 @@ class Passes:
             "u_light_vp": _mat(f.light_vp),
             "u_extent": tuple(float(x) for x in f.extent),
             "u_value_map": tuple(float(x) for x in f.value_map),
+            "u_masked": int(f.masked),
             "u_light_color": tuple(float(x) for x in f.light_color),
             "u_ambient": float(f.ambient),
             "u_background": tuple(float(x) for x in f.background),

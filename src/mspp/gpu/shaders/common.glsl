@@ -4,14 +4,32 @@
 uniform sampler3D u_volume;   // raw texel values, trilinear, clamp to edge
 uniform sampler2D u_lut;      // 256 x 1 RGBA32F: linear RGB and reference opacity alpha0
 uniform vec2 u_value_map;     // s = texel * x + y maps the value window onto [0, 1]
+uniform int u_masked;         // 1: .r is value * validity, .g validity (NaN/Inf voxels are 0)
+
+// s and the fraction of finite data at t. Masked volumes filter value * validity and validity
+// and divide, so a NaN never mixes into its neighbours' values.
+vec2 sample_sv(vec3 t) {
+    vec2 v = texture(u_volume, t).rg;
+    float w = u_masked == 1 ? v.g : 1.0;
+    float texel = u_masked == 1 ? v.r / max(w, 1e-6) : v.r;
+    return vec2(clamp(texel * u_value_map.x + u_value_map.y, 0.0, 1.0), w);
+}
 
 float sample_s(vec3 t) {
-    return clamp(texture(u_volume, t).r * u_value_map.x + u_value_map.y, 0.0, 1.0);
+    return sample_sv(t).x;
 }
 
 vec4 transfer(float s) {
     // Entry i holds s = i / 255: address texel centres exactly.
     return texture(u_lut, vec2((s * 255.0 + 0.5) / 256.0, 0.5));
+}
+
+// The transfer function at t, with the opacity of masked (non-finite) data taken out.
+vec4 classify(vec3 t) {
+    vec2 sv = sample_sv(t);
+    vec4 c = transfer(sv.x);
+    c.a *= sv.y;
+    return c;
 }
 
 // Opacity correction for a step of `exponent` reference steps: 1 - (1 - alpha0)^(d / d0).

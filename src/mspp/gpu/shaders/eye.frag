@@ -24,11 +24,12 @@ uniform int u_group_first;      // slice number of the group's first slice
 out vec4 frag;
 
 void main() {
-    float s = sample_s(v_tex);
 #if COMPOSITE == 1
+    vec2 sv = sample_sv(v_tex);
+    float s = sv.x * sv.y;  // masked data counts as s = 0
     frag = vec4(s, s, s, 1.0);
 #else
-    vec4 c = transfer(s);
+    vec4 c = classify(v_tex);
     float a = correct_opacity(c.a, u_eye_exponent);
     if (a <= 0.0) discard;  // blend-neutral: skip the shadow reads
     float T = 1.0;

@@ -20,7 +20,7 @@ layout(location = 0) out vec4 frag[N_TARGETS];
 #endif
 
 void main() {
-    float a = correct_opacity(transfer(sample_s(v_tex)).a, u_light_exponent);
+    float a = correct_opacity(classify(v_tex).a, u_light_exponent);
     if (a <= 0.0) discard;
 #if N_TARGETS == 0
     frag = vec4(1.0 - a);

@@ -1,0 +1,119 @@
+"""What ``mspp info`` reports about a volume: format, dims, dtype, spacing, value range,
+NaN/Inf counts, how it reaches the GPU, a text histogram, a suggested window; and the histogram
+as a PNG (matplotlib, optional).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError, MsppWarning
+from .gpu.targets import plan_upload
+from .scene import Volume
+
+BAR = 40
+
+
+def nonfinite_counts(volume: Volume) -> tuple[int, int]:
+    """``(NaN count, Inf count)`` of the data (0, 0 for integer types)."""
+    data = volume.data
+    if data.dtype.kind != "f":
+        return 0, 0
+    nan = inf = 0
+    for k in range(0, data.shape[0], 16):  # slabs: no full-size temporary
+        slab = np.asarray(data[k : k + 16])
+        nan += int(np.count_nonzero(np.isnan(slab)))
+        inf += int(np.count_nonzero(np.isinf(slab)))
+    return nan, inf
+
+
+def histogram(volume: Volume, bins: int) -> tuple[np.ndarray, np.ndarray]:
+    """Counts and bin edges of the finite values over the value range."""
+    lo, hi = volume.value_range
+    if not hi > lo:
+        hi = lo + 1.0
+    counts = np.zeros(bins, dtype=np.int64)
+    data = volume.data
+    for k in range(0, data.shape[0], 16):
+        slab = np.asarray(data[k : k + 16])
+        if slab.dtype.kind == "f":
+            slab = slab[np.isfinite(slab)]
+        c, _ = np.histogram(slab, bins=bins, range=(lo, hi))
+        counts += c
+    return counts, np.linspace(lo, hi, bins + 1)
+
+
+def text_histogram(counts: np.ndarray, edges: np.ndarray) -> list[str]:
+    """Rows ``lo .. hi  ####  count``, bar lengths on a log scale (background peaks dwarf the
+    rest on a linear one)."""
+    top = math.log10(max(int(counts.max()), 1) + 1)
+    width = max(len(f"{e:g}") for e in edges)
+    rows = []
+    for i, c in enumerate(counts):
+        n = 0 if c == 0 else max(1, round(BAR * math.log10(int(c) + 1) / top))
+        rows.append(f"  {edges[i]:>{width}g} .. {edges[i + 1]:>{width}g}  {'#' * n:<{BAR}}  {c}")
+    return rows
+
+
+def describe(volume: Volume, label: str, bins: int = 16) -> str:
+    """The ``mspp info`` report as text."""
+    v = volume
+    lo, hi = v.value_range
+    nx, ny, nz = v.dims
+    ex, ey, ez = v.extents
+    nan, inf = nonfinite_counts(v)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MsppWarning)  # the plan's description says it all
+        plan = plan_upload(v)
+    rows = [
+        ("file", label),
+        ("format", v.meta.get("format", "?")),
+        *((k, val) for k, val in v.meta.items() if k != "format"),
+        ("dims (x, y, z)", f"{nx} x {ny} x {nz}"),
+        ("dtype", str(v.data.dtype)),
+        ("spacing", ", ".join(f"{s:g}" for s in v.spacing)),
+        ("box extents", f"{ex:.3f}, {ey:.3f}, {ez:.3f}"),
+        ("value range", f"{lo:g} .. {hi:g}" + (" (constant)" if lo == hi else "")),
+        ("NaN / Inf voxels", f"{nan} / {inf}" + (" (masked when rendered)" if nan + inf else "")),
+        ("GPU texture", plan.description),
+        ("suggested window", "{:g},{:g}".format(*v.suggested_window())),
+        ("memory", f"{v.data.nbytes / 2**20:.1f} MiB"),
+    ]
+    width = max(len(k) for k, _ in rows)
+    lines = [f"{k:<{width}}  {val}" for k, val in rows]
+    counts, edges = histogram(v, bins)
+    lines.append("histogram (log scale)")
+    lines.extend(text_histogram(counts, edges))
+    return "\n".join(lines)
+
+
+def histogram_png(volume: Volume, path: Path, bins: int = 128) -> None:
+    """Plot the histogram (log counts) with the suggested window marked, to ``path``."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise InputError(
+            "--histogram needs matplotlib: pip install 'mspp[plot]' (or matplotlib)"
+        ) from None
+    counts, edges = histogram(volume, bins)
+    fig, ax = plt.subplots(figsize=(7, 3.2), dpi=100)
+    try:
+        ax.stairs(counts, edges, fill=True, color="0.35")
+        ax.set_yscale("log")
+        wlo, whi = volume.suggested_window()
+        ax.axvspan(wlo, whi, color="tab:orange", alpha=0.15, label="suggested window")
+        ax.set_xlabel(f"value ({volume.data.dtype})")
+        ax.set_ylabel("voxels")
+        ax.set_title(volume.name)
+        ax.legend(loc="upper right")
+        fig.tight_layout()
+        fig.savefig(path)
+    finally:
+        plt.close(fig)

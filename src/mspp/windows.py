@@ -1,0 +1,97 @@
+"""Value windows: which data values map onto ``s`` in [0, 1] of the transfer function.
+
+A window is ``LO,HI``, ``auto`` (starts above the histogram's background peak,
+:meth:`Volume.suggested_window`), ``full`` (the data range), or a preset by modality:
+
+- CT presets are absolute Hounsfield units (level / width as radiologists give them), for data
+  in HU (a DICOM CT series is rescaled to HU on reading).
+- MRI intensities have no units, so the MRI presets are percentiles of the non-zero voxels.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InputError, MsppWarning
+from .scene import Volume
+
+
+@dataclass(frozen=True)
+class WindowPreset:
+    """A named window: absolute ``(level, width)`` or ``percentiles`` of non-zero voxels."""
+
+    name: str
+    description: str
+    level_width: tuple[float, float] | None = None
+    percentiles: tuple[float, float] | None = None
+
+    def window(self, volume: Volume) -> tuple[float, float]:
+        """The window ``(lo, hi)`` for ``volume``."""
+        if self.level_width is not None:
+            level, width = self.level_width
+            lo, hi = level - width / 2, level + width / 2
+            vlo, vhi = volume.value_range
+            if hi < vlo or lo > vhi:
+                warnings.warn(
+                    f"window {self.name} ({lo:g}..{hi:g} HU) lies outside the data range"
+                    f" {vlo:g}..{vhi:g}: is {volume.name} in Hounsfield units?",
+                    MsppWarning,
+                    stacklevel=2,
+                )
+            return lo, hi
+        data = volume.data
+        step = max(1, round((data.size / 4e6) ** (1 / 3)))
+        sample = np.asarray(data[::step, ::step, ::step]).ravel()
+        sample = sample[np.isfinite(sample) & (sample != 0)] if sample.size else sample
+        if sample.size == 0:
+            return volume.effective_window
+        lo, hi = (float(x) for x in np.percentile(sample, self.percentiles))
+        return (lo, hi) if hi > lo else volume.effective_window
+
+
+WINDOW_PRESETS: dict[str, WindowPreset] = {
+    p.name: p
+    for p in (
+        WindowPreset("ct-bone", "CT bone, level 400 HU, width 1800", level_width=(400, 1800)),
+        WindowPreset("ct-soft", "CT soft tissue, level 40 HU, width 400", level_width=(40, 400)),
+        WindowPreset(
+            "ct-vessels", "CT angiography, level 350 HU, width 500", level_width=(350, 500)
+        ),
+        WindowPreset("ct-lung", "CT lung, level -600 HU, width 1500", level_width=(-600, 1500)),
+        WindowPreset("ct-brain", "CT brain, level 40 HU, width 80", level_width=(40, 80)),
+        WindowPreset(
+            "mri", "MRI, 1st to 99.5th percentile of non-zero voxels", percentiles=(1, 99.5)
+        ),
+        WindowPreset(
+            "mri-bright", "MRI bright structures, 50th to 99.9th percentile", percentiles=(50, 99.9)
+        ),
+    )
+}
+"""Window presets by name (``--window NAME``)."""
+
+
+def resolve_window(spec, volume: Volume) -> tuple[float, float] | None:
+    """The window for ``spec``: ``(lo, hi)``, ``"auto"``, ``"full"`` (``None``: the data
+    range) or a preset name.
+
+    Raises
+    ------
+    InputError
+        An unknown name or a window with ``lo >= hi``.
+    """
+    if spec == "auto":
+        return volume.suggested_window()
+    if spec == "full" or spec is None:
+        return None
+    if isinstance(spec, str):
+        preset = WINDOW_PRESETS.get(spec)
+        if preset is None:
+            raise InputError(
+                f"unknown window {spec!r}; give LO,HI, auto, full or one of"
+                f" {', '.join(WINDOW_PRESETS)}"
+            )
+        return preset.window(volume)
+    return Volume._check_window(spec)
