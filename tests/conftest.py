@@ -63,3 +63,21 @@ def is_llvmpipe(ctx) -> bool:
 def rng():
     """A seeded generator: no test depends on chance."""
     return np.random.default_rng(20211)
+
+
+@pytest.fixture(scope="session")
+def headsq(datasets):
+    """The headsq_quarter volume (int16, spacing 3.2 x 3.2 x 1.5)."""
+    from mspp import load
+
+    return load(datasets / "headsq_quarter.nrrd")
+
+
+@pytest.fixture(scope="session")
+def dicom_series(tmp_path_factory, headsq):
+    """headsq_quarter written as a CT series (intercept -1024, shuffled file names)."""
+    from volume_writers import write_dicom_series
+
+    folder = tmp_path_factory.mktemp("dicom") / "series"
+    write_dicom_series(folder, np.asarray(headsq.data), spacing=headsq.spacing)
+    return folder

@@ -13,8 +13,8 @@ See ALGORITHMS.md (shipped in the docs) for what each method computes.
 """
 
 from .data import default_volume
-from .errors import GLError, InputError, MsppError
-from .io import load
+from .errors import GLError, InputError, MsppError, MsppWarning
+from .io import ReadOptions, load
 from .methods import METHODS
 from .renderer import FrameStats, Renderer, render
 from .scene import Camera, DirectionalLight, RenderSettings, TransferFunction, Volume
@@ -29,6 +29,8 @@ __all__ = [
     "GLError",
     "InputError",
     "MsppError",
+    "MsppWarning",
+    "ReadOptions",
     "RenderSettings",
     "Renderer",
     "TransferFunction",

@@ -46,6 +46,8 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
         arr = np.asanyarray(arr).reshape(dims)
         affine = np.asarray(img.affine, dtype=np.float64)
         codes = "".join(nib.aff2axcodes(affine))
+        slope = float(getattr(proxy, "slope", 1.0))  # nibabel moves scl_* onto the proxy
+        inter = float(getattr(proxy, "inter", 0.0))
     if arr.dtype.kind not in "uif":
         raise InputError(f"{what}: voxel type {arr.dtype} is not a scalar number")
     data, spacing, note = to_world_axes(arr.transpose(2, 1, 0), RAS_TO_LPS @ affine[:3, :3])
@@ -54,9 +56,8 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
         meta["orientation"] += f" ({note})"
     if extra > 1:
         meta["volumes"] = f"first of {extra}"
-    slope = img.header.get("scl_slope")
-    if slope is not None and np.isfinite(slope) and slope not in (0, 1):
-        meta["rescale"] = f"slope {float(slope):g}, intercept {float(img.header['scl_inter']):g}"
+    if (slope, inter) != (1.0, 0.0):
+        meta["rescale"] = f"slope {slope:g}, intercept {inter:g}"
     return Volume(data, spacing=spacing, name=path.name, meta=meta)
 
 

@@ -28,7 +28,7 @@ def _check_size(tf, need: int, path: Path, what: str) -> None:
         raise InputError(f"{what}: the pages claim {need} bytes but the file holds {limit}")
 
 
-def _xy_spacing(page) -> tuple[float, float]:
+def _xy_spacing(page, imagej_unit: bool = False) -> tuple[float, float]:
     out = []
     for tag in ("XResolution", "YResolution"):
         t = page.tags.get(tag)
@@ -38,7 +38,8 @@ def _xy_spacing(page) -> tuple[float, float]:
             res = num / den if den else 0.0
         out.append(1.0 / res if res > 0 else 1.0)
     unit = page.tags.get("ResolutionUnit")
-    if unit is None or unit.value == 1 or not all(np.isfinite(out)):
+    has_unit = imagej_unit or (unit is not None and unit.value != 1)
+    if not has_unit or not all(np.isfinite(out)):
         return 1.0, 1.0  # resolution without a unit says nothing about the voxel's shape
     return out[0], out[1]
 
@@ -62,9 +63,9 @@ def _stack(path: Path, what: str) -> tuple[np.ndarray, tuple[float, float, float
         check_dims(shape[::-1], what)
         _check_size(tf, int(np.prod(shape)) * np.dtype(series.dtype).itemsize, path, what)
         data = series.asarray().reshape(shape)
-        sx, sy = _xy_spacing(tf.pages[0])
-        sz = 1.0
         ij = tf.imagej_metadata or {}
+        sx, sy = _xy_spacing(tf.pages[0], imagej_unit=bool(ij.get("unit")))
+        sz = 1.0
         if isinstance(ij.get("spacing"), (int, float)) and ij["spacing"] > 0:
             sz = float(ij["spacing"])
     return data, (sx, sy, sz)
