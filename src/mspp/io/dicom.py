@@ -11,6 +11,7 @@ stands for its series), sorted by position along the slice normal.
 
 from __future__ import annotations
 
+import io
 from collections import defaultdict
 from pathlib import Path
 
@@ -59,13 +60,19 @@ def _floats(ds, key: str, n: int, what: str, name: str) -> np.ndarray | None:
     return a
 
 
-def _headers(files: list[Path], what: str) -> list:
+def _dcmread(path: Path, **kw):
+    """pydicom on the file's bytes: an element length beyond the file then reads short, where
+    a read from the file itself would first allocate all the bytes the length claims."""
     import pydicom
 
+    return pydicom.dcmread(io.BytesIO(path.read_bytes()), **kw)
+
+
+def _headers(files: list[Path], what: str) -> list:
     out = []
     for f in files:
         try:
-            out.append((f, pydicom.dcmread(f, stop_before_pixels=True)))
+            out.append((f, _dcmread(f, stop_before_pixels=True)))
         except Exception as exc:
             raise InputError(f"{what}: {f.name} is not a readable DICOM file ({exc})") from None
     return out
@@ -139,13 +146,11 @@ def _geometry(slices: list, what: str):
 
 
 def _pixels(slices: list, what: str) -> tuple[np.ndarray, str]:
-    import pydicom
-
     rows, cols = int(slices[0][1].Rows), int(slices[0][1].Columns)
     check_dims((cols, rows, len(slices)), what)
     planes, slopes, inters = [], [], []
     for f, _ in slices:
-        ds = pydicom.dcmread(f)
+        ds = _dcmread(f)
         try:
             a = ds.pixel_array
         except Exception as exc:

@@ -193,7 +193,10 @@ def _ints(text: str | None, n: int, what: str, name: str) -> list[int]:
 def _floats(text: str | None, n: int, default: list[float]) -> np.ndarray:
     if text is None:
         return np.asarray(default, dtype=float)
-    v = np.array(text.split(), dtype=float)
+    try:
+        v = np.array(text.split(), dtype=float)
+    except ValueError:
+        return np.asarray(default, dtype=float)
     return v if v.size == n and np.all(np.isfinite(v)) else np.asarray(default, dtype=float)
 
 
