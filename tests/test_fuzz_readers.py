@@ -22,6 +22,9 @@ from volume_writers import write_dicom_series, write_legacy_vtk, write_vti
 import mspp
 from mspp.errors import MsppError
 
+# Third-party parsers warn about the garbage they are fed; that is expected here.
+pytestmark = pytest.mark.filterwarnings("ignore")
+
 FUZZ = settings(
     max_examples=int(os.environ.get("MSPP_FUZZ_EXAMPLES", "150")),
     deadline=None,
