@@ -536,6 +536,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("mspp: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `mspp info ... | head`: the reader has gone, so have we
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":
