@@ -32,7 +32,7 @@ def test_empty_blocks_really_are_empty(rng):
     )
     lut = tf.lut()
     mn, mx = block_min_max(a)
-    occ = occupancy(mn, mx, lut, (1.0, 0.0), 255.0)
+    occ = occupancy(mn, mx, lut, (0.0, 255.0))
     assert 0 < occ.mean() < 0.5
     s_grid = np.linspace(0, 1, 256)
     for bz, by, bx in zip(*np.nonzero(~occ), strict=True):

@@ -34,23 +34,20 @@ def block_min_max(data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return mn, mx
 
 
-def occupancy(
-    bmin: np.ndarray, bmax: np.ndarray, lut: np.ndarray, value_map, texel_scale: float
-) -> np.ndarray:
+def occupancy(bmin: np.ndarray, bmax: np.ndarray, lut: np.ndarray, window) -> np.ndarray:
     """Which blocks can contribute: a non-zero opacity somewhere in their value range.
 
-    ``value_map`` and ``texel_scale`` map a value onto ``s`` exactly as the shaders do
-    (``s = value / texel_scale * scale + offset``); the lookup table interpolates entries
-    ``floor(255 s)`` and ``ceil(255 s)``, so a range covers entries ``floor(255 s_lo)`` to
-    ``ceil(255 s_hi)``.
+    Values map onto ``s = (v - lo) / (hi - lo)`` through ``window``; the lookup table
+    interpolates entries ``floor(255 s)`` and ``ceil(255 s)``, so a range covers entries
+    ``floor(255 s_lo)`` to ``ceil(255 s_hi)``, widened by one entry on each side for the
+    shader's float rounding.
     """
-    scale, offset = value_map
-    s_lo = np.clip(bmin / texel_scale * scale + offset, 0.0, 1.0)
-    s_hi = np.clip(bmax / texel_scale * scale + offset, 0.0, 1.0)
-    lo, hi = np.minimum(s_lo, s_hi), np.maximum(s_lo, s_hi)  # a negative scale swaps them
+    lo, hi = window
+    s_lo = np.clip((bmin - lo) / (hi - lo), 0.0, 1.0)
+    s_hi = np.clip((bmax - lo) / (hi - lo), 0.0, 1.0)
     nonzero = np.concatenate([[0], np.cumsum(lut[:, 3] > 0)])
-    i_lo = np.floor(lo * 255).astype(int)
-    i_hi = np.minimum(np.ceil(hi * 255).astype(int), 255)
+    i_lo = np.maximum(np.floor(s_lo * 255).astype(int) - 1, 0)
+    i_hi = np.minimum(np.ceil(s_hi * 255).astype(int) + 1, 255)
     return (nonzero[i_hi + 1] - nonzero[i_lo]) > 0
 
 

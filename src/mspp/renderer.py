@@ -21,6 +21,7 @@ from .gpu.context import create_context, describe, max_color_attachments
 from .gpu.passes import Frame, Passes
 from .gpu.targets import Targets
 from .methods import get_method
+from .resample import fit
 from .scene import (
     Camera,
     DirectionalLight,
@@ -130,6 +131,7 @@ class Renderer:
         self.max_targets = max_color_attachments(self.ctx)
         self.stats: FrameStats | None = None
         self._query = self.ctx.query(time=True)
+        self._fitted: tuple[np.ndarray, int, Volume] | None = None
 
     @property
     def gl_description(self) -> str:
@@ -170,6 +172,29 @@ class Renderer:
 
     # -- rendering -------------------------------------------------------------------------
 
+    @property
+    def max_texture_size(self) -> int:
+        """The driver's largest 3-D texture side (``GL_MAX_3D_TEXTURE_SIZE``)."""
+        return int(self.ctx.info["GL_MAX_3D_TEXTURE_SIZE"])
+
+    def fit_volume(self, volume: Volume, budget_mib: int | None = None) -> Volume:
+        """``volume``, or its announced downsampling when it exceeds the 3-D texture limit or
+        the memory budget (``RenderSettings.max_volume_mib``). Cached per data array."""
+        budget = (budget_mib or self.settings.max_volume_mib) * 2**20
+        c = self._fitted
+        if c is None or c[0] is not volume.data or c[1] != budget:
+            fitted = fit(
+                volume,
+                self.max_texture_size,
+                budget,
+                reason="the GPU's 3-D texture size or the volume memory budget",
+            )
+            self._fitted = c = (volume.data, budget, fitted)
+        fitted = c[2]
+        if fitted.data is volume.data:
+            return volume
+        return fitted.with_window(volume.effective_window)
+
     def resolve_settings(self, **overrides) -> RenderSettings:
         """This renderer's settings with the non-``None`` keywords replaced (validated)."""
         given = {k: v for k, v in overrides.items() if v is not None}
@@ -194,6 +219,7 @@ class Renderer:
         precision: str | None = None,
         early_termination: float | None = None,
         skip_empty: bool | None = None,
+        max_volume_mib: int | None = None,
     ) -> np.ndarray:
         """Render one frame.
 
@@ -206,7 +232,7 @@ class Renderer:
         camera, light : optional
             Default :class:`Camera` and :class:`DirectionalLight`.
         method, slices, slices_per_pass, shadows, background, light_size, precision, \
-early_termination, skip_empty
+early_termination, skip_empty, max_volume_mib
             Override the :class:`RenderSettings` fields of the same names.
         size : tuple of int, optional
             Image size; changes this renderer's size.
@@ -233,6 +259,7 @@ early_termination, skip_empty
             precision=precision,
             early_termination=early_termination,
             skip_empty=skip_empty,
+            max_volume_mib=max_volume_mib,
         )
         tf = TransferFunction.preset(tf) if isinstance(tf, str) else tf
         tf = tf or TransferFunction.preset("grayscale")
@@ -243,6 +270,7 @@ early_termination, skip_empty
         n = s.slices_per_pass if m.multi_slice else 1
         shadows_on = s.shadows and m.casts_shadows
 
+        volume = self.fit_volume(volume, s.max_volume_mib)
         t0 = time.perf_counter()
         extents = volume.extents
         wv = camera.view_direction()
@@ -252,7 +280,7 @@ early_termination, skip_empty
         skip_empty = s.skip_empty and m.uses_occupancy
         bounds = None
         if skip_empty:
-            occ = self.targets.set_occupancy(volume, self.targets.lut, self.targets.value_map)
+            occ = self.targets.set_occupancy(volume, self.targets.lut)
             # Nothing occupied: an empty box still gets its (empty) slices through the box.
             bounds = occupied_bounds(occ, volume.dims, extents)
         stack = m.slices(wv, wl, extents, s.slices, bounds)
@@ -279,6 +307,7 @@ early_termination, skip_empty
             volume_dims=volume.dims,
             early_termination=s.early_termination,
             skip_empty=skip_empty,
+            masked=self.targets.masked,
         )
         p = self.passes
         p.set_light_direction(wl)

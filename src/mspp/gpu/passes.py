@@ -68,6 +68,7 @@ class Frame:
     volume_dims: tuple[int, int, int] = (1, 1, 1)
     early_termination: float = 1.0  # eye opacity at which fused rays stop (1: never)
     skip_empty: bool = False  # fused passes skip empty blocks
+    masked: bool = False  # the volume texture carries a validity channel (NaN/Inf)
 
 
 @dataclass
@@ -183,6 +184,7 @@ class Passes:
             "u_light_vp": _mat(f.light_vp),
             "u_extent": tuple(float(x) for x in f.extent),
             "u_value_map": tuple(float(x) for x in f.value_map),
+            "u_masked": int(f.masked),
             "u_light_color": tuple(float(x) for x in f.light_color),
             "u_ambient": float(f.ambient),
             "u_background": tuple(float(x) for x in f.background),

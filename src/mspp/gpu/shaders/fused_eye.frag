@@ -34,7 +34,7 @@ void main() {
     for (int j = 0; j < u_count; ++j) {
         vec3 tex, world;
         if (!plane_point(origin, dir, j, tex, world) || !occupied(tex)) continue;
-        vec4 c = transfer(sample_s(tex));
+        vec4 c = classify(tex);
         float a = correct_opacity(c.a, u_eye_exponent);
         if (a <= 0.0) continue;
         float T = 1.0;

@@ -26,7 +26,7 @@ void main() {
         packs[j >> 2][j & 3] = trans;
         vec3 tex, world;
         if (trans > 1.0 - u_ert && plane_point(origin, u_wl, j, tex, world) && occupied(tex)) {
-            float a = correct_opacity(transfer(sample_s(tex)).a, u_light_exponent);
+            float a = correct_opacity(classify(tex).a, u_light_exponent);
             trans *= 1.0 - a;
         }
     }
