@@ -17,7 +17,7 @@ from .errors import GLError, InputError, MsppError, MsppWarning
 from .io import ReadOptions, load
 from .methods import METHODS
 from .renderer import FrameStats, Renderer, render
-from .scene import Camera, DirectionalLight, RenderSettings, TransferFunction, Volume
+from .scene import Camera, DirectionalLight, Illumination, RenderSettings, TransferFunction, Volume
 
 __version__ = "0.1.0"
 
@@ -27,6 +27,7 @@ __all__ = [
     "DirectionalLight",
     "FrameStats",
     "GLError",
+    "Illumination",
     "InputError",
     "MsppError",
     "MsppWarning",

@@ -25,6 +25,7 @@ from .resample import fit
 from .scene import (
     Camera,
     DirectionalLight,
+    Illumination,
     RenderSettings,
     TransferFunction,
     Volume,
@@ -165,6 +166,15 @@ class Renderer:
         a = self.targets.read_attenuation()
         return None if a is None else np.clip(a[::-1], 0.0, 1.0)
 
+    @staticmethod
+    def _blur_radius(illum: Illumination, light_step: float, light_vp, size: int) -> float:
+        """Translucency: the per-slice blur radius in light texels (translucency times the
+        light-path step, over the texel's world size)."""
+        if illum.translucency <= 0:
+            return 0.0
+        texel = 2.0 / (size * float(np.linalg.norm(light_vp[0, :3])))
+        return illum.translucency * light_step / texel
+
     def _gpu_ms(self) -> float:
         ns = self._query.elapsed
         # llvmpipe answers the first timed frame of a context with 2**32 - 1 ns: not a time.
@@ -209,6 +219,7 @@ class Renderer:
         tf: TransferFunction | str | None = None,
         camera: Camera | None = None,
         light: DirectionalLight | None = None,
+        illumination: Illumination | None = None,
         method: str | None = None,
         slices: int | None = None,
         slices_per_pass: int | None = None,
@@ -231,6 +242,9 @@ class Renderer:
             Transfer function or preset name (default ``grayscale``).
         camera, light : optional
             Default :class:`Camera` and :class:`DirectionalLight`.
+        illumination : Illumination, optional
+            Translucency, shadow tint and local shading (default: hard grey shadows, no
+            local shading).
         method, slices, slices_per_pass, shadows, background, light_size, precision, \
 early_termination, skip_empty, max_volume_mib
             Override the :class:`RenderSettings` fields of the same names.
@@ -265,6 +279,7 @@ early_termination, skip_empty, max_volume_mib
         tf = tf or TransferFunction.preset("grayscale")
         camera = camera or Camera()
         light = light or DirectionalLight()
+        illum = illumination or Illumination()
         m = get_method(s.method)
         m.check(s.slices_per_pass, self.max_targets)
         n = s.slices_per_pass if m.multi_slice else 1
@@ -289,13 +304,14 @@ early_termination, skip_empty, max_volume_mib
         w, h = self.size
         eye_vp = camera.projection_matrix(extents, w / h) @ camera.view_matrix(extents)
 
+        light_vp = light_matrix(wl, extents)
         frame = Frame(
             size=self.size,
             light_size=s.light_size,
             precision=s.precision,
             stack=stack,
             eye_vp=eye_vp,
-            light_vp=light_matrix(wl, extents),
+            light_vp=light_vp,
             extent=extents,
             eye_exponent=eye_step / d0,
             light_exponent=light_step / d0,
@@ -308,6 +324,16 @@ early_termination, skip_empty, max_volume_mib
             early_termination=s.early_termination,
             skip_empty=skip_empty,
             masked=self.targets.masked,
+            shading=1 if illum.shading == "phong" else 0,
+            tint_exponent=tuple(2.0 - t for t in illum.shadow_tint),
+            blur_radius=self._blur_radius(illum, light_step, light_vp, s.light_size)
+            if shadows_on
+            else 0.0,
+            phong=(illum.diffuse, illum.specular, illum.shininess),
+            to_light=tuple(-wl),
+            eye_pos=tuple(camera.eye(extents)),
+            view_dir=tuple(wv),
+            orthographic=camera.projection == "orthographic",
         )
         p = self.passes
         p.set_light_direction(wl)

@@ -26,6 +26,7 @@ import itertools
 __all__ = [
     "Camera",
     "DirectionalLight",
+    "Illumination",
     "RenderSettings",
     "TransferFunction",
     "Volume",
@@ -554,6 +555,44 @@ class DirectionalLight:
         if self.space == "view":
             d = camera.basis().T @ d
         return d / np.linalg.norm(d)
+
+
+@dataclass(frozen=True)
+class Illumination:
+    """How light interacts with the medium beyond the hard shadow (ALGORITHMS.md §6).
+
+    Parameters
+    ----------
+    translucency : float
+        Forward-scattering spread in [0, 1]: the light buffer is blurred from slice to slice
+        (half-angle) or group to group (MSPP) with a disk whose radius is ``translucency``
+        times the light-path step per slice. 0 gives hard shadows.
+    shadow_tint : tuple of float
+        The medium's transmitted colour (sRGB-free, linear weights in [0, 1]): a sample
+        attenuates channel c by ``(1 - alpha)^(2 - tint_c)``; white gives grey shadows.
+    shading : {"none", "phong"}
+        Local shading: ``phong`` is gradient-based Blinn-Phong times the volume shadow.
+    diffuse, specular, shininess : float
+        Blinn-Phong coefficients (with the light's ambient fraction).
+    """
+
+    translucency: float = 0.0
+    shadow_tint: Vec3 = (1.0, 1.0, 1.0)
+    shading: Literal["none", "phong"] = "none"
+    diffuse: float = 1.0
+    specular: float = 0.3
+    shininess: float = 24.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.translucency) and 0.0 <= self.translucency <= 1.0):
+            raise InputError(f"translucency must lie in [0, 1], got {self.translucency!r}")
+        object.__setattr__(self, "shadow_tint", _colour(self.shadow_tint, "shadow tint"))
+        if self.shading not in ("none", "phong"):
+            raise InputError(f"shading must be none or phong, got {self.shading!r}")
+        for name, hi in (("diffuse", 4.0), ("specular", 4.0), ("shininess", 1024.0)):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0.0 <= v <= hi):
+                raise InputError(f"{name} must lie in [0, {hi:g}], got {v!r}")
 
 
 # --------------------------------------------------------------------------------------------

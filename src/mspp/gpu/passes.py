@@ -69,6 +69,14 @@ class Frame:
     early_termination: float = 1.0  # eye opacity at which fused rays stop (1: never)
     skip_empty: bool = False  # fused passes skip empty blocks
     masked: bool = False  # the volume texture carries a validity channel (NaN/Inf)
+    shading: int = 0  # 0: none, 1: Blinn-Phong
+    tint_exponent: tuple[float, float, float] = (1.0, 1.0, 1.0)  # 2 - shadow tint
+    blur_radius: float = 0.0  # translucency: light-buffer blur per slice, in texels
+    phong: tuple[float, float, float] = (1.0, 0.3, 24.0)  # diffuse, specular, shininess
+    to_light: tuple[float, float, float] = (0.0, 0.0, 1.0)  # unit, world
+    eye_pos: tuple[float, float, float] = (0.0, 0.0, 3.0)
+    view_dir: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    orthographic: bool = False
 
 
 @dataclass
@@ -79,6 +87,11 @@ class PassCounts:
     target_switches: int = 0
     draw_calls: int = 0
     _bound: object = field(default=None, repr=False)
+
+
+def stop_n(start: int, n: int, f: Frame) -> int:
+    """Number of slices in the group starting at ``start`` (the last may be short)."""
+    return min(start + n, f.stack.count) - start
 
 
 def _mat(m: np.ndarray) -> bytes:
@@ -197,6 +210,15 @@ class Passes:
             "u_size": (float(f.size[0]), float(f.size[1])),
             "u_light_size": int(f.light_size),
             "u_ert": float(f.early_termination),
+            "u_tint_exponent": tuple(float(x) for x in f.tint_exponent),
+            "u_to_light": tuple(float(x) for x in f.to_light),
+            "u_eye_pos": tuple(float(x) for x in f.eye_pos),
+            "u_view_dir": tuple(float(x) for x in f.view_dir),
+            "u_orthographic": int(f.orthographic),
+            "u_voxel": tuple(1.0 / d for d in f.volume_dims),
+            "u_diffuse": float(f.phong[0]),
+            "u_specular": float(f.phong[1]),
+            "u_shininess": float(f.phong[2]),
             "u_occ_scale": tuple(d / (BLOCK * ((d + BLOCK - 1) // BLOCK)) for d in f.volume_dims),
         }
 
@@ -281,6 +303,7 @@ class Passes:
             SHADOW=shadow,
             N_LIGHT=n if shadow == SHADOW_MULTI else 1,
             COMPOSITE=f.composite,
+            SHADING=f.shading if f.composite == COMPOSITE_EA else 0,
         )
         self._uniforms(prog, u_mvp=self._common["u_eye_mvp"], u_group_first=start)
         self._draw_slices(prog, start, stop)
@@ -302,17 +325,40 @@ class Passes:
         # Only the group's region needs zeros: every later read of L_j (eye pass, attenuation
         # pass) stays inside it.
         region = self.light_region(start, stop)
+        if f.blur_radius > 0:  # the blurred attenuation pass reads all of every L_j
+            region = (0, 0, f.light_size, f.light_size)
         fbo.clear(0.0, 0.0, 0.0, 0.0, viewport=region)
         self._bind(fbo, self._light_viewport(), "add")
         prog = self.program("slice.vert", "light.frag", N_TARGETS=n)
         self._uniforms(prog, u_mvp=self._common["u_light_vp"], u_group_first=start)
         self._draw_slices(prog, start, stop)
 
+    def blur_pass(self) -> None:
+        """Translucency for half-angle: the light buffer carried to the next slice is blurred
+        (into the second buffer, which then becomes the current one)."""
+        f = self.frame
+        fbo = self.targets.attenuation_back(f.light_size, f.precision)
+        self._bind(fbo, self._light_viewport(), None)
+        prog = self.program("fullscreen.vert", "blur.frag", N_LIGHT=0)
+        self._uniforms(prog, u_radius=float(f.blur_radius))
+        self._draw_fullscreen(prog)
+        self.targets.swap_attenuation()
+
     def attenuation_pass(self, start: int, n: int) -> None:
         """``A <- A * prod_j (1 - L_j)`` for the group starting at ``start``: one full-screen
         pass in light space (§5), scissored to the group's region (outside it all L_j = 0)."""
         f = self.frame
         self.targets.light_mrt(n, f.light_size, f.precision)
+        if f.blur_radius > 0:
+            # translucency: A' = blur(A) * prod (1 - L_j) into the second buffer; n slices of
+            # spread at once, a disk of radius r sqrt(n) (variances add)
+            fbo = self.targets.attenuation_back(f.light_size, f.precision)
+            self._bind(fbo, self._light_viewport(), None)
+            prog = self.program("fullscreen.vert", "blur.frag", N_LIGHT=n)
+            self._uniforms(prog, u_radius=float(f.blur_radius * (stop_n(start, n, f) ** 0.5)))
+            self._draw_fullscreen(prog)
+            self.targets.swap_attenuation()
+            return
         fbo = self.targets.attenuation(f.light_size, f.precision)
         self._bind(fbo, self._light_viewport(), "multiply")
         fbo.scissor = self.light_region(start, min(start + n, f.stack.count))
@@ -332,18 +378,32 @@ class Passes:
         texel; outside the cover the group attenuates nothing)."""
         f = self.frame
         npack = (stop - start + 3) // 4
-        fbo = self.targets.light_packs(npack, f.light_size, f.precision)
+        blur = f.blur_radius > 0
+        fbo = self.targets.light_packs(npack, f.light_size, f.precision, blur=blur)
         self._bind(fbo, self._light_viewport(), None)
         fmt = "r32f" if f.precision == "float32" else "r16f"
+        vert = "fullscreen.vert" if blur else "hull.vert"  # a blur changes every texel
         prog = self.program(
-            "hull.vert", "fused_light.frag", NPACK=npack, A_FORMAT=fmt, ESS=int(f.skip_empty)
+            vert,
+            "fused_light.frag",
+            NPACK=npack,
+            A_FORMAT=fmt,
+            ESS=int(f.skip_empty),
+            BLUR=int(blur),
         )
-        self._uniforms(prog, u_wl=self._wl, **self._group_uniforms(start, stop))
+        radius = f.blur_radius * (stop - start) ** 0.5
+        self._uniforms(
+            prog, u_wl=self._wl, u_radius=float(radius), **self._group_uniforms(start, stop)
+        )
         first, count = cover
-        if count:
+        if blur:
+            self._draw_fullscreen(prog)
+        elif count:
             self._aux_vao(prog).render(moderngl.TRIANGLES, vertices=count, first=first)
             self.counts.draw_calls += 1
         self.ctx.memory_barrier()
+        if blur:
+            self.targets.swap_attenuation()
 
     def fused_eye_pass(self, start: int, stop: int, cover: tuple[int, int], shadow: bool) -> None:
         """Walk each covered pixel's ray through slices ``start..stop-1``, composite in
@@ -367,6 +427,7 @@ class Passes:
             ERT=int(ftb and f.early_termination < 1.0),
             EYE_FORMAT=fmt,
             ESS=int(f.skip_empty),
+            SHADING=f.shading,
         )
         self._uniforms(prog, **self._group_uniforms(start, stop))
         first, count = cover

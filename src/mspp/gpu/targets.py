@@ -167,6 +167,7 @@ class Targets:
         self._light_key: tuple | None = None
         self._attenuation: moderngl.Texture | None = None
         self._attenuation_fbo: moderngl.Framebuffer | None = None
+        self._back: tuple | None = None  # (texture, fbo): the second buffer for blurring
         self._light: list[moderngl.Texture] = []
         self._light_fbos: dict[int, moderngl.Framebuffer] = {}
         self._packs: list[moderngl.Texture] = []
@@ -283,6 +284,22 @@ class Targets:
         self._attenuation.use(UNIT_T)
         return self._attenuation_fbo
 
+    def attenuation_back(self, size: int, precision: str) -> moderngl.Framebuffer:
+        """The second light / attenuation buffer, to write a blurred copy of the first (bound
+        to its unit as the source); :meth:`swap_attenuation` makes it the current one."""
+        self._ensure_light(size, precision)
+        if self._back is None:
+            tex = self._light_texture(size, precision)
+            self._back = (tex, self.ctx.framebuffer(color_attachments=[tex]))
+        self._attenuation.use(UNIT_T)
+        return self._back[1]
+
+    def swap_attenuation(self) -> None:
+        """Exchange the current and the back light / attenuation buffers."""
+        tex, fbo = self._back
+        self._back = (self._attenuation, self._attenuation_fbo)
+        self._attenuation, self._attenuation_fbo = tex, fbo
+
     def read_attenuation(self) -> np.ndarray | None:
         """The light / attenuation buffer as float32 ``(R, R)`` (row 0 = light-clip y = -1),
         or None before any shadowed frame."""
@@ -304,9 +321,12 @@ class Targets:
             self._light[j].use(UNIT_L0 + j)
         return self._light_fbos[n]
 
-    def light_packs(self, npack: int, size: int, precision: str) -> moderngl.Framebuffer:
+    def light_packs(
+        self, npack: int, size: int, precision: str, blur: bool = False
+    ) -> moderngl.Framebuffer:
         """Fused MSPP: ``npack`` RGBA light targets holding ``T_0..T_{4 npack - 1}``, bound
-        to the light units; the attenuation buffer is bound as an image."""
+        to the light units; the attenuation buffer is bound as an image (with ``blur``: the
+        current one as the blur source, the back one as the image written)."""
         self._ensure_light(size, precision)
         while len(self._packs) < npack:
             tex = self.ctx.texture((size, size), 4, dtype=_FLOAT[precision])
@@ -317,7 +337,11 @@ class Targets:
             self._pack_fbos[npack] = self.ctx.framebuffer(color_attachments=self._packs[:npack])
         for j in range(npack):
             self._packs[j].use(UNIT_L0 + j)
-        self._attenuation.bind_to_image(IMAGE_A, read=True, write=True)
+        if blur:
+            self.attenuation_back(size, precision)
+            self._back[0].bind_to_image(IMAGE_A, read=True, write=True)
+        else:
+            self._attenuation.bind_to_image(IMAGE_A, read=True, write=True)
         return self._pack_fbos[npack]
 
     def raster(self, size: tuple[int, int]) -> moderngl.Framebuffer:
@@ -365,6 +389,7 @@ class Targets:
             return 0
         size, precision = self._light_key
         count = len(self._light) + (self._attenuation is not None) + 4 * len(self._packs)
+        count += self._back is not None
         return count * size * size * (4 if precision == "float32" else 2)
 
     # -- geometry ----------------------------------------------------------------------------
@@ -407,6 +432,10 @@ class Targets:
         if self._attenuation is not None:
             self._attenuation_fbo.release()
             self._attenuation.release()
+        if self._back is not None:
+            self._back[1].release()
+            self._back[0].release()
+            self._back = None
         self._light, self._light_fbos = [], {}
         self._attenuation = self._attenuation_fbo = None
         self._light_key = None

@@ -22,4 +22,6 @@ class HalfAngle(HalfAngleSlicing):
         for k in range(count):
             p.eye_pass(k, k + 1, SHADOW_SINGLE if shadows else SHADOW_NONE)
             if shadows:
+                if p.frame.blur_radius > 0:  # translucency: T' = blur(T), then the slice
+                    p.blur_pass()
                 p.light_pass(k, k + 1)

@@ -3,6 +3,7 @@
 
 uniform sampler3D u_volume;   // raw texel values, trilinear, clamp to edge
 uniform sampler2D u_lut;      // 256 x 1 RGBA32F: linear RGB and reference opacity alpha0
+uniform vec3 u_extent;        // box size in world units (texture coordinates span it)
 uniform vec2 u_value_map;     // s = texel * x + y maps the value window onto [0, 1]
 uniform int u_masked;         // 1: .r is value * validity, .g validity (NaN/Inf voxels are 0)
 

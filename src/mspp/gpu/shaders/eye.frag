@@ -7,14 +7,14 @@
 
 #include "common.glsl"
 #include "light_lookup.glsl"
+#include "shade.glsl"
 
 in vec3 v_tex;
+in vec3 v_world;
 in vec2 v_light_uv;
 flat in int v_slice;
 
 uniform float u_eye_exponent;   // eye step / reference step
-uniform vec3 u_light_color;     // linear RGB
-uniform float u_ambient;
 uniform sampler2D u_T;          // SHADOW 1: T; SHADOW 2: A
 #if SHADOW == 2
 uniform sampler2D u_L[N_LIGHT];
@@ -43,7 +43,7 @@ void main() {
     }
     T = bilinear(g, bilinear_weights(u_T, v_light_uv));
 #endif
-    vec3 col = c.rgb * u_light_color * (u_ambient + (1.0 - u_ambient) * T);
+    vec3 col = shade(c.rgb, T, v_tex, v_world);
     frag = vec4(col * a, a);
 #endif
 }

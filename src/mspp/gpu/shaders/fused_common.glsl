@@ -9,7 +9,6 @@ uniform vec3 u_h;
 uniform float u_d_first;
 uniform float u_d_step;
 uniform int u_count;
-uniform vec3 u_extent;
 #if ESS == 1
 uniform sampler3D u_occupancy;  // coarse blocks: 1 where the transfer function can be non-zero
 uniform vec3 u_occ_scale;       // texture coordinate -> block-grid coordinate

@@ -5,13 +5,12 @@
 // SHADOW 0: T = 1. FTB 1: front-to-back "under" (early ray termination possible), 0: "over".
 
 #include "fused_common.glsl"
+#include "shade.glsl"
 
 uniform mat4 u_inv_eye_vp;  // eye clip -> world
 uniform mat4 u_light_vp;
 uniform vec2 u_size;
 uniform float u_eye_exponent;
-uniform vec3 u_light_color;
-uniform float u_ambient;
 uniform float u_ert;  // early ray termination threshold on the eye opacity
 #if SHADOW == 1
 uniform sampler2D u_Tpack[NPACK];
@@ -43,7 +42,7 @@ void main() {
         vec2 luv = l.xy / l.w * 0.5 + 0.5;
         T = textureLod(u_Tpack[j >> 2], luv, 0.0)[j & 3];
 #endif
-        vec3 col = c.rgb * u_light_color * (u_ambient + (1.0 - u_ambient) * T) * a;
+        vec3 col = shade(c.rgb, T, tex, world) * a;
 #if FTB == 1
         C += (1.0 - A) * col;
         A += (1.0 - A) * a;

@@ -1,9 +1,14 @@
 // Fused MSPP light pass (ALGORITHMS.md §7): one fragment per light texel walks the light ray
 // through the group's planes and writes the transmittance before each slice, T_0..T_{n-1},
 // packed four per RGBA target, and folds the group into the attenuation A in place.
-//! requires: NPACK A_FORMAT
+//! requires: NPACK A_FORMAT BLUR
+// BLUR 1 (translucency): the group starts from the blurred attenuation, read from u_T, and
+// writes A into the other buffer (bound as u_A); 0: A is read and written in place.
 
 #include "fused_common.glsl"
+#if BLUR == 1
+#include "disk.glsl"
+#endif
 
 uniform mat4 u_inv_light_vp;  // light clip -> world
 uniform vec3 u_wl;
@@ -19,7 +24,11 @@ void main() {
     vec2 ndc = gl_FragCoord.xy / float(u_light_size) * 2.0 - 1.0;
     vec4 o = u_inv_light_vp * vec4(ndc, -1.0, 1.0);
     vec3 origin = o.xyz / o.w;
+#if BLUR == 1
+    float trans = disk(gl_FragCoord.xy);
+#else
     float trans = imageLoad(u_A, texel).r;
+#endif
     vec4 packs[NPACK];
     for (int p = 0; p < NPACK; ++p) packs[p] = vec4(1.0);
     for (int j = 0; j < u_count; ++j) {

@@ -9,6 +9,7 @@ uniform mat4 u_light_vp;   // world -> light clip, for the light-buffer coordina
 uniform vec3 u_extent;     // box size; texture coordinates map linearly onto the box
 
 out vec3 v_tex;
+out vec3 v_world;
 out vec2 v_light_uv;
 flat out int v_slice;
 
@@ -16,6 +17,7 @@ void main() {
     vec4 p = vec4(in_pos, 1.0);
     gl_Position = u_mvp * p;
     v_tex = in_pos / u_extent + 0.5;
+    v_world = in_pos;
     v_light_uv = (u_light_vp * p).xy * 0.5 + 0.5;
     v_slice = in_slice;
 }

@@ -1,0 +1,54 @@
+// The light reaching a sample and its colour (ALGORITHMS.md §2, §6), shared by every eye pass.
+//! requires: SHADING
+// SHADING 0: emission-absorption with the volume shadow only;
+//         1: gradient-based Blinn-Phong (central differences) multiplied by the volume shadow.
+//
+// Chromatic attenuation: a sample attenuates channel c by (1 - alpha)^(2 - tint_c), so with
+// tint = 1 it is the grey (1 - alpha) of §4 and a channel the medium transmits less is absorbed
+// more. The exponent form composes over any number of samples and is step-size consistent, and
+// the product over the light path is then T^(2 - tint_c) for the grey transmittance T: the
+// light buffers stay scalar and the tint is applied here.
+
+uniform vec3 u_light_color;   // linear RGB
+uniform float u_ambient;
+uniform vec3 u_tint_exponent; // 2 - tint
+
+#if SHADING == 1
+uniform vec3 u_to_light;      // unit, world: towards the light (-wl)
+uniform vec3 u_eye_pos;       // world eye position (perspective)
+uniform vec3 u_view_dir;      // unit wv (orthographic)
+uniform int u_orthographic;
+uniform vec3 u_voxel;         // texture-space size of one voxel
+uniform float u_diffuse;
+uniform float u_specular;
+uniform float u_shininess;
+
+// World-space gradient of s by central differences (texture space scaled by the box).
+vec3 gradient(vec3 tex) {
+    vec3 dx = vec3(u_voxel.x, 0.0, 0.0), dy = vec3(0.0, u_voxel.y, 0.0);
+    vec3 dz = vec3(0.0, 0.0, u_voxel.z);
+    vec3 g = vec3(sample_s(tex + dx) - sample_s(tex - dx), sample_s(tex + dy) - sample_s(tex - dy),
+                  sample_s(tex + dz) - sample_s(tex - dz));
+    return g / (2.0 * u_voxel * u_extent);
+}
+#endif
+
+vec3 shade(vec3 albedo, float T, vec3 tex, vec3 world) {
+    vec3 Tc = pow(vec3(T), u_tint_exponent);
+#if SHADING == 1
+    vec3 g = gradient(tex);
+    float len = length(g);
+    float diffuse = 1.0, spec = 0.0;
+    if (len > 1e-4) {
+        vec3 n = -g / len;  // outward: from dense to empty
+        vec3 v = u_orthographic == 1 ? -u_view_dir : normalize(u_eye_pos - world);
+        vec3 h = normalize(u_to_light + v);
+        diffuse = max(dot(n, u_to_light), 0.0);
+        spec = pow(max(dot(n, h), 0.0), u_shininess);
+    }
+    vec3 direct = Tc * (u_diffuse * diffuse * albedo + u_specular * spec);
+    return u_light_color * (u_ambient * albedo + (1.0 - u_ambient) * direct);
+#else
+    return albedo * u_light_color * (u_ambient + (1.0 - u_ambient) * Tc);
+#endif
+}
