@@ -61,6 +61,13 @@ def test_engine_mspp_matches_half_angle_and_no_shadows_is_brighter(tmp_path, gl,
     assert ic[..., :3].mean() > ia[..., :3].mean() + 2
 
 
+def test_more_slices_per_pass_than_targets_without_shadows(tmp_path, gl):
+    out = tmp_path / "n16.png"
+    argv = ["render", str(_npy(tmp_path)), "-o", str(out), "--size", "32x32", "--slices", "40"]
+    assert main([*argv, "--slices-per-pass", "16", "--no-shadows"]) == 0
+    assert np.asarray(Image.open(out)).shape == (32, 32, 4)
+
+
 def test_demo_and_info(tmp_path, gl, capsys):
     out = tmp_path / "demo.png"
     assert main(["demo", "-o", str(out), "--size", "64x64", "--slices", "48"]) == 0

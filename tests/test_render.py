@@ -259,6 +259,22 @@ def test_mspp_equals_half_angle_synthetic(make_renderer, lighting):
     assert (dark - ref)[..., :3].max() >= 20  # the shadows are really there
 
 
+def test_mspp_unshadowed_takes_more_slices_per_pass_than_targets(make_renderer):
+    # Without shadows MSPP's group is one eye-pass draw call and needs no colour attachment per
+    # slice: n may exceed GL_MAX_COLOR_ATTACHMENTS (the paper's Table 1 runs n = 16).
+    vol, r = _synthetic(), make_renderer((64, 56))
+    kw = dict(tf=SYN_TF, camera=Camera(azimuth=35, elevation=25), slices=80, shadows=False)
+    ref = r.render(vol, method="half-angle", **kw).astype(int)
+    for n in (r.max_targets + 1, 16, 64):
+        img = r.render(vol, method="mspp", slices_per_pass=n, **kw).astype(int)
+        assert np.abs(img - ref).max() == 0, f"n={n}"
+        assert r.stats.passes == math.ceil(80 / n) + 1
+    with pytest.raises(mspp.InputError, match=r"1\.\.64 slices per pass without shadows"):
+        mspp.methods.METHODS["mspp"].check(65, r.max_targets, shadows=False)
+    with pytest.raises(mspp.InputError, match="on this GPU"):
+        r.render(vol, method="mspp", slices_per_pass=r.max_targets + 1, **{**kw, "shadows": True})
+
+
 def test_mspp_equals_half_angle_engine(make_renderer, datasets):
     vol = mspp.load(datasets / "engine.nrrd")
     r = make_renderer((128, 128))

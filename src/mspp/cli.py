@@ -111,15 +111,20 @@ DEFAULTS = RenderSettings()
 
 
 def add_scene_arguments(p: argparse.ArgumentParser) -> None:
-    """The scene and render options shared by every command that draws a volume."""
+    """The scene and render options shared by every command that draws one image.
+
+    The method options (:func:`add_method_arguments`), the image options
+    (:func:`add_image_arguments`) and the view options (:func:`add_view_arguments`); a command
+    that sweeps methods itself (``bench``) takes the last two only.
+    """
     g = p.add_argument_group("rendering")
-    g.add_argument(
-        "--size",
-        type=parse_size,
-        default=(512, 512),
-        metavar="WxH",
-        help="image size (default 512x512)",
-    )
+    add_method_arguments(g)
+    add_image_arguments(g)
+    add_view_arguments(p.add_argument_group("scene"))
+
+
+def add_method_arguments(g) -> None:
+    """``--method``, ``--slices``, ``--slices-per-pass`` and ``--no-shadows``."""
     g.add_argument(
         "--method",
         choices=list(METHODS),
@@ -138,9 +143,21 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
         type=_positive_int(1, 64, "--slices-per-pass"),
         default=DEFAULTS.slices_per_pass,
         metavar="n",
-        help=f"MSPP slices per pass, 1..8 (default {DEFAULTS.slices_per_pass})",
+        help=f"MSPP slices per pass: 1..8 with shadows (one colour attachment per slice), up to"
+        f" 64 without (default {DEFAULTS.slices_per_pass})",
     )
     g.add_argument("--no-shadows", action="store_true", help="turn volume shadows off")
+
+
+def add_image_arguments(g) -> None:
+    """``--size``, ``--light-size``, ``--precision`` and ``--background``."""
+    g.add_argument(
+        "--size",
+        type=parse_size,
+        default=(512, 512),
+        metavar="WxH",
+        help="image size (default 512x512)",
+    )
     g.add_argument(
         "--light-size",
         type=_positive_int(8, 8192, "--light-size"),
@@ -161,7 +178,10 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
         metavar="R,G,B",
         help="background colour, 0..1 or 0..255",
     )
-    s = p.add_argument_group("scene")
+
+
+def add_view_arguments(s) -> None:
+    """Transfer function, value window, camera and light options."""
     s.add_argument(
         "--tf",
         default=None,
@@ -232,14 +252,26 @@ def transfer_function(spec: str | None, default: str = "grayscale") -> TransferF
     return TransferFunction.preset(spec)  # raises with the list of presets
 
 
-def scene_from_args(
+@dataclass
+class View:
+    """The view options turned into scene objects: the windowed volume, its transfer function,
+    the camera and the light."""
+
+    volume: Volume
+    tf: TransferFunction
+    camera: Camera
+    light: DirectionalLight
+
+
+def view_from_args(
     args: argparse.Namespace,
     volume: Volume,
     default_tf: str = "grayscale",
     default_up: str = "+y",
     default_window: str = "auto",
-) -> Scene:
-    """Validate the shared options and build the scene objects (raises :class:`MsppError`)."""
+) -> View:
+    """Validate the options of :func:`add_view_arguments` and build the scene objects
+    (raises :class:`MsppError`)."""
     window = args.window if args.window is not None else default_window
     if window == "auto":
         volume = volume.with_window(volume.suggested_window())
@@ -247,16 +279,6 @@ def scene_from_args(
         volume = volume.with_window(None)
     else:
         volume = volume.with_window(window)
-    settings = RenderSettings(
-        method=args.method,
-        slices=args.slices,
-        slices_per_pass=args.slices_per_pass,
-        shadows=not args.no_shadows,
-        light_size=args.light_size,
-        precision=args.precision,
-        background=args.background,
-    )
-    METHODS[settings.method].check(settings.slices_per_pass, 8)
     camera = Camera(
         azimuth=args.azimuth,
         elevation=args.elevation,
@@ -266,7 +288,29 @@ def scene_from_args(
         up=args.up or default_up,
     )
     light = DirectionalLight(direction=args.light_dir, ambient=args.ambient, space=args.light_space)
-    return Scene(volume, transfer_function(args.tf, default_tf), camera, light, settings, args.size)
+    return View(volume, transfer_function(args.tf, default_tf), camera, light)
+
+
+def scene_from_args(
+    args: argparse.Namespace,
+    volume: Volume,
+    default_tf: str = "grayscale",
+    default_up: str = "+y",
+    default_window: str = "auto",
+) -> Scene:
+    """Validate the shared options and build the scene objects (raises :class:`MsppError`)."""
+    settings = RenderSettings(
+        method=args.method,
+        slices=args.slices,
+        slices_per_pass=args.slices_per_pass,
+        shadows=not args.no_shadows,
+        light_size=args.light_size,
+        precision=args.precision,
+        background=args.background,
+    )
+    METHODS[settings.method].check(settings.slices_per_pass, 8, settings.shadows)
+    v = view_from_args(args, volume, default_tf, default_up, default_window)
+    return Scene(v.volume, v.tf, v.camera, v.light, settings, args.size)
 
 
 # -- commands --------------------------------------------------------------------------------

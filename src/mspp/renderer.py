@@ -224,9 +224,9 @@ class Renderer:
         camera = camera or Camera()
         light = light or DirectionalLight()
         m = get_method(s.method)
-        m.check(s.slices_per_pass, self.max_targets)
-        n = s.slices_per_pass if m.multi_slice else 1
         shadows_on = s.shadows and m.casts_shadows
+        m.check(s.slices_per_pass, self.max_targets, shadows_on)
+        n = s.slices_per_pass if m.multi_slice else 1
 
         t0 = time.perf_counter()
         extents = volume.extents

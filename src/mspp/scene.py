@@ -544,7 +544,8 @@ class RenderSettings:
     slices : int
         Number of slices ``N`` across the box.
     slices_per_pass : int
-        ``n`` for the multi-slice methods (1..8 for ``mspp``).
+        ``n`` for the multi-slice methods (``mspp``: 1..8 with shadows, bounded by the colour
+        attachments; up to 64 without shadows, where no light targets are written).
     shadows : bool
         Volume shadows on or off (methods without shadows ignore it).
     light_size : int

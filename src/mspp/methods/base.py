@@ -22,18 +22,27 @@ class Method:
     multi_slice: bool = False  # whether ``slices_per_pass`` means anything
     composite: int = COMPOSITE_EA
 
-    def max_slices_per_pass(self, max_targets: int) -> int:
-        """Largest ``n`` this method can draw per pass given the GPU's colour attachments."""
+    def max_slices_per_pass(self, max_targets: int, shadows: bool = True) -> int:
+        """Largest ``n`` this method can draw per pass.
+
+        Parameters
+        ----------
+        max_targets : int
+            The GPU's colour attachments (bounds passes that write one target per slice).
+        shadows : bool
+            Whether the frame is shadowed; a method may allow more without shadows.
+        """
         return 1
 
-    def check(self, slices_per_pass: int, max_targets: int) -> None:
+    def check(self, slices_per_pass: int, max_targets: int, shadows: bool = True) -> None:
         """Raise :class:`InputError` if ``slices_per_pass`` is out of range for this method."""
         if not self.multi_slice:
             return
-        hi = self.max_slices_per_pass(max_targets)
+        hi = self.max_slices_per_pass(max_targets, shadows)
         if not 1 <= slices_per_pass <= hi:
+            where = "on this GPU" if shadows and self.casts_shadows else "without shadows"
             raise InputError(
-                f"{self.name} takes 1..{hi} slices per pass on this GPU, got {slices_per_pass}"
+                f"{self.name} takes 1..{hi} slices per pass {where}, got {slices_per_pass}"
             )
 
     def slices(self, wv: np.ndarray, wl: np.ndarray, extents: np.ndarray, count: int) -> SliceStack:

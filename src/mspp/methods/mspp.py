@@ -4,6 +4,11 @@ Slices are taken in consecutive groups of ``n``. Per group: one MRT light pass w
 slice's light-step opacity into its own target ``L_i``; one eye pass draws the ``n`` slices,
 slice ``i`` lit by ``A * prod_{j<i} (1 - L_j)``; one attenuation pass folds the group into ``A``.
 3 passes per ``n`` slices instead of half-angle's ``2n``, the same samples and arithmetic.
+
+Without shadows there are no light buffers: a group is one eye pass that draws its ``n`` slices
+in one draw call into the eye buffer, so ``n`` is not bound by the colour attachments there (the
+paper's Table 1 runs MSPP with 16 slices per pass unshadowed); it is capped at
+:data:`MAX_UNSHADOWED` instead, the bound of :class:`~mspp.scene.RenderSettings`.
 """
 
 from __future__ import annotations
@@ -11,14 +16,18 @@ from __future__ import annotations
 from ..gpu.passes import SHADOW_MULTI, SHADOW_NONE, Passes
 from .base import HalfAngleSlicing
 
+MAX_UNSHADOWED = 64
+"""Largest slices per pass without shadows (no render targets per slice, only one draw call)."""
+
 
 class MSPP(HalfAngleSlicing):
     name = "mspp"
     description = "multi-slice per pass: 3 passes per n slices with n light targets (§5)"
     multi_slice = True
 
-    def max_slices_per_pass(self, max_targets: int) -> int:
-        return max_targets
+    def max_slices_per_pass(self, max_targets: int, shadows: bool = True) -> int:
+        # With shadows the light pass writes one colour attachment per slice of the group.
+        return max_targets if shadows else MAX_UNSHADOWED
 
     def run(self, p: Passes, shadows: bool, n: int) -> None:
         count = p.frame.stack.count
