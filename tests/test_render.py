@@ -314,6 +314,33 @@ def test_frame_statistics(make_renderer, method, n, shadows, passes, draws):
     assert (s.gpu_ms >= 0 or np.isnan(s.gpu_ms)) and s.wall_ms > 0
 
 
+@pytest.mark.parametrize(
+    "method,n,shadows,light_targets",
+    [
+        ("view-aligned", 1, True, 0),
+        ("half-angle", 1, True, 1),
+        ("half-angle", 1, False, 0),
+        ("mspp", 6, True, 7),
+        ("mspp", 2, True, 3),
+        ("mspp", 16, False, 0),
+    ],
+)
+def test_buffer_bytes_are_the_frames_targets(make_renderer, method, n, shadows, light_targets):
+    r = make_renderer((40, 30))
+    # an earlier frame with more light buffers must not count in this one's memory
+    r.render(_synthetic(), tf=SYN_TF, method="mspp", slices_per_pass=8, slices=20, light_size=48)
+    r.render(
+        _synthetic(),
+        tf=SYN_TF,
+        method=method,
+        slices_per_pass=n,
+        shadows=shadows,
+        slices=20,
+        light_size=48,
+    )
+    assert r.stats.buffer_bytes == 40 * 30 * (16 + 4) + light_targets * 48 * 48 * 4
+
+
 def test_float16_buffers_close_to_float32(make_renderer):
     vol, r = _synthetic(), make_renderer((64, 64))
     kw = dict(tf=SYN_TF, slices=128, light_size=64, method="mspp")

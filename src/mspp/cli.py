@@ -1,4 +1,4 @@
-"""The ``mspp`` command: ``render``, ``demo`` and ``info``.
+"""The ``mspp`` command: ``render``, ``demo``, ``info`` and ``bench`` (:mod:`mspp.bench.cli`).
 
 Scene options are declared once (:func:`add_scene_arguments`) and turned into scene objects once
 (:func:`scene_from_args`), so every command that draws a volume (render, demo, and later view and
@@ -92,7 +92,9 @@ def parse_colour(text: str) -> tuple[float, float, float]:
     raise argparse.ArgumentTypeError(f"colour components must be in 0..1 or 0..255, got {text!r}")
 
 
-def _positive_int(lo: int, hi: int, what: str):
+def positive_int(lo: int, hi: int, what: str):
+    """An argparse type: an integer in ``lo..hi``, with ``what`` named in the message."""
+
     def parse(text: str) -> int:
         try:
             v = int(text)
@@ -133,14 +135,14 @@ def add_method_arguments(g) -> None:
     )
     g.add_argument(
         "--slices",
-        type=_positive_int(1, 8192, "--slices"),
+        type=positive_int(1, 8192, "--slices"),
         default=DEFAULTS.slices,
         metavar="N",
         help=f"number of slices (default {DEFAULTS.slices})",
     )
     g.add_argument(
         "--slices-per-pass",
-        type=_positive_int(1, 64, "--slices-per-pass"),
+        type=positive_int(1, 64, "--slices-per-pass"),
         default=DEFAULTS.slices_per_pass,
         metavar="n",
         help=f"MSPP slices per pass: 1..8 with shadows (one colour attachment per slice), up to"
@@ -160,7 +162,7 @@ def add_image_arguments(g) -> None:
     )
     g.add_argument(
         "--light-size",
-        type=_positive_int(8, 8192, "--light-size"),
+        type=positive_int(8, 8192, "--light-size"),
         default=DEFAULTS.light_size,
         metavar="R",
         help=f"light buffer resolution R x R (default {DEFAULTS.light_size})",
@@ -445,6 +447,10 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="describe a volume file")
     i.add_argument("input", metavar="INPUT")
     i.set_defaults(func=cmd_info)
+
+    from .bench.cli import add_bench_parser  # the bench builds on this module's helpers
+
+    add_bench_parser(sub)
     return parser
 
 
@@ -452,6 +458,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status (2 for user errors)."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     try:
         return args.func(args)
     except MsppError as exc:

@@ -50,6 +50,10 @@ class FrameStats:
         first timed frame of a context).
     wall_ms : float
         CPU wall time of the frame, read-back included.
+    buffer_bytes : int
+        GPU memory of the render targets the frame used: the eye buffer, the 8-bit resolve
+        target and the light-resolution buffers its method needs (half-angle: ``T``; MSPP:
+        ``L_0..L_{n-1}`` and ``A``). The volume and transfer-function textures are not counted.
     """
 
     method: str
@@ -266,6 +270,7 @@ class Renderer:
         image = np.frombuffer(data, dtype=np.uint8).reshape(h, w, 4)[::-1].copy()
         wall = (time.perf_counter() - t0) * 1e3
         c = p.counts
+        texel = 16 if s.precision == "float32" else 8  # RGBA eye texel; light texels are R
         self.stats = FrameStats(
             method=m.name,
             slices=s.slices,
@@ -278,8 +283,8 @@ class Renderer:
             draw_calls=c.draw_calls,
             gpu_ms=self._gpu_ms(),
             wall_ms=wall,
-            buffer_bytes=self.targets.light_bytes()
-            + w * h * (16 if s.precision == "float32" else 8)
+            buffer_bytes=m.light_targets(shadows_on, n) * s.light_size**2 * (texel // 4)
+            + w * h * texel
             + w * h * 4,
         )
         return image

@@ -164,14 +164,6 @@ class Targets:
             self._light[j].use(UNIT_L0 + j)
         return self._light_fbos[n]
 
-    def light_bytes(self) -> int:
-        """GPU memory held by light-space buffers."""
-        if self._light_key is None:
-            return 0
-        size, precision = self._light_key
-        count = len(self._light) + (self._attenuation is not None)
-        return count * size * size * (4 if precision == "float32" else 2)
-
     # -- geometry ----------------------------------------------------------------------------
 
     def upload_vertices(self, records: np.ndarray) -> None:

@@ -34,6 +34,10 @@ class Method:
         """
         return 1
 
+    def light_targets(self, shadows: bool, n: int) -> int:
+        """How many light-resolution buffers a frame uses (for memory statistics)."""
+        return 0
+
     def check(self, slices_per_pass: int, max_targets: int, shadows: bool = True) -> None:
         """Raise :class:`InputError` if ``slices_per_pass`` is out of range for this method."""
         if not self.multi_slice:
@@ -65,6 +69,9 @@ class HalfAngleSlicing(Method):
     """Base for methods that slice along the half-angle vector (§4, §5)."""
 
     casts_shadows = True
+
+    def light_targets(self, shadows: bool, n: int) -> int:
+        return 1 if shadows else 0  # the light buffer T
 
     def slices(self, wv, wl, extents, count):
         return half_angle_stack(wv, wl, extents, count)

@@ -29,6 +29,9 @@ class MSPP(HalfAngleSlicing):
         # With shadows the light pass writes one colour attachment per slice of the group.
         return max_targets if shadows else MAX_UNSHADOWED
 
+    def light_targets(self, shadows: bool, n: int) -> int:
+        return n + 1 if shadows else 0  # L_0..L_{n-1} and the attenuation buffer A
+
     def run(self, p: Passes, shadows: bool, n: int) -> None:
         count = p.frame.stack.count
         if shadows:

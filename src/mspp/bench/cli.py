@@ -1,0 +1,308 @@
+"""The ``mspp bench`` subcommand: options, defaults, the run with a progress bar, and outputs.
+
+It reuses the shared CLI pieces of :mod:`mspp.cli`: the image options, the view options (transfer
+function, window, camera, light) and :func:`~mspp.cli.view_from_args`, the one-line errors and
+the value parsers, so ``bench`` and ``render`` take those flags with the same meaning.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+from datetime import UTC, datetime
+from pathlib import Path
+
+from .. import __version__
+from ..cli import add_image_arguments, add_view_arguments, positive_int, view_from_args
+from ..errors import MsppError
+from ..io import load
+from ..methods import METHODS
+from ..renderer import Renderer
+from ..scene import PRESETS
+from .cases import DEFAULT_SLICES, Table, custom_table, paper_table
+from .peers import PEERS, load_peer
+from .report import BenchResult, SceneInfo, write_csv, write_markdown
+from .runner import BenchScene, RunOptions, check_cases, render_count, run_tables
+
+__all__ = ["QUICK", "add_bench_parser", "cmd_bench", "default_dataset"]
+
+QUICK = {"size": (64, 64), "light_size": 64, "slices": (16, 32), "frames": 2, "warmup": 1}
+"""``--quick``: both tables' cases at two small slice counts and a tiny image (a smoke test)."""
+
+FULL = {"size": (512, 512), "light_size": 512, "frames": 8, "warmup": 2}
+"""Defaults of a full run (slice counts: the table's, or :data:`DEFAULT_SLICES`)."""
+
+
+def default_dataset() -> Path:
+    """Engine from the shared datasets beside the checkout (``../shared/datasets/engine.nrrd``).
+
+    Raises
+    ------
+    MsppError
+        When it is not there, with a one-line hint.
+    """
+    checkout = Path(__file__).resolve().parents[3]  # src/mspp/bench/cli.py
+    candidates = [checkout.parent / "shared" / "datasets" / "engine.nrrd"]
+    here = Path.cwd().parent / "shared" / "datasets" / "engine.nrrd"
+    if here.resolve() != candidates[0].resolve():
+        candidates.append(here)
+    for path in candidates:
+        if path.is_file():
+            return path
+    raise MsppError(
+        f"default dataset Engine not found at {candidates[0]}; pass one: mspp bench --datasets FILE"
+    )
+
+
+def add_bench_parser(sub) -> None:
+    """Add ``bench`` to the ``mspp`` subcommands."""
+    b = sub.add_parser(
+        "bench",
+        help="time the methods: the paper's Tables 1 and 2, and VTK",
+        description="Time mspp's methods over an orbit of views and write a Markdown table laid"
+        " out like the paper's, a CSV and a PNG plot. Without --table, --methods or"
+        " --slices-per-pass it runs the paper's cases (Table 2's with shadows, Table 1's with"
+        " --shadows off) at 16..512 slices.",
+    )
+    b.add_argument(
+        "--datasets",
+        nargs="+",
+        metavar="FILE",
+        help="volume files (default: Engine, ../shared/datasets/engine.nrrd beside the checkout)",
+    )
+    c = b.add_argument_group("cases")
+    c.add_argument(
+        "--table",
+        nargs="+",
+        choices=("1", "2"),
+        help="the paper's Table 1 (no shadows: view-aligned, half-angle, MSPP 4/8/16 at 16..512"
+        " slices) and/or Table 2 (shadows: half-angle, MSPP 2..6 at 32..512 slices)",
+    )
+    c.add_argument(
+        "--slices",
+        nargs="+",
+        type=positive_int(1, 8192, "--slices"),
+        metavar="N",
+        help="slice counts (default: the table's, else 16 32 64 128 256 512)",
+    )
+    c.add_argument(
+        "--methods",
+        nargs="+",
+        choices=list(METHODS),
+        metavar="METHOD",
+        help=f"methods to time ({', '.join(METHODS)}; default: the paper's)",
+    )
+    c.add_argument(
+        "--slices-per-pass",
+        nargs="+",
+        type=positive_int(1, 64, "--slices-per-pass"),
+        metavar="n",
+        help="MSPP cases, one per n (default: the paper's, 2..6 with shadows, 4 8 16 without)",
+    )
+    c.add_argument("--shadows", choices=("on", "off"), help="shadows for custom cases (default on)")
+    c.add_argument(
+        "--quick",
+        action="store_true",
+        help="a smoke test: both tables' cases, 16 and 32 slices, 64x64, 2 frames, 1 warm-up",
+    )
+    t = b.add_argument_group("timing")
+    t.add_argument(
+        "--frames",
+        type=positive_int(1, 1000, "--frames"),
+        metavar="F",
+        help=f"timed frames per case over an orbit of views (default {FULL['frames']})",
+    )
+    t.add_argument(
+        "--warmup",
+        type=positive_int(0, 100, "--warmup"),
+        metavar="W",
+        help=f"untimed frames per case first (default {FULL['warmup']})",
+    )
+    o = b.add_argument_group("output")
+    o.add_argument(
+        "-o", "--out", default="bench-results", metavar="DIR", help="folder (default bench-results)"
+    )
+    o.add_argument("--name", help="file name stem (default: table1, table2, table1-2, custom)")
+    o.add_argument(
+        "--peers",
+        nargs="+",
+        choices=list(PEERS),
+        help="also time other renderers on the same scene (vtk: pip install 'mspp[bench]')",
+    )
+    o.add_argument(
+        "--peer-slices",
+        nargs="+",
+        type=positive_int(1, 8192, "--peer-slices"),
+        metavar="N",
+        help="slice counts for the peers (default: the run's largest)",
+    )
+    o.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_image_arguments(b.add_argument_group("rendering"))
+    add_view_arguments(b.add_argument_group("scene"))
+    b.set_defaults(func=cmd_bench, size=None, light_size=None)
+
+
+def _tables(args: argparse.Namespace) -> list[Table]:
+    custom = args.methods or args.slices_per_pass or args.shadows
+    if args.table and custom:
+        raise MsppError("--table sets the cases: leave out --methods, --slices-per-pass, --shadows")
+    slices = args.slices or (QUICK["slices"] if args.quick else None)
+    if args.table:
+        return [paper_table(k, slices) for k in dict.fromkeys(args.table)]
+    if args.methods or args.slices_per_pass:
+        return [
+            custom_table(
+                args.methods, args.slices_per_pass, args.shadows != "off", slices or DEFAULT_SLICES
+            )
+        ]
+    if args.quick and not args.shadows:
+        return [paper_table("1", slices), paper_table("2", slices)]
+    return [paper_table("2" if args.shadows != "off" else "1", slices or DEFAULT_SLICES)]
+
+
+def _name(args: argparse.Namespace, tables: list[Table]) -> str:
+    if args.name:
+        if Path(args.name).name != args.name or args.name in (".", ".."):
+            raise MsppError(f"--name must be a plain file name stem, got {args.name!r}")
+        return args.name
+    keys = [t.key for t in tables]
+    stem = "custom" if "custom" in keys else "table" + "-".join(keys)
+    return f"quick-{stem}" if args.quick else stem
+
+
+def _scene(args: argparse.Namespace, path: Path) -> tuple[BenchScene, SceneInfo]:
+    volume = load(path)
+    stem = Path(path).stem
+    view = view_from_args(args, volume, default_tf=stem if stem in PRESETS else "grayscale")
+    name = stem.capitalize()
+    cam, light = view.camera, view.light
+    lo, hi = view.volume.effective_window
+    info = SceneInfo(
+        name=name,
+        source=str(path),
+        dims=volume.dims,
+        window=(lo, hi),
+        tf=view.tf.name,
+        camera=f"orbit from azimuth {cam.azimuth:g} at elevation {cam.elevation:g},"
+        f" {cam.projection} fov {cam.fov:g}, up {cam.up}; light {light.direction} in"
+        f" {light.space} space, ambient {light.ambient:g}",
+    )
+    return BenchScene(name, view.volume, view.tf, cam, light), info
+
+
+def _progress(enabled: bool):
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    console = Console(stderr=True)
+    return Progress(
+        TextColumn("[bold]bench[/] {task.description:<42}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        disable=not (enabled and console.is_terminal),
+    )
+
+
+def _check_plotting() -> None:
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise MsppError(
+            "mspp bench draws its plot with matplotlib, which is not installed:"
+            " pip install 'mspp[bench]'"
+        ) from None
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    """Run ``mspp bench``; returns the exit status."""
+    mode = QUICK if args.quick else FULL
+    opts = RunOptions(
+        size=args.size or mode["size"],
+        light_size=args.light_size or mode["light_size"],
+        frames=args.frames or mode["frames"],
+        warmup=mode["warmup"] if args.warmup is None else args.warmup,
+        precision=args.precision,
+        background=args.background,
+    )
+    tables = _tables(args)
+    name = _name(args, tables)
+    _check_plotting()
+    peers = [load_peer(p) for p in dict.fromkeys(args.peers or ())]
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise MsppError(f"output folder {out} is a file")
+    paths = [Path(p) for p in args.datasets or ()] or [default_dataset()]
+    loaded = [_scene(args, p) for p in paths]
+    scenes = [s for s, _ in loaded]
+    peer_slices = args.peer_slices or [max(n for t in tables for n in t.slices)]
+    from .plot import plot
+
+    with Renderer(size=opts.size) as r:
+        check_cases(tables, r.max_targets)
+        total = render_count(scenes, tables, opts)
+        total += len(peers) * len(scenes) * len(peer_slices) * 6 * (opts.warmup + opts.frames)
+        out.mkdir(parents=True, exist_ok=True)
+        with _progress(not args.no_progress) as progress:
+            task = progress.add_task("", total=total)
+
+            def advance(text: str) -> None:
+                progress.update(task, advance=1, description=text)
+
+            measurements = run_tables(r, scenes, tables, opts, advance)
+            peer_results = [
+                p.run_peer(r, scenes, peer_slices, opts, out / name, advance) for p in peers
+            ]
+        result = BenchResult(
+            command="mspp " + shlex.join(getattr(args, "argv", ["bench"])),
+            date=datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+            gl=r.gl_description,
+            version=__version__,
+            options=opts,
+            scenes=[i for _, i in loaded],
+            tables=tables,
+            measurements=measurements,
+            peers=peer_results,
+        )
+    md, csv_path, png = (out / f"{name}{ext}" for ext in (".md", ".csv", ".png"))
+    write_markdown(md, result)
+    write_csv(csv_path, result)
+    plot(png, result)
+    _print_summary(result)
+    extra = [str(p) for pr in peer_results for p in pr.images]
+    print(f"wrote {md}, {csv_path}, {png}" + "".join(f", {p}" for p in extra))
+    return 0
+
+
+def _print_summary(result: BenchResult) -> None:
+    from rich.console import Console
+    from rich.table import Table as RichTable
+
+    console = Console()
+    for s in result.scenes:
+        for t in result.tables:
+            n = t.slices[-1]
+            rt = RichTable(title=f"{s.name}, {t.title}, {n} slices ({result.gl})")
+            for col in ("case", "", "GPU ms", "wall ms", "passes", "draw calls"):
+                rt.add_column(col, justify="left" if col in ("case", "") else "right")
+            for c in t.cases:
+                m = result.cell(s.name, t.key, c.label, n)
+                if m is not None:
+                    rt.add_row(
+                        c.label,
+                        c.description,
+                        f"{m.gpu.median:.2f}",
+                        f"{m.wall.median:.2f}",
+                        str(m.passes),
+                        str(m.draw_calls),
+                    )
+            console.print(rt)

@@ -1,0 +1,409 @@
+"""VTK as a peer: ``vtkGPUVolumeRayCastMapper`` on the same volume, transfer function, image
+size, camera orbit, light and sample spacing as mspp, with VTK's volumetric shadows and without.
+
+How the scene is translated (ALGORITHMS.md §1-2 on the mspp side):
+
+- Geometry: mspp's box is centred at the origin, its largest side 1, texture coordinates
+  covering it cell-centred. The VTK image gets spacing ``extent / dims`` and an origin half a
+  voxel inside the box, so the voxel centres coincide.
+- Transfer function: mspp's 256-entry table (linear RGB, opacity per reference step
+  ``d0 = 1/max(dims)``) becomes 256 colour and opacity points over the value window, and
+  ``SetScalarOpacityUnitDistance(d0)`` makes VTK correct the opacities for its step as mspp does.
+  VTK composites the values it is given and writes them unconverted, so it gets linear colours
+  and a linear background and its 8-bit image is converted to sRGB afterwards, as mspp converts.
+- Sampling: ``SetSampleDistance`` = the spacing of ``N`` view-aligned slices across the box
+  (what mspp's view-aligned method steps), automatic sample-distance adjustment off, one ray per
+  pixel.
+- Light: one directional scene light travelling along mspp's ``wl`` (the automatic headlight
+  is off). Shadows on: ``ShadeOn``, ``SetVolumetricScatteringBlending(1.0)`` (volumetric
+  model only: no gradient shading), ``SetGlobalIlluminationReach(1.0)`` (shadow rays through the
+  whole box), ``SetScatteringAnisotropy(0.0)`` (isotropic: mspp has no phase function, and VTK's
+  isotropic phase is 1), diffuse ``1 - ka`` and ambient ``ka``, so a sample gets
+  ``c * (1 - ka) * T + ka``: mspp's ``c * (ka + (1 - ka) * T)`` except that VTK's ambient
+  term is not tinted by the sample colour. Shadows off: ``ShadeOff``, the sample's own colour,
+  as mspp unshadowed.
+
+Offscreen: VTK wheels since 9.4 pick the OpenGL window at run time. Where ``vtkEGLRenderWindow``
+exists (Linux wheels) it is created directly, so no X server is tried; elsewhere a
+``vtkRenderWindow`` with ``SetOffScreenRendering(1)``. GPU time comes from
+``vtkOpenGLRenderTimer`` (GL timestamp queries) around ``Render()``; wall time adds the read-back.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from ...errors import MsppError
+from ...geometry import view_aligned_stack
+from ...renderer import Renderer
+from ...scene import Camera, DirectionalLight, linear_to_srgb, srgb_to_linear
+from ..cases import Case
+from ..report import PeerResult
+from ..runner import Advance, BenchScene, Measurement, RunOptions, orbit, render_case
+
+__all__ = ["MSPP_CASES", "VTKRenderer", "available", "image_agreement", "require", "run_peer"]
+
+NAME = "vtk"
+LABEL = "VTK vtkGPUVolumeRayCastMapper"
+
+MSPP_CASES = (Case("half-angle", "half-angle"), Case("MSPP n=4", "mspp", 4))
+"""The mspp cases measured beside VTK (each with shadows on and off)."""
+
+
+def available() -> bool:
+    """Whether the ``vtk`` package can be imported."""
+    try:
+        import vtkmodules.vtkRenderingCore  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def require() -> None:
+    """Raise a one-line :class:`MsppError` naming the extra when VTK is not installed."""
+    if not available():
+        raise MsppError(
+            "--peers vtk needs the vtk package, which is not installed: pip install 'mspp[bench]'"
+        )
+
+
+def _render_window():
+    from vtkmodules import vtkRenderingOpenGL2
+
+    egl = getattr(vtkRenderingOpenGL2, "vtkEGLRenderWindow", None)
+    if egl is not None:
+        return egl()
+    from vtkmodules.vtkRenderingCore import vtkRenderWindow
+
+    return vtkRenderWindow()
+
+
+class VTKRenderer:
+    """One offscreen VTK render window with a GPU ray-cast volume, reused across frames.
+
+    Parameters
+    ----------
+    size : tuple of int
+        Image size ``(W, H)``.
+    background : tuple of float
+        sRGB background.
+    """
+
+    def __init__(self, size: tuple[int, int], background: Sequence[float]):
+        import vtkmodules.vtkRenderingVolumeOpenGL2  # noqa: F401  (the OpenGL volume mapper)
+        from vtkmodules.vtkCommonCore import vtkUnsignedCharArray
+        from vtkmodules.vtkRenderingCore import vtkLight, vtkRenderer, vtkVolume, vtkVolumeProperty
+        from vtkmodules.vtkRenderingOpenGL2 import vtkOpenGLRenderTimer
+        from vtkmodules.vtkRenderingVolume import vtkGPUVolumeRayCastMapper
+
+        self.size = size
+        self.window = _render_window()
+        self.window.SetOffScreenRendering(1)
+        self.window.SetSize(*size)
+        self.renderer = vtkRenderer()
+        self.renderer.SetBackground(*srgb_to_linear(background))
+        self.renderer.AutomaticLightCreationOff()
+        self.window.AddRenderer(self.renderer)
+        self.light = vtkLight()
+        self.light.SetLightTypeToSceneLight()
+        self.light.SetPositional(0)
+        self.renderer.AddLight(self.light)
+        self.mapper = vtkGPUVolumeRayCastMapper()
+        self.mapper.SetAutoAdjustSampleDistances(0)
+        self.mapper.SetLockSampleDistanceToInputSpacing(0)
+        self.mapper.SetImageSampleDistance(1.0)
+        self.mapper.SetUseJittering(0)
+        self.property = vtkVolumeProperty()
+        self.property.SetInterpolationTypeToLinear()
+        self.property.SetSpecular(0.0)
+        self.property.SetScatteringAnisotropy(0.0)
+        self.actor = vtkVolume()
+        self.actor.SetMapper(self.mapper)
+        self.actor.SetProperty(self.property)
+        self.renderer.AddVolume(self.actor)
+        self._pixels = vtkUnsignedCharArray()
+        self._timer = vtkOpenGLRenderTimer()
+        self._rendered = False
+        self.gpu_ms = float("nan")
+        self.wall_ms = float("nan")
+        self._extents = np.ones(3)
+
+    @property
+    def gl_description(self) -> str:
+        """``renderer / version`` of VTK's OpenGL context (after the first frame)."""
+        text = self.window.ReportCapabilities() if self._rendered else ""
+        found = {}
+        for line in text.splitlines():
+            key, _, value = line.partition(":")
+            found[key.strip()] = value.strip()
+        from vtkmodules.vtkCommonCore import vtkVersion
+
+        gl = f"{found.get('OpenGL renderer string', '?')} / OpenGL"
+        gl += f" {found.get('OpenGL version string', '?')}"
+        return f"{gl} (VTK {vtkVersion.GetVTKVersion()}, {type(self.window).__name__})"
+
+    def set_scene(self, scene: BenchScene) -> None:
+        """Upload ``scene``'s volume and translate its transfer function."""
+        from vtkmodules.util.numpy_support import numpy_to_vtk
+        from vtkmodules.vtkCommonDataModel import vtkImageData, vtkPiecewiseFunction
+        from vtkmodules.vtkRenderingCore import vtkColorTransferFunction
+
+        vol = scene.volume
+        nx, ny, nz = vol.dims
+        ext = vol.extents
+        spacing = ext / np.array([nx, ny, nz], dtype=np.float64)
+        image = vtkImageData()
+        image.SetDimensions(nx, ny, nz)
+        image.SetSpacing(*spacing)
+        image.SetOrigin(*(-ext / 2 + spacing / 2))
+        data = np.ascontiguousarray(vol.data)  # [z][y][x]: x fastest, VTK's point order
+        image.GetPointData().SetScalars(numpy_to_vtk(data.ravel(), deep=True))
+        lo, hi = vol.effective_window
+        lut = scene.tf.lut()
+        color, opacity = vtkColorTransferFunction(), vtkPiecewiseFunction()
+        for i, (r, g, b, a) in enumerate(lut.astype(np.float64)):
+            v = lo + (hi - lo) * i / (len(lut) - 1)
+            color.AddRGBPoint(v, r, g, b)
+            opacity.AddPoint(v, a)
+        self.property.SetColor(color)
+        self.property.SetScalarOpacity(opacity)
+        self.property.SetScalarOpacityUnitDistance(vol.reference_step)
+        self.mapper.SetInputData(image)
+        self._image = image  # keep the data alive
+        self._extents = ext
+
+    def render(
+        self, camera: Camera, light: DirectionalLight, shadows: bool, slices: int
+    ) -> np.ndarray:
+        """Render one frame; :attr:`gpu_ms` and :attr:`wall_ms` hold its times.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(H, W, 4)`` uint8 sRGB image, row 0 at the top.
+        """
+        ext = self._extents
+        wv = camera.view_direction()
+        wl = light.world_direction(camera)
+        self.mapper.SetSampleDistance(float(view_aligned_stack(wv, ext, slices).spacing))
+        p = self.property
+        if shadows:
+            p.ShadeOn()
+            p.SetAmbient(light.ambient)
+            p.SetDiffuse(1.0 - light.ambient)
+            self.mapper.SetVolumetricScatteringBlending(1.0)
+            self.mapper.SetGlobalIlluminationReach(1.0)
+        else:
+            p.ShadeOff()
+            self.mapper.SetVolumetricScatteringBlending(0.0)
+        lc = srgb_to_linear(light.color)
+        self.light.SetColor(*lc)
+        self.light.SetFocalPoint(0.0, 0.0, 0.0)
+        self.light.SetPosition(*(-wl))
+        c = self.renderer.GetActiveCamera()
+        b = camera.basis()
+        c.SetFocalPoint(*camera.target)
+        c.SetPosition(*camera.eye(ext))
+        c.SetViewUp(*b[1])
+        c.SetViewAngle(camera.fov)
+        if camera.projection == "orthographic":
+            c.ParallelProjectionOn()
+            c.SetParallelScale(camera.resolved_distance(ext) * np.tan(np.radians(camera.fov) / 2))
+        else:
+            c.ParallelProjectionOff()
+        self.renderer.ResetCameraClippingRange()
+        w, h = self.size
+        t0 = time.perf_counter()
+        timed = self._rendered  # the timer needs the context VTK creates in its first Render()
+        if timed:
+            self.window.MakeCurrent()
+            self._timer.Reset()
+            self._timer.Start()
+        self.window.Render()
+        if timed:
+            self.window.MakeCurrent()
+            self._timer.Stop()
+        self.window.GetRGBACharPixelData(0, 0, w - 1, h - 1, 0, self._pixels)
+        self.wall_ms = (time.perf_counter() - t0) * 1e3
+        self.gpu_ms = (
+            self._timer.GetElapsedMilliseconds() if timed and self._timer.Ready() else float("nan")
+        )
+        self._rendered = True
+        from vtkmodules.util.numpy_support import vtk_to_numpy
+
+        rgba = vtk_to_numpy(self._pixels).reshape(h, w, 4)[::-1]
+        out = np.empty((h, w, 4), np.uint8)
+        out[..., :3] = np.round(linear_to_srgb(rgba[..., :3] / 255.0) * 255)
+        out[..., 3] = 255
+        return out
+
+    def release(self) -> None:
+        """Free the window (and its OpenGL context)."""
+        if self.window is not None:
+            self._timer.ReleaseGraphicsResources()
+            self.window.Finalize()
+            self.window = None
+
+
+def image_agreement(a: np.ndarray, b: np.ndarray, background: Sequence[float]) -> dict:
+    """How alike two renderings are: mean absolute difference of the RGB values (0..255), the
+    share of pixels that differ by more than 32/255 in some channel, and the intersection over
+    union of the pixels each covers (differs from the background by more than 8/255)."""
+    a3, b3 = a[..., :3].astype(np.int32), b[..., :3].astype(np.int32)
+    bg = np.round(np.asarray(background) * 255).astype(np.int32)
+    diff = np.abs(a3 - b3)
+    cover_a = (np.abs(a3 - bg) > 8).any(axis=-1)
+    cover_b = (np.abs(b3 - bg) > 8).any(axis=-1)
+    union = np.logical_or(cover_a, cover_b).sum()
+    return {
+        "mean_abs": float(diff.mean()),
+        "far": float((diff > 32).any(axis=-1).mean()),
+        "iou": float(np.logical_and(cover_a, cover_b).sum() / union) if union else 1.0,
+    }
+
+
+def _side_by_side(images: dict[tuple[str, bool], np.ndarray], path, title: str) -> None:
+    from PIL import Image, ImageDraw
+
+    keys = [(LABEL, True), ("MSPP n=4", True), (LABEL, False), ("MSPP n=4", False)]
+    h, w = images[keys[0]].shape[:2]
+    # tiles 240..360 pixels wide: small files, room for the captions
+    scale = min(max(1.0, 240 / w), 360 / max(w, h))
+    tw, th = max(1, round(w * scale)), max(1, round(h * scale))
+    pad = 18
+    sheet = Image.new("RGB", (2 * tw, 2 * (th + pad) + pad), (255, 255, 255))
+    draw = ImageDraw.Draw(sheet)
+    draw.text((4, 2), title, fill=(0, 0, 0))
+    for i, key in enumerate(keys):
+        x, y = (i % 2) * tw, pad + (i // 2) * (th + pad)
+        tile = Image.fromarray(images[key][..., :3]).resize((tw, th), Image.LANCZOS)
+        sheet.paste(tile, (x, y + pad))
+        name = "VTK" if key[0] == LABEL else f"mspp {key[0]}"
+        draw.text((x + 4, y + 3), f"{name}, shadows {'on' if key[1] else 'off'}", fill=(0, 0, 0))
+    sheet.save(path, optimize=True)
+
+
+def run_peer(
+    r: Renderer,
+    scenes: Sequence[BenchScene],
+    slices: Sequence[int],
+    opts: RunOptions,
+    out_stem,
+    advance: Advance | None = None,
+) -> PeerResult:
+    """Measure VTK and mspp (:data:`MSPP_CASES`) shadowed and unshadowed, interleaved frame by
+    frame over the same orbit, and save the first view of each side by side.
+
+    Parameters
+    ----------
+    r : Renderer
+        mspp's renderer (its context is made current around each of its frames, since VTK's
+        context is current after each VTK frame).
+    scenes : sequence of BenchScene
+        The datasets.
+    slices : sequence of int
+        Slice counts (VTK: the matching sample spacing).
+    opts : RunOptions
+        Image size, frames and warm-up (as the tables).
+    out_stem : pathlib.Path
+        Path stem for the side-by-side images: ``{stem}-vtk-{dataset}.png``.
+    advance : callable, optional
+        Progress callback, once per frame.
+    """
+    vtk_r = VTKRenderer(opts.size, opts.background)
+    measurements: list[Measurement] = []
+    notes: list[str] = []
+    images_out = []
+    try:
+        for scene in scenes:
+            vtk_r.set_scene(scene)
+            views = orbit(scene.camera, opts.frames)
+            for n in slices:
+                runs = [
+                    (case, shadows) for case in (*MSPP_CASES, None) for shadows in (False, True)
+                ]
+                times: dict[tuple, list[tuple[float, float]]] = {k: [] for k in _keys(runs)}
+                counts: dict[tuple, object] = {}
+                first: dict[tuple[str, bool], np.ndarray] = {}
+                for i in range(opts.warmup + opts.frames):
+                    timed = i >= opts.warmup
+                    view = views[(i - opts.warmup) % len(views)] if timed else views[i % len(views)]
+                    for case, shadows in runs:
+                        key = (case.label if case else LABEL, shadows)
+                        if case is None:
+                            img = vtk_r.render(view, scene.light, shadows, n)
+                            t = (vtk_r.gpu_ms, vtk_r.wall_ms)
+                        else:
+                            with r.ctx:
+                                c = Case(case.label, case.method, case.slices_per_pass, shadows)
+                                img = render_case(r, scene, c, n, view, opts)
+                            t = (r.stats.gpu_ms, r.stats.wall_ms)
+                            counts[key] = r.stats
+                        if timed:
+                            times[key].append(t)
+                            if i == opts.warmup:
+                                first[key] = img
+                        if advance is not None:
+                            phase = "timed" if timed else "warm-up"
+                            advance(f"{scene.name} vtk {key[0]} N={n} {phase}")
+                for (label, shadows), ts in times.items():
+                    s = counts.get((label, shadows))
+                    case = next((c for c in MSPP_CASES if c.label == label), None)
+                    measurements.append(
+                        Measurement(
+                            dataset=scene.name,
+                            table=NAME,
+                            label=label if case is None else f"mspp {label}",
+                            description=LABEL if case is None else case.description,
+                            renderer=NAME if case is None else "mspp",
+                            method="ray casting" if case is None else case.method,
+                            slices_per_pass=1 if case is None else case.slices_per_pass,
+                            shadows=shadows,
+                            slices=n,
+                            gpu_ms=tuple(t[0] for t in ts),
+                            wall_ms=tuple(t[1] for t in ts),
+                            passes=None if s is None else s.passes,
+                            target_switches=None if s is None else s.target_switches,
+                            draw_calls=None if s is None else s.draw_calls,
+                            buffer_bytes=None if s is None else s.buffer_bytes,
+                        )
+                    )
+                for shadows in (True, False):
+                    agree = image_agreement(
+                        first[(LABEL, shadows)], first[("MSPP n=4", shadows)], opts.background
+                    )
+                    notes.append(
+                        f"{scene.name}, N={n}, shadows {'on' if shadows else 'off'}, first view:"
+                        f" VTK vs mspp MSPP n=4 differ by {agree['mean_abs']:.1f}/255 on average,"
+                        f" {100 * agree['far']:.1f} % of pixels by more than 32/255 in some"
+                        f" channel; covered areas overlap {100 * agree['iou']:.1f} % (IoU)"
+                    )
+                if n == max(slices):
+                    path = out_stem.with_name(f"{out_stem.name}-vtk-{scene.name.lower()}.png")
+                    _side_by_side(first, path, f"{scene.name}, N={n}, first view of the orbit")
+                    images_out.append(path)
+        gl = vtk_r.gl_description
+    finally:
+        vtk_r.release()
+    notes.insert(
+        0,
+        "VTK: vtkGPUVolumeRayCastMapper, shadows on = ShadeOn + VolumetricScatteringBlending 1.0"
+        " + GlobalIlluminationReach 1.0 + ScatteringAnisotropy 0 (diffuse 1-ka, ambient ka);"
+        " off = ShadeOff; sample distance = spacing of N view-aligned slices; GPU time from"
+        " vtkOpenGLRenderTimer around Render(); mspp and VTK frames interleaved",
+    )
+    return PeerResult(
+        name=NAME,
+        title="Against VTK (vtkGPUVolumeRayCastMapper), same scene, same run",
+        gl=gl,
+        measurements=measurements,
+        notes=notes,
+        images=images_out,
+    )
+
+
+def _keys(runs):
+    return [(case.label if case else LABEL, shadows) for case, shadows in runs]

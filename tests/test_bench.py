@@ -1,0 +1,185 @@
+"""``mspp bench``: the quick mode as a smoke test (every case rendered, the counts match the
+algorithms' formulas, the three outputs exist and parse), the cases and summaries, and the
+command's one-line errors. No test looks at a time."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from mspp.bench import PAPER_TABLES, Summary, custom_table, paper_table
+from mspp.bench.report import read_csv
+from mspp.cli import main
+
+
+def expected_counts(method: str, n: int, shadows: bool, slices: int) -> int:
+    """Passes (= draw calls) of one frame, the final resolve included (ALGORITHMS.md §3-5)."""
+    if method == "view-aligned":
+        return 2
+    if method == "half-angle":
+        return (2 * slices if shadows else slices) + 1
+    groups = math.ceil(slices / n)
+    return (3 * groups if shadows else groups) + 1
+
+
+def light_targets(method: str, n: int, shadows: bool) -> int:
+    if not shadows or method == "view-aligned":
+        return 0
+    return n + 1 if method == "mspp" else 1
+
+
+def markdown_grids(text: str) -> list[list[list[str]]]:
+    """Every Markdown table of ``text`` as rows of cells (header included, rule left out)."""
+    grids, current = [], []
+    for line in [*text.splitlines(), ""]:
+        if line.startswith("|"):
+            if not re.fullmatch(r"\|[-:|]+\|", line):
+                current.append([c.strip() for c in line.strip("|").split("|")])
+        elif current:
+            grids.append(current)
+            current = []
+    return grids
+
+
+def test_quick_smoke(tmp_path, gl, datasets, capsys):
+    out = tmp_path / "results"
+    engine = str(datasets / "engine.nrrd")
+    assert main(["bench", "--quick", "--no-progress", "-o", str(out), "--datasets", engine]) == 0
+    stem = out / "quick-table1-2"
+    md, csv_path, png = (stem.with_suffix(s) for s in (".md", ".csv", ".png"))
+    assert f"wrote {md}" in capsys.readouterr().out
+
+    rows = read_csv(csv_path)
+    t1, t2 = PAPER_TABLES["1"], PAPER_TABLES["2"]
+    assert len(rows) == 2 * (len(t1.cases) + len(t2.cases))  # two slice counts each
+    for row in rows:
+        method, n, slices = row["method"], int(row["slices_per_pass"]), int(row["slices"])
+        shadows = row["shadows"] == "1"
+        assert shadows == (row["table"] == "2")
+        assert int(row["frames"]) == 2  # both timed frames rendered and timed
+        for col in ("gpu_ms_median", "wall_ms_median", "gpu_ms_p25", "wall_ms_max"):
+            assert float(row[col]) >= 0
+        count = expected_counts(method, n, shadows, slices)
+        assert int(row["passes"]) == int(row["draw_calls"]) == count, row
+        assert int(row["buffer_bytes"]) == 64 * 64 * 20 + light_targets(method, n, shadows) * (
+            64 * 64 * 4
+        )
+        assert "llvmpipe" in row["gl"] or row["gl"]
+    # half-angle with shadows and MSPP with 4 slices per pass, as the issue spells them out
+    ha = next(r for r in rows if r["table"] == "2" and r["method"] == "half-angle")
+    assert int(ha["passes"]) == 2 * int(ha["slices"]) + 1
+    m4 = next(r for r in rows if r["table"] == "2" and r["slices_per_pass"] == "4")
+    assert int(m4["passes"]) == 3 * math.ceil(int(m4["slices"]) / 4) + 1
+
+    text = md.read_text()
+    assert "llvmpipe" in text or "renderer:" in text
+    grids = markdown_grids(text)
+    for table in (t1, t2):
+        # the first grid of each section: GPU medians, rows = cases, columns = slice counts
+        grid = next(
+            g for g in grids if g[0] == ["Case", "16", "32"] and len(g) - 1 == len(table.cases)
+        )
+        assert [r[0] for r in grid[1:]] == [c.label for c in table.cases]
+        assert all(float(cell) >= 0 for r in grid[1:] for cell in r[1:])
+    assert "shadowed / unshadowed" in text
+
+    with Image.open(png) as im:
+        im.verify()
+        assert im.format == "PNG"
+    assert png.stat().st_size < 200_000
+
+
+def test_tables_and_cases():
+    t1, t2 = paper_table("1"), paper_table("2")
+    assert [c.key for c in t1.cases] == [
+        "view-aligned",
+        "half-angle",
+        "mspp-4",
+        "mspp-8",
+        "mspp-16",
+    ]
+    assert not t1.shadows and t2.shadows
+    assert [c.slices_per_pass for c in t2.cases] == [1, 2, 3, 4, 5, 6]
+    assert t2.slices == (32, 64, 128, 256, 512) and t2.paper["D"][-1] == 10.62
+    # other slice counts keep the paper's figures where it has them
+    t = paper_table("2", (16, 512))
+    assert math.isnan(t.paper["A"][0]) and t.paper["A"][1] == 41.70
+    # custom defaults are the paper's cases
+    assert custom_table(None, None, True).cases == t2.cases
+    assert custom_table(None, None, False).cases == t1.cases
+    c = custom_table(["mip", "mspp"], [9, 12], False, (8,))
+    assert [(x.label, x.key, x.shadows) for x in c.cases] == [
+        ("A", "mip", False),
+        ("B", "mspp-9", False),
+        ("C", "mspp-12", False),
+    ]
+
+
+def test_summary_leaves_out_missing_timer_results():
+    s = Summary.of([float("nan"), 1.0, 2.0, 3.0, 4.0])
+    assert (s.count, s.median, s.min, s.max) == (4, 2.5, 1.0, 4.0)
+    assert s.p25 == pytest.approx(1.75) and s.p75 == pytest.approx(3.25)
+    assert np.isnan(Summary.of([float("nan")]).median) and Summary.of([]).count == 0
+
+
+BAD = [
+    (["--datasets", "{missing}"], "input not found"),
+    (["--table", "1", "--methods", "mspp"], "--table sets the cases"),
+    (["--table", "3"], "invalid choice"),
+    (["--slices-per-pass", "9"], "1..8 slices per pass on this GPU"),
+    (["--frames", "0"], "--frames must be in"),
+    (["--name", "a/b"], "plain file name"),
+    (["--size", "12by5"], "size must look like"),
+]
+
+
+@pytest.mark.parametrize("argv,message", BAD, ids=[m for _, m in BAD])
+def test_bench_errors_one_line_exit_2_no_output(tmp_path, datasets, capsys, argv, message):
+    out = tmp_path / "results"
+    names = {"missing": tmp_path / "missing.nrrd"}
+    args = [a.format(**names) for a in argv]
+    if "{missing}" not in argv:
+        args += ["--datasets", str(datasets / "engine.nrrd")]
+    with pytest.raises(SystemExit) as exc:
+        raise SystemExit(main(["bench", "--quick", "--no-progress", "-o", str(out), *args]))
+    assert exc.value.code == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mspp: error:") and message in lines[0], lines
+    assert not out.exists()
+
+
+def test_missing_default_dataset_and_missing_vtk(tmp_path, monkeypatch, capsys):
+    import mspp.bench.cli as bench_cli
+    import mspp.bench.peers.vtk as peer
+
+    monkeypatch.setattr(bench_cli, "__file__", str(tmp_path / "a" / "b" / "c" / "cli.py"))
+    monkeypatch.chdir(tmp_path)
+    assert main(["bench", "--quick", "-o", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "default dataset Engine not found" in err
+    monkeypatch.setattr(peer, "available", lambda: False)
+    assert main(["bench", "--quick", "--peers", "vtk", "--datasets", str(tmp_path / "x.nrrd")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "pip install 'mspp[bench]'" in err
+
+
+def test_vtk_peer(tmp_path, gl, datasets, capsys):
+    pytest.importorskip("vtkmodules.vtkRenderingCore", reason="vtk not installed (mspp[bench])")
+    out = tmp_path / "r"
+    argv = ["bench", "--quick", "--no-progress", "--table", "2", "--slices", "48", "--peers", "vtk"]
+    argv += ["-o", str(out), "--size", "96x96", "--datasets", str(datasets / "engine.nrrd")]
+    assert main(argv) == 0
+    rows = read_csv(out / "quick-table2.csv")
+    vtk_rows = [r for r in rows if r["renderer"] == "vtk"]
+    assert {r["shadows"] for r in vtk_rows} == {"0", "1"}
+    assert all(int(r["frames"]) == 2 and float(r["wall_ms_median"]) > 0 for r in vtk_rows)
+    assert "VTK" in vtk_rows[0]["gl"] and "EGL" in vtk_rows[0]["gl"]
+    text = (out / "quick-table2.md").read_text()
+    iou = [float(x) for x in re.findall(r"overlap ([\d.]+) % \(IoU\)", text)]
+    assert len(iou) == 2 and min(iou) > 80  # the two renderers draw the same object
+    with Image.open(out / "quick-table2-vtk-engine.png") as im:
+        assert im.format == "PNG"
