@@ -2,9 +2,11 @@
 
 One :class:`~mspp.renderer.Renderer` (one context, one image size) renders everything, so
 textures, targets and programs are created once and reused across frames. For each slice count
-the cases are *interleaved*: warm-up frames for every case first, then timed frame ``i`` of every
-case before frame ``i + 1`` of any. Other load on the machine then falls on all cases alike, and
-the ratios between cases stay meaningful on a busy machine even when absolute times do not.
+the cases of all the run's tables are *interleaved*: warm-up frames for every case first, then
+timed frame ``i`` of every case before frame ``i + 1`` of any. Other load on the machine then
+falls on all cases alike, so the ratios between cases (half-angle / MSPP, and shadowed /
+unshadowed when Tables 1 and 2 run together) stay meaningful on a busy machine even when
+absolute times do not.
 
 Per frame the renderer reports GPU time (a timer query), wall time (read-back included), passes,
 draw calls and buffer memory (:class:`~mspp.renderer.FrameStats`).
@@ -222,25 +224,32 @@ def run_tables(
     out: list[Measurement] = []
     for scene in scenes:
         views = orbit(scene.camera, opts.frames)
-        for table in tables:
-            for n in table.slices:
-                stats: dict[str, list[FrameStats]] = {c.label: [] for c in table.cases}
-                for w in range(opts.warmup):
-                    for case in table.cases:
-                        render_case(r, scene, case, n, views[w % len(views)], opts)
-                        _tick(advance, scene, table, case, n, "warm-up")
-                for view in views:
-                    for case in table.cases:
-                        render_case(r, scene, case, n, view, opts)
-                        stats[case.label].append(r.stats)
-                        _tick(advance, scene, table, case, n, "timed")
-                for case in table.cases:
-                    out.append(
-                        Measurement.of_case(scene.name, table.key, case, n, stats[case.label])
+        for n in sorted({n for t in tables for n in t.slices}):
+            # every case of every table at this slice count, interleaved
+            cells = [(t, c) for t in tables if n in t.slices for c in t.cases]
+            stats: dict[tuple[str, str], list[FrameStats]] = {
+                (t.key, c.label): [] for t, c in cells
+            }
+            for w in range(opts.warmup):
+                for table, case in cells:
+                    render_case(r, scene, case, n, views[w % len(views)], opts)
+                    _tick(advance, scene, table, case, n, "warm-up")
+            for view in views:
+                for table, case in cells:
+                    render_case(r, scene, case, n, view, opts)
+                    stats[table.key, case.label].append(r.stats)
+                    _tick(advance, scene, table, case, n, "timed")
+            for table, case in cells:
+                out.append(
+                    Measurement.of_case(
+                        scene.name, table.key, case, n, stats[table.key, case.label]
                     )
+                )
+    order = {t.key: i for i, t in enumerate(tables)}
+    out.sort(key=lambda m: ([s.name for s in scenes].index(m.dataset), order[m.table], m.slices))
     return out
 
 
 def _tick(advance, scene, table, case, n, phase) -> None:
     if advance is not None:
-        advance(f"{scene.name} T{table.key} {case.label} {case.key} N={n} {phase}")
+        advance(f"{scene.name} table {table.key} {case.label} {case.key} N={n} {phase}")
