@@ -15,10 +15,11 @@ How the scene is translated (ALGORITHMS.md §1-2 on the mspp side):
   (what mspp's view-aligned method steps), automatic sample-distance adjustment off, one ray per
   pixel.
 - Light: one directional scene light travelling along mspp's ``wl`` (the automatic headlight
-  is off). Shadows on: ``ShadeOn``, ``SetVolumetricScatteringBlending(1.0)`` (volumetric
-  model only: no gradient shading), ``SetGlobalIlluminationReach(1.0)`` (shadow rays through the
-  whole box), ``SetScatteringAnisotropy(0.0)`` (isotropic: mspp has no phase function, and VTK's
-  isotropic phase is 1), diffuse ``1 - ka`` and ambient ``ka``, so a sample gets
+  is off). Shadows on: ``ShadeOn``, ``SetVolumetricScatteringBlending(1.0)`` (VTK's blending
+  coefficient is then exactly 1: the volumetric model only, no gradient shading),
+  ``SetGlobalIlluminationReach(1.0)`` (shadow rays through the whole box),
+  ``SetScatteringAnisotropy(0.0)`` (isotropic: mspp has no phase function, and VTK's isotropic
+  phase is 1), diffuse ``1 - ka`` and ambient ``ka``, so a sample gets
   ``c * (1 - ka) * T + ka``: mspp's ``c * (ka + (1 - ka) * T)`` except that VTK's ambient
   term is not tinted by the sample colour. Shadows off: ``ShadeOff``, the sample's own colour,
   as mspp unshadowed.
