@@ -21,6 +21,8 @@ from ..renderer import Renderer
 from ..scene import PRESETS
 from .cases import DEFAULT_SLICES, Table, custom_table, paper_table
 from .peers import PEERS, load_peer
+from .plot import plot
+from .plot import require as plot_require
 from .report import BenchResult, SceneInfo, write_csv, write_markdown
 from .runner import BenchScene, RunOptions, check_cases, render_count, run_tables
 
@@ -213,16 +215,6 @@ def _progress(enabled: bool):
     )
 
 
-def _check_plotting() -> None:
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        raise MsppError(
-            "mspp bench draws its plot with matplotlib, which is not installed:"
-            " pip install 'mspp[bench]'"
-        ) from None
-
-
 def cmd_bench(args: argparse.Namespace) -> int:
     """Run ``mspp bench``; returns the exit status."""
     mode = QUICK if args.quick else FULL
@@ -236,7 +228,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     )
     tables = _tables(args)
     name = _name(args, tables)
-    _check_plotting()
+    plot_require()
     peers = [load_peer(p) for p in dict.fromkeys(args.peers or ())]
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -244,9 +236,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     paths = [Path(p) for p in args.datasets or ()] or [default_dataset()]
     loaded = [_scene(args, p) for p in paths]
     scenes = [s for s, _ in loaded]
+    if len({s.name for s in scenes}) < len(scenes):
+        raise MsppError("--datasets: give files with distinct names (tables are keyed by name)")
     peer_slices = args.peer_slices or [max(n for t in tables for n in t.slices)]
-    from .plot import plot
-
     with Renderer(size=opts.size) as r:
         check_cases(tables, r.max_targets)
         total = render_count(scenes, tables, opts)

@@ -13,17 +13,25 @@ from pathlib import Path
 from ..errors import MsppError
 from .report import BenchResult
 
-__all__ = ["plot"]
+__all__ = ["plot", "require"]
 
 
-def _pyplot():
+def require() -> None:
+    """Raise a one-line :class:`MsppError` naming the extra when matplotlib is missing (checked
+    before a run starts, not after it)."""
     try:
-        import matplotlib
+        import matplotlib  # noqa: F401
     except ImportError:
         raise MsppError(
             "mspp bench draws its plot with matplotlib, which is not installed:"
             " pip install 'mspp[bench]'"
         ) from None
+
+
+def _pyplot():
+    require()
+    import matplotlib
+
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 
