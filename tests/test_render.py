@@ -259,6 +259,22 @@ def test_mspp_equals_half_angle_synthetic(make_renderer, lighting):
     assert (dark - ref)[..., :3].max() >= 20  # the shadows are really there
 
 
+def test_mspp_unshadowed_takes_more_slices_per_pass_than_targets(make_renderer):
+    # Without shadows MSPP's group is one eye-pass draw call and needs no colour attachment per
+    # slice: n may exceed GL_MAX_COLOR_ATTACHMENTS (the paper's Table 1 runs n = 16).
+    vol, r = _synthetic(), make_renderer((64, 56))
+    kw = dict(tf=SYN_TF, camera=Camera(azimuth=35, elevation=25), slices=80, shadows=False)
+    ref = r.render(vol, method="half-angle", **kw).astype(int)
+    for n in (r.max_targets + 1, 16, 64):
+        img = r.render(vol, method="mspp", slices_per_pass=n, **kw).astype(int)
+        assert np.abs(img - ref).max() == 0, f"n={n}"
+        assert r.stats.passes == math.ceil(80 / n) + 1
+    with pytest.raises(mspp.InputError, match=r"1\.\.64 slices per pass without shadows"):
+        mspp.methods.METHODS["mspp"].check(65, r.max_targets, shadows=False)
+    with pytest.raises(mspp.InputError, match="on this GPU"):
+        r.render(vol, method="mspp", slices_per_pass=r.max_targets + 1, **{**kw, "shadows": True})
+
+
 def test_mspp_equals_half_angle_engine(make_renderer, datasets):
     vol = mspp.load(datasets / "engine.nrrd")
     r = make_renderer((128, 128))
@@ -296,6 +312,33 @@ def test_frame_statistics(make_renderer, method, n, shadows, passes, draws):
     if shadows and method != "view-aligned":
         assert s.target_switches == passes
     assert (s.gpu_ms >= 0 or np.isnan(s.gpu_ms)) and s.wall_ms > 0
+
+
+@pytest.mark.parametrize(
+    "method,n,shadows,light_targets",
+    [
+        ("view-aligned", 1, True, 0),
+        ("half-angle", 1, True, 1),
+        ("half-angle", 1, False, 0),
+        ("mspp", 6, True, 7),
+        ("mspp", 2, True, 3),
+        ("mspp", 16, False, 0),
+    ],
+)
+def test_buffer_bytes_are_the_frames_targets(make_renderer, method, n, shadows, light_targets):
+    r = make_renderer((40, 30))
+    # an earlier frame with more light buffers must not count in this one's memory
+    r.render(_synthetic(), tf=SYN_TF, method="mspp", slices_per_pass=8, slices=20, light_size=48)
+    r.render(
+        _synthetic(),
+        tf=SYN_TF,
+        method=method,
+        slices_per_pass=n,
+        shadows=shadows,
+        slices=20,
+        light_size=48,
+    )
+    assert r.stats.buffer_bytes == 40 * 30 * (16 + 4) + light_targets * 48 * 48 * 4
 
 
 def test_float16_buffers_close_to_float32(make_renderer):

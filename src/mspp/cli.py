@@ -1,4 +1,4 @@
-"""The ``mspp`` command: ``render``, ``demo`` and ``info``.
+"""The ``mspp`` command: ``render``, ``demo``, ``info`` and ``bench`` (:mod:`mspp.bench.cli`).
 
 Scene options are declared once (:func:`add_scene_arguments`) and turned into scene objects once
 (:func:`scene_from_args`), so every command that draws a volume (render, demo, and later view and
@@ -121,7 +121,9 @@ def parse_colour(text: str) -> tuple[float, float, float]:
     raise argparse.ArgumentTypeError(f"colour components must be in 0..1 or 0..255, got {text!r}")
 
 
-def _positive_int(lo: int, hi: int, what: str):
+def positive_int(lo: int, hi: int, what: str):
+    """An argparse type: an integer in ``lo..hi``, with ``what`` named in the message."""
+
     def parse(text: str) -> int:
         try:
             v = int(text)
@@ -155,7 +157,7 @@ def add_input_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--endian", choices=("little", "big"), default=None, help="raw: byte order")
     g.add_argument(
         "--header-bytes",
-        type=_positive_int(0, 2**62, "--header-bytes"),
+        type=positive_int(0, 2**62, "--header-bytes"),
         default=None,
         metavar="N",
         help="raw: bytes to skip at the start",
@@ -169,14 +171,14 @@ def add_input_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--max-size",
-        type=_positive_int(1, 1 << 20, "--max-size"),
+        type=positive_int(1, 1 << 20, "--max-size"),
         default=None,
         metavar="N",
         help="downsample (announced) until every axis has at most N voxels",
     )
     g.add_argument(
         "--max-memory",
-        type=_positive_int(1, 1 << 20, "--max-memory"),
+        type=positive_int(1, 1 << 20, "--max-memory"),
         default=None,
         metavar="MIB",
         help=f"volume texture budget; larger volumes are downsampled"
@@ -207,15 +209,20 @@ def load_from_args(args: argparse.Namespace) -> Volume:
 
 
 def add_scene_arguments(p: argparse.ArgumentParser) -> None:
-    """The scene and render options shared by every command that draws a volume."""
+    """The scene and render options shared by every command that draws one image.
+
+    The method options (:func:`add_method_arguments`), the image options
+    (:func:`add_image_arguments`) and the view options (:func:`add_view_arguments`); a command
+    that sweeps methods itself (``bench``) takes the last two only.
+    """
     g = p.add_argument_group("rendering")
-    g.add_argument(
-        "--size",
-        type=parse_size,
-        default=(512, 512),
-        metavar="WxH",
-        help="image size (default 512x512)",
-    )
+    add_method_arguments(g)
+    add_image_arguments(g)
+    add_view_arguments(p.add_argument_group("scene"))
+
+
+def add_method_arguments(g) -> None:
+    """``--method``, ``--slices``, ``--slices-per-pass`` and ``--no-shadows``."""
     g.add_argument(
         "--method",
         choices=list(METHODS),
@@ -224,22 +231,47 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--slices",
-        type=_positive_int(1, 8192, "--slices"),
+        type=positive_int(1, 8192, "--slices"),
         default=DEFAULTS.slices,
         metavar="N",
         help=f"number of slices (default {DEFAULTS.slices})",
     )
     g.add_argument(
         "--slices-per-pass",
-        type=_positive_int(1, 64, "--slices-per-pass"),
+        type=positive_int(1, 64, "--slices-per-pass"),
         default=DEFAULTS.slices_per_pass,
         metavar="n",
-        help=f"MSPP slices per pass, 1..8 (default {DEFAULTS.slices_per_pass})",
+        help=f"MSPP slices per pass: 1..8 with shadows (one colour attachment per slice), up to"
+        f" 64 without (default {DEFAULTS.slices_per_pass})",
     )
     g.add_argument("--no-shadows", action="store_true", help="turn volume shadows off")
     g.add_argument(
+        "--early-termination",
+        type=float,
+        default=DEFAULTS.early_termination,
+        metavar="A",
+        help="mspp-fused: stop a ray at this eye opacity, 0.5..1, 1 = off "
+        f"(default {DEFAULTS.early_termination})",
+    )
+    g.add_argument(
+        "--no-empty-skip",
+        action="store_true",
+        help="mspp-fused: do not skip blocks where the transfer function is zero",
+    )
+
+
+def add_image_arguments(g) -> None:
+    """``--size``, ``--light-size``, ``--precision`` and ``--background``."""
+    g.add_argument(
+        "--size",
+        type=parse_size,
+        default=(512, 512),
+        metavar="WxH",
+        help="image size (default 512x512)",
+    )
+    g.add_argument(
         "--light-size",
-        type=_positive_int(8, 8192, "--light-size"),
+        type=positive_int(8, 8192, "--light-size"),
         default=DEFAULTS.light_size,
         metavar="R",
         help=f"light buffer resolution R x R (default {DEFAULTS.light_size})",
@@ -257,20 +289,10 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
         metavar="R,G,B",
         help="background colour, 0..1 or 0..255",
     )
-    g.add_argument(
-        "--early-termination",
-        type=float,
-        default=DEFAULTS.early_termination,
-        metavar="A",
-        help="mspp-fused: stop a ray at this eye opacity, 0.5..1, 1 = off "
-        f"(default {DEFAULTS.early_termination})",
-    )
-    g.add_argument(
-        "--no-empty-skip",
-        action="store_true",
-        help="mspp-fused: do not skip blocks where the transfer function is zero",
-    )
-    s = p.add_argument_group("scene")
+
+
+def add_view_arguments(s) -> None:
+    """Transfer function, value window, camera and light options."""
     s.add_argument(
         "--tf",
         default=None,
@@ -342,14 +364,26 @@ def transfer_function(spec: str | None, default: str = "grayscale") -> TransferF
     return TransferFunction.preset(spec)  # raises with the list of presets
 
 
-def scene_from_args(
+@dataclass
+class View:
+    """The view options turned into scene objects: the windowed volume, its transfer function,
+    the camera and the light."""
+
+    volume: Volume
+    tf: TransferFunction
+    camera: Camera
+    light: DirectionalLight
+
+
+def view_from_args(
     args: argparse.Namespace,
     volume: Volume,
     default_tf: str = "grayscale",
     default_up: str = "+y",
     default_window: str = "auto",
-) -> Scene:
-    """Validate the shared options and build the scene objects (raises :class:`MsppError`).
+) -> View:
+    """Validate the options of :func:`add_view_arguments` and build the scene objects
+    (raises :class:`MsppError`).
 
     The window is ``--window``, else the data range an imported (ParaView) transfer function
     was made for, else ``default_window``.
@@ -362,6 +396,26 @@ def scene_from_args(
     else:
         window = resolve_window(default_window, volume)
     volume = volume.with_window(window)
+    camera = Camera(
+        azimuth=args.azimuth,
+        elevation=args.elevation,
+        distance=args.distance,
+        fov=args.fov,
+        projection="orthographic" if args.orthographic else "perspective",
+        up=args.up or default_up,
+    )
+    light = DirectionalLight(direction=args.light_dir, ambient=args.ambient, space=args.light_space)
+    return View(volume, tf, camera, light)
+
+
+def scene_from_args(
+    args: argparse.Namespace,
+    volume: Volume,
+    default_tf: str = "grayscale",
+    default_up: str = "+y",
+    default_window: str = "auto",
+) -> Scene:
+    """Validate the shared options and build the scene objects (raises :class:`MsppError`)."""
     mib = getattr(args, "max_memory", None)
     settings = RenderSettings(
         method=args.method,
@@ -375,17 +429,9 @@ def scene_from_args(
         skip_empty=not args.no_empty_skip,
         max_volume_mib=mib or DEFAULTS.max_volume_mib,
     )
-    METHODS[settings.method].check(settings.slices_per_pass, 8)
-    camera = Camera(
-        azimuth=args.azimuth,
-        elevation=args.elevation,
-        distance=args.distance,
-        fov=args.fov,
-        projection="orthographic" if args.orthographic else "perspective",
-        up=args.up or default_up,
-    )
-    light = DirectionalLight(direction=args.light_dir, ambient=args.ambient, space=args.light_space)
-    return Scene(volume, tf, camera, light, settings, args.size)
+    METHODS[settings.method].check(settings.slices_per_pass, 8, settings.shadows)
+    v = view_from_args(args, volume, default_tf, default_up, default_window)
+    return Scene(v.volume, v.tf, v.camera, v.light, settings, args.size)
 
 
 # -- commands --------------------------------------------------------------------------------
@@ -518,13 +564,15 @@ def build_parser() -> argparse.ArgumentParser:
         f" suggested window of a volume ({', '.join(READERS)}, DICOM or TIFF folders).",
     )
     add_input_arguments(i)
-    i.add_argument(
-        "--bins", type=_positive_int(2, 200, "--bins"), default=16, help="histogram rows"
-    )
+    i.add_argument("--bins", type=positive_int(2, 200, "--bins"), default=16, help="histogram rows")
     i.add_argument(
         "--histogram", default=None, metavar="OUT.png", help="also plot the histogram (matplotlib)"
     )
     i.set_defaults(func=cmd_info)
+
+    from .bench.cli import add_bench_parser  # the bench builds on this module's helpers
+
+    add_bench_parser(sub)
     return parser
 
 
@@ -540,6 +588,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status (2 for user errors)."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always", MsppWarning)

@@ -53,6 +53,10 @@ class FrameStats:
         first timed frame of a context).
     wall_ms : float
         CPU wall time of the frame, read-back included.
+    buffer_bytes : int
+        GPU memory of the render targets the frame used: the eye buffer, the 8-bit resolve
+        target and the light-resolution buffers its method needs (half-angle: ``T``; MSPP:
+        ``L_0..L_{n-1}`` and ``A``). The volume and transfer-function textures are not counted.
     """
 
     method: str
@@ -281,9 +285,9 @@ early_termination, skip_empty, max_volume_mib
         light = light or DirectionalLight()
         illum = illumination or Illumination()
         m = get_method(s.method)
-        m.check(s.slices_per_pass, self.max_targets)
-        n = s.slices_per_pass if m.multi_slice else 1
         shadows_on = s.shadows and m.casts_shadows
+        m.check(s.slices_per_pass, self.max_targets, shadows_on)
+        n = s.slices_per_pass if m.multi_slice else 1
 
         volume = self.fit_volume(volume, s.max_volume_mib)
         t0 = time.perf_counter()
@@ -346,6 +350,7 @@ early_termination, skip_empty, max_volume_mib
         image = np.frombuffer(data, dtype=np.uint8).reshape(h, w, 4)[::-1].copy()
         wall = (time.perf_counter() - t0) * 1e3
         c = p.counts
+        texel = 16 if s.precision == "float32" else 8  # RGBA eye texel; light texels are R
         self.stats = FrameStats(
             method=m.name,
             slices=s.slices,
@@ -358,8 +363,8 @@ early_termination, skip_empty, max_volume_mib
             draw_calls=c.draw_calls,
             gpu_ms=self._gpu_ms(),
             wall_ms=wall,
-            buffer_bytes=self.targets.light_bytes()
-            + w * h * (16 if s.precision == "float32" else 8)
+            buffer_bytes=m.light_targets(shadows_on, n) * s.light_size**2 * (texel // 4)
+            + w * h * texel
             + w * h * 4,
         )
         return image

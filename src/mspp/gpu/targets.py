@@ -383,15 +383,6 @@ class Targets:
         self._occ_tex.use(UNIT_OCCUPANCY)
         return self._occ
 
-    def light_bytes(self) -> int:
-        """GPU memory held by light-space buffers."""
-        if self._light_key is None:
-            return 0
-        size, precision = self._light_key
-        count = len(self._light) + (self._attenuation is not None) + 4 * len(self._packs)
-        count += self._back is not None
-        return count * size * size * (4 if precision == "float32" else 2)
-
     # -- geometry ----------------------------------------------------------------------------
 
     def _write(self, buf: moderngl.Buffer | None, data: np.ndarray, least: int):

@@ -23,18 +23,31 @@ class Method:
     composite: int = COMPOSITE_EA
     uses_occupancy: bool = False  # reads the empty-space block grid
 
-    def max_slices_per_pass(self, max_targets: int) -> int:
-        """Largest ``n`` this method can draw per pass given the GPU's colour attachments."""
+    def max_slices_per_pass(self, max_targets: int, shadows: bool = True) -> int:
+        """Largest ``n`` this method can draw per pass.
+
+        Parameters
+        ----------
+        max_targets : int
+            The GPU's colour attachments (bounds passes that write one target per slice).
+        shadows : bool
+            Whether the frame is shadowed; a method may allow more without shadows.
+        """
         return 1
 
-    def check(self, slices_per_pass: int, max_targets: int) -> None:
+    def light_targets(self, shadows: bool, n: int) -> int:
+        """How many light-resolution buffers a frame uses (for memory statistics)."""
+        return 0
+
+    def check(self, slices_per_pass: int, max_targets: int, shadows: bool = True) -> None:
         """Raise :class:`InputError` if ``slices_per_pass`` is out of range for this method."""
         if not self.multi_slice:
             return
-        hi = self.max_slices_per_pass(max_targets)
+        hi = self.max_slices_per_pass(max_targets, shadows)
         if not 1 <= slices_per_pass <= hi:
+            where = "on this GPU" if shadows and self.casts_shadows else "without shadows"
             raise InputError(
-                f"{self.name} takes 1..{hi} slices per pass on this GPU, got {slices_per_pass}"
+                f"{self.name} takes 1..{hi} slices per pass {where}, got {slices_per_pass}"
             )
 
     def slices(
@@ -60,6 +73,9 @@ class HalfAngleSlicing(Method):
     """Base for methods that slice along the half-angle vector (§4, §5)."""
 
     casts_shadows = True
+
+    def light_targets(self, shadows: bool, n: int) -> int:
+        return 1 if shadows else 0  # the light buffer T
 
     def slices(self, wv, wl, extents, count, bounds=None):
         return half_angle_stack(wv, wl, extents, count, bounds)

@@ -28,8 +28,13 @@ class MSPPFused(HalfAngleSlicing):
     multi_slice = True
     uses_occupancy = True
 
-    def max_slices_per_pass(self, max_targets: int) -> int:
-        return 4 * max_targets
+    def max_slices_per_pass(self, max_targets: int, shadows: bool = True) -> int:
+        # T_j packed four per RGBA target; without shadows nothing bounds n but loop length
+        return 4 * max_targets if shadows else 64
+
+    def light_targets(self, shadows: bool, n: int) -> int:
+        # the packs (4 scalars each) and the attenuation buffer A
+        return 4 * ((n + 3) // 4) + 1 if shadows else 0
 
     def run(self, p: Passes, shadows: bool, n: int) -> None:
         f = p.frame
