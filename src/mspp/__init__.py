@@ -17,7 +17,15 @@ from .errors import GLError, InputError, MsppError, MsppWarning
 from .io import ReadOptions, load
 from .methods import METHODS
 from .renderer import FrameStats, Renderer, render
-from .scene import Camera, DirectionalLight, Illumination, RenderSettings, TransferFunction, Volume
+from .scene import (
+    Camera,
+    DirectionalLight,
+    Illumination,
+    PointLight,
+    RenderSettings,
+    TransferFunction,
+    Volume,
+)
 
 __version__ = "0.1.0"
 
@@ -31,6 +39,7 @@ __all__ = [
     "InputError",
     "MsppError",
     "MsppWarning",
+    "PointLight",
     "ReadOptions",
     "RenderSettings",
     "Renderer",

@@ -26,7 +26,16 @@ from .errors import MsppError, MsppWarning
 from .io import DTYPES, FORMATS, READERS, ReadOptions, load
 from .methods import METHODS
 from .renderer import Renderer
-from .scene import PRESETS, Camera, DirectionalLight, RenderSettings, TransferFunction, Volume
+from .scene import (
+    PRESETS,
+    Camera,
+    DirectionalLight,
+    Light,
+    PointLight,
+    RenderSettings,
+    TransferFunction,
+    Volume,
+)
 from .windows import WINDOW_PRESETS, resolve_window
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
@@ -328,10 +337,20 @@ def add_view_arguments(s) -> None:
         " the viewer; default 1,-1,-1: from the upper left front)",
     )
     s.add_argument(
+        "--light-pos",
+        type=parse_vec3,
+        default=None,
+        metavar="X,Y,Z",
+        help="a point light at this position instead of --light-dir's directional light, in"
+        " the frame of --light-space (view: camera axes about the orbit centre; world: the"
+        " volume's box, centred at 0 with largest side 1); it must lie outside the box's"
+        " bounding sphere",
+    )
+    s.add_argument(
         "--light-space",
         choices=("view", "world"),
         default="view",
-        help="frame of --light-dir (default view: the light turns with the camera)",
+        help="frame of --light-dir / --light-pos (default view: the light turns with the camera)",
     )
     s.add_argument(
         "--ambient",
@@ -348,7 +367,7 @@ class Scene:
     volume: Volume
     tf: TransferFunction
     camera: Camera
-    light: DirectionalLight
+    light: Light
     settings: RenderSettings
     size: tuple[int, int]
 
@@ -372,7 +391,19 @@ class View:
     volume: Volume
     tf: TransferFunction
     camera: Camera
-    light: DirectionalLight
+    light: Light
+
+
+def light_from_args(args: argparse.Namespace) -> Light:
+    """The light of :func:`add_view_arguments`: a :class:`PointLight` with ``--light-pos``,
+    else a :class:`DirectionalLight` along ``--light-dir``."""
+    if getattr(args, "light_pos", None) is None:
+        return DirectionalLight(
+            direction=args.light_dir, ambient=args.ambient, space=args.light_space
+        )
+    if tuple(args.light_dir) != DirectionalLight.direction:
+        raise MsppError("give --light-dir (a directional light) or --light-pos, not both")
+    return PointLight(position=args.light_pos, ambient=args.ambient, space=args.light_space)
 
 
 def view_from_args(
@@ -404,7 +435,7 @@ def view_from_args(
         projection="orthographic" if args.orthographic else "perspective",
         up=args.up or default_up,
     )
-    light = DirectionalLight(direction=args.light_dir, ambient=args.ambient, space=args.light_space)
+    light = light_from_args(args)
     return View(volume, tf, camera, light)
 
 

@@ -4,6 +4,11 @@ The volume's box is centred at the origin with the given extents. A slice is the
 plane ``dot(normal, x) = d`` cuts the box: 3 to 6 vertices, ordered counter-clockwise about the
 normal. A :class:`SliceStack` is the ``N`` slices an algorithm draws, in the order it draws them,
 triangulated into one vertex array where each vertex carries its slice number.
+
+Lights: a directional light gets an orthographic light projection along its direction
+(:func:`light_matrix`); a point light a perspective one from its position
+(:func:`point_light_matrix`), and its slices a normal that every light ray crosses in increasing
+order (:func:`point_light_direction`).
 """
 
 from __future__ import annotations
@@ -11,6 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from .errors import InputError
 
 __all__ = [
     "BOX_EDGES",
@@ -20,6 +27,8 @@ __all__ = [
     "half_angle_stack",
     "light_matrix",
     "plane_box_polygon",
+    "point_light_direction",
+    "point_light_matrix",
     "slice_distances",
     "view_aligned_stack",
 ]
@@ -242,13 +251,62 @@ def view_aligned_stack(wv, extents, count: int) -> SliceStack:
     return _stack(wv, d[::-1].copy(), dh, False, extents)
 
 
-def half_angle_stack(wv, wl, extents, count: int, bounds=None) -> SliceStack:
+MIN_LIGHT_COSINE = 0.5
+"""A point light's slice normal keeps every light ray within 60 degrees of it where the light
+is far enough for that (:func:`point_light_direction`)."""
+
+
+def check_point_light(position, extents) -> None:
+    """Raise :class:`InputError` unless ``position`` lies outside the box's bounding sphere
+    (inside it, no slice order has every light ray crossing the slices in increasing order)."""
+    radius = 0.5 * float(np.linalg.norm(extents))
+    dist = float(np.linalg.norm(position))
+    if dist <= radius * (1 + 1e-6):
+        raise InputError(
+            f"point light at distance {dist:.3g} from the volume centre is inside the volume's"
+            f" bounding sphere (radius {radius:.3g}); move it further out"
+        )
+
+
+def point_light_direction(wv, position, extents) -> tuple[np.ndarray, bool]:
+    """The slice normal ``h`` for a point light at ``position`` and the eye compositing order.
+
+    Starts from the half-angle vector between ``wv`` and the direction ``wc`` from the light to
+    the box centre (:func:`half_angle_direction`), and turns it towards ``wc`` only as far as
+    needed for every box corner ``x`` to satisfy ``dot(h, x - p) > 0`` with every light ray
+    within 60 degrees of ``h`` (or, for a light so close that no normal does that, as close to
+    it as ``h = wc`` gets). Then every light ray crosses the slice planes in increasing order,
+    so processing the slices in increasing order carries the light correctly. ``h = wc`` always
+    qualifies for a light outside the bounding sphere (:func:`check_point_light`).
+    """
+    p = np.asarray(position, dtype=np.float64)
+    check_point_light(p, extents)
+    wc = -p / np.linalg.norm(p)
+    h0, front_to_back = half_angle_direction(wv, wc)
+    rays = box_corners(extents) - p
+    rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+    need = min(MIN_LIGHT_COSINE, float((rays @ wc).min()))
+    # Along the great circle from h0 to wc the worst ray's cosine is continuous and reaches
+    # `need` at wc: take the first of a fine sweep that satisfies it.
+    for t in np.linspace(0.0, 1.0, 257):
+        h = (1 - t) * h0 + t * wc
+        h /= np.linalg.norm(h)
+        if float((rays @ h).min()) >= need * (1 - 1e-9):
+            return h, front_to_back
+    return wc, front_to_back
+
+
+def half_angle_stack(wv, wl, extents, count: int, bounds=None, light_position=None) -> SliceStack:
     """``count`` planes perpendicular to the half-angle vector, nearest the light first (§4).
 
     ``bounds = (lo, hi)`` cuts the polygons from that sub-box only (empty-space skipping: the
-    planes stay those of the whole box).
+    planes stay those of the whole box). With ``light_position`` (a point light) the normal is
+    :func:`point_light_direction`'s and ``wl`` is not used.
     """
-    h, front_to_back = half_angle_direction(wv, wl)
+    if light_position is None:
+        h, front_to_back = half_angle_direction(wv, wl)
+    else:
+        h, front_to_back = point_light_direction(wv, light_position, extents)
     d, dh = slice_distances(h, extents, count)
     return _stack(h, d, dh, front_to_back, extents, bounds)
 
@@ -276,6 +334,49 @@ def light_matrix(wl: np.ndarray, extents: np.ndarray, margin: float = 1.01) -> n
     m[2, :3], m[2, 3] = wl / half_d, -cd / half_d
     m[3, 3] = 1.0
     return m
+
+
+def point_light_matrix(position, points, margin: float = 1.01) -> np.ndarray:
+    """World -> light clip: a perspective projection from ``position`` covering ``points``.
+
+    The view axis points from the light to the centre of the points' bounding box; the
+    (square) frustum is centred on the points' projection and slightly larger, like
+    :func:`light_matrix`'s plane. Every point must lie in front of the light.
+    """
+    p = np.asarray(position, dtype=np.float64)
+    pts = np.asarray(points, dtype=np.float64)
+    f = 0.5 * (pts.min(axis=0) + pts.max(axis=0)) - p
+    f /= np.linalg.norm(f)
+    helper = np.array([0.0, 1.0, 0.0]) if abs(f[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    u = np.cross(f, helper)
+    u /= np.linalg.norm(u)
+    v = np.cross(u, f)
+    rel = pts - p
+    x, y, z = rel @ u, rel @ v, rel @ f
+    if z.min() <= 1e-9:
+        raise InputError("a point light's projection needs everything in front of the light")
+    a, b = x / z, y / z
+    ca, cb = (a.max() + a.min()) / 2, (b.max() + b.min()) / 2
+    half = margin * max(a.max() - a.min(), b.max() - b.min()) / 2
+    near, far = z.min() / margin, z.max() * margin
+    m = np.zeros((4, 4))
+    m[0, :3] = (u - ca * f) / half
+    m[1, :3] = (v - cb * f) / half
+    m[2, :3] = f * (far + near) / (far - near)
+    m[3, :3] = f
+    m[:, 3] = -m[:, :3] @ p
+    m[2, 3] -= 2 * far * near / (far - near)
+    return m
+
+
+def light_texel_size(light_vp: np.ndarray, size: int, at=(0.0, 0.0, 0.0)) -> float:
+    """World size of one light-buffer texel (of ``size x size``) at the point ``at``,
+    across the light's ray there (for a perspective light it grows with the distance)."""
+    at = np.asarray(at, dtype=np.float64)
+    clip = light_vp @ np.r_[at, 1.0]
+    # d(ndc.x)/d(world) along the row's direction, at `at`: (row0 * w - row3 * x) / w^2
+    grad = (light_vp[0, :3] * clip[3] - light_vp[3, :3] * clip[0]) / clip[3] ** 2
+    return 2.0 / (size * float(np.linalg.norm(grad)))
 
 
 def convex_hull_2d(points: np.ndarray) -> np.ndarray:

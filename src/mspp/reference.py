@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .errors import InputError
 from .geometry import half_angle_stack, light_matrix
 from .scene import (
     Camera,
@@ -136,6 +137,8 @@ def render_half_angle(
         ``(H, W, 4)`` uint8 sRGB image with alpha 255, row 0 at the top, like
         :meth:`mspp.Renderer.render`.
     """
+    if not isinstance(light, DirectionalLight):
+        raise InputError("the NumPy reference models a DirectionalLight only")
     tf = TransferFunction.preset(tf) if isinstance(tf, str) else tf
     lut = tf.lut().astype(np.float64)
     w, h = (int(v) for v in size)

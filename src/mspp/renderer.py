@@ -16,7 +16,13 @@ import numpy as np
 
 from .errors import InputError
 from .emptyspace import occupied_bounds
-from .geometry import light_matrix
+from .geometry import (
+    box_corners,
+    check_point_light,
+    light_matrix,
+    light_texel_size,
+    point_light_matrix,
+)
 from .gpu.context import create_context, describe, max_color_attachments
 from .gpu.passes import Frame, Passes
 from .gpu.targets import Targets
@@ -26,6 +32,8 @@ from .scene import (
     Camera,
     DirectionalLight,
     Illumination,
+    Light,
+    PointLight,
     RenderSettings,
     TransferFunction,
     Volume,
@@ -176,7 +184,7 @@ class Renderer:
         light-path step, over the texel's world size)."""
         if illum.translucency <= 0:
             return 0.0
-        texel = 2.0 / (size * float(np.linalg.norm(light_vp[0, :3])))
+        texel = light_texel_size(light_vp, size)  # at the box centre
         return illum.translucency * light_step / texel
 
     def _gpu_ms(self) -> float:
@@ -222,7 +230,7 @@ class Renderer:
         *,
         tf: TransferFunction | str | None = None,
         camera: Camera | None = None,
-        light: DirectionalLight | None = None,
+        light: Light | None = None,
         illumination: Illumination | None = None,
         method: str | None = None,
         slices: int | None = None,
@@ -244,8 +252,11 @@ class Renderer:
             The data; uploaded once and reused while the same array is passed.
         tf : TransferFunction or str, optional
             Transfer function or preset name (default ``grayscale``).
-        camera, light : optional
-            Default :class:`Camera` and :class:`DirectionalLight`.
+        camera : Camera, optional
+            Default :class:`Camera`.
+        light : DirectionalLight or PointLight, optional
+            Default :class:`DirectionalLight`. A :class:`PointLight` must lie outside the
+            volume's bounding sphere.
         illumination : Illumination, optional
             Translucency, shadow tint and local shading (default: hard grey shadows, no
             local shading).
@@ -293,7 +304,10 @@ early_termination, skip_empty, max_volume_mib
         t0 = time.perf_counter()
         extents = volume.extents
         wv = camera.view_direction()
-        wl = light.world_direction(camera)
+        wl = light.world_direction(camera)  # a point light's: to the box centre
+        light_pos = light.world_position(camera) if isinstance(light, PointLight) else None
+        if light_pos is not None:
+            check_point_light(light_pos, extents)
         self.targets.set_volume(volume)
         self.targets.set_lut(tf.lut())
         skip_empty = s.skip_empty and m.uses_occupancy
@@ -302,13 +316,19 @@ early_termination, skip_empty, max_volume_mib
             occ = self.targets.set_occupancy(volume, self.targets.lut)
             # Nothing occupied: an empty box still gets its (empty) slices through the box.
             bounds = occupied_bounds(occ, volume.dims, extents)
-        stack = m.slices(wv, wl, extents, s.slices, bounds)
+        stack = m.slices(wv, wl, extents, s.slices, bounds, light_pos)
         eye_step, light_step = m.steps(stack, wv, wl)
         d0 = volume.reference_step
+        # A point light's light step varies over the box (dh / |dot(wl(x), h)|): the shaders
+        # take dh and divide per fragment.
+        light_exponent = (stack.spacing if light_pos is not None else light_step) / d0
         w, h = self.size
         eye_vp = camera.projection_matrix(extents, w / h) @ camera.view_matrix(extents)
 
-        light_vp = light_matrix(wl, extents)
+        if light_pos is None:
+            light_vp = light_matrix(wl, extents)
+        else:
+            light_vp = point_light_matrix(light_pos, box_corners(extents))
         frame = Frame(
             size=self.size,
             light_size=s.light_size,
@@ -318,7 +338,7 @@ early_termination, skip_empty, max_volume_mib
             light_vp=light_vp,
             extent=extents,
             eye_exponent=eye_step / d0,
-            light_exponent=light_step / d0,
+            light_exponent=light_exponent,
             light_color=srgb_to_linear(light.color),
             ambient=light.ambient,
             background=srgb_to_linear(s.background),
@@ -335,12 +355,12 @@ early_termination, skip_empty, max_volume_mib
             else 0.0,
             phong=(illum.diffuse, illum.specular, illum.shininess),
             to_light=tuple(-wl),
+            light_position=None if light_pos is None else tuple(light_pos),
             eye_pos=tuple(camera.eye(extents)),
             view_dir=tuple(wv),
             orthographic=camera.projection == "orthographic",
         )
         p = self.passes
-        p.set_light_direction(wl)
         with self._query:
             p.begin_frame(frame)
             p.clear_eye()

@@ -1,6 +1,7 @@
 """Scene description: plain dataclasses with validation and no GL objects (ALGORITHMS.md §1-2).
 
-`Volume`, `TransferFunction`, `Camera`, `DirectionalLight` and `RenderSettings` hold only state.
+`Volume`, `TransferFunction`, `Camera`, the lights (`DirectionalLight`, `PointLight`) and
+`RenderSettings` hold only state.
 The renderer maps them onto GPU resources. Everything here is NumPy and can be used, compared and
 serialised without an OpenGL context.
 
@@ -27,6 +28,8 @@ __all__ = [
     "Camera",
     "DirectionalLight",
     "Illumination",
+    "Light",
+    "PointLight",
     "RenderSettings",
     "TransferFunction",
     "Volume",
@@ -555,6 +558,64 @@ class DirectionalLight:
         if self.space == "view":
             d = camera.basis().T @ d
         return d / np.linalg.norm(d)
+
+
+@dataclass(frozen=True)
+class PointLight:
+    """A point light (ALGORITHMS.md §1: the direction from the light replaces ``wl``).
+
+    Light leaves ``position`` in every direction; the renderer slices the box along the
+    half-angle between the view and the direction from the light to the box centre (falling
+    back towards that direction where some box point would be lit against the slice order)
+    and uses a perspective light projection from ``position`` covering the box. The light must
+    lie outside the box's bounding sphere.
+
+    Parameters
+    ----------
+    position : tuple of float
+        Where the light is.
+    color : tuple of float
+        sRGB colour ``Lc`` in [0, 1].
+    ambient : float
+        Fraction ``ka`` in [0, 1] of light that reaches every sample unshadowed.
+    space : {"view", "world"}
+        ``view``: ``position`` is in camera coordinates (x right, y up, z towards the viewer)
+        about the camera's target, so the light moves with the camera; ``world``: a point in the
+        volume's frame (the box is centred at the origin, its largest side 1).
+    """
+
+    position: Vec3 = (1.0, 1.0, 1.0)
+    color: Vec3 = (1.0, 1.0, 1.0)
+    ambient: float = 0.2
+    space: Literal["view", "world"] = "view"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "position", _vec3(self.position, "light position"))
+        object.__setattr__(self, "color", _colour(self.color, "light colour"))
+        if not (math.isfinite(self.ambient) and 0.0 <= self.ambient <= 1.0):
+            raise InputError(f"light ambient must lie in [0, 1], got {self.ambient!r}")
+        if self.space not in ("view", "world"):
+            raise InputError(f"light space must be view or world, got {self.space!r}")
+
+    def world_position(self, camera: Camera) -> np.ndarray:
+        """The light's position in world space."""
+        p = np.asarray(self.position, dtype=np.float64)
+        if self.space == "view":
+            p = np.asarray(camera.target) + camera.basis().T @ p
+        return p
+
+    def world_direction(self, camera: Camera) -> np.ndarray:
+        """Unit direction from the light to the box centre (the origin): the ``wl`` of the
+        light's central ray. Raises :class:`InputError` for a light at the centre."""
+        d = -self.world_position(camera)
+        n = float(np.linalg.norm(d))
+        if n < 1e-9:
+            raise InputError("point light must not sit at the centre of the volume")
+        return d / n
+
+
+Light = DirectionalLight | PointLight
+"""Either kind of light a scene may have."""
 
 
 @dataclass(frozen=True)

@@ -73,7 +73,8 @@ class Frame:
     tint_exponent: tuple[float, float, float] = (1.0, 1.0, 1.0)  # 2 - shadow tint
     blur_radius: float = 0.0  # translucency: light-buffer blur per slice, in texels
     phong: tuple[float, float, float] = (1.0, 0.3, 24.0)  # diffuse, specular, shininess
-    to_light: tuple[float, float, float] = (0.0, 0.0, 1.0)  # unit, world
+    to_light: tuple[float, float, float] = (0.0, 0.0, 1.0)  # unit, world: -wl (central ray)
+    light_position: tuple[float, float, float] | None = None  # a point light's, world
     eye_pos: tuple[float, float, float] = (0.0, 0.0, 3.0)
     view_dir: tuple[float, float, float] = (0.0, 0.0, -1.0)
     orthographic: bool = False
@@ -110,7 +111,6 @@ class Passes:
         self.frame: Frame | None = None
         self._common: dict = {}
         self._light_texels = np.zeros((0, 2))
-        self._wl = (0.0, 0.0, 1.0)
         self.counts = PassCounts()
 
     # -- programs ----------------------------------------------------------------------------
@@ -177,8 +177,8 @@ class Passes:
         self._common = self._frame_uniforms(frame)
         # Light-buffer texel coordinates of every slice vertex, for per-group light regions.
         v = frame.stack.vertices.astype(np.float64)
-        clip = v @ frame.light_vp[:3, :3].T + frame.light_vp[:3, 3]
-        self._light_texels = (clip[:, :2] * 0.5 + 0.5) * frame.light_size
+        clip = v @ frame.light_vp[:, :3].T + frame.light_vp[:, 3]
+        self._light_texels = (clip[:, :2] / clip[:, 3:] * 0.5 + 0.5) * frame.light_size
 
     def light_region(self, start: int, stop: int) -> tuple[int, int, int, int]:
         """The light-buffer rectangle ``(x, y, w, h)`` that slices ``start..stop-1`` cover,
@@ -211,7 +211,9 @@ class Passes:
             "u_light_size": int(f.light_size),
             "u_ert": float(f.early_termination),
             "u_tint_exponent": tuple(float(x) for x in f.tint_exponent),
-            "u_to_light": tuple(float(x) for x in f.to_light),
+            "u_wl": tuple(-float(x) for x in f.to_light),
+            "u_point_light": int(f.light_position is not None),
+            "u_light_pos": tuple(float(x) for x in (f.light_position or (0.0, 0.0, 0.0))),
             "u_eye_pos": tuple(float(x) for x in f.eye_pos),
             "u_view_dir": tuple(float(x) for x in f.view_dir),
             "u_orthographic": int(f.orthographic),
@@ -392,9 +394,7 @@ class Passes:
             BLUR=int(blur),
         )
         radius = f.blur_radius * (stop - start) ** 0.5
-        self._uniforms(
-            prog, u_wl=self._wl, u_radius=float(radius), **self._group_uniforms(start, stop)
-        )
+        self._uniforms(prog, u_radius=float(radius), **self._group_uniforms(start, stop))
         first, count = cover
         if blur:
             self._draw_fullscreen(prog)
@@ -435,10 +435,6 @@ class Passes:
             self._aux_vao(prog).render(moderngl.TRIANGLES, vertices=count, first=first)
             self.counts.draw_calls += 1
         self.ctx.memory_barrier()
-
-    def set_light_direction(self, wl: np.ndarray) -> None:
-        """The light direction the fused light pass walks along."""
-        self._wl = tuple(float(x) for x in wl)
 
     def _aux_vao(self, prog: moderngl.Program) -> moderngl.VertexArray:
         key = (id(prog), "aux", self.targets.vbo_generation)

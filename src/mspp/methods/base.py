@@ -51,10 +51,17 @@ class Method:
             )
 
     def slices(
-        self, wv: np.ndarray, wl: np.ndarray, extents: np.ndarray, count: int, bounds=None
+        self,
+        wv: np.ndarray,
+        wl: np.ndarray,
+        extents: np.ndarray,
+        count: int,
+        bounds=None,
+        light_position: np.ndarray | None = None,
     ) -> SliceStack:
         """The slice stack of one frame, in drawing order (``bounds``: the occupied sub-box
-        that polygons may be cut from, for methods that skip empty space)."""
+        that polygons may be cut from, for methods that skip empty space; ``light_position``:
+        a point light's position, whose rays replace ``wl`` in ordering the slices)."""
         raise NotImplementedError
 
     def steps(self, stack: SliceStack, wv: np.ndarray, wl: np.ndarray) -> tuple[float, float]:
@@ -77,5 +84,5 @@ class HalfAngleSlicing(Method):
     def light_targets(self, shadows: bool, n: int) -> int:
         return 1 if shadows else 0  # the light buffer T
 
-    def slices(self, wv, wl, extents, count, bounds=None):
-        return half_angle_stack(wv, wl, extents, count, bounds)
+    def slices(self, wv, wl, extents, count, bounds=None, light_position=None):
+        return half_angle_stack(wv, wl, extents, count, bounds, light_position)

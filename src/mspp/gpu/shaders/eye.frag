@@ -11,7 +11,7 @@
 
 in vec3 v_tex;
 in vec3 v_world;
-in vec2 v_light_uv;
+in vec3 v_light_clip;
 flat in int v_slice;
 
 uniform float u_eye_exponent;   // eye step / reference step
@@ -33,15 +33,18 @@ void main() {
     float a = correct_opacity(c.a, u_eye_exponent);
     if (a <= 0.0) discard;  // blend-neutral: skip the shadow reads
     float T = 1.0;
+#if SHADOW > 0
+    vec2 luv = light_uv(v_light_clip);
+#endif
 #if SHADOW == 1
-    T = bilinear(textureGather(u_T, v_light_uv), bilinear_weights(u_T, v_light_uv));
+    T = bilinear(textureGather(u_T, luv), bilinear_weights(u_T, luv));
 #elif SHADOW == 2
     int i = v_slice - u_group_first;
-    vec4 g = textureGather(u_T, v_light_uv);
+    vec4 g = textureGather(u_T, luv);
     for (int j = 0; j < N_LIGHT; ++j) {
-        if (j < i) g *= vec4(1.0) - textureGather(u_L[j], v_light_uv);
+        if (j < i) g *= vec4(1.0) - textureGather(u_L[j], luv);
     }
-    T = bilinear(g, bilinear_weights(u_T, v_light_uv));
+    T = bilinear(g, bilinear_weights(u_T, luv));
 #endif
     vec3 col = shade(c.rgb, T, v_tex, v_world);
     frag = vec4(col * a, a);

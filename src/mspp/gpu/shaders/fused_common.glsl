@@ -4,8 +4,8 @@
 //! requires: ESS
 
 #include "common.glsl"
+#include "light.glsl"
 
-uniform vec3 u_h;
 uniform float u_d_first;
 uniform float u_d_step;
 uniform int u_count;

@@ -11,8 +11,6 @@
 #endif
 
 uniform mat4 u_inv_light_vp;  // light clip -> world
-uniform vec3 u_wl;
-uniform float u_light_exponent;
 uniform int u_light_size;
 uniform float u_ert;  // early termination: stop attenuating once trans <= 1 - u_ert
 layout(A_FORMAT) uniform image2D u_A;  // read and written by this texel only
@@ -24,6 +22,12 @@ void main() {
     vec2 ndc = gl_FragCoord.xy / float(u_light_size) * 2.0 - 1.0;
     vec4 o = u_inv_light_vp * vec4(ndc, -1.0, 1.0);
     vec3 origin = o.xyz / o.w;
+    vec3 dir = u_wl;
+    if (u_point_light == 1) {  // the ray from the light through this texel
+        dir = normalize(origin - u_light_pos);
+        origin = u_light_pos;
+    }
+    float exponent = light_exponent_at(origin + dir);
 #if BLUR == 1
     float trans = disk(gl_FragCoord.xy);
 #else
@@ -34,8 +38,8 @@ void main() {
     for (int j = 0; j < u_count; ++j) {
         packs[j >> 2][j & 3] = trans;
         vec3 tex, world;
-        if (trans > 1.0 - u_ert && plane_point(origin, u_wl, j, tex, world) && occupied(tex)) {
-            float a = correct_opacity(classify(tex).a, u_light_exponent);
+        if (trans > 1.0 - u_ert && plane_point(origin, dir, j, tex, world) && occupied(tex)) {
+            float a = correct_opacity(classify(tex).a, exponent);
             trans *= 1.0 - a;
         }
     }

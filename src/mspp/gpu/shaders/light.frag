@@ -5,12 +5,11 @@
 //              others (additive blending onto targets cleared to 0; MSPP, §5).
 
 #include "common.glsl"
+#include "light.glsl"
 
 in vec3 v_tex;
-in vec2 v_light_uv;
+in vec3 v_world;
 flat in int v_slice;
-
-uniform float u_light_exponent;  // light step / reference step
 
 #if N_TARGETS == 0
 out vec4 frag;
@@ -20,7 +19,7 @@ layout(location = 0) out vec4 frag[N_TARGETS];
 #endif
 
 void main() {
-    float a = correct_opacity(classify(v_tex).a, u_light_exponent);
+    float a = correct_opacity(classify(v_tex).a, light_exponent_at(v_world));
     if (a <= 0.0) discard;
 #if N_TARGETS == 0
     frag = vec4(1.0 - a);

@@ -13,8 +13,9 @@ uniform vec3 u_light_color;   // linear RGB
 uniform float u_ambient;
 uniform vec3 u_tint_exponent; // 2 - tint
 
+#include "light.glsl"
+
 #if SHADING == 1
-uniform vec3 u_to_light;      // unit, world: towards the light (-wl)
 uniform vec3 u_eye_pos;       // world eye position (perspective)
 uniform vec3 u_view_dir;      // unit wv (orthographic)
 uniform int u_orthographic;
@@ -42,8 +43,9 @@ vec3 shade(vec3 albedo, float T, vec3 tex, vec3 world) {
     if (len > 1e-4) {
         vec3 n = -g / len;  // outward: from dense to empty
         vec3 v = u_orthographic == 1 ? -u_view_dir : normalize(u_eye_pos - world);
-        vec3 h = normalize(u_to_light + v);
-        diffuse = max(dot(n, u_to_light), 0.0);
+        vec3 to_light = -light_direction(world);
+        vec3 h = normalize(to_light + v);
+        diffuse = max(dot(n, to_light), 0.0);
         spec = pow(max(dot(n, h), 0.0), u_shininess);
     }
     vec3 direct = Tc * (u_diffuse * diffuse * albedo + u_specular * spec);

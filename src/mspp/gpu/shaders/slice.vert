@@ -10,7 +10,7 @@ uniform vec3 u_extent;     // box size; texture coordinates map linearly onto th
 
 out vec3 v_tex;
 out vec3 v_world;
-out vec2 v_light_uv;
+out vec3 v_light_clip;  // light clip (x, y, w): divided per fragment (point lights)
 flat out int v_slice;
 
 void main() {
@@ -18,6 +18,6 @@ void main() {
     gl_Position = u_mvp * p;
     v_tex = in_pos / u_extent + 0.5;
     v_world = in_pos;
-    v_light_uv = (u_light_vp * p).xy * 0.5 + 0.5;
+    v_light_clip = (u_light_vp * p).xyw;
     v_slice = in_slice;
 }
