@@ -9,7 +9,7 @@ from mspp.gpu.shader import compose
 
 
 def test_includes_and_defines_expanded():
-    src = compose("eye.frag", SHADOW=2, N_LIGHT=4, COMPOSITE=0, SHADING=1)
+    src = compose("eye.frag", SHADOW=2, N_LIGHT=4, COMPOSITE=0, SHADING=1, OCCLUDERS=1)
     assert src.startswith("#version 430 core\n")
     assert "#define N_LIGHT 4" in src and "#define SHADOW 2" in src
     assert "float sample_s(vec3 t)" in src  # from common.glsl

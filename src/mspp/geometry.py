@@ -22,6 +22,7 @@ from .errors import InputError
 __all__ = [
     "BOX_EDGES",
     "SliceStack",
+    "band_covers",
     "box_corners",
     "half_angle_direction",
     "half_angle_stack",
@@ -311,11 +312,14 @@ def half_angle_stack(wv, wl, extents, count: int, bounds=None, light_position=No
     return _stack(h, d, dh, front_to_back, extents, bounds)
 
 
-def light_matrix(wl: np.ndarray, extents: np.ndarray, margin: float = 1.01) -> np.ndarray:
+def light_matrix(
+    wl: np.ndarray, extents: np.ndarray, margin: float = 1.01, points=None
+) -> np.ndarray:
     """World -> light clip: orthographic along ``wl`` covering the box's shadow (§4).
 
     The light plane is square (isotropic texels), centred on the box's projection, slightly
-    larger than the projection so bilinear reads at the edge stay inside.
+    larger than the projection so bilinear reads at the edge stay inside. ``points`` (k, 3)
+    replaces the box corners as what the projection must cover.
     """
     wl = np.asarray(wl, dtype=np.float64)
     wl = wl / np.linalg.norm(wl)
@@ -323,7 +327,7 @@ def light_matrix(wl: np.ndarray, extents: np.ndarray, margin: float = 1.01) -> n
     u = np.cross(helper, wl)
     u /= np.linalg.norm(u)
     v = np.cross(wl, u)
-    c = box_corners(extents)
+    c = box_corners(extents) if points is None else np.asarray(points, dtype=np.float64)
     pu, pv, pd = c @ u, c @ v, c @ wl
     cu, cv, cd = (pu.max() + pu.min()) / 2, (pv.max() + pv.min()) / 2, (pd.max() + pd.min()) / 2
     half = margin * max(pu.max() - pu.min(), pv.max() - pv.min()) / 2
@@ -416,6 +420,37 @@ def slab_points(stack: SliceStack, start: int, stop: int, extents) -> np.ndarray
     return np.concatenate(pts).astype(np.float64)
 
 
+def _cover(p: np.ndarray, clip: np.ndarray, margin: float) -> np.ndarray | None:
+    """Triangles (k, 2) in NDC covering the projection of points ``p`` (k, 3), grown by
+    ``margin``; the full screen when a point reaches behind the eye; None when degenerate."""
+    full = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], dtype=np.float64)
+    h = np.c_[p, np.ones(len(p))] @ clip.T
+    if np.any(h[:, 3] <= 1e-9):
+        return full
+    ndc = h[:, :2] / h[:, 3:4]
+    if margin > 0:
+        shift = margin * np.array([[1, 0], [-1, 0], [0, 1], [0, -1]], dtype=np.float64)
+        ndc = (ndc[:, None, :] + shift[None]).reshape(-1, 2)
+    hull = ndc[convex_hull_2d(ndc)]
+    if len(hull) < 3:
+        return None
+    k = np.arange(1, len(hull) - 1)
+    return hull[np.stack([np.zeros_like(k), k, k + 1], axis=1).reshape(-1)]
+
+
+def _pack(covers) -> tuple[np.ndarray, list]:
+    out, ranges, offset = [], [], 0
+    for tri in covers:
+        if tri is None:
+            ranges.append((offset, 0))
+            continue
+        out.append(tri)
+        ranges.append((offset, len(tri)))
+        offset += len(tri)
+    verts = np.concatenate(out).astype(np.float32) if out else np.zeros((0, 2), np.float32)
+    return verts, ranges
+
+
 def slab_hulls(
     stack: SliceStack, groups, extents, clip: np.ndarray, margin: float = 0.0
 ) -> tuple[np.ndarray, list]:
@@ -426,30 +461,35 @@ def slab_hulls(
     hull of the points shifted by ``+-margin`` along both axes). A group whose slab reaches
     behind the eye (clip ``w <= 0``) gets the full screen.
     """
-    full = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], dtype=np.float64)
-    out, ranges, offset = [], [], 0
+    covers = []
     for start, stop in groups:
         p = slab_points(stack, start, stop, extents)
-        if len(p) == 0:
-            ranges.append((offset, 0))
+        covers.append(_cover(p, clip, margin) if len(p) else None)
+    return _pack(covers)
+
+
+def band_covers(
+    normal, lo, hi, bands, clip: np.ndarray, margin: float = 0.0
+) -> tuple[np.ndarray, list]:
+    """Screen-space covers of the parts of the box ``[lo, hi]`` between pairs of planes.
+
+    ``bands`` holds ``(d_lo, d_hi)`` offsets along the unit ``normal`` (``-inf`` / ``inf`` for
+    an open side); each cover contains the projection of ``{x in box: d_lo <= dot(normal, x)
+    <= d_hi}``. Returns the triangles in NDC ``(M, 2)`` float32 and each band's
+    ``(first, count)``, as :func:`slab_hulls`.
+    """
+    n = np.asarray(normal, dtype=np.float64)
+    bounds = (np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64))
+    corners = _corners(None, bounds)
+    proj = corners @ n
+    a_min, a_max = proj.min(), proj.max()
+    covers = []
+    for d_lo, d_hi in bands:
+        d0, d1 = max(d_lo, a_min), min(d_hi, a_max)
+        if d0 > d1:
+            covers.append(None)
             continue
-        h = np.c_[p, np.ones(len(p))] @ clip.T
-        if np.any(h[:, 3] <= 1e-9):
-            tri = full
-        else:
-            ndc = h[:, :2] / h[:, 3:4]
-            if margin > 0:
-                shift = margin * np.array([[1, 0], [-1, 0], [0, 1], [0, -1]], dtype=np.float64)
-                ndc = (ndc[:, None, :] + shift[None]).reshape(-1, 2)
-            hull = ndc[convex_hull_2d(ndc)]
-            if len(hull) < 3:
-                ranges.append((offset, 0))
-                continue
-            k = np.arange(1, len(hull) - 1)
-            tri = np.stack([np.zeros_like(k), k, k + 1], axis=1).reshape(-1)
-            tri = hull[tri]
-        out.append(tri)
-        ranges.append((offset, len(tri)))
-        offset += len(tri)
-    verts = np.concatenate(out).astype(np.float32) if out else np.zeros((0, 2), np.float32)
-    return verts, ranges
+        pts, valid = _edge_hits(n, np.array([d0, d1]), None, bounds)
+        p = np.concatenate([pts[valid], corners[(proj >= d0) & (proj <= d1)]])
+        covers.append(_cover(p, clip, margin) if len(p) else None)
+    return _pack(covers)

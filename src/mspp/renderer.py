@@ -26,6 +26,7 @@ from .geometry import (
 from .gpu.context import create_context, describe, max_color_attachments
 from .gpu.passes import Frame, Passes
 from .gpu.targets import Targets
+from .mesh import Ground, Mesh, scene_surfaces
 from .methods import get_method
 from .resample import fit
 from .scene import (
@@ -243,6 +244,8 @@ class Renderer:
         early_termination: float | None = None,
         skip_empty: bool | None = None,
         max_volume_mib: int | None = None,
+        meshes: Sequence[Mesh] = (),
+        ground: Ground | bool | None = None,
     ) -> np.ndarray:
         """Render one frame.
 
@@ -265,6 +268,11 @@ early_termination, skip_empty, max_volume_mib
             Override the :class:`RenderSettings` fields of the same names.
         size : tuple of int, optional
             Image size; changes this renderer's size.
+        meshes : sequence of Mesh
+            Opaque meshes in the scene: drawn with correct depth against the volume, shadowed
+            by it and shadowing it (shadowed methods with shadows on).
+        ground : Ground or bool, optional
+            A ground plane under the volume (``True``: the default :class:`Ground`).
 
         Returns
         -------
@@ -295,6 +303,12 @@ early_termination, skip_empty, max_volume_mib
         camera = camera or Camera()
         light = light or DirectionalLight()
         illum = illumination or Illumination()
+        if ground is True:
+            ground = Ground()
+        elif ground is False:
+            ground = None
+        if ground is not None and not isinstance(ground, Ground):
+            raise InputError(f"ground must be a mspp.Ground or a bool, got {type(ground).__name__}")
         m = get_method(s.method)
         shadows_on = s.shadows and m.casts_shadows
         m.check(s.slices_per_pass, self.max_targets, shadows_on)
@@ -323,12 +337,24 @@ early_termination, skip_empty, max_volume_mib
         # take dh and divide per fragment.
         light_exponent = (stack.spacing if light_pos is not None else light_step) / d0
         w, h = self.size
-        eye_vp = camera.projection_matrix(extents, w / h) @ camera.view_matrix(extents)
+        surfaces = scene_surfaces(meshes, ground, camera, extents)
+        depth_radius = None
+        if surfaces is not None:  # near and far around the surfaces too
+            corners = np.concatenate([box_corners(extents), _aabb(surfaces.lo, surfaces.hi)])
+            depth_radius = float(np.linalg.norm(corners, axis=1).max())
+        eye_vp = camera.projection_matrix(extents, w / h, depth_radius) @ camera.view_matrix(
+            extents
+        )
 
         if light_pos is None:
             light_vp = light_matrix(wl, extents)
         else:
             light_vp = point_light_matrix(light_pos, box_corners(extents))
+        caster_vp, caster_texel = None, 0.0
+        if surfaces is not None and surfaces.caster_count and shadows_on:
+            caster_vp, caster_texel = _caster_projection(
+                light_vp, wl, light_pos, extents, surfaces, s.light_size
+            )
         frame = Frame(
             size=self.size,
             light_size=s.light_size,
@@ -359,10 +385,15 @@ early_termination, skip_empty, max_volume_mib
             eye_pos=tuple(camera.eye(extents)),
             view_dir=tuple(wv),
             orthographic=camera.projection == "orthographic",
+            surfaces=surfaces,
+            surface_shadows=shadows_on,
+            caster_vp=caster_vp,
+            caster_texel=caster_texel,
         )
         p = self.passes
         with self._query:
             p.begin_frame(frame)
+            p.surface_setup()
             p.clear_eye()
             m.run(p, shadows_on, n)
             fbo = p.resolve()
@@ -388,6 +419,32 @@ early_termination, skip_empty, max_volume_mib
             + w * h * 4,
         )
         return image
+
+
+def _aabb(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The 8 corners of the box ``[lo, hi]``."""
+    bits = (np.arange(8)[:, None] >> np.arange(3)[None, :]) & 1
+    return np.where(bits == 1, hi, lo)
+
+
+def _caster_projection(light_vp, wl, light_pos, extents, surfaces, size: int):
+    """The caster map's projection, covering the box and the meshes from the light, and its
+    texel size (world units for a directional light, per unit distance for a point light).
+
+    A point light among the meshes (some of their bounding box behind it) keeps the box's
+    frustum: only the meshes inside it cast shadows then.
+    """
+    points = np.concatenate([box_corners(extents), _aabb(surfaces.caster_lo, surfaces.caster_hi)])
+    if light_pos is None:
+        vp = light_matrix(wl, extents, points=points)
+        return vp, light_texel_size(vp, size)
+    centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
+    ahead = (points - light_pos) @ (centre - light_pos)
+    vp = light_vp
+    if ahead.min() > 1e-6 * float(np.linalg.norm(centre - light_pos)) ** 2:
+        vp = point_light_matrix(light_pos, points)
+    at = centre if vp is not light_vp else np.zeros(3)
+    return vp, light_texel_size(vp, size, at) / float(np.linalg.norm(at - light_pos))
 
 
 def render(volume: Volume, *, size: Sequence[int] = (512, 512), **kwargs) -> np.ndarray:

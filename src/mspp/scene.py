@@ -489,10 +489,15 @@ class Camera:
         m[:3, 3] = -b @ self.eye(extents)
         return m
 
-    def projection_matrix(self, extents: np.ndarray, aspect: float) -> np.ndarray:
-        """Eye -> clip (4x4, OpenGL conventions) with near/far planes around the box."""
+    def projection_matrix(
+        self, extents: np.ndarray, aspect: float, depth_radius: float | None = None
+    ) -> np.ndarray:
+        """Eye -> clip (4x4, OpenGL conventions) with near/far planes around the box, or
+        around the sphere of ``depth_radius`` about the origin (a scene with surfaces beyond
+        the box); the field of view does not depend on it."""
         dist = self.resolved_distance(extents)
-        radius = 0.5 * float(np.linalg.norm(extents)) + 1e-3
+        radius = 0.5 * float(np.linalg.norm(extents)) if depth_radius is None else depth_radius
+        radius += 1e-3
         offset = float(np.linalg.norm(np.asarray(self.target)))
         t = math.tan(math.radians(self.fov) / 2)
         far = dist + offset + radius

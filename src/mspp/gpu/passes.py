@@ -5,6 +5,32 @@ slices or a full-screen triangle into it. :class:`Passes` offers those steps by 
 (eye pass, light pass, MRT light pass, attenuation pass, resolve), keeps the programs and vertex
 arrays cached by their defines, and counts what a frame did: passes, render-target switches and
 draw calls.
+
+Opaque surfaces (meshes and the ground, :mod:`mspp.mesh`) join a frame in three more passes:
+
+- **caster pass** (shadows on, meshes present): the meshes drawn from the light into the caster
+  map, each light texel keeping the distance of the nearest mesh surface from the light. Every
+  volume sample, every light-pass fragment and every surface point looks it up
+  (``occluders.glsl``, with the ground's shadow computed analytically): behind a surface from the
+  light, ``T = 0``. The light buffers keep holding the volume's transmittance alone; every reader
+  (the eye passes of all methods, the surface passes, the geometry pass) multiplies the two, as
+  the transmittances of independent occluders multiply. Per sample that is exact, where folding
+  the surfaces into the light buffers would lag by a slice and let a surface inside the volume
+  shadow itself through the buffers' bilinear reads.
+- **geometry pass**, before the method's passes: the surfaces' depth and their shading apart
+  from the volume's shadow, as an ambient and a direct term. The eye passes draw slices with the
+  depth test against that depth and no depth writes, so slices behind a surface are hidden; the
+  fused eye pass reads the depth and stops its walk there.
+- **surface passes**, one per slice (half-angle) or group (MSPP, fused MSPP): after the light
+  buffers hold a group, the geometry pixels whose surface point lies between the group's first
+  plane and the next group's along ``h`` (the screen-space cover of that band of the surfaces'
+  bounding box) read the transmittance there exactly as a volume sample would and store it per
+  pixel. So a surface inside the volume is shadowed by the volume between it and the light, not
+  by the whole volume.
+
+The resolve then composites ``C + (1 - A) * S`` with ``S`` the surface colour (ambient + direct
+* ``T^(2 - tint)``) where there is a surface and the background elsewhere: right for both
+compositing orders, since the eye buffer holds only the samples in front of the surface.
 """
 
 from __future__ import annotations
@@ -14,16 +40,22 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
-from ..geometry import SliceStack
+from ..geometry import SliceStack, band_covers
+from ..mesh import SurfaceSet
 from .shader import compose
 from ..emptyspace import BLOCK
 from .targets import (
     IMAGE_A,
     IMAGE_EYE,
+    UNIT_CASTER,
+    UNIT_DEPTH,
     UNIT_EYE,
     UNIT_L0,
     UNIT_LUT,
     UNIT_OCCUPANCY,
+    UNIT_SURFACE_AMBIENT,
+    UNIT_SURFACE_DIRECT,
+    UNIT_SURFACE_T,
     UNIT_T,
     UNIT_VOLUME,
     Targets,
@@ -44,6 +76,7 @@ _BLEND = {
 }
 
 SHADOW_NONE, SHADOW_SINGLE, SHADOW_MULTI = 0, 1, 2
+SURFACE_SINGLE, SURFACE_MULTI, SURFACE_FUSED = 1, 2, 3  # where a surface pass reads T
 COMPOSITE_EA, COMPOSITE_MIP = 0, 1
 
 
@@ -78,6 +111,10 @@ class Frame:
     eye_pos: tuple[float, float, float] = (0.0, 0.0, 3.0)
     view_dir: tuple[float, float, float] = (0.0, 0.0, -1.0)
     orthographic: bool = False
+    surfaces: SurfaceSet | None = None  # opaque meshes and ground
+    surface_shadows: bool = False  # shadows between surfaces and volume (shadows on)
+    caster_vp: np.ndarray | None = None  # world -> caster-map clip
+    caster_texel: float = 0.0  # caster-map texel: world size (directional), per distance (point)
 
 
 @dataclass
@@ -111,6 +148,7 @@ class Passes:
         self.frame: Frame | None = None
         self._common: dict = {}
         self._light_texels = np.zeros((0, 2))
+        self._covers: dict[int, tuple[int, int]] = {}  # surface-pass covers by group start
         self.counts = PassCounts()
 
     # -- programs ----------------------------------------------------------------------------
@@ -132,6 +170,11 @@ class Passes:
                 "u_occupancy": UNIT_OCCUPANCY,
                 "u_eye_img": IMAGE_EYE,
                 "u_A": IMAGE_A,
+                "u_caster_map": UNIT_CASTER,
+                "u_depth": UNIT_DEPTH,
+                "u_surface_ambient": UNIT_SURFACE_AMBIENT,
+                "u_surface_direct": UNIT_SURFACE_DIRECT,
+                "u_surface_T": UNIT_SURFACE_T,
             }
             for name, unit in units.items():
                 if name in prog:
@@ -159,6 +202,29 @@ class Passes:
             self._vaos[key] = vao
         return vao
 
+    def _surface_vao(self, prog: moderngl.Program) -> moderngl.VertexArray:
+        key = (id(prog), "surface", self.targets.vbo_generation)
+        vao = self._vaos.get(key)
+        if vao is None:
+            for old in [k for k in self._vaos if k[:2] == (id(prog), "surface")]:
+                self._vaos.pop(old).release()
+            names = ("in_pos", "in_normal", "in_color")
+            fmt = " ".join("3f" if n in prog else "12x" for n in names)
+            used = [n for n in names if n in prog]
+            vao = self.ctx.vertex_array(prog, [(self.targets.surface_vbo, fmt, *used)])
+            self._vaos[key] = vao
+        return vao
+
+    def _cover_vao(self, prog: moderngl.Program) -> moderngl.VertexArray:
+        key = (id(prog), "cover", self.targets.vbo_generation)
+        vao = self._vaos.get(key)
+        if vao is None:
+            for old in [k for k in self._vaos if k[:2] == (id(prog), "cover")]:
+                self._vaos.pop(old).release()
+            vao = self.ctx.vertex_array(prog, [(self.targets.cover_vbo, "2f", "in_ndc")])
+            self._vaos[key] = vao
+        return vao
+
     def _empty_vao(self, prog: moderngl.Program) -> moderngl.VertexArray:
         key = (id(prog),)
         vao = self._empty_vaos.get(key)
@@ -172,6 +238,7 @@ class Passes:
         """Upload the frame's slices and reset the counters."""
         self.frame = frame
         self.counts = PassCounts()
+        self._covers = {}
         self.targets.upload_vertices(frame.stack.interleaved())
         self.targets.bind_scene()
         self._common = self._frame_uniforms(frame)
@@ -222,7 +289,37 @@ class Passes:
             "u_specular": float(f.phong[1]),
             "u_shininess": float(f.phong[2]),
             "u_occ_scale": tuple(d / (BLOCK * ((d + BLOCK - 1) // BLOCK)) for d in f.volume_dims),
+            **self._surface_uniforms(f),
         }
+
+    @staticmethod
+    def _surface_uniforms(f: Frame) -> dict:
+        s = f.surfaces
+        if s is None:
+            return {}
+        out = {
+            "u_has_casters": int(s.caster_count > 0 and f.caster_vp is not None),
+            "u_caster_texel": float(f.caster_texel),
+            "u_ground_on": int(s.ground is not None),
+        }
+        if f.caster_vp is not None:
+            out["u_caster_vp"] = _mat(f.caster_vp)
+        if s.ground is not None:
+            c, n, u, v, half = s.ground
+            out.update(
+                u_ground_centre=tuple(float(x) for x in c),
+                u_ground_n=tuple(float(x) for x in n),
+                u_ground_u=tuple(float(x) for x in u),
+                u_ground_v=tuple(float(x) for x in v),
+                u_ground_half=float(half),
+            )
+        return out
+
+    @property
+    def occluders(self) -> int:
+        """The OCCLUDERS define of this frame: 1 when surfaces shadow the volume."""
+        f = self.frame
+        return int(f.surfaces is not None and f.surface_shadows)
 
     def _uniforms(self, prog: moderngl.Program, **values) -> None:
         common = {**self._common, **values}
@@ -233,7 +330,9 @@ class Passes:
                 else:
                     prog[name].value = value
 
-    def _bind(self, fbo: moderngl.Framebuffer, viewport, blend: str | None) -> None:
+    def _bind(
+        self, fbo: moderngl.Framebuffer, viewport, blend: str | None, depth: bool = False
+    ) -> None:
         c = self.counts
         c.passes += 1
         if c._bound is not fbo:
@@ -241,6 +340,11 @@ class Passes:
             c._bound = fbo
         fbo.use()
         self.ctx.viewport = viewport
+        if depth:
+            self.ctx.enable(moderngl.DEPTH_TEST)
+            self.ctx.depth_func = "<"
+        else:
+            self.ctx.disable(moderngl.DEPTH_TEST)
         if blend is None:
             self.ctx.disable(moderngl.BLEND)
         else:
@@ -289,6 +393,9 @@ class Passes:
         """
         f = self.frame
         fbo, viewport = self._eye_fbo()
+        geometry = f.surfaces is not None
+        if geometry:  # slices behind an opaque surface fail the depth test
+            fbo = self.targets.eye_depth(f.size, f.precision)
         if shadow == SHADOW_SINGLE:
             self.targets.attenuation(f.light_size, f.precision)
         elif shadow == SHADOW_MULTI:
@@ -298,7 +405,9 @@ class Passes:
             blend = "max"
         else:
             blend = "under" if f.stack.front_to_back else "over"
-        self._bind(fbo, viewport, blend)
+        self._bind(fbo, viewport, blend, depth=geometry)
+        if shadow != SHADOW_NONE and self.occluders:
+            self.targets.caster_map(f.light_size)
         prog = self.program(
             "slice.vert",
             "eye.frag",
@@ -306,6 +415,7 @@ class Passes:
             N_LIGHT=n if shadow == SHADOW_MULTI else 1,
             COMPOSITE=f.composite,
             SHADING=f.shading if f.composite == COMPOSITE_EA else 0,
+            OCCLUDERS=self.occluders if shadow != SHADOW_NONE else 0,
         )
         self._uniforms(prog, u_mvp=self._common["u_eye_mvp"], u_group_first=start)
         self._draw_slices(prog, start, stop)
@@ -382,6 +492,8 @@ class Passes:
         npack = (stop - start + 3) // 4
         blur = f.blur_radius > 0
         fbo = self.targets.light_packs(npack, f.light_size, f.precision, blur=blur)
+        if f.surfaces is not None and f.surface_shadows:
+            fbo.clear(-1.0, -1.0, -1.0, -1.0)  # marks what the pass does not write (surfaces)
         self._bind(fbo, self._light_viewport(), None)
         fmt = "r32f" if f.precision == "float32" else "r16f"
         vert = "fullscreen.vert" if blur else "hull.vert"  # a blur changes every texel
@@ -412,6 +524,10 @@ class Passes:
         npack = (stop - start + 3) // 4
         if shadow:
             self.targets.light_packs(npack, f.light_size, f.precision)
+            self._bind_casters()
+        geometry = f.surfaces is not None
+        if geometry:
+            self.targets.surfaces(f.size, f.precision)
         self.targets.eye(f.size, f.precision)
         self.targets.bind_eye_image()
         fbo = self.targets.raster(f.size)
@@ -428,6 +544,8 @@ class Passes:
             EYE_FORMAT=fmt,
             ESS=int(f.skip_empty),
             SHADING=f.shading,
+            GEOMETRY=int(geometry),
+            OCCLUDERS=self.occluders if shadow else 0,
         )
         self._uniforms(prog, **self._group_uniforms(start, stop))
         first, count = cover
@@ -446,13 +564,114 @@ class Passes:
             self._vaos[key] = vao
         return vao
 
+    # -- opaque surfaces ------------------------------------------------------------------------
+
+    def _bind_casters(self) -> None:
+        if self.occluders:
+            self.targets.caster_map(self.frame.light_size)
+
+    def surface_setup(self) -> None:
+        """The frame's opaque surfaces before the method's passes: the caster map (shadows on,
+        meshes present), the geometry buffer, and the per-pixel transmittance cleared to 1.
+        Nothing without surfaces."""
+        f = self.frame
+        s = f.surfaces
+        if s is None:
+            return
+        self.targets.upload_surfaces(s)
+        if self.occluders and s.caster_count and f.caster_vp is not None:
+            fbo = self.targets.caster_map(f.light_size)
+            fbo.clear(1e30, 1e30, 1e30, 1e30, depth=1.0)
+            self._bind(fbo, self._light_viewport(), None, depth=True)
+            prog = self.program("surface.vert", "caster.frag")
+            self._uniforms(prog, u_mvp=_mat(f.caster_vp))
+            self._surface_vao(prog).render(moderngl.TRIANGLES, vertices=s.caster_count)
+            self.counts.draw_calls += 1
+        elif self.occluders:
+            self.targets.caster_map(f.light_size)  # bound for the samplers; never read
+        fbo = self.targets.surfaces(f.size, f.precision)
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        self._bind(fbo, (0, 0, *f.size), None, depth=True)
+        prog = self.program("surface.vert", "geometry.frag", OCCLUDERS=self.occluders)
+        self._uniforms(prog, u_mvp=self._common["u_eye_mvp"])
+        self._surface_vao(prog).render(moderngl.TRIANGLES, vertices=len(s.records))
+        self.counts.draw_calls += 1
+        self.targets.surface_t(f.size, f.precision).clear(1.0, 1.0, 1.0, 1.0)
+
+    def plan_surfaces(self, groups) -> None:
+        """The screen-space covers of the surface passes of ``groups`` (``(start, stop)``
+        pairs in processing order): group ``g`` serves surface points whose offset along
+        ``h`` lies in ``(d[start], d[stop]]`` (open below for the first group, above for the
+        last). Nothing without surfaces or shadows."""
+        f = self.frame
+        if f.surfaces is None or not f.surface_shadows:
+            return
+        d = f.stack.distances
+        count = f.stack.count
+        bands = [
+            (-np.inf if a == 0 else float(d[a]), np.inf if b >= count else float(d[b]))
+            for a, b in groups
+        ]
+        margin = 2.0 / min(f.size)
+        verts, ranges = band_covers(
+            f.stack.normal, f.surfaces.lo, f.surfaces.hi, bands, f.eye_vp, margin
+        )
+        self.targets.upload_covers(verts)
+        self._covers = {a: r for (a, _), r in zip(groups, ranges, strict=True)}
+
+    def surface_pass(self, start: int, stop: int, mode: int, n: int = 1) -> None:
+        """Store the volume's transmittance at the surface pixels the group ``start..stop-1``
+        serves (:meth:`plan_surfaces`), read as its volume samples read it: ``mode``
+        SURFACE_SINGLE (half-angle, after the slice's light pass), SURFACE_MULTI (MSPP, before
+        the attenuation pass, ``n`` light buffers) or SURFACE_FUSED (after the fused light
+        pass). Nothing without surfaces or shadows."""
+        f = self.frame
+        cover = self._covers.get(start)
+        if f.surfaces is None or not f.surface_shadows or cover is None or cover[1] == 0:
+            return
+        if mode == SURFACE_SINGLE:
+            self.targets.attenuation(f.light_size, f.precision)
+            n_light = 1
+        elif mode == SURFACE_MULTI:
+            self.targets.attenuation(f.light_size, f.precision)
+            self.targets.light_mrt(n, f.light_size, f.precision)
+            n_light = n
+        else:
+            n_light = (stop - start + 3) // 4
+            self.targets.light_packs(n_light, f.light_size, f.precision)
+            self.targets.attenuation(f.light_size, f.precision)
+        self.targets.surfaces(f.size, f.precision)
+        fbo = self.targets.surface_t(f.size, f.precision)
+        self._bind(fbo, (0, 0, *f.size), None)
+        prog = self.program("hull.vert", "surface_shadow.frag", MODE=mode, N_LIGHT=n_light)
+        d = f.stack.distances
+        planes = np.zeros(prog["u_planes"].array_length, dtype=np.float32)
+        planes[: stop - start] = d[start:stop]
+        self._uniforms(
+            prog,
+            u_d_lo=float(d[start]),
+            u_d_hi=float(d[stop]) if stop < f.stack.count else 0.0,
+            u_lo_open=int(start == 0),
+            u_hi_open=int(stop >= f.stack.count),
+            u_planes=planes.tobytes(),
+            u_count=stop - start,
+        )
+        self._cover_vao(prog).render(moderngl.TRIANGLES, vertices=cover[1], first=cover[0])
+        self.counts.draw_calls += 1
+
     def resolve(self) -> moderngl.Framebuffer:
         """Composite the eye buffer over the background into the sRGB 8-bit target."""
         f = self.frame
         self.targets.eye(f.size, f.precision)
+        geometry = f.surfaces is not None
+        if geometry:
+            self.targets.surfaces(f.size, f.precision)
+            self.targets.surface_t(f.size, f.precision)
         fbo = self.targets.resolve(f.size)
         self._bind(fbo, (0, 0, *f.size), None)
-        prog = self.program("fullscreen.vert", "resolve.frag", COMPOSITE=f.composite)
+        prog = self.program(
+            "fullscreen.vert", "resolve.frag", COMPOSITE=f.composite, GEOMETRY=int(geometry)
+        )
         self._uniforms(prog)
         self._draw_fullscreen(prog)
         return fbo

@@ -1,5 +1,6 @@
 """GPU resources that persist across frames: volume and transfer-function textures, the eye,
-light and attenuation targets, and the slice vertex buffer.
+light and attenuation targets, the opaque surfaces' targets (geometry buffer, per-pixel volume
+transmittance, caster map), and the vertex buffers.
 
 Everything is created on first use and reused: a new frame writes into existing textures and
 buffers and only re-allocates when a size, format or dtype changes. :meth:`Targets.release` frees
@@ -23,8 +24,13 @@ UNIT_VOLUME = 0
 UNIT_LUT = 1
 UNIT_T = 2  # half-angle T, or MSPP's attenuation A
 UNIT_L0 = 3  # MSPP light buffers L_0..L_7 use units 3..10
+UNIT_CASTER = 11  # the meshes' caster map (distance from the light)
 UNIT_EYE = 12
 UNIT_OCCUPANCY = 13
+UNIT_DEPTH = 14  # the opaque surfaces' depth
+UNIT_SURFACE_AMBIENT = 15
+UNIT_SURFACE_DIRECT = 16
+UNIT_SURFACE_T = 17  # the volume's transmittance at each surface pixel
 IMAGE_EYE = 0  # image units (fused MSPP)
 IMAGE_A = 1
 
@@ -176,8 +182,14 @@ class Targets:
         self._blocks: tuple | None = None  # (data, min, max) per block
         self._occ_key: np.ndarray | None = None
         self._occ: np.ndarray | None = None
+        self._surfaces: tuple | None = None  # (key, ambient, direct, depth, fbo, eye+depth fbo)
+        self._surface_t: tuple | None = None  # (key, texture, fbo)
+        self._caster: tuple | None = None  # (size, texture, renderbuffer, fbo)
         self.vbo: moderngl.Buffer | None = None
         self.aux_vbo: moderngl.Buffer | None = None
+        self.surface_vbo: moderngl.Buffer | None = None
+        self.cover_vbo: moderngl.Buffer | None = None
+        self._surface_source: object = None  # the SurfaceSet in surface_vbo
         self.vbo_generation = 0  # bumps when the buffer is re-allocated (VAOs must follow)
 
     # -- volume and transfer function --------------------------------------------------------
@@ -260,6 +272,95 @@ class Targets:
             tex = self.ctx.texture(size, 4, dtype="f1")
             self._resolve = (size, tex, self.ctx.framebuffer(color_attachments=[tex]))
         return self._resolve[2]
+
+    # -- opaque surfaces ---------------------------------------------------------------------
+
+    def surfaces(self, size: tuple[int, int], precision: str) -> moderngl.Framebuffer:
+        """The geometry buffer of ``size``: the surfaces' ambient and direct terms and their
+        depth (a depth texture), bound to their units."""
+        key = (size, precision)
+        if self._surfaces is None or self._surfaces[0] != key:
+            self._release_surfaces()
+            amb = self.ctx.texture(size, 4, dtype=_FLOAT[precision])
+            direct = self.ctx.texture(size, 4, dtype=_FLOAT[precision])
+            depth = self.ctx.depth_texture(size)
+            for t in (amb, direct, depth):
+                t.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            fbo = self.ctx.framebuffer(color_attachments=[amb, direct], depth_attachment=depth)
+            self._surfaces = (key, amb, direct, depth, fbo, None)
+        _, amb, direct, depth, fbo, _ = self._surfaces
+        amb.use(UNIT_SURFACE_AMBIENT)
+        direct.use(UNIT_SURFACE_DIRECT)
+        depth.use(UNIT_DEPTH)
+        return fbo
+
+    def eye_depth(self, size: tuple[int, int], precision: str) -> moderngl.Framebuffer:
+        """The eye buffer with the surfaces' depth attached, depth writes off: slices drawn
+        into it with the depth test on are hidden behind the surfaces."""
+        fbo = self.eye(size, precision)
+        self.surfaces(size, precision)
+        key, amb, direct, depth, gfbo, both = self._surfaces
+        if both is None:
+            both = self.ctx.framebuffer(
+                color_attachments=fbo.color_attachments, depth_attachment=depth
+            )
+            both.depth_mask = False
+            self._surfaces = (key, amb, direct, depth, gfbo, both)
+        depth.use(UNIT_DEPTH)
+        return both
+
+    def surface_t(self, size: tuple[int, int], precision: str) -> moderngl.Framebuffer:
+        """The per-pixel volume transmittance at the surfaces, bound to its unit."""
+        key = (size, precision)
+        if self._surface_t is None or self._surface_t[0] != key:
+            self._release_pair(self._surface_t)
+            tex = self.ctx.texture(size, 1, dtype=_FLOAT[precision])
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self._surface_t = (key, tex, self.ctx.framebuffer(color_attachments=[tex]))
+        self._surface_t[1].use(UNIT_SURFACE_T)
+        return self._surface_t[2]
+
+    def caster_map(self, size: int) -> moderngl.Framebuffer:
+        """The meshes' caster map (R x R, float32 distance from the light, with a depth buffer
+        that keeps the nearest), bound to its unit."""
+        if self._caster is None or self._caster[0] != size:
+            self._release_caster()
+            tex = self.ctx.texture((size, size), 1, dtype="f4")
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            tex.repeat_x = tex.repeat_y = False
+            rb = self.ctx.depth_renderbuffer((size, size))
+            fbo = self.ctx.framebuffer(color_attachments=[tex], depth_attachment=rb)
+            self._caster = (size, tex, rb, fbo)
+        self._caster[1].use(UNIT_CASTER)
+        return self._caster[3]
+
+    def upload_surfaces(self, surfaces) -> None:
+        """Write the frame's surface triangles (:class:`mspp.mesh.SurfaceSet`) unless they are
+        those already uploaded."""
+        if surfaces is not self._surface_source:
+            self.surface_vbo = self._write(self.surface_vbo, surfaces.records, 1 << 12)
+            self._surface_source = surfaces
+
+    def upload_covers(self, data: np.ndarray) -> None:
+        """Write the surface passes' screen-space covers."""
+        self.cover_vbo = self._write(self.cover_vbo, data, 1 << 12)
+
+    def _release_surfaces(self) -> None:
+        if self._surfaces is not None:
+            self._home.use()
+            _, amb, direct, depth, fbo, both = self._surfaces
+            for obj in (both, fbo, amb, direct, depth):
+                if obj is not None:
+                    obj.release()
+            self._surfaces = None
+
+    def _release_caster(self) -> None:
+        if self._caster is not None:
+            self._home.use()
+            _, tex, rb, fbo = self._caster
+            for obj in (fbo, tex, rb):
+                obj.release()
+            self._caster = None
 
     # -- light side --------------------------------------------------------------------------
 
@@ -437,11 +538,23 @@ class Targets:
         self._release_pair(self._eye)
         self._release_pair(self._resolve)
         self._release_pair(self._raster)
-        self._eye = self._resolve = self._raster = None
-        for obj in (self._volume_tex, self._lut_tex, self.vbo, self.aux_vbo, self._occ_tex):
+        self._release_surfaces()
+        self._release_pair(self._surface_t)
+        self._release_caster()
+        self._eye = self._resolve = self._raster = self._surface_t = None
+        for obj in (
+            self._volume_tex,
+            self._lut_tex,
+            self.vbo,
+            self.aux_vbo,
+            self._occ_tex,
+            self.surface_vbo,
+            self.cover_vbo,
+        ):
             if obj is not None:
                 obj.release()
         self._volume_tex = self._lut_tex = self.vbo = self.aux_vbo = self._occ_tex = None
+        self.surface_vbo = self.cover_vbo = self._surface_source = None
         self._blocks = self._occ_key = self._occ = None
         self._volume_data = self._lut = None
         self._volume_key = None

@@ -3,7 +3,9 @@
 Slices are taken in consecutive groups of ``n``. Per group: one MRT light pass writes each
 slice's light-step opacity into its own target ``L_i``; one eye pass draws the ``n`` slices,
 slice ``i`` lit by ``A * prod_{j<i} (1 - L_j)``; one attenuation pass folds the group into ``A``.
-3 passes per ``n`` slices instead of half-angle's ``2n``, the same samples and arithmetic.
+3 passes per ``n`` slices instead of half-angle's ``2n``, the same samples and arithmetic (with
+opaque surfaces a fourth, the surface pass, stores the group's transmittance at the surfaces
+between its first plane and the next group's).
 
 Without shadows there are no light buffers: a group is one eye pass that draws its ``n`` slices
 in one draw call into the eye buffer, so ``n`` is not bound by the colour attachments there (the
@@ -13,7 +15,7 @@ paper's Table 1 runs MSPP with 16 slices per pass unshadowed); it is capped at
 
 from __future__ import annotations
 
-from ..gpu.passes import SHADOW_MULTI, SHADOW_NONE, Passes
+from ..gpu.passes import SHADOW_MULTI, SHADOW_NONE, SURFACE_MULTI, Passes
 from .base import HalfAngleSlicing
 
 MAX_UNSHADOWED = 64
@@ -34,13 +36,15 @@ class MSPP(HalfAngleSlicing):
 
     def run(self, p: Passes, shadows: bool, n: int) -> None:
         count = p.frame.stack.count
+        groups = [(start, min(start + n, count)) for start in range(0, count, n)]
         if shadows:
             p.clear_light()
-        for start in range(0, count, n):
-            stop = min(start + n, count)
+            p.plan_surfaces(groups)
+        for start, stop in groups:
             if shadows:
                 p.light_mrt_pass(start, n)
                 p.eye_pass(start, stop, SHADOW_MULTI, n)
+                p.surface_pass(start, stop, SURFACE_MULTI, n)  # reads A and L_j, as the eye
                 p.attenuation_pass(start, n)
             else:
                 p.eye_pass(start, stop, SHADOW_NONE)

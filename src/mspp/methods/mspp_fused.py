@@ -7,6 +7,8 @@ so up to 32 slices with 8 targets) and folds the group into the attenuation ``A`
 Eye pass: one pass over the screen-space cover of the group's slab in which each pixel walks its
 eye ray through the same planes, composites the samples in registers (reading ``T_j`` at each
 sample's light coordinate) and folds the slab into the eye buffer once. Same samples as §4.
+With opaque surfaces the eye walk stops at their depth, and a surface pass after each light pass
+stores the group's transmittance at the surfaces it serves.
 
 Inside the loops: early ray termination (front-to-back only: stop once the eye opacity reaches
 the threshold) and empty-space skipping (a coarse block grid of the volume against the transfer
@@ -18,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry import slab_hulls
-from ..gpu.passes import Passes
+from ..gpu.passes import SURFACE_FUSED, Passes
 from .base import HalfAngleSlicing
 
 
@@ -51,7 +53,9 @@ class MSPPFused(HalfAngleSlicing):
         p.targets.upload_aux(np.concatenate([eye_verts, light_verts]))
         if shadows:
             p.clear_light()
+            p.plan_surfaces(groups)
         for (start, stop), eye, light in zip(groups, eye_covers, light_covers, strict=True):
             if shadows:
                 p.fused_light_pass(start, stop, light)
+                p.surface_pass(start, stop, SURFACE_FUSED)
             p.fused_eye_pass(start, stop, eye, shadows)

@@ -4,10 +4,13 @@
 // SHADOW 0: no shadow (T = 1); 1: one light buffer T (half-angle, §4);
 //        2: attenuation A and N_LIGHT per-slice light buffers L_j of the group (MSPP, §5).
 // COMPOSITE 0: emission-absorption; 1: maximum intensity projection.
+// Opaque surfaces hide the slices behind them by the depth test (the pass binds their depth);
+// with OCCLUDERS 1 a sample behind a mesh or the ground from the light gets T = 0.
 
 #include "common.glsl"
 #include "light_lookup.glsl"
 #include "shade.glsl"
+#include "occluders.glsl"
 
 in vec3 v_tex;
 in vec3 v_world;
@@ -45,6 +48,9 @@ void main() {
         if (j < i) g *= vec4(1.0) - textureGather(u_L[j], luv);
     }
     T = bilinear(g, bilinear_weights(u_T, luv));
+#endif
+#if SHADOW > 0
+    T *= occluder_visibility(v_world, 1.5);
 #endif
     vec3 col = shade(c.rgb, T, v_tex, v_world);
     frag = vec4(col * a, a);

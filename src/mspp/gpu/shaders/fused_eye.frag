@@ -1,11 +1,13 @@
 // Fused MSPP eye pass (ALGORITHMS.md §7): one fragment per pixel walks the eye ray through the
 // group's planes, shades each sample with its slice's T_j, composites the slab in registers and
 // folds it into the eye buffer once (image load/store: one fragment per pixel per pass).
-//! requires: NPACK SHADOW FTB ERT EYE_FORMAT
+//! requires: NPACK SHADOW FTB ERT EYE_FORMAT GEOMETRY
+// GEOMETRY 1: the walk stops at the opaque surfaces' depth (samples at or behind it are hidden).
 // SHADOW 0: T = 1. FTB 1: front-to-back "under" (early ray termination possible), 0: "over".
 
 #include "fused_common.glsl"
 #include "shade.glsl"
+#include "occluders.glsl"
 
 uniform mat4 u_inv_eye_vp;  // eye clip -> world
 uniform mat4 u_light_vp;
@@ -16,6 +18,10 @@ uniform float u_ert;  // early ray termination threshold on the eye opacity
 uniform sampler2D u_Tpack[NPACK];
 #endif
 layout(EYE_FORMAT) uniform image2D u_eye_img;
+#if GEOMETRY == 1
+uniform sampler2D u_depth;
+uniform mat4 u_eye_mvp;
+#endif
 
 void main() {
     ivec2 pixel = ivec2(gl_FragCoord.xy);
@@ -30,9 +36,23 @@ void main() {
     vec3 dir = p1.xyz / p1.w - origin;
     vec3 C = vec3(0.0);
     float A = 0.0;
+#if GEOMETRY == 1
+    float surface = texelFetch(u_depth, pixel, 0).r;
+#endif
     for (int j = 0; j < u_count; ++j) {
         vec3 tex, world;
-        if (!plane_point(origin, dir, j, tex, world) || !occupied(tex)) continue;
+        if (!plane_point(origin, dir, j, tex, world)) continue;
+#if GEOMETRY == 1
+        vec4 e = u_eye_mvp * vec4(world, 1.0);
+        if (e.z / e.w * 0.5 + 0.5 >= surface) {  // the depth test the slices get
+#if FTB == 1
+            break;  // every later sample is further away
+#else
+            continue;
+#endif
+        }
+#endif
+        if (!occupied(tex)) continue;
         vec4 c = classify(tex);
         float a = correct_opacity(c.a, u_eye_exponent);
         if (a <= 0.0) continue;
@@ -41,6 +61,7 @@ void main() {
         vec4 l = u_light_vp * vec4(world, 1.0);
         vec2 luv = l.xy / l.w * 0.5 + 0.5;
         T = textureLod(u_Tpack[j >> 2], luv, 0.0)[j & 3];
+        T *= occluder_visibility(world, 1.5);
 #endif
         vec3 col = shade(c.rgb, T, tex, world) * a;
 #if FTB == 1

@@ -3,6 +3,8 @@
 // N_TARGETS 0: one buffer, T <- T * (1 - alpha) by multiplicative blending (half-angle, §4).
 // N_TARGETS n: MRT; a fragment of group slice i writes alpha to L_i and blend-neutral 0 to the
 //              others (additive blending onto targets cleared to 0; MSPP, §5).
+// The light buffers hold the volume's transmittance only: the surfaces' shadows come from the
+// caster map, which every reader multiplies in (occluders.glsl).
 
 #include "common.glsl"
 #include "light.glsl"

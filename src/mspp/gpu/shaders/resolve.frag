@@ -1,11 +1,20 @@
 // Final image: C + (1 - A) * background, encoded as sRGB (ALGORITHMS.md §2). For maximum
 // intensity projection the eye buffer holds the largest s, shown through the transfer colour.
-//! requires: COMPOSITE
+//! requires: COMPOSITE GEOMETRY
+// GEOMETRY 1: where an opaque surface is, it replaces the background: its ambient term plus its
+// direct term times the volume's transmittance there, T^(2 - tint) (geometry.frag).
 
 #include "common.glsl"
 
 uniform sampler2D u_eye;
 uniform vec3 u_background;  // linear RGB
+#if GEOMETRY == 1
+uniform sampler2D u_depth;
+uniform sampler2D u_surface_ambient;
+uniform sampler2D u_surface_direct;
+uniform sampler2D u_surface_T;
+uniform vec3 u_tint_exponent;
+#endif
 
 out vec4 frag;
 
@@ -15,11 +24,19 @@ vec3 linear_to_srgb(vec3 c) {
 }
 
 void main() {
-    vec4 e = texelFetch(u_eye, ivec2(gl_FragCoord.xy), 0);
+    ivec2 p = ivec2(gl_FragCoord.xy);
+    vec4 e = texelFetch(u_eye, p, 0);
+    vec3 behind = u_background;
+#if GEOMETRY == 1
+    if (texelFetch(u_depth, p, 0).r < 1.0) {
+        vec3 T = pow(vec3(texelFetch(u_surface_T, p, 0).r), u_tint_exponent);
+        behind = texelFetch(u_surface_ambient, p, 0).rgb + texelFetch(u_surface_direct, p, 0).rgb * T;
+    }
+#endif
 #if COMPOSITE == 1
-    vec3 c = mix(u_background, transfer(e.r).rgb, e.a);
+    vec3 c = mix(behind, transfer(e.r).rgb, e.a);
 #else
-    vec3 c = e.rgb + (1.0 - e.a) * u_background;
+    vec3 c = e.rgb + (1.0 - e.a) * behind;
 #endif
     // Round here: the float -> 8-bit conversion rule differs between drivers (llvmpipe truncates).
     frag = vec4(floor(linear_to_srgb(c) * 255.0 + 0.5) / 255.0, 1.0);
