@@ -15,6 +15,7 @@ See ALGORITHMS.md (shipped in the docs) for what each method computes.
 from .data import default_volume
 from .errors import GLError, InputError, MsppError, MsppWarning
 from .io import ReadOptions, load
+from .mesh import Ground, Mesh
 from .methods import METHODS
 from .renderer import FrameStats, Renderer, render
 from .scene import (
@@ -35,8 +36,10 @@ __all__ = [
     "DirectionalLight",
     "FrameStats",
     "GLError",
+    "Ground",
     "Illumination",
     "InputError",
+    "Mesh",
     "MsppError",
     "MsppWarning",
     "PointLight",

@@ -16,7 +16,7 @@ import sys
 import tempfile
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +24,7 @@ import numpy as np
 from . import __version__
 from .errors import MsppError, MsppWarning
 from .io import DTYPES, FORMATS, READERS, ReadOptions, load
+from .mesh import Ground, Mesh, mesh_transform
 from .methods import METHODS
 from .renderer import Renderer
 from .scene import (
@@ -228,6 +229,7 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     add_method_arguments(g)
     add_image_arguments(g)
     add_view_arguments(p.add_argument_group("scene"))
+    add_geometry_arguments(p.add_argument_group("geometry"))
 
 
 def add_method_arguments(g) -> None:
@@ -360,6 +362,96 @@ def add_view_arguments(s) -> None:
     )
 
 
+class _MeshAction(argparse.Action):
+    """``--mesh FILE`` starts a mesh; ``--mesh-color`` etc. set a field of the last one."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        meshes = list(getattr(namespace, "meshes", None) or [])
+        if self.dest == "meshes":
+            meshes.append({"path": values})
+        elif not meshes:
+            raise argparse.ArgumentError(self, "give --mesh FILE first; it applies to that mesh")
+        else:
+            meshes[-1][self.dest.removeprefix("mesh_")] = values
+        namespace.meshes = meshes
+
+
+def add_geometry_arguments(g) -> None:
+    """Opaque meshes and the ground plane: ``--mesh FILE`` (repeatable) with ``--mesh-color``,
+    ``--mesh-scale``, ``--mesh-rotate`` and ``--mesh-offset`` for the mesh just named, and
+    ``--ground`` / ``--ground-color``."""
+    g.add_argument(
+        "--mesh",
+        dest="meshes",
+        action=_MeshAction,
+        default=[],
+        metavar="FILE",
+        help="an opaque mesh (OBJ, PLY, STL) in the scene; repeat for more. The --mesh-*"
+        " options that follow apply to it",
+    )
+    g.add_argument(
+        "--mesh-color",
+        dest="mesh_color",
+        type=parse_colour,
+        action=_MeshAction,
+        metavar="R,G,B",
+        help="the last --mesh's colour, 0..1 or 0..255 (default 0.8,0.8,0.8)",
+    )
+    g.add_argument(
+        "--mesh-scale",
+        dest="mesh_scale",
+        type=float,
+        action=_MeshAction,
+        metavar="S",
+        help="scale the last --mesh's coordinates by S (first)",
+    )
+    g.add_argument(
+        "--mesh-rotate",
+        dest="mesh_rotate",
+        type=parse_vec3,
+        action=_MeshAction,
+        metavar="RX,RY,RZ",
+        help="then rotate it by RX, RY, RZ degrees about x, y, z (in that order)",
+    )
+    g.add_argument(
+        "--mesh-offset",
+        dest="mesh_offset",
+        type=parse_vec3,
+        action=_MeshAction,
+        metavar="X,Y,Z",
+        help="then move it by X,Y,Z in the volume's frame (box centred at 0, largest side 1)",
+    )
+    g.add_argument(
+        "--ground",
+        action="store_true",
+        help="a ground plane under the volume, perpendicular to the camera's up axis (--up)",
+    )
+    g.add_argument(
+        "--ground-color",
+        type=parse_colour,
+        default=Ground.color,
+        metavar="R,G,B",
+        help="the ground's colour, 0..1 or 0..255",
+    )
+
+
+def meshes_from_args(args: argparse.Namespace) -> tuple[list[Mesh], Ground | None]:
+    """Load the meshes of :func:`add_geometry_arguments` and build the ground (raises
+    :class:`MsppError`)."""
+    meshes = []
+    for spec in getattr(args, "meshes", None) or []:
+        transform = mesh_transform(
+            spec.get("scale", 1.0),
+            spec.get("offset", (0.0, 0.0, 0.0)),
+            spec.get("rotate", (0, 0, 0)),
+        )
+        meshes.append(
+            Mesh.load(spec["path"], color=spec.get("color", Mesh.color), transform=transform)
+        )
+    ground = Ground(color=args.ground_color) if getattr(args, "ground", False) else None
+    return meshes, ground
+
+
 @dataclass
 class Scene:
     """Everything a render needs besides the volume, built from command-line arguments."""
@@ -370,6 +462,8 @@ class Scene:
     light: Light
     settings: RenderSettings
     size: tuple[int, int]
+    meshes: list[Mesh] = field(default_factory=list)
+    ground: Ground | None = None
 
 
 def transfer_function(spec: str | None, default: str = "grayscale") -> TransferFunction:
@@ -392,6 +486,8 @@ class View:
     tf: TransferFunction
     camera: Camera
     light: Light
+    meshes: list[Mesh] = field(default_factory=list)
+    ground: Ground | None = None
 
 
 def light_from_args(args: argparse.Namespace) -> Light:
@@ -436,7 +532,8 @@ def view_from_args(
         up=args.up or default_up,
     )
     light = light_from_args(args)
-    return View(volume, tf, camera, light)
+    meshes, ground = meshes_from_args(args)
+    return View(volume, tf, camera, light, meshes, ground)
 
 
 def scene_from_args(
@@ -462,7 +559,7 @@ def scene_from_args(
     )
     METHODS[settings.method].check(settings.slices_per_pass, 8, settings.shadows)
     v = view_from_args(args, volume, default_tf, default_up, default_window)
-    return Scene(v.volume, v.tf, v.camera, v.light, settings, args.size)
+    return Scene(v.volume, v.tf, v.camera, v.light, settings, args.size, v.meshes, v.ground)
 
 
 # -- commands --------------------------------------------------------------------------------
@@ -509,12 +606,19 @@ def _print_stats(renderer: Renderer) -> None:
 
 def _render_scene(scene: Scene, out: Path, stats: bool) -> None:
     with Renderer(size=scene.size, settings=scene.settings) as r:
-        image = r.render(scene.volume, tf=scene.tf, camera=scene.camera, light=scene.light)
+        kw = dict(
+            tf=scene.tf,
+            camera=scene.camera,
+            light=scene.light,
+            meshes=scene.meshes,
+            ground=scene.ground,
+        )
+        image = r.render(scene.volume, **kw)
         save_image(image, out)
         if stats:
             # A second, warm frame: the first pays for shader compilation and uploads, and
             # llvmpipe gives no timer result for it.
-            r.render(scene.volume, tf=scene.tf, camera=scene.camera, light=scene.light)
+            r.render(scene.volume, **kw)
             _print_stats(r)
 
 
