@@ -127,8 +127,15 @@ def test_point_light_shadow_has_the_perspective_size_and_place(make_renderer):
     p = np.array([0.2, 0.1, 1.0])  # world, above the block and off its centre
     light = PointLight(position=tuple(p), ambient=ka, space="world")
     r = make_renderer((64, 64))
-    kw = dict(tf=TF, camera=TOP, light=light, method="half-angle", slices=192,
-              background=(0, 0, 0), light_size=256)  # fmt: skip
+    kw = dict(
+        tf=TF,
+        camera=TOP,
+        light=light,
+        method="half-angle",
+        slices=192,
+        background=(0, 0, 0),
+        light_size=256,
+    )
     with_block = r.render(_floor_and_raised_block(True), **kw)[..., :3].astype(int)
     floor_only = r.render(_floor_and_raised_block(False), **kw)[..., :3].astype(int)
     floor_unlit = r.render(_floor_and_raised_block(False), **{**kw, "shadows": False})[..., :3]
@@ -167,8 +174,9 @@ def test_point_light_shadow_has_the_perspective_size_and_place(make_renderer):
 )
 def test_mspp_and_fused_equal_half_angle_with_a_point_light(make_renderer, light):
     vol, r = _synthetic(), make_renderer((96, 80))
-    kw = dict(tf=SYN_TF, camera=Camera(azimuth=35, elevation=25), light=light, slices=96,
-              light_size=96)  # fmt: skip
+    kw = dict(
+        tf=SYN_TF, camera=Camera(azimuth=35, elevation=25), light=light, slices=96, light_size=96
+    )
     ref = r.render(vol, method="half-angle", **kw).astype(int)
     for method, n in (("mspp", 4), ("mspp", 8), ("mspp-fused", 16)):
         img = r.render(vol, method=method, slices_per_pass=n, **kw).astype(int)

@@ -65,7 +65,9 @@ class FrameStats:
     buffer_bytes : int
         GPU memory of the render targets the frame used: the eye buffer, the 8-bit resolve
         target and the light-resolution buffers its method needs (half-angle: ``T``; MSPP:
-        ``L_0..L_{n-1}`` and ``A``). The volume and transfer-function textures are not counted.
+        ``L_0..L_{n-1}`` and ``A``); with opaque surfaces also the geometry buffer (ambient
+        and direct terms, depth), the per-pixel transmittance and the caster map (distance and
+        depth). The volume and transfer-function textures are not counted.
     """
 
     method: str
@@ -187,6 +189,17 @@ class Renderer:
             return 0.0
         texel = light_texel_size(light_vp, size)  # at the box centre
         return illum.translucency * light_step / texel
+
+    @staticmethod
+    def _surface_bytes(frame: Frame, texel: int) -> int:
+        """GPU memory of the opaque surfaces' targets (see :attr:`FrameStats.buffer_bytes`)."""
+        if frame.surfaces is None:
+            return 0
+        w, h = frame.size
+        total = w * h * (2 * texel + 4 + texel // 4)  # ambient, direct, depth, transmittance
+        if frame.caster_vp is not None:
+            total += frame.light_size**2 * 8  # distance (float32) and depth
+        return total
 
     def _gpu_ms(self) -> float:
         ns = self._query.elapsed
@@ -416,7 +429,8 @@ early_termination, skip_empty, max_volume_mib
             wall_ms=wall,
             buffer_bytes=m.light_targets(shadows_on, n) * s.light_size**2 * (texel // 4)
             + w * h * texel
-            + w * h * 4,
+            + w * h * 4
+            + self._surface_bytes(frame, texel),
         )
         return image
 
