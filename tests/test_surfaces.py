@@ -364,3 +364,17 @@ def test_ground_follows_the_up_axis():
 
 def test_floor_tf_is_opaque():  # the computed answers above rely on it
     assert TransferFunction.lut(FLOOR_TF)[-1, 3] == 1.0
+
+
+def test_surfaces_are_built_and_uploaded_once(make_renderer):
+    r = make_renderer((24, 24))
+    box = Mesh.box((-0.1, -0.1, -0.1), (0.1, 0.1, 0.1))
+    kw = dict(tf=SYN_TF, slices=16, meshes=[box], ground=True)
+    a = r.render(_synthetic(), **kw)
+    built, vbo = r._surfaces[2], r.targets.surface_vbo
+    for az in (40, 80):  # the camera orbits: same triangles, same buffer
+        r.render(_synthetic(), camera=Camera(azimuth=az), **kw)
+    assert r._surfaces[2] is built and r.targets.surface_vbo is vbo
+    assert np.array_equal(a, r.render(_synthetic(), **kw))
+    r.render(_synthetic(), **{**kw, "meshes": box, "ground": None})  # one mesh, no ground
+    assert r._surfaces[2] is not built and r._surfaces[2].ground is None

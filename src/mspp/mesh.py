@@ -257,8 +257,9 @@ def _soup(mesh: Mesh) -> np.ndarray:
 def scene_surfaces(
     meshes: Sequence[Mesh], ground: Ground | None, camera: Camera, extents: np.ndarray
 ) -> SurfaceSet | None:
-    """The frame's surfaces as one triangle soup with bounds; None when there are none."""
-    meshes = list(meshes)
+    """The frame's surfaces as one triangle soup with bounds; None when there are none.
+    ``meshes`` may also be a single :class:`Mesh`."""
+    meshes = [meshes] if isinstance(meshes, Mesh) else list(meshes)
     for m in meshes:
         if not isinstance(m, Mesh):
             raise InputError(f"meshes must be mspp.Mesh objects, got {type(m).__name__}")

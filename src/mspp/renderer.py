@@ -148,6 +148,7 @@ class Renderer:
         self.stats: FrameStats | None = None
         self._query = self.ctx.query(time=True)
         self._fitted: tuple[np.ndarray, int, Volume] | None = None
+        self._surfaces: tuple | None = None  # (key, meshes, SurfaceSet): reused while unchanged
 
     @property
     def gl_description(self) -> str:
@@ -189,6 +190,16 @@ class Renderer:
             return 0.0
         texel = light_texel_size(light_vp, size)  # at the box centre
         return illum.translucency * light_step / texel
+
+    def _scene_surfaces(self, meshes, ground, camera: Camera, extents: np.ndarray):
+        """:func:`mspp.mesh.scene_surfaces`, cached while the same (immutable) meshes, ground,
+        up axis and box come back, so their triangles are built and uploaded once."""
+        meshes = (meshes,) if isinstance(meshes, Mesh) else tuple(meshes)
+        key = (tuple(map(id, meshes)), ground, camera.up, tuple(float(x) for x in extents))
+        if self._surfaces is None or self._surfaces[0] != key:
+            surfaces = scene_surfaces(meshes, ground, camera, extents)
+            self._surfaces = (key, meshes, surfaces)  # the meshes keep their ids valid
+        return self._surfaces[2]
 
     @staticmethod
     def _surface_bytes(frame: Frame, texel: int) -> int:
@@ -350,7 +361,7 @@ early_termination, skip_empty, max_volume_mib
         # take dh and divide per fragment.
         light_exponent = (stack.spacing if light_pos is not None else light_step) / d0
         w, h = self.size
-        surfaces = scene_surfaces(meshes, ground, camera, extents)
+        surfaces = self._scene_surfaces(meshes, ground, camera, extents)
         depth_radius = None
         if surfaces is not None:  # near and far around the surfaces too
             corners = np.concatenate([box_corners(extents), _aabb(surfaces.lo, surfaces.hi)])

@@ -406,8 +406,8 @@ class Passes:
         else:
             blend = "under" if f.stack.front_to_back else "over"
         self._bind(fbo, viewport, blend, depth=geometry)
-        if shadow != SHADOW_NONE and self.occluders:
-            self.targets.caster_map(f.light_size)
+        if shadow != SHADOW_NONE:
+            self._bind_casters()
         prog = self.program(
             "slice.vert",
             "eye.frag",
@@ -567,7 +567,7 @@ class Passes:
     # -- opaque surfaces ------------------------------------------------------------------------
 
     def _bind_casters(self) -> None:
-        if self.occluders:
+        if self.occluders and self.frame.caster_vp is not None:
             self.targets.caster_map(self.frame.light_size)
 
     def surface_setup(self) -> None:
@@ -587,11 +587,10 @@ class Passes:
             self._uniforms(prog, u_mvp=_mat(f.caster_vp))
             self._surface_vao(prog).render(moderngl.TRIANGLES, vertices=s.caster_count)
             self.counts.draw_calls += 1
-        elif self.occluders:
-            self.targets.caster_map(f.light_size)  # bound for the samplers; never read
         fbo = self.targets.surfaces(f.size, f.precision)
         fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         self._bind(fbo, (0, 0, *f.size), None, depth=True)
+        self._bind_casters()
         prog = self.program("surface.vert", "geometry.frag", OCCLUDERS=self.occluders)
         self._uniforms(prog, u_mvp=self._common["u_eye_mvp"])
         self._surface_vao(prog).render(moderngl.TRIANGLES, vertices=len(s.records))
