@@ -143,3 +143,73 @@ def test_console_script_has_no_traceback(tmp_path):
     )
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0 and "Traceback" not in r.stderr
+
+
+def test_illumination_flags_inset_compare_and_turntable(tmp_path, gl, capsys):
+    src = _npy(tmp_path)
+    common = ["--size", "48x40", "--slices", "32", "--light-size", "48"]
+    plain, lit = tmp_path / "plain.png", tmp_path / "lit.png"
+    assert main(["render", str(src), "-o", str(plain), *common]) == 0
+    assert (
+        main(
+            [
+                "render",
+                str(src),
+                "-o",
+                str(lit),
+                *common,
+                "--translucency",
+                "0.5",
+                "--shadow-tint",
+                "1,0.6,0.3",
+                "--shading",
+                "phong",
+                "--light-color",
+                "255,240,200",
+                "--inset-attenuation",
+            ]
+        )
+        == 0
+    )
+    a, b = (np.asarray(Image.open(p)).astype(int) for p in (plain, lit))
+    assert a.shape == b.shape and np.abs(a - b).max() > 10
+    fig = tmp_path / "cmp.png"
+    assert main(["compare", str(src), "-o", str(fig), *common, "--compare-n", "2,4"]) == 0
+    assert np.asarray(Image.open(fig)).shape == (80, 3 * 48, 4)
+    assert "mspp n=4: PSNR" in capsys.readouterr().out
+    spin = tmp_path / "spin.gif"
+    assert main(["render", str(src), "-o", str(spin), *common, "--turntable", "3"]) == 0
+    assert spin.exists()
+
+
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["--turntable", "4"], "--turntable writes"),
+        (["--inset-attenuation", "--no-shadows"], "needs a shadowed frame"),
+        (["--translucency", "2"], "translucency must lie"),
+        (["--shading", "toon"], "invalid choice"),
+    ],
+)
+def test_bad_illumination_input(tmp_path, capsys, argv, message):
+    out = tmp_path / "out.png"
+    with pytest.raises(SystemExit) as exc:
+        raise SystemExit(
+            main(
+                [
+                    "render",
+                    str(_npy(tmp_path)),
+                    "-o",
+                    str(out),
+                    "--size",
+                    "16x16",
+                    "--slices",
+                    "8",
+                    *argv,
+                ]
+            )
+        )
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err
+    assert not out.exists() and not list(tmp_path.glob(".mspp-*"))

@@ -16,7 +16,7 @@ import sys
 import tempfile
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +26,15 @@ from .errors import MsppError, MsppWarning
 from .io import DTYPES, FORMATS, READERS, ReadOptions, load
 from .methods import METHODS
 from .renderer import Renderer
-from .scene import PRESETS, Camera, DirectionalLight, RenderSettings, TransferFunction, Volume
+from .scene import (
+    PRESETS,
+    Camera,
+    DirectionalLight,
+    Illumination,
+    RenderSettings,
+    TransferFunction,
+    Volume,
+)
 from .windows import WINDOW_PRESETS, resolve_window
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
@@ -339,6 +347,37 @@ def add_view_arguments(s) -> None:
         default=DirectionalLight.ambient,
         help=f"unshadowed light fraction 0..1 (default {DirectionalLight.ambient})",
     )
+    s.add_argument(
+        "--light-color",
+        type=parse_colour,
+        default=DirectionalLight.color,
+        metavar="R,G,B",
+        help="light colour, 0..1 or 0..255 (default white)",
+    )
+    il = Illumination()
+    s.add_argument(
+        "--shadow-tint",
+        type=parse_colour,
+        default=il.shadow_tint,
+        metavar="R,G,B",
+        help="the medium's transmitted colour: shadows take it (default white: grey shadows)",
+    )
+    s.add_argument(
+        "--translucency",
+        type=float,
+        default=il.translucency,
+        metavar="F",
+        help="soft shadows / forward scattering, 0 (hard) .. 1 (default 0)",
+    )
+    s.add_argument(
+        "--shading",
+        choices=("none", "phong"),
+        default=il.shading,
+        help="local shading: gradient Blinn-Phong times the volume shadow (default none)",
+    )
+    s.add_argument("--diffuse", type=float, default=il.diffuse, help="Phong diffuse weight")
+    s.add_argument("--specular", type=float, default=il.specular, help="Phong specular weight")
+    s.add_argument("--shininess", type=float, default=il.shininess, help="Phong exponent")
 
 
 @dataclass
@@ -351,6 +390,13 @@ class Scene:
     light: DirectionalLight
     settings: RenderSettings
     size: tuple[int, int]
+    illumination: Illumination = field(default_factory=Illumination)
+
+    def render_kwargs(self) -> dict:
+        """The keywords of :meth:`Renderer.render` besides the volume."""
+        return dict(
+            tf=self.tf, camera=self.camera, light=self.light, illumination=self.illumination
+        )
 
 
 def transfer_function(spec: str | None, default: str = "grayscale") -> TransferFunction:
@@ -373,6 +419,7 @@ class View:
     tf: TransferFunction
     camera: Camera
     light: DirectionalLight
+    illumination: Illumination
 
 
 def view_from_args(
@@ -404,8 +451,21 @@ def view_from_args(
         projection="orthographic" if args.orthographic else "perspective",
         up=args.up or default_up,
     )
-    light = DirectionalLight(direction=args.light_dir, ambient=args.ambient, space=args.light_space)
-    return View(volume, tf, camera, light)
+    light = DirectionalLight(
+        direction=args.light_dir,
+        color=args.light_color,
+        ambient=args.ambient,
+        space=args.light_space,
+    )
+    illumination = Illumination(
+        translucency=args.translucency,
+        shadow_tint=args.shadow_tint,
+        shading=args.shading,
+        diffuse=args.diffuse,
+        specular=args.specular,
+        shininess=args.shininess,
+    )
+    return View(volume, tf, camera, light, illumination)
 
 
 def scene_from_args(
@@ -431,7 +491,7 @@ def scene_from_args(
     )
     METHODS[settings.method].check(settings.slices_per_pass, 8, settings.shadows)
     v = view_from_args(args, volume, default_tf, default_up, default_window)
-    return Scene(v.volume, v.tf, v.camera, v.light, settings, args.size)
+    return Scene(v.volume, v.tf, v.camera, v.light, settings, args.size, v.illumination)
 
 
 # -- commands --------------------------------------------------------------------------------
@@ -476,22 +536,91 @@ def _print_stats(renderer: Renderer) -> None:
     Console().print(table)
 
 
-def _render_scene(scene: Scene, out: Path, stats: bool) -> None:
+def _render_scene(scene: Scene, out: Path, args: argparse.Namespace) -> None:
+    turntable = getattr(args, "turntable", None)
     with Renderer(size=scene.size, settings=scene.settings) as r:
-        image = r.render(scene.volume, tf=scene.tf, camera=scene.camera, light=scene.light)
+        if turntable:
+            _write_turntable(r, scene, out, turntable)
+            return
+        image = r.render(scene.volume, **scene.render_kwargs())
+        if getattr(args, "inset_attenuation", False):
+            from .figures import inset
+
+            buffer = r.light_buffer()
+            if buffer is None:
+                raise MsppError("--inset-attenuation needs a shadowed frame (drop --no-shadows)")
+            image = inset(image, buffer)
         save_image(image, out)
-        if stats:
+        if args.stats:
             # A second, warm frame: the first pays for shader compilation and uploads, and
             # llvmpipe gives no timer result for it.
-            r.render(scene.volume, tf=scene.tf, camera=scene.camera, light=scene.light)
+            r.render(scene.volume, **scene.render_kwargs())
             _print_stats(r)
+
+
+def _write_turntable(r: Renderer, scene: Scene, out: Path, frames: int) -> None:
+    from rich.progress import Progress
+
+    from .animate import write_turntable
+
+    kw = scene.render_kwargs()
+    camera = kw.pop("camera")
+    with Progress(transient=True) as bar:
+        task = bar.add_task(f"turntable {out.name}", total=frames)
+        write_turntable(
+            r,
+            scene.volume,
+            out,
+            frames,
+            camera=camera,
+            progress=lambda done, total: bar.update(task, completed=done),
+            **kw,
+        )
+
+
+def _check_render_output(path: Path, args: argparse.Namespace) -> None:
+    if getattr(args, "turntable", None):
+        from .animate import ANIMATION_SUFFIXES
+
+        if path.suffix.lower() not in ANIMATION_SUFFIXES:
+            raise MsppError(f"--turntable writes {' or '.join(ANIMATION_SUFFIXES)}, not {path}")
+        if not path.parent.resolve().is_dir():
+            raise MsppError(f"output folder {path.parent} does not exist")
+        return
+    _check_output(path)
 
 
 def cmd_render(args: argparse.Namespace) -> int:
     out = Path(args.output)
+    _check_render_output(out, args)
+    volume = load_from_args(args)
+    _render_scene(scene_from_args(args, volume), out, args)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from .figures import compare
+
+    out = Path(args.output)
     _check_output(out)
     volume = load_from_args(args)
-    _render_scene(scene_from_args(args, volume), out, args.stats)
+    scene = scene_from_args(args, volume)
+    ns = args.compare_n
+    hi = METHODS[args.compare_method].max_slices_per_pass(8, scene.settings.shadows)
+    if not all(1 <= n <= hi for n in ns):
+        raise MsppError(f"--compare-n values must lie in 1..{hi} for {args.compare_method}")
+    with Renderer(size=scene.size, settings=scene.settings) as r:
+        figure, scores = compare(
+            r,
+            scene.volume,
+            slices_per_pass=ns,
+            method=args.compare_method,
+            **scene.render_kwargs(),
+        )
+    save_image(figure, out)
+    for n, db in scores.items():
+        print(f"{args.compare_method} n={n}: PSNR {db:.2f} dB against half-angle")
     print(f"wrote {out}")
     return 0
 
@@ -508,7 +637,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     _render_scene(
         scene_from_args(args, volume, default_tf=DEMO_TF, default_up="-z", default_window="full"),
         out,
-        args.stats,
+        args,
     )
     print(f"wrote {out} ({volume.name}, embedded default dataset)")
     return 0
@@ -544,8 +673,44 @@ def build_parser() -> argparse.ArgumentParser:
     add_input_arguments(r)
     r.add_argument("-o", "--output", required=True, metavar="OUT.png")
     r.add_argument("--stats", action="store_true", help="print frame statistics")
+    r.add_argument(
+        "--inset-attenuation",
+        action="store_true",
+        help="draw the final light attenuation buffer as an inset at the bottom left",
+    )
+    r.add_argument(
+        "--turntable",
+        type=positive_int(1, 3600, "--turntable"),
+        default=None,
+        metavar="K",
+        help="K frames around the orbit, written as OUT.gif or OUT.mp4",
+    )
     add_scene_arguments(r)
     r.set_defaults(func=cmd_render)
+
+    c = sub.add_parser(
+        "compare",
+        help="half-angle next to MSPP with difference images and PSNR",
+        description="Half-angle slicing next to MSPP (n = 2..6 by default) of the same scene,"
+        " over their differences (x10) with PSNR, as the paper's Fig. 7 and 9.",
+    )
+    add_input_arguments(c)
+    c.add_argument("-o", "--output", required=True, metavar="OUT.png")
+    c.add_argument(
+        "--compare-n",
+        type=lambda t: [positive_int(1, 64, "--compare-n")(x) for x in t.split(",")],
+        default=[2, 3, 4, 5, 6],
+        metavar="N,N,...",
+        help="slices per pass to compare (default 2,3,4,5,6)",
+    )
+    c.add_argument(
+        "--compare-method",
+        choices=("mspp", "mspp-fused"),
+        default="mspp",
+        help="the method set against half-angle (default mspp)",
+    )
+    add_scene_arguments(c)
+    c.set_defaults(func=cmd_compare)
 
     d = sub.add_parser(
         "demo",
@@ -554,6 +719,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     d.add_argument("-o", "--output", default="demo.png", metavar="OUT.png")
     d.add_argument("--stats", action="store_true", help="print frame statistics")
+    d.add_argument(
+        "--inset-attenuation",
+        action="store_true",
+        help="draw the final light attenuation buffer as an inset at the bottom left",
+    )
     add_scene_arguments(d)
     d.set_defaults(func=cmd_demo)
 
