@@ -183,3 +183,63 @@ def test_vtk_peer(tmp_path, gl, datasets, capsys):
     assert len(iou) == 2 and min(iou) > 80  # the two renderers draw the same object
     with Image.open(out / "quick-table2-vtk-engine.png") as im:
         assert im.format == "PNG"
+
+
+def test_fused_table_with_per_pass_breakdown(tmp_path, gl, datasets, capsys):
+    out = tmp_path / "results"
+    engine = str(datasets / "engine.nrrd")
+    argv = [
+        "bench",
+        "--table",
+        "fused",
+        "--slices",
+        "24",
+        "--size",
+        "32x32",
+        "--light-size",
+        "32",
+        "--frames",
+        "1",
+        "--warmup",
+        "0",
+        "--breakdown",
+        "--no-progress",
+        "-o",
+        str(out),
+        "--datasets",
+        engine,
+    ]
+    assert main(argv) == 0
+    text = (out / "tablefused.md").read_text()
+    assert "Per-pass GPU time" in text
+    grid = next(g for g in markdown_grids(text) if g[0][:3] == ["dataset", "slices", "case"])
+    head, rows = grid[0], grid[1:]
+    assert len(rows) == 8  # every case of the fused table
+    by_case = {r[2]: dict(zip(head, r, strict=True)) for r in rows}
+    assert by_case["mspp-4, shadows"]["light-mrt"] and by_case["mspp-4, shadows"]["attenuation"]
+    assert by_case["mspp-fused-16, shadows"]["fused-light"]
+    assert not by_case["mspp-fused-16, shadows"]["light-mrt"]
+    for r in rows:  # the sum column adds the kinds
+        cells = dict(zip(head, r, strict=True))
+        parts = [float(cells[k]) for k in head[3:-1] if cells[k]]
+        assert float(cells["sum"]) == pytest.approx(sum(parts), abs=0.3)
+
+
+def test_profiled_frame_times_every_pass(make_renderer):
+    from mspp import Volume
+
+    vol = Volume(np.random.default_rng(1).random((16, 16, 16)).astype(np.float32))
+    r = make_renderer((32, 32))
+    r.profile = True
+    for method, kinds in (
+        ("half-angle", {"eye", "light", "resolve"}),
+        ("mspp", {"light-mrt", "eye", "attenuation", "resolve"}),
+        ("mspp-fused", {"fused-light", "fused-eye", "resolve"}),
+    ):
+        for _ in range(2):  # llvmpipe's first timed query of a context answers no time
+            r.render(vol, method=method, slices=12)
+        assert set(r.stats.breakdown) == kinds
+        assert r.stats.gpu_ms == pytest.approx(sum(r.stats.breakdown.values()))
+    r.profile = False
+    r.render(vol, slices=12)
+    assert r.stats.breakdown is None

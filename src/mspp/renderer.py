@@ -53,6 +53,9 @@ class FrameStats:
         first timed frame of a context).
     wall_ms : float
         CPU wall time of the frame, read-back included.
+    breakdown : dict of str to float, optional
+        GPU ms by pass kind (eye, light, light-mrt, attenuation, blur, fused-light, fused-eye,
+        resolve) when the renderer's ``profile`` is on; then ``gpu_ms`` is their sum.
     buffer_bytes : int
         GPU memory of the render targets the frame used: the eye buffer, the 8-bit resolve
         target and the light-resolution buffers its method needs (half-angle: ``T``; MSPP:
@@ -71,6 +74,7 @@ class FrameStats:
     gpu_ms: float
     wall_ms: float
     buffer_bytes: int
+    breakdown: dict[str, float] | None = None
 
     def as_rows(self) -> list[tuple[str, str]]:
         """``(label, value)`` pairs for printing."""
@@ -135,6 +139,7 @@ class Renderer:
         self.passes = Passes(self.ctx, self.targets)
         self.max_targets = max_color_attachments(self.ctx)
         self.stats: FrameStats | None = None
+        self.profile = False  # time each pass (FrameStats.breakdown) instead of the frame
         self._query = self.ctx.query(time=True)
         self._fitted: tuple[np.ndarray, int, Volume] | None = None
 
@@ -341,11 +346,21 @@ early_termination, skip_empty, max_volume_mib
         )
         p = self.passes
         p.set_light_direction(wl)
-        with self._query:
+        p.profiling = self.profile
+        if self.profile:  # one timer query per pass (timer queries do not nest)
             p.begin_frame(frame)
             p.clear_eye()
             m.run(p, shadows_on, n)
             fbo = p.resolve()
+            breakdown = p.pass_times()
+            gpu_ms = sum(breakdown.values())
+        else:
+            with self._query:
+                p.begin_frame(frame)
+                p.clear_eye()
+                m.run(p, shadows_on, n)
+                fbo = p.resolve()
+            breakdown = None
         data = fbo.read(components=4, alignment=1)
         image = np.frombuffer(data, dtype=np.uint8).reshape(h, w, 4)[::-1].copy()
         wall = (time.perf_counter() - t0) * 1e3
@@ -361,7 +376,8 @@ early_termination, skip_empty, max_volume_mib
             passes=c.passes,
             target_switches=c.target_switches,
             draw_calls=c.draw_calls,
-            gpu_ms=self._gpu_ms(),
+            gpu_ms=self._gpu_ms() if breakdown is None else gpu_ms,
+            breakdown=breakdown,
             wall_ms=wall,
             buffer_bytes=m.light_targets(shadows_on, n) * s.light_size**2 * (texel // 4)
             + w * h * texel

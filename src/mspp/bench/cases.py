@@ -61,6 +61,8 @@ class Case:
         """The paper's wording: "half-angle slicing", "MSPP with 4 slices per pass"."""
         if self.method == "mspp":
             return f"MSPP with {self.slices_per_pass} slices per pass"
+        if self.method == "mspp-fused":
+            return f"fused MSPP with {self.slices_per_pass} slices per pass"
         if self.method == "mip":
             return "maximum intensity projection (view-aligned)"
         return f"{self.method} slicing"
@@ -68,7 +70,9 @@ class Case:
     @property
     def key(self) -> str:
         """A short stable name: ``half-angle``, ``mspp-4``."""
-        return f"mspp-{self.slices_per_pass}" if self.method == "mspp" else self.method
+        if METHODS[self.method].multi_slice:
+            return f"{self.method}-{self.slices_per_pass}"
+        return self.method
 
 
 @dataclass(frozen=True)
@@ -154,16 +158,39 @@ _TABLE2 = Table(
 PAPER_TABLES: dict[str, Table] = {"1": _TABLE1, "2": _TABLE2}
 """The paper's tables by number."""
 
+FUSED_TABLE = Table(
+    key="fused",
+    title="Fused MSPP and the speed frontier (shadows on, then off)",
+    cases=_labelled(
+        [
+            ("half-angle", 1, True),
+            ("mspp", 4, True),
+            ("mspp-fused", 8, True),
+            ("mspp-fused", 16, True),
+            ("mspp-fused", 32, True),
+            ("view-aligned", 1, False),
+            ("mspp", 16, False),
+            ("mspp-fused", 32, False),
+        ]
+    ),
+    slices=(128, 256, 512),
+)
+"""Beyond the paper (ALGORITHMS.md §7): fused MSPP against half-angle and MSPP with shadows,
+and the best unshadowed cases for the shadow overhead."""
+
 
 def paper_table(key: str, slices: Sequence[int] | None = None) -> Table:
     """The paper's Table ``key`` (``"1"`` or ``"2"``), optionally at other slice counts.
 
     With other slice counts the paper's figures are kept only for the counts it has.
     """
-    try:
-        table = PAPER_TABLES[str(key)]
-    except KeyError:
-        raise InputError(f"the paper has Tables 1 and 2, not {key!r}") from None
+    if str(key) == "fused":
+        table = FUSED_TABLE
+    else:
+        try:
+            table = PAPER_TABLES[str(key)]
+        except KeyError:
+            raise InputError(f"the paper has Tables 1 and 2, not {key!r}") from None
     if slices is None:
         return table
     slices = tuple(slices)

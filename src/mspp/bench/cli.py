@@ -24,7 +24,15 @@ from .peers import PEERS, load_peer
 from .plot import plot
 from .plot import require as plot_require
 from .report import BenchResult, SceneInfo, write_csv, write_markdown
-from .runner import BenchScene, RunOptions, check_cases, render_count, run_tables
+from .runner import (
+    breakdown_markdown,
+    run_breakdown,
+    BenchScene,
+    RunOptions,
+    check_cases,
+    render_count,
+    run_tables,
+)
 
 __all__ = ["QUICK", "add_bench_parser", "cmd_bench", "default_dataset"]
 
@@ -76,9 +84,10 @@ def add_bench_parser(sub) -> None:
     c.add_argument(
         "--table",
         nargs="+",
-        choices=("1", "2"),
+        choices=("1", "2", "fused"),
         help="the paper's Table 1 (no shadows: view-aligned, half-angle, MSPP 4/8/16 at 16..512"
-        " slices) and/or Table 2 (shadows: half-angle, MSPP 2..6 at 32..512 slices)",
+        " slices) and/or Table 2 (shadows: half-angle, MSPP 2..6 at 32..512 slices); fused:"
+        " fused MSPP n = 8/16/32 against them, with the best unshadowed cases (128..512)",
     )
     c.add_argument(
         "--slices",
@@ -137,6 +146,12 @@ def add_bench_parser(sub) -> None:
         type=positive_int(1, 8192, "--peer-slices"),
         metavar="N",
         help="slice counts for the peers (default: the run's largest)",
+    )
+    o.add_argument(
+        "--breakdown",
+        action="store_true",
+        help="also time every pass of each case at the largest slice count (GPU ms by pass"
+        " kind: eye, light, light-mrt, attenuation, fused-light, fused-eye, resolve)",
     )
     o.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_image_arguments(b.add_argument_group("rendering"))
@@ -251,6 +266,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
                 progress.update(task, advance=1, description=text)
 
             measurements = run_tables(r, scenes, tables, opts, advance)
+            breakdown = run_breakdown(r, scenes, tables, opts) if args.breakdown else None
             peer_results = [
                 p.run_peer(r, scenes, peer_slices, opts, out / name, advance) for p in peers
             ]
@@ -267,6 +283,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
         )
     md, csv_path, png = (out / f"{name}{ext}" for ext in (".md", ".csv", ".png"))
     write_markdown(md, result)
+    if breakdown:
+        text = breakdown_markdown(breakdown)
+        with md.open("a") as f:
+            f.write("\n" + text)
+        print(text)
     write_csv(csv_path, result)
     plot(png, result)
     _print_summary(result)

@@ -253,3 +253,62 @@ def run_tables(
 def _tick(advance, scene, table, case, n, phase) -> None:
     if advance is not None:
         advance(f"{scene.name} table {table.key} {case.label} {case.key} N={n} {phase}")
+
+
+PASS_KINDS = (
+    "eye",
+    "light",
+    "light-mrt",
+    "attenuation",
+    "blur",
+    "fused-light",
+    "fused-eye",
+    "resolve",
+)
+
+
+def run_breakdown(
+    r: Renderer, scenes: Sequence[BenchScene], tables: Sequence[Table], opts: RunOptions
+) -> list[tuple[str, int, Case, dict[str, float]]]:
+    """GPU ms per pass kind (median over the orbit) of every case at each table's largest
+    slice count, timed pass by pass (one timer query per pass)."""
+    out = []
+    r.profile = True
+    try:
+        for scene in scenes:
+            views = orbit(scene.camera, opts.frames)
+            for table in tables:
+                n = max(table.slices)
+                for case in table.cases:
+                    render_case(r, scene, case, n, views[0], opts)  # warm
+                    runs = []
+                    for view in views:
+                        render_case(r, scene, case, n, view, opts)
+                        runs.append(r.stats.breakdown or {})
+                    kinds = {k for run in runs for k in run}
+                    med = {k: float(np.median([run.get(k, 0.0) for run in runs])) for k in kinds}
+                    out.append((scene.name, n, case, med))
+    finally:
+        r.profile = False
+    return out
+
+
+def breakdown_markdown(rows) -> str:
+    """The per-pass breakdown as a Markdown table."""
+    kinds = [k for k in PASS_KINDS if any(k in med for *_, med in rows)]
+    head = ["dataset", "slices", "case", *kinds, "sum"]
+    lines = [
+        "## Per-pass GPU time (ms, median over the orbit, one timer query per pass)",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for dataset, n, case, med in rows:
+        cells = [f"{med[k]:.1f}" if k in med else "" for k in kinds]
+        shadows = "shadows" if case.shadows else "no shadows"
+        lines.append(
+            f"| {dataset} | {n} | {case.key}, {shadows} | "
+            + " | ".join(cells)
+            + f" | {sum(med.values()):.1f} |"
+        )
+    return "\n".join(lines) + "\n"

@@ -112,6 +112,10 @@ class Passes:
         self._light_texels = np.zeros((0, 2))
         self._wl = (0.0, 0.0, 1.0)
         self.counts = PassCounts()
+        self.profiling = False  # time every pass (one timer query each; no frame query then)
+        self._pass_queries: list[moderngl.Query] = []
+        self._timed: list[tuple[str, moderngl.Query]] = []
+        self._open = False
 
     # -- programs ----------------------------------------------------------------------------
 
@@ -231,9 +235,11 @@ class Passes:
                 else:
                     prog[name].value = value
 
-    def _bind(self, fbo: moderngl.Framebuffer, viewport, blend: str | None) -> None:
+    def _bind(self, fbo: moderngl.Framebuffer, viewport, blend: str | None, kind: str) -> None:
         c = self.counts
         c.passes += 1
+        if self.profiling:
+            self._time_pass(kind)
         if c._bound is not fbo:
             c.target_switches += 1
             c._bound = fbo
@@ -246,6 +252,32 @@ class Passes:
             self.ctx.enable(moderngl.BLEND)
             self.ctx.blend_func = func
             self.ctx.blend_equation = eq
+
+    # -- per-pass timing --------------------------------------------------------------------
+
+    def _time_pass(self, kind: str) -> None:
+        if self._open:
+            self._timed[-1][1].__exit__(None, None, None)
+        i = len(self._timed)
+        if i == len(self._pass_queries):
+            self._pass_queries.append(self.ctx.query(time=True))
+        q = self._pass_queries[i]
+        q.__enter__()
+        self._timed.append((kind, q))
+        self._open = True
+
+    def pass_times(self) -> dict[str, float]:
+        """Close the last pass timer and sum the frame's GPU ms by pass kind."""
+        if self._timed and self._open:
+            self._timed[-1][1].__exit__(None, None, None)
+            self._open = False
+        out: dict[str, float] = {}
+        for kind, q in self._timed:
+            ns = q.elapsed
+            if 0 <= ns < 2**32 - 1:  # llvmpipe's first timed use answers 2**32 - 1
+                out[kind] = out.get(kind, 0.0) + ns / 1e6
+        self._timed = []
+        return out
 
     def _draw_slices(self, prog, start: int, stop: int) -> None:
         first, count = self.frame.stack.vertex_range(start, stop)
@@ -296,7 +328,7 @@ class Passes:
             blend = "max"
         else:
             blend = "under" if f.stack.front_to_back else "over"
-        self._bind(fbo, viewport, blend)
+        self._bind(fbo, viewport, blend, "eye")
         prog = self.program(
             "slice.vert",
             "eye.frag",
@@ -312,7 +344,7 @@ class Passes:
         """Attenuate the single light buffer by slices ``start..stop-1`` (half-angle, §4)."""
         f = self.frame
         fbo = self.targets.attenuation(f.light_size, f.precision)
-        self._bind(fbo, self._light_viewport(), "multiply")
+        self._bind(fbo, self._light_viewport(), "multiply", "light")
         prog = self.program("slice.vert", "light.frag", N_TARGETS=0)
         self._uniforms(prog, u_mvp=self._common["u_light_vp"])
         self._draw_slices(prog, start, stop)
@@ -327,8 +359,8 @@ class Passes:
         region = self.light_region(start, stop)
         if f.blur_radius > 0:  # the blurred attenuation pass reads all of every L_j
             region = (0, 0, f.light_size, f.light_size)
+        self._bind(fbo, self._light_viewport(), "add", "light-mrt")
         fbo.clear(0.0, 0.0, 0.0, 0.0, viewport=region)
-        self._bind(fbo, self._light_viewport(), "add")
         prog = self.program("slice.vert", "light.frag", N_TARGETS=n)
         self._uniforms(prog, u_mvp=self._common["u_light_vp"], u_group_first=start)
         self._draw_slices(prog, start, stop)
@@ -338,7 +370,7 @@ class Passes:
         (into the second buffer, which then becomes the current one)."""
         f = self.frame
         fbo = self.targets.attenuation_back(f.light_size, f.precision)
-        self._bind(fbo, self._light_viewport(), None)
+        self._bind(fbo, self._light_viewport(), None, "blur")
         prog = self.program("fullscreen.vert", "blur.frag", N_LIGHT=0)
         self._uniforms(prog, u_radius=float(f.blur_radius))
         self._draw_fullscreen(prog)
@@ -353,14 +385,14 @@ class Passes:
             # translucency: A' = blur(A) * prod (1 - L_j) into the second buffer; n slices of
             # spread at once, a disk of radius r sqrt(n) (variances add)
             fbo = self.targets.attenuation_back(f.light_size, f.precision)
-            self._bind(fbo, self._light_viewport(), None)
+            self._bind(fbo, self._light_viewport(), None, "attenuation")
             prog = self.program("fullscreen.vert", "blur.frag", N_LIGHT=n)
             self._uniforms(prog, u_radius=float(f.blur_radius * (stop_n(start, n, f) ** 0.5)))
             self._draw_fullscreen(prog)
             self.targets.swap_attenuation()
             return
         fbo = self.targets.attenuation(f.light_size, f.precision)
-        self._bind(fbo, self._light_viewport(), "multiply")
+        self._bind(fbo, self._light_viewport(), "multiply", "attenuation")
         fbo.scissor = self.light_region(start, min(start + n, f.stack.count))
         self._draw_fullscreen(self.program("fullscreen.vert", "attenuate.frag", N_LIGHT=n))
         fbo.scissor = None
@@ -380,7 +412,7 @@ class Passes:
         npack = (stop - start + 3) // 4
         blur = f.blur_radius > 0
         fbo = self.targets.light_packs(npack, f.light_size, f.precision, blur=blur)
-        self._bind(fbo, self._light_viewport(), None)
+        self._bind(fbo, self._light_viewport(), None, "fused-light")
         fmt = "r32f" if f.precision == "float32" else "r16f"
         vert = "fullscreen.vert" if blur else "hull.vert"  # a blur changes every texel
         prog = self.program(
@@ -415,7 +447,7 @@ class Passes:
         self.targets.eye(f.size, f.precision)
         self.targets.bind_eye_image()
         fbo = self.targets.raster(f.size)
-        self._bind(fbo, (0, 0, *f.size), None)
+        self._bind(fbo, (0, 0, *f.size), None, "fused-eye")
         fmt = "rgba32f" if f.precision == "float32" else "rgba16f"
         ftb = f.stack.front_to_back
         prog = self.program(
@@ -455,7 +487,7 @@ class Passes:
         f = self.frame
         self.targets.eye(f.size, f.precision)
         fbo = self.targets.resolve(f.size)
-        self._bind(fbo, (0, 0, *f.size), None)
+        self._bind(fbo, (0, 0, *f.size), None, "resolve")
         prog = self.program("fullscreen.vert", "resolve.frag", COMPOSITE=f.composite)
         self._uniforms(prog)
         self._draw_fullscreen(prog)
