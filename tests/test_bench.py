@@ -211,7 +211,7 @@ def test_fused_table_with_per_pass_breakdown(tmp_path, gl, datasets, capsys):
     ]
     assert main(argv) == 0
     text = (out / "tablefused.md").read_text()
-    assert "Per-pass GPU time" in text
+    assert "Per-pass time" in text
     grid = next(g for g in markdown_grids(text) if g[0][:3] == ["dataset", "slices", "case"])
     head, rows = grid[0], grid[1:]
     assert len(rows) == 8  # every case of the fused table
@@ -236,8 +236,7 @@ def test_profiled_frame_times_every_pass(make_renderer):
         ("mspp", {"light-mrt", "eye", "attenuation", "resolve"}),
         ("mspp-fused", {"fused-light", "fused-eye", "resolve"}),
     ):
-        for _ in range(2):  # llvmpipe's first timed query of a context answers no time
-            r.render(vol, method=method, slices=12)
+        r.render(vol, method=method, slices=12)
         assert set(r.stats.breakdown) == kinds
         assert r.stats.gpu_ms == pytest.approx(sum(r.stats.breakdown.values()))
     r.profile = False

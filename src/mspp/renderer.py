@@ -54,8 +54,9 @@ class FrameStats:
     wall_ms : float
         CPU wall time of the frame, read-back included.
     breakdown : dict of str to float, optional
-        GPU ms by pass kind (eye, light, light-mrt, attenuation, blur, fused-light, fused-eye,
-        resolve) when the renderer's ``profile`` is on; then ``gpu_ms`` is their sum.
+        ms by pass kind (eye, light, light-mrt, attenuation, blur, fused-light, fused-eye,
+        resolve) when the renderer's ``profile`` is on, each pass bracketed by ``glFinish``
+        and timed on the CPU clock; then ``gpu_ms`` is their sum.
     buffer_bytes : int
         GPU memory of the render targets the frame used: the eye buffer, the 8-bit resolve
         target and the light-resolution buffers its method needs (half-angle: ``T``; MSPP:
@@ -347,7 +348,8 @@ early_termination, skip_empty, max_volume_mib
         p = self.passes
         p.set_light_direction(wl)
         p.profiling = self.profile
-        if self.profile:  # one timer query per pass (timer queries do not nest)
+        if self.profile:  # every pass timed on its own (see Passes.pass_times)
+            self.ctx.finish()
             p.begin_frame(frame)
             p.clear_eye()
             m.run(p, shadows_on, n)

@@ -270,8 +270,8 @@ PASS_KINDS = (
 def run_breakdown(
     r: Renderer, scenes: Sequence[BenchScene], tables: Sequence[Table], opts: RunOptions
 ) -> list[tuple[str, int, Case, dict[str, float]]]:
-    """GPU ms per pass kind (median over the orbit) of every case at each table's largest
-    slice count, timed pass by pass (one timer query per pass)."""
+    """ms per pass kind (median over the orbit) of every case at each table's largest slice
+    count, each pass bracketed by glFinish (:attr:`Renderer.profile`)."""
     out = []
     r.profile = True
     try:
@@ -298,7 +298,7 @@ def breakdown_markdown(rows) -> str:
     kinds = [k for k in PASS_KINDS if any(k in med for *_, med in rows)]
     head = ["dataset", "slices", "case", *kinds, "sum"]
     lines = [
-        "## Per-pass GPU time (ms, median over the orbit, one timer query per pass)",
+        "## Per-pass time (ms, median over the orbit; each pass bracketed by glFinish)",
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),

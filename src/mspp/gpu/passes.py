@@ -9,6 +9,7 @@ draw calls.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import moderngl
@@ -112,10 +113,10 @@ class Passes:
         self._light_texels = np.zeros((0, 2))
         self._wl = (0.0, 0.0, 1.0)
         self.counts = PassCounts()
-        self.profiling = False  # time every pass (one timer query each; no frame query then)
-        self._pass_queries: list[moderngl.Query] = []
-        self._timed: list[tuple[str, moderngl.Query]] = []
-        self._open = False
+        self.profiling = False  # time every pass (finish-bracketed CPU clock)
+        self._times: dict[str, float] = {}
+        self._timed_kind: str | None = None
+        self._t0 = 0.0
 
     # -- programs ----------------------------------------------------------------------------
 
@@ -254,29 +255,26 @@ class Passes:
             self.ctx.blend_equation = eq
 
     # -- per-pass timing --------------------------------------------------------------------
+    # Each pass is bracketed by glFinish and timed on the CPU clock. Timer queries cannot be
+    # trusted per pass on a deferred renderer: llvmpipe bins a pass's draws and rasterises them
+    # at a later flush, outside the query (measured: a 240 ms view-aligned pass timed as 4 ms).
 
     def _time_pass(self, kind: str) -> None:
-        if self._open:
-            self._timed[-1][1].__exit__(None, None, None)
-        i = len(self._timed)
-        if i == len(self._pass_queries):
-            self._pass_queries.append(self.ctx.query(time=True))
-        q = self._pass_queries[i]
-        q.__enter__()
-        self._timed.append((kind, q))
-        self._open = True
+        self._close_pass_timer()
+        self._timed_kind = kind
+        self._t0 = time.perf_counter()
+
+    def _close_pass_timer(self) -> None:
+        if self._timed_kind is not None:
+            self.ctx.finish()
+            ms = (time.perf_counter() - self._t0) * 1e3
+            self._times[self._timed_kind] = self._times.get(self._timed_kind, 0.0) + ms
+            self._timed_kind = None
 
     def pass_times(self) -> dict[str, float]:
-        """Close the last pass timer and sum the frame's GPU ms by pass kind."""
-        if self._timed and self._open:
-            self._timed[-1][1].__exit__(None, None, None)
-            self._open = False
-        out: dict[str, float] = {}
-        for kind, q in self._timed:
-            ns = q.elapsed
-            if 0 <= ns < 2**32 - 1:  # llvmpipe's first timed use answers 2**32 - 1
-                out[kind] = out.get(kind, 0.0) + ns / 1e6
-        self._timed = []
+        """Close the last pass timer; the frame's ms by pass kind (then start afresh)."""
+        self._close_pass_timer()
+        out, self._times = self._times, {}
         return out
 
     def _draw_slices(self, prog, start: int, stop: int) -> None:
