@@ -7,8 +7,6 @@ half-written animation.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -16,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .output import atomic_output
 from .renderer import Renderer
 from .scene import Camera, Volume
 
@@ -58,9 +57,7 @@ def write_turntable(
         if progress is not None:
             progress(k + 1, frames)
     stack = np.stack(images)
-    fd, tmp = tempfile.mkstemp(prefix=".mspp-", suffix=suffix, dir=path.parent.resolve())
-    os.close(fd)
-    try:
+    with atomic_output(path) as tmp:
         if suffix == ".gif":
             iio.imwrite(tmp, stack, extension=".gif", duration=1000.0 / fps, loop=0)
         else:
@@ -68,13 +65,6 @@ def write_turntable(
             if h % 2 or w % 2:  # yuv420p needs even sides
                 stack = stack[:, : h - h % 2, : w - w % 2]
             _write_mp4(tmp, stack, fps)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _write_mp4(path: str, stack: np.ndarray, fps: float) -> None:

@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import tempfile
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -25,6 +24,7 @@ from . import __version__
 from .errors import MsppError, MsppWarning
 from .io import DTYPES, FORMATS, READERS, ReadOptions, load
 from .methods import METHODS
+from .output import atomic_output
 from .renderer import Renderer
 from .scene import (
     PRESETS,
@@ -511,17 +511,8 @@ def save_image(image: np.ndarray, path: Path) -> None:
     pil = Image.fromarray(image)
     if path.suffix.lower() in (".jpg", ".jpeg", ".bmp"):
         pil = pil.convert("RGB")
-    fd, tmp = tempfile.mkstemp(prefix=".mspp-", suffix=path.suffix, dir=path.parent.resolve())
-    os.close(fd)
-    try:
+    with atomic_output(path) as tmp:
         pil.save(tmp)
-        umask = os.umask(0)  # mkstemp makes 0600 files: give the image the usual mode
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _print_stats(renderer: Renderer) -> None:
