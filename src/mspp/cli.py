@@ -1,4 +1,5 @@
-"""The ``mspp`` command: ``render``, ``demo``, ``info`` and ``bench`` (:mod:`mspp.bench.cli`).
+"""The ``mspp`` command: ``render``, ``compare``, ``demo``, ``info``, ``view``
+(:mod:`mspp.viewer`) and ``bench`` (:mod:`mspp.bench.cli`).
 
 Scene options are declared once (:func:`add_scene_arguments`) and turned into scene objects once
 (:func:`scene_from_args`), so every command that draws a volume (render, demo, and later view and
@@ -149,12 +150,17 @@ def positive_int(lo: int, hi: int, what: str):
 DEFAULTS = RenderSettings()
 
 
-def add_input_arguments(p: argparse.ArgumentParser) -> None:
-    """The input options shared by every command that reads a volume (render, info, view)."""
+def add_input_arguments(p: argparse.ArgumentParser, series: bool = False) -> None:
+    """The input options shared by every command that reads a volume (render, info, view).
+
+    ``series``: ``INPUT [INPUT ...]`` (``view``'s time series) instead of one ``INPUT``.
+    """
     p.add_argument(
         "input",
         metavar="INPUT",
-        help="volume file or folder (NRRD, NIfTI, DICOM folder, TIFF, raw, NumPy, VTK, SLC)",
+        nargs="+" if series else None,
+        help="volume file or folder (NRRD, NIfTI, DICOM folder, TIFF, raw, NumPy, VTK, SLC)"
+        + ("; several, or a folder of volume files, play as a time series" if series else ""),
     )
     g = p.add_argument_group("input")
     g.add_argument("--format", choices=list(FORMATS), default=None, help="skip format detection")
@@ -659,6 +665,41 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    from .viewer.series import load_series
+
+    script = None
+    if args.script is not None:
+        from .viewer.script import load_script
+
+        script = load_script(args.script)
+    frames = load_series(args)
+    scene = scene_from_args(args, frames[0])
+    window = scene.volume.effective_window
+    frames = [scene.volume] + [v.with_window(window) for v in frames[1:]]
+    from .viewer.app import ViewerApp
+    from .viewer.state import ViewerState
+
+    state = ViewerState(
+        frames=frames,
+        tf=scene.tf,
+        camera=scene.camera,
+        light=scene.light,
+        illumination=scene.illumination,
+        settings=scene.settings,
+        home=scene.camera,
+        playing=args.play,
+    )
+    app = ViewerApp(state, scene.size, screenshot_dir=Path("."), visible=not args.hidden)
+    try:
+        app.run(script)
+    finally:
+        app.release_all()
+    for path in app.screenshots_written:
+        print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full ``mspp`` argument parser."""
     parser = _Parser(prog="mspp", description="Volume rendering with MSPP volume shadows.")
@@ -739,6 +780,24 @@ def build_parser() -> argparse.ArgumentParser:
         "--histogram", default=None, metavar="OUT.png", help="also plot the histogram (matplotlib)"
     )
     i.set_defaults(func=cmd_info)
+
+    v = sub.add_parser(
+        "view",
+        help="open a volume (or a time series) in an interactive window",
+        description="Interactive viewer (glfw + imgui): orbit, zoom, pan, move the light, edit"
+        " the transfer function. Keys: H or F1 for help.",
+    )
+    add_input_arguments(v, series=True)
+    v.add_argument(
+        "--script",
+        default=None,
+        metavar="EVENTS.json",
+        help="replay scripted events (resize, drag, key, set, screenshot, wait, quit) and exit",
+    )
+    v.add_argument("--play", action="store_true", help="start playing the time series")
+    v.add_argument("--hidden", action="store_true", help="do not show the window (scripts)")
+    add_scene_arguments(v)
+    v.set_defaults(func=cmd_view)
 
     from .bench.cli import add_bench_parser  # the bench builds on this module's helpers
 

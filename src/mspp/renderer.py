@@ -143,6 +143,14 @@ class Renderer:
         self.profile = False  # time each pass (FrameStats.breakdown) instead of the frame
         self._query = self.ctx.query(time=True)
         self._fitted: tuple[np.ndarray, int, Volume] | None = None
+        self._output: moderngl.Framebuffer | None = None
+
+    @property
+    def framebuffer(self) -> moderngl.Framebuffer | None:
+        """The 8-bit sRGB target the last frame was resolved into (GL orientation: row 0 at
+        the bottom), owned by this renderer and reused by the next frame; None before the
+        first frame. A window blits it with ``ctx.copy_framebuffer(ctx.screen, fb)``."""
+        return self._output
 
     @property
     def gl_description(self) -> str:
@@ -163,6 +171,7 @@ class Renderer:
             return
         self.passes.release()
         self.targets.release()
+        self._output = None
         if self._owns_ctx:
             self.ctx.release()
         self.ctx = None
@@ -241,7 +250,8 @@ class Renderer:
         early_termination: float | None = None,
         skip_empty: bool | None = None,
         max_volume_mib: int | None = None,
-    ) -> np.ndarray:
+        readback: bool = True,
+    ) -> np.ndarray | None:
         """Render one frame.
 
         Parameters
@@ -260,12 +270,15 @@ early_termination, skip_empty, max_volume_mib
             Override the :class:`RenderSettings` fields of the same names.
         size : tuple of int, optional
             Image size; changes this renderer's size.
+        readback : bool
+            Read the image back to the CPU (default). ``False`` leaves it only in
+            :attr:`framebuffer` (the viewer blits it to its window) and returns ``None``.
 
         Returns
         -------
-        numpy.ndarray
-            ``(H, W, 4)`` uint8 sRGB image, row 0 at the top. :attr:`stats` holds the frame's
-            :class:`FrameStats`.
+        numpy.ndarray or None
+            ``(H, W, 4)`` uint8 sRGB image, row 0 at the top (``None`` without ``readback``).
+            :attr:`stats` holds the frame's :class:`FrameStats`.
         """
         if self.ctx is None:
             raise InputError("this Renderer was released; create a new one")
@@ -363,8 +376,11 @@ early_termination, skip_empty, max_volume_mib
                 m.run(p, shadows_on, n)
                 fbo = p.resolve()
             breakdown = None
-        data = fbo.read(components=4, alignment=1)
-        image = np.frombuffer(data, dtype=np.uint8).reshape(h, w, 4)[::-1].copy()
+        self._output = fbo
+        image = None
+        if readback:
+            data = fbo.read(components=4, alignment=1)
+            image = np.frombuffer(data, dtype=np.uint8).reshape(h, w, 4)[::-1].copy()
         wall = (time.perf_counter() - t0) * 1e3
         c = p.counts
         texel = 16 if s.precision == "float32" else 8  # RGBA eye texel; light texels are R

@@ -1,0 +1,450 @@
+"""The ``mspp view`` window: glfw + an OpenGL 4.3 core context shared with mspp's Renderer.
+
+Each frame: poll events (or take the next scripted ones), render the volume with
+:class:`mspp.Renderer` into its own target when the state changed (fewer slices while a drag
+goes on: progressive quality), draw that target onto the window with one full-screen triangle
+(``texelFetch``: the pixels arrive unchanged), then the imgui panel on top
+(:mod:`.panel`), then swap. GL objects belong to the renderer, the viewer's blit program and
+imgui's OpenGL3 backend; :meth:`ViewerApp.close` releases them in that order.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import time
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+
+import moderngl
+import numpy as np
+
+from ..errors import GLError, InputError
+from ..gpu.context import REQUIRED_GL, check_context
+from ..renderer import Renderer
+from . import controls
+from .state import ViewerState, set_value
+
+# imgui_bundle first: it points pyglfw at the libglfw it ships, so both share one library.
+from imgui_bundle import imgui
+import glfw
+
+BLIT_VS = """#version 430
+void main() {
+    vec2 p = vec2((gl_VertexID << 1) & 2, gl_VertexID & 2);
+    gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
+}
+"""
+BLIT_FS = """#version 430
+uniform sampler2D image;
+out vec4 color;
+void main() { color = texelFetch(image, ivec2(gl_FragCoord.xy), 0); }
+"""
+
+BUTTONS = {
+    "left": glfw.MOUSE_BUTTON_LEFT,
+    "right": glfw.MOUSE_BUTTON_RIGHT,
+    "middle": glfw.MOUSE_BUTTON_MIDDLE,
+}
+KEY_NAMES = {
+    getattr(glfw, "KEY_" + name): name
+    for name in ("R", "H", "F1", "S", "P", "SPACE", "LEFT", "RIGHT", "TAB", "ESCAPE", "Q")
+}
+HISTORY = 240
+
+
+@dataclass
+class Drag:
+    """A mouse drag in progress: which button, the modifiers held, the last position."""
+
+    button: str
+    mods: frozenset[str]
+    x: float
+    y: float
+    moved: bool = False
+
+
+def count_gl_objects(*roots) -> dict[str, int]:
+    """Live moderngl objects reachable from ``roots`` (attributes, lists, dicts, tuples),
+    counted by type: what the 500-frame test holds flat."""
+    seen: set[int] = set()
+    counts: dict[str, int] = {}
+
+    def walk(obj, depth: int) -> None:
+        if depth > 6 or id(obj) in seen:
+            return
+        seen.add(id(obj))
+        kind = type(obj).__name__
+        if type(obj).__module__.startswith("moderngl") and kind != "Context":
+            if getattr(obj, "glo", None) not in (None, 0):
+                counts[kind] = counts.get(kind, 0) + 1
+            return
+        if isinstance(obj, dict):
+            for v in obj.values():
+                walk(v, depth + 1)
+        elif isinstance(obj, list | tuple | set | deque):
+            for v in obj:
+                walk(v, depth + 1)
+        elif hasattr(obj, "__dict__") and not isinstance(obj, type | np.ndarray):
+            for v in vars(obj).values():
+                walk(v, depth + 1)
+
+    for r in roots:
+        walk(r, 0)
+    return counts
+
+
+def rss_bytes() -> int:
+    """Resident set size of this process (Linux ``/proc``; 0 elsewhere)."""
+    try:
+        pages = int(Path("/proc/self/statm").read_text().split()[1])
+    except (OSError, IndexError, ValueError):
+        return 0
+    return pages * os.sysconf("SC_PAGE_SIZE")
+
+
+class ViewerApp:
+    """The window, its GL context, the renderer, imgui and the main loop.
+
+    Parameters
+    ----------
+    state : ViewerState
+        The scene to show; edited in place by mouse, keys, panel and script.
+    size : tuple of int
+        Initial window (framebuffer) size ``(W, H)``.
+    light_size : int, precision : str
+        Render settings the panel does not change.
+    screenshot_dir : Path
+        Where the screenshot key writes ``mspp-view-NNN.png``.
+    visible : bool
+        Show the window (a scripted session may run hidden).
+    """
+
+    def __init__(
+        self,
+        state: ViewerState,
+        size: tuple[int, int] = (512, 512),
+        *,
+        screenshot_dir: Path = Path("."),
+        visible: bool = True,
+        title: str = "mspp view",
+    ):
+        self.state = state
+        self.screenshot_dir = screenshot_dir
+        if not glfw.init():
+            raise GLError(
+                "cannot open a window: glfw found no display (set DISPLAY, or run under xvfb-run)"
+            )
+        self.window = None
+        try:
+            self._create_window(size, visible, title)
+        except BaseException:
+            glfw.terminate()
+            raise
+        self.ctx = moderngl.create_context(require=REQUIRED_GL)
+        check_context(self.ctx)
+        self.renderer = Renderer(size, ctx=self.ctx, settings=state.settings)
+        self.blit = self.ctx.program(vertex_shader=BLIT_VS, fragment_shader=BLIT_FS)
+        self.blit_vao = self.ctx.vertex_array(self.blit, [])
+        self.drag: Drag | None = None
+        self.last_key: tuple | None = None
+        self.preview = False
+        self.frames_drawn = 0
+        self.renders = 0
+        self.frame_ms: deque[float] = deque(maxlen=HISTORY)
+        self.gpu_ms: deque[float] = deque(maxlen=HISTORY)
+        self._t_last = time.perf_counter()
+        self._t_play = self._t_last
+        self.play_fps = 10.0
+        self.screenshot_request: tuple[Path, str] | None = None
+        self.screenshots_written: list[Path] = []
+        self.message = ""
+        self.should_close = False
+        self._install_callbacks()
+        imgui.create_context()
+        imgui.get_io().set_ini_filename("")  # no imgui.ini written beside the data
+        addr = ctypes.cast(self.window, ctypes.c_void_p).value
+        imgui.backends.glfw_init_for_opengl(addr, True)
+        imgui.backends.opengl3_init("#version 430")
+        from .panel import Panel
+
+        self.panel = Panel(self)
+
+    def _create_window(self, size, visible: bool, title: str) -> None:
+        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, REQUIRED_GL // 100)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, REQUIRED_GL % 100 // 10)
+        glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
+        glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
+        glfw.window_hint(glfw.VISIBLE, visible)
+        glfw.window_hint(glfw.SCALE_TO_MONITOR, False)
+        self.window = glfw.create_window(size[0], size[1], title, None, None)
+        if not self.window:
+            raise GLError(
+                f"cannot create a window with an OpenGL {REQUIRED_GL // 100}."
+                f"{REQUIRED_GL % 100 // 10} core context (is the display's GLX driver Mesa"
+                " or a GPU's? Debian: apt-get install libglx-mesa0 libgl1-mesa-dri)"
+            )
+        glfw.make_context_current(self.window)
+        glfw.swap_interval(0 if not visible else 1)
+
+    # -- input: the glfw callbacks and the script both land here --------------------------
+
+    def _install_callbacks(self) -> None:
+        # Installed before imgui's backend, which chains to them after updating its own state.
+        def on_button(_w, button, action, mods):
+            name = {v: k for k, v in BUTTONS.items()}.get(button)
+            if name is None:
+                return
+            if action == glfw.PRESS and not imgui.get_io().want_capture_mouse:
+                x, y = glfw.get_cursor_pos(self.window)
+                held = {"shift"} if mods & glfw.MOD_SHIFT else set()
+                if mods & glfw.MOD_CONTROL:
+                    held.add("ctrl")
+                self.press(name, x, y, frozenset(held))
+            elif action == glfw.RELEASE:
+                self.release(name)
+
+        def on_motion(_w, x, y):
+            self.move(x, y)
+
+        def on_scroll(_w, _dx, dy):
+            if not imgui.get_io().want_capture_mouse:
+                self.scroll(dy)
+
+        def on_key(_w, key, _scancode, action, _mods):
+            if action == glfw.PRESS and not imgui.get_io().want_capture_keyboard:
+                name = KEY_NAMES.get(key)
+                if name:
+                    self.key(name)
+
+        self._callbacks = (on_button, on_motion, on_scroll, on_key)  # kept alive
+        glfw.set_mouse_button_callback(self.window, on_button)
+        glfw.set_cursor_pos_callback(self.window, on_motion)
+        glfw.set_scroll_callback(self.window, on_scroll)
+        glfw.set_key_callback(self.window, on_key)
+
+    def press(self, button: str, x: float, y: float, mods: frozenset[str] = frozenset()) -> None:
+        """Start a drag: left orbits, right or middle pans, shift + left moves the light."""
+        if button not in BUTTONS:
+            raise InputError(f"unknown mouse button {button!r}; use left, right or middle")
+        self.drag = Drag(button, frozenset(mods), float(x), float(y))
+
+    def move(self, x: float, y: float) -> None:
+        """The pointer moved to ``(x, y)`` window pixels."""
+        d = self.drag
+        if d is None:
+            return
+        dx, dy = x - d.x, y - d.y
+        d.x, d.y = float(x), float(y)
+        if dx == 0 and dy == 0:
+            return
+        d.moved = True
+        s = self.state
+        if d.button == "left" and ("shift" in d.mods or "ctrl" in d.mods):
+            s.light = controls.move_light(s.light, s.camera, dx, dy)
+        elif d.button == "left":
+            s.camera = controls.orbit(s.camera, dx, dy)
+        else:
+            h = glfw.get_framebuffer_size(self.window)[1]
+            s.camera = controls.pan(s.camera, dx, dy, s.volume.extents, h)
+
+    def release(self, button: str) -> None:
+        """End the drag of ``button``."""
+        if self.drag is not None and self.drag.button == button:
+            self.drag = None
+
+    def scroll(self, steps: float) -> None:
+        """Zoom by wheel ``steps`` (positive: in)."""
+        s = self.state
+        s.camera = controls.zoom(s.camera, steps, s.volume.extents)
+
+    def key(self, name: str) -> None:
+        """A key press (see the help overlay)."""
+        s = self.state
+        if name == "R":
+            s.reset_view()
+        elif name in ("H", "F1"):
+            s.show_help = not s.show_help
+        elif name == "TAB":
+            s.show_panel = not s.show_panel
+        elif name in ("S", "P"):
+            self.request_screenshot(self.next_screenshot_path(), "volume")
+        elif name == "SPACE":
+            s.playing = not s.playing
+        elif name == "LEFT":
+            s.step_frame(-1)
+        elif name == "RIGHT":
+            s.step_frame(1)
+        elif name in ("ESCAPE", "Q"):
+            self.close()
+        else:
+            raise InputError(f"unknown key {name!r}")
+
+    def set(self, name: str, value) -> None:
+        """Set a panel value (:func:`.state.set_value`)."""
+        set_value(self.state, name, value)
+
+    def resize(self, w: int, h: int) -> None:
+        """Resize the window to ``w`` x ``h`` pixels."""
+        glfw.set_window_size(self.window, int(w), int(h))
+
+    def close(self) -> None:
+        """Leave the main loop after this frame."""
+        self.should_close = True
+
+    # -- screenshots and statistics --------------------------------------------------------
+
+    def next_screenshot_path(self) -> Path:
+        """``mspp-view-NNN.png`` in the screenshot folder, the first name not taken."""
+        k = 0
+        while (p := self.screenshot_dir / f"mspp-view-{k:03d}.png").exists():
+            k += 1
+        return p
+
+    def request_screenshot(self, path: Path, what: str = "volume") -> None:
+        """Write the window's pixels to ``path`` (PNG) after the next full-quality frame:
+        ``volume`` without the panel, ``window`` with it."""
+        if what not in ("volume", "window"):
+            raise InputError(f"screenshot what must be volume or window, got {what!r}")
+        self.screenshot_request = (Path(path), what)
+
+    @property
+    def screenshot_pending(self) -> bool:
+        """Whether a requested screenshot is still to be written."""
+        return self.screenshot_request is not None
+
+    def _grab(self, w: int, h: int) -> np.ndarray:
+        data = self.ctx.screen.read(viewport=(0, 0, w, h), components=3, alignment=1)
+        # moderngl selects GL_COLOR_ATTACHMENT0 as read buffer, which the default framebuffer
+        # refuses (GL_INVALID_OPERATION) while reading its back buffer all the same: clear it.
+        _ = self.ctx.error
+        return np.frombuffer(data, np.uint8).reshape(h, w, 3)[::-1].copy()
+
+    def _save(self, image: np.ndarray, path: Path) -> None:
+        from ..cli import save_image
+
+        save_image(image, path)
+        self.screenshots_written.append(path)
+        self.message = f"wrote {path}"
+
+    def stats_dict(self) -> dict:
+        """GL objects owned by the renderer and the viewer, RSS, frames, last frame stats."""
+        st = self.renderer.stats
+        return {
+            "gl_objects": count_gl_objects(self.renderer),
+            "viewer_gl_objects": count_gl_objects(self.blit, self.blit_vao),
+            "rss_bytes": rss_bytes(),
+            "frames_drawn": self.frames_drawn,
+            "renders": self.renders,
+            "frame": self.state.frame,
+            "camera": {
+                "azimuth": self.state.camera.azimuth,
+                "elevation": self.state.camera.elevation,
+            },
+            "last": None
+            if st is None
+            else {
+                "method": st.method,
+                "slices": st.slices,
+                "passes": st.passes,
+                "draw_calls": st.draw_calls,
+                "size": list(st.size),
+            },
+        }
+
+    def write_stats(self, path: Path) -> None:
+        """Write :meth:`stats_dict` as JSON."""
+        Path(path).write_text(json.dumps(self.stats_dict(), indent=1))
+
+    # -- the loop ----------------------------------------------------------------------------
+
+    def frame(self) -> None:
+        """Draw one frame: render the volume if the state changed, blit, panel, swap."""
+        now = time.perf_counter()
+        self.frame_ms.append((now - self._t_last) * 1e3)
+        self._t_last = now
+        s = self.state
+        w, h = glfw.get_framebuffer_size(self.window)
+        if w == 0 or h == 0:  # minimised
+            return
+        preview = self.drag is not None and self.drag.moved
+        self.preview = preview
+        key = (*s.render_key(preview), (w, h))
+        if key != self.last_key:
+            self.renderer.render(s.volume, size=(w, h), readback=False, **s.render_kwargs(preview))
+            self.last_key = key
+            self.renders += 1
+            if np.isfinite(self.renderer.stats.gpu_ms):
+                self.gpu_ms.append(self.renderer.stats.gpu_ms)
+        self.ctx.screen.use()
+        self.ctx.viewport = (0, 0, w, h)
+        self.ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST)
+        self.renderer.framebuffer.color_attachments[0].use(0)
+        self.blit["image"] = 0
+        self.blit_vao.render(moderngl.TRIANGLES, vertices=3)
+        req = self.screenshot_request
+        if req is not None and not preview and req[1] == "volume":
+            self._save(self._grab(w, h), req[0])
+            self.screenshot_request = None
+        imgui.backends.opengl3_new_frame()
+        imgui.backends.glfw_new_frame()
+        imgui.new_frame()
+        self.panel.draw()
+        imgui.render()
+        imgui.backends.opengl3_render_draw_data(imgui.get_draw_data())
+        req = self.screenshot_request
+        if req is not None and not preview:
+            self._save(self._grab(w, h), req[0])
+            self.screenshot_request = None
+        glfw.swap_buffers(self.window)
+        self.frames_drawn += 1
+
+    def _advance_playback(self, scripted: bool) -> None:
+        s = self.state
+        if not s.playing or len(s.frames) < 2:
+            return
+        now = time.perf_counter()
+        if scripted or now - self._t_play >= 1.0 / self.play_fps:
+            s.step_frame(1)
+            self._t_play = now
+
+    def run(self, script: list | None = None) -> None:
+        """The main loop, until the window closes (or the script ends)."""
+        from .script import play
+
+        player = None if script is None else play(script, self)
+        while not self.should_close and not glfw.window_should_close(self.window):
+            if player is None:
+                glfw.wait_events_timeout(0.05) if self._idle() else glfw.poll_events()
+            else:
+                glfw.poll_events()
+                try:
+                    next(player)
+                except StopIteration:
+                    break
+            self._advance_playback(player is not None)
+            if self.should_close:
+                break
+            self.frame()
+
+    def _idle(self) -> bool:
+        """Nothing to animate: wait for events instead of spinning (the panel still redraws
+        at 20 Hz, and the full-quality frame after a drag is drawn on the next wake-up)."""
+        return self.drag is None and not self.state.playing and self.last_key is not None
+
+    def release_all(self) -> None:
+        """Free the renderer's and the viewer's GL objects, imgui, the window."""
+        if self.window is None:
+            return
+        imgui.backends.opengl3_shutdown()
+        imgui.backends.glfw_shutdown()
+        imgui.destroy_context()
+        self.renderer.release()
+        self.blit_vao.release()
+        self.blit.release()
+        self.ctx.release()
+        glfw.destroy_window(self.window)
+        glfw.terminate()
+        self.window = None

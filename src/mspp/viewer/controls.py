@@ -1,0 +1,67 @@
+"""Mouse interaction as pure functions on the scene dataclasses: orbit, zoom, pan, light drag.
+
+Shared by the window (:mod:`.app`) and the notebook widget (:mod:`.notebook`); no GL, no GUI,
+so the tests check the arithmetic directly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from ..scene import Camera, DirectionalLight
+
+ORBIT_DEG_PER_PIXEL = 0.4
+LIGHT_DEG_PER_PIXEL = 0.4
+ZOOM_PER_STEP = 0.9
+MAX_ELEVATION = 89.0
+
+
+def orbit(camera: Camera, dx: float, dy: float) -> Camera:
+    """Turn the camera about its target by a drag of ``(dx, dy)`` pixels (x right, y down):
+    dragging right turns the volume right, dragging down tilts its top towards the viewer."""
+    el = camera.elevation + dy * ORBIT_DEG_PER_PIXEL
+    return replace(
+        camera,
+        azimuth=(camera.azimuth - dx * ORBIT_DEG_PER_PIXEL) % 360.0,
+        elevation=float(np.clip(el, -MAX_ELEVATION, MAX_ELEVATION)),
+    )
+
+
+def zoom(camera: Camera, steps: float, extents: np.ndarray) -> Camera:
+    """Move the eye towards the target by ``ZOOM_PER_STEP`` per wheel step (positive = in),
+    kept between a twentieth and twenty times the fitted distance."""
+    fit = replace(camera, distance=None).resolved_distance(extents)
+    d = camera.resolved_distance(extents) * ZOOM_PER_STEP**steps
+    return replace(camera, distance=float(np.clip(d, 0.05 * fit, 20.0 * fit)))
+
+
+def pan(camera: Camera, dx: float, dy: float, extents: np.ndarray, height: int) -> Camera:
+    """Slide the target in the view plane so that the volume follows a drag of ``(dx, dy)``
+    pixels in a viewport ``height`` pixels high."""
+    right, up, _ = camera.basis()
+    d = camera.resolved_distance(extents)
+    per_pixel = 2.0 * d * math.tan(math.radians(camera.fov) / 2) / max(height, 1)
+    target = np.asarray(camera.target) - (right * dx - up * dy) * per_pixel
+    return replace(camera, target=tuple(float(x) for x in target))
+
+
+def _rotation(axis: np.ndarray, degrees: float) -> np.ndarray:
+    axis = axis / np.linalg.norm(axis)
+    a = math.radians(degrees)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(a) * k + (1 - math.cos(a)) * (k @ k)
+
+
+def move_light(light: DirectionalLight, camera: Camera, dx: float, dy: float) -> DirectionalLight:
+    """Swing the light's direction by a drag of ``(dx, dy)`` pixels about the camera's up and
+    right axes, in the light's own space (it keeps its ``space``)."""
+    right, up, _ = camera.basis()
+    d = light.world_direction(camera)
+    rot = _rotation(right, dy * LIGHT_DEG_PER_PIXEL) @ _rotation(up, dx * LIGHT_DEG_PER_PIXEL)
+    d = rot @ d
+    if light.space == "view":
+        d = camera.basis() @ d
+    return replace(light, direction=tuple(float(x) for x in d))

@@ -1,0 +1,188 @@
+"""The imgui panel of ``mspp view``: render settings, illumination, value window, transfer
+function, time series, statistics and the frame-time graph; and the keyboard help overlay.
+
+Every change goes through :func:`.state.set_value` (or the transfer-function editor's edit
+functions), as the script's ``set`` events do; a refused value shows its message in the panel.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from imgui_bundle import imgui
+
+from ..errors import MsppError
+from ..methods import METHODS
+from ..scene import PRESETS
+from ..windows import WINDOW_PRESETS
+from .state import set_value
+from .tfeditor import TFEditor
+
+HELP = """mouse
+  left drag          orbit
+  right/middle drag  pan
+  wheel              zoom
+  shift + left drag  move the light
+keys
+  R      reset view
+  S, P   screenshot (mspp-view-NNN.png)
+  SPACE  play / pause the time series
+  LEFT/RIGHT  previous / next frame
+  TAB    show / hide the panel
+  H, F1  this help
+  Q, ESC quit"""
+
+METHOD_NAMES = list(METHODS)
+TF_NAMES = list(PRESETS)
+WINDOW_NAMES = ["auto", "full", *WINDOW_PRESETS]
+
+
+class Panel:
+    """Draws the panel each frame for a :class:`.app.ViewerApp`."""
+
+    def __init__(self, app) -> None:
+        self.app = app
+        self.tf_editor = TFEditor()
+        self.error = ""
+
+    def _set(self, name: str, value) -> None:
+        try:
+            set_value(self.app.state, name, value)
+            self.error = ""
+        except MsppError as exc:
+            self.error = str(exc)
+
+    def draw(self) -> None:
+        """The panel (unless hidden) and the help overlay (when asked for)."""
+        s = self.app.state
+        if s.show_help:
+            self._help()
+        if not s.show_panel:
+            return
+        imgui.set_next_window_pos(imgui.ImVec2(8, 8), imgui.Cond_.first_use_ever)
+        imgui.set_next_window_size(imgui.ImVec2(330, 0), imgui.Cond_.first_use_ever)
+        imgui.set_next_window_bg_alpha(0.85)
+        imgui.begin("mspp")
+        self._render_settings()
+        self._illumination()
+        if imgui.collapsing_header("transfer function", imgui.TreeNodeFlags_.default_open):
+            self._transfer_function()
+        if len(s.frames) > 1 and imgui.collapsing_header(
+            "time series", imgui.TreeNodeFlags_.default_open
+        ):
+            self._series()
+        if imgui.collapsing_header("statistics", imgui.TreeNodeFlags_.default_open):
+            self._statistics()
+        if imgui.button("screenshot (S)"):
+            self.app.request_screenshot(self.app.next_screenshot_path(), "volume")
+        imgui.same_line()
+        if imgui.button("reset view (R)"):
+            s.reset_view()
+        imgui.same_line()
+        if imgui.button("help (H)"):
+            s.show_help = not s.show_help
+        if self.error:
+            imgui.text_colored(imgui.ImVec4(1, 0.4, 0.4, 1), self.error)
+        elif self.app.message:
+            imgui.text_disabled(self.app.message)
+        imgui.end()
+
+    def _render_settings(self) -> None:
+        st = self.app.state.settings
+        i = METHOD_NAMES.index(st.method)
+        changed, i = imgui.combo("method", i, METHOD_NAMES)
+        if changed:
+            self._set("method", METHOD_NAMES[i])
+        changed, v = imgui.slider_int("slices", st.slices, 16, 1024)
+        if changed:
+            self._set("slices", v)
+        changed, v = imgui.slider_int("slices per pass", st.slices_per_pass, 1, 8)
+        if changed:
+            self._set("slices_per_pass", v)
+        changed, v = imgui.checkbox("shadows", st.shadows)
+        if changed:
+            self._set("shadows", v)
+        changed, v = imgui.color_edit3("background", list(st.background))
+        if changed:
+            self._set("background", v)
+
+    def _illumination(self) -> None:
+        s = self.app.state
+        il = s.illumination
+        changed, v = imgui.slider_float("translucency", il.translucency, 0.0, 1.0)
+        if changed:
+            self._set("translucency", v)
+        changed, v = imgui.checkbox("phong shading", il.shading == "phong")
+        if changed:
+            self._set("shading", "phong" if v else "none")
+        changed, v = imgui.color_edit3("light colour", list(s.light.color))
+        if changed:
+            self._set("light_color", v)
+        changed, v = imgui.color_edit3("shadow tint", list(il.shadow_tint))
+        if changed:
+            self._set("shadow_tint", v)
+        changed, v = imgui.slider_float("ambient", s.light.ambient, 0.0, 1.0)
+        if changed:
+            self._set("ambient", v)
+
+    def _transfer_function(self) -> None:
+        s = self.app.state
+        lo, hi = s.window
+        vlo, vhi = s.frames[0].value_range
+        span = max(vhi - vlo, 1e-6)
+        changed, (a, b) = imgui.drag_float2("window", [lo, hi], span / 500, vlo, vhi)
+        if changed and b > a:
+            self._set("window", (a, b))
+        changed, i = imgui.combo("window preset", 0, ["(choose)", *WINDOW_NAMES])
+        if changed and i > 0:
+            self._set("window", WINDOW_NAMES[i - 1])
+        names = ["(choose)", *TF_NAMES]
+        changed, i = imgui.combo("preset", 0, names)
+        if changed and i > 0:
+            self._set("tf", TF_NAMES[i - 1])
+        tf, msg = self.tf_editor.draw(s.tf, s.volume)
+        if tf != s.tf:
+            self._set("tf", tf)
+        if msg:
+            self.app.message = msg
+
+    def _series(self) -> None:
+        s = self.app.state
+        changed, v = imgui.checkbox("play (SPACE)", s.playing)
+        if changed:
+            self._set("playing", v)
+        changed, v = imgui.slider_int("frame", s.frame, 0, len(s.frames) - 1)
+        if changed:
+            self._set("frame", v)
+        imgui.text(s.volume.name)
+
+    def _statistics(self) -> None:
+        app = self.app
+        st = app.renderer.stats
+        ms = np.asarray(app.frame_ms, dtype=np.float32)
+        if len(ms):
+            fps = 1000.0 / max(float(np.mean(ms[-30:])), 1e-3)
+            imgui.plot_lines(
+                "frame ms",
+                ms,
+                overlay_text=f"{ms[-1]:.1f} ms  {fps:.1f} FPS",
+                scale_min=0.0,
+                graph_size=imgui.ImVec2(0, 50),
+            )
+        if st is not None:
+            gpu = "n/a" if not np.isfinite(st.gpu_ms) else f"{st.gpu_ms:.1f} ms"
+            imgui.text(f"{st.method}, {st.slices} slices, n = {st.slices_per_pass}")
+            imgui.text(f"passes {st.passes}  draw calls {st.draw_calls}  GPU {gpu}")
+            imgui.text(f"{st.size[0]}x{st.size[1]}{'  (preview)' if app.preview else ''}")
+
+    def _help(self) -> None:
+        io = imgui.get_io()
+        imgui.set_next_window_pos(
+            imgui.ImVec2(io.display_size.x * 0.5, io.display_size.y * 0.5),
+            imgui.Cond_.always,
+            imgui.ImVec2(0.5, 0.5),
+        )
+        imgui.set_next_window_bg_alpha(0.9)
+        flags = imgui.WindowFlags_.no_decoration | imgui.WindowFlags_.always_auto_resize
+        imgui.begin("help", None, flags)
+        imgui.text(HELP)
+        imgui.end()
