@@ -21,6 +21,16 @@ from .scene import Camera, DirectionalLight, Illumination, RenderSettings, Trans
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str):
+    # mspp.Viewer (the Jupyter widget) imports jupyter_rfb and ipywidgets on first use only.
+    if name == "Viewer":
+        from .viewer.notebook import viewer_class
+
+        return viewer_class()
+    raise AttributeError(f"module 'mspp' has no attribute {name!r}")
+
+
 __all__ = [
     "METHODS",
     "Camera",

@@ -1,0 +1,187 @@
+"""``mspp.Viewer``: the volume as a Jupyter widget (a jupyter_rfb remote frame buffer).
+
+Frames are rendered offscreen through EGL by :class:`mspp.Renderer` and sent to the browser
+as images; pointer drags orbit (shift: move the light, right button: pan), the wheel zooms,
+a few ipywidgets (method, shadows, translucency) change the scene. The state is the window
+viewer's :class:`.state.ViewerState` and the mouse arithmetic its :mod:`.controls`.
+jupyter_rfb and ipywidgets are imported when the class is first asked for
+(``pip install "mspp[notebook]"``).
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+from ..errors import InputError
+from ..renderer import Renderer
+from ..scene import Camera, DirectionalLight, Illumination, RenderSettings, TransferFunction
+from ..scene import Volume as _Volume
+from . import controls
+from .state import ViewerState, set_value
+
+BUTTON_NAMES = {1: "left", 2: "right", 3: "middle"}
+
+
+@cache
+def viewer_class() -> type:
+    """The widget class (built on first use so that ``import mspp`` needs no jupyter_rfb)."""
+    try:
+        from jupyter_rfb import RemoteFrameBuffer
+    except ImportError:
+        raise InputError(
+            'mspp.Viewer needs jupyter_rfb and ipywidgets: pip install "mspp[notebook]"'
+        ) from None
+
+    class Viewer(RemoteFrameBuffer):
+        """A volume in a Jupyter notebook, rendered offscreen with MSPP shadows.
+
+        Parameters
+        ----------
+        volume : Volume
+            The data (its window as set on it; default the data range).
+        tf : TransferFunction or str, optional
+            Transfer function or preset name (default ``grayscale``).
+        camera, light, illumination : optional
+            The scene, as for :meth:`mspp.Renderer.render`.
+        size : tuple of int
+            Frame size ``(W, H)`` in pixels until the browser reports the widget's size.
+        settings : RenderSettings, optional
+            Method, slices, shadows, ...
+
+        Examples
+        --------
+        >>> v = mspp.Viewer(mspp.default_volume(), tf="ct-bone")   # doctest: +SKIP
+        >>> v.show()                 # the frame with its controls, in a notebook cell
+        >>> image = v.snapshot()     # (H, W, 4) uint8
+        """
+
+        def __init__(
+            self,
+            volume: _Volume,
+            *,
+            tf: TransferFunction | str | None = None,
+            camera: Camera | None = None,
+            light: DirectionalLight | None = None,
+            illumination: Illumination | None = None,
+            size: tuple[int, int] = (512, 512),
+            settings: RenderSettings | None = None,
+            **kwargs,
+        ):
+            w, h = size
+            kwargs.setdefault("css_width", f"{w}px")
+            kwargs.setdefault("css_height", f"{h}px")
+            super().__init__(**kwargs)
+            if isinstance(tf, str) or tf is None:
+                tf = TransferFunction.preset(tf or "grayscale")
+            camera = camera or Camera()
+            self.state = ViewerState(
+                frames=[volume],
+                tf=tf,
+                camera=camera,
+                light=light or DirectionalLight(),
+                illumination=illumination or Illumination(),
+                settings=settings or RenderSettings(),
+                home=camera,
+            )
+            self.frame_size = (int(w), int(h))
+            self.renderer: Renderer | None = None
+            self._drag: tuple[str, frozenset[str], float, float] | None = None
+            self._controls = None
+
+        # -- rendering ---------------------------------------------------------------------
+
+        def render_frame(self, preview: bool = False):
+            """Render the current state: ``(H, W, 4)`` uint8 (fewer slices when ``preview``)."""
+            if self.renderer is None:
+                self.renderer = Renderer(self.frame_size, settings=self.state.settings)
+            s = self.state
+            return self.renderer.render(s.volume, size=self.frame_size, **s.render_kwargs(preview))
+
+        def get_frame(self):
+            """jupyter_rfb's draw hook: preview quality while a drag goes on."""
+            return self.render_frame(preview=self._drag is not None)
+
+        def snapshot(self):
+            """The image the widget shows now at full quality, ``(H, W, 4)`` uint8."""
+            return self.render_frame(preview=False)
+
+        def set(self, name: str, value) -> None:
+            """Change a scene value (:data:`mspp.viewer.state.SETTERS`) and redraw."""
+            set_value(self.state, name, value)
+            self.request_draw()
+
+        # -- events ------------------------------------------------------------------------
+
+        def handle_event(self, event: dict) -> None:
+            """Pointer drags orbit / pan / move the light, the wheel zooms, resize resizes."""
+            kind = event.get("event_type", event.get("type"))
+            s = self.state
+            if kind == "resize":
+                ratio = float(event.get("pixel_ratio", event.get("ratio", 1.0)))
+                w = max(1, round(event["width"] * ratio))
+                h = max(1, round(event["height"] * ratio))
+                self.frame_size = (w, h)
+            elif kind == "pointer_down":
+                button = BUTTON_NAMES.get(int(event.get("button", 1)), "left")
+                mods = frozenset(m.lower() for m in event.get("modifiers", ()))
+                self._drag = (button, mods, float(event["x"]), float(event["y"]))
+                return
+            elif kind == "pointer_move" and self._drag is not None:
+                button, mods, x0, y0 = self._drag
+                x, y = float(event["x"]), float(event["y"])
+                dx, dy = x - x0, y - y0
+                self._drag = (button, mods, x, y)
+                if button == "left" and "shift" in mods:
+                    s.light = controls.move_light(s.light, s.camera, dx, dy)
+                elif button == "left":
+                    s.camera = controls.orbit(s.camera, dx, dy)
+                else:
+                    extents = s.volume.extents
+                    s.camera = controls.pan(s.camera, dx, dy, extents, self.frame_size[1])
+            elif kind == "pointer_up":
+                self._drag = None
+            elif kind == "wheel":
+                s.camera = controls.zoom(
+                    s.camera, -float(event.get("dy", 0)) / 100, s.volume.extents
+                )
+            else:
+                return
+            self.request_draw()
+
+        # -- controls ----------------------------------------------------------------------
+
+        @property
+        def controls(self):
+            """ipywidgets for method, shadows and translucency, bound to this viewer."""
+            if self._controls is None:
+                import ipywidgets as w
+
+                from ..methods import METHODS
+
+                st, il = self.state.settings, self.state.illumination
+                method = w.Dropdown(options=list(METHODS), value=st.method, description="method")
+                shadows = w.Checkbox(value=st.shadows, description="shadows")
+                transl = w.FloatSlider(
+                    value=il.translucency, min=0.0, max=1.0, step=0.05, description="translucency"
+                )
+                method.observe(lambda c: self.set("method", c["new"]), names="value")
+                shadows.observe(lambda c: self.set("shadows", c["new"]), names="value")
+                transl.observe(lambda c: self.set("translucency", c["new"]), names="value")
+                self._controls = w.VBox([method, shadows, transl])
+            return self._controls
+
+        def show(self):
+            """The frame beside its controls (display it in a cell)."""
+            import ipywidgets as w
+
+            return w.HBox([self, self.controls])
+
+        def close(self, *args, **kwargs) -> None:
+            """Close the widget and free the renderer's GL resources."""
+            if self.renderer is not None:
+                self.renderer.release()
+                self.renderer = None
+            super().close(*args, **kwargs)
+
+    Viewer.__module__ = "mspp"
+    return Viewer

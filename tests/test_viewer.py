@@ -1,0 +1,310 @@
+"""``mspp view`` under Xvfb: scripted sessions against the offscreen render, 500 frames with
+flat GL object counts and memory, a time series, bad input; and the pure parts of the viewer
+(mouse arithmetic, transfer-function edits, state setters) without a window.
+
+The window tests start their own Xvfb (Debian package ``xvfb``, which ``./do`` installs) on a
+free display and skip, saying why, only when it cannot be started.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from mspp.cli import build_parser, scene_from_args
+from mspp.scene import Camera, DirectionalLight, TransferFunction
+from mspp.viewer import controls, tfeditor
+from mspp.viewer.state import ViewerState, set_value
+
+# The window shows the renderer's own 8-bit target, copied by texelFetch: measured 0/255 on
+# llvmpipe (GLX under Xvfb against EGL). The bound leaves room for a GPU driver's rounding.
+WINDOW_TOLERANCE = 1
+
+
+@pytest.fixture(scope="module")
+def xvfb():
+    """Environment with ``DISPLAY`` set to a fresh Xvfb server (stopped after the module)."""
+    exe = shutil.which("Xvfb")
+    if exe is None:
+        pytest.skip("Xvfb not installed (Debian: apt-get install xvfb; ./do installs it)")
+    n = next(n for n in range(90, 200) if not Path(f"/tmp/.X{n}-lock").exists())
+    proc = subprocess.Popen(
+        [exe, f":{n}", "-screen", "0", "1280x1024x24", "-nolisten", "tcp"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    socket = Path(f"/tmp/.X11-unix/X{n}")
+    for _ in range(100):  # up to 10 s for the server to listen
+        if socket.exists() or proc.poll() is not None:
+            break
+        time.sleep(0.1)
+    if not socket.exists():
+        proc.kill()
+        pytest.skip(f"Xvfb :{n} did not start (exit status {proc.poll()})")
+    yield {**os.environ, "DISPLAY": f":{n}"}
+    proc.terminate()
+    proc.wait(timeout=10)
+
+
+def run_view(env, args, events, tmp_path, timeout=240) -> subprocess.CompletedProcess:
+    script = tmp_path / "events.json"
+    script.write_text(json.dumps(events))
+    cmd = [sys.executable, "-m", "mspp.cli", "view", *map(str, args), "--script", str(script)]
+    return subprocess.run(
+        cmd, env=env, capture_output=True, text=True, timeout=timeout, cwd=tmp_path
+    )
+
+
+def offscreen(make_renderer, argv, camera=None, volume=None, size=None):
+    """The offscreen (EGL) render of the scene ``mspp render`` builds from ``argv``."""
+    args = build_parser().parse_args(["render", *map(str, argv), "-o", "unused.png"])
+    from mspp.cli import load_from_args
+
+    vol = load_from_args(args)
+    scene = scene_from_args(args, vol)
+    if volume is not None:
+        scene.volume = volume.with_window(scene.volume.effective_window)
+    r = make_renderer(size or scene.size, settings=scene.settings)
+    kw = scene.render_kwargs()
+    if camera is not None:
+        kw["camera"] = camera(scene.camera)
+    return r.render(scene.volume, **kw)[..., :3]
+
+
+def diff(a: np.ndarray, b: np.ndarray) -> int:
+    assert a.shape == b.shape
+    return int(np.abs(a.astype(int) - b.astype(int)).max())
+
+
+SCENE = ["--tf", "engine", "--slices", "64", "--size", "160x120", "--light-size", "128"]
+
+
+def test_window_matches_offscreen(xvfb, tmp_path, datasets, make_renderer):
+    engine = datasets / "engine.nrrd"
+    events = [
+        {"type": "wait", "frames": 2},
+        {"type": "screenshot", "path": "start.png"},
+        {"type": "drag", "from": [40, 40], "to": [100, 55], "steps": 3},
+        {"type": "screenshot", "path": "orbit.png"},
+        {"type": "set", "name": "method", "value": "half-angle"},
+        {"type": "set", "name": "tf", "value": "ct-bone"},
+        {"type": "set", "name": "translucency", "value": 0.5},
+        {"type": "resize", "size": [200, 150]},
+        {"type": "wait", "frames": 3},
+        {"type": "screenshot", "path": "edited.png"},
+        {"type": "key", "key": "R"},
+        {"type": "screenshot", "path": "reset.png"},
+        {"type": "key", "key": "H"},
+        {"type": "screenshot", "path": "panel.png", "what": "window"},
+        {"type": "stats", "path": "stats.json"},
+    ]
+    p = run_view(xvfb, [engine, *SCENE], events, tmp_path)
+    assert p.returncode == 0, p.stderr
+    shot = {k: np.asarray(Image.open(tmp_path / f"{k}.png")) for k in
+            ("start", "orbit", "edited", "reset", "panel")}  # fmt: skip
+
+    def dragged(cam: Camera) -> Camera:
+        for _ in range(3):  # the script's three moves of (20, 5) pixels
+            cam = controls.orbit(cam, 20.0, 5.0)
+        return cam
+
+    base = [engine, *SCENE]
+    assert diff(shot["start"], offscreen(make_renderer, base)) <= WINDOW_TOLERANCE
+    assert diff(shot["orbit"], offscreen(make_renderer, base, dragged)) <= WINDOW_TOLERANCE
+    assert diff(shot["start"], shot["orbit"]) > 30  # the drag turned the volume
+    edited = [*base, "--method", "half-angle", "--tf", "ct-bone", "--translucency", "0.5"]
+    ref = offscreen(make_renderer, edited, dragged, size=(200, 150))
+    assert shot["edited"].shape == (150, 200, 3)
+    assert diff(shot["edited"], ref) <= WINDOW_TOLERANCE
+    ref = offscreen(make_renderer, edited, size=(200, 150))
+    assert diff(shot["reset"], ref) <= WINDOW_TOLERANCE
+    assert diff(shot["panel"], shot["reset"]) > 50  # the panel and the help overlay drawn
+    stats = json.loads((tmp_path / "stats.json").read_text())
+    assert stats["last"]["method"] == "half-angle"
+    assert stats["last"]["passes"] == 3 * 64 + 1  # eye, light, blur (translucency) + resolve
+    assert stats["last"]["size"] == [200, 150]
+
+
+def test_500_frames_leave_gl_objects_and_memory_flat(xvfb, tmp_path, datasets):
+    events = [
+        {"type": "drag", "from": [10, 10], "to": [60, 20], "steps": 20},
+        {"type": "set", "name": "shadows", "value": False},
+        {"type": "set", "name": "shadows", "value": True},
+        {"type": "wait", "frames": 5},
+        {"type": "stats", "path": "before.json"},
+        {"type": "drag", "from": [10, 10], "to": [400, 60], "steps": 320},
+        {"type": "drag", "from": [10, 10], "to": [40, 40], "steps": 120, "mods": ["shift"]},
+        {"type": "drag", "from": [50, 50], "to": [60, 70], "steps": 100, "button": "right"},
+        {"type": "scroll", "steps": 2},
+        {"type": "wait", "frames": 40},
+        {"type": "stats", "path": "after.json"},
+    ]
+    args = [datasets / "engine.nrrd", "--tf", "engine", "--slices", "32", "--size", "96x96",
+            "--light-size", "64"]  # fmt: skip
+    p = run_view(xvfb, args, events, tmp_path)
+    assert p.returncode == 0, p.stderr
+    before = json.loads((tmp_path / "before.json").read_text())
+    after = json.loads((tmp_path / "after.json").read_text())
+    assert after["frames_drawn"] - before["frames_drawn"] >= 500
+    assert after["renders"] - before["renders"] >= 500  # each drag step is a new frame
+    assert after["gl_objects"] == before["gl_objects"]
+    assert after["viewer_gl_objects"] == before["viewer_gl_objects"]
+    assert after["rss_bytes"] - before["rss_bytes"] < 24 * 2**20
+
+
+def test_time_series_steps_frames_in_place(xvfb, tmp_path, make_renderer, rng):
+    from mspp import load
+
+    folder = tmp_path / "series"
+    folder.mkdir()
+    base = rng.random((24, 24, 24)).astype(np.float32)
+    for k in range(3):  # a blob moving along x
+        z, y, x = np.mgrid[:24, :24, :24]
+        blob = np.exp(-((x - 6 - 6 * k) ** 2 + (y - 12) ** 2 + (z - 12) ** 2) / 20.0)
+        np.save(folder / f"t{k:02d}.npy", (blob + 0.05 * base).astype(np.float32))
+    events = [
+        {"type": "screenshot", "path": "f0.png"},
+        {"type": "key", "key": "RIGHT"},
+        {"type": "screenshot", "path": "f1.png"},
+        {"type": "set", "name": "frame", "value": 2},
+        {"type": "screenshot", "path": "f2.png"},
+        {"type": "stats", "path": "stats.json"},
+        {"type": "set", "name": "frame", "value": 0},
+        {"type": "set", "name": "playing", "value": True},
+        {"type": "wait", "frames": 3},
+        {"type": "set", "name": "playing", "value": False},
+        {"type": "stats", "path": "played.json"},
+    ]
+    scene = ["--window", "0,1", "--slices", "48", "--size", "80x80", "--light-size", "64"]
+    p = run_view(xvfb, [folder, *scene], events, tmp_path)
+    assert p.returncode == 0, p.stderr
+    shots = [np.asarray(Image.open(tmp_path / f"f{k}.png")) for k in range(3)]
+    for k in range(3):
+        vol = load(folder / f"t{k:02d}.npy")
+        ref = offscreen(make_renderer, [folder / "t00.npy", *scene], volume=vol)
+        assert diff(shots[k], ref) <= WINDOW_TOLERANCE
+    assert diff(shots[0], shots[1]) > 20
+    stats = json.loads((tmp_path / "stats.json").read_text())
+    assert stats["frame"] == 2
+    assert stats["gl_objects"]["Texture3D"] == 1  # frames written into one texture
+    # set playing (1 step), 3 waits (3 steps), set paused: 4 steps from frame 0 of 3
+    assert json.loads((tmp_path / "played.json").read_text())["frame"] == 4 % 3
+
+
+@pytest.mark.parametrize(
+    "make_args, message",
+    [
+        (lambda d, t: [t / "missing.nrrd"], "missing.nrrd"),
+        (lambda d, t: [d / "engine.nrrd", d / "tooth.nrrd"], "same dims"),
+        (lambda d, t: [d / "engine.nrrd", "--script", t / "nope.json"], "nope.json"),
+        (lambda d, t: [d / "engine.nrrd", "--slices-per-pass", "9"], "slices"),
+    ],
+)
+def test_bad_input_is_one_line_and_status_2(datasets, tmp_path, make_args, message):
+    p = subprocess.run(
+        [sys.executable, "-m", "mspp.cli", "view", *map(str, make_args(datasets, tmp_path))],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={k: v for k, v in os.environ.items() if k != "DISPLAY"},
+    )
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mspp: error:"), p.stderr
+    assert message in lines[0]
+
+
+def test_bad_script_event_is_refused(tmp_path):
+    from mspp.errors import InputError
+    from mspp.viewer.script import check_events
+
+    with pytest.raises(InputError, match="event 1"):
+        check_events([{"type": "wait", "frames": 1}, {"type": "fly"}])
+    with pytest.raises(InputError, match="pairs"):
+        check_events([{"type": "drag", "from": [1], "to": [2, 3]}])
+
+
+# -- the pure parts ----------------------------------------------------------------------------
+
+
+def test_orbit_zoom_pan_arithmetic():
+    extents = np.array([1.0, 1.0, 1.0])
+    cam = Camera(azimuth=30, elevation=20)
+    o = controls.orbit(cam, 10, -5)
+    assert o.azimuth == pytest.approx(30 - 10 * controls.ORBIT_DEG_PER_PIXEL)
+    assert o.elevation == pytest.approx(20 - 5 * controls.ORBIT_DEG_PER_PIXEL)
+    assert controls.orbit(cam, 0, 1e6).elevation == controls.MAX_ELEVATION
+    z = controls.zoom(cam, 1, extents)
+    assert z.resolved_distance(extents) == pytest.approx(
+        cam.resolved_distance(extents) * controls.ZOOM_PER_STEP
+    )
+    far = controls.zoom(cam, -1000, extents)
+    assert far.resolved_distance(extents) == pytest.approx(20 * cam.resolved_distance(extents))
+    p = controls.pan(cam, 10, 0, extents, 100)
+    right = cam.basis()[0]
+    moved = np.asarray(p.target) - np.asarray(cam.target)
+    assert np.dot(moved, right) < 0 and np.allclose(np.cross(moved, right), 0, atol=1e-12)
+
+
+def test_light_drag_keeps_space_and_turns():
+    cam = Camera(azimuth=10, elevation=5)
+    # along the view direction, so perpendicular to the camera's up axis in either space
+    for space, direction in (("view", (0, 0, -1)), ("world", tuple(cam.view_direction()))):
+        light = DirectionalLight(direction=direction, space=space)
+        moved = controls.move_light(light, cam, 100, 0)
+        assert moved.space == space
+        angle = np.degrees(
+            np.arccos(np.clip(light.world_direction(cam) @ moved.world_direction(cam), -1, 1))
+        )
+        assert angle == pytest.approx(100 * controls.LIGHT_DEG_PER_PIXEL)
+
+
+def test_tf_edits_keep_points_ordered():
+    tf = TransferFunction.preset("grayscale")
+    a = tfeditor.add_opacity(tf, 0.5, 0.7)
+    assert (0.5, 0.7) in a.opacity and len(a.opacity) == len(tf.opacity) + 1
+    i = a.opacity.index((0.5, 0.7))
+    m = tfeditor.move_opacity(a, i, 5.0, 2.0)  # past its right neighbour: stops before it
+    assert m.opacity[i][0] < m.opacity[i + 1][0] and m.opacity[i][1] == 1.0
+    assert tfeditor.delete_opacity(m, i).opacity == tf.opacity
+    c = tfeditor.add_color(tf, 0.25)
+    assert len(c.color) == len(tf.color) + 1
+    assert tfeditor.move_color(c, 1, 0.3, (1, 0, 0)).color[1] == (0.3, 1.0, 0.0, 0.0)
+    assert tfeditor.delete_color(c, 1).color == tf.color
+    assert len(tfeditor.delete_color(tf, 0).color) == 2  # the last two points stay
+
+
+def test_state_setters_validate(headsq):
+    from mspp.errors import InputError
+    from mspp.scene import Illumination, RenderSettings
+
+    st = ViewerState(
+        frames=[headsq.with_window((0, 1000))],
+        tf=TransferFunction.preset("ct-bone"),
+        camera=Camera(),
+        light=DirectionalLight(),
+        illumination=Illumination(),
+        settings=RenderSettings(),
+    )
+    set_value(st, "method", "half-angle")
+    set_value(st, "window", "full")
+    assert st.window == headsq.value_range
+    set_value(st, "light_color", "255,0,0")
+    assert st.light.color == (1.0, 0.0, 0.0)
+    for name, value in [("method", "nope"), ("frame", 3), ("x", 1), ("translucency", -1)]:
+        with pytest.raises(InputError):
+            set_value(st, name, value)
+    assert st.settings.method == "half-angle"
+    set_value(st, "method", "mspp")
+    with pytest.raises(InputError, match=r"1\.\.8"):
+        set_value(st, "slices_per_pass", 9)  # one light attachment per slice: 8 at most
+    assert st.preview_slices() == RenderSettings().slices // 4
