@@ -133,9 +133,13 @@ class ViewerApp:
     ):
         self.state = state
         self.screenshot_dir = screenshot_dir
+        glfw.ERROR_REPORTING = "ignore"  # failures become one GLError line, not warnings
         if not glfw.init():
+            _, why = glfw.get_error()
+            why = why.decode(errors="replace") if isinstance(why, bytes) else str(why or "")
             raise GLError(
-                "cannot open a window: glfw found no display (set DISPLAY, or run under xvfb-run)"
+                f"cannot open a window ({why.rstrip('.') or 'glfw found no display'}): set"
+                " DISPLAY, or run under xvfb-run"
             )
         self.window = None
         try:
