@@ -44,7 +44,8 @@ class ViewerState:
         Whether the time series advances.
     preview_divisor : int
         Progressive quality: while the user drags, ``settings.slices // preview_divisor``
-        slices (at least 16); the full count when idle.
+        slices (at least 16) and a quarter of the light buffer's resolution; full quality
+        when idle.
     show_panel, show_help : bool
         The imgui panel and the keyboard help overlay.
     """
@@ -111,6 +112,9 @@ class ViewerState:
             illumination=self.illumination,
             method=s.method,
             slices=self.preview_slices() if preview else s.slices,
+            # a quarter of the light buffer too: the light passes are half the frame's cost
+            # (Engine, 512x512, 64 slices on llvmpipe: 147 ms at 512^2, 64 ms at 128^2)
+            light_size=max(64, s.light_size // 4) if preview else s.light_size,
             slices_per_pass=s.slices_per_pass,
             shadows=s.shadows,
             background=s.background,
