@@ -1,4 +1,5 @@
-"""The ``mspp`` command: ``render``, ``demo``, ``info`` and ``bench`` (:mod:`mspp.bench.cli`).
+"""The ``mspp`` command: ``render``, ``compare``, ``demo``, ``info``, ``view``
+(:mod:`mspp.viewer`) and ``bench`` (:mod:`mspp.bench.cli`).
 
 Scene options are declared once (:func:`add_scene_arguments`) and turned into scene objects once
 (:func:`scene_from_args`), so every command that draws a volume (render, demo, and later view and
@@ -13,7 +14,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import tempfile
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -26,11 +26,13 @@ from .errors import MsppError, MsppWarning
 from .io import DTYPES, FORMATS, READERS, ReadOptions, load
 from .mesh import Ground, Mesh, mesh_transform
 from .methods import METHODS
+from .output import atomic_output
 from .renderer import Renderer
 from .scene import (
     PRESETS,
     Camera,
     DirectionalLight,
+    Illumination,
     Light,
     PointLight,
     RenderSettings,
@@ -151,12 +153,17 @@ def positive_int(lo: int, hi: int, what: str):
 DEFAULTS = RenderSettings()
 
 
-def add_input_arguments(p: argparse.ArgumentParser) -> None:
-    """The input options shared by every command that reads a volume (render, info, view)."""
+def add_input_arguments(p: argparse.ArgumentParser, series: bool = False) -> None:
+    """The input options shared by every command that reads a volume (render, info, view).
+
+    ``series``: ``INPUT [INPUT ...]`` (``view``'s time series) instead of one ``INPUT``.
+    """
     p.add_argument(
         "input",
         metavar="INPUT",
-        help="volume file or folder (NRRD, NIfTI, DICOM folder, TIFF, raw, NumPy, VTK, SLC)",
+        nargs="+" if series else None,
+        help="volume file or folder (NRRD, NIfTI, DICOM folder, TIFF, raw, NumPy, VTK, SLC)"
+        + ("; several, or a folder of volume files, play as a time series" if series else ""),
     )
     g = p.add_argument_group("input")
     g.add_argument("--format", choices=list(FORMATS), default=None, help="skip format detection")
@@ -360,6 +367,37 @@ def add_view_arguments(s) -> None:
         default=DirectionalLight.ambient,
         help=f"unshadowed light fraction 0..1 (default {DirectionalLight.ambient})",
     )
+    s.add_argument(
+        "--light-color",
+        type=parse_colour,
+        default=DirectionalLight.color,
+        metavar="R,G,B",
+        help="light colour, 0..1 or 0..255 (default white)",
+    )
+    il = Illumination()
+    s.add_argument(
+        "--shadow-tint",
+        type=parse_colour,
+        default=il.shadow_tint,
+        metavar="R,G,B",
+        help="the medium's transmitted colour: shadows take it (default white: grey shadows)",
+    )
+    s.add_argument(
+        "--translucency",
+        type=float,
+        default=il.translucency,
+        metavar="F",
+        help="soft shadows / forward scattering, 0 (hard) .. 1 (default 0)",
+    )
+    s.add_argument(
+        "--shading",
+        choices=("none", "phong"),
+        default=il.shading,
+        help="local shading: gradient Blinn-Phong times the volume shadow (default none)",
+    )
+    s.add_argument("--diffuse", type=float, default=il.diffuse, help="Phong diffuse weight")
+    s.add_argument("--specular", type=float, default=il.specular, help="Phong specular weight")
+    s.add_argument("--shininess", type=float, default=il.shininess, help="Phong exponent")
 
 
 class _MeshAction(argparse.Action):
@@ -462,8 +500,20 @@ class Scene:
     light: Light
     settings: RenderSettings
     size: tuple[int, int]
+    illumination: Illumination = field(default_factory=Illumination)
     meshes: list[Mesh] = field(default_factory=list)
     ground: Ground | None = None
+
+    def render_kwargs(self) -> dict:
+        """The keywords of :meth:`Renderer.render` besides the volume."""
+        return dict(
+            tf=self.tf,
+            camera=self.camera,
+            light=self.light,
+            illumination=self.illumination,
+            meshes=self.meshes,
+            ground=self.ground,
+        )
 
 
 def transfer_function(spec: str | None, default: str = "grayscale") -> TransferFunction:
@@ -486,6 +536,7 @@ class View:
     tf: TransferFunction
     camera: Camera
     light: Light
+    illumination: Illumination
     meshes: list[Mesh] = field(default_factory=list)
     ground: Ground | None = None
 
@@ -493,13 +544,12 @@ class View:
 def light_from_args(args: argparse.Namespace) -> Light:
     """The light of :func:`add_view_arguments`: a :class:`PointLight` with ``--light-pos``,
     else a :class:`DirectionalLight` along ``--light-dir``."""
+    common = dict(color=args.light_color, ambient=args.ambient, space=args.light_space)
     if getattr(args, "light_pos", None) is None:
-        return DirectionalLight(
-            direction=args.light_dir, ambient=args.ambient, space=args.light_space
-        )
+        return DirectionalLight(direction=args.light_dir, **common)
     if tuple(args.light_dir) != DirectionalLight.direction:
         raise MsppError("give --light-dir (a directional light) or --light-pos, not both")
-    return PointLight(position=args.light_pos, ambient=args.ambient, space=args.light_space)
+    return PointLight(position=args.light_pos, **common)
 
 
 def view_from_args(
@@ -532,8 +582,16 @@ def view_from_args(
         up=args.up or default_up,
     )
     light = light_from_args(args)
+    illumination = Illumination(
+        translucency=args.translucency,
+        shadow_tint=args.shadow_tint,
+        shading=args.shading,
+        diffuse=args.diffuse,
+        specular=args.specular,
+        shininess=args.shininess,
+    )
     meshes, ground = meshes_from_args(args)
-    return View(volume, tf, camera, light, meshes, ground)
+    return View(volume, tf, camera, light, illumination, meshes, ground)
 
 
 def scene_from_args(
@@ -559,7 +617,9 @@ def scene_from_args(
     )
     METHODS[settings.method].check(settings.slices_per_pass, 8, settings.shadows)
     v = view_from_args(args, volume, default_tf, default_up, default_window)
-    return Scene(v.volume, v.tf, v.camera, v.light, settings, args.size, v.meshes, v.ground)
+    return Scene(
+        v.volume, v.tf, v.camera, v.light, settings, args.size, v.illumination, v.meshes, v.ground
+    )
 
 
 # -- commands --------------------------------------------------------------------------------
@@ -579,17 +639,8 @@ def save_image(image: np.ndarray, path: Path) -> None:
     pil = Image.fromarray(image)
     if path.suffix.lower() in (".jpg", ".jpeg", ".bmp"):
         pil = pil.convert("RGB")
-    fd, tmp = tempfile.mkstemp(prefix=".mspp-", suffix=path.suffix, dir=path.parent.resolve())
-    os.close(fd)
-    try:
+    with atomic_output(path) as tmp:
         pil.save(tmp)
-        umask = os.umask(0)  # mkstemp makes 0600 files: give the image the usual mode
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _print_stats(renderer: Renderer) -> None:
@@ -604,29 +655,91 @@ def _print_stats(renderer: Renderer) -> None:
     Console().print(table)
 
 
-def _render_scene(scene: Scene, out: Path, stats: bool) -> None:
+def _render_scene(scene: Scene, out: Path, args: argparse.Namespace) -> None:
+    turntable = getattr(args, "turntable", None)
     with Renderer(size=scene.size, settings=scene.settings) as r:
-        kw = dict(
-            tf=scene.tf,
-            camera=scene.camera,
-            light=scene.light,
-            meshes=scene.meshes,
-            ground=scene.ground,
-        )
-        image = r.render(scene.volume, **kw)
+        if turntable:
+            _write_turntable(r, scene, out, turntable)
+            return
+        image = r.render(scene.volume, **scene.render_kwargs())
+        if getattr(args, "inset_attenuation", False):
+            from .figures import inset
+
+            buffer = r.light_buffer()
+            if buffer is None:
+                raise MsppError("--inset-attenuation needs a shadowed frame (drop --no-shadows)")
+            image = inset(image, buffer)
         save_image(image, out)
-        if stats:
+        if args.stats:
             # A second, warm frame: the first pays for shader compilation and uploads, and
             # llvmpipe gives no timer result for it.
-            r.render(scene.volume, **kw)
+            r.render(scene.volume, **scene.render_kwargs())
             _print_stats(r)
+
+
+def _write_turntable(r: Renderer, scene: Scene, out: Path, frames: int) -> None:
+    from rich.progress import Progress
+
+    from .animate import write_turntable
+
+    kw = scene.render_kwargs()
+    camera = kw.pop("camera")
+    with Progress(transient=True) as bar:
+        task = bar.add_task(f"turntable {out.name}", total=frames)
+        write_turntable(
+            r,
+            scene.volume,
+            out,
+            frames,
+            camera=camera,
+            progress=lambda done, total: bar.update(task, completed=done),
+            **kw,
+        )
+
+
+def _check_render_output(path: Path, args: argparse.Namespace) -> None:
+    if getattr(args, "turntable", None):
+        from .animate import ANIMATION_SUFFIXES
+
+        if path.suffix.lower() not in ANIMATION_SUFFIXES:
+            raise MsppError(f"--turntable writes {' or '.join(ANIMATION_SUFFIXES)}, not {path}")
+        if not path.parent.resolve().is_dir():
+            raise MsppError(f"output folder {path.parent} does not exist")
+        return
+    _check_output(path)
 
 
 def cmd_render(args: argparse.Namespace) -> int:
     out = Path(args.output)
+    _check_render_output(out, args)
+    volume = load_from_args(args)
+    _render_scene(scene_from_args(args, volume), out, args)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from .figures import compare
+
+    out = Path(args.output)
     _check_output(out)
     volume = load_from_args(args)
-    _render_scene(scene_from_args(args, volume), out, args.stats)
+    scene = scene_from_args(args, volume)
+    ns = args.compare_n
+    hi = METHODS[args.compare_method].max_slices_per_pass(8, scene.settings.shadows)
+    if not all(1 <= n <= hi for n in ns):
+        raise MsppError(f"--compare-n values must lie in 1..{hi} for {args.compare_method}")
+    with Renderer(size=scene.size, settings=scene.settings) as r:
+        figure, scores = compare(
+            r,
+            scene.volume,
+            slices_per_pass=ns,
+            method=args.compare_method,
+            **scene.render_kwargs(),
+        )
+    save_image(figure, out)
+    for n, db in scores.items():
+        print(f"{args.compare_method} n={n}: PSNR {db:.2f} dB against half-angle")
     print(f"wrote {out}")
     return 0
 
@@ -643,7 +756,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     _render_scene(
         scene_from_args(args, volume, default_tf=DEMO_TF, default_up="-z", default_window="full"),
         out,
-        args.stats,
+        args,
     )
     print(f"wrote {out} ({volume.name}, embedded default dataset)")
     return 0
@@ -665,6 +778,43 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    from .viewer.series import load_series
+
+    script = None
+    if args.script is not None:
+        from .viewer.script import load_script
+
+        script = load_script(args.script)
+    frames = load_series(args)
+    scene = scene_from_args(args, frames[0])
+    window = scene.volume.effective_window
+    frames = [scene.volume] + [v.with_window(window) for v in frames[1:]]
+    from .viewer.app import ViewerApp
+    from .viewer.state import ViewerState
+
+    state = ViewerState(
+        frames=frames,
+        tf=scene.tf,
+        camera=scene.camera,
+        light=scene.light,
+        illumination=scene.illumination,
+        settings=scene.settings,
+        home=scene.camera,
+        playing=args.play,
+        meshes=tuple(scene.meshes),
+        ground=scene.ground,
+    )
+    app = ViewerApp(state, scene.size, screenshot_dir=Path("."), visible=not args.hidden)
+    try:
+        app.run(script)
+    finally:
+        app.release_all()
+    for path in app.screenshots_written:
+        print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full ``mspp`` argument parser."""
     parser = _Parser(prog="mspp", description="Volume rendering with MSPP volume shadows.")
@@ -679,8 +829,44 @@ def build_parser() -> argparse.ArgumentParser:
     add_input_arguments(r)
     r.add_argument("-o", "--output", required=True, metavar="OUT.png")
     r.add_argument("--stats", action="store_true", help="print frame statistics")
+    r.add_argument(
+        "--inset-attenuation",
+        action="store_true",
+        help="draw the final light attenuation buffer as an inset at the bottom left",
+    )
+    r.add_argument(
+        "--turntable",
+        type=positive_int(1, 3600, "--turntable"),
+        default=None,
+        metavar="K",
+        help="K frames around the orbit, written as OUT.gif or OUT.mp4",
+    )
     add_scene_arguments(r)
     r.set_defaults(func=cmd_render)
+
+    c = sub.add_parser(
+        "compare",
+        help="half-angle next to MSPP with difference images and PSNR",
+        description="Half-angle slicing next to MSPP (n = 2..6 by default) of the same scene,"
+        " over their differences (x10) with PSNR, as the paper's Fig. 7 and 9.",
+    )
+    add_input_arguments(c)
+    c.add_argument("-o", "--output", required=True, metavar="OUT.png")
+    c.add_argument(
+        "--compare-n",
+        type=lambda t: [positive_int(1, 64, "--compare-n")(x) for x in t.split(",")],
+        default=[2, 3, 4, 5, 6],
+        metavar="N,N,...",
+        help="slices per pass to compare (default 2,3,4,5,6)",
+    )
+    c.add_argument(
+        "--compare-method",
+        choices=("mspp", "mspp-fused"),
+        default="mspp",
+        help="the method set against half-angle (default mspp)",
+    )
+    add_scene_arguments(c)
+    c.set_defaults(func=cmd_compare)
 
     d = sub.add_parser(
         "demo",
@@ -689,6 +875,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     d.add_argument("-o", "--output", default="demo.png", metavar="OUT.png")
     d.add_argument("--stats", action="store_true", help="print frame statistics")
+    d.add_argument(
+        "--inset-attenuation",
+        action="store_true",
+        help="draw the final light attenuation buffer as an inset at the bottom left",
+    )
     add_scene_arguments(d)
     d.set_defaults(func=cmd_demo)
 
@@ -704,6 +895,24 @@ def build_parser() -> argparse.ArgumentParser:
         "--histogram", default=None, metavar="OUT.png", help="also plot the histogram (matplotlib)"
     )
     i.set_defaults(func=cmd_info)
+
+    v = sub.add_parser(
+        "view",
+        help="open a volume (or a time series) in an interactive window",
+        description="Interactive viewer (glfw + imgui): orbit, zoom, pan, move the light, edit"
+        " the transfer function. Keys: H or F1 for help.",
+    )
+    add_input_arguments(v, series=True)
+    v.add_argument(
+        "--script",
+        default=None,
+        metavar="EVENTS.json",
+        help="replay scripted events (resize, drag, key, set, screenshot, wait, quit) and exit",
+    )
+    v.add_argument("--play", action="store_true", help="start playing the time series")
+    v.add_argument("--hidden", action="store_true", help="do not show the window (scripts)")
+    add_scene_arguments(v)
+    v.set_defaults(func=cmd_view)
 
     from .bench.cli import add_bench_parser  # the bench builds on this module's helpers
 

@@ -62,6 +62,10 @@ class FrameStats:
         first timed frame of a context).
     wall_ms : float
         CPU wall time of the frame, read-back included.
+    breakdown : dict of str to float, optional
+        ms by pass kind (eye, light, light-mrt, attenuation, blur, fused-light, fused-eye,
+        resolve) when the renderer's ``profile`` is on, each pass bracketed by ``glFinish``
+        and timed on the CPU clock; then ``gpu_ms`` is their sum.
     buffer_bytes : int
         GPU memory of the render targets the frame used: the eye buffer, the 8-bit resolve
         target and the light-resolution buffers its method needs (half-angle: ``T``; MSPP:
@@ -82,6 +86,7 @@ class FrameStats:
     gpu_ms: float
     wall_ms: float
     buffer_bytes: int
+    breakdown: dict[str, float] | None = None
 
     def as_rows(self) -> list[tuple[str, str]]:
         """``(label, value)`` pairs for printing."""
@@ -146,9 +151,18 @@ class Renderer:
         self.passes = Passes(self.ctx, self.targets)
         self.max_targets = max_color_attachments(self.ctx)
         self.stats: FrameStats | None = None
+        self.profile = False  # time each pass (FrameStats.breakdown) instead of the frame
         self._query = self.ctx.query(time=True)
         self._fitted: tuple[np.ndarray, int, Volume] | None = None
         self._surfaces: tuple | None = None  # (key, meshes, SurfaceSet): reused while unchanged
+        self._output: moderngl.Framebuffer | None = None
+
+    @property
+    def framebuffer(self) -> moderngl.Framebuffer | None:
+        """The 8-bit sRGB target the last frame was resolved into (GL orientation: row 0 at
+        the bottom), owned by this renderer and reused by the next frame; None before the
+        first frame. A window blits it with ``ctx.copy_framebuffer(ctx.screen, fb)``."""
+        return self._output
 
     @property
     def gl_description(self) -> str:
@@ -169,6 +183,7 @@ class Renderer:
             return
         self.passes.release()
         self.targets.release()
+        self._output = None
         if self._owns_ctx:
             self.ctx.release()
         self.ctx = None
@@ -270,7 +285,8 @@ class Renderer:
         max_volume_mib: int | None = None,
         meshes: Sequence[Mesh] = (),
         ground: Ground | bool | None = None,
-    ) -> np.ndarray:
+        readback: bool = True,
+    ) -> np.ndarray | None:
         """Render one frame.
 
         Parameters
@@ -297,12 +313,15 @@ early_termination, skip_empty, max_volume_mib
             by it and shadowing it (shadowed methods with shadows on).
         ground : Ground or bool, optional
             A ground plane under the volume (``True``: the default :class:`Ground`).
+        readback : bool
+            Read the image back to the CPU (default). ``False`` leaves it only in
+            :attr:`framebuffer` (the viewer blits it to its window) and returns ``None``.
 
         Returns
         -------
-        numpy.ndarray
-            ``(H, W, 4)`` uint8 sRGB image, row 0 at the top. :attr:`stats` holds the frame's
-            :class:`FrameStats`.
+        numpy.ndarray or None
+            ``(H, W, 4)`` uint8 sRGB image, row 0 at the top (``None`` without ``readback``).
+            :attr:`stats` holds the frame's :class:`FrameStats`.
         """
         if self.ctx is None:
             raise InputError("this Renderer was released; create a new one")
@@ -415,14 +434,29 @@ early_termination, skip_empty, max_volume_mib
             caster_texel=caster_texel,
         )
         p = self.passes
-        with self._query:
+        p.profiling = self.profile
+        if self.profile:  # every pass timed on its own (see Passes.pass_times)
+            self.ctx.finish()
             p.begin_frame(frame)
             p.surface_setup()
             p.clear_eye()
             m.run(p, shadows_on, n)
             fbo = p.resolve()
-        data = fbo.read(components=4, alignment=1)
-        image = np.frombuffer(data, dtype=np.uint8).reshape(h, w, 4)[::-1].copy()
+            breakdown = p.pass_times()
+            gpu_ms = sum(breakdown.values())
+        else:
+            with self._query:
+                p.begin_frame(frame)
+                p.surface_setup()
+                p.clear_eye()
+                m.run(p, shadows_on, n)
+                fbo = p.resolve()
+            breakdown = None
+        self._output = fbo
+        image = None
+        if readback:
+            data = fbo.read(components=4, alignment=1)
+            image = np.frombuffer(data, dtype=np.uint8).reshape(h, w, 4)[::-1].copy()
         wall = (time.perf_counter() - t0) * 1e3
         c = p.counts
         texel = 16 if s.precision == "float32" else 8  # RGBA eye texel; light texels are R
@@ -436,7 +470,8 @@ early_termination, skip_empty, max_volume_mib
             passes=c.passes,
             target_switches=c.target_switches,
             draw_calls=c.draw_calls,
-            gpu_ms=self._gpu_ms(),
+            gpu_ms=self._gpu_ms() if breakdown is None else gpu_ms,
+            breakdown=breakdown,
             wall_ms=wall,
             buffer_bytes=m.light_targets(shadows_on, n) * s.light_size**2 * (texel // 4)
             + w * h * texel

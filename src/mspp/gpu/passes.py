@@ -35,6 +35,7 @@ compositing orders, since the eye buffer holds only the samples in front of the 
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import moderngl
@@ -150,6 +151,10 @@ class Passes:
         self._light_texels = np.zeros((0, 2))
         self._covers: dict[int, tuple[int, int]] = {}  # surface-pass covers by group start
         self.counts = PassCounts()
+        self.profiling = False  # time every pass (finish-bracketed CPU clock)
+        self._times: dict[str, float] = {}
+        self._timed_kind: str | None = None
+        self._t0 = 0.0
 
     # -- programs ----------------------------------------------------------------------------
 
@@ -331,10 +336,17 @@ class Passes:
                     prog[name].value = value
 
     def _bind(
-        self, fbo: moderngl.Framebuffer, viewport, blend: str | None, depth: bool = False
+        self,
+        fbo: moderngl.Framebuffer,
+        viewport,
+        blend: str | None,
+        kind: str,
+        depth: bool = False,
     ) -> None:
         c = self.counts
         c.passes += 1
+        if self.profiling:
+            self._time_pass(kind)
         if c._bound is not fbo:
             c.target_switches += 1
             c._bound = fbo
@@ -352,6 +364,29 @@ class Passes:
             self.ctx.enable(moderngl.BLEND)
             self.ctx.blend_func = func
             self.ctx.blend_equation = eq
+
+    # -- per-pass timing --------------------------------------------------------------------
+    # Each pass is bracketed by glFinish and timed on the CPU clock. Timer queries cannot be
+    # trusted per pass on a deferred renderer: llvmpipe bins a pass's draws and rasterises them
+    # at a later flush, outside the query (measured: a 240 ms view-aligned pass timed as 4 ms).
+
+    def _time_pass(self, kind: str) -> None:
+        self._close_pass_timer()
+        self._timed_kind = kind
+        self._t0 = time.perf_counter()
+
+    def _close_pass_timer(self) -> None:
+        if self._timed_kind is not None:
+            self.ctx.finish()
+            ms = (time.perf_counter() - self._t0) * 1e3
+            self._times[self._timed_kind] = self._times.get(self._timed_kind, 0.0) + ms
+            self._timed_kind = None
+
+    def pass_times(self) -> dict[str, float]:
+        """Close the last pass timer; the frame's ms by pass kind (then start afresh)."""
+        self._close_pass_timer()
+        out, self._times = self._times, {}
+        return out
 
     def _draw_slices(self, prog, start: int, stop: int) -> None:
         first, count = self.frame.stack.vertex_range(start, stop)
@@ -405,7 +440,7 @@ class Passes:
             blend = "max"
         else:
             blend = "under" if f.stack.front_to_back else "over"
-        self._bind(fbo, viewport, blend, depth=geometry)
+        self._bind(fbo, viewport, blend, "eye", depth=geometry)
         if shadow != SHADOW_NONE:
             self._bind_casters()
         prog = self.program(
@@ -424,7 +459,7 @@ class Passes:
         """Attenuate the single light buffer by slices ``start..stop-1`` (half-angle, §4)."""
         f = self.frame
         fbo = self.targets.attenuation(f.light_size, f.precision)
-        self._bind(fbo, self._light_viewport(), "multiply")
+        self._bind(fbo, self._light_viewport(), "multiply", "light")
         prog = self.program("slice.vert", "light.frag", N_TARGETS=0)
         self._uniforms(prog, u_mvp=self._common["u_light_vp"])
         self._draw_slices(prog, start, stop)
@@ -439,8 +474,8 @@ class Passes:
         region = self.light_region(start, stop)
         if f.blur_radius > 0:  # the blurred attenuation pass reads all of every L_j
             region = (0, 0, f.light_size, f.light_size)
+        self._bind(fbo, self._light_viewport(), "add", "light-mrt")
         fbo.clear(0.0, 0.0, 0.0, 0.0, viewport=region)
-        self._bind(fbo, self._light_viewport(), "add")
         prog = self.program("slice.vert", "light.frag", N_TARGETS=n)
         self._uniforms(prog, u_mvp=self._common["u_light_vp"], u_group_first=start)
         self._draw_slices(prog, start, stop)
@@ -450,7 +485,7 @@ class Passes:
         (into the second buffer, which then becomes the current one)."""
         f = self.frame
         fbo = self.targets.attenuation_back(f.light_size, f.precision)
-        self._bind(fbo, self._light_viewport(), None)
+        self._bind(fbo, self._light_viewport(), None, "blur")
         prog = self.program("fullscreen.vert", "blur.frag", N_LIGHT=0)
         self._uniforms(prog, u_radius=float(f.blur_radius))
         self._draw_fullscreen(prog)
@@ -465,14 +500,14 @@ class Passes:
             # translucency: A' = blur(A) * prod (1 - L_j) into the second buffer; n slices of
             # spread at once, a disk of radius r sqrt(n) (variances add)
             fbo = self.targets.attenuation_back(f.light_size, f.precision)
-            self._bind(fbo, self._light_viewport(), None)
+            self._bind(fbo, self._light_viewport(), None, "attenuation")
             prog = self.program("fullscreen.vert", "blur.frag", N_LIGHT=n)
             self._uniforms(prog, u_radius=float(f.blur_radius * (stop_n(start, n, f) ** 0.5)))
             self._draw_fullscreen(prog)
             self.targets.swap_attenuation()
             return
         fbo = self.targets.attenuation(f.light_size, f.precision)
-        self._bind(fbo, self._light_viewport(), "multiply")
+        self._bind(fbo, self._light_viewport(), "multiply", "attenuation")
         fbo.scissor = self.light_region(start, min(start + n, f.stack.count))
         self._draw_fullscreen(self.program("fullscreen.vert", "attenuate.frag", N_LIGHT=n))
         fbo.scissor = None
@@ -494,7 +529,7 @@ class Passes:
         fbo = self.targets.light_packs(npack, f.light_size, f.precision, blur=blur)
         if f.surfaces is not None and f.surface_shadows:
             fbo.clear(-1.0, -1.0, -1.0, -1.0)  # marks what the pass does not write (surfaces)
-        self._bind(fbo, self._light_viewport(), None)
+        self._bind(fbo, self._light_viewport(), None, "fused-light")
         fmt = "r32f" if f.precision == "float32" else "r16f"
         vert = "fullscreen.vert" if blur else "hull.vert"  # a blur changes every texel
         prog = self.program(
@@ -531,7 +566,7 @@ class Passes:
         self.targets.eye(f.size, f.precision)
         self.targets.bind_eye_image()
         fbo = self.targets.raster(f.size)
-        self._bind(fbo, (0, 0, *f.size), None)
+        self._bind(fbo, (0, 0, *f.size), None, "fused-eye")
         fmt = "rgba32f" if f.precision == "float32" else "rgba16f"
         ftb = f.stack.front_to_back
         prog = self.program(
@@ -582,14 +617,14 @@ class Passes:
         if self.occluders and s.caster_count and f.caster_vp is not None:
             fbo = self.targets.caster_map(f.light_size)
             fbo.clear(1e30, 1e30, 1e30, 1e30, depth=1.0)
-            self._bind(fbo, self._light_viewport(), None, depth=True)
+            self._bind(fbo, self._light_viewport(), None, "caster", depth=True)
             prog = self.program("surface.vert", "caster.frag")
             self._uniforms(prog, u_mvp=_mat(f.caster_vp))
             self._surface_vao(prog).render(moderngl.TRIANGLES, vertices=s.caster_count)
             self.counts.draw_calls += 1
         fbo = self.targets.surfaces(f.size, f.precision)
         fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        self._bind(fbo, (0, 0, *f.size), None, depth=True)
+        self._bind(fbo, (0, 0, *f.size), None, "geometry", depth=True)
         self._bind_casters()
         prog = self.program("surface.vert", "geometry.frag", OCCLUDERS=self.occluders)
         self._uniforms(prog, u_mvp=self._common["u_eye_mvp"])
@@ -641,7 +676,7 @@ class Passes:
             self.targets.attenuation(f.light_size, f.precision)
         self.targets.surfaces(f.size, f.precision)
         fbo = self.targets.surface_t(f.size, f.precision)
-        self._bind(fbo, (0, 0, *f.size), None)
+        self._bind(fbo, (0, 0, *f.size), None, "surface")
         prog = self.program("hull.vert", "surface_shadow.frag", MODE=mode, N_LIGHT=n_light)
         d = f.stack.distances
         planes = np.zeros(prog["u_planes"].array_length, dtype=np.float32)
@@ -667,7 +702,7 @@ class Passes:
             self.targets.surfaces(f.size, f.precision)
             self.targets.surface_t(f.size, f.precision)
         fbo = self.targets.resolve(f.size)
-        self._bind(fbo, (0, 0, *f.size), None)
+        self._bind(fbo, (0, 0, *f.size), None, "resolve")
         prog = self.program(
             "fullscreen.vert", "resolve.frag", COMPOSITE=f.composite, GEOMETRY=int(geometry)
         )
