@@ -224,3 +224,17 @@ def test_cli_light_pos(tmp_path, gl, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert "bounding sphere" in err[0] and "not both" in err[1]
     assert not out.exists()
+
+
+def test_viewer_drag_swings_a_point_light_about_the_target():
+    from mspp.viewer.controls import move_light
+
+    cam = Camera(azimuth=30, elevation=10, target=(0.1, 0.0, 0.0))
+    for space in ("view", "world"):
+        light = PointLight((0.4, 1.0, 1.2), space=space)
+        moved = move_light(light, cam, 40.0, -25.0)
+        assert moved.space == space and moved.position != light.position
+        target = np.asarray(cam.target)
+        before = np.linalg.norm(light.world_position(cam) - target)
+        after = np.linalg.norm(moved.world_position(cam) - target)
+        assert after == pytest.approx(before)  # a swing, not a push
