@@ -15,9 +15,18 @@ See ALGORITHMS.md (shipped in the docs) for what each method computes.
 from .data import default_volume
 from .errors import GLError, InputError, MsppError, MsppWarning
 from .io import ReadOptions, load
+from .mesh import Ground, Mesh
 from .methods import METHODS
 from .renderer import FrameStats, Renderer, render
-from .scene import Camera, DirectionalLight, Illumination, RenderSettings, TransferFunction, Volume
+from .scene import (
+    Camera,
+    DirectionalLight,
+    Illumination,
+    PointLight,
+    RenderSettings,
+    TransferFunction,
+    Volume,
+)
 
 __version__ = "0.1.0"
 
@@ -37,10 +46,13 @@ __all__ = [
     "DirectionalLight",
     "FrameStats",
     "GLError",
+    "Ground",
     "Illumination",
     "InputError",
+    "Mesh",
     "MsppError",
     "MsppWarning",
+    "PointLight",
     "ReadOptions",
     "RenderSettings",
     "Renderer",

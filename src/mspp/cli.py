@@ -24,6 +24,7 @@ import numpy as np
 from . import __version__
 from .errors import MsppError, MsppWarning
 from .io import DTYPES, FORMATS, READERS, ReadOptions, load
+from .mesh import Ground, Mesh, mesh_transform
 from .methods import METHODS
 from .output import atomic_output
 from .renderer import Renderer
@@ -32,6 +33,8 @@ from .scene import (
     Camera,
     DirectionalLight,
     Illumination,
+    Light,
+    PointLight,
     RenderSettings,
     TransferFunction,
     Volume,
@@ -233,6 +236,7 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     add_method_arguments(g)
     add_image_arguments(g)
     add_view_arguments(p.add_argument_group("scene"))
+    add_geometry_arguments(p.add_argument_group("geometry"))
 
 
 def add_method_arguments(g) -> None:
@@ -342,10 +346,20 @@ def add_view_arguments(s) -> None:
         " the viewer; default 1,-1,-1: from the upper left front)",
     )
     s.add_argument(
+        "--light-pos",
+        type=parse_vec3,
+        default=None,
+        metavar="X,Y,Z",
+        help="a point light at this position instead of --light-dir's directional light, in"
+        " the frame of --light-space (view: camera axes about the orbit centre; world: the"
+        " volume's box, centred at 0 with largest side 1); it must lie outside the box's"
+        " bounding sphere",
+    )
+    s.add_argument(
         "--light-space",
         choices=("view", "world"),
         default="view",
-        help="frame of --light-dir (default view: the light turns with the camera)",
+        help="frame of --light-dir / --light-pos (default view: the light turns with the camera)",
     )
     s.add_argument(
         "--ambient",
@@ -386,6 +400,96 @@ def add_view_arguments(s) -> None:
     s.add_argument("--shininess", type=float, default=il.shininess, help="Phong exponent")
 
 
+class _MeshAction(argparse.Action):
+    """``--mesh FILE`` starts a mesh; ``--mesh-color`` etc. set a field of the last one."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        meshes = list(getattr(namespace, "meshes", None) or [])
+        if self.dest == "meshes":
+            meshes.append({"path": values})
+        elif not meshes:
+            raise argparse.ArgumentError(self, "give --mesh FILE first; it applies to that mesh")
+        else:
+            meshes[-1][self.dest.removeprefix("mesh_")] = values
+        namespace.meshes = meshes
+
+
+def add_geometry_arguments(g) -> None:
+    """Opaque meshes and the ground plane: ``--mesh FILE`` (repeatable) with ``--mesh-color``,
+    ``--mesh-scale``, ``--mesh-rotate`` and ``--mesh-offset`` for the mesh just named, and
+    ``--ground`` / ``--ground-color``."""
+    g.add_argument(
+        "--mesh",
+        dest="meshes",
+        action=_MeshAction,
+        default=[],
+        metavar="FILE",
+        help="an opaque mesh (OBJ, PLY, STL) in the scene; repeat for more. The --mesh-*"
+        " options that follow apply to it",
+    )
+    g.add_argument(
+        "--mesh-color",
+        dest="mesh_color",
+        type=parse_colour,
+        action=_MeshAction,
+        metavar="R,G,B",
+        help="the last --mesh's colour, 0..1 or 0..255 (default 0.8,0.8,0.8)",
+    )
+    g.add_argument(
+        "--mesh-scale",
+        dest="mesh_scale",
+        type=float,
+        action=_MeshAction,
+        metavar="S",
+        help="scale the last --mesh's coordinates by S (first)",
+    )
+    g.add_argument(
+        "--mesh-rotate",
+        dest="mesh_rotate",
+        type=parse_vec3,
+        action=_MeshAction,
+        metavar="RX,RY,RZ",
+        help="then rotate it by RX, RY, RZ degrees about x, y, z (in that order)",
+    )
+    g.add_argument(
+        "--mesh-offset",
+        dest="mesh_offset",
+        type=parse_vec3,
+        action=_MeshAction,
+        metavar="X,Y,Z",
+        help="then move it by X,Y,Z in the volume's frame (box centred at 0, largest side 1)",
+    )
+    g.add_argument(
+        "--ground",
+        action="store_true",
+        help="a ground plane under the volume, perpendicular to the camera's up axis (--up)",
+    )
+    g.add_argument(
+        "--ground-color",
+        type=parse_colour,
+        default=Ground.color,
+        metavar="R,G,B",
+        help="the ground's colour, 0..1 or 0..255",
+    )
+
+
+def meshes_from_args(args: argparse.Namespace) -> tuple[list[Mesh], Ground | None]:
+    """Load the meshes of :func:`add_geometry_arguments` and build the ground (raises
+    :class:`MsppError`)."""
+    meshes = []
+    for spec in getattr(args, "meshes", None) or []:
+        transform = mesh_transform(
+            spec.get("scale", 1.0),
+            spec.get("offset", (0.0, 0.0, 0.0)),
+            spec.get("rotate", (0, 0, 0)),
+        )
+        meshes.append(
+            Mesh.load(spec["path"], color=spec.get("color", Mesh.color), transform=transform)
+        )
+    ground = Ground(color=args.ground_color) if getattr(args, "ground", False) else None
+    return meshes, ground
+
+
 @dataclass
 class Scene:
     """Everything a render needs besides the volume, built from command-line arguments."""
@@ -393,15 +497,22 @@ class Scene:
     volume: Volume
     tf: TransferFunction
     camera: Camera
-    light: DirectionalLight
+    light: Light
     settings: RenderSettings
     size: tuple[int, int]
     illumination: Illumination = field(default_factory=Illumination)
+    meshes: list[Mesh] = field(default_factory=list)
+    ground: Ground | None = None
 
     def render_kwargs(self) -> dict:
         """The keywords of :meth:`Renderer.render` besides the volume."""
         return dict(
-            tf=self.tf, camera=self.camera, light=self.light, illumination=self.illumination
+            tf=self.tf,
+            camera=self.camera,
+            light=self.light,
+            illumination=self.illumination,
+            meshes=self.meshes,
+            ground=self.ground,
         )
 
 
@@ -424,8 +535,21 @@ class View:
     volume: Volume
     tf: TransferFunction
     camera: Camera
-    light: DirectionalLight
+    light: Light
     illumination: Illumination
+    meshes: list[Mesh] = field(default_factory=list)
+    ground: Ground | None = None
+
+
+def light_from_args(args: argparse.Namespace) -> Light:
+    """The light of :func:`add_view_arguments`: a :class:`PointLight` with ``--light-pos``,
+    else a :class:`DirectionalLight` along ``--light-dir``."""
+    common = dict(color=args.light_color, ambient=args.ambient, space=args.light_space)
+    if getattr(args, "light_pos", None) is None:
+        return DirectionalLight(direction=args.light_dir, **common)
+    if tuple(args.light_dir) != DirectionalLight.direction:
+        raise MsppError("give --light-dir (a directional light) or --light-pos, not both")
+    return PointLight(position=args.light_pos, **common)
 
 
 def view_from_args(
@@ -457,12 +581,7 @@ def view_from_args(
         projection="orthographic" if args.orthographic else "perspective",
         up=args.up or default_up,
     )
-    light = DirectionalLight(
-        direction=args.light_dir,
-        color=args.light_color,
-        ambient=args.ambient,
-        space=args.light_space,
-    )
+    light = light_from_args(args)
     illumination = Illumination(
         translucency=args.translucency,
         shadow_tint=args.shadow_tint,
@@ -471,7 +590,8 @@ def view_from_args(
         specular=args.specular,
         shininess=args.shininess,
     )
-    return View(volume, tf, camera, light, illumination)
+    meshes, ground = meshes_from_args(args)
+    return View(volume, tf, camera, light, illumination, meshes, ground)
 
 
 def scene_from_args(
@@ -497,7 +617,9 @@ def scene_from_args(
     )
     METHODS[settings.method].check(settings.slices_per_pass, 8, settings.shadows)
     v = view_from_args(args, volume, default_tf, default_up, default_window)
-    return Scene(v.volume, v.tf, v.camera, v.light, settings, args.size, v.illumination)
+    return Scene(
+        v.volume, v.tf, v.camera, v.light, settings, args.size, v.illumination, v.meshes, v.ground
+    )
 
 
 # -- commands --------------------------------------------------------------------------------
@@ -680,6 +802,8 @@ def cmd_view(args: argparse.Namespace) -> int:
         settings=scene.settings,
         home=scene.camera,
         playing=args.play,
+        meshes=tuple(scene.meshes),
+        ground=scene.ground,
     )
     app = ViewerApp(state, scene.size, screenshot_dir=Path("."), visible=not args.hidden)
     try:

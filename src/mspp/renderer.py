@@ -16,16 +16,25 @@ import numpy as np
 
 from .errors import InputError
 from .emptyspace import occupied_bounds
-from .geometry import light_matrix
+from .geometry import (
+    box_corners,
+    check_point_light,
+    light_matrix,
+    light_texel_size,
+    point_light_matrix,
+)
 from .gpu.context import create_context, describe, max_color_attachments
 from .gpu.passes import Frame, Passes
 from .gpu.targets import Targets
+from .mesh import Ground, Mesh, scene_surfaces
 from .methods import get_method
 from .resample import fit
 from .scene import (
     Camera,
     DirectionalLight,
     Illumination,
+    Light,
+    PointLight,
     RenderSettings,
     TransferFunction,
     Volume,
@@ -60,7 +69,9 @@ class FrameStats:
     buffer_bytes : int
         GPU memory of the render targets the frame used: the eye buffer, the 8-bit resolve
         target and the light-resolution buffers its method needs (half-angle: ``T``; MSPP:
-        ``L_0..L_{n-1}`` and ``A``). The volume and transfer-function textures are not counted.
+        ``L_0..L_{n-1}`` and ``A``); with opaque surfaces also the geometry buffer (ambient
+        and direct terms, depth), the per-pixel transmittance and the caster map (distance and
+        depth). The volume and transfer-function textures are not counted.
     """
 
     method: str
@@ -143,6 +154,7 @@ class Renderer:
         self.profile = False  # time each pass (FrameStats.breakdown) instead of the frame
         self._query = self.ctx.query(time=True)
         self._fitted: tuple[np.ndarray, int, Volume] | None = None
+        self._surfaces: tuple | None = None  # (key, meshes, SurfaceSet): reused while unchanged
         self._output: moderngl.Framebuffer | None = None
 
     @property
@@ -191,8 +203,29 @@ class Renderer:
         light-path step, over the texel's world size)."""
         if illum.translucency <= 0:
             return 0.0
-        texel = 2.0 / (size * float(np.linalg.norm(light_vp[0, :3])))
+        texel = light_texel_size(light_vp, size)  # at the box centre
         return illum.translucency * light_step / texel
+
+    def _scene_surfaces(self, meshes, ground, camera: Camera, extents: np.ndarray):
+        """:func:`mspp.mesh.scene_surfaces`, cached while the same (immutable) meshes, ground,
+        up axis and box come back, so their triangles are built and uploaded once."""
+        meshes = (meshes,) if isinstance(meshes, Mesh) else tuple(meshes)
+        key = (tuple(map(id, meshes)), ground, camera.up, tuple(float(x) for x in extents))
+        if self._surfaces is None or self._surfaces[0] != key:
+            surfaces = scene_surfaces(meshes, ground, camera, extents)
+            self._surfaces = (key, meshes, surfaces)  # the meshes keep their ids valid
+        return self._surfaces[2]
+
+    @staticmethod
+    def _surface_bytes(frame: Frame, texel: int) -> int:
+        """GPU memory of the opaque surfaces' targets (see :attr:`FrameStats.buffer_bytes`)."""
+        if frame.surfaces is None:
+            return 0
+        w, h = frame.size
+        total = w * h * (2 * texel + 4 + texel // 4)  # ambient, direct, depth, transmittance
+        if frame.caster_vp is not None:
+            total += frame.light_size**2 * 8  # distance (float32) and depth
+        return total
 
     def _gpu_ms(self) -> float:
         ns = self._query.elapsed
@@ -237,7 +270,7 @@ class Renderer:
         *,
         tf: TransferFunction | str | None = None,
         camera: Camera | None = None,
-        light: DirectionalLight | None = None,
+        light: Light | None = None,
         illumination: Illumination | None = None,
         method: str | None = None,
         slices: int | None = None,
@@ -250,6 +283,8 @@ class Renderer:
         early_termination: float | None = None,
         skip_empty: bool | None = None,
         max_volume_mib: int | None = None,
+        meshes: Sequence[Mesh] = (),
+        ground: Ground | bool | None = None,
         readback: bool = True,
     ) -> np.ndarray | None:
         """Render one frame.
@@ -260,8 +295,11 @@ class Renderer:
             The data; uploaded once and reused while the same array is passed.
         tf : TransferFunction or str, optional
             Transfer function or preset name (default ``grayscale``).
-        camera, light : optional
-            Default :class:`Camera` and :class:`DirectionalLight`.
+        camera : Camera, optional
+            Default :class:`Camera`.
+        light : DirectionalLight or PointLight, optional
+            Default :class:`DirectionalLight`. A :class:`PointLight` must lie outside the
+            volume's bounding sphere.
         illumination : Illumination, optional
             Translucency, shadow tint and local shading (default: hard grey shadows, no
             local shading).
@@ -270,6 +308,11 @@ early_termination, skip_empty, max_volume_mib
             Override the :class:`RenderSettings` fields of the same names.
         size : tuple of int, optional
             Image size; changes this renderer's size.
+        meshes : sequence of Mesh
+            Opaque meshes in the scene: drawn with correct depth against the volume, shadowed
+            by it and shadowing it (shadowed methods with shadows on).
+        ground : Ground or bool, optional
+            A ground plane under the volume (``True``: the default :class:`Ground`).
         readback : bool
             Read the image back to the CPU (default). ``False`` leaves it only in
             :attr:`framebuffer` (the viewer blits it to its window) and returns ``None``.
@@ -303,6 +346,12 @@ early_termination, skip_empty, max_volume_mib
         camera = camera or Camera()
         light = light or DirectionalLight()
         illum = illumination or Illumination()
+        if ground is True:
+            ground = Ground()
+        elif ground is False:
+            ground = None
+        if ground is not None and not isinstance(ground, Ground):
+            raise InputError(f"ground must be a mspp.Ground or a bool, got {type(ground).__name__}")
         m = get_method(s.method)
         shadows_on = s.shadows and m.casts_shadows
         m.check(s.slices_per_pass, self.max_targets, shadows_on)
@@ -312,7 +361,10 @@ early_termination, skip_empty, max_volume_mib
         t0 = time.perf_counter()
         extents = volume.extents
         wv = camera.view_direction()
-        wl = light.world_direction(camera)
+        wl = light.world_direction(camera)  # a point light's: to the box centre
+        light_pos = light.world_position(camera) if isinstance(light, PointLight) else None
+        if light_pos is not None:
+            check_point_light(light_pos, extents)
         self.targets.set_volume(volume)
         self.targets.set_lut(tf.lut())
         skip_empty = s.skip_empty and m.uses_occupancy
@@ -321,13 +373,31 @@ early_termination, skip_empty, max_volume_mib
             occ = self.targets.set_occupancy(volume, self.targets.lut)
             # Nothing occupied: an empty box still gets its (empty) slices through the box.
             bounds = occupied_bounds(occ, volume.dims, extents)
-        stack = m.slices(wv, wl, extents, s.slices, bounds)
+        stack = m.slices(wv, wl, extents, s.slices, bounds, light_pos)
         eye_step, light_step = m.steps(stack, wv, wl)
         d0 = volume.reference_step
+        # A point light's light step varies over the box (dh / |dot(wl(x), h)|): the shaders
+        # take dh and divide per fragment.
+        light_exponent = (stack.spacing if light_pos is not None else light_step) / d0
         w, h = self.size
-        eye_vp = camera.projection_matrix(extents, w / h) @ camera.view_matrix(extents)
+        surfaces = self._scene_surfaces(meshes, ground, camera, extents)
+        depth_radius = None
+        if surfaces is not None:  # near and far around the surfaces too
+            corners = np.concatenate([box_corners(extents), _aabb(surfaces.lo, surfaces.hi)])
+            depth_radius = float(np.linalg.norm(corners, axis=1).max())
+        eye_vp = camera.projection_matrix(extents, w / h, depth_radius) @ camera.view_matrix(
+            extents
+        )
 
-        light_vp = light_matrix(wl, extents)
+        if light_pos is None:
+            light_vp = light_matrix(wl, extents)
+        else:
+            light_vp = point_light_matrix(light_pos, box_corners(extents))
+        caster_vp, caster_texel = None, 0.0
+        if surfaces is not None and surfaces.caster_count and shadows_on:
+            caster_vp, caster_texel = _caster_projection(
+                light_vp, wl, light_pos, extents, surfaces, s.light_size
+            )
         frame = Frame(
             size=self.size,
             light_size=s.light_size,
@@ -337,7 +407,7 @@ early_termination, skip_empty, max_volume_mib
             light_vp=light_vp,
             extent=extents,
             eye_exponent=eye_step / d0,
-            light_exponent=light_step / d0,
+            light_exponent=light_exponent,
             light_color=srgb_to_linear(light.color),
             ambient=light.ambient,
             background=srgb_to_linear(s.background),
@@ -354,16 +424,21 @@ early_termination, skip_empty, max_volume_mib
             else 0.0,
             phong=(illum.diffuse, illum.specular, illum.shininess),
             to_light=tuple(-wl),
+            light_position=None if light_pos is None else tuple(light_pos),
             eye_pos=tuple(camera.eye(extents)),
             view_dir=tuple(wv),
             orthographic=camera.projection == "orthographic",
+            surfaces=surfaces,
+            surface_shadows=shadows_on,
+            caster_vp=caster_vp,
+            caster_texel=caster_texel,
         )
         p = self.passes
-        p.set_light_direction(wl)
         p.profiling = self.profile
         if self.profile:  # every pass timed on its own (see Passes.pass_times)
             self.ctx.finish()
             p.begin_frame(frame)
+            p.surface_setup()
             p.clear_eye()
             m.run(p, shadows_on, n)
             fbo = p.resolve()
@@ -372,6 +447,7 @@ early_termination, skip_empty, max_volume_mib
         else:
             with self._query:
                 p.begin_frame(frame)
+                p.surface_setup()
                 p.clear_eye()
                 m.run(p, shadows_on, n)
                 fbo = p.resolve()
@@ -399,9 +475,36 @@ early_termination, skip_empty, max_volume_mib
             wall_ms=wall,
             buffer_bytes=m.light_targets(shadows_on, n) * s.light_size**2 * (texel // 4)
             + w * h * texel
-            + w * h * 4,
+            + w * h * 4
+            + self._surface_bytes(frame, texel),
         )
         return image
+
+
+def _aabb(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The 8 corners of the box ``[lo, hi]``."""
+    bits = (np.arange(8)[:, None] >> np.arange(3)[None, :]) & 1
+    return np.where(bits == 1, hi, lo)
+
+
+def _caster_projection(light_vp, wl, light_pos, extents, surfaces, size: int):
+    """The caster map's projection, covering the box and the meshes from the light, and its
+    texel size (world units for a directional light, per unit distance for a point light).
+
+    A point light among the meshes (some of their bounding box behind it) keeps the box's
+    frustum: only the meshes inside it cast shadows then.
+    """
+    points = np.concatenate([box_corners(extents), _aabb(surfaces.caster_lo, surfaces.caster_hi)])
+    if light_pos is None:
+        vp = light_matrix(wl, extents, points=points)
+        return vp, light_texel_size(vp, size)
+    centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
+    ahead = (points - light_pos) @ (centre - light_pos)
+    vp = light_vp
+    if ahead.min() > 1e-6 * float(np.linalg.norm(centre - light_pos)) ** 2:
+        vp = point_light_matrix(light_pos, points)
+    at = centre if vp is not light_vp else np.zeros(3)
+    return vp, light_texel_size(vp, size, at) / float(np.linalg.norm(at - light_pos))
 
 
 def render(volume: Volume, *, size: Sequence[int] = (512, 512), **kwargs) -> np.ndarray:

@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..scene import Camera, DirectionalLight
+from ..scene import Camera, Light, PointLight
 
 ORBIT_DEG_PER_PIXEL = 0.4
 LIGHT_DEG_PER_PIXEL = 0.4
@@ -55,12 +55,19 @@ def _rotation(axis: np.ndarray, degrees: float) -> np.ndarray:
     return np.eye(3) + math.sin(a) * k + (1 - math.cos(a)) * (k @ k)
 
 
-def move_light(light: DirectionalLight, camera: Camera, dx: float, dy: float) -> DirectionalLight:
+def move_light(light: Light, camera: Camera, dx: float, dy: float) -> Light:
     """Swing the light's direction by a drag of ``(dx, dy)`` pixels about the camera's up and
-    right axes, in the light's own space (it keeps its ``space``)."""
+    right axes, in the light's own space (it keeps its ``space``); a point light swings about
+    the camera's target."""
     right, up, _ = camera.basis()
-    d = light.world_direction(camera)
     rot = _rotation(right, dy * LIGHT_DEG_PER_PIXEL) @ _rotation(up, dx * LIGHT_DEG_PER_PIXEL)
+    if isinstance(light, PointLight):
+        target = np.asarray(camera.target)
+        p = target + rot @ (light.world_position(camera) - target)
+        if light.space == "view":
+            p = camera.basis() @ (p - target)
+        return replace(light, position=tuple(float(x) for x in p))
+    d = light.world_direction(camera)
     d = rot @ d
     if light.space == "view":
         d = camera.basis() @ d

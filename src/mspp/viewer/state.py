@@ -11,12 +11,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 from ..errors import InputError
+from ..mesh import Ground, Mesh
 from ..methods import METHODS
 from ..scene import (
     PRESETS,
     Camera,
-    DirectionalLight,
     Illumination,
+    Light,
     RenderSettings,
     TransferFunction,
     Volume,
@@ -38,6 +39,8 @@ class ViewerState:
         The scene, as :meth:`mspp.Renderer.render` takes it.
     home : Camera
         The camera that *reset view* returns to.
+    meshes, ground : optional
+        Opaque meshes and the ground plane in the scene (:meth:`mspp.Renderer.render`).
     frame : int
         The time-series frame shown.
     playing : bool
@@ -53,10 +56,12 @@ class ViewerState:
     frames: list[Volume]
     tf: TransferFunction
     camera: Camera
-    light: DirectionalLight
+    light: Light
     illumination: Illumination
     settings: RenderSettings
     home: Camera = field(default_factory=Camera)
+    meshes: tuple[Mesh, ...] = ()
+    ground: Ground | None = None
     frame: int = 0
     playing: bool = False
     preview_divisor: int = 4
@@ -100,6 +105,8 @@ class ViewerState:
             self.illumination,
             self.settings,
             preview,
+            tuple(self.meshes),
+            self.ground,
         )
 
     def render_kwargs(self, preview: bool) -> dict:
@@ -118,6 +125,8 @@ class ViewerState:
             slices_per_pass=s.slices_per_pass,
             shadows=s.shadows,
             background=s.background,
+            meshes=self.meshes,
+            ground=self.ground,
         )
 
     def step_frame(self, delta: int) -> None:

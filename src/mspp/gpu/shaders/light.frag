@@ -3,14 +3,15 @@
 // N_TARGETS 0: one buffer, T <- T * (1 - alpha) by multiplicative blending (half-angle, §4).
 // N_TARGETS n: MRT; a fragment of group slice i writes alpha to L_i and blend-neutral 0 to the
 //              others (additive blending onto targets cleared to 0; MSPP, §5).
+// The light buffers hold the volume's transmittance only: the surfaces' shadows come from the
+// caster map, which every reader multiplies in (occluders.glsl).
 
 #include "common.glsl"
+#include "light.glsl"
 
 in vec3 v_tex;
-in vec2 v_light_uv;
+in vec3 v_world;
 flat in int v_slice;
-
-uniform float u_light_exponent;  // light step / reference step
 
 #if N_TARGETS == 0
 out vec4 frag;
@@ -20,7 +21,7 @@ layout(location = 0) out vec4 frag[N_TARGETS];
 #endif
 
 void main() {
-    float a = correct_opacity(classify(v_tex).a, u_light_exponent);
+    float a = correct_opacity(classify(v_tex).a, light_exponent_at(v_world));
     if (a <= 0.0) discard;
 #if N_TARGETS == 0
     frag = vec4(1.0 - a);
