@@ -3,13 +3,21 @@ renderers on that context, and the shared datasets folder."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from mspp.gpu.context import create_context
 from mspp.renderer import Renderer
+
+# The same hypothesis examples on every run (no test depends on chance); MSPP_HYPOTHESIS=random
+# explores new ones locally.
+settings.register_profile("mspp", derandomize=True, print_blob=True)
+settings.register_profile("random", derandomize=False, print_blob=True)
+settings.load_profile("random" if os.environ.get("MSPP_HYPOTHESIS") == "random" else "mspp")
 
 DATASETS = Path(__file__).resolve().parents[1].parent / "shared" / "datasets"
 
