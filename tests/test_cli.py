@@ -213,3 +213,32 @@ def test_bad_illumination_input(tmp_path, capsys, argv, message):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and message in err
     assert not out.exists() and not list(tmp_path.glob(".mspp-*"))
+
+
+def test_negative_vectors_after_an_option(tmp_path, gl):
+    from mspp.cli import join_negative_lists
+
+    assert join_negative_lists(["--light-dir", "-1,-1,-1", "--azimuth", "-30"]) == [
+        "--light-dir=-1,-1,-1",
+        "--azimuth",
+        "-30",
+    ]
+    assert join_negative_lists(["--window", "-1000,400"]) == ["--window=-1000,400"]
+    out = tmp_path / "o.png"
+    assert (
+        main(
+            [
+                "render",
+                str(_npy(tmp_path)),
+                "-o",
+                str(out),
+                "--size",
+                "16x16",
+                "--slices",
+                "8",
+                "--light-dir",
+                "-1,-0.5,-1",
+            ]
+        )
+        == 0
+    )
