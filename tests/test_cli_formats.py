@@ -227,7 +227,8 @@ def test_paraview_midpoint_and_sharpness_are_sampled():
 def test_paraview_range_becomes_the_window(gl, tmp_path, capsys, dicom_series):
     path = tmp_path / "pv.json"
     path.write_text(json.dumps(PARAVIEW))
-    from mspp.cli import build_parser, scene_from_args
+    from mspp.cli import build_parser
+    from mspp.options import scene_from_args
 
     args = build_parser().parse_args(
         ["render", str(dicom_series), "-o", "x.png", "--tf", str(path)]

@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from mspp.cli import build_parser, scene_from_args
+from mspp.cli import build_parser
+from mspp.options import scene_from_args
 from mspp.scene import Camera, DirectionalLight, TransferFunction
 from mspp.viewer import controls, tfeditor
 from mspp.viewer.state import ViewerState, set_value
@@ -67,7 +68,7 @@ def run_view(env, args, events, tmp_path, timeout=240) -> subprocess.CompletedPr
 def offscreen(make_renderer, argv, camera=None, volume=None, size=None):
     """The offscreen (EGL) render of the scene ``mspp render`` builds from ``argv``."""
     args = build_parser().parse_args(["render", *map(str, argv), "-o", "unused.png"])
-    from mspp.cli import load_from_args
+    from mspp.options import load_from_args
 
     vol = load_from_args(args)
     scene = scene_from_args(args, vol)

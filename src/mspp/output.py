@@ -9,6 +9,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+import numpy as np
+
 
 @contextmanager
 def atomic_output(path: str | Path) -> Iterator[str]:
@@ -26,3 +28,15 @@ def atomic_output(path: str | Path) -> Iterator[str]:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def save_image(image: np.ndarray, path: Path) -> None:
+    """Write an ``(H, W, 3|4)`` uint8 image atomically (PNG, JPEG, TIFF, BMP by suffix)."""
+    from PIL import Image
+
+    path = Path(path)
+    pil = Image.fromarray(image)
+    if path.suffix.lower() in (".jpg", ".jpeg", ".bmp"):
+        pil = pil.convert("RGB")
+    with atomic_output(path) as tmp:
+        pil.save(tmp)

@@ -1,7 +1,7 @@
 """The ``mspp bench`` subcommand: options, defaults, the run with a progress bar, and outputs.
 
 It reuses the shared CLI pieces of :mod:`mspp.cli`: the image options, the view options (transfer
-function, window, camera, light) and :func:`~mspp.cli.view_from_args`, the one-line errors and
+function, window, camera, light) and :func:`~mspp.options.view_from_args`, the one-line errors and
 the value parsers, so ``bench`` and ``render`` take those flags with the same meaning.
 """
 
@@ -13,7 +13,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from .. import __version__
-from ..cli import add_image_arguments, add_view_arguments, positive_int, view_from_args
+from ..options import add_image_arguments, add_view_arguments, positive_int, view_from_args
 from ..errors import MsppError
 from ..io import load
 from ..methods import METHODS

@@ -327,7 +327,7 @@ class ViewerApp:
         return np.frombuffer(data, np.uint8).reshape(h, w, 3)[::-1].copy()
 
     def _save(self, image: np.ndarray, path: Path) -> None:
-        from ..cli import save_image
+        from ..output import save_image
 
         save_image(image, path)
         self.screenshots_written.append(path)

@@ -33,14 +33,14 @@ def series_paths(inputs: list[str]) -> list[str]:
 
 
 def load_series(args: argparse.Namespace) -> list[Volume]:
-    """Read every frame with the shared input options (:func:`mspp.cli.load_from_args`).
+    """Read every frame with the shared input options (:func:`mspp.options.load_from_args`).
 
     Raises
     ------
     MsppError
         A frame cannot be read, or frames differ in dims.
     """
-    from ..cli import load_from_args
+    from ..options import load_from_args
 
     frames: list[Volume] = []
     for path in series_paths(args.input):

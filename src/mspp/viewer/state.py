@@ -140,7 +140,7 @@ class ViewerState:
 
 def _colour(value) -> tuple[float, float, float]:
     if isinstance(value, str):
-        from ..cli import parse_colour
+        from ..options import parse_colour
 
         value = parse_colour(value)
     return tuple(float(x) for x in value)  # type: ignore[return-value]
