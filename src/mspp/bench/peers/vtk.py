@@ -50,7 +50,11 @@ __all__ = ["MSPP_CASES", "VTKRenderer", "available", "image_agreement", "require
 NAME = "vtk"
 LABEL = "VTK vtkGPUVolumeRayCastMapper"
 
-MSPP_CASES = (Case("half-angle", "half-angle"), Case("MSPP n=4", "mspp", 4))
+MSPP_CASES = (
+    Case("half-angle", "half-angle"),
+    Case("MSPP n=4", "mspp", 4),
+    Case("fused n=16", "mspp-fused", 16),
+)
 """The mspp cases measured beside VTK (each with shadows on and off)."""
 
 
