@@ -20,16 +20,8 @@ from mspp.geometry import (
 )
 from mspp.scene import srgb_to_linear
 
+from .test_geometry import _unit, directions, extents_st
 from .test_render import SYN_TF, _synthetic, fit_ortho, to8
-
-finite = st.floats(-1.0, 1.0, allow_nan=False)
-directions = st.tuples(finite, finite, finite).filter(lambda v: np.linalg.norm(v) > 1e-3)
-extents_st = st.tuples(*[st.floats(0.05, 1.0) for _ in range(3)])
-
-
-def _unit(v):
-    v = np.asarray(v, dtype=float)
-    return v / np.linalg.norm(v)
 
 
 # -- geometry ------------------------------------------------------------------------------------
