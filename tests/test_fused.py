@@ -26,7 +26,7 @@ def test_fused_equals_half_angle_synthetic(make_renderer, lighting):
         background=(0.1, 0.1, 0.1),
     )
     ref = r.render(vol, method="half-angle", **kw).astype(int)
-    for n in (1, 3, 4, 13, 28, 32):
+    for n in (1, 3, 4, 13, 28, 32, 33, 64):
         img = r.render(vol, method="mspp-fused", slices_per_pass=n, **EXACT, **kw).astype(int)
         assert np.abs(img - ref).max() <= 2, f"n={n}"
         assert r.stats.passes == 2 * -(-96 // n) + 1
@@ -89,5 +89,5 @@ def test_early_termination_within_its_tolerance(make_renderer, threshold):
 
 def test_fused_range_of_slices_per_pass(make_renderer):
     r = make_renderer((16, 16))
-    with pytest.raises(mspp.InputError, match=r"1\.\.32 slices per pass"):
-        r.render(_synthetic(), method="mspp-fused", slices_per_pass=33)
+    with pytest.raises(mspp.InputError, match=r"\[1, 64\]"):
+        r.render(_synthetic(), method="mspp-fused", slices_per_pass=65)

@@ -52,6 +52,7 @@ from .targets import (
     UNIT_DEPTH,
     UNIT_EYE,
     UNIT_L0,
+    UNIT_LAYERS,
     UNIT_LUT,
     UNIT_OCCUPANCY,
     UNIT_SURFACE_AMBIENT,
@@ -117,6 +118,11 @@ class Frame:
     caster_vp: np.ndarray | None = None  # world -> caster-map clip
     caster_texel: float = 0.0  # caster-map texel: world size (directional), per distance (point)
 
+    @property
+    def tinted(self) -> int:
+        """1 where the shadow tint is not grey (an exponent differs from 1), else 0."""
+        return int(any(x != 1.0 for x in self.tint_exponent))
+
 
 @dataclass
 class PassCounts:
@@ -180,11 +186,12 @@ class Passes:
                 "u_surface_ambient": UNIT_SURFACE_AMBIENT,
                 "u_surface_direct": UNIT_SURFACE_DIRECT,
                 "u_surface_T": UNIT_SURFACE_T,
+                "u_layers": UNIT_LAYERS,
             }
             for name, unit in units.items():
                 if name in prog:
                     prog[name].value = unit
-            for name in ("u_L", "u_Tpack"):
+            for name in ("u_L",):
                 if name in prog:
                     n = prog[name].array_length
                     prog[name].value = [UNIT_L0 + j for j in range(n)] if n > 1 else UNIT_L0
@@ -450,6 +457,7 @@ class Passes:
             N_LIGHT=n if shadow == SHADOW_MULTI else 1,
             COMPOSITE=f.composite,
             SHADING=f.shading if f.composite == COMPOSITE_EA else 0,
+            TINT=f.tinted,
             OCCLUDERS=self.occluders if shadow != SHADOW_NONE else 0,
         )
         self._uniforms(prog, u_mvp=self._common["u_eye_mvp"], u_group_first=start)
@@ -524,18 +532,17 @@ class Passes:
         packed four per target and fold the group into ``A`` in place (one fragment per
         texel; outside the cover the group attenuates nothing)."""
         f = self.frame
-        npack = (stop - start + 3) // 4
         blur = f.blur_radius > 0
-        fbo = self.targets.light_packs(npack, f.light_size, f.precision, blur=blur)
+        self.targets.light_layers(stop - start, f.light_size, f.precision, blur=blur)
         if f.surfaces is not None and f.surface_shadows:
-            fbo.clear(-1.0, -1.0, -1.0, -1.0)  # marks what the pass does not write (surfaces)
+            self.targets.clear_light_layers(-1.0)  # what the pass does not write (surfaces)
+        fbo = self.targets.raster((f.light_size, f.light_size))
         self._bind(fbo, self._light_viewport(), None, "fused-light")
         fmt = "r32f" if f.precision == "float32" else "r16f"
         vert = "fullscreen.vert" if blur else "hull.vert"  # a blur changes every texel
         prog = self.program(
             vert,
             "fused_light.frag",
-            NPACK=npack,
             A_FORMAT=fmt,
             ESS=int(f.skip_empty),
             BLUR=int(blur),
@@ -556,9 +563,8 @@ class Passes:
         """Walk each covered pixel's ray through slices ``start..stop-1``, composite in
         registers and fold the slab into the eye buffer once (image load/store)."""
         f = self.frame
-        npack = (stop - start + 3) // 4
         if shadow:
-            self.targets.light_packs(npack, f.light_size, f.precision)
+            self.targets.light_layers(stop - start, f.light_size, f.precision)
             self._bind_casters()
         geometry = f.surfaces is not None
         if geometry:
@@ -572,13 +578,13 @@ class Passes:
         prog = self.program(
             "hull.vert",
             "fused_eye.frag",
-            NPACK=npack,
             SHADOW=int(shadow),
             FTB=int(ftb),
             ERT=int(ftb and f.early_termination < 1.0),
             EYE_FORMAT=fmt,
             ESS=int(f.skip_empty),
             SHADING=f.shading,
+            TINT=f.tinted,
             GEOMETRY=int(geometry),
             OCCLUDERS=self.occluders if shadow else 0,
         )
@@ -671,8 +677,8 @@ class Passes:
             self.targets.light_mrt(n, f.light_size, f.precision)
             n_light = n
         else:
-            n_light = (stop - start + 3) // 4
-            self.targets.light_packs(n_light, f.light_size, f.precision)
+            n_light = 1
+            self.targets.light_layers(stop - start, f.light_size, f.precision)
             self.targets.attenuation(f.light_size, f.precision)
         self.targets.surfaces(f.size, f.precision)
         fbo = self.targets.surface_t(f.size, f.precision)

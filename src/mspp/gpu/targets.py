@@ -31,8 +31,10 @@ UNIT_DEPTH = 14  # the opaque surfaces' depth
 UNIT_SURFACE_AMBIENT = 15
 UNIT_SURFACE_DIRECT = 16
 UNIT_SURFACE_T = 17  # the volume's transmittance at each surface pixel
+UNIT_LAYERS = 18  # fused MSPP: T_0..T_{n-1}, one layer of a texture array per group slice
 IMAGE_EYE = 0  # image units (fused MSPP)
 IMAGE_A = 1
+IMAGE_LAYERS = 2
 
 
 _FLOAT = {"float32": "f4", "float16": "f2"}
@@ -169,15 +171,14 @@ class Targets:
         self._lut: np.ndarray | None = None
         self._eye: tuple | None = None  # (key, texture, fbo)
         self._resolve: tuple | None = None
-        self._raster: tuple | None = None
+        self._rasters: dict[tuple[int, int], tuple] = {}
         self._light_key: tuple | None = None
         self._attenuation: moderngl.Texture | None = None
         self._attenuation_fbo: moderngl.Framebuffer | None = None
         self._back: tuple | None = None  # (texture, fbo): the second buffer for blurring
         self._light: list[moderngl.Texture] = []
         self._light_fbos: dict[int, moderngl.Framebuffer] = {}
-        self._packs: list[moderngl.Texture] = []
-        self._pack_fbos: dict[int, moderngl.Framebuffer] = {}
+        self._layers: tuple | None = None  # (texture array, layered framebuffer to clear it)
         self._occ_tex: moderngl.Texture3D | None = None
         self._blocks: tuple | None = None  # (data, min, max) per block
         self._occ_key: np.ndarray | None = None
@@ -422,38 +423,40 @@ class Targets:
             self._light[j].use(UNIT_L0 + j)
         return self._light_fbos[n]
 
-    def light_packs(
-        self, npack: int, size: int, precision: str, blur: bool = False
-    ) -> moderngl.Framebuffer:
-        """Fused MSPP: ``npack`` RGBA light targets holding ``T_0..T_{4 npack - 1}``, bound
-        to the light units; the attenuation buffer is bound as an image (with ``blur``: the
-        current one as the blur source, the back one as the image written)."""
+    def light_layers(self, n: int, size: int, precision: str, blur: bool = False) -> None:
+        """Fused MSPP: a texture array of at least ``n`` one-channel layers holding
+        ``T_0..T_{n-1}``, bound to its unit (read, filtered) and to its image unit (written);
+        the attenuation buffer is bound as an image (with ``blur``: the current one as the
+        blur source, the back one as the image written)."""
         self._ensure_light(size, precision)
-        while len(self._packs) < npack:
-            tex = self.ctx.texture((size, size), 4, dtype=_FLOAT[precision])
+        if self._layers is None or self._layers[0].layers < n:
+            self._release_pair_of(self._layers)
+            tex = self.ctx.texture_array((size, size, n), 1, dtype=_FLOAT[precision])
             tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
             tex.repeat_x = tex.repeat_y = False
-            self._packs.append(tex)
-        if npack not in self._pack_fbos:
-            self._pack_fbos[npack] = self.ctx.framebuffer(color_attachments=self._packs[:npack])
-        for j in range(npack):
-            self._packs[j].use(UNIT_L0 + j)
+            self._layers = (tex, self.ctx.framebuffer(color_attachments=[tex]))
+        tex = self._layers[0]
+        tex.use(UNIT_LAYERS)
+        tex.bind_to_image(IMAGE_LAYERS, read=False, write=True)
         if blur:
             self.attenuation_back(size, precision)
             self._back[0].bind_to_image(IMAGE_A, read=True, write=True)
         else:
             self._attenuation.bind_to_image(IMAGE_A, read=True, write=True)
-        return self._pack_fbos[npack]
+
+    def clear_light_layers(self, value: float) -> None:
+        """Set every texel of every layer of :meth:`light_layers`' array to ``value``."""
+        self._layers[1].clear(value, value, value, value)
 
     def raster(self, size: tuple[int, int]) -> moderngl.Framebuffer:
         """A framebuffer of ``size`` whose only attachment is a dummy 8-bit renderbuffer: a
-        raster target for passes that write an image instead (llvmpipe overwrites image stores
+        raster target for passes that write images instead (llvmpipe overwrites image stores
         into a texture that is also the bound colour attachment)."""
-        if self._raster is None or self._raster[0] != size:
-            self._release_pair(self._raster)
+        size = tuple(size)
+        if size not in self._rasters:
             rb = self.ctx.renderbuffer(size, 1, dtype="f1")
-            self._raster = (size, rb, self.ctx.framebuffer(color_attachments=[rb]))
-        return self._raster[2]
+            self._rasters[size] = (rb, self.ctx.framebuffer(color_attachments=[rb]))
+        return self._rasters[size][1]
 
     def bind_eye_image(self) -> None:
         """The eye buffer as a read/write image (fused MSPP composites by load/store)."""
@@ -508,6 +511,13 @@ class Targets:
 
     # -- release -----------------------------------------------------------------------------
 
+    def _release_pair_of(self, pair) -> None:
+        """Release ``(texture or renderbuffer, framebuffer)``, the framebuffer first."""
+        if pair is not None:
+            self._home.use()
+            pair[1].release()
+            pair[0].release()
+
     def _release_pair(self, entry) -> None:
         if entry is not None:
             self._home.use()
@@ -516,11 +526,12 @@ class Targets:
 
     def _release_light(self) -> None:
         self._home.use()
-        for fbo in (*self._light_fbos.values(), *self._pack_fbos.values()):
+        for fbo in self._light_fbos.values():
             fbo.release()
-        for tex in (*self._light, *self._packs):
+        for tex in self._light:
             tex.release()
-        self._packs, self._pack_fbos = [], {}
+        self._release_pair_of(self._layers)
+        self._layers = None
         if self._attenuation is not None:
             self._attenuation_fbo.release()
             self._attenuation.release()
@@ -537,11 +548,13 @@ class Targets:
         self._release_light()
         self._release_pair(self._eye)
         self._release_pair(self._resolve)
-        self._release_pair(self._raster)
+        for pair in self._rasters.values():
+            self._release_pair_of(pair)
+        self._rasters = {}
         self._release_surfaces()
         self._release_pair(self._surface_t)
         self._release_caster()
-        self._eye = self._resolve = self._raster = self._surface_t = None
+        self._eye = self._resolve = self._surface_t = None
         for obj in (
             self._volume_tex,
             self._lut_tex,

@@ -2,8 +2,9 @@
 fragment per pixel per pass.
 
 Light pass: one light-space pass in which each texel walks its light ray through the group's
-planes and writes the transmittance before each slice (``T_0..T_{n-1}``, four per RGBA target,
-so up to 32 slices with 8 targets) and folds the group into the attenuation ``A`` in place.
+planes and writes the transmittance before each slice (``T_0..T_{n-1}``, one layer of a
+texture array per slice, by image stores, so ``n`` is not bound by the colour attachments: up
+to 64) and folds the group into the attenuation ``A`` in place.
 Eye pass: one pass over the screen-space cover of the group's slab in which each pixel walks its
 eye ray through the same planes, composites the samples in registers (reading ``T_j`` at each
 sample's light coordinate) and folds the slab into the eye buffer once. Same samples as §4.
@@ -31,12 +32,12 @@ class MSPPFused(HalfAngleSlicing):
     uses_occupancy = True
 
     def max_slices_per_pass(self, max_targets: int, shadows: bool = True) -> int:
-        # T_j packed four per RGBA target; without shadows nothing bounds n but loop length
-        return 4 * max_targets if shadows else 64
+        # T_j are layers of one texture array: nothing bounds n but the loop length
+        return 64
 
     def light_targets(self, shadows: bool, n: int) -> int:
-        # the packs (4 scalars each) and the attenuation buffer A
-        return 4 * ((n + 3) // 4) + 1 if shadows else 0
+        # the layers T_0..T_{n-1} and the attenuation buffer A
+        return n + 1 if shadows else 0
 
     def run(self, p: Passes, shadows: bool, n: int) -> None:
         f = p.frame

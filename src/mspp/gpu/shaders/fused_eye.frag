@@ -1,7 +1,7 @@
 // Fused MSPP eye pass (ALGORITHMS.md §7): one fragment per pixel walks the eye ray through the
 // group's planes, shades each sample with its slice's T_j, composites the slab in registers and
 // folds it into the eye buffer once (image load/store: one fragment per pixel per pass).
-//! requires: NPACK SHADOW FTB ERT EYE_FORMAT GEOMETRY
+//! requires: SHADOW FTB ERT EYE_FORMAT GEOMETRY
 // GEOMETRY 1: the walk stops at the opaque surfaces' depth (samples at or behind it are hidden).
 // SHADOW 0: T = 1. FTB 1: front-to-back "under" (early ray termination possible), 0: "over".
 
@@ -15,7 +15,7 @@ uniform vec2 u_size;
 uniform float u_eye_exponent;
 uniform float u_ert;  // early ray termination threshold on the eye opacity
 #if SHADOW == 1
-uniform sampler2D u_Tpack[NPACK];
+uniform sampler2DArray u_layers;  // layer j: T_j, the transmittance before slice j
 #endif
 layout(EYE_FORMAT) uniform image2D u_eye_img;
 #if GEOMETRY == 1
@@ -39,20 +39,33 @@ void main() {
 #if GEOMETRY == 1
     float surface = texelFetch(u_depth, pixel, 0).r;
 #endif
-    for (int j = 0; j < u_count; ++j) {
+    // Each pass of the outer loop walks on to the ray's next occupied sample in the box and in
+    // front of the surfaces (cheap tests only), then samples and composites it: lanes skip
+    // empty space independently instead of idling through masked samples.
+    int j = 0;
+    while (true) {
         vec3 tex, world;
-        if (!plane_point(origin, dir, j, tex, world)) continue;
+        bool hit = false;
+        for (; j < u_count; ++j) {
+            if (!plane_point(origin, dir, j, tex, world)) continue;
 #if GEOMETRY == 1
-        vec4 e = u_eye_mvp * vec4(world, 1.0);
-        if (e.z / e.w * 0.5 + 0.5 >= surface) {  // the depth test the slices get
+            vec4 e = u_eye_mvp * vec4(world, 1.0);
+            if (e.z / e.w * 0.5 + 0.5 >= surface) {  // the depth test the slices get
 #if FTB == 1
-            break;  // every later sample is further away
+                j = u_count;  // every later sample is further away
+                break;
 #else
-            continue;
+                continue;
 #endif
+            }
+#endif
+            if (occupied(tex)) {
+                hit = true;
+                break;
+            }
         }
-#endif
-        if (!occupied(tex)) continue;
+        if (!hit) break;
+        ++j;
         vec4 c = classify(tex);
         float a = correct_opacity(c.a, u_eye_exponent);
         if (a <= 0.0) continue;
@@ -60,7 +73,7 @@ void main() {
 #if SHADOW == 1
         vec4 l = u_light_vp * vec4(world, 1.0);
         vec2 luv = l.xy / l.w * 0.5 + 0.5;
-        T = textureLod(u_Tpack[j >> 2], luv, 0.0)[j & 3];
+        T = textureLod(u_layers, vec3(luv, float(j - 1)), 0.0).r;
         T *= occluder_visibility(world, 1.5);
 #endif
         vec3 col = shade(c.rgb, T, tex, world) * a;

@@ -1,7 +1,7 @@
 // Fused MSPP light pass (ALGORITHMS.md §7): one fragment per light texel walks the light ray
 // through the group's planes and writes the transmittance before each slice, T_0..T_{n-1},
-// packed four per RGBA target, and folds the group into the attenuation A in place.
-//! requires: NPACK A_FORMAT BLUR
+// one layer of a texture array per slice, and folds the group into the attenuation A in place.
+//! requires: A_FORMAT BLUR
 // BLUR 1 (translucency): the group starts from the blurred attenuation, read from u_T, and
 // writes A into the other buffer (bound as u_A); 0: A is read and written in place.
 
@@ -14,8 +14,9 @@ uniform mat4 u_inv_light_vp;  // light clip -> world
 uniform int u_light_size;
 uniform float u_ert;  // early termination: stop attenuating once trans <= 1 - u_ert
 layout(A_FORMAT) uniform image2D u_A;  // read and written by this texel only
-
-layout(location = 0) out vec4 T[NPACK];
+// layer j: T_j. The binding is fixed here (mspp.gpu.targets.IMAGE_LAYERS): moderngl 5.13 sets
+// an image2DArray uniform's unit on the wrong uniform.
+layout(A_FORMAT, binding = 2) uniform writeonly image2DArray u_T_layers;
 
 void main() {
     ivec2 texel = ivec2(gl_FragCoord.xy);
@@ -33,16 +34,26 @@ void main() {
 #else
     float trans = imageLoad(u_A, texel).r;
 #endif
-    vec4 packs[NPACK];
-    for (int p = 0; p < NPACK; ++p) packs[p] = vec4(1.0);
-    for (int j = 0; j < u_count; ++j) {
-        packs[j >> 2][j & 3] = trans;
+    // Each pass of the outer loop walks on to the ray's next occupied sample, storing T_j on
+    // the way (cheap), then attenuates by that sample: lanes that meet empty space or leave the
+    // box skip ahead independently instead of idling through masked samples. Once the light is
+    // spent (trans <= 1 - u_ert) the group attenuates it no further: the walk stops and the
+    // rest of T_j is stored.
+    int j = 0;
+    while (j < u_count && trans > 1.0 - u_ert) {
         vec3 tex, world;
-        if (trans > 1.0 - u_ert && plane_point(origin, dir, j, tex, world) && occupied(tex)) {
-            float a = correct_opacity(classify(tex).a, exponent);
-            trans *= 1.0 - a;
+        bool hit = false;
+        for (; j < u_count; ++j) {
+            imageStore(u_T_layers, ivec3(texel, j), vec4(trans));
+            if (plane_point(origin, dir, j, tex, world) && occupied(tex)) {
+                hit = true;
+                break;
+            }
         }
+        if (!hit) break;
+        trans *= 1.0 - correct_opacity(classify(tex).a, exponent);
+        ++j;
     }
-    for (int p = 0; p < NPACK; ++p) T[p] = packs[p];
+    for (; j < u_count; ++j) imageStore(u_T_layers, ivec3(texel, j), vec4(trans));
     imageStore(u_A, texel, vec4(trans));
 }

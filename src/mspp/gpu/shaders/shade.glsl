@@ -1,5 +1,5 @@
 // The light reaching a sample and its colour (ALGORITHMS.md §2, §6), shared by every eye pass.
-//! requires: SHADING
+//! requires: SHADING TINT
 // SHADING 0: emission-absorption with the volume shadow only;
 //         1: gradient-based Blinn-Phong (central differences) multiplied by the volume shadow.
 //
@@ -7,7 +7,8 @@
 // tint = 1 it is the grey (1 - alpha) of §4 and a channel the medium transmits less is absorbed
 // more. The exponent form composes over any number of samples and is step-size consistent, and
 // the product over the light path is then T^(2 - tint_c) for the grey transmittance T: the
-// light buffers stay scalar and the tint is applied here.
+// light buffers stay scalar and the tint is applied here. TINT 0: a grey (white) tint, the
+// exponents are all 1 and the pow is left out.
 
 uniform vec3 u_light_color;   // linear RGB
 uniform float u_ambient;
@@ -35,7 +36,11 @@ vec3 gradient(vec3 tex) {
 #endif
 
 vec3 shade(vec3 albedo, float T, vec3 tex, vec3 world) {
+#if TINT == 1
     vec3 Tc = pow(vec3(T), u_tint_exponent);
+#else
+    vec3 Tc = vec3(T);
+#endif
 #if SHADING == 1
     vec3 g = gradient(tex);
     float len = length(g);

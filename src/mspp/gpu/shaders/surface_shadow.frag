@@ -7,8 +7,8 @@
 // MODE 1: half-angle, u_T holds T after the group's one slice (before it: 1 in the first group).
 // MODE 2: MSPP, u_T holds A before the group, u_L[j] the group's light-step opacities:
 //         T = A * prod_{j<i} (1 - L_j) with i the group planes before the point (as eye.frag).
-// MODE 3: fused MSPP, u_Tpack the transmittance before each group slice, u_T A after it. The
-//         fused light pass writes u_Tpack only over the group's slab inside the (occupied) box
+// MODE 3: fused MSPP, u_layers the transmittance before each group slice, u_T A after it. The
+//         fused light pass writes u_layers only over the group's slab inside the (occupied) box
 //         (and a margin); the rest holds -1, cleared before the pass: there the group
 //         attenuated nothing and the texel's T is A's.
 
@@ -23,13 +23,13 @@ uniform float u_d_lo;          // the band (u_d_lo, u_d_hi] of plane offsets thi
 uniform float u_d_hi;
 uniform int u_lo_open;         // 1: no lower bound (the first group)
 uniform int u_hi_open;         // 1: no upper bound (the last group)
-uniform float u_planes[32];    // the group's plane offsets, j < u_count (the same float32
+uniform float u_planes[64];    // the group's plane offsets, j < u_count (the same float32
 uniform int u_count;           // values as the bands' bounds, so bands and counts agree)
 uniform sampler2D u_T;
 #if MODE == 2
 uniform sampler2D u_L[N_LIGHT];
 #elif MODE == 3
-uniform sampler2D u_Tpack[N_LIGHT];
+uniform sampler2DArray u_layers;
 #endif
 
 out vec4 frag;
@@ -63,16 +63,7 @@ void main() {
         T = bilinear(g, bilinear_weights(u_T, uv));
 #else
         vec4 a = textureGather(u_T, uv);
-        vec4 t = a;
-        for (int p = 0; p < N_LIGHT; ++p) {  // constant indices into the sampler array
-            if (i < u_count && p == (i >> 2)) {
-                int k = i & 3;
-                t = k == 0   ? textureGather(u_Tpack[p], uv, 0)
-                    : k == 1 ? textureGather(u_Tpack[p], uv, 1)
-                    : k == 2 ? textureGather(u_Tpack[p], uv, 2)
-                             : textureGather(u_Tpack[p], uv, 3);
-            }
-        }
+        vec4 t = i < u_count ? textureGather(u_layers, vec3(uv, float(i))) : a;
         t = mix(a, t, step(vec4(0.0), t));  // texels the group's pass did not write: A
         T = bilinear(t, bilinear_weights(u_T, uv));
 #endif
