@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from mspp import TransferFunction, Volume
-from mspp.emptyspace import BLOCK, block_min_max, occupancy, occupied_bounds
+from mspp.emptyspace import BLOCK, block_min_max, dilate, occupancy, occupied_bounds
 
 
 def test_block_min_max_matches_brute_force(rng):
@@ -49,3 +49,12 @@ def test_empty_blocks_really_are_empty(rng):
     assert np.all(lo <= centre) and np.all(centre <= hi)
     assert np.any(lo > -0.5 * vol.extents) or np.any(hi < 0.5 * vol.extents)
     assert occupied_bounds(np.zeros_like(occ), vol.dims, vol.extents) is None
+
+
+def test_dilate_matches_brute_force(rng):
+    occ = rng.random((5, 7, 6)) < 0.08
+    grown = dilate(occ)
+    for z, y, x in np.ndindex(occ.shape):
+        near = occ[max(z - 1, 0) : z + 2, max(y - 1, 0) : y + 2, max(x - 1, 0) : x + 2]
+        assert grown[z, y, x] == near.any()
+    assert not dilate(np.zeros((3, 3, 3), dtype=bool)).any()

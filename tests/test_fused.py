@@ -62,6 +62,37 @@ def test_empty_space_skipping_is_exact(make_renderer, datasets):
     assert np.abs(a - b).max() == 0
 
 
+@pytest.mark.parametrize("lighting", list(LIGHTS))
+def test_empty_space_skipping_is_exact_across_gaps(make_renderer, lighting):
+    """Two blobs with empty blocks between them inside the occupied box, and fine slices: one
+    lookup of the grown grid answers for several samples (up to a block of travel) there."""
+    z, y, x = np.mgrid[0:48, 0:48, 0:64].astype(np.float32)
+    a = np.exp(-(((x - 12) ** 2 + (y - 14) ** 2 + (z - 12) ** 2) / 40.0))
+    a += np.exp(-(((x - 50) ** 2 + (y - 34) ** 2 + (z - 36) ** 2) / 40.0))
+    vol = mspp.Volume(a, window=(0.0, 1.0))
+    tf = mspp.TransferFunction(
+        color=((0, 1, 0.6, 0.2), (1, 0.9, 0.9, 1)), opacity=((0, 0), (0.3, 0), (0.6, 0.5), (1, 1))
+    )
+    r = make_renderer((96, 80))
+    kw = dict(
+        tf=tf,
+        camera=Camera(azimuth=20, elevation=30),
+        light=LIGHTS[lighting],
+        slices=400,
+        light_size=96,
+        method="mspp-fused",
+        slices_per_pass=24,
+        early_termination=1.0,
+    )
+    a_img = r.render(vol, skip_empty=False, **kw).astype(int)
+    b_img = r.render(vol, skip_empty=True, **kw).astype(int)
+    assert np.abs(a_img - b_img).max() == 0
+    occ = r.targets._occ  # the test would prove little without empty blocks inside the box
+    idx = np.argwhere(occ)
+    box = occ[tuple(slice(lo, hi + 1) for lo, hi in zip(idx.min(0), idx.max(0), strict=True))]
+    assert box.mean() < 0.5
+
+
 @pytest.mark.parametrize("threshold", [0.95, 0.99])
 def test_early_termination_within_its_tolerance(make_renderer, threshold):
     """A ray stops once its opacity reaches the threshold: the rest could add at most

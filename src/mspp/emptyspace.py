@@ -51,6 +51,21 @@ def occupancy(bmin: np.ndarray, bmax: np.ndarray, lut: np.ndarray, window) -> np
     return (nonzero[i_hi + 1] - nonzero[i_lo]) > 0
 
 
+def dilate(occ: np.ndarray) -> np.ndarray:
+    """``occ`` grown by one block in every direction (26-neighbourhood): a cell is set where
+    it or any block touching it is. A lookup there answers for every point within less than
+    ``BLOCK`` voxels (per axis) of the point looked up, which lets a ray test occupancy once
+    for several consecutive samples."""
+    out = np.pad(np.asarray(occ, dtype=bool), 1)
+    for axis in range(3):
+        a = np.moveaxis(out, axis, 0)
+        grown = a.copy()
+        grown[1:] |= a[:-1]
+        grown[:-1] |= a[1:]
+        out = np.moveaxis(grown, 0, axis)
+    return out[1:-1, 1:-1, 1:-1]
+
+
 def occupied_bounds(occ: np.ndarray, dims, extents) -> tuple[np.ndarray, np.ndarray] | None:
     """World-space box ``(lo, hi)`` around every occupied (grown) block, or None if none is."""
     if not occ.any():

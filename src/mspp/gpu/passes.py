@@ -301,6 +301,9 @@ class Passes:
             "u_specular": float(f.phong[1]),
             "u_shininess": float(f.phong[2]),
             "u_occ_scale": tuple(d / (BLOCK * ((d + BLOCK - 1) // BLOCK)) for d in f.volume_dims),
+            # texture coordinate -> voxels over the block edge: the reach of one lookup of
+            # the dilated grid is below 1 in these units
+            "u_occ_blocks": tuple(float(d) / BLOCK for d in f.volume_dims),
             **self._surface_uniforms(f),
         }
 

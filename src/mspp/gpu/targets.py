@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import moderngl
 import numpy as np
 
-from ..emptyspace import block_min_max, occupancy
+from ..emptyspace import block_min_max, dilate, occupancy
 from ..errors import GLError, MsppWarning
 from ..scene import Volume
 
@@ -476,10 +476,11 @@ class Targets:
         if self._occ_key is None or not np.array_equal(self._occ_key, key):
             _, bmin, bmax = self._blocks
             self._occ = occupancy(bmin, bmax, lut, window)
-            data = np.ascontiguousarray(self._occ.astype(np.uint8) * 255)
+            both = np.stack([self._occ, dilate(self._occ)], axis=-1)  # (bz, by, bx, 2)
+            data = np.ascontiguousarray(both.astype(np.uint8) * 255)
             if self._occ_tex is None:
-                nz, ny, nx = data.shape
-                self._occ_tex = self.ctx.texture3d((nx, ny, nz), 1, dtype="f1", alignment=1)
+                nz, ny, nx = self._occ.shape
+                self._occ_tex = self.ctx.texture3d((nx, ny, nz), 2, dtype="f1", alignment=1)
                 self._occ_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
                 self._occ_tex.repeat_x = self._occ_tex.repeat_y = self._occ_tex.repeat_z = False
             self._occ_tex.write(data)

@@ -10,8 +10,10 @@ uniform float u_d_first;
 uniform float u_d_step;
 uniform int u_count;
 #if ESS == 1
-uniform sampler3D u_occupancy;  // coarse blocks: 1 where the transfer function can be non-zero
+uniform sampler3D u_occupancy;  // coarse blocks: .r 1 where the transfer function can be
+                                // non-zero; .g the same grown by one block (emptyspace.dilate)
 uniform vec3 u_occ_scale;       // texture coordinate -> block-grid coordinate
+uniform vec3 u_occ_blocks;      // texture coordinate -> voxels / BLOCK
 #endif
 
 // Texture coordinate of the ray's crossing with plane j; false when it is outside the box.
@@ -23,10 +25,30 @@ bool plane_point(vec3 origin, vec3 dir, int j, out vec3 tex, out vec3 world) {
     return all(greaterThanEqual(tex, vec3(0.0))) && all(lessThanEqual(tex, vec3(1.0)));
 }
 
-bool occupied(vec3 tex) {
+// How many consecutive planes from one sample one lookup of the grown grid answers for, on a
+// ray whose texture coordinate moves by `dtex` from plane to plane: the samples j .. j+s-1
+// stay less than one block (per axis) from sample j, so they lie in its block or one touching
+// it, and an empty grown cell there means all s are empty.
+int occupancy_stride(vec3 dtex) {
 #if ESS == 1
-    return textureLod(u_occupancy, tex * u_occ_scale, 0.0).r > 0.0;
+    vec3 b = abs(dtex) * u_occ_blocks;  // blocks per plane step
+    float m = max(max(b.x, b.y), b.z);
+    return m > 0.0 ? int(clamp(0.999 / m, 0.0, 63.0)) + 1 : 64;
+#else
+    return 64;
+#endif
+}
+
+// Whether the samples answered for by a lookup at `tex` (occupancy_stride) may be non-empty.
+bool occupied_near(vec3 tex) {
+#if ESS == 1
+    return textureLod(u_occupancy, tex * u_occ_scale, 0.0).g > 0.0;
 #else
     return true;
 #endif
+}
+
+// The texture-coordinate step between consecutive planes along the ray (origin, dir).
+vec3 plane_step(vec3 dir) {
+    return dir / u_extent * (u_d_step / dot(u_h, dir));
 }

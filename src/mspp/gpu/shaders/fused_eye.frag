@@ -39,10 +39,13 @@ void main() {
 #if GEOMETRY == 1
     float surface = texelFetch(u_depth, pixel, 0).r;
 #endif
-    // Each pass of the outer loop walks on to the ray's next occupied sample in the box and in
-    // front of the surfaces (cheap tests only), then samples and composites it: lanes skip
-    // empty space independently instead of idling through masked samples.
-    int j = 0;
+    // Each pass of the outer loop walks on to the ray's next sample in the box, in front of the
+    // surfaces and possibly occupied (cheap tests only; one occupancy lookup answers for
+    // `stride` planes), then samples and composites it: lanes skip empty space independently
+    // instead of idling through masked samples.
+    int stride = occupancy_stride(plane_step(dir));
+    int j = 0, checked = 0;  // the next plane that needs a lookup
+    bool occ = false;
     while (true) {
         vec3 tex, world;
         bool hit = false;
@@ -59,7 +62,11 @@ void main() {
 #endif
             }
 #endif
-            if (occupied(tex)) {
+            if (j >= checked) {
+                occ = occupied_near(tex);
+                checked = j + stride;
+            }
+            if (occ) {
                 hit = true;
                 break;
             }

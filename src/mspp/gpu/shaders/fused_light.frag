@@ -34,18 +34,26 @@ void main() {
 #else
     float trans = imageLoad(u_A, texel).r;
 #endif
-    // Each pass of the outer loop walks on to the ray's next occupied sample, storing T_j on
-    // the way (cheap), then attenuates by that sample: lanes that meet empty space or leave the
-    // box skip ahead independently instead of idling through masked samples. Once the light is
-    // spent (trans <= 1 - u_ert) the group attenuates it no further: the walk stops and the
-    // rest of T_j is stored.
-    int j = 0;
+    // Each pass of the outer loop walks on to the ray's next sample that may be occupied,
+    // storing T_j on the way (cheap; one occupancy lookup answers for `stride` planes), then
+    // attenuates by that sample: lanes that meet empty space or leave the box skip ahead
+    // independently instead of idling through masked samples. Once the light is spent
+    // (trans <= 1 - u_ert) the group attenuates it no further: the walk stops and the rest of
+    // T_j is stored.
+    int stride = occupancy_stride(plane_step(dir));
+    int j = 0, checked = 0;  // the next plane that needs a lookup
+    bool occ = false;
     while (j < u_count && trans > 1.0 - u_ert) {
         vec3 tex, world;
         bool hit = false;
         for (; j < u_count; ++j) {
             imageStore(u_T_layers, ivec3(texel, j), vec4(trans));
-            if (plane_point(origin, dir, j, tex, world) && occupied(tex)) {
+            if (!plane_point(origin, dir, j, tex, world)) continue;
+            if (j >= checked) {
+                occ = occupied_near(tex);
+                checked = j + stride;
+            }
+            if (occ) {
                 hit = true;
                 break;
             }
