@@ -214,8 +214,13 @@ def test_fused_table_with_per_pass_breakdown(tmp_path, gl, datasets, capsys):
     assert "Per-pass time" in text
     grid = next(g for g in markdown_grids(text) if g[0][:3] == ["dataset", "slices", "case"])
     head, rows = grid[0], grid[1:]
-    assert len(rows) == 8  # every case of the fused table
+    assert len(rows) == 9  # every case of the fused table
     by_case = {r[2]: dict(zip(head, r, strict=True)) for r in rows}
+    assert by_case["mspp-fused-16-light/2, shadows"]["fused-light"]
+    # the half-side light buffer case renders its light passes at 16x16
+    csv_rows = [r for r in read_csv(out / "tablefused.csv") if r["table"] == "fused"]
+    sizes = {r["label"]: r["light_size"] for r in csv_rows}
+    assert sizes["D"] == "32" and sizes["I"] == "16"
     assert by_case["mspp-4, shadows"]["light-mrt"] and by_case["mspp-4, shadows"]["attenuation"]
     assert by_case["mspp-fused-16, shadows"]["fused-light"]
     assert not by_case["mspp-fused-16, shadows"]["light-mrt"]

@@ -40,12 +40,16 @@ class Case:
         ``n`` for multi-slice methods (1 for the others).
     shadows : bool
         Volume shadows (always off for methods that cast none).
+    light_divisor : int
+        The light buffer's side is the run's ``--light-size`` over this (1: as given); a
+        cheaper, blurrier light buffer, whose quality cost is in docs/illumination.md.
     """
 
     label: str
     method: str
     slices_per_pass: int = 1
     shadows: bool = True
+    light_divisor: int = 1
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -55,24 +59,33 @@ class Case:
             object.__setattr__(self, "slices_per_pass", 1)
         if not m.casts_shadows:
             object.__setattr__(self, "shadows", False)
+        if self.light_divisor < 1:
+            raise InputError(f"light_divisor must be >= 1, got {self.light_divisor}")
 
     @property
     def description(self) -> str:
         """The paper's wording: "half-angle slicing", "MSPP with 4 slices per pass"."""
         if self.method == "mspp":
-            return f"MSPP with {self.slices_per_pass} slices per pass"
-        if self.method == "mspp-fused":
-            return f"fused MSPP with {self.slices_per_pass} slices per pass"
-        if self.method == "mip":
-            return "maximum intensity projection (view-aligned)"
-        return f"{self.method} slicing"
+            text = f"MSPP with {self.slices_per_pass} slices per pass"
+        elif self.method == "mspp-fused":
+            text = f"fused MSPP with {self.slices_per_pass} slices per pass"
+        elif self.method == "mip":
+            text = "maximum intensity projection (view-aligned)"
+        else:
+            text = f"{self.method} slicing"
+        if self.light_divisor > 1:
+            text += f", light buffer 1/{self.light_divisor} the side"
+        return text
 
     @property
     def key(self) -> str:
-        """A short stable name: ``half-angle``, ``mspp-4``."""
+        """A short stable name: ``half-angle``, ``mspp-4``, ``mspp-fused-16-light/2``."""
+        key = self.method
         if METHODS[self.method].multi_slice:
-            return f"{self.method}-{self.slices_per_pass}"
-        return self.method
+            key = f"{self.method}-{self.slices_per_pass}"
+        if self.light_divisor > 1:
+            key += f"-light/{self.light_divisor}"
+        return key
 
 
 @dataclass(frozen=True)
@@ -110,12 +123,12 @@ class Table:
         return next((c for c in self.cases if c.key == key), None)
 
 
-def _labelled(specs: Sequence[tuple[str, int, bool]]) -> tuple[Case, ...]:
+def _labelled(specs: Sequence[tuple]) -> tuple[Case, ...]:
+    """Cases lettered A, B, ... from ``(method, n, shadows[, light_divisor])``."""
     if len(specs) > len(string.ascii_uppercase):
         raise InputError(f"a table has at most 26 cases, got {len(specs)}")
     return tuple(
-        Case(label, method, n, shadows)
-        for label, (method, n, shadows) in zip(string.ascii_uppercase, specs, strict=False)
+        Case(label, *spec) for label, spec in zip(string.ascii_uppercase, specs, strict=False)
     )
 
 
@@ -171,12 +184,15 @@ FUSED_TABLE = Table(
             ("view-aligned", 1, False),
             ("mspp", 16, False),
             ("mspp-fused", 32, False),
+            ("mspp-fused", 16, True, 2),
         ]
     ),
     slices=(128, 256, 512),
 )
 """Beyond the paper (ALGORITHMS.md §7): fused MSPP against half-angle and MSPP with shadows,
-and the best unshadowed cases for the shadow overhead."""
+the best unshadowed cases for the shadow overhead, and fused MSPP with a light buffer of half
+the side (a quarter of the light samples; its quality cost is measured in
+docs/illumination.md)."""
 
 
 def paper_table(key: str, slices: Sequence[int] | None = None) -> Table:

@@ -121,7 +121,11 @@ def shadow_ratios(
     Returns the slice counts and rows ``(name, measured, paper)``; the paper's ratios come
     from its Table 2 over its Table 1 (half-angle: A / B; MSPP n=4: D / C).
     """
-    ms = [m for m in result.measurements if m.dataset == dataset and m.renderer == "mspp"]
+    ms = [
+        m
+        for m in result.measurements
+        if m.dataset == dataset and m.renderer == "mspp" and m.light_divisor == 1
+    ]
     on = {(m.method, m.slices_per_pass, m.slices): m for m in ms if m.shadows}
     off = {(m.method, m.slices_per_pass, m.slices): m for m in ms if not m.shadows}
     both = sorted(set(on) & set(off))
@@ -380,7 +384,7 @@ def _csv_row(result: BenchResult, m: Measurement, gl: str) -> dict:
         "slices": m.slices,
         "width": o.size[0],
         "height": o.size[1],
-        "light_size": o.light_size,
+        "light_size": max(o.light_size // m.light_divisor, 1),
         "frames": m.gpu.count,
         "passes": "" if m.passes is None else m.passes,
         "target_switches": "" if m.target_switches is None else m.target_switches,

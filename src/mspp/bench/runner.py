@@ -132,6 +132,7 @@ class Measurement:
     target_switches: int | None = None
     draw_calls: int | None = None
     buffer_bytes: int | None = None
+    light_divisor: int = 1  # the case's light buffer side: the run's light size over this
     gpu: Summary = field(init=False, repr=False)
     wall: Summary = field(init=False, repr=False)
 
@@ -155,6 +156,7 @@ class Measurement:
             slices_per_pass=case.slices_per_pass,
             shadows=case.shadows,
             slices=slices,
+            light_divisor=case.light_divisor,
             gpu_ms=tuple(s.gpu_ms for s in stats),
             wall_ms=tuple(s.wall_ms for s in stats),
             # the same for every view of these methods; the maximum, should one ever differ
@@ -191,7 +193,7 @@ def render_case(
         slices=slices,
         slices_per_pass=case.slices_per_pass,
         shadows=case.shadows,
-        light_size=opts.light_size,
+        light_size=max(opts.light_size // case.light_divisor, 1),
         precision=opts.precision,
         background=opts.background,
     )
