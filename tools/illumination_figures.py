@@ -72,17 +72,21 @@ def translucency_table(datasets: Path) -> None:
 
 def light_size_table(datasets: Path) -> None:
     vol = mspp.load(datasets / "engine.nrrd")
-    print("\n| light buffer | PSNR vs 1024 (dB) | GPU ms, mspp-fused n=16 |")
-    print("|---|---|---|")
+    print("\n| light buffer | PSNR vs 1024 (dB) | PSNR vs 512 (dB) | GPU ms, mspp-fused n=16 |")
+    print("|---|---|---|---|")
     with mspp.Renderer(size=(512, 512)) as r:
         kw = dict(tf="engine", slices=512, method="mspp-fused", slices_per_pass=16)
         ref = r.render(vol, light_size=1024, **kw)
+        ref512 = r.render(vol, light_size=512, **kw)
         for size in (64, 128, 256, 512, 1024):
             times = []
             for _ in range(3):
                 img = r.render(vol, light_size=size, **kw)
                 times.append(r.stats.gpu_ms)
-            print(f"| {size} x {size} | {psnr(ref, img):.1f} | {np.nanmin(times):.0f} |")
+            print(
+                f"| {size} x {size} | {psnr(ref, img):.1f} | {psnr(ref512, img):.1f}"
+                f" | {np.nanmin(times):.0f} |"
+            )
 
 
 def main() -> None:

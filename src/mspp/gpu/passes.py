@@ -532,8 +532,8 @@ class Passes:
 
     def fused_light_pass(self, start: int, stop: int, cover: tuple[int, int]) -> None:
         """Walk each covered light texel's ray through slices ``start..stop-1``: write ``T_j``
-        packed four per target and fold the group into ``A`` in place (one fragment per
-        texel; outside the cover the group attenuates nothing)."""
+        into layer ``j`` of the light layers and fold the group into ``A`` in place (image
+        stores, one fragment per texel; outside the cover the group attenuates nothing)."""
         f = self.frame
         blur = f.blur_radius > 0
         self.targets.light_layers(stop - start, f.light_size, f.precision, blur=blur)

@@ -91,11 +91,16 @@ class Panel:
         i = METHOD_NAMES.index(st.method)
         changed, i = imgui.combo("method", i, METHOD_NAMES)
         if changed:
+            hi = METHODS[METHOD_NAMES[i]].max_slices_per_pass(8, st.shadows)
+            if st.slices_per_pass > hi:  # keep n in the new method's range
+                self._set("slices_per_pass", hi)
             self._set("method", METHOD_NAMES[i])
+            st = self.app.state.settings
         changed, v = imgui.slider_int("slices", st.slices, 16, 1024)
         if changed:
             self._set("slices", v)
-        changed, v = imgui.slider_int("slices per pass", st.slices_per_pass, 1, 8)
+        hi = METHODS[st.method].max_slices_per_pass(8, st.shadows)
+        changed, v = imgui.slider_int("slices per pass", st.slices_per_pass, 1, hi)
         if changed:
             self._set("slices_per_pass", v)
         changed, v = imgui.checkbox("shadows", st.shadows)
