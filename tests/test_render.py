@@ -341,9 +341,10 @@ def test_buffer_bytes_are_the_frames_targets(make_renderer, method, n, shadows, 
     assert r.stats.buffer_bytes == 40 * 30 * (16 + 4) + light_targets * 48 * 48 * 4
 
 
-def test_float16_buffers_close_to_float32(make_renderer):
+@pytest.mark.parametrize("method,n", [("mspp", 4), ("mspp-fused", 16)])
+def test_float16_buffers_close_to_float32(make_renderer, method, n):
     vol, r = _synthetic(), make_renderer((64, 64))
-    kw = dict(tf=SYN_TF, slices=128, light_size=64, method="mspp")
+    kw = dict(tf=SYN_TF, slices=128, light_size=64, method=method, slices_per_pass=n)
     a = r.render(vol, **kw).astype(int)
     b = r.render(vol, precision="float16", **kw).astype(int)
     diff = np.abs(a - b).max()

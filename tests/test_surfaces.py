@@ -249,7 +249,8 @@ def test_mspp_and_fused_equal_half_angle_with_surfaces(make_renderer, lighting):
         ground=True,
     )
     ref = r.render(vol, method="half-angle", **kw).astype(int)
-    for method, n in (("mspp", 4), ("mspp", 8), ("mspp-fused", 8), ("mspp-fused", 32)):
+    cases = (("mspp", 4), ("mspp", 8), ("mspp-fused", 8), ("mspp-fused", 32), ("mspp-fused", 48))
+    for method, n in cases:
         img = r.render(vol, method=method, slices_per_pass=n, **kw).astype(int)
         assert np.abs(img - ref).max() <= 2, (method, n)
     dark = r.render(vol, method="half-angle", **{**kw, "shadows": False}).astype(int)
