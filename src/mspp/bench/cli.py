@@ -87,7 +87,8 @@ def add_bench_parser(sub) -> None:
         choices=("1", "2", "fused"),
         help="the paper's Table 1 (no shadows: view-aligned, half-angle, MSPP 4/8/16 at 16..512"
         " slices) and/or Table 2 (shadows: half-angle, MSPP 2..6 at 32..512 slices); fused:"
-        " fused MSPP n = 8/16/32 against them, with the best unshadowed cases (128..512)",
+        " fused MSPP n = 8/16/32 against them, the best unshadowed cases and fused n = 16"
+        " with a half-side light buffer (128..512)",
     )
     c.add_argument(
         "--slices",

@@ -539,7 +539,7 @@ class Passes:
         self.targets.light_layers(stop - start, f.light_size, f.precision, blur=blur)
         if f.surfaces is not None and f.surface_shadows:
             self.targets.clear_light_layers(-1.0)  # what the pass does not write (surfaces)
-        fbo = self.targets.raster((f.light_size, f.light_size))
+        fbo = self.targets.raster((f.light_size, f.light_size), role="light")
         self._bind(fbo, self._light_viewport(), None, "fused-light")
         fmt = "r32f" if f.precision == "float32" else "r16f"
         vert = "fullscreen.vert" if blur else "hull.vert"  # a blur changes every texel

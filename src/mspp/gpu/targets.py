@@ -171,7 +171,7 @@ class Targets:
         self._lut: np.ndarray | None = None
         self._eye: tuple | None = None  # (key, texture, fbo)
         self._resolve: tuple | None = None
-        self._rasters: dict[tuple[int, int], tuple] = {}
+        self._rasters: dict[str, tuple] = {}  # role -> (size, renderbuffer, fbo)
         self._light_key: tuple | None = None
         self._attenuation: moderngl.Texture | None = None
         self._attenuation_fbo: moderngl.Framebuffer | None = None
@@ -430,7 +430,7 @@ class Targets:
         blur source, the back one as the image written)."""
         self._ensure_light(size, precision)
         if self._layers is None or self._layers[0].layers < n:
-            self._release_pair_of(self._layers)
+            self._release_pair(self._layers)
             tex = self.ctx.texture_array((size, size, n), 1, dtype=_FLOAT[precision])
             tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
             tex.repeat_x = tex.repeat_y = False
@@ -448,15 +448,18 @@ class Targets:
         """Set every texel of every layer of :meth:`light_layers`' array to ``value``."""
         self._layers[1].clear(value, value, value, value)
 
-    def raster(self, size: tuple[int, int]) -> moderngl.Framebuffer:
+    def raster(self, size: tuple[int, int], role: str = "eye") -> moderngl.Framebuffer:
         """A framebuffer of ``size`` whose only attachment is a dummy 8-bit renderbuffer: a
         raster target for passes that write images instead (llvmpipe overwrites image stores
-        into a texture that is also the bound colour attachment)."""
+        into a texture that is also the bound colour attachment). One per ``role`` (``eye``,
+        ``light``), replaced when its size changes."""
         size = tuple(size)
-        if size not in self._rasters:
+        entry = self._rasters.get(role)
+        if entry is None or entry[0] != size:
+            self._release_pair(entry)
             rb = self.ctx.renderbuffer(size, 1, dtype="f1")
-            self._rasters[size] = (rb, self.ctx.framebuffer(color_attachments=[rb]))
-        return self._rasters[size][1]
+            self._rasters[role] = (size, rb, self.ctx.framebuffer(color_attachments=[rb]))
+        return self._rasters[role][2]
 
     def bind_eye_image(self) -> None:
         """The eye buffer as a read/write image (fused MSPP composites by load/store)."""
@@ -476,11 +479,11 @@ class Targets:
         if self._occ_key is None or not np.array_equal(self._occ_key, key):
             _, bmin, bmax = self._blocks
             self._occ = occupancy(bmin, bmax, lut, window)
-            both = np.stack([self._occ, dilate(self._occ)], axis=-1)  # (bz, by, bx, 2)
-            data = np.ascontiguousarray(both.astype(np.uint8) * 255)
+            # the shaders look up the grid grown by a block (fused_common.glsl)
+            data = np.ascontiguousarray(dilate(self._occ).astype(np.uint8) * 255)
             if self._occ_tex is None:
-                nz, ny, nx = self._occ.shape
-                self._occ_tex = self.ctx.texture3d((nx, ny, nz), 2, dtype="f1", alignment=1)
+                nz, ny, nx = data.shape
+                self._occ_tex = self.ctx.texture3d((nx, ny, nz), 1, dtype="f1", alignment=1)
                 self._occ_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
                 self._occ_tex.repeat_x = self._occ_tex.repeat_y = self._occ_tex.repeat_z = False
             self._occ_tex.write(data)
@@ -512,18 +515,13 @@ class Targets:
 
     # -- release -----------------------------------------------------------------------------
 
-    def _release_pair_of(self, pair) -> None:
-        """Release ``(texture or renderbuffer, framebuffer)``, the framebuffer first."""
-        if pair is not None:
-            self._home.use()
-            pair[1].release()
-            pair[0].release()
-
     def _release_pair(self, entry) -> None:
+        """Release an entry ending in ``(texture or renderbuffer, framebuffer)`` (a key may
+        come first), the framebuffer first."""
         if entry is not None:
             self._home.use()
-            entry[2].release()
-            entry[1].release()
+            entry[-1].release()
+            entry[-2].release()
 
     def _release_light(self) -> None:
         self._home.use()
@@ -531,7 +529,7 @@ class Targets:
             fbo.release()
         for tex in self._light:
             tex.release()
-        self._release_pair_of(self._layers)
+        self._release_pair(self._layers)
         self._layers = None
         if self._attenuation is not None:
             self._attenuation_fbo.release()
@@ -550,7 +548,7 @@ class Targets:
         self._release_pair(self._eye)
         self._release_pair(self._resolve)
         for pair in self._rasters.values():
-            self._release_pair_of(pair)
+            self._release_pair(pair)
         self._rasters = {}
         self._release_surfaces()
         self._release_pair(self._surface_t)

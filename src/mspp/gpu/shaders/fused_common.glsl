@@ -10,8 +10,8 @@ uniform float u_d_first;
 uniform float u_d_step;
 uniform int u_count;
 #if ESS == 1
-uniform sampler3D u_occupancy;  // coarse blocks: .r 1 where the transfer function can be
-                                // non-zero; .g the same grown by one block (emptyspace.dilate)
+uniform sampler3D u_occupancy;  // coarse blocks, 1 where the transfer function can be
+                                // non-zero, grown by one block (emptyspace.dilate)
 uniform vec3 u_occ_scale;       // texture coordinate -> block-grid coordinate
 uniform vec3 u_occ_blocks;      // texture coordinate -> voxels / BLOCK
 #endif
@@ -42,7 +42,7 @@ int occupancy_stride(vec3 dtex) {
 // Whether the samples answered for by a lookup at `tex` (occupancy_stride) may be non-empty.
 bool occupied_near(vec3 tex) {
 #if ESS == 1
-    return textureLod(u_occupancy, tex * u_occ_scale, 0.0).g > 0.0;
+    return textureLod(u_occupancy, tex * u_occ_scale, 0.0).r > 0.0;
 #else
     return true;
 #endif

@@ -72,7 +72,7 @@ void main() {
             }
         }
         if (!hit) break;
-        ++j;
+        int slice = j++;
         vec4 c = classify(tex);
         float a = correct_opacity(c.a, u_eye_exponent);
         if (a <= 0.0) continue;
@@ -80,7 +80,7 @@ void main() {
 #if SHADOW == 1
         vec4 l = u_light_vp * vec4(world, 1.0);
         vec2 luv = l.xy / l.w * 0.5 + 0.5;
-        T = textureLod(u_layers, vec3(luv, float(j - 1)), 0.0).r;
+        T = textureLod(u_layers, vec3(luv, float(slice)), 0.0).r;
         T *= occluder_visibility(world, 1.5);
 #endif
         vec3 col = shade(c.rgb, T, tex, world) * a;
