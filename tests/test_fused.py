@@ -9,7 +9,7 @@ import pytest
 import mspp
 from mspp import Camera
 
-from .test_render import LIGHTS, SYN_TF, _synthetic
+from .test_render import LIGHTS, _synthetic, synthetic_scene
 
 EXACT = dict(early_termination=1.0, skip_empty=False)
 
@@ -17,14 +17,7 @@ EXACT = dict(early_termination=1.0, skip_empty=False)
 @pytest.mark.parametrize("lighting", list(LIGHTS))
 def test_fused_equals_half_angle_synthetic(make_renderer, lighting):
     vol, r = _synthetic(), make_renderer((96, 80))
-    kw = dict(
-        tf=SYN_TF,
-        camera=Camera(azimuth=35, elevation=25),
-        light=LIGHTS[lighting],
-        slices=96,
-        light_size=96,
-        background=(0.1, 0.1, 0.1),
-    )
+    kw = synthetic_scene(LIGHTS[lighting])
     ref = r.render(vol, method="half-angle", **kw).astype(int)
     for n in (1, 3, 4, 13, 28, 32, 33, 64):
         img = r.render(vol, method="mspp-fused", slices_per_pass=n, **EXACT, **kw).astype(int)

@@ -240,17 +240,23 @@ LIGHTS = {
 }
 
 
-@pytest.mark.parametrize("lighting", list(LIGHTS))
-def test_mspp_equals_half_angle_synthetic(make_renderer, lighting):
-    vol, r = _synthetic(), make_renderer((96, 80))
-    kw = dict(
+def synthetic_scene(light) -> dict:
+    """The render keywords the equivalence tests share: the synthetic volume's transfer
+    function, an oblique camera, ``light``, 96 slices and a 96^2 light buffer."""
+    return dict(
         tf=SYN_TF,
         camera=Camera(azimuth=35, elevation=25),
-        light=LIGHTS[lighting],
+        light=light,
         slices=96,
         light_size=96,
         background=(0.1, 0.1, 0.1),
     )
+
+
+@pytest.mark.parametrize("lighting", list(LIGHTS))
+def test_mspp_equals_half_angle_synthetic(make_renderer, lighting):
+    vol, r = _synthetic(), make_renderer((96, 80))
+    kw = synthetic_scene(LIGHTS[lighting])
     ref = r.render(vol, method="half-angle", **kw).astype(int)
     for n in range(1, 9):
         img = r.render(vol, method="mspp", slices_per_pass=n, **kw).astype(int)

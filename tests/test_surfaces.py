@@ -17,7 +17,7 @@ from mspp import Camera, DirectionalLight, Ground, Mesh, PointLight, TransferFun
 from mspp.mesh import mesh_transform
 from mspp.scene import srgb_to_linear
 
-from .test_render import FLOOR_TF, SYN_TF, _synthetic, fit_ortho, flat_tf, to8
+from .test_render import FLOOR_TF, SYN_TF, _synthetic, fit_ortho, flat_tf, synthetic_scene, to8
 
 TOP = fit_ortho(np.ones(3), 0.5, azimuth=0, elevation=0)  # looks down -z, x right, y up
 METHODS = [("view-aligned", 1), ("half-angle", 1), ("mspp", 4), ("mspp-fused", 8)]
@@ -239,15 +239,7 @@ def test_mspp_and_fused_equal_half_angle_with_surfaces(make_renderer, lighting):
         ),
         Mesh.box((-0.15, -0.15, -0.15), (0.15, 0.15, 0.15), color=(0.2, 0.6, 0.9)),
     ]
-    kw = dict(
-        tf=SYN_TF,
-        camera=Camera(azimuth=35, elevation=25),
-        light=LIGHTS[lighting],
-        slices=96,
-        light_size=96,
-        meshes=meshes,
-        ground=True,
-    )
+    kw = dict(synthetic_scene(LIGHTS[lighting]), meshes=meshes, ground=True)
     ref = r.render(vol, method="half-angle", **kw).astype(int)
     cases = (("mspp", 4), ("mspp", 8), ("mspp-fused", 8), ("mspp-fused", 32), ("mspp-fused", 48))
     for method, n in cases:
