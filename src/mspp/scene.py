@@ -666,6 +666,10 @@ class Illumination:
 # --------------------------------------------------------------------------------------------
 
 
+MAX_SLICES_PER_PASS = 64
+"""The largest slices per pass any method takes (fused MSPP's light layers, MSPP unshadowed)."""
+
+
 @dataclass(frozen=True)
 class RenderSettings:
     """How to render: method and its parameters, shared by `render`, `Renderer` and the CLI.
@@ -713,7 +717,7 @@ class RenderSettings:
     def __post_init__(self) -> None:
         for name, lo, hi in (
             ("slices", 1, 8192),
-            ("slices_per_pass", 1, 64),
+            ("slices_per_pass", 1, MAX_SLICES_PER_PASS),
             ("light_size", 8, 8192),
             ("max_volume_mib", 1, 2**20),
         ):

@@ -22,6 +22,9 @@ class Method:
     multi_slice: bool = False  # whether ``slices_per_pass`` means anything
     composite: int = COMPOSITE_EA
     uses_occupancy: bool = False  # reads the empty-space block grid
+    comparable: bool = False  # offered by ``mspp compare`` (set against half-angle, n = 2..6)
+    equals_half_angle: bool = False  # with hard shadows, its image equals half-angle's
+    example_slices_per_pass: int = 1  # the n that examples and tests use for this method
 
     def max_slices_per_pass(self, max_targets: int, shadows: bool = True) -> int:
         """Largest ``n`` this method can draw per pass.

@@ -10,26 +10,27 @@ between its first plane and the next group's).
 Without shadows there are no light buffers: a group is one eye pass that draws its ``n`` slices
 in one draw call into the eye buffer, so ``n`` is not bound by the colour attachments there (the
 paper's Table 1 runs MSPP with 16 slices per pass unshadowed); it is capped at
-:data:`MAX_UNSHADOWED` instead, the bound of :class:`~mspp.scene.RenderSettings`.
+:data:`~mspp.scene.MAX_SLICES_PER_PASS` instead.
 """
 
 from __future__ import annotations
 
 from ..gpu.passes import SHADOW_MULTI, SHADOW_NONE, SURFACE_MULTI, Passes
+from ..scene import MAX_SLICES_PER_PASS
 from .base import HalfAngleSlicing
-
-MAX_UNSHADOWED = 64
-"""Largest slices per pass without shadows (no render targets per slice, only one draw call)."""
 
 
 class MSPP(HalfAngleSlicing):
     name = "mspp"
     description = "multi-slice per pass: 3 passes per n slices with n light targets (§5)"
     multi_slice = True
+    comparable = True
+    equals_half_angle = True
+    example_slices_per_pass = 4
 
     def max_slices_per_pass(self, max_targets: int, shadows: bool = True) -> int:
         # With shadows the light pass writes one colour attachment per slice of the group.
-        return max_targets if shadows else MAX_UNSHADOWED
+        return max_targets if shadows else MAX_SLICES_PER_PASS
 
     def light_targets(self, shadows: bool, n: int) -> int:
         return n + 1 if shadows else 0  # L_0..L_{n-1} and the attenuation buffer A

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..geometry import slab_hulls
 from ..gpu.passes import SURFACE_FUSED, Passes
+from ..scene import MAX_SLICES_PER_PASS
 from .base import HalfAngleSlicing
 
 
@@ -30,10 +31,13 @@ class MSPPFused(HalfAngleSlicing):
     description = "fused MSPP: 2 passes per n slices, rays through the group's planes (§7)"
     multi_slice = True
     uses_occupancy = True
+    comparable = True
+    equals_half_angle = True
+    example_slices_per_pass = 16
 
     def max_slices_per_pass(self, max_targets: int, shadows: bool = True) -> int:
         # T_j are layers of one texture array: nothing bounds n but the loop length
-        return 64
+        return MAX_SLICES_PER_PASS
 
     def light_targets(self, shadows: bool, n: int) -> int:
         # the layers T_0..T_{n-1} and the attenuation buffer A

@@ -1,0 +1,121 @@
+"""Image regression across a refactoring: every method x every illumination variant on two
+datasets, written to PNGs, and a comparison of two such folders.
+
+    .venv/bin/python tools/image_regression.py write DIR      # render every case into DIR
+    .venv/bin/python tools/image_regression.py compare OLD NEW [--tolerance 1]
+
+Run ``write`` on the code before a change (e.g. in a ``git worktree`` of the old commit, with
+``PYTHONPATH=OLD_CHECKOUT/src``) and after it, then ``compare``: it prints the largest channel
+difference (in 1/255) of every case and exits 1 when one exceeds the tolerance. The images are
+not committed. Only the public API is used, so the same script runs on old and new code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+import mspp
+
+DATASETS = Path(__file__).resolve().parents[1].parent / "shared" / "datasets"
+SIZE = (192, 160)  # not square: catches transposed viewports
+SLICES = 192
+
+# dataset file, transfer function
+DATA = {"engine": ("engine.nrrd", "engine"), "bonsai": ("bonsai.nrrd", "ct-soft")}
+
+# method, slices per pass (None: the method has none)
+METHODS = [
+    ("view-aligned", None),
+    ("half-angle", None),
+    ("mspp", 4),
+    ("mspp", 8),
+    ("mspp-fused", 4),
+    ("mspp-fused", 16),
+    ("mip", None),
+]
+
+
+def variants():
+    """``(name, render keywords)`` for every illumination variant."""
+    plate = mspp.Mesh.box((0.36, -0.3, -0.2), (0.44, 0.25, 0.3), color=(0.8, 0.4, 0.3))
+    yield "shadows", {}
+    yield "no-shadows", {"shadows": False}
+    yield "point-light", {"light": mspp.PointLight(position=(1.2, 1.4, 1.6), space="world")}
+    yield "surfaces", {"meshes": [plate], "ground": True}
+    yield (
+        "surfaces-point",
+        {
+            "meshes": [plate],
+            "ground": True,
+            "light": mspp.PointLight(position=(0.9, 1.6, 1.1), space="world"),
+        },
+    )
+    yield "translucency", {"illumination": mspp.Illumination(translucency=0.5)}
+    yield "tint", {"illumination": mspp.Illumination(shadow_tint=(1.0, 0.6, 0.3))}
+    yield "phong", {"illumination": mspp.Illumination(shading="phong")}
+    yield "float16", {"precision": "float16"}
+    yield (
+        "orthographic",
+        {"camera": mspp.Camera(azimuth=200, elevation=-25, projection="orthographic")},
+    )
+
+
+def write(out: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    with mspp.Renderer(size=SIZE) as r:
+        for dname, (fname, tf) in DATA.items():
+            vol = mspp.load(DATASETS / fname)
+            vol = vol.with_window(vol.suggested_window())
+            for method, n in METHODS:
+                for vname, kw in variants():
+                    kw = {"camera": mspp.Camera(azimuth=40, elevation=25), **kw}
+                    if n is not None:
+                        kw["slices_per_pass"] = n
+                    img = r.render(vol, tf=tf, method=method, slices=SLICES, **kw)
+                    name = f"{dname}-{method}{'' if n is None else f'-n{n}'}-{vname}.png"
+                    Image.fromarray(img).save(out / name)
+                    print(name, r.stats.passes, flush=True)
+
+
+def compare(old: Path, new: Path, tolerance: int) -> int:
+    worst = 0
+    names = sorted(p.name for p in old.glob("*.png"))
+    missing = [n for n in names if not (new / n).exists()]
+    for n in names:
+        if n in missing:
+            continue
+        a = np.asarray(Image.open(old / n), dtype=np.int16)
+        b = np.asarray(Image.open(new / n), dtype=np.int16)
+        d = int(np.abs(a - b).max())
+        worst = max(worst, d)
+        flag = "  <-- over tolerance" if d > tolerance else ""
+        print(f"{d:4d}  {n}{flag}")
+    print(f"{len(names) - len(missing)} images compared, largest difference {worst}/255")
+    if missing:
+        print(f"missing in {new}: {', '.join(missing)}")
+    return 1 if worst > tolerance or missing else 0
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    w = sub.add_parser("write")
+    w.add_argument("dir", type=Path)
+    c = sub.add_parser("compare")
+    c.add_argument("old", type=Path)
+    c.add_argument("new", type=Path)
+    c.add_argument("--tolerance", type=int, default=1)
+    a = p.parse_args()
+    if a.cmd == "write":
+        write(a.dir)
+        return 0
+    return compare(a.old, a.new, a.tolerance)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
