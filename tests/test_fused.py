@@ -8,6 +8,7 @@ import pytest
 
 import mspp
 from mspp import Camera
+from mspp.emptyspace import block_min_max, occupancy
 
 from .test_render import LIGHTS, _synthetic, synthetic_scene
 
@@ -80,7 +81,8 @@ def test_empty_space_skipping_is_exact_across_gaps(make_renderer, lighting):
     a_img = r.render(vol, skip_empty=False, **kw).astype(int)
     b_img = r.render(vol, skip_empty=True, **kw).astype(int)
     assert np.abs(a_img - b_img).max() == 0
-    occ = r.targets._occ  # the test would prove little without empty blocks inside the box
+    # the test would prove little without empty blocks inside the box
+    occ = occupancy(*block_min_max(vol.data), tf.lut(), vol.effective_window)
     idx = np.argwhere(occ)
     box = occ[tuple(slice(lo, hi + 1) for lo, hi in zip(idx.min(0), idx.max(0), strict=True))]
     assert box.mean() < 0.5

@@ -360,11 +360,12 @@ def test_float16_buffers_close_to_float32(make_renderer, method, n):
 def test_renderer_reuses_resources(make_renderer):
     vol, r = _synthetic(), make_renderer((32, 32))
     r.render(vol, tf=SYN_TF, slices=20)
-    tex, vbo, progs = r.targets._volume_tex, r.targets.vbo, dict(r.passes._programs)
+    pool = r.executor.pool
+    tex, vbo, progs = pool.get("volume"), pool.get_buffer("slices"), dict(r.executor._programs)
     for az in (10, 50, 90):
         r.render(vol, tf=SYN_TF, slices=20, camera=Camera(azimuth=az))
-    assert r.targets._volume_tex is tex and r.targets.vbo is vbo
-    assert r.passes._programs == progs
+    assert pool.get("volume") is tex and pool.get_buffer("slices") is vbo
+    assert r.executor._programs == progs
 
 
 def test_shadows_darken(make_renderer, datasets):

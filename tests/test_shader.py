@@ -1,16 +1,22 @@
-"""The shader composer: includes expanded once, defines checked both ways."""
+"""The shader composer and the frame's uniform block: includes expanded once, defines checked
+both ways, constants and bindings emitted from Python, std140 packing read back by GLSL."""
 
 from __future__ import annotations
 
+import re
+
+import numpy as np
 import pytest
 
 from mspp.errors import ShaderError
-from mspp.gpu.shader import compose
-from mspp.gpu.targets import IMAGE_LAYERS
+from mspp.frame import FRAME, IMAGES, SAMPLERS, SHADERS, Binding, ImageBinding, Shadow
+from mspp.gpu.block import UniformBlock
 
 
 def test_includes_and_defines_expanded():
-    src = compose("eye.frag", SHADOW=2, N_LIGHT=4, COMPOSITE=0, SHADING=1, TINT=1, OCCLUDERS=1)
+    src = SHADERS.compose(
+        "eye.frag", SHADOW=2, N_LIGHT=4, COMPOSITE=0, SHADING=1, TINT=1, OCCLUDERS=3
+    )
     assert src.startswith("#version 430 core\n")
     assert "#define N_LIGHT 4" in src and "#define SHADOW 2" in src
     assert "float sample_s(vec3 t)" in src  # from common.glsl
@@ -18,22 +24,128 @@ def test_includes_and_defines_expanded():
     assert "#include" not in src
 
 
+def test_constants_and_block_come_from_python():
+    src = SHADERS.compose("light.frag", N_TARGETS=0)
+    assert f"#define SHADOW_MULTI {int(Shadow.MULTI)}" in src
+    assert f"#define BINDING_T {int(Binding.T)}" in src
+    assert f"#define IMAGE_LAYERS {int(ImageBinding.LAYERS)}" in src
+    assert FRAME.glsl() in src
+
+
 def test_missing_define_fails_loudly():
     with pytest.raises(ShaderError, match="needs define"):
-        compose("eye.frag", SHADOW=1, COMPOSITE=0, SHADING=0)
+        SHADERS.compose("eye.frag", SHADOW=1, COMPOSITE=0, SHADING=0)
 
 
 def test_unknown_define_fails_loudly():
     with pytest.raises(ShaderError, match="does not use define"):
-        compose("light.frag", N_TARGETS=0, N_LIHGT=3)
+        SHADERS.compose("light.frag", N_TARGETS=0, N_LIHGT=3)
+
+
+def test_define_may_not_shadow_a_constant():
+    with pytest.raises(ShaderError, match="are constants"):
+        SHADERS.compose("light.frag", N_TARGETS=0, SHADOW_MULTI=5)
 
 
 def test_missing_file():
     with pytest.raises(ShaderError, match="not found"):
-        compose("nope.frag")
+        SHADERS.compose("nope.frag")
 
 
-def test_fixed_image_binding_matches_targets():
-    # fused_light.frag fixes its image2DArray's unit in the source (moderngl cannot set it)
-    src = compose("fused_light.frag", A_FORMAT="r32f", BLUR=0, ESS=1)
-    assert f"binding = {IMAGE_LAYERS}) uniform writeonly image2DArray u_T_layers" in src
+def _declared(src: str, kind: str) -> set[str]:
+    return set(re.findall(rf"uniform\s+(?:writeonly\s+|readonly\s+)?{kind}\w*\s+(\w+)", src))
+
+
+def test_sources_declare_only_block_members_samplers_and_images():
+    """No shader source declares a loose uniform: every ``uniform`` line outside the generated
+    block is a sampler or image with a fixed binding from the tables."""
+    for name, text in SHADERS.sources().items():
+        for line in text.splitlines():
+            code = line.split("//")[0]
+            if re.search(r"\buniform\b", code):
+                m = re.search(
+                    r"layout\(([^)]*)\)\s*uniform\s+(?:\w+\s+)?(sampler|image)\w*\s+(\w+)", code
+                )
+                assert m, f"{name}: loose uniform: {line.strip()}"
+                binding = re.search(r"binding\s*=\s*(\w+)", m.group(1))
+                assert binding, f"{name}: no fixed binding: {line.strip()}"
+                table = SAMPLERS if m.group(2) == "sampler" else IMAGES
+                assert m.group(3) in table, f"{name}: {m.group(3)} is not in the binding tables"
+                prefix = "BINDING_" if m.group(2) == "sampler" else "IMAGE_"
+                assert SHADERS.constants[binding.group(1)] == table[m.group(3)]
+                assert binding.group(1).startswith(prefix)
+
+
+def test_every_block_member_is_read_by_some_shader():
+    """A value provided that no shader reads would be dead weight in the block."""
+    text = "\n".join(SHADERS.sources().values())
+    unused = [n for n in FRAME.names if not re.search(rf"\b{n}\b", text)]
+    assert not unused
+
+
+def test_block_layout_is_std140():
+    b = UniformBlock(
+        "B",
+        0,
+        [
+            ("a", "vec3", ""),
+            ("b", "float", ""),
+            ("c", "vec2", ""),
+            ("d", "mat4", ""),
+            ("e", "int", ""),
+        ],
+    )
+    offsets = {n: b.dtype.fields[n][1] for n in b.names}
+    assert offsets == {"a": 0, "b": 12, "c": 16, "d": 32, "e": 96}
+    assert b.size == 112
+    with pytest.raises(ShaderError, match="no value for b"):
+        b.pack({"a": (1, 2, 3), "c": (0, 0), "d": np.eye(4), "e": 1})
+    with pytest.raises(ShaderError, match="zz not declared"):
+        b.pack({"a": (1, 2, 3), "b": 0, "c": (0, 0), "d": np.eye(4), "e": 1, "zz": 0})
+
+
+def test_glsl_reads_the_packed_block(gl):
+    """Every member of the frame block, packed in Python with distinct values, read back by a
+    shader (written into a buffer as floats): the std140 offsets agree with the driver's."""
+    rng = np.random.default_rng(5)
+    values, expected = {}, []
+    for name, gtype, _ in FRAME.fields:
+        shape = {"float": (), "int": (), "vec2": (2,), "vec3": (3,), "mat4": (4, 4)}[gtype]
+        v = rng.integers(-1000, 1000, shape) if gtype == "int" else rng.normal(size=shape)
+        values[name] = v
+        # what the shader writes: mat4 column by column (GL reads them column-major)
+        expected.append(
+            np.asarray(v, dtype=np.float64).T.ravel() if gtype == "mat4" else np.ravel(v)
+        )
+    expected = np.concatenate([np.asarray(e, dtype=np.float32) for e in expected])
+    lines = []
+    k = 0
+    for name, gtype, _ in FRAME.fields:
+        if gtype == "mat4":
+            for col in range(4):
+                for row in range(4):
+                    lines.append(f"out_v[{k}] = {name}[{col}][{row}];")
+                    k += 1
+        elif gtype in ("float", "int"):
+            lines.append(f"out_v[{k}] = float({name});")
+            k += 1
+        else:
+            for c in range(int(gtype[-1])):
+                lines.append(f"out_v[{k}] = {name}[{c}];")
+                k += 1
+    src = (
+        "#version 430\n" + FRAME.glsl() + "\nlayout(local_size_x = 1) in;\n"
+        "layout(std430, binding = 1) buffer Out { float out_v[]; };\n"
+        "void main() {\n" + "\n".join(lines) + "\n}\n"
+    )
+    prog = gl.compute_shader(src)
+    ubo = gl.buffer(FRAME.pack(values))
+    out = gl.buffer(reserve=4 * k)
+    ubo.bind_to_uniform_block(FRAME.binding)
+    out.bind_to_storage_buffer(1)
+    prog.run(1)
+    got = np.frombuffer(out.read(), dtype=np.float32)
+    assert got.shape == expected.shape
+    np.testing.assert_allclose(got, expected, rtol=1e-6)
+    for obj in (prog, ubo, out):
+        obj.release()

@@ -1,7 +1,7 @@
 """Image regression across a refactoring: every method x every illumination variant on two
 datasets, written to PNGs, and a comparison of two such folders.
 
-    .venv/bin/python tools/image_regression.py write DIR      # render every case into DIR
+    .venv/bin/python tools/image_regression.py write DIR [--fresh]  # every case into DIR
     .venv/bin/python tools/image_regression.py compare OLD NEW [--tolerance 1]
 
 Run ``write`` on the code before a change (e.g. in a ``git worktree`` of the old commit, with
@@ -65,21 +65,26 @@ def variants():
     )
 
 
-def write(out: Path) -> None:
+def write(out: Path, fresh: bool) -> None:
     out.mkdir(parents=True, exist_ok=True)
-    with mspp.Renderer(size=SIZE) as r:
-        for dname, (fname, tf) in DATA.items():
-            vol = mspp.load(DATASETS / fname)
-            vol = vol.with_window(vol.suggested_window())
-            for method, n in METHODS:
-                for vname, kw in variants():
-                    kw = {"camera": mspp.Camera(azimuth=40, elevation=25), **kw}
-                    if n is not None:
-                        kw["slices_per_pass"] = n
-                    img = r.render(vol, tf=tf, method=method, slices=SLICES, **kw)
-                    name = f"{dname}-{method}{'' if n is None else f'-n{n}'}-{vname}.png"
-                    Image.fromarray(img).save(out / name)
-                    print(name, r.stats.passes, flush=True)
+    shared = None if fresh else mspp.Renderer(size=SIZE)
+    for dname, (fname, tf) in DATA.items():
+        vol = mspp.load(DATASETS / fname)
+        vol = vol.with_window(vol.suggested_window())
+        for method, n in METHODS:
+            for vname, kw in variants():
+                kw = {"camera": mspp.Camera(azimuth=40, elevation=25), **kw}
+                if n is not None:
+                    kw["slices_per_pass"] = n
+                r = shared or mspp.Renderer(size=SIZE)
+                img = r.render(vol, tf=tf, method=method, slices=SLICES, **kw)
+                name = f"{dname}-{method}{'' if n is None else f'-n{n}'}-{vname}.png"
+                Image.fromarray(img).save(out / name)
+                print(name, r.stats.passes, flush=True)
+                if r is not shared:
+                    r.release()
+    if shared is not None:
+        shared.release()
 
 
 def compare(old: Path, new: Path, tolerance: int) -> int:
@@ -106,13 +111,18 @@ def main() -> int:
     sub = p.add_subparsers(dest="cmd", required=True)
     w = sub.add_parser("write")
     w.add_argument("dir", type=Path)
+    w.add_argument(
+        "--fresh",
+        action="store_true",
+        help="a new Renderer for every image (by default one renders all, as a viewer would)",
+    )
     c = sub.add_parser("compare")
     c.add_argument("old", type=Path)
     c.add_argument("new", type=Path)
     c.add_argument("--tolerance", type=int, default=1)
     a = p.parse_args()
     if a.cmd == "write":
-        write(a.dir)
+        write(a.dir, a.fresh)
         return 0
     return compare(a.old, a.new, a.tolerance)
 

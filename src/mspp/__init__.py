@@ -8,6 +8,8 @@ The public API::
     with mspp.Renderer(size=(512, 512)) as r:       # reuse GPU resources across frames
         img = r.render(vol, camera=mspp.Camera(azimuth=40))
         print(r.stats)
+        plan = r.plan(vol, method="mspp-fused")     # NumPy only: inspect, pickle, replay
+        img = r.execute(plan)
 
 See ALGORITHMS.md (shipped in the docs) for what each method computes.
 """
@@ -17,6 +19,7 @@ from .errors import GLError, InputError, MsppError, MsppWarning
 from .io import ReadOptions, load
 from .mesh import Ground, Mesh
 from .methods import METHODS
+from .plan import FramePlan
 from .renderer import FrameStats, Renderer, render
 from .scene import (
     Camera,
@@ -44,6 +47,7 @@ __all__ = [
     "METHODS",
     "Camera",
     "DirectionalLight",
+    "FramePlan",
     "FrameStats",
     "GLError",
     "Ground",

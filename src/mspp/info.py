@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError, MsppWarning
-from .gpu.targets import plan_upload
+from .gpu.upload import plan_upload
 from .scene import Volume
 
 BAR = 40

@@ -1,12 +1,22 @@
-"""The renderer: owns the GL context's resources, runs a method, collects statistics, reads back.
+"""The renderer: plans frames, replays the plans on its GL context, collects statistics.
 
-``Renderer`` is a context manager. Textures, framebuffers, programs and buffers are created on
-first use and reused by later frames; :meth:`Renderer.release` (or leaving the ``with`` block)
-frees them. :func:`render` is the one-shot form.
+``Renderer.render(volume, ...)`` is ``Renderer.execute(Renderer.plan(volume, ...))``:
+
+- :meth:`Renderer.plan` resolves the arguments and the settings, fits the volume to the GPU
+  (announced downsampling), describes it (texture format, value mapping, empty-space blocks,
+  cached per data array) and calls :func:`mspp.planner.plan_frame`, which is pure NumPy and
+  returns a picklable :class:`~mspp.plan.FramePlan`;
+- :meth:`Renderer.execute` replays a plan with :class:`~mspp.gpu.executor.Executor`, which
+  keeps the GPU resources the plans declare (created on first use, re-created when their size
+  or format changes, released when a frame no longer uses them) and reads the image back.
+
+``Renderer`` is a context manager; :meth:`Renderer.release` (or leaving the ``with`` block)
+frees its GL objects. :func:`render` is the one-shot form.
 """
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -15,30 +25,23 @@ import moderngl
 import numpy as np
 
 from .errors import InputError
-from .emptyspace import occupied_bounds
-from .geometry import (
-    box_corners,
-    check_point_light,
-    light_matrix,
-    light_texel_size,
-    point_light_matrix,
-)
-from .gpu.context import create_context, describe, max_color_attachments
-from .gpu.passes import Frame, Passes
-from .gpu.targets import Targets
+from .frame import FRAME, IMAGES, SAMPLERS, SHADERS
+from .gpu.context import capabilities, create_context, describe
+from .gpu.executor import Executor, PassTimer
+from .gpu.upload import VolumeUpload, plan_upload
 from .mesh import Ground, Mesh, scene_surfaces
+from .emptyspace import block_min_max
 from .methods import get_method
+from .plan import FramePlan
+from .planner import plan_frame, volume_info
 from .resample import fit
 from .scene import (
     Camera,
-    DirectionalLight,
     Illumination,
     Light,
-    PointLight,
     RenderSettings,
     TransferFunction,
     Volume,
-    srgb_to_linear,
 )
 
 __all__ = ["FrameStats", "Renderer", "render"]
@@ -61,17 +64,21 @@ class FrameStats:
         GPU time of the frame from a timer query (NaN where the driver gave none: llvmpipe's
         first timed frame of a context).
     wall_ms : float
-        CPU wall time of the frame, read-back included.
+        CPU wall time of the frame: planning (for :meth:`Renderer.render`), execution and
+        read-back.
     breakdown : dict of str to float, optional
         ms by pass kind (eye, light, light-mrt, attenuation, blur, fused-light, fused-eye,
-        resolve) when the renderer's ``profile`` is on, each pass bracketed by ``glFinish``
-        and timed on the CPU clock; then ``gpu_ms`` is their sum.
+        caster, geometry, surface, resolve) when the renderer's ``profile`` is on, each pass
+        bracketed by ``glFinish`` and timed on the CPU clock; then ``gpu_ms`` is their sum.
     buffer_bytes : int
-        GPU memory of the render targets the frame used: the eye buffer, the 8-bit resolve
-        target and the light-resolution buffers its method needs (half-angle: ``T``; MSPP:
-        ``L_0..L_{n-1}`` and ``A``); with opaque surfaces also the geometry buffer (ambient
-        and direct terms, depth), the per-pixel transmittance and the caster map (distance and
-        depth). The volume and transfer-function textures are not counted.
+        GPU memory of the render targets resident after the frame (what the frame used; what
+        it did not use has been released): eye buffer, 8-bit output, light buffers, raster
+        targets, surface and caster buffers. The volume, transfer-function and occupancy
+        textures are not counted.
+    plan_ms : float
+        CPU time of planning the frame (NumPy; NaN for a plan made elsewhere).
+    submit_ms : float
+        CPU time of issuing the frame's GL commands (uploads included, read-back not).
     """
 
     method: str
@@ -87,6 +94,8 @@ class FrameStats:
     wall_ms: float
     buffer_bytes: int
     breakdown: dict[str, float] | None = None
+    plan_ms: float = float("nan")
+    submit_ms: float = float("nan")
 
     def as_rows(self) -> list[tuple[str, str]]:
         """``(label, value)`` pairs for printing."""
@@ -102,6 +111,7 @@ class FrameStats:
             ("draw calls", str(self.draw_calls)),
             ("GPU time", f"{self.gpu_ms:.2f} ms"),
             ("wall time", f"{self.wall_ms:.2f} ms"),
+            ("planning", f"{self.plan_ms:.2f} ms"),
             ("buffer memory", f"{self.buffer_bytes / 2**20:.1f} MiB"),
         ]
 
@@ -114,6 +124,38 @@ def _size(size: Sequence[int]) -> tuple[int, int]:
     if not (1 <= w <= 16384 and 1 <= h <= 16384):
         raise InputError(f"image size must be 1..16384 on each side, got {w}x{h}")
     return w, h
+
+
+_TOKENS = itertools.count(1)
+
+
+class _VolumeSlot:
+    """The volume a renderer last planned with: its data, a token naming that data on the GPU
+    (unique in the process), and what was computed from it (texture format, blocks)."""
+
+    def __init__(self) -> None:
+        self.data: np.ndarray | None = None
+        self.key: tuple | None = None
+        self._upload: VolumeUpload | None = None
+        self.blocks: tuple[np.ndarray, np.ndarray] | None = None
+
+    def hold(self, volume: Volume) -> None:
+        if volume.data is not self.data:
+            self.data = volume.data
+            self.key = ("volume", next(_TOKENS))
+            self._upload = None
+            self.blocks = None
+        self.volume = volume
+
+    def upload(self) -> VolumeUpload:
+        if self._upload is None:
+            self._upload = plan_upload(self.volume)
+        return self._upload
+
+    def uploaded(self) -> None:
+        """The voxels are on the GPU: keep the format, drop the converted array."""
+        if self._upload is not None and self._upload.array is not None:
+            self._upload = replace(self._upload, array=None)
 
 
 class Renderer:
@@ -133,7 +175,8 @@ class Renderer:
     --------
     >>> with mspp.Renderer(size=(512, 512)) as r:          # doctest: +SKIP
     ...     img = r.render(volume, method="mspp", slices_per_pass=4)
-    ...     print(r.stats.gpu_ms)
+    ...     plan = r.plan(volume, method="mspp-fused")     # NumPy only: inspect, pickle
+    ...     img = r.execute(plan)
     """
 
     def __init__(
@@ -147,15 +190,21 @@ class Renderer:
         self.settings = settings or RenderSettings()
         self._owns_ctx = ctx is None
         self.ctx = create_context() if ctx is None else ctx
-        self.targets = Targets(self.ctx)
-        self.passes = Passes(self.ctx, self.targets)
-        self.max_targets = max_color_attachments(self.ctx)
+        self.caps = capabilities(self.ctx)
+        self.executor = Executor(self.ctx, SHADERS, SAMPLERS, IMAGES, FRAME)
         self.stats: FrameStats | None = None
         self.profile = False  # time each pass (FrameStats.breakdown) instead of the frame
         self._query = self.ctx.query(time=True)
         self._fitted: tuple[np.ndarray, int, Volume] | None = None
         self._surfaces: tuple | None = None  # (key, meshes, SurfaceSet): reused while unchanged
+        self._slot = _VolumeSlot()
         self._output: moderngl.Framebuffer | None = None
+        self._last: FramePlan | None = None
+
+    @property
+    def max_targets(self) -> int:
+        """The GPU's colour attachments (bounds MSPP's slices per pass with shadows)."""
+        return self.caps.max_color_attachments
 
     @property
     def framebuffer(self) -> moderngl.Framebuffer | None:
@@ -181,8 +230,7 @@ class Renderer:
         """Free all GL resources (and the context, when this renderer created it)."""
         if self.ctx is None:
             return
-        self.passes.release()
-        self.targets.release()
+        self.executor.release()
         self._output = None
         if self._owns_ctx:
             self.ctx.release()
@@ -192,52 +240,39 @@ class Renderer:
         """The last frame's final light transmittance (half-angle's ``T`` after the last slice,
         MSPP's attenuation ``A``) as float32 ``(R, R)`` in [0, 1], row 0 at the top as seen
         from the light; None when the last frame had no shadows."""
-        if self.stats is None or not self.stats.shadows:
+        plan = self._last
+        if plan is None or plan.light_result is None:
             return None
-        a = self.targets.read_attenuation()
-        return None if a is None else np.clip(a[::-1], 0.0, 1.0)
-
-    @staticmethod
-    def _blur_radius(illum: Illumination, light_step: float, light_vp, size: int) -> float:
-        """Translucency: the per-slice blur radius in light texels (translucency times the
-        light-path step, over the texel's world size)."""
-        if illum.translucency <= 0:
-            return 0.0
-        texel = light_texel_size(light_vp, size)  # at the box centre
-        return illum.translucency * light_step / texel
+        spec = plan.textures[plan.light_result]
+        raw = self.executor.pool.get(plan.light_result).read(alignment=1)
+        r = spec.size[0]
+        dtype = np.float32 if spec.dtype == "f4" else np.float16
+        a = np.frombuffer(raw, dtype=dtype).reshape(r, r).astype(np.float32)
+        return np.clip(a[::-1], 0.0, 1.0)
 
     def _scene_surfaces(self, meshes, ground, camera: Camera, extents: np.ndarray):
-        """:func:`mspp.mesh.scene_surfaces`, cached while the same (immutable) meshes, ground,
-        up axis and box come back, so their triangles are built and uploaded once."""
+        """:func:`mspp.mesh.scene_surfaces` and a key for them, cached while the same
+        (immutable) meshes, ground, up axis and box come back, so their triangles are built
+        and uploaded once."""
         meshes = (meshes,) if isinstance(meshes, Mesh) else tuple(meshes)
         key = (tuple(map(id, meshes)), ground, camera.up, tuple(float(x) for x in extents))
         if self._surfaces is None or self._surfaces[0] != key:
             surfaces = scene_surfaces(meshes, ground, camera, extents)
-            self._surfaces = (key, meshes, surfaces)  # the meshes keep their ids valid
-        return self._surfaces[2]
-
-    @staticmethod
-    def _surface_bytes(frame: Frame, texel: int) -> int:
-        """GPU memory of the opaque surfaces' targets (see :attr:`FrameStats.buffer_bytes`)."""
-        if frame.surfaces is None:
-            return 0
-        w, h = frame.size
-        total = w * h * (2 * texel + 4 + texel // 4)  # ambient, direct, depth, transmittance
-        if frame.caster_vp is not None:
-            total += frame.light_size**2 * 8  # distance (float32) and depth
-        return total
+            token = None if surfaces is None else ("surfaces", next(_TOKENS))
+            self._surfaces = (key, meshes, surfaces, token)  # the meshes keep their ids valid
+        return self._surfaces[2], self._surfaces[3]
 
     def _gpu_ms(self) -> float:
         ns = self._query.elapsed
         # llvmpipe answers the first timed frame of a context with 2**32 - 1 ns: not a time.
         return float("nan") if ns >= 2**32 - 1 or ns < 0 else ns / 1e6
 
-    # -- rendering -------------------------------------------------------------------------
+    # -- volumes ---------------------------------------------------------------------------
 
     @property
     def max_texture_size(self) -> int:
         """The driver's largest 3-D texture side (``GL_MAX_3D_TEXTURE_SIZE``)."""
-        return int(self.ctx.info["GL_MAX_3D_TEXTURE_SIZE"])
+        return self.caps.max_3d_texture_size
 
     def fit_volume(self, volume: Volume, budget_mib: int | None = None) -> Volume:
         """``volume``, or its announced downsampling when it exceeds the 3-D texture limit or
@@ -264,7 +299,9 @@ class Renderer:
             given["background"] = tuple(given["background"])
         return replace(self.settings, **given)
 
-    def render(
+    # -- frames ----------------------------------------------------------------------------
+
+    def plan(
         self,
         volume: Volume,
         *,
@@ -285,9 +322,160 @@ class Renderer:
         max_volume_mib: int | None = None,
         meshes: Sequence[Mesh] = (),
         ground: Ground | bool | None = None,
-        readback: bool = True,
+    ) -> FramePlan:
+        """Plan one frame (NumPy only; no GL call). Keywords as :meth:`render`.
+
+        The plan can be inspected (:attr:`~mspp.plan.FramePlan.commands`), pickled, and
+        replayed with :meth:`execute`, here (the volume is remembered) or on another renderer
+        (``execute(plan, volume=...)``).
+        """
+        t0 = time.perf_counter()
+        if self.ctx is None:
+            raise InputError("this Renderer was released; create a new one")
+        if not isinstance(volume, Volume):
+            raise InputError(f"render() needs a mspp.Volume, got {type(volume).__name__}")
+        if size is not None:
+            self.size = _size(size)
+        s = self.resolve_settings(
+            method=method,
+            slices=slices,
+            slices_per_pass=slices_per_pass,
+            shadows=shadows,
+            background=background,
+            light_size=light_size,
+            precision=precision,
+            early_termination=early_termination,
+            skip_empty=skip_empty,
+            max_volume_mib=max_volume_mib,
+        )
+        tf = TransferFunction.preset(tf) if isinstance(tf, str) else tf
+        tf = tf or TransferFunction.preset("grayscale")
+        camera = camera or Camera()
+        if ground is True:
+            ground = Ground()
+        elif ground is False:
+            ground = None
+        if ground is not None and not isinstance(ground, Ground):
+            raise InputError(f"ground must be a mspp.Ground or a bool, got {type(ground).__name__}")
+        m = get_method(s.method)
+        m.check(s.slices_per_pass, self.max_targets, s.shadows and m.casts_shadows)
+        fitted = self.fit_volume(volume, s.max_volume_mib)
+        slot = self._slot
+        slot.hold(fitted)
+        if s.skip_empty and m.uses_occupancy and slot.blocks is None:
+            slot.blocks = block_min_max(fitted.data)
+        info = volume_info(fitted, slot.upload(), slot.blocks, key=slot.key, need_blocks=False)
+        surfaces, surfaces_key = self._scene_surfaces(meshes, ground, camera, fitted.extents)
+        plan = plan_frame(
+            info,
+            s,
+            self.size,
+            self.caps,
+            tf=tf,
+            camera=camera,
+            light=light,
+            illumination=illumination,
+            surfaces=surfaces,
+            surfaces_key=surfaces_key,
+        )
+        plan.meta["plan_ms"] = (time.perf_counter() - t0) * 1e3
+        plan.meta["slices"] = s.slices
+        return plan
+
+    def execute(
+        self, plan: FramePlan, *, volume: Volume | None = None, readback: bool = True
     ) -> np.ndarray | None:
-        """Render one frame.
+        """Replay ``plan`` (from :meth:`plan`) on this renderer's context.
+
+        Parameters
+        ----------
+        plan : FramePlan
+        volume : Volume, optional
+            The volume the plan was made for, when it is not the one this renderer last
+            planned with (a plan made by another renderer or process).
+        readback : bool
+            Read the image back (default); ``False`` leaves it in :attr:`framebuffer`.
+
+        Returns
+        -------
+        numpy.ndarray or None
+            ``(H, W, 4)`` uint8 sRGB, row 0 at the top (None without ``readback``);
+            :attr:`stats` holds the frame's :class:`FrameStats`.
+        """
+        t0 = time.perf_counter()
+        if self.ctx is None:
+            raise InputError("this Renderer was released; create a new one")
+        slot = self._slot
+        if volume is not None:
+            slot.hold(self.fit_volume(volume))
+        elif plan.meta.get("volume_key") != slot.key:
+            raise InputError(
+                "this plan was made for a volume this renderer does not hold;"
+                " pass it: execute(plan, volume=...)"
+            )
+        spec = plan.textures["volume"]
+        if slot.volume.dims != tuple(spec.size):
+            raise InputError(
+                f"the plan is for a {' x '.join(map(str, spec.size))} volume, got"
+                f" {' x '.join(map(str, slot.volume.dims))}"
+            )
+
+        def voxels() -> np.ndarray:
+            up = slot.upload()
+            slot.uploaded()
+            return up.array
+
+        sources = {"volume": (slot.key, voxels)}
+        f = plan.frame
+        if self.profile:  # every pass timed on its own
+            timer = PassTimer(self.ctx)
+            self.ctx.finish()
+            fbo = self.executor.execute(plan, sources, timer)
+            timer.close()
+            submit = (time.perf_counter() - t0) * 1e3
+            breakdown = timer.times
+            gpu_ms = sum(breakdown.values())
+        else:
+            with self._query:
+                fbo = self.executor.execute(plan, sources)
+            submit = (time.perf_counter() - t0) * 1e3
+            breakdown = None
+            gpu_ms = self._gpu_ms()
+        self._output = fbo
+        self._last = plan
+        image = None
+        if readback:
+            w, h = f.size
+            data = fbo.read(components=4, alignment=1)
+            image = np.frombuffer(data, dtype=np.uint8).reshape(h, w, 4)[::-1].copy()
+        plan_ms = plan.meta.get("plan_ms", float("nan"))
+        self.stats = FrameStats(
+            method=f.method,
+            slices=plan.meta.get("slices", f.stack.count),
+            slices_per_pass=f.n,
+            shadows=f.shadows,
+            size=f.size,
+            light_size=f.light_size,
+            passes=plan.pass_count,
+            target_switches=plan.target_switches,
+            draw_calls=plan.draw_calls,
+            gpu_ms=gpu_ms,
+            breakdown=breakdown,
+            wall_ms=(time.perf_counter() - t0) * 1e3,
+            buffer_bytes=self.executor.pool.resident_bytes(),
+            plan_ms=plan_ms,
+            submit_ms=submit,
+        )
+        return image
+
+    def render(
+        self,
+        volume: Volume,
+        *,
+        readback: bool = True,
+        **kwargs,
+    ) -> np.ndarray | None:
+        """Render one frame: :meth:`plan`, then :meth:`execute`.
 
         Parameters
         ----------
@@ -323,188 +511,10 @@ early_termination, skip_empty, max_volume_mib
             ``(H, W, 4)`` uint8 sRGB image, row 0 at the top (``None`` without ``readback``).
             :attr:`stats` holds the frame's :class:`FrameStats`.
         """
-        if self.ctx is None:
-            raise InputError("this Renderer was released; create a new one")
-        if not isinstance(volume, Volume):
-            raise InputError(f"render() needs a mspp.Volume, got {type(volume).__name__}")
-        if size is not None:
-            self.size = _size(size)
-        s = self.resolve_settings(
-            method=method,
-            slices=slices,
-            slices_per_pass=slices_per_pass,
-            shadows=shadows,
-            background=background,
-            light_size=light_size,
-            precision=precision,
-            early_termination=early_termination,
-            skip_empty=skip_empty,
-            max_volume_mib=max_volume_mib,
-        )
-        tf = TransferFunction.preset(tf) if isinstance(tf, str) else tf
-        tf = tf or TransferFunction.preset("grayscale")
-        camera = camera or Camera()
-        light = light or DirectionalLight()
-        illum = illumination or Illumination()
-        if ground is True:
-            ground = Ground()
-        elif ground is False:
-            ground = None
-        if ground is not None and not isinstance(ground, Ground):
-            raise InputError(f"ground must be a mspp.Ground or a bool, got {type(ground).__name__}")
-        m = get_method(s.method)
-        shadows_on = s.shadows and m.casts_shadows
-        m.check(s.slices_per_pass, self.max_targets, shadows_on)
-        n = s.slices_per_pass if m.multi_slice else 1
-
-        volume = self.fit_volume(volume, s.max_volume_mib)
-        t0 = time.perf_counter()
-        extents = volume.extents
-        wv = camera.view_direction()
-        wl = light.world_direction(camera)  # a point light's: to the box centre
-        light_pos = light.world_position(camera) if isinstance(light, PointLight) else None
-        if light_pos is not None:
-            check_point_light(light_pos, extents)
-        self.targets.set_volume(volume)
-        self.targets.set_lut(tf.lut())
-        skip_empty = s.skip_empty and m.uses_occupancy
-        bounds = None
-        if skip_empty:
-            occ = self.targets.set_occupancy(volume, self.targets.lut)
-            # Nothing occupied: an empty box still gets its (empty) slices through the box.
-            bounds = occupied_bounds(occ, volume.dims, extents)
-        stack = m.slices(wv, wl, extents, s.slices, bounds, light_pos)
-        eye_step, light_step = m.steps(stack, wv, wl)
-        d0 = volume.reference_step
-        # A point light's light step varies over the box (dh / |dot(wl(x), h)|): the shaders
-        # take dh and divide per fragment.
-        light_exponent = (stack.spacing if light_pos is not None else light_step) / d0
-        w, h = self.size
-        surfaces = self._scene_surfaces(meshes, ground, camera, extents)
-        depth_radius = None
-        if surfaces is not None:  # near and far around the surfaces too
-            corners = np.concatenate([box_corners(extents), _aabb(surfaces.lo, surfaces.hi)])
-            depth_radius = float(np.linalg.norm(corners, axis=1).max())
-        eye_vp = camera.projection_matrix(extents, w / h, depth_radius) @ camera.view_matrix(
-            extents
-        )
-
-        if light_pos is None:
-            light_vp = light_matrix(wl, extents)
-        else:
-            light_vp = point_light_matrix(light_pos, box_corners(extents))
-        caster_vp, caster_texel = None, 0.0
-        if surfaces is not None and surfaces.caster_count and shadows_on:
-            caster_vp, caster_texel = _caster_projection(
-                light_vp, wl, light_pos, extents, surfaces, s.light_size
-            )
-        frame = Frame(
-            size=self.size,
-            light_size=s.light_size,
-            precision=s.precision,
-            stack=stack,
-            eye_vp=eye_vp,
-            light_vp=light_vp,
-            extent=extents,
-            eye_exponent=eye_step / d0,
-            light_exponent=light_exponent,
-            light_color=srgb_to_linear(light.color),
-            ambient=light.ambient,
-            background=srgb_to_linear(s.background),
-            value_map=self.targets.value_map,
-            composite=m.composite,
-            volume_dims=volume.dims,
-            early_termination=s.early_termination,
-            skip_empty=skip_empty,
-            masked=self.targets.masked,
-            shading=1 if illum.shading == "phong" else 0,
-            tint_exponent=tuple(2.0 - t for t in illum.shadow_tint),
-            blur_radius=self._blur_radius(illum, light_step, light_vp, s.light_size)
-            if shadows_on
-            else 0.0,
-            phong=(illum.diffuse, illum.specular, illum.shininess),
-            to_light=tuple(-wl),
-            light_position=None if light_pos is None else tuple(light_pos),
-            eye_pos=tuple(camera.eye(extents)),
-            view_dir=tuple(wv),
-            orthographic=camera.projection == "orthographic",
-            surfaces=surfaces,
-            surface_shadows=shadows_on,
-            caster_vp=caster_vp,
-            caster_texel=caster_texel,
-        )
-        p = self.passes
-        p.profiling = self.profile
-        if self.profile:  # every pass timed on its own (see Passes.pass_times)
-            self.ctx.finish()
-            p.begin_frame(frame)
-            p.surface_setup()
-            p.clear_eye()
-            m.run(p, shadows_on, n)
-            fbo = p.resolve()
-            breakdown = p.pass_times()
-            gpu_ms = sum(breakdown.values())
-        else:
-            with self._query:
-                p.begin_frame(frame)
-                p.surface_setup()
-                p.clear_eye()
-                m.run(p, shadows_on, n)
-                fbo = p.resolve()
-            breakdown = None
-        self._output = fbo
-        image = None
-        if readback:
-            data = fbo.read(components=4, alignment=1)
-            image = np.frombuffer(data, dtype=np.uint8).reshape(h, w, 4)[::-1].copy()
-        wall = (time.perf_counter() - t0) * 1e3
-        c = p.counts
-        texel = 16 if s.precision == "float32" else 8  # RGBA eye texel; light texels are R
-        self.stats = FrameStats(
-            method=m.name,
-            slices=s.slices,
-            slices_per_pass=n,
-            shadows=shadows_on,
-            size=self.size,
-            light_size=s.light_size,
-            passes=c.passes,
-            target_switches=c.target_switches,
-            draw_calls=c.draw_calls,
-            gpu_ms=self._gpu_ms() if breakdown is None else gpu_ms,
-            breakdown=breakdown,
-            wall_ms=wall,
-            buffer_bytes=m.light_targets(shadows_on, n) * s.light_size**2 * (texel // 4)
-            + w * h * texel
-            + w * h * 4
-            + self._surface_bytes(frame, texel),
-        )
+        plan = self.plan(volume, **kwargs)
+        image = self.execute(plan, readback=readback)
+        self.stats = replace(self.stats, wall_ms=self.stats.wall_ms + plan.meta["plan_ms"])
         return image
-
-
-def _aabb(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """The 8 corners of the box ``[lo, hi]``."""
-    bits = (np.arange(8)[:, None] >> np.arange(3)[None, :]) & 1
-    return np.where(bits == 1, hi, lo)
-
-
-def _caster_projection(light_vp, wl, light_pos, extents, surfaces, size: int):
-    """The caster map's projection, covering the box and the meshes from the light, and its
-    texel size (world units for a directional light, per unit distance for a point light).
-
-    A point light among the meshes (some of their bounding box behind it) keeps the box's
-    frustum: only the meshes inside it cast shadows then.
-    """
-    points = np.concatenate([box_corners(extents), _aabb(surfaces.caster_lo, surfaces.caster_hi)])
-    if light_pos is None:
-        vp = light_matrix(wl, extents, points=points)
-        return vp, light_texel_size(vp, size)
-    centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
-    ahead = (points - light_pos) @ (centre - light_pos)
-    vp = light_vp
-    if ahead.min() > 1e-6 * float(np.linalg.norm(centre - light_pos)) ** 2:
-        vp = point_light_matrix(light_pos, points)
-    at = centre if vp is not light_vp else np.zeros(3)
-    return vp, light_texel_size(vp, size, at) / float(np.linalg.norm(at - light_pos))
 
 
 def render(volume: Volume, *, size: Sequence[int] = (512, 512), **kwargs) -> np.ndarray:

@@ -64,7 +64,7 @@ def _dims(d) -> str:
 
 
 def texture_bytes_per_voxel(dtype: np.dtype) -> int:
-    """GPU bytes per voxel for data of ``dtype`` (see :func:`mspp.gpu.targets.plan_upload`)."""
+    """GPU bytes per voxel for data of ``dtype`` (see :func:`mspp.gpu.upload.plan_upload`)."""
     return 1 if np.dtype(dtype).itemsize == 1 else 2 if np.dtype(dtype).itemsize == 2 else 4
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import moderngl
 
 from ..errors import GLError
+from .specs import Capabilities
 
 REQUIRED_GL = 430
 
@@ -43,3 +44,15 @@ def max_color_attachments(ctx: moderngl.Context) -> int:
 def describe(ctx: moderngl.Context) -> str:
     """``renderer / version`` of the context, for statistics and benchmark headers."""
     return f"{ctx.info['GL_RENDERER']} / OpenGL {ctx.info['GL_VERSION']}"
+
+
+def capabilities(ctx: moderngl.Context) -> Capabilities:
+    """What ``ctx`` offers that planning depends on."""
+    info = ctx.info
+    return Capabilities(
+        max_color_attachments=max_color_attachments(ctx),
+        max_3d_texture_size=int(info["GL_MAX_3D_TEXTURE_SIZE"]),
+        max_texture_size=int(info["GL_MAX_TEXTURE_SIZE"]),
+        max_array_layers=int(info["GL_MAX_ARRAY_TEXTURE_LAYERS"]),
+        renderer=describe(ctx),
+    )

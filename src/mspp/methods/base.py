@@ -1,26 +1,28 @@
-"""What a rendering method is: how it slices the box and which passes it issues."""
+"""What a rendering method is: how it slices the box, how it groups the slices, and which
+passes it emits into a frame plan (:class:`~mspp.plan.PlanBuilder`)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from ..errors import InputError
+from ..frame import Composite
 from ..geometry import SliceStack, half_angle_stack
-from ..gpu.passes import COMPOSITE_EA, Passes
+from ..plan import PlanBuilder
 
 
 class Method:
     """A rendering method: an entry of :data:`mspp.methods.METHODS`.
 
-    Subclasses set the class attributes and implement :meth:`slices` and :meth:`run`; everything
-    else (targets, programs, counting, read-back) is shared.
+    Subclasses set the class attributes and implement :meth:`slices` and :meth:`emit`; the
+    frame around them (eye buffer, surfaces, resolve) and its execution are shared.
     """
 
     name: str = ""
     description: str = ""
     casts_shadows: bool = False  # whether ``shadows=True`` means anything
     multi_slice: bool = False  # whether ``slices_per_pass`` means anything
-    composite: int = COMPOSITE_EA
+    composite: int = Composite.EA
     uses_occupancy: bool = False  # reads the empty-space block grid
     comparable: bool = False  # offered by ``mspp compare`` (set against half-angle, n = 2..6)
     equals_half_angle: bool = False  # with hard shadows, its image equals half-angle's
@@ -37,10 +39,6 @@ class Method:
             Whether the frame is shadowed; a method may allow more without shadows.
         """
         return 1
-
-    def light_targets(self, shadows: bool, n: int) -> int:
-        """How many light-resolution buffers a frame uses (for memory statistics)."""
-        return 0
 
     def check(self, slices_per_pass: int, max_targets: int, shadows: bool = True) -> None:
         """Raise :class:`InputError` if ``slices_per_pass`` is out of range for this method."""
@@ -74,8 +72,14 @@ class Method:
         light = stack.spacing / max(abs(float(np.dot(wl, h))), 1e-6)
         return eye, light
 
-    def run(self, p: Passes, shadows: bool, n: int) -> None:
-        """Issue the frame's passes (the eye buffer is cleared, the light buffer is not)."""
+    def group_size(self, slices_per_pass: int, count: int) -> int:
+        """Slices per group: the frame's slices are processed in consecutive groups of this
+        many (the last may be short)."""
+        return slices_per_pass if self.multi_slice else 1
+
+    def emit(self, b: PlanBuilder) -> None:
+        """Emit the method's passes into ``b`` (the eye buffer is declared and cleared; the
+        resolve follows)."""
         raise NotImplementedError
 
 
@@ -83,9 +87,6 @@ class HalfAngleSlicing(Method):
     """Base for methods that slice along the half-angle vector (§4, §5)."""
 
     casts_shadows = True
-
-    def light_targets(self, shadows: bool, n: int) -> int:
-        return 1 if shadows else 0  # the light buffer T
 
     def slices(self, wv, wl, extents, count, bounds=None, light_position=None):
         return half_angle_stack(wv, wl, extents, count, bounds, light_position)

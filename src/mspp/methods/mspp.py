@@ -15,9 +15,23 @@ paper's Table 1 runs MSPP with 16 slices per pass unshadowed); it is capped at
 
 from __future__ import annotations
 
-from ..gpu.passes import SHADOW_MULTI, SHADOW_NONE, SURFACE_MULTI, Passes
+import numpy as np
+
+from ..frame import Binding, Shadow, Space, SurfaceRead
+from ..plan import Pass, PlanBuilder, Program
 from ..scene import MAX_SLICES_PER_PASS
 from .base import HalfAngleSlicing
+from .common import (
+    COVER_ATTRIBUTES,
+    AttenuationPair,
+    cover_columns,
+    light_buffers,
+    light_regions,
+    rect_records,
+    slice_eye_pass,
+    surface_covers,
+    surface_pass,
+)
 
 
 class MSPP(HalfAngleSlicing):
@@ -32,20 +46,54 @@ class MSPP(HalfAngleSlicing):
         # With shadows the light pass writes one colour attachment per slice of the group.
         return max_targets if shadows else MAX_SLICES_PER_PASS
 
-    def light_targets(self, shadows: bool, n: int) -> int:
-        return n + 1 if shadows else 0  # L_0..L_{n-1} and the attenuation buffer A
-
-    def run(self, p: Passes, shadows: bool, n: int) -> None:
-        count = p.frame.stack.count
-        groups = [(start, min(start + n, count)) for start in range(0, count, n)]
-        if shadows:
-            p.clear_light()
-            p.plan_surfaces(groups)
-        for start, stop in groups:
-            if shadows:
-                p.light_mrt_pass(start, n)
-                p.eye_pass(start, stop, SHADOW_MULTI, n)
-                p.surface_pass(start, stop, SURFACE_MULTI, n)  # reads A and L_j, as the eye
-                p.attenuation_pass(start, n)
-            else:
-                p.eye_pass(start, stop, SHADOW_NONE)
+    def emit(self, b: PlanBuilder) -> None:
+        f = b.frame
+        n, g = f.n, np.arange(len(f.groups))
+        rows = b.groups(f.groups[:, 0], f.groups[:, 1])
+        if not f.shadows:
+            rows.column(slice_eye_pass(b, Shadow.NONE)).emit()
+            return
+        pair = AttenuationPair(b)  # cleared to full transmittance
+        roles = pair.roles
+        current = g % 2 if f.blur else np.zeros_like(g)  # the pair swaps after each group
+        lights = light_buffers(b, n)
+        lj = tuple((Binding.L0 + j, role) for j, role in enumerate(lights))
+        # The light buffers are cleared whole before each group: a full clear is the fast path
+        # (lazy per tile on llvmpipe, a fast clear on GPUs), a scissored one a quad draw
+        # (measured on llvmpipe: 27 us at 8x8, 300 us at 512x512, against 1 us).
+        prog = Program.of("slice.vert", "light.frag", {"SPACE": Space.LIGHT}, N_TARGETS=n)
+        mrt = Pass("light-mrt", "light.mrt", prog, "slices", "add", clear=(0.0, 0.0, 0.0, 0.0))
+        rows.column(b.template(mrt))
+        rows.column(np.take([slice_eye_pass(b, Shadow.MULTI, r, n) for r in roles], current))
+        covers = surface_covers(b)
+        if covers is not None:  # reads A and L_j, as the eye pass
+            first, count = cover_columns(covers, len(g))
+            surface = [surface_pass(b, SurfaceRead.MULTI, r, n) for r in roles]
+            rows.column(np.take(surface, current), first, count, keep=count > 0)
+        if f.blur:
+            # translucency: A' = blur(A) * prod (1 - L_j) into the other buffer; n slices of
+            # spread at once, a disk of radius r sqrt(n) (variances add)
+            prog = Program.of("fullscreen.vert", "blur.frag", N_LIGHT=n)
+            att = [
+                b.template(
+                    Pass(
+                        "attenuation",
+                        roles[1 - i],
+                        prog,
+                        "fullscreen",
+                        textures=((Binding.T, r), *lj),
+                    )
+                )
+                for i, r in enumerate(roles)
+            ]
+            rows.column(np.take(att, current), first=3 * g, count=3)
+        else:
+            # A <- A * prod (1 - L_j) over the light-buffer rectangle the group's slices cover
+            # (outside it every L_j is 0), drawn as that rectangle: no scissor state to change
+            records, first, count = rect_records(light_regions(f), f.light_size)
+            b.vertex_data("rects", records, COVER_ATTRIBUTES)
+            prog = Program.of("hull.vert", "attenuate.frag", N_LIGHT=n)
+            att = Pass("attenuation", roles[0], prog, "rects", "multiply", textures=lj)
+            rows.column(b.template(att), first, count)
+        rows.emit()
+        b.light_result = roles[len(g) % 2] if f.blur else roles[0]

@@ -14,16 +14,29 @@ stores the group's transmittance at the surfaces it serves.
 Inside the loops: early ray termination (front-to-back only: stop once the eye opacity reaches
 the threshold) and empty-space skipping (a coarse block grid of the volume against the transfer
 function), each switchable in :class:`~mspp.scene.RenderSettings`.
+
+Both passes write images, not colour attachments: they draw into a dummy 8-bit renderbuffer
+target (llvmpipe overwrites image stores into a texture that is also the bound attachment).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..frame import Binding, ImageBinding, Occluders, SurfaceRead
 from ..geometry import slab_hulls
-from ..gpu.passes import SURFACE_FUSED, Passes
+from ..gpu.specs import TextureSpec
+from ..plan import Pass, PlanBuilder, Program
 from ..scene import MAX_SLICES_PER_PASS
 from .base import HalfAngleSlicing
+from .common import (
+    COVER_ATTRIBUTES,
+    AttenuationPair,
+    cover_columns,
+    cover_records,
+    surface_covers,
+    surface_pass,
+)
 
 
 class MSPPFused(HalfAngleSlicing):
@@ -39,14 +52,9 @@ class MSPPFused(HalfAngleSlicing):
         # T_j are layers of one texture array: nothing bounds n but the loop length
         return MAX_SLICES_PER_PASS
 
-    def light_targets(self, shadows: bool, n: int) -> int:
-        # the layers T_0..T_{n-1} and the attenuation buffer A
-        return n + 1 if shadows else 0
-
-    def run(self, p: Passes, shadows: bool, n: int) -> None:
-        f = p.frame
-        count = f.stack.count
-        groups = [(s, min(s + n, count)) for s in range(0, count, n)]
+    def emit(self, b: PlanBuilder) -> None:
+        f = b.frame
+        groups = f.groups.tolist()
         eye_verts, eye_covers = slab_hulls(f.stack, groups, f.extent, f.eye_vp)
         # Light covers grow by 2.5 texels: the eye pass's bilinear reads of T_j reach one texel
         # beyond the slices' own footprint, and those texels must hold this group's values.
@@ -55,12 +63,104 @@ class MSPPFused(HalfAngleSlicing):
         )
         offset = len(eye_verts)
         light_covers = [(a + offset, c) for a, c in light_covers]
-        p.targets.upload_aux(np.concatenate([eye_verts, light_verts]))
-        if shadows:
-            p.clear_light()
-            p.plan_surfaces(groups)
-        for (start, stop), eye, light in zip(groups, eye_covers, light_covers, strict=True):
-            if shadows:
-                p.fused_light_pass(start, stop, light)
-                p.surface_pass(start, stop, SURFACE_FUSED)
-            p.fused_eye_pass(start, stop, eye, shadows)
+        records = np.concatenate(
+            [cover_records(eye_verts, eye_covers), cover_records(light_verts, light_covers)]
+        )
+        b.vertex_data("covers", records, COVER_ATTRIBUTES)
+        b.texture("raster.eye", TextureSpec("renderbuffer", f.size, 1, "f1"))
+        b.framebuffer("raster.eye", ["raster.eye"])
+        image_fmt = "32f" if f.precision == "float32" else "16f"
+        eye_images = ((ImageBinding.EYE, "eye", "rw"),)
+        eye_textures = []
+        if f.shadows:
+            eye_textures.append((Binding.LAYERS, "light.layers"))
+            if f.occluders & Occluders.MESHES:
+                eye_textures.append((Binding.CASTER, "caster"))
+        geometry = f.surfaces is not None
+        if geometry:
+            eye_textures.append((Binding.DEPTH, "surfaces.depth"))
+        ftb = f.stack.front_to_back
+        eye_prog = Program.of(
+            "hull.vert",
+            "fused_eye.frag",
+            SHADOW=int(f.shadows),
+            FTB=int(ftb),
+            ERT=int(ftb and f.early_termination < 1.0),
+            EYE_FORMAT=f"rgba{image_fmt}",
+            ESS=int(f.skip_empty),
+            SHADING=f.shading,
+            TINT=f.tinted,
+            GEOMETRY=int(geometry),
+            OCCLUDERS=f.occluders if f.shadows else 0,
+        )
+        eye = b.template(
+            Pass(
+                "fused-eye",
+                "raster.eye",
+                eye_prog,
+                "covers",
+                textures=tuple(eye_textures),
+                images=eye_images,
+                barrier=True,
+            )
+        )
+        g = np.arange(len(groups))
+        rows = b.groups(f.groups[:, 0], f.groups[:, 1])
+        eye_first, eye_count = cover_columns(eye_covers, len(g))
+        if not f.shadows:
+            rows.column(eye, eye_first, eye_count).emit()
+            return
+        pair = AttenuationPair(b)  # cleared to full transmittance
+        roles = pair.roles
+        current = g % 2 if f.blur else np.zeros_like(g)  # the pair swaps after each light pass
+        layers = int((f.groups[:, 1] - f.groups[:, 0]).max())
+        size = (f.light_size, f.light_size)
+        b.texture(
+            "light.layers",
+            TextureSpec("array", size, 1, f.float_format, layers=layers, linear=True),
+        )
+        b.texture("raster.light", TextureSpec("renderbuffer", size, 1, "f1"))
+        b.framebuffer("raster.light", ["raster.light"])
+        covers = surface_covers(b)
+        if covers is not None:  # what the light pass does not write: -1 (surface_shadow.frag)
+            b.framebuffer("light.layers", ["light.layers"])
+            rows.column(b.template(Pass("clear", "light.layers", clear=(-1.0, -1.0, -1.0, -1.0))))
+        # a blur changes every texel: the light pass covers the whole buffer then
+        vert, geom = ("fullscreen.vert", "fullscreen") if f.blur else ("hull.vert", "covers")
+        prog = Program.of(
+            vert,
+            "fused_light.frag",
+            A_FORMAT=f"r{image_fmt}",
+            ESS=int(f.skip_empty),
+            BLUR=int(f.blur),
+        )
+        light = []
+        for i, role in enumerate(roles):
+            written = roles[1 - i] if f.blur else role
+            light.append(
+                Pass(
+                    "fused-light",
+                    "raster.light",
+                    prog,
+                    geom,
+                    textures=((Binding.T, role),) if f.blur else (),
+                    images=(
+                        (ImageBinding.LAYERS, "light.layers", "w"),
+                        (ImageBinding.A, written, "rw"),
+                    ),
+                    barrier=True,
+                )
+            )
+        light = [b.template(p) for p in light]
+        if f.blur:
+            rows.column(np.take(light, current), first=3 * g, count=3)
+        else:
+            rows.column(light[0], *cover_columns(light_covers, len(g)))
+        after = 1 - current if f.blur else current
+        if covers is not None:
+            first, count = cover_columns(covers, len(g))
+            surface = [surface_pass(b, SurfaceRead.FUSED, r) for r in roles]
+            rows.column(np.take(surface, after), first, count, keep=count > 0)
+        rows.column(eye, eye_first, eye_count)
+        rows.emit()
+        b.light_result = roles[len(g) % 2] if f.blur else roles[0]

@@ -5,9 +5,11 @@ All slices go in one draw call, back-to-front with "over" blending.
 
 from __future__ import annotations
 
+from ..frame import Composite, Shadow
 from ..geometry import view_aligned_stack
-from ..gpu.passes import COMPOSITE_MIP, Passes
+from ..plan import PlanBuilder
 from .base import Method
+from .common import slice_eye_pass
 
 
 class ViewAligned(Method):
@@ -20,11 +22,14 @@ class ViewAligned(Method):
     def steps(self, stack, wv, wl):
         return stack.spacing, stack.spacing
 
-    def run(self, p: Passes, shadows: bool, n: int) -> None:
-        p.eye_pass(0, p.frame.stack.count)
+    def group_size(self, slices_per_pass: int, count: int) -> int:
+        return max(count, 1)  # one group: every slice in one draw call
+
+    def emit(self, b: PlanBuilder) -> None:
+        b.add(slice_eye_pass(b, Shadow.NONE), 0, b.frame.stack.count)
 
 
 class MaximumIntensity(ViewAligned):
     name = "mip"
     description = "maximum intensity projection over view-aligned slices"
-    composite = COMPOSITE_MIP
+    composite = Composite.MIP

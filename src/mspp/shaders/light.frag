@@ -1,8 +1,9 @@
 // Light pass: attenuate the light by the slice's opacity for the light-path step.
 //! requires: N_TARGETS
 // N_TARGETS 0: one buffer, T <- T * (1 - alpha) by multiplicative blending (half-angle, §4).
-// N_TARGETS n: MRT; a fragment of group slice i writes alpha to L_i and blend-neutral 0 to the
-//              others (additive blending onto targets cleared to 0; MSPP, §5).
+// N_TARGETS n: MRT; a fragment of group slot i = slice % n writes alpha to L_i and
+//              blend-neutral 0 to the others (additive blending onto targets cleared to 0;
+//              MSPP, §5).
 // The light buffers hold the volume's transmittance only: the surfaces' shadows come from the
 // caster map, which every reader multiplies in (occluders.glsl).
 
@@ -16,7 +17,6 @@ flat in int v_slice;
 #if N_TARGETS == 0
 out vec4 frag;
 #else
-uniform int u_group_first;
 layout(location = 0) out vec4 frag[N_TARGETS];
 #endif
 
@@ -26,7 +26,7 @@ void main() {
 #if N_TARGETS == 0
     frag = vec4(1.0 - a);
 #else
-    int i = v_slice - u_group_first;
+    int i = v_slice % N_TARGETS;
     for (int j = 0; j < N_TARGETS; ++j) {
         frag[j] = vec4(j == i ? a : 0.0);
     }

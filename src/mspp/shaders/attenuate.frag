@@ -2,7 +2,7 @@
 // blending onto A, one fragment per light texel.
 //! requires: N_LIGHT
 
-uniform sampler2D u_L[N_LIGHT];
+layout(binding = BINDING_L0) uniform sampler2D u_L[N_LIGHT];
 out vec4 frag;
 
 void main() {

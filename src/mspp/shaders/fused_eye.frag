@@ -9,21 +9,21 @@
 #include "shade.glsl"
 #include "occluders.glsl"
 
-uniform mat4 u_inv_eye_vp;  // eye clip -> world
-uniform mat4 u_light_vp;
-uniform vec2 u_size;
-uniform float u_eye_exponent;
-uniform float u_ert;  // early ray termination threshold on the eye opacity
+// Frame block: u_inv_eye_vp, u_eye_vp, u_light_vp, u_size, u_eye_exponent, u_ert (early ray
+// termination threshold on the eye opacity).
 #if SHADOW == 1
-uniform sampler2DArray u_layers;  // layer j: T_j, the transmittance before slice j
+// layer j: T_j, the transmittance before group slice j
+layout(binding = BINDING_LAYERS) uniform sampler2DArray u_layers;
 #endif
-layout(EYE_FORMAT) uniform image2D u_eye_img;
+layout(EYE_FORMAT, binding = IMAGE_EYE) uniform image2D u_eye_img;
 #if GEOMETRY == 1
-uniform sampler2D u_depth;
-uniform mat4 u_eye_mvp;
+layout(binding = BINDING_DEPTH) uniform sampler2D u_depth;
 #endif
 
+flat in int v_group;
+
 void main() {
+    int first = group_first(v_group), count = group_count(v_group);
     ivec2 pixel = ivec2(gl_FragCoord.xy);
     vec4 dst = imageLoad(u_eye_img, pixel);
 #if FTB == 1 && ERT == 1
@@ -49,13 +49,13 @@ void main() {
     while (true) {
         vec3 tex, world;
         bool hit = false;
-        for (; j < u_count; ++j) {
-            if (!plane_point(origin, dir, j, tex, world)) continue;
+        for (; j < count; ++j) {
+            if (!plane_point(origin, dir, first + j, tex, world)) continue;
 #if GEOMETRY == 1
-            vec4 e = u_eye_mvp * vec4(world, 1.0);
+            vec4 e = u_eye_vp * vec4(world, 1.0);
             if (e.z / e.w * 0.5 + 0.5 >= surface) {  // the depth test the slices get
 #if FTB == 1
-                j = u_count;  // every later sample is further away
+                j = count;  // every later sample is further away
                 break;
 #else
                 continue;

@@ -1,24 +1,24 @@
 // Shared by the fused MSPP passes (ALGORITHMS.md §7): ray / slice-plane intersections, the
-// box test, and empty-space skipping. A fragment walks one ray through the group's planes
-// dot(u_h, x) = u_d_first + j * u_d_step, j = 0 .. u_count - 1, in processing order.
+// box test, and empty-space skipping. A fragment of group g walks one ray through the group's
+// planes dot(u_h, x) = plane_offset(first + j), j = 0 .. count - 1, in processing order
+// (first = group_first(g), count = group_count(g); groups.glsl).
 //! requires: ESS
+// Frame block: u_occ_scale (texture coordinate -> block-grid coordinate), u_occ_blocks
+// (texture coordinate -> voxels / block edge).
 
 #include "common.glsl"
 #include "light.glsl"
+#include "groups.glsl"
 
-uniform float u_d_first;
-uniform float u_d_step;
-uniform int u_count;
 #if ESS == 1
-uniform sampler3D u_occupancy;  // coarse blocks, 1 where the transfer function can be
-                                // non-zero, grown by one block (emptyspace.dilate)
-uniform vec3 u_occ_scale;       // texture coordinate -> block-grid coordinate
-uniform vec3 u_occ_blocks;      // texture coordinate -> voxels / BLOCK
+// coarse blocks, 1 where the transfer function can be non-zero, grown by one block
+// (emptyspace.dilate)
+layout(binding = BINDING_OCCUPANCY) uniform sampler3D u_occupancy;
 #endif
 
-// Texture coordinate of the ray's crossing with plane j; false when it is outside the box.
-bool plane_point(vec3 origin, vec3 dir, int j, out vec3 tex, out vec3 world) {
-    float d = u_d_first + float(j) * u_d_step;
+// Texture coordinate of the ray's crossing with plane k; false when it is outside the box.
+bool plane_point(vec3 origin, vec3 dir, int k, out vec3 tex, out vec3 world) {
+    float d = plane_offset(k);
     float t = (d - dot(u_h, origin)) / dot(u_h, dir);
     world = origin + t * dir;
     tex = world / u_extent + 0.5;
@@ -33,9 +33,10 @@ int occupancy_stride(vec3 dtex) {
 #if ESS == 1
     vec3 b = abs(dtex) * u_occ_blocks;  // blocks per plane step
     float m = max(max(b.x, b.y), b.z);
-    return m > 0.0 ? int(clamp(0.999 / m, 0.0, 63.0)) + 1 : 64;
+    return m > 0.0 ? int(clamp(0.999 / m, 0.0, float(MAX_SLICES_PER_PASS - 1))) + 1
+                   : MAX_SLICES_PER_PASS;
 #else
-    return 64;
+    return MAX_SLICES_PER_PASS;
 #endif
 }
 

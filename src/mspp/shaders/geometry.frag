@@ -11,11 +11,7 @@ in vec3 v_world;
 flat in vec3 v_normal;
 flat in vec3 v_color;
 
-uniform vec3 u_light_color;  // linear RGB
-uniform float u_ambient;
-uniform vec3 u_eye_pos;      // world (perspective)
-uniform vec3 u_view_dir;     // unit wv (orthographic)
-uniform int u_orthographic;
+// Frame block: u_light_color, u_ambient, u_eye_pos, u_view_dir, u_orthographic.
 
 layout(location = 0) out vec4 ambient_term;
 layout(location = 1) out vec4 direct_term;
@@ -27,7 +23,7 @@ void main() {
     float diffuse = max(dot(n, to_light), 0.0);
     float vis = 0.0;
     if (diffuse > 0.0) {
-#if OCCLUDERS == 1
+#if OCCLUDERS != 0
         // normal offset: look the caster map up a little off the surface, towards the light
         vis = occluder_visibility(v_world + 1.5 * caster_texel(v_world) * n, 1.0);
 #else

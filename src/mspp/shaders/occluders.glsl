@@ -1,26 +1,20 @@
 // Opaque surfaces between the light and a point: the shadows meshes cast into the volume and
 // onto each other, and the ground's (see mspp.gpu.passes, "Opaque surfaces").
 //! requires: OCCLUDERS
-// OCCLUDERS 0: nothing blocks the light (no surfaces, or shadows off): visibility 1.
-// OCCLUDERS 1: meshes through the caster map (the distance from the light of the nearest mesh
-//              surface per light texel, compared with 2 x 2 bilinear percentage-closer
-//              filtering) and the ground square analytically (the ray towards the light
-//              crossing it).
+// OCCLUDERS is a sum of flags (mspp.frame.Occluders); 0: nothing blocks the light (no
+// surfaces, or shadows off): visibility 1.
+// OCCLUDE_MESHES: meshes through the caster map (the distance from the light of the nearest
+//                 mesh surface per light texel, compared with 2 x 2 bilinear percentage-closer
+//                 filtering);
+// OCCLUDE_GROUND: the ground square analytically (the ray towards the light crossing it).
+// Frame block: u_caster_vp, u_caster_texel, u_ground_centre, u_ground_n, u_ground_u,
+// u_ground_v, u_ground_half.
 
 #include "light.glsl"
 #include "light_lookup.glsl"
 
-#if OCCLUDERS == 1
-uniform sampler2D u_caster_map;  // R32F distances; 1e30 where no mesh is
-uniform mat4 u_caster_vp;        // world -> caster-map clip
-uniform float u_caster_texel;    // texel size: world units (directional), per unit distance (point)
-uniform int u_has_casters;
-uniform int u_ground_on;
-uniform vec3 u_ground_centre;
-uniform vec3 u_ground_n;         // unit, up
-uniform vec3 u_ground_u;
-uniform vec3 u_ground_v;
-uniform float u_ground_half;
+#if (OCCLUDERS & OCCLUDE_MESHES) != 0
+layout(binding = BINDING_CASTER) uniform sampler2D u_caster_map;  // R32F; 1e30 where no mesh
 #endif
 
 // Distance along the light: what the caster map stores.
@@ -28,7 +22,7 @@ float light_distance(vec3 world) {
     return u_point_light == 1 ? length(world - u_light_pos) : dot(world, u_wl);
 }
 
-#if OCCLUDERS == 1
+#if OCCLUDERS != 0
 // World size of one caster-map texel at `world`.
 float caster_texel(vec3 world) {
     return u_point_light == 1 ? u_caster_texel * length(world - u_light_pos) : u_caster_texel;
@@ -46,6 +40,7 @@ float ground_visibility(vec3 x) {
     return hit ? 0.0 : 1.0;
 }
 
+#if (OCCLUDERS & OCCLUDE_MESHES) != 0
 float mesh_visibility(vec3 x, float bias_texels) {
     vec4 c = u_caster_vp * vec4(x, 1.0);
     if (c.w <= 0.0) return 1.0;
@@ -56,14 +51,19 @@ float mesh_visibility(vec3 x, float bias_texels) {
     return bilinear(lit, bilinear_weights(u_caster_map, uv));
 }
 #endif
+#endif
 
 // The fraction of the light that surfaces let reach `x` (0: x is in a surface's shadow).
 // `bias_texels` keeps a surface from shadowing itself.
 float occluder_visibility(vec3 x, float bias_texels) {
-#if OCCLUDERS == 1
+#if OCCLUDERS != 0
     float vis = 1.0;
-    if (u_ground_on == 1) vis = ground_visibility(x);
-    if (u_has_casters == 1 && vis > 0.0) vis *= mesh_visibility(x, bias_texels);
+#if (OCCLUDERS & OCCLUDE_GROUND) != 0
+    vis = ground_visibility(x);
+#endif
+#if (OCCLUDERS & OCCLUDE_MESHES) != 0
+    if (vis > 0.0) vis *= mesh_visibility(x, bias_texels);
+#endif
     return vis;
 #else
     return 1.0;

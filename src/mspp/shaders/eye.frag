@@ -1,11 +1,12 @@
 // Eye pass: shade slice fragments per ALGORITHMS.md §2 and emit premultiplied colour for the
 // blend state the pass sets ("under" or "over"), or the scalar for maximum intensity projection.
 //! requires: SHADOW N_LIGHT COMPOSITE
-// SHADOW 0: no shadow (T = 1); 1: one light buffer T (half-angle, §4);
-//        2: attenuation A and N_LIGHT per-slice light buffers L_j of the group (MSPP, §5).
-// COMPOSITE 0: emission-absorption; 1: maximum intensity projection.
+// SHADOW_NONE: T = 1; SHADOW_SINGLE: one light buffer T (half-angle, §4);
+// SHADOW_MULTI: attenuation A and the N_LIGHT per-slice light buffers L_j of the group (MSPP,
+//               §5); groups start at multiples of N_LIGHT, so slice k is slot k % N_LIGHT.
+// COMPOSITE_EA: emission-absorption; COMPOSITE_MIP: maximum intensity projection.
 // Opaque surfaces hide the slices behind them by the depth test (the pass binds their depth);
-// with OCCLUDERS 1 a sample behind a mesh or the ground from the light gets T = 0.
+// with OCCLUDERS a sample behind a mesh or the ground from the light gets T = 0.
 
 #include "common.glsl"
 #include "light_lookup.glsl"
@@ -17,17 +18,17 @@ in vec3 v_world;
 in vec3 v_light_clip;
 flat in int v_slice;
 
-uniform float u_eye_exponent;   // eye step / reference step
-uniform sampler2D u_T;          // SHADOW 1: T; SHADOW 2: A
-#if SHADOW == 2
-uniform sampler2D u_L[N_LIGHT];
-uniform int u_group_first;      // slice number of the group's first slice
+#if SHADOW != SHADOW_NONE
+layout(binding = BINDING_T) uniform sampler2D u_T;  // SHADOW_SINGLE: T; SHADOW_MULTI: A
+#endif
+#if SHADOW == SHADOW_MULTI
+layout(binding = BINDING_L0) uniform sampler2D u_L[N_LIGHT];
 #endif
 
 out vec4 frag;
 
 void main() {
-#if COMPOSITE == 1
+#if COMPOSITE == COMPOSITE_MIP
     vec2 sv = sample_sv(v_tex);
     float s = sv.x * sv.y;  // masked data counts as s = 0
     frag = vec4(s, s, s, 1.0);
@@ -36,20 +37,20 @@ void main() {
     float a = correct_opacity(c.a, u_eye_exponent);
     if (a <= 0.0) discard;  // blend-neutral: skip the shadow reads
     float T = 1.0;
-#if SHADOW > 0
+#if SHADOW != SHADOW_NONE
     vec2 luv = light_uv(v_light_clip);
 #endif
-#if SHADOW == 1
+#if SHADOW == SHADOW_SINGLE
     T = bilinear(textureGather(u_T, luv), bilinear_weights(u_T, luv));
-#elif SHADOW == 2
-    int i = v_slice - u_group_first;
+#elif SHADOW == SHADOW_MULTI
+    int i = v_slice % N_LIGHT;
     vec4 g = textureGather(u_T, luv);
     for (int j = 0; j < N_LIGHT; ++j) {
         if (j < i) g *= vec4(1.0) - textureGather(u_L[j], luv);
     }
     T = bilinear(g, bilinear_weights(u_T, luv));
 #endif
-#if SHADOW > 0
+#if SHADOW != SHADOW_NONE
     T *= occluder_visibility(v_world, 1.5);
 #endif
     vec3 col = shade(c.rgb, T, v_tex, v_world);

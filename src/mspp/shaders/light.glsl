@@ -2,11 +2,7 @@
 // everywhere, a point light away from u_light_pos. The light-path length of one slice step is
 // dh / |dot(wl(x), h)|, so for a point light it is evaluated per fragment.
 
-uniform int u_point_light;       // 1: point light at u_light_pos; 0: directional along u_wl
-uniform vec3 u_light_pos;        // world
-uniform vec3 u_wl;               // unit, world: the direction a directional light travels
-uniform vec3 u_h;                // unit slice normal
-uniform float u_light_exponent;  // directional: light step / reference step; point: dh / d0
+// Frame block: u_point_light, u_light_pos, u_wl, u_h, u_light_exponent.
 
 // Unit direction in which the light travels at `world`.
 vec3 light_direction(vec3 world) {

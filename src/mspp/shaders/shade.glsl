@@ -10,21 +10,12 @@
 // light buffers stay scalar and the tint is applied here. TINT 0: a grey (white) tint, the
 // exponents are all 1 and the pow is left out.
 
-uniform vec3 u_light_color;   // linear RGB
-uniform float u_ambient;
-uniform vec3 u_tint_exponent; // 2 - tint
+// Frame block: u_light_color, u_ambient, u_tint_exponent; for Phong u_eye_pos, u_view_dir,
+// u_orthographic, u_voxel, u_diffuse, u_specular, u_shininess.
 
 #include "light.glsl"
 
 #if SHADING == 1
-uniform vec3 u_eye_pos;       // world eye position (perspective)
-uniform vec3 u_view_dir;      // unit wv (orthographic)
-uniform int u_orthographic;
-uniform vec3 u_voxel;         // texture-space size of one voxel
-uniform float u_diffuse;
-uniform float u_specular;
-uniform float u_shininess;
-
 // World-space gradient of s by central differences (texture space scaled by the box).
 vec3 gradient(vec3 tex) {
     vec3 dx = vec3(u_voxel.x, 0.0, 0.0), dy = vec3(0.0, u_voxel.y, 0.0);

@@ -6,14 +6,13 @@
 
 #include "common.glsl"
 
-uniform sampler2D u_eye;
-uniform vec3 u_background;  // linear RGB
+// Frame block: u_background (linear RGB), u_tint_exponent.
+layout(binding = BINDING_EYE) uniform sampler2D u_eye;
 #if GEOMETRY == 1
-uniform sampler2D u_depth;
-uniform sampler2D u_surface_ambient;
-uniform sampler2D u_surface_direct;
-uniform sampler2D u_surface_T;
-uniform vec3 u_tint_exponent;
+layout(binding = BINDING_DEPTH) uniform sampler2D u_depth;
+layout(binding = BINDING_SURFACE_AMBIENT) uniform sampler2D u_surface_ambient;
+layout(binding = BINDING_SURFACE_DIRECT) uniform sampler2D u_surface_direct;
+layout(binding = BINDING_SURFACE_T) uniform sampler2D u_surface_T;
 #endif
 
 out vec4 frag;
@@ -33,7 +32,7 @@ void main() {
         behind = texelFetch(u_surface_ambient, p, 0).rgb + texelFetch(u_surface_direct, p, 0).rgb * T;
     }
 #endif
-#if COMPOSITE == 1
+#if COMPOSITE == COMPOSITE_MIP
     vec3 c = mix(behind, transfer(e.r).rgb, e.a);
 #else
     vec3 c = e.rgb + (1.0 - e.a) * behind;

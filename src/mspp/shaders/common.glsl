@@ -1,11 +1,10 @@
 // Volume sampling, transfer function and opacity correction (ALGORITHMS.md §1-2).
 // Shared by every pass that samples the volume, so all methods do the same arithmetic.
 
-uniform sampler3D u_volume;   // raw texel values, trilinear, clamp to edge
-uniform sampler2D u_lut;      // 256 x 1 RGBA32F: linear RGB and reference opacity alpha0
-uniform vec3 u_extent;        // box size in world units (texture coordinates span it)
-uniform vec2 u_value_map;     // s = texel * x + y maps the value window onto [0, 1]
-uniform int u_masked;         // 1: .r is value * validity, .g validity (NaN/Inf voxels are 0)
+// Frame block (mspp.frame.FRAME): u_extent, u_value_map, u_masked.
+
+layout(binding = BINDING_VOLUME) uniform sampler3D u_volume;  // raw texels, trilinear, clamped
+layout(binding = BINDING_LUT) uniform sampler2D u_lut;  // 256 x 1: linear RGB, alpha0
 
 // s and the fraction of finite data at t. Masked volumes filter value * validity and validity
 // and divide, so a NaN never mixes into its neighbours' values.

@@ -10,15 +10,16 @@
 #include "disk.glsl"
 #endif
 
-uniform mat4 u_inv_light_vp;  // light clip -> world
-uniform int u_light_size;
-uniform float u_ert;  // early termination: stop attenuating once trans <= 1 - u_ert
-layout(A_FORMAT) uniform image2D u_A;  // read and written by this texel only
-// layer j: T_j. The binding is fixed here (mspp.gpu.targets.IMAGE_LAYERS): moderngl 5.13 sets
-// an image2DArray uniform's unit on the wrong uniform.
-layout(A_FORMAT, binding = 2) uniform writeonly image2DArray u_T_layers;
+// Frame block: u_inv_light_vp, u_light_size, u_ert (early termination: stop attenuating once
+// trans <= 1 - u_ert).
+layout(A_FORMAT, binding = IMAGE_A) uniform image2D u_A;  // read and written by this texel only
+// layer j: T_j, the transmittance before group slice j
+layout(A_FORMAT, binding = IMAGE_LAYERS) uniform writeonly image2DArray u_T_layers;
+
+flat in int v_group;
 
 void main() {
+    int first = group_first(v_group), count = group_count(v_group);
     ivec2 texel = ivec2(gl_FragCoord.xy);
     vec2 ndc = gl_FragCoord.xy / float(u_light_size) * 2.0 - 1.0;
     vec4 o = u_inv_light_vp * vec4(ndc, -1.0, 1.0);
@@ -30,7 +31,7 @@ void main() {
     }
     float exponent = light_exponent_at(origin + dir);
 #if BLUR == 1
-    float trans = disk(gl_FragCoord.xy);
+    float trans = disk(gl_FragCoord.xy, blur_radius(v_group));
 #else
     float trans = imageLoad(u_A, texel).r;
 #endif
@@ -43,12 +44,12 @@ void main() {
     int stride = occupancy_stride(plane_step(dir));
     int j = 0, checked = 0;  // the next plane that needs a lookup
     bool occ = false;
-    while (j < u_count && trans > 1.0 - u_ert) {
+    while (j < count && trans > 1.0 - u_ert) {
         vec3 tex, world;
         bool hit = false;
-        for (; j < u_count; ++j) {
+        for (; j < count; ++j) {
             imageStore(u_T_layers, ivec3(texel, j), vec4(trans));
-            if (!plane_point(origin, dir, j, tex, world)) continue;
+            if (!plane_point(origin, dir, first + j, tex, world)) continue;
             if (j >= checked) {
                 occ = occupied_near(tex);
                 checked = j + stride;
@@ -62,6 +63,6 @@ void main() {
         trans *= 1.0 - correct_opacity(classify(tex).a, exponent);
         ++j;
     }
-    for (; j < u_count; ++j) imageStore(u_T_layers, ivec3(texel, j), vec4(trans));
+    for (; j < count; ++j) imageStore(u_T_layers, ivec3(texel, j), vec4(trans));
     imageStore(u_A, texel, vec4(trans));
 }

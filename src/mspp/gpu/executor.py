@@ -1,0 +1,388 @@
+"""The executor: replays a frame plan on a GL context.
+
+It knows no method. For a plan it makes the declared resources resident (creating, re-creating
+and releasing them through :class:`~mspp.gpu.resources.ResourcePool`), uploads what changed
+(the frame's uniform block, vertex data, texture data), compiles and checks the programs, and
+then walks the command rows: bind the target when it changes, set the blend and depth state
+when it changes, bind the textures and images a pass reads when they change, clear, draw the
+row's vertex range, and issue a barrier where the pass asks for one. A pass sets no uniforms:
+every constant is in the uniform block, uploaded once per frame.
+
+Programs are checked when they are built: a loose uniform (one outside the uniform block) is an
+error, as is a sampler or image whose name is not in the binding tables or whose binding in the
+source differs from the table; a uniform block must be the declared one, of the declared size.
+A pass template must provide exactly the samplers and images its program reads, besides the
+frame's own (:attr:`~mspp.plan.FramePlan.frame_textures`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from ..errors import ShaderError
+from .block import UniformBlock
+from .resources import ResourcePool
+from .shader import ShaderLibrary
+
+# Blend states by name: ((src factor, dst factor), equation).
+BLEND = {
+    # front-to-back "under": C += (1 - A) * a * c, A += (1 - A) * a
+    "under": ((moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE), moderngl.FUNC_ADD),
+    # back-to-front "over": C = a * c + (1 - a) * C
+    "over": ((moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA), moderngl.FUNC_ADD),
+    # attenuation: dst = dst * src
+    "multiply": ((moderngl.ZERO, moderngl.SRC_COLOR), moderngl.FUNC_ADD),
+    # accumulation: dst = dst + src
+    "add": ((moderngl.ONE, moderngl.ONE), moderngl.FUNC_ADD),
+    # maximum
+    "max": ((moderngl.ONE, moderngl.ONE), moderngl.MAX),
+}
+
+_SAMPLER_TYPES = {0x8B5D, 0x8B5E, 0x8B5F, 0x8B60, 0x8DC0, 0x8DC1, 0x8B62, 0x8DC4}
+_IMAGE_TYPES = range(0x904C, 0x906D)
+_IMAGE_2D_ARRAY = 0x9053
+_PAD = {"1i": "4x", "2f": "8x", "3f": "12x", "4f": "16x"}
+
+
+@dataclass
+class _Built:
+    """A compiled program and what it reads: binding unit -> sampler / image name."""
+
+    program: moderngl.Program
+    samplers: dict[int, str]
+    images: dict[int, str]
+
+
+@dataclass
+class _Prepared:
+    """A pass template resolved to GL objects for one plan."""
+
+    kind: str
+    fbo: moderngl.Framebuffer
+    clear_only: bool
+    state: tuple | None
+    vao: moderngl.VertexArray | None
+    mode: int
+    textures: tuple
+    images: tuple
+    clear: tuple | None
+    clear_depth: float | None
+    barrier: bool
+
+
+class PassTimer:
+    """Per-pass timing: each pass bracketed by ``glFinish`` and timed on the CPU clock.
+
+    Timer queries cannot be trusted per pass on a deferred renderer: llvmpipe bins a pass's
+    draws and rasterises them at a later flush, outside the query (measured: a 240 ms
+    view-aligned pass timed as 4 ms).
+    """
+
+    def __init__(self, ctx: moderngl.Context):
+        self.ctx = ctx
+        self.times: dict[str, float] = {}
+        self._kind: str | None = None
+        self._t0 = 0.0
+
+    def __call__(self, kind: str) -> None:
+        self.close()
+        self._kind = kind
+        self._t0 = time.perf_counter()
+
+    def close(self) -> None:
+        if self._kind is not None:
+            self.ctx.finish()
+            ms = (time.perf_counter() - self._t0) * 1e3
+            self.times[self._kind] = self.times.get(self._kind, 0.0) + ms
+            self._kind = None
+
+
+class Executor:
+    """Replays :class:`~mspp.plan.FramePlan` objects on ``ctx``.
+
+    Parameters
+    ----------
+    ctx : moderngl.Context
+    shaders : ShaderLibrary
+        Where the plans' program files are composed from.
+    samplers, images : mapping of str to int
+        Every sampler / image name a shader may declare, and the unit its source must fix.
+    block : UniformBlock
+        The frame block every plan's ``uniforms`` are packed as.
+    """
+
+    def __init__(
+        self,
+        ctx: moderngl.Context,
+        shaders: ShaderLibrary,
+        samplers: Mapping[str, int],
+        images: Mapping[str, int],
+        block: UniformBlock,
+    ):
+        self.ctx = ctx
+        self.shaders = shaders
+        self.samplers = dict(samplers)
+        self.images = dict(images)
+        self.block = block
+        self.pool = ResourcePool(ctx)
+        self._programs: dict = {}
+        self._vaos: dict = {}
+        self._checked: set = set()
+        self._uploaded: dict[str, tuple[object, object]] = {}  # role -> (object, key)
+        self._ubo = ctx.buffer(reserve=block.size)
+        self._states: dict = {}
+
+    # -- programs ----------------------------------------------------------------------------
+
+    def program(self, ref) -> _Built:
+        """The compiled, checked program of a :class:`~mspp.plan.Program` reference."""
+        built = self._programs.get(ref)
+        if built is None:
+            vs = self.shaders.compose(ref.vert, **dict(ref.vert_defines))
+            fs = self.shaders.compose(ref.frag, **dict(ref.defines))
+            prog = self.ctx.program(vertex_shader=vs, fragment_shader=fs)
+            try:
+                built = self._check(prog, ref)
+            except ShaderError:
+                prog.release()
+                raise
+            self._programs[ref] = built
+        return built
+
+    def _check(self, prog: moderngl.Program, ref) -> _Built:
+        samplers, images = {}, {}
+        for name in prog:
+            member = prog[name]
+            if isinstance(member, moderngl.UniformBlock):
+                if name != self.block.name or member.size != self.block.size:
+                    raise ShaderError(
+                        f"{ref}: uniform block {name} ({member.size} bytes) is not the frame"
+                        f" block {self.block.name} ({self.block.size} bytes)"
+                    )
+                continue
+            if not isinstance(member, moderngl.Uniform):
+                continue
+            if member.gl_type in _SAMPLER_TYPES:
+                table, out, what = self.samplers, samplers, "sampler"
+            elif member.gl_type in _IMAGE_TYPES:
+                table, out, what = self.images, images, "image"
+            else:
+                raise ShaderError(
+                    f"{ref} declares uniform {name}, which nothing provides: frame constants"
+                    f" belong in the {self.block.name} block"
+                )
+            if name not in table:
+                raise ShaderError(f"{ref}: {what} {name} has no fixed binding")
+            unit = table[name]
+            got = member.value
+            got = got[0] if isinstance(got, tuple | list) else got
+            # moderngl 5.13 reads (and writes) an image2DArray uniform as another type: its
+            # value is garbage there, the layout binding in the source is what holds
+            if member.gl_type != _IMAGE_2D_ARRAY and got != unit:
+                raise ShaderError(f"{ref}: {what} {name} is bound to {got}, not {unit}")
+            for j in range(member.array_length):
+                out[unit + j] = name
+        return _Built(prog, samplers, images)
+
+    def _check_pass(self, p, built: _Built, frame_units: set[int]) -> None:
+        given = {u for u, _ in p.textures}
+        reads = set(built.samplers)
+        missing = reads - given - frame_units
+        extra = given - reads
+        if missing or extra:
+            parts = []
+            if missing:
+                parts.append(
+                    "reads " + ", ".join(f"{built.samplers[u]} ({int(u)})" for u in sorted(missing))
+                )
+                parts[-1] += " but the pass provides none"
+            if extra:
+                parts.append(f"the pass provides units {sorted(map(int, extra))} it does not read")
+            raise ShaderError(f"pass {p.kind} with {p.program}: {'; '.join(parts)}")
+        given_images = {u for u, _, _ in p.images}
+        if given_images != set(built.images):
+            raise ShaderError(
+                f"pass {p.kind} with {p.program}: images {sorted(built.images)} read,"
+                f" {sorted(given_images)} provided"
+            )
+
+    def _vao(self, built: _Built, ref, geometry: str, plan) -> moderngl.VertexArray:
+        key = (ref, geometry, self.pool.generation)
+        vao = self._vaos.get(key)
+        if vao is None:
+            prog = built.program
+            if geometry == "fullscreen":
+                vao = self.ctx.vertex_array(prog, [])
+            else:
+                attrs = plan.vertices[geometry].attributes
+                fmt = " ".join(f if n in prog else _PAD[f] for n, f in attrs)
+                used = [n for n, _ in attrs if n in prog]
+                vao = self.ctx.vertex_array(prog, [(self.pool.get_buffer(geometry), fmt, *used)])
+            self._vaos[key] = vao
+        return vao
+
+    def _state(self, blend: str | None, depth: bool) -> tuple:
+        key = (blend, depth)
+        state = self._states.get(key)
+        if state is None:
+            flags = (moderngl.BLEND if blend else 0) | (moderngl.DEPTH_TEST if depth else 0)
+            state = self._states[key] = (flags, *(BLEND[blend] if blend else (None, None)))
+        return state
+
+    # -- a frame -----------------------------------------------------------------------------
+
+    def prepare(self, plan, sources: Mapping[str, tuple]) -> list[_Prepared]:
+        """Make ``plan``'s resources resident and current; resolve its templates.
+
+        ``sources`` maps each external texture role to ``(key, content)``: ``content()``
+        returns the array, called only when ``key`` differs from what the texture holds."""
+        pool = self.pool
+        pool.retain(plan.textures, plan.framebuffers, plan.vertices)
+        held = set(plan.textures) | {f"vertices:{n}" for n in plan.vertices}
+        self._uploaded = {r: v for r, v in self._uploaded.items() if r in held}
+        for role, spec in plan.textures.items():
+            obj = pool.texture(role, spec)
+            if role in plan.data:
+                self._upload(role, obj, *plan.data[role])
+            elif role in plan.external:
+                if role not in sources:
+                    raise KeyError(f"the plan needs the content of texture {role!r}")
+                key, content = sources[role]
+                if self._uploaded.get(role, (None, None)) != (obj, key):
+                    self._upload(role, obj, content(), key)
+        fbos = {name: pool.framebuffer(name, spec) for name, spec in plan.framebuffers.items()}
+        for name, vd in plan.vertices.items():
+            held = self._uploaded.get(f"vertices:{name}")
+            if vd.key is None or held is None or held[1] != vd.key:
+                buf = pool.buffer(name, vd.records)
+                self._uploaded[f"vertices:{name}"] = (buf, vd.key)
+
+        frame_units = {u for u, _ in plan.frame_textures}
+        used_vaos = set()
+        prepared = []
+        for p in plan.passes:
+            fbo = fbos[p.target]
+            if p.program is None:
+                prepared.append(
+                    _Prepared(
+                        p.kind,
+                        fbo,
+                        True,
+                        None,
+                        None,
+                        0,
+                        (),
+                        (),
+                        p.clear,
+                        p.clear_depth,
+                        False,
+                    )
+                )
+                continue
+            built = self.program(p.program)
+            if p not in self._checked:
+                self._check_pass(p, built, frame_units)
+                self._checked.add(p)
+            vao = self._vao(built, p.program, p.geometry, plan)
+            used_vaos.add((p.program, p.geometry, pool.generation))
+            prepared.append(
+                _Prepared(
+                    p.kind,
+                    fbo,
+                    False,
+                    self._state(p.blend, p.depth),
+                    vao,
+                    moderngl.TRIANGLES,
+                    tuple((u, pool.get(r)) for u, r in p.textures),
+                    tuple((u, pool.get(r), "r" in a, "w" in a) for u, r, a in p.images),
+                    p.clear,
+                    p.clear_depth,
+                    p.barrier,
+                )
+            )
+        for key in [k for k in self._vaos if k not in used_vaos]:
+            self._vaos.pop(key).release()
+        return prepared
+
+    def _upload(self, role: str, obj, array: np.ndarray, key) -> None:
+        if self._uploaded.get(role, (None, None)) != (obj, key):
+            obj.write(np.ascontiguousarray(array))
+            self._uploaded[role] = (obj, key)
+
+    def execute(
+        self,
+        plan,
+        sources: Mapping[str, tuple] | None = None,
+        timer: Callable[[str], None] | None = None,
+    ) -> moderngl.Framebuffer:
+        """Replay ``plan``; ``sources`` gives the content of its external textures
+        (:meth:`prepare`). Returns the output framebuffer. ``timer`` is called with the
+        pass kind before every pass (:class:`PassTimer`)."""
+        prepared = self.prepare(plan, sources or {})
+        ctx, pool = self.ctx, self.pool
+        self._ubo.write(plan.uniforms)
+        self._ubo.bind_to_uniform_block(self.block.binding)
+        ctx.depth_func = "<"
+        bound = {}
+        for unit, role in plan.frame_textures:
+            tex = pool.get(role)
+            tex.use(unit)
+            bound[unit] = tex
+        images: dict[int, object] = {}
+        rows = plan.rows[["template", "first", "count"]].tolist()
+        fbo = state = None
+        flags = func = eq = None
+        barrier = ctx.memory_barrier
+        for t, first, count in rows:
+            p = prepared[t]
+            if p.clear_only:
+                if p.clear_depth is None:
+                    p.fbo.clear(*p.clear)
+                else:
+                    p.fbo.clear(*p.clear, depth=p.clear_depth)
+                continue
+            if timer is not None:
+                timer(p.kind)
+            if p.fbo is not fbo:
+                fbo = p.fbo
+                fbo.use()
+            if p.state is not state:
+                state = p.state
+                if state[0] != flags:
+                    flags = state[0]
+                    ctx.enable_only(flags)
+                if state[1] is not None and state[1] != func:
+                    func = ctx.blend_func = state[1]
+                if state[2] is not None and state[2] != eq:
+                    eq = ctx.blend_equation = state[2]
+            for unit, tex in p.textures:
+                if bound.get(unit) is not tex:
+                    tex.use(unit)
+                    bound[unit] = tex
+            for unit, tex, r, w in p.images:
+                if images.get(unit) is not tex:
+                    tex.bind_to_image(unit, read=r, write=w)
+                    images[unit] = tex
+            if p.clear is not None:
+                fbo.clear(*p.clear)
+            if count:
+                p.vao.render(p.mode, vertices=count, first=first)
+            if p.barrier:
+                barrier()
+        return pool.framebuffer(plan.output, plan.framebuffers[plan.output])
+
+    def release(self) -> None:
+        """Free every GL object: vertex arrays, programs, resources, the uniform buffer."""
+        for vao in self._vaos.values():
+            vao.release()
+        for built in self._programs.values():
+            built.program.release()
+        self._vaos, self._programs, self._checked = {}, {}, set()
+        self.pool.release()
+        self._ubo.release()
+        self._uploaded = {}

@@ -1,0 +1,128 @@
+"""How a scalar volume's values reach a 3-D texture without losing precision.
+
+:func:`plan_upload` chooses the texture format for a volume's dtype and value range and builds
+the array to write; the shaders map texels back to data values with ``texel_scale`` and
+``texel_offset``. NumPy only.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import MsppWarning
+from ..scene import Volume
+
+
+@dataclass(frozen=True)
+class VolumeUpload:
+    """How a volume's values reach the GPU.
+
+    The shader reads ``texel`` (the red channel, in [0, 1] for normalised formats) and the data
+    value is ``texel * texel_scale + texel_offset``. A masked upload has two channels: red holds
+    the value premultiplied by the green channel, the fraction of finite data, so trilinear
+    filtering mixes only finite voxels (the shader divides red by green).
+    """
+
+    dtype: str  # moderngl texture dtype
+    texel_scale: float  # value = texel * texel_scale + texel_offset
+    array: np.ndarray  # C-contiguous data in that dtype
+    texel_offset: float = 0.0
+    components: int = 1
+    masked: bool = False
+    description: str = ""  # for mspp info: format and whether it is exact
+
+    @property
+    def bytes_per_voxel(self) -> int:
+        return self.array.dtype.itemsize * self.components
+
+
+EXACT_FLOAT_INTS = 2**24
+"""float32 holds every integer of magnitude up to 2**24 exactly."""
+
+
+def plan_upload(volume: Volume) -> VolumeUpload:
+    """Choose a texture format that keeps the data's precision.
+
+    - uint8 / int8: 8-bit unorm (int8 offset by 128): exact.
+    - uint16 / int16: 16-bit unorm (int16 offset by 32768; snorm would merge -32768 and
+      -32767): exact.
+    - 32/64-bit integers: offset by the minimum; a span under 2**16 goes to 16-bit unorm, under
+      2**24 to float32, both exact; a wider span is rounded to float32 with a warning.
+    - float32, float16: float32, exact. float64: float32 (about 7 significant digits); values
+      beyond float32's range are clipped, with a warning.
+    - NaN / Inf: masked (two channels: value x validity, validity), never filtered into their
+      neighbours, drawn transparent; counted by ``mspp info``.
+    """
+    data = volume.data
+    dt = data.dtype.newbyteorder("=") if data.dtype.byteorder not in ("=", "|") else data.dtype
+    kind, size = dt.kind, dt.itemsize
+    if kind in "ui" and size <= 2:
+        bits = 8 * size
+        offset = -(2 ** (bits - 1)) if kind == "i" else 0
+        unsigned = np.dtype(f"u{size}")
+        arr = data.astype(dt, copy=False)
+        if offset:
+            arr = (arr.astype(np.int32) - offset).astype(unsigned)
+        else:
+            arr = arr.astype(unsigned, copy=False)
+        fmt = "f1" if size == 1 else "nu2"
+        desc = f"{bits}-bit unorm" + (f" (offset {-offset})" if offset else "") + ", exact"
+        return VolumeUpload(
+            fmt, float(2**bits - 1), np.ascontiguousarray(arr), float(offset), description=desc
+        )
+    if kind in "ui":
+        lo, hi = volume.value_range
+        span = hi - lo
+        shifted = data.astype(np.int64) - int(lo) if kind == "i" or size < 8 else None
+        if shifted is None:  # uint64: subtract in unsigned arithmetic
+            shifted = (data.astype(np.uint64) - np.uint64(lo)).astype(np.int64)
+        if span < 2**16:
+            return VolumeUpload(
+                "nu2",
+                65535.0,
+                np.ascontiguousarray(shifted.astype(np.uint16)),
+                float(lo),
+                description=f"16-bit unorm (offset {-lo:g}), exact",
+            )
+        desc = f"float32 (offset {-lo:g}), exact"
+        if span > EXACT_FLOAT_INTS:
+            desc = f"float32 (offset {-lo:g}), rounded to 24 significant bits"
+            warnings.warn(
+                f"{volume.name}: {dt} values span {span:.0f} > 2**24; on the GPU they are"
+                " float32 and lose their lowest bits (relative error up to 6e-8)",
+                MsppWarning,
+                stacklevel=3,
+            )
+        return VolumeUpload(
+            "f4", 1.0, np.ascontiguousarray(shifted.astype(np.float32)), float(lo), description=desc
+        )
+    arr = data.astype(np.float32)
+    desc = "float32, exact" if size <= 4 else "float32 (from float64, ~7 significant digits)"
+    if size > 4:
+        big = np.abs(data[np.isfinite(data)]).max(initial=0.0)
+        if big > np.finfo(np.float32).max:
+            warnings.warn(
+                f"{volume.name}: float64 values up to {big:.3g} exceed float32; clipped",
+                MsppWarning,
+                stacklevel=3,
+            )
+            with np.errstate(over="ignore", invalid="ignore"):
+                f32 = np.finfo(np.float32).max
+                arr = np.where(np.isfinite(data), np.clip(data, -f32, f32), data).astype(np.float32)
+    finite = np.isfinite(arr)
+    if not finite.all():
+        valid = finite.astype(np.float32)
+        rg = np.stack([np.where(finite, arr, np.float32(0.0)), valid], axis=-1)
+        n = int(finite.size - np.count_nonzero(finite))
+        return VolumeUpload(
+            "f4",
+            1.0,
+            np.ascontiguousarray(rg),
+            components=2,
+            masked=True,
+            description=f"{desc.split(',')[0]} + validity channel ({n} NaN/Inf voxels masked)",
+        )
+    return VolumeUpload("f4", 1.0, np.ascontiguousarray(arr), description=desc)

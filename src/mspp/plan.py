@@ -1,0 +1,476 @@
+"""The frame plan: everything a frame draws, as data (NumPy, GL-free, picklable).
+
+A :class:`FramePlan` holds the frame's setup (:class:`Frame`: slice stack, groups, matrices,
+sizes), the packed frame constants (one std140 block, :data:`mspp.frame.FRAME`), the
+resources the passes need (textures and framebuffers by role, as
+:class:`~mspp.gpu.resources.TextureSpec` / :class:`~mspp.gpu.resources.FramebufferSpec`), the
+vertex data to upload, and an ordered command list. A command is one row of
+:attr:`FramePlan.rows`: which :class:`Pass` template (target, program, blend, the textures it
+reads), which slices or group it covers and which vertex range it draws. The methods
+(:mod:`mspp.methods`) emit the commands through a :class:`PlanBuilder`;
+:mod:`mspp.planner` builds the whole plan; :class:`mspp.gpu.executor.Executor` replays it on a
+GL context. :attr:`FramePlan.commands` decodes the rows for reading.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .geometry import SliceStack
+from .gpu.specs import FramebufferSpec, TextureSpec
+from .mesh import SurfaceSet
+
+__all__ = [
+    "Command",
+    "Frame",
+    "FramePlan",
+    "Pass",
+    "PlanBuilder",
+    "Program",
+    "VertexData",
+    "VolumeInfo",
+]
+
+
+@dataclass(frozen=True)
+class Program:
+    """A shader program by reference: its vertex and fragment files and their defines."""
+
+    vert: str
+    frag: str
+    defines: tuple[tuple[str, int | str], ...] = ()
+    vert_defines: tuple[tuple[str, int | str], ...] = ()
+
+    @classmethod
+    def of(cls, vert: str, frag: str, vert_defines: dict | None = None, **defines) -> Program:
+        """``Program.of("slice.vert", "eye.frag", {"SPACE": 0}, SHADOW=1, ...)``."""
+        v = tuple(sorted((vert_defines or {}).items()))
+        return cls(vert, frag, tuple(sorted(defines.items())), v)
+
+    def __str__(self) -> str:
+        d = ", ".join(f"{k}={v}" for k, v in self.defines)
+        return f"{self.vert}+{self.frag}({d})"
+
+
+@dataclass(frozen=True)
+class Pass:
+    """A pass template: what a command binds and draws (the rows say which range).
+
+    Attributes
+    ----------
+    kind : str
+        What the pass is, for statistics (``eye``, ``light``, ``light-mrt``, ``attenuation``,
+        ``blur``, ``fused-light``, ``fused-eye``, ``caster``, ``geometry``, ``surface``,
+        ``resolve``) or ``clear`` for a clear outside any pass.
+    target : str
+        The framebuffer drawn into (or cleared).
+    program : Program or None
+        None for a clear.
+    geometry : str
+        The vertex data drawn (a key of :attr:`FramePlan.vertices`) or ``fullscreen`` (one
+        triangle per command, from vertex ``3 * group``).
+    blend : str or None
+        A blend state name (``under``, ``over``, ``multiply``, ``add``, ``max``) or None.
+    depth : bool
+        Depth test (``<``) against the target's depth.
+    textures : tuple of (int, str)
+        ``(binding, texture role)`` the pass reads besides the frame's own
+        (:attr:`FramePlan.frame_textures`); exactly the samplers its program declares.
+    images : tuple of (int, str, str)
+        ``(image unit, texture role, access)`` with access ``r``, ``w`` or ``rw``.
+    clear : tuple of float or None
+        Clear the whole target's colour to this at the start of the pass, or, for a
+        ``clear`` command, the value. (Whole: a full clear is the fast path everywhere; a
+        scissored one is a quad draw on llvmpipe, 27 us at 8x8 against 1 us.)
+    clear_depth : float or None
+        Also clear the depth to this.
+    barrier : bool
+        Issue a memory barrier after the draw (image stores that later passes read).
+    """
+
+    kind: str
+    target: str
+    program: Program | None = None
+    geometry: str = "slices"
+    blend: str | None = None
+    depth: bool = False
+    textures: tuple[tuple[int, str], ...] = ()
+    images: tuple[tuple[int, str, str], ...] = ()
+    clear: tuple[float, ...] | None = None
+    clear_depth: float | None = None
+    barrier: bool = False
+
+
+@dataclass(frozen=True)
+class VertexData:
+    """A vertex buffer's content: records and their attributes ``(name, format)``; ``key``
+    (hashable) lets an executor skip re-uploading content it already holds."""
+
+    records: np.ndarray
+    attributes: tuple[tuple[str, str], ...]
+    key: object = None
+
+
+@dataclass(frozen=True)
+class Command:
+    """One decoded row of :attr:`FramePlan.rows`."""
+
+    kind: str
+    target: str
+    program: Program | None
+    start: int  # first slice (or group, for full-screen group passes)
+    stop: int  # one past the last slice
+    first: int  # first vertex drawn
+    count: int  # vertices drawn
+
+
+ROW = np.dtype(
+    [
+        ("template", "<i4"),
+        ("start", "<i4"),
+        ("stop", "<i4"),
+        ("first", "<i8"),
+        ("count", "<i8"),
+    ]
+)
+"""A command: its :class:`Pass` template, slice range and vertex range."""
+
+
+@dataclass(frozen=True, eq=False)
+class VolumeInfo:
+    """What planning needs to know of a volume, without its voxels.
+
+    Attributes
+    ----------
+    key : object
+        Identifies the voxel data an executor must hold (the renderer passes the data itself).
+    dims : tuple of int
+        ``(nx, ny, nz)``.
+    extents : numpy.ndarray
+        Box size in world units (largest 1).
+    reference_step : float
+        ``d0 = 1 / max(dims)``.
+    window : tuple of float
+        The value window mapped onto ``s in [0, 1]``.
+    value_map : tuple of float
+        ``s = texel * value_map[0] + value_map[1]``.
+    texture : TextureSpec
+        The 3-D texture the voxels go into.
+    masked : bool
+        The texture carries a validity channel (NaN / Inf voxels).
+    blocks : tuple of numpy.ndarray or None
+        Per-block min and max (:func:`mspp.emptyspace.block_min_max`) for empty-space skipping.
+    """
+
+    key: object
+    dims: tuple[int, int, int]
+    extents: np.ndarray
+    reference_step: float
+    window: tuple[float, float]
+    value_map: tuple[float, float]
+    texture: TextureSpec
+    masked: bool = False
+    blocks: tuple[np.ndarray, np.ndarray] | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Frame:
+    """A frame's setup, computed before its passes (ALGORITHMS.md §3-7): what the methods'
+    pass emitters read."""
+
+    method: str
+    size: tuple[int, int]
+    light_size: int
+    precision: str
+    shadows: bool  # shadows on (and the method casts them)
+    n: int  # slices per group
+    stack: SliceStack
+    groups: np.ndarray  # (G, 2) slice ranges [start, stop) in processing order
+    eye_vp: np.ndarray
+    light_vp: np.ndarray
+    extent: np.ndarray
+    composite: int
+    shading: int  # 0: none, 1: Blinn-Phong
+    tinted: int  # 1: a non-grey shadow tint
+    blur_radius: float  # translucency: light-buffer blur per slice, texels (0: none)
+    skip_empty: bool
+    early_termination: float
+    point_light: bool
+    surfaces: SurfaceSet | None = None
+    surface_shadows: bool = False  # surfaces shadowed by and shadowing the volume
+    occluders: int = 0  # mspp.frame.Occluders flags: what blocks the light
+    caster_vp: np.ndarray | None = None
+
+    @property
+    def blur(self) -> bool:
+        return self.blur_radius > 0
+
+    @property
+    def float_format(self) -> str:
+        """The moderngl dtype of the eye and light buffers."""
+        return "f4" if self.precision == "float32" else "f2"
+
+    @property
+    def group_starts(self) -> np.ndarray:
+        return self.groups[:, 0]
+
+
+@dataclass(eq=False)
+class FramePlan:
+    """One frame, planned. See the module docstring.
+
+    Attributes
+    ----------
+    frame : Frame
+        The setup.
+    uniforms : bytes
+        The frame constants, packed as :data:`mspp.frame.FRAME`.
+    textures, framebuffers : dict
+        The resources by role / name.
+    vertices : dict of str to VertexData
+        Vertex buffers by name (``slices`` always).
+    data : dict of str to (numpy.ndarray, object)
+        Texture contents by role, with a key (unchanged key: nothing to upload).
+    external : dict of str to object
+        Texture roles whose content the caller provides at execution, with its key (the
+        volume's voxels).
+    frame_textures : tuple of (int, str)
+        Bound once for the whole frame.
+    passes : tuple of Pass
+        The templates the rows refer to.
+    rows : numpy.ndarray
+        The commands in order (:data:`ROW`).
+    output : str
+        The framebuffer holding the final 8-bit sRGB image.
+    light_result : str or None
+        The texture role holding the final light attenuation (None without shadows).
+    """
+
+    frame: Frame
+    uniforms: bytes
+    textures: dict[str, TextureSpec]
+    framebuffers: dict[str, FramebufferSpec]
+    vertices: dict[str, VertexData]
+    data: dict[str, tuple[np.ndarray, object]]
+    external: dict[str, object]
+    frame_textures: tuple[tuple[int, str], ...]
+    passes: tuple[Pass, ...]
+    rows: np.ndarray
+    output: str
+    light_result: str | None = None
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def commands(self) -> list[Command]:
+        """The rows decoded, in order."""
+        out = []
+        for r in self.rows.tolist():
+            t, start, stop, first, count = r
+            p = self.passes[t]
+            out.append(Command(p.kind, p.target, p.program, start, stop, first, count))
+        return out
+
+    def _is_pass(self) -> np.ndarray:
+        kinds = np.array([p.program is not None for p in self.passes])
+        return kinds[self.rows["template"]] if len(self.rows) else np.zeros(0, bool)
+
+    @property
+    def pass_count(self) -> int:
+        """Passes: one target bound with one state and drawn into (clears are not passes)."""
+        return int(self._is_pass().sum())
+
+    @property
+    def draw_calls(self) -> int:
+        """Draw calls: passes that draw at least one vertex."""
+        return int((self._is_pass() & (self.rows["count"] > 0)).sum())
+
+    @property
+    def target_switches(self) -> int:
+        """Times the bound framebuffer changes from one pass to the next (the first counts)."""
+        rows = self.rows[self._is_pass()]
+        if not len(rows):
+            return 0
+        names = np.array([p.target for p in self.passes], dtype=object)[rows["template"]]
+        return 1 + int(np.count_nonzero(names[1:] != names[:-1]))
+
+    def describe(self) -> str:
+        """A readable listing of the commands (one line each)."""
+        lines = []
+        for c in self.commands:
+            prog = "" if c.program is None else f" {c.program}"
+            lines.append(
+                f"{c.kind:<12} -> {c.target:<14} slices {c.start}..{c.stop}"
+                f" vertices {c.first}+{c.count}{prog}"
+            )
+        return "\n".join(lines)
+
+
+class GroupRows:
+    """The commands of a sequence of groups (or slices), one column per pass of a group.
+
+    ``rows = b.groups(starts, stops)``; each :meth:`column` adds one pass to every group (its
+    template a scalar or one per group, its vertex range likewise); :meth:`emit`
+    appends them group by group: group 0's passes in column order, then group 1's...
+    """
+
+    def __init__(self, b: PlanBuilder, start, stop):
+        self.b = b
+        self.start = np.asarray(start, dtype=np.int64)
+        self.stop = np.asarray(stop, dtype=np.int64)
+        self._cols: list[tuple] = []
+
+    def column(self, template, first=-1, count=0, keep=True) -> GroupRows:
+        n = len(self.start)
+        self._cols.append(
+            tuple(np.broadcast_to(np.asarray(v), (n,)) for v in (template, first, count, keep))
+        )
+        return self
+
+    def emit(self) -> None:
+        if not self._cols:
+            return
+        t, first, count, keep = (np.stack(c, axis=1) for c in zip(*self._cols, strict=True))
+        start = self.start[:, None]
+        self.b.add_rows(t, start, self.stop[:, None], first, count, keep)
+
+
+class PlanBuilder:
+    """Collects a frame's resources and commands; :meth:`finish` makes the :class:`FramePlan`.
+
+    Templates are interned (:meth:`template`): emitting a command is appending a row.
+    """
+
+    def __init__(self, frame: Frame):
+        self.frame = frame
+        self.textures: dict[str, TextureSpec] = {}
+        self.framebuffers: dict[str, FramebufferSpec] = {}
+        self.vertices: dict[str, VertexData] = {}
+        self.data: dict[str, tuple[np.ndarray, object]] = {}
+        self.external: dict[str, object] = {}
+        self.frame_textures: list[tuple[int, str]] = []
+        self._passes: list[Pass] = []
+        self._index: dict[Pass, int] = {}
+        self._rows: list[tuple[int, int, int, int, int, int]] = []  # not yet in a chunk
+        self._chunks: list[np.ndarray] = []
+        self.light_result: str | None = None
+        self.meta: dict = {}
+
+    # -- resources ---------------------------------------------------------------------------
+
+    def texture(self, role: str, spec: TextureSpec) -> str:
+        """Declare texture ``role``; declaring it again must give the same spec."""
+        old = self.textures.setdefault(role, spec)
+        if old != spec:
+            raise ValueError(f"texture {role!r} declared twice, as {old} and {spec}")
+        return role
+
+    def framebuffer(
+        self,
+        name: str,
+        color: Sequence[str],
+        depth: str | None = None,
+        depth_mask: bool = True,
+    ) -> str:
+        """Declare framebuffer ``name`` over declared textures."""
+        for role in (*color, *([depth] if depth else [])):
+            if role not in self.textures:
+                raise ValueError(f"framebuffer {name!r}: texture {role!r} is not declared")
+        spec = FramebufferSpec(tuple(color), depth, depth_mask)
+        old = self.framebuffers.setdefault(name, spec)
+        if old != spec:
+            raise ValueError(f"framebuffer {name!r} declared twice")
+        return name
+
+    def vertex_data(self, name: str, records: np.ndarray, attributes, key=None) -> None:
+        self.vertices[name] = VertexData(records, tuple(attributes), key)
+
+    # -- commands ----------------------------------------------------------------------------
+
+    def template(self, p: Pass) -> int:
+        """The index of template ``p`` (added on first use)."""
+        i = self._index.get(p)
+        if i is None:
+            if p.target not in self.framebuffers:
+                raise ValueError(f"pass {p.kind}: framebuffer {p.target!r} is not declared")
+            i = self._index[p] = len(self._passes)
+            self._passes.append(p)
+        return i
+
+    def add(
+        self,
+        template: int,
+        start: int = 0,
+        stop: int = 0,
+        first: int = -1,
+        count: int = 0,
+    ) -> None:
+        """Append a command. For ``slices`` geometry leave ``first`` at -1: the vertex range of
+        slices ``start..stop-1`` is filled in by :meth:`finish`."""
+        self._rows.append((template, start, stop, first, count))
+
+    def add_rows(
+        self,
+        template,
+        start,
+        stop,
+        first=-1,
+        count=0,
+        keep=None,
+    ) -> None:
+        """Append many commands at once: each argument an array (or scalar) broadcast to a
+        common shape, taken in row-major order (e.g. ``(groups, passes per group)``);
+        ``keep`` (bool, same shape) drops commands. As :meth:`add` otherwise."""
+        cols = np.broadcast_arrays(*(np.asarray(c) for c in (template, start, stop, first, count)))
+        mask = None if keep is None else np.broadcast_to(keep, cols[0].shape).ravel()
+        rows = np.empty(cols[0].size, dtype=ROW)
+        for name, c in zip(ROW.names, cols, strict=True):
+            rows[name] = c.ravel()
+        self._flush()
+        self._chunks.append(rows if mask is None else rows[mask])
+
+    def groups(self, start, stop) -> GroupRows:
+        """Commands emitted group by group: see :class:`GroupRows`."""
+        return GroupRows(self, start, stop)
+
+    def _flush(self) -> None:
+        if self._rows:
+            self._chunks.append(np.array(self._rows, dtype=ROW))
+            self._rows = []
+
+    def clear(self, target: str, value: Sequence[float], depth: float | None = None) -> None:
+        """A clear of a whole framebuffer outside any pass."""
+        self.add(self.template(Pass("clear", target, clear=tuple(value), clear_depth=depth)))
+
+    # -- result ------------------------------------------------------------------------------
+
+    def finish(self, uniforms: bytes, output: str) -> FramePlan:
+        self._flush()
+        rows = np.concatenate(self._chunks) if self._chunks else np.zeros(0, dtype=ROW)
+        if len(rows):
+            slices = np.array(
+                [p.geometry == "slices" and p.program is not None for p in self._passes]
+            )
+            fill = slices[rows["template"]] & (rows["first"] < 0)
+            first = self.frame.stack.first
+            a, b = first[rows["start"][fill]], first[rows["stop"][fill]]
+            rows["first"][fill] = a
+            rows["count"][fill] = b - a
+            rows["first"][rows["first"] < 0] = 0
+        return FramePlan(
+            frame=self.frame,
+            uniforms=uniforms,
+            textures=dict(self.textures),
+            framebuffers=dict(self.framebuffers),
+            vertices=dict(self.vertices),
+            data=dict(self.data),
+            external=dict(self.external),
+            frame_textures=tuple(self.frame_textures),
+            passes=tuple(self._passes),
+            rows=rows,
+            output=output,
+            light_result=self.light_result,
+            meta=dict(self.meta),
+        )

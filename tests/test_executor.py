@@ -1,0 +1,187 @@
+"""The executor: programs checked when built, passes checked against their programs, resources
+released when a frame no longer uses them (counted as live GL objects), plans replayed on
+another renderer."""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import pickle
+import shutil
+
+import numpy as np
+import pytest
+
+import mspp
+from mspp.errors import InputError, ShaderError
+from mspp.frame import FRAME, IMAGES, SAMPLERS, SHADERS, Binding
+from mspp.gpu.executor import Executor
+from mspp.gpu.shader import ShaderLibrary
+
+from .test_render import SYN_TF, _synthetic
+
+_GL = ctypes.CDLL("libOpenGL.so.0")
+
+
+def _deleted_program(name: int) -> bool:
+    """A program flagged for deletion but still current: GL frees it when it is unbound."""
+    status = ctypes.c_int(0)
+    _GL.glGetProgramiv(ctypes.c_uint(name), 0x8B80, ctypes.byref(status))  # GL_DELETE_STATUS
+    return bool(status.value)
+
+
+def live_gl_objects(limit: int = 4096) -> dict[str, int]:
+    """GL names alive in the current context, by kind (``glIs*`` over the name range)."""
+    out = {}
+    for kind in ("Texture", "Renderbuffer", "Framebuffer", "Buffer", "VertexArray", "Program"):
+        f = getattr(_GL, f"glIs{kind}")
+        f.restype, f.argtypes = ctypes.c_ubyte, [ctypes.c_uint]
+        names = [name for name in range(1, limit) if f(name)]
+        if kind == "Program":
+            names = [n for n in names if not _deleted_program(n)]
+        out[kind] = len(names)
+    return out
+
+
+def delta(after: dict, before: dict) -> dict:
+    return {k: after[k] - before[k] for k in after}
+
+
+def test_frames_release_what_they_no_longer_use(make_renderer, gl):
+    """After a change of size, precision, n or method, exactly the resources the new frame
+    declares are alive: textures and renderbuffers = the plan's textures, framebuffers = its
+    framebuffers, buffers = its vertex buffers + the uniform buffer, vertex arrays = its
+    (program, geometry) pairs. Programs stay compiled (a cache), and no more than were built."""
+    base = live_gl_objects()
+    vol = _synthetic()
+    r = make_renderer((48, 40))
+    steps = [
+        dict(method="mspp", slices_per_pass=8),
+        dict(method="mspp", slices_per_pass=3),
+        dict(method="mspp", slices_per_pass=3, precision="float16"),
+        dict(method="mspp", slices_per_pass=3, size=(20, 30)),
+        dict(method="mspp-fused", slices_per_pass=16),
+        dict(method="mspp-fused", slices_per_pass=16, illumination=mspp.Illumination(0.5)),
+        dict(method="half-angle"),
+        dict(method="view-aligned"),
+        dict(method="mspp", slices_per_pass=8),
+    ]
+    seen_programs = set()
+    for kw in steps:
+        plan = r.plan(vol, tf=SYN_TF, slices=40, light_size=48, **kw)
+        r.execute(plan)
+        live = delta(live_gl_objects(), base)
+        seen_programs |= {p.program for p in plan.passes if p.program is not None}
+        vaos = {(p.program, p.geometry) for p in plan.passes if p.program is not None}
+        textures = sum(
+            s.kind not in ("renderbuffer", "depth_renderbuffer") for s in plan.textures.values()
+        )
+        assert live["Texture"] == textures, kw
+        assert live["Renderbuffer"] == len(plan.textures) - textures, kw
+        assert live["Framebuffer"] == len(plan.framebuffers), kw
+        assert live["Buffer"] == len(plan.vertices) + 1, kw  # + the frame's uniform buffer
+        assert live["VertexArray"] == len(vaos), kw
+        assert live["Program"] == len(seen_programs), kw
+        spec_bytes = sum(s.nbytes for s in plan.textures.values() if s.target)
+        assert r.stats.buffer_bytes == spec_bytes
+    r.release()
+    assert delta(live_gl_objects(), base) == dict.fromkeys(base, 0)
+
+
+def test_surfaces_survive_a_precision_change(make_renderer):
+    """The eye buffer re-created for another precision: the framebuffer that pairs it with the
+    surfaces' depth follows (it used to keep the released texture, and the volume vanished)."""
+    box = mspp.Mesh.box((0.3, -0.3, -0.2), (0.4, 0.2, 0.3))
+    kw = dict(tf=SYN_TF, slices=32, meshes=[box], ground=True)
+    vol = _synthetic()
+    r = make_renderer((40, 32))
+    first = r.render(vol, **kw)
+    r.render(vol, precision="float16", **kw)
+    again = r.render(vol, **kw)
+    fresh = make_renderer((40, 32)).render(vol, **kw)
+    assert np.array_equal(first, fresh) and np.array_equal(again, fresh)
+
+
+def test_a_plan_replays_on_another_renderer(make_renderer):
+    vol = _synthetic()
+    a, b = make_renderer((40, 32)), make_renderer((40, 32))
+    plan = a.plan(vol, tf=SYN_TF, slices=48, method="mspp", slices_per_pass=4)
+    img = a.execute(plan)
+    copy = pickle.loads(pickle.dumps(plan))
+    with pytest.raises(InputError, match="execute\\(plan, volume="):
+        b.execute(copy)
+    assert np.array_equal(b.execute(copy, volume=vol), img)
+    assert np.array_equal(a.render(vol, tf=SYN_TF, slices=48, method="mspp"), img)
+    with pytest.raises(InputError, match="plan is for a"):
+        b.execute(copy, volume=mspp.Volume(np.zeros((5, 6, 7), np.float32)))
+
+
+def _library(tmp_path, **replace: tuple[str, str]) -> ShaderLibrary:
+    """mspp's shaders copied, with ``file=(old, new)`` text replacements."""
+    for name, text in SHADERS.sources().items():
+        if name in replace:
+            old, new = replace[name]
+            assert old in text
+            text = text.replace(old, new)
+        (tmp_path / name).write_text(text)
+    return ShaderLibrary(tmp_path, ".", SHADERS.constants, SHADERS.blocks)
+
+
+def _execute(gl, library, plan):
+    ex = Executor(gl, library, SAMPLERS, IMAGES, FRAME)
+    try:
+        ex.execute(plan, {"volume": ("v", lambda: np.zeros((4, 5, 6), np.float32))})
+    finally:
+        ex.release()
+
+
+def _small_plan(make_renderer):
+    r = make_renderer((8, 8))
+    return r.plan(mspp.Volume(np.zeros((4, 5, 6), np.float32)), method="view-aligned", slices=4)
+
+
+def test_a_loose_uniform_is_an_error(gl, tmp_path, make_renderer):
+    lib = _library(
+        tmp_path,
+        **{
+            "resolve.frag": (
+                "out vec4 frag;",
+                "out vec4 frag;\nuniform float u_gamma;",
+            )
+        },
+    )
+    # used, so the compiler keeps it
+    text = (tmp_path / "resolve.frag").read_text().replace("frag = vec4(", "frag = u_gamma * vec4(")
+    (tmp_path / "resolve.frag").write_text(text)
+    with pytest.raises(ShaderError, match="declares uniform u_gamma, which nothing provides"):
+        _execute(gl, lib, _small_plan(make_renderer))
+
+
+def test_a_wrong_binding_is_an_error(gl, tmp_path, make_renderer):
+    lib = _library(
+        tmp_path,
+        **{"resolve.frag": ("layout(binding = BINDING_EYE)", "layout(binding = 5)")},
+    )
+    with pytest.raises(ShaderError, match="u_eye is bound to 5, not 12"):
+        _execute(gl, lib, _small_plan(make_renderer))
+
+
+def test_a_pass_must_provide_what_its_program_reads(gl, make_renderer):
+    plan = _small_plan(make_renderer)
+    i = next(k for k, p in enumerate(plan.passes) if p.kind == "resolve")
+    resolve = plan.passes[i]
+    for textures, message in (
+        ((), "reads u_eye \\(12\\) but the pass provides none"),
+        ((*resolve.textures, (Binding.T, "eye")), "provides units \\[2\\] it does not read"),
+    ):
+        bad = dataclasses.replace(resolve, textures=textures)
+        passes = (*plan.passes[:i], bad, *plan.passes[i + 1 :])
+        with pytest.raises(ShaderError, match=message):
+            _execute(gl, SHADERS, dataclasses.replace(plan, passes=passes))
+
+
+def test_shader_library_reads_a_folder(tmp_path):
+    shutil.copy(SHADERS.root / "fullscreen.vert", tmp_path / "fullscreen.vert")
+    lib = ShaderLibrary(tmp_path, ".", {"ANSWER": 42})
+    src = lib.compose("fullscreen.vert")
+    assert "#define ANSWER 42" in src and "gl_VertexID" in src

@@ -1,0 +1,199 @@
+"""Frame plans without a GL context: the commands each method emits, in order, the slices each
+group covers, the resources they declare, the frame constants, pickling."""
+
+from __future__ import annotations
+
+import math
+import pickle
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import mspp
+from mspp.errors import InputError
+from mspp.frame import FRAME
+from mspp.gpu.specs import Capabilities
+from mspp.methods import METHODS
+from mspp.planner import plan_frame, volume_info
+
+CAPS = Capabilities()  # no context: the GL 4.3 minimums, 8 colour attachments
+
+
+def _volume() -> mspp.Volume:
+    z, y, x = np.mgrid[0:20, 0:24, 0:28].astype(np.float32)
+    return mspp.Volume(np.exp(-((x - 14) ** 2 + (y - 12) ** 2 + (z - 10) ** 2) / 60.0))
+
+
+VOLUME = _volume()
+INFO = volume_info(VOLUME)
+TF = mspp.TransferFunction.preset("grayscale")
+
+
+def plan(method="mspp", slices=10, n=4, shadows=True, size=(32, 24), **kw) -> mspp.FramePlan:
+    scene = {k: kw.pop(k) for k in ("camera", "light", "illumination", "surfaces") if k in kw}
+    settings = mspp.RenderSettings(
+        method=method, slices=slices, slices_per_pass=n, shadows=shadows, light_size=32, **kw
+    )
+    return plan_frame(INFO, settings, size, CAPS, tf=TF, **scene)
+
+
+def kinds(p) -> list[str]:
+    return [c.kind for c in p.commands]
+
+
+def test_half_angle_is_eye_and_light_per_slice():
+    p = plan("half-angle", slices=7)
+    assert kinds(p) == ["clear", "clear"] + ["eye", "light"] * 7 + ["resolve"]
+    eye = [c for c in p.commands if c.kind == "eye"]
+    assert [(c.start, c.stop) for c in eye] == [(k, k + 1) for k in range(7)]
+    light = [c for c in p.commands if c.kind == "light"]
+    assert {c.target for c in light} == {"light.A0"} and p.light_result == "light.A0"
+    # each slice draws its own triangles: the stack's vertex ranges
+    st = p.frame.stack
+    assert [(c.first, c.count) for c in eye] == [st.vertex_range(k, k + 1) for k in range(7)]
+    assert (p.pass_count, p.draw_calls, p.target_switches) == (2 * 7 + 1,) * 3
+
+
+@pytest.mark.parametrize("slices,n", [(10, 4), (8, 8), (9, 1), (13, 5)])
+def test_mspp_groups_have_three_passes(slices, n):
+    p = plan("mspp", slices=slices, n=n)
+    groups = math.ceil(slices / n)
+    assert kinds(p) == ["clear", "clear"] + ["light-mrt", "eye", "attenuation"] * groups + [
+        "resolve"
+    ]
+    spans = [(c.start, c.stop) for c in p.commands if c.kind == "light-mrt"]
+    assert spans == [(s, min(s + n, slices)) for s in range(0, slices, n)]
+    assert spans == [(c.start, c.stop) for c in p.commands if c.kind == "eye"]
+    assert p.pass_count == 3 * groups + 1
+    assert p.textures["light.L0"].size == (32, 32)
+    assert p.framebuffers["light.mrt"].color == tuple(f"light.L{j}" for j in range(n))
+    u = FRAME.unpack(p.uniforms)
+    assert u["u_slice_count"] == slices and u["u_group_size"] == n
+
+
+def test_mspp_unshadowed_is_one_eye_pass_per_group():
+    p = plan("mspp", slices=40, n=16, shadows=False)
+    assert kinds(p) == ["clear"] + ["eye"] * 3 + ["resolve"]
+    assert not any(r.startswith("light.") for r in p.textures)
+    assert p.light_result is None
+
+
+def test_fused_is_two_passes_per_group_with_layers():
+    p = plan("mspp-fused", slices=50, n=16)
+    assert kinds(p) == ["clear", "clear"] + ["fused-light", "fused-eye"] * 4 + ["resolve"]
+    assert p.textures["light.layers"].layers == 16
+    eye = [c for c in p.commands if c.kind == "fused-eye"]
+    assert [(c.start, c.stop) for c in eye] == [(0, 16), (16, 32), (32, 48), (48, 50)]
+    # the covers carry their group's number: the shader derives its planes from it
+    covers = p.vertices["covers"].records
+    for g, c in enumerate(eye):
+        assert c.count > 0 and set(covers["g"][c.first : c.first + c.count]) == {g}
+
+
+def test_view_aligned_is_one_draw():
+    p = plan("view-aligned", slices=30)
+    assert kinds(p) == ["clear", "eye", "resolve"]
+    c = p.commands[1]
+    assert (c.start, c.stop, c.first, c.count) == (0, 30, 0, len(p.frame.stack.vertices))
+
+
+def test_translucency_alternates_the_light_buffers():
+    illum = mspp.Illumination(translucency=0.5)
+    p = plan("half-angle", slices=4, illumination=illum)
+    cmds = [c for c in p.commands if c.kind in ("eye", "blur", "light")]
+    assert [c.kind for c in cmds] == ["eye", "blur", "light"] * 4
+    blur_targets = [c.target for c in cmds if c.kind == "blur"]
+    assert blur_targets == ["light.A1", "light.A0", "light.A1", "light.A0"]
+    light_targets = [c.target for c in cmds if c.kind == "light"]
+    assert light_targets == blur_targets and p.light_result == "light.A0"
+    # the blur pass reads the current buffer
+    blurs = [q for q in p.passes if q.kind == "blur"]
+    assert {(q.target, dict(q.textures)[2]) for q in blurs} == {
+        ("light.A1", "light.A0"),
+        ("light.A0", "light.A1"),
+    }
+    m = plan("mspp", slices=12, n=4, illumination=illum)
+    att = [c.target for c in m.commands if c.kind == "attenuation"]
+    assert att == ["light.A1", "light.A0", "light.A1"] and m.light_result == "light.A1"
+
+
+def test_surfaces_add_caster_geometry_and_surface_passes():
+    cam = mspp.Camera()
+    box = mspp.Mesh.box((-0.1, -0.1, -0.1), (0.1, 0.1, 0.1))
+    surfaces = mspp.mesh.scene_surfaces([box], mspp.Ground(), cam, INFO.extents)
+    p = plan("mspp", slices=12, n=4, camera=cam, surfaces=surfaces)
+    k = kinds(p)
+    assert k[:5] == ["clear", "caster", "clear", "geometry", "clear"]
+    assert k.count("surface") <= 3 and k[-1] == "resolve"
+    eye = next(q for q in p.passes if q.kind == "eye")
+    assert eye.target == "eye+depth" and eye.depth
+    assert p.framebuffers["eye+depth"].depth_mask is False
+    unshadowed = plan("mspp", slices=12, n=4, camera=cam, surfaces=surfaces, shadows=False)
+    assert "caster" not in kinds(unshadowed) and "surface" not in kinds(unshadowed)
+
+
+def test_every_pass_reads_and_writes_declared_resources():
+    for name, m in METHODS.items():
+        for shadows in (True, False):
+            p = plan(name, n=m.example_slices_per_pass, shadows=shadows)
+            for q in p.passes:
+                assert q.target in p.framebuffers
+                for _, role in q.textures:
+                    assert role in p.textures, (name, q.kind, role)
+                for _, role, _ in q.images:
+                    assert role in p.textures
+            for spec in p.framebuffers.values():
+                assert set(spec.color) <= set(p.textures)
+
+
+def test_methods_agree_on_the_slices():
+    """Half-angle, MSPP and fused MSPP plan the same stack: the same samples (§5)."""
+    stacks = [plan(m, n=4).frame.stack for m in ("half-angle", "mspp", "mspp-fused")]
+    for st in stacks[1:]:
+        np.testing.assert_array_equal(st.distances, stacks[0].distances)
+        np.testing.assert_array_equal(st.normal, stacks[0].normal)
+
+
+def test_capabilities_bound_slices_per_pass():
+    settings = mspp.RenderSettings(method="mspp", slices=16, slices_per_pass=6)
+    plan_frame(INFO, settings, (8, 8), Capabilities(max_color_attachments=6), tf=TF)
+    with pytest.raises(InputError, match=r"1\.\.4 slices per pass"):
+        plan_frame(INFO, settings, (8, 8), Capabilities(max_color_attachments=4), tf=TF)
+
+
+def test_plan_pickles():
+    p = plan("mspp-fused", slices=20, n=8)
+    q = pickle.loads(pickle.dumps(p))
+    assert q.uniforms == p.uniforms and q.passes == p.passes
+    np.testing.assert_array_equal(q.rows, p.rows)
+    assert q.describe() == p.describe()
+
+
+def test_frame_constants():
+    cam = mspp.Camera(azimuth=10, elevation=5, projection="orthographic")
+    p = plan("half-angle", slices=9, camera=cam)
+    u = FRAME.unpack(p.uniforms)
+    st = p.frame.stack
+    np.testing.assert_allclose(u["u_d0"], st.distances[0], rtol=1e-6)
+    np.testing.assert_allclose(u["u_d0"] + 8 * u["u_d_step"], st.distances[-1], rtol=1e-5)
+    np.testing.assert_allclose(u["u_h"], st.normal, rtol=1e-6)
+    np.testing.assert_allclose(u["u_eye_vp"], p.frame.eye_vp, rtol=1e-6)
+    np.testing.assert_allclose(u["u_inv_eye_vp"] @ p.frame.eye_vp, np.eye(4), atol=1e-5)
+    assert u["u_orthographic"] == 1 and u["u_group_size"] == 1
+
+
+def test_planning_loads_no_gl():
+    """A plan is made without any GL context: no context backend is even loaded."""
+    code = (
+        "import sys, numpy as np, mspp\n"
+        "from mspp.planner import plan_frame, volume_info\n"
+        "from mspp.gpu.specs import Capabilities\n"
+        "v = mspp.Volume(np.ones((4, 5, 6), np.float32))\n"
+        "for m in mspp.METHODS:\n"
+        "    plan_frame(volume_info(v), mspp.RenderSettings(method=m, slices=8), (8, 8),\n"
+        "               Capabilities(), tf=mspp.TransferFunction.preset('grayscale'))\n"
+        "assert 'glcontext' not in sys.modules, 'a GL context backend was loaded'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
