@@ -14,6 +14,7 @@ from PIL import Image
 from .volume_writers import write_legacy_vtk, write_slc, write_vti
 
 import mspp
+from mspp import tfio
 from mspp.cli import main
 from mspp.windows import WINDOW_PRESETS, resolve_window
 
@@ -206,18 +207,18 @@ PARAVIEW = [
 def test_paraview_colour_map_import(tmp_path):
     path = tmp_path / "pv.json"
     path.write_text(json.dumps(PARAVIEW))
-    tf = mspp.TransferFunction.load(path)
+    tf = mspp.load_tf(path)
     assert tf.name == "Cool to Warm" and tf.data_range == (-1000.0, 2000.0)
     assert tf.color[1] == pytest.approx((0.5, 0.865, 0.865, 0.865))  # 500 HU at s = 1/2
     assert np.allclose(tf.opacity, [(0, 0), (0.4, 0.1), (1.0, 0.8)])
     # our schema round-trips, data range included
-    tf.save(tmp_path / "ours.json")
-    assert mspp.TransferFunction.load(tmp_path / "ours.json") == tf
+    mspp.save_tf(tf, tmp_path / "ours.json")
+    assert mspp.load_tf(tmp_path / "ours.json") == tf
 
 
 def test_paraview_midpoint_and_sharpness_are_sampled():
     pv = {"RGBPoints": [0, 0, 0, 0, 10, 1, 1, 1], "Points": [0, 0, 0.25, 0, 10, 1, 0.5, 0]}
-    tf = mspp.TransferFunction.from_dict(pv)
+    tf = tfio.from_dict(pv)
     s = np.array([p[0] for p in tf.opacity])
     a = np.array([p[1] for p in tf.opacity])
     # midpoint 0.25: half the opacity is reached a quarter of the way along

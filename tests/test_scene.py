@@ -1,12 +1,17 @@
-"""Scene dataclasses: validation messages, the transfer-function table, JSON, camera frames."""
+"""Scene dataclasses: validation messages, the transfer-function table, JSON (mspp.tfio),
+camera frames."""
 
 from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import mspp
-from mspp import Camera, DirectionalLight, RenderSettings, TransferFunction, Volume
+from mspp import Camera, DirectionalLight, RenderSettings, TransferFunction, Volume, tfio
 from mspp.scene import PRESETS, linear_to_srgb, srgb_to_linear
 
 
@@ -29,9 +34,35 @@ def test_srgb_round_trip():
 def test_presets_and_json_round_trip(tmp_path, name):
     tf = TransferFunction.preset(name)
     path = tmp_path / "tf.json"
-    tf.save(path)
-    assert TransferFunction.load(path) == tf
+    mspp.save_tf(tf, path)
+    assert mspp.load_tf(path) == tf
     assert not tf.is_empty
+
+
+BARE_IMPORT = """
+import sys, types
+package = types.ModuleType("mspp")
+package.__path__ = [sys.argv[1]]  # the package without its __init__, which imports everything
+sys.modules["mspp"] = package
+__import__(sys.argv[2])
+print(" ".join(sorted(m for m in sys.modules if m.startswith("mspp."))))
+"""
+
+
+@pytest.mark.parametrize("module", ["mspp.scene", "mspp.paraview", "mspp.tfio"])
+def test_tf_io_has_no_import_cycle(module):
+    # tfio imports paraview, paraview imports scene; scene imports neither
+    folder = str(Path(mspp.__file__).parent)
+    out = subprocess.run(
+        [sys.executable, "-c", BARE_IMPORT, folder, module],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    loaded = set(out.stdout.split())
+    assert module in loaded
+    if module == "mspp.scene":
+        assert not loaded & {"mspp.paraview", "mspp.tfio"}, loaded
 
 
 def test_tf_validation():
@@ -42,7 +73,7 @@ def test_tf_validation():
     with pytest.raises(mspp.InputError, match="unknown transfer function preset"):
         TransferFunction.preset("nope")
     with pytest.raises(mspp.InputError, match='"color" and "opacity"'):
-        TransferFunction.from_dict({"colour": []})
+        tfio.from_dict({"colour": []})
 
 
 def test_volume_validation_and_box():

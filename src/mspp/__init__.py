@@ -5,6 +5,7 @@ The public API::
     import mspp
     vol = mspp.load("engine.nrrd")                  # or mspp.Volume(array, spacing=...)
     img = mspp.render(vol, tf="engine", method="mspp", slices_per_pass=4)   # (H, W, 4) uint8
+    tf = mspp.load_tf("bone.json")                  # mspp's JSON or ParaView's colour map
     with mspp.Renderer(size=(512, 512)) as r:       # reuse GPU resources across frames
         img = r.render(vol, camera=mspp.Camera(azimuth=40))
         print(r.stats)
@@ -27,6 +28,8 @@ from .scene import (
     TransferFunction,
     Volume,
 )
+from .tfio import load as load_tf
+from .tfio import save as save_tf
 
 __version__ = "0.1.0"
 
@@ -60,5 +63,7 @@ __all__ = [
     "Volume",
     "default_volume",
     "load",
+    "load_tf",
     "render",
+    "save_tf",
 ]

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import tfio
 from .errors import MsppError
 from .io import DTYPES, FORMATS, ReadOptions, load
 from .mesh import Ground, Mesh, mesh_transform
@@ -503,7 +504,7 @@ def transfer_function(spec: str | None, default: str = "grayscale") -> TransferF
     if spec in PRESETS:
         return TransferFunction.preset(spec)
     if spec.lower().endswith(".json") or os.sep in spec:
-        return TransferFunction.load(spec)
+        return tfio.load(spec)
     return TransferFunction.preset(spec)  # raises with the list of presets
 
 

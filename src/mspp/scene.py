@@ -12,11 +12,9 @@ converts the final image back to sRGB.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Literal
 
 import numpy as np
@@ -272,59 +270,6 @@ class TransferFunction:
     def is_empty(self) -> bool:
         """True when every opacity is zero (nothing is drawn)."""
         return all(a == 0.0 for _, a in self.opacity)
-
-    # -- serialisation ---------------------------------------------------------------------
-
-    def to_dict(self) -> dict:
-        """The JSON schema: ``{"name", "color": [[s, r, g, b], ...], "opacity": [[s, a], ...]}``
-        and, when set, ``"data_range": [lo, hi]``."""
-        d = {
-            "name": self.name,
-            "color": [list(p) for p in self.color],
-            "opacity": [list(p) for p in self.opacity],
-        }
-        if self.data_range is not None:
-            d["data_range"] = list(self.data_range)
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict) -> TransferFunction:
-        """Build from the :meth:`to_dict` schema, or from ParaView's exported colour map
-        (:func:`mspp.paraview.from_paraview`)."""
-        from .paraview import from_paraview, is_paraview
-
-        if is_paraview(d):
-            return from_paraview(d)
-        if not isinstance(d, dict) or "color" not in d or "opacity" not in d:
-            raise InputError('transfer function JSON needs "color" and "opacity" lists')
-        try:
-            return cls(
-                color=d["color"],
-                opacity=d["opacity"],
-                name=str(d.get("name", "custom")),
-                data_range=d.get("data_range"),
-            )
-        except (TypeError, ValueError) as exc:
-            if isinstance(exc, InputError):
-                raise
-            raise InputError(f"transfer function JSON is malformed: {exc}") from None
-
-    @classmethod
-    def load(cls, path: str | Path) -> TransferFunction:
-        """Read a transfer function from a JSON file (schema of :meth:`to_dict`, or ParaView's
-        exported colour map)."""
-        path = Path(path)
-        try:
-            d = json.loads(path.read_text())
-        except FileNotFoundError:
-            raise InputError(f"transfer function file not found: {path}") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise InputError(f"cannot read transfer function {path}: {exc}") from None
-        return cls.from_dict(d)
-
-    def save(self, path: str | Path) -> None:
-        """Write the transfer function as JSON."""
-        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
 
     @classmethod
     def preset(cls, name: str) -> TransferFunction:

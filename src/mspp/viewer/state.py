@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
+from .. import tfio
 from ..errors import InputError
 from ..mesh import Ground, Mesh
 from ..methods import METHODS
@@ -158,11 +159,11 @@ def _tf(state: ViewerState, value) -> None:
     if isinstance(value, TransferFunction):
         state.tf = value
     elif isinstance(value, dict):
-        state.tf = TransferFunction.from_dict(value)
+        state.tf = tfio.from_dict(value)
     elif value in PRESETS:
         state.tf = TransferFunction.preset(value)
     else:
-        state.tf = TransferFunction.load(value)
+        state.tf = tfio.load(value)
 
 
 def _settings(**changes):

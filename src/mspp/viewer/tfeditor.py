@@ -13,6 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from .. import tfio
 from ..errors import MsppError
 from ..info import histogram
 from ..scene import TransferFunction, Volume
@@ -201,14 +202,14 @@ class TFEditor:
         _, self.path = imgui.input_text("file", self.path)
         if imgui.button("load JSON"):
             try:
-                tf = TransferFunction.load(self.path)
+                tf = tfio.load(self.path)
                 msg = f"loaded {self.path}"
             except MsppError as exc:
                 msg = str(exc)
         imgui.same_line()
         if imgui.button("save JSON"):
             try:
-                tf.save(self.path)
+                tfio.save(tf, self.path)
                 msg = f"saved {self.path}"
             except (MsppError, OSError) as exc:
                 msg = str(exc)
