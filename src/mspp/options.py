@@ -471,16 +471,26 @@ def meshes_from_args(args: argparse.Namespace) -> tuple[list[Mesh], Ground | Non
     return meshes, ground
 
 
+def transfer_function(spec: str | None, default: str = "grayscale") -> TransferFunction:
+    """A preset name or a JSON file path."""
+    if spec is None:
+        return TransferFunction.preset(default)
+    if spec in PRESETS:
+        return TransferFunction.preset(spec)
+    if spec.lower().endswith(".json") or os.sep in spec:
+        return tfio.load(spec)
+    return TransferFunction.preset(spec)  # raises with the list of presets
+
+
 @dataclass
-class Scene:
-    """Everything a render needs besides the volume, built from command-line arguments."""
+class View:
+    """The view options turned into scene objects: the windowed volume, its transfer function,
+    the camera, the light, the illumination and the opaque surfaces (what is drawn)."""
 
     volume: Volume
     tf: TransferFunction
     camera: Camera
     light: Light
-    settings: RenderSettings
-    size: tuple[int, int]
     illumination: Illumination = field(default_factory=Illumination)
     meshes: list[Mesh] = field(default_factory=list)
     ground: Ground | None = None
@@ -497,29 +507,13 @@ class Scene:
         )
 
 
-def transfer_function(spec: str | None, default: str = "grayscale") -> TransferFunction:
-    """A preset name or a JSON file path."""
-    if spec is None:
-        return TransferFunction.preset(default)
-    if spec in PRESETS:
-        return TransferFunction.preset(spec)
-    if spec.lower().endswith(".json") or os.sep in spec:
-        return tfio.load(spec)
-    return TransferFunction.preset(spec)  # raises with the list of presets
-
-
 @dataclass
-class View:
-    """The view options turned into scene objects: the windowed volume, its transfer function,
-    the camera and the light."""
+class Scene(View):
+    """A :class:`View` and how to render it: everything a render needs, built from
+    command-line arguments."""
 
-    volume: Volume
-    tf: TransferFunction
-    camera: Camera
-    light: Light
-    illumination: Illumination
-    meshes: list[Mesh] = field(default_factory=list)
-    ground: Ground | None = None
+    settings: RenderSettings = field(kw_only=True)
+    size: tuple[int, int] = field(kw_only=True)
 
 
 def light_from_args(args: argparse.Namespace) -> Light:
@@ -597,7 +591,5 @@ def scene_from_args(
         max_volume_mib=mib or DEFAULTS.max_volume_mib,
     )
     METHODS[settings.method].check(settings.slices_per_pass, 8, settings.shadows)
-    v = view_from_args(args, volume, default_tf, default_up, default_window)
-    return Scene(
-        v.volume, v.tf, v.camera, v.light, settings, args.size, v.illumination, v.meshes, v.ground
-    )
+    view = view_from_args(args, volume, default_tf, default_up, default_window)
+    return Scene(**vars(view), settings=settings, size=args.size)
