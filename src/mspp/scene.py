@@ -1,7 +1,10 @@
 """Scene description: plain dataclasses with validation and no GL objects (ALGORITHMS.md §1-2).
 
-`Volume`, `TransferFunction`, `Camera`, the lights (`DirectionalLight`, `PointLight`) and
-`RenderSettings` hold only state.
+`Volume`, `TransferFunction`, `Camera`, the lights (`DirectionalLight`, `PointLight`),
+`Illumination` and `RenderSettings` hold only state. The fields a user sets are declared once,
+as :class:`~mspp.settings.Setting` s (type, range or choices, default, help, flag, UI range),
+and validated from those declarations; the CLI, the viewer and the notebook derive their options
+and controls from the same declarations.
 The renderer maps them onto GPU resources. Everything here is NumPy and can be used, compared and
 serialised without an OpenGL context.
 
@@ -20,6 +23,7 @@ from typing import Literal
 import numpy as np
 
 from .errors import InputError
+from .settings import check_colour, check_vec3, setting, validate
 import itertools
 
 __all__ = [
@@ -37,6 +41,8 @@ __all__ = [
 
 Vec3 = tuple[float, float, float]
 
+_colour = check_colour  # mesh.py checks its colours with it
+
 
 def srgb_to_linear(c: np.ndarray | Sequence[float]) -> np.ndarray:
     """Convert sRGB values in [0, 1] to linear RGB (IEC 61966-2-1)."""
@@ -48,23 +54,6 @@ def linear_to_srgb(c: np.ndarray | Sequence[float]) -> np.ndarray:
     """Convert linear RGB values in [0, 1] to sRGB (IEC 61966-2-1)."""
     c = np.clip(np.asarray(c, dtype=np.float64), 0.0, 1.0)
     return np.where(c <= 0.0031308, c * 12.92, 1.055 * c ** (1.0 / 2.4) - 0.055)
-
-
-def _vec3(value: Sequence[float], name: str) -> Vec3:
-    try:
-        v = tuple(float(x) for x in value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be three numbers, got {value!r}") from None
-    if len(v) != 3 or not all(math.isfinite(x) for x in v):
-        raise InputError(f"{name} must be three finite numbers, got {value!r}")
-    return v  # type: ignore[return-value]
-
-
-def _colour(value: Sequence[float], name: str) -> Vec3:
-    v = _vec3(value, name)
-    if not all(0.0 <= x <= 1.0 for x in v):
-        raise InputError(f"{name} components must lie in [0, 1], got {value!r}")
-    return v
 
 
 # --------------------------------------------------------------------------------------------
@@ -109,7 +98,7 @@ class Volume:
         if data.dtype.kind not in "uif":
             raise InputError(f"volume dtype {data.dtype} is not a real number type")
         self.data = data
-        sp = _vec3(self.spacing, "spacing")
+        sp = check_vec3(self.spacing, "spacing")
         if not all(x > 0 for x in sp):
             raise InputError(f"spacing must be positive, got {self.spacing!r}")
         self.spacing = sp
@@ -378,29 +367,38 @@ class Camera:
         (superior up); there ``(0, 0)`` looks from -y (anterior in LPS) towards +y.
     """
 
-    azimuth: float = 30.0
-    elevation: float = 20.0
-    distance: float | None = None
-    fov: float = 30.0
-    projection: Literal["perspective", "orthographic"] = "perspective"
-    target: Vec3 = (0.0, 0.0, 0.0)
-    up: str = "+y"
+    azimuth: float = setting(30.0, label="camera azimuth", flag="--azimuth", metavar="DEG")
+    elevation: float = setting(20.0, label="camera elevation", flag="--elevation", metavar="DEG")
+    distance: float | None = setting(
+        None,
+        kind="float",
+        positive=True,
+        label="camera distance",
+        flag="--distance",
+        help="eye distance (default: fit)",
+    )
+    fov: float = setting(
+        30.0, lo=1.0, hi=150.0, unit="degrees", label="camera fov", flag="--fov", metavar="DEG"
+    )
+    projection: Literal["perspective", "orthographic"] = setting(
+        "perspective",
+        label="camera projection",
+        flag="--orthographic",
+        flag_value="orthographic",
+        help="orthographic projection",
+    )
+    target: Vec3 = setting((0.0, 0.0, 0.0), label="camera target")
+    up: str = setting(
+        "+y",
+        choices=tuple(_UP_FRAMES),
+        label="camera up",
+        flag="--up",
+        help="world axis shown upwards (default {default}; the demo uses -z, as VTK does for"
+        " headsq)",
+    )
 
     def __post_init__(self) -> None:
-        if self.up not in _UP_FRAMES:
-            raise InputError(f"camera up must be one of {', '.join(_UP_FRAMES)}, got {self.up!r}")
-        for name in ("azimuth", "elevation", "fov"):
-            if not math.isfinite(getattr(self, name)):
-                raise InputError(f"camera {name} must be finite")
-        if not 1.0 <= self.fov <= 150.0:
-            raise InputError(f"camera fov must lie in [1, 150] degrees, got {self.fov:g}")
-        if self.distance is not None and not (math.isfinite(self.distance) and self.distance > 0):
-            raise InputError(f"camera distance must be positive, got {self.distance!r}")
-        if self.projection not in ("perspective", "orthographic"):
-            raise InputError(
-                f"camera projection must be perspective or orthographic, got {self.projection!r}"
-            )
-        object.__setattr__(self, "target", _vec3(self.target, "camera target"))
+        validate(self)
 
     def basis(self) -> np.ndarray:
         """Rows: camera right, up and backward (eye direction from the target) in world space."""
@@ -469,6 +467,34 @@ class Camera:
         )
 
 
+# What both kinds of light have, declared once (the keywords of their setting()).
+_LIGHT_COLOR = dict(
+    default=(1.0, 1.0, 1.0),
+    kind="colour",
+    label="light colour",
+    key="light_color",
+    flag="--light-color",
+    metavar="R,G,B",
+    help="light colour, 0..1 or 0..255 (default white)",
+)
+_AMBIENT = dict(
+    default=0.2,
+    lo=0.0,
+    hi=1.0,
+    label="light ambient",
+    key="ambient",
+    flag="--ambient",
+    help="unshadowed light fraction {lo}..{hi} (default {default})",
+)
+_LIGHT_SPACE = dict(
+    default="view",
+    label="light space",
+    key="light_space",
+    flag="--light-space",
+    help="frame of --light-dir / --light-pos (default {default}: the light turns with the camera)",
+)
+
+
 @dataclass(frozen=True)
 class DirectionalLight:
     """A directional light (ALGORITHMS.md §1-2).
@@ -486,21 +512,22 @@ class DirectionalLight:
         so the light turns with the camera; ``world``: fixed in the volume's frame.
     """
 
-    direction: Vec3 = (1.0, -1.0, -1.0)
-    color: Vec3 = (1.0, 1.0, 1.0)
-    ambient: float = 0.2
-    space: Literal["view", "world"] = "view"
+    direction: Vec3 = setting(
+        (1.0, -1.0, -1.0),
+        nonzero=True,
+        label="light direction",
+        key="light_direction",
+        flag="--light-dir",
+        metavar="X,Y,Z",
+        help="direction the light travels, in camera space (x right, y up, z towards the viewer;"
+        " default {default}: from the upper left front)",
+    )
+    color: Vec3 = setting(**_LIGHT_COLOR)
+    ambient: float = setting(**_AMBIENT)
+    space: Literal["view", "world"] = setting(**_LIGHT_SPACE)
 
     def __post_init__(self) -> None:
-        d = _vec3(self.direction, "light direction")
-        if math.hypot(*d) < 1e-9:
-            raise InputError("light direction must not be zero")
-        object.__setattr__(self, "direction", d)
-        object.__setattr__(self, "color", _colour(self.color, "light colour"))
-        if not (math.isfinite(self.ambient) and 0.0 <= self.ambient <= 1.0):
-            raise InputError(f"light ambient must lie in [0, 1], got {self.ambient!r}")
-        if self.space not in ("view", "world"):
-            raise InputError(f"light space must be view or world, got {self.space!r}")
+        validate(self)
 
     def world_direction(self, camera: Camera) -> np.ndarray:
         """Unit ``wl`` in world space."""
@@ -534,18 +561,22 @@ class PointLight:
         volume's frame (the box is centred at the origin, its largest side 1).
     """
 
-    position: Vec3 = (1.0, 1.0, 1.0)
-    color: Vec3 = (1.0, 1.0, 1.0)
-    ambient: float = 0.2
-    space: Literal["view", "world"] = "view"
+    position: Vec3 = setting(
+        (1.0, 1.0, 1.0),
+        label="light position",
+        key="light_position",
+        flag="--light-pos",
+        metavar="X,Y,Z",
+        help="a point light at this position instead of --light-dir's directional light, in the"
+        " frame of --light-space (view: camera axes about the orbit centre; world: the volume's"
+        " box, centred at 0 with largest side 1); it must lie outside the box's bounding sphere",
+    )
+    color: Vec3 = setting(**_LIGHT_COLOR)
+    ambient: float = setting(**_AMBIENT)
+    space: Literal["view", "world"] = setting(**_LIGHT_SPACE)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "position", _vec3(self.position, "light position"))
-        object.__setattr__(self, "color", _colour(self.color, "light colour"))
-        if not (math.isfinite(self.ambient) and 0.0 <= self.ambient <= 1.0):
-            raise InputError(f"light ambient must lie in [0, 1], got {self.ambient!r}")
-        if self.space not in ("view", "world"):
-            raise InputError(f"light space must be view or world, got {self.space!r}")
+        validate(self)
 
     def world_position(self, camera: Camera) -> np.ndarray:
         """The light's position in world space."""
@@ -587,23 +618,33 @@ class Illumination:
         Blinn-Phong coefficients (with the light's ambient fraction).
     """
 
-    translucency: float = 0.0
-    shadow_tint: Vec3 = (1.0, 1.0, 1.0)
-    shading: Literal["none", "phong"] = "none"
-    diffuse: float = 1.0
-    specular: float = 0.3
-    shininess: float = 24.0
+    translucency: float = setting(
+        0.0,
+        lo=0.0,
+        hi=1.0,
+        flag="--translucency",
+        metavar="F",
+        help="soft shadows / forward scattering, 0 (hard) .. 1 (default {default})",
+    )
+    shadow_tint: Vec3 = setting(
+        (1.0, 1.0, 1.0),
+        kind="colour",
+        label="shadow tint",
+        flag="--shadow-tint",
+        metavar="R,G,B",
+        help="the medium's transmitted colour: shadows take it (default white: grey shadows)",
+    )
+    shading: Literal["none", "phong"] = setting(
+        "none",
+        flag="--shading",
+        help="local shading: gradient Blinn-Phong times the volume shadow (default {default})",
+    )
+    diffuse: float = setting(1.0, lo=0.0, hi=4.0, flag="--diffuse", help="Phong diffuse weight")
+    specular: float = setting(0.3, lo=0.0, hi=4.0, flag="--specular", help="Phong specular weight")
+    shininess: float = setting(24.0, lo=0.0, hi=1024.0, flag="--shininess", help="Phong exponent")
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.translucency) and 0.0 <= self.translucency <= 1.0):
-            raise InputError(f"translucency must lie in [0, 1], got {self.translucency!r}")
-        object.__setattr__(self, "shadow_tint", _colour(self.shadow_tint, "shadow tint"))
-        if self.shading not in ("none", "phong"):
-            raise InputError(f"shading must be none or phong, got {self.shading!r}")
-        for name, hi in (("diffuse", 4.0), ("specular", 4.0), ("shininess", 1024.0)):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and 0.0 <= v <= hi):
-                raise InputError(f"{name} must lie in [0, {hi:g}], got {v!r}")
+        validate(self)
 
 
 # --------------------------------------------------------------------------------------------
@@ -613,6 +654,13 @@ class Illumination:
 
 MAX_SLICES_PER_PASS = 64
 """The largest slices per pass any method takes (fused MSPP's light layers, MSPP unshadowed)."""
+
+
+def _method_names() -> tuple[str, ...]:
+    """The names in the method registry, asked when needed: its modules import this one."""
+    from .methods import METHODS
+
+    return tuple(METHODS)
 
 
 @dataclass(frozen=True)
@@ -626,8 +674,8 @@ class RenderSettings:
     slices : int
         Number of slices ``N`` across the box.
     slices_per_pass : int
-        ``n`` for the multi-slice methods (``mspp``: 1..8 with shadows, bounded by the colour
-        attachments; up to 64 without shadows, where no light targets are written).
+        ``n`` for the multi-slice methods (``mspp``: up to the GPU's colour attachments with
+        shadows, :data:`MAX_SLICES_PER_PASS` without, where no light targets are written).
     shadows : bool
         Volume shadows on or off (methods without shadows ignore it).
     light_size : int
@@ -648,34 +696,70 @@ class RenderSettings:
         3-D texture size) is downsampled, with a :class:`~mspp.errors.MsppWarning`.
     """
 
-    method: str = "mspp"
-    slices: int = 256
-    slices_per_pass: int = 4
-    shadows: bool = True
-    light_size: int = 512
-    precision: Literal["float32", "float16"] = "float32"
-    background: Vec3 = (0.1, 0.1, 0.1)
-    early_termination: float = 0.995
-    skip_empty: bool = True
-    max_volume_mib: int = 4096
+    method: str = setting(
+        "mspp",
+        choices=_method_names,
+        flag="--method",
+        help="rendering method (default {default})",
+    )
+    slices: int = setting(
+        256,
+        lo=1,
+        hi=8192,
+        ui=(16, 1024),
+        flag="--slices",
+        metavar="N",
+        help="number of slices (default {default})",
+    )
+    slices_per_pass: int = setting(
+        4,
+        lo=1,
+        hi=MAX_SLICES_PER_PASS,
+        flag="--slices-per-pass",
+        metavar="n",
+        help="MSPP slices per pass: 1..8 with shadows (one colour attachment per slice), up to"
+        " {hi} without (default {default})",
+    )
+    shadows: bool = setting(True, flag="--no-shadows", help="turn volume shadows off")
+    light_size: int = setting(
+        512,
+        lo=8,
+        hi=8192,
+        flag="--light-size",
+        metavar="R",
+        help="light buffer resolution R x R (default {default})",
+    )
+    precision: Literal["float32", "float16"] = setting(
+        "float32", flag="--precision", help="eye/light buffer format (default {default})"
+    )
+    background: Vec3 = setting(
+        (0.1, 0.1, 0.1),
+        kind="colour",
+        flag="--background",
+        metavar="R,G,B",
+        help="background colour, 0..1 or 0..255",
+    )
+    early_termination: float = setting(
+        0.995,
+        lo=0.5,
+        hi=1.0,
+        flag="--early-termination",
+        metavar="A",
+        help="mspp-fused: stop a ray at this eye opacity, {lo}..{hi}, 1 = off (default {default})",
+    )
+    skip_empty: bool = setting(
+        True,
+        flag="--no-empty-skip",
+        help="mspp-fused: do not skip blocks where the transfer function is zero",
+    )
+    max_volume_mib: int = setting(
+        4096,
+        lo=1,
+        hi=2**20,
+        flag="--max-memory",
+        metavar="MIB",
+        help="volume texture budget; larger volumes are downsampled (default {default} MiB)",
+    )
 
     def __post_init__(self) -> None:
-        for name, lo, hi in (
-            ("slices", 1, 8192),
-            ("slices_per_pass", 1, MAX_SLICES_PER_PASS),
-            ("light_size", 8, 8192),
-            ("max_volume_mib", 1, 2**20),
-        ):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
-                raise InputError(f"{name} must be an integer in [{lo}, {hi}], got {v!r}")
-            object.__setattr__(self, name, int(v))
-        if self.precision not in ("float32", "float16"):
-            raise InputError(f"precision must be float32 or float16, got {self.precision!r}")
-        object.__setattr__(self, "background", _colour(self.background, "background"))
-        object.__setattr__(self, "shadows", bool(self.shadows))
-        object.__setattr__(self, "skip_empty", bool(self.skip_empty))
-        et = self.early_termination
-        if isinstance(et, bool) or not isinstance(et, (int, float)) or not 0.5 <= et <= 1.0:
-            raise InputError(f"early_termination must lie in [0.5, 1], got {et!r}")
-        object.__setattr__(self, "early_termination", float(et))
+        validate(self)
