@@ -127,6 +127,22 @@ def test_bad_input_one_line_exit_2_no_output(tmp_path, capsys, argv, message):
     assert not list(tmp_path.glob(".mspp-*"))
 
 
+def test_slices_per_pass_beyond_the_gpus_targets_is_the_renderers_one_line(
+    tmp_path, capsys, make_renderer
+):
+    # the CLI does not know the GPU's colour attachments: the renderer checks n against them
+    n = make_renderer((8, 8)).max_targets + 1
+    src, out = _npy(tmp_path), tmp_path / "out.png"
+    common = ["-o", str(out), "--size", "16x16", "--slices", "8"]
+    assert main(["render", str(src), *common, "--slices-per-pass", str(n)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"mspp: error: mspp takes 1..{n - 1} slices per pass on this GPU, got {n}"
+    assert main(["compare", str(src), *common, "--compare-n", f"2,{n}"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"mspp: error: --compare-n values must lie in 1..{n - 1} for mspp"
+    assert not out.exists() and not list(tmp_path.glob(".mspp-*"))
+
+
 def test_console_script_has_no_traceback(tmp_path):
     r = subprocess.run(
         [

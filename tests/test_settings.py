@@ -116,3 +116,72 @@ def test_a_setting_needs_a_kind_it_can_tell():
         Setting(None)
     with pytest.raises(TypeError, match="kind"):
         Setting(1, kind="matrix")
+
+
+# -- the command-line options --------------------------------------------------------------------
+
+FLAGGED = [x for x in ALL if x[2].flag is not None]
+# options whose default the command fills in itself: --up (the demo's -z), --light-pos (a
+# directional light when absent), --max-memory (no budget while reading)
+UNSET = {"up", "position", "max_volume_mib"}
+
+
+def _render_args(*argv: str):
+    from mspp.cli import build_parser
+
+    return build_parser().parse_args(["render", "in.nrrd", "-o", "out.png", *argv])
+
+
+def _actions() -> dict:
+    from mspp.cli import build_parser
+
+    render = build_parser()._subparsers._group_actions[0].choices["render"]
+    return {flag: a for a in render._actions for flag in a.option_strings}
+
+
+@pytest.mark.parametrize("cls,name,spec", FLAGGED, ids=_ids(FLAGGED))
+def test_every_flag_is_an_option_made_from_its_declaration(cls, name, spec):
+    action = _actions()[spec.flag]
+    assert action.dest == spec.dest and action.help == spec.help_text()
+    if spec.is_switch:
+        assert action.nargs == 0 and action.default is False
+        return
+    assert action.default == (None if name in UNSET else spec.default)
+    assert action.metavar == spec.metavar
+    if spec.kind == "choice":
+        assert tuple(action.choices) == spec.choice_list()
+
+
+@pytest.mark.parametrize("cls,name,spec", BOUNDED, ids=_ids(BOUNDED))
+def test_argparse_refuses_as_the_dataclass_does(cls, name, spec, capsys):
+    for v in _outside(spec):
+        with pytest.raises(InputError) as refused:
+            cls(**{name: v})
+        with pytest.raises(SystemExit) as exc:
+            _render_args(spec.flag, str(v))
+        assert exc.value.code == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and err.startswith("mspp: error:")
+        # the same sentence, naming the flag instead of the field
+        assert str(refused.value).replace(spec.title, spec.flag, 1) in err
+
+
+def test_settings_from_args_are_the_declared_defaults_and_the_switches():
+    from mspp.options import settings_from_args
+
+    for cls in CLASSES:
+        assert cls(**settings_from_args(cls, _render_args())) == cls()
+    args = _render_args("--no-shadows", "--no-empty-skip", "--orthographic", "--slices", "64")
+    s = RenderSettings(**settings_from_args(RenderSettings, args))
+    assert (s.shadows, s.skip_empty, s.slices) == (False, False, 64)
+    assert Camera(**settings_from_args(Camera, args)).projection == "orthographic"
+
+
+def test_method_choices_come_from_the_registry():
+    from mspp.cli import build_parser
+    from mspp.methods import METHODS
+
+    compare = build_parser()._subparsers._group_actions[0].choices["compare"]
+    actions = {flag: a for a in compare._actions for flag in a.option_strings}
+    assert actions["--method"].choices == list(METHODS)
+    assert actions["--compare-method"].choices == [n for n, m in METHODS.items() if m.comparable]

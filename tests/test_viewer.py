@@ -207,7 +207,7 @@ def test_time_series_steps_frames_in_place(xvfb, tmp_path, make_renderer, rng):
         (lambda d, t: [t / "missing.nrrd"], "missing.nrrd"),
         (lambda d, t: [d / "engine.nrrd", d / "tooth.nrrd"], "same dims"),
         (lambda d, t: [d / "engine.nrrd", "--script", t / "nope.json"], "nope.json"),
-        (lambda d, t: [d / "engine.nrrd", "--slices-per-pass", "9"], "slices"),
+        (lambda d, t: [d / "engine.nrrd", "--slices-per-pass", "65"], "slices"),
         (lambda d, t: [d / "engine.nrrd"], "cannot open a window"),  # no DISPLAY
     ],
 )

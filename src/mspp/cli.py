@@ -34,6 +34,7 @@ from .options import (
 )
 from .output import save_image
 from .renderer import Renderer
+from .scene import MAX_SLICES_PER_PASS
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 
@@ -138,10 +139,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
     volume = load_from_args(args)
     scene = scene_from_args(args, volume)
     ns = args.compare_n
-    hi = METHODS[args.compare_method].max_slices_per_pass(8, scene.settings.shadows)
-    if not all(1 <= n <= hi for n in ns):
-        raise MsppError(f"--compare-n values must lie in 1..{hi} for {args.compare_method}")
     with Renderer(size=scene.size, settings=scene.settings) as r:
+        hi = METHODS[args.compare_method].max_slices_per_pass(r.max_targets, scene.settings.shadows)
+        if not all(1 <= n <= hi for n in ns):
+            raise MsppError(f"--compare-n values must lie in 1..{hi} for {args.compare_method}")
         figure, scores = compare(
             r,
             scene.volume,
@@ -266,16 +267,19 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("-o", "--output", required=True, metavar="OUT.png")
     c.add_argument(
         "--compare-n",
-        type=lambda t: [positive_int(1, 64, "--compare-n")(x) for x in t.split(",")],
+        type=lambda t: [
+            positive_int(1, MAX_SLICES_PER_PASS, "--compare-n")(x) for x in t.split(",")
+        ],
         default=[2, 3, 4, 5, 6],
         metavar="N,N,...",
         help="slices per pass to compare (default 2,3,4,5,6)",
     )
+    comparable = [name for name, m in METHODS.items() if m.comparable]
     c.add_argument(
         "--compare-method",
-        choices=("mspp", "mspp-fused"),
-        default="mspp",
-        help="the method set against half-angle (default mspp)",
+        choices=comparable,
+        default=comparable[0],
+        help=f"the method set against half-angle (default {comparable[0]})",
     )
     add_scene_arguments(c)
     c.set_defaults(func=cmd_compare)

@@ -1,9 +1,12 @@
 """Command-line options shared by every command that reads or draws a volume.
 
-Declared once (``add_*_arguments``) and turned into scene objects once (``load_from_args``,
+Added once (``add_*_arguments``) and turned into scene objects once (``load_from_args``,
 ``view_from_args``, ``scene_from_args``), so ``render``, ``compare``, ``demo``, ``view`` and
-``bench`` take the same flags with the same meaning. Value parsers raise
-``argparse.ArgumentTypeError`` with a message a user understands.
+``bench`` take the same flags with the same meaning. The options of the scene dataclasses'
+settings are made from their declarations (:mod:`mspp.settings`: flag, help, default, choices,
+and a type that checks the value as the dataclass does, :func:`add_setting`) and read back by
+:func:`settings_from_args`; this module only says which settings each group offers, in which
+order. Value parsers raise ``argparse.ArgumentTypeError`` with a message a user understands.
 """
 
 from __future__ import annotations
@@ -15,10 +18,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import tfio
-from .errors import MsppError
+from .errors import InputError, MsppError
 from .io import DTYPES, FORMATS, ReadOptions, load
 from .mesh import Ground, Mesh, mesh_transform
-from .methods import METHODS
 from .scene import (
     PRESETS,
     Camera,
@@ -30,6 +32,7 @@ from .scene import (
     TransferFunction,
     Volume,
 )
+from .settings import Setting, specs
 from .windows import WINDOW_PRESETS, resolve_window
 
 # -- value parsers ---------------------------------------------------------------------------
@@ -114,14 +117,25 @@ def parse_colour(text: str) -> tuple[float, float, float]:
     raise argparse.ArgumentTypeError(f"colour components must be in 0..1 or 0..255, got {text!r}")
 
 
+def _integer(text: str, what: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what} must be an integer, got {text!r}") from None
+
+
+def _number(text: str, what: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what} must be a number, got {text!r}") from None
+
+
 def positive_int(lo: int, hi: int, what: str):
     """An argparse type: an integer in ``lo..hi``, with ``what`` named in the message."""
 
     def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{what} must be an integer, got {text!r}") from None
+        v = _integer(text, what)
         if not lo <= v <= hi:
             raise argparse.ArgumentTypeError(f"{what} must be in {lo}..{hi}, got {v}")
         return v
@@ -129,9 +143,73 @@ def positive_int(lo: int, hi: int, what: str):
     return parse
 
 
-# -- shared input options --------------------------------------------------------------------
+# -- options made from the settings' declarations --------------------------------------------
 
-DEFAULTS = RenderSettings()
+_PARSERS = {
+    "int": _integer,
+    "float": _number,
+    "colour": lambda text, what: parse_colour(text),
+    "vec3": lambda text, what: parse_vec3(text),
+}
+"""How the text of a setting's option becomes a value, by the setting's kind."""
+
+
+def setting_type(spec: Setting, what: str | None = None):
+    """An argparse type for a declared setting: the text parsed by its kind, then checked as the
+    dataclass checks it (same range, same message), naming ``what`` (default: its flag)."""
+    what = what or spec.flag
+
+    def parse(text: str):
+        value = _PARSERS[spec.kind](text, what)
+        try:
+            return spec.check(value, what)
+        except InputError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    return parse
+
+
+def add_setting(g, spec: Setting, **overrides) -> None:
+    """Add the option of a declared setting to ``g`` (a parser or a group): its flag, help and
+    metavar; a switch for a bool (``--no-shadows``) or a choice with a ``flag_value``
+    (``--orthographic``), the choices of a choice, otherwise :func:`setting_type`.
+    ``overrides`` replace argparse keywords (``default=None`` where the command fills the
+    default in itself)."""
+    kw: dict = dict(help=spec.help_text())
+    if spec.is_switch:
+        kw["action"] = "store_true"
+    elif spec.kind == "choice":
+        kw.update(choices=list(spec.choice_list()), default=spec.default)
+    else:
+        kw.update(type=setting_type(spec), default=spec.default, metavar=spec.metavar)
+    g.add_argument(spec.flag, **{**kw, **overrides})
+
+
+def add_settings(g, cls: type, names, unset: tuple[str, ...] = ()) -> None:
+    """The options of the settings ``names`` of the dataclass ``cls``, in that order; those in
+    ``unset`` default to ``None`` (the command decides their default)."""
+    declared = specs(cls)
+    for name in names:
+        add_setting(g, declared[name], **({"default": None} if name in unset else {}))
+
+
+def settings_from_args(cls: type, args: argparse.Namespace) -> dict:
+    """The keywords for the dataclass ``cls`` from the options its settings were given: every
+    declared setting whose option the command has and that is not ``None`` (then the
+    dataclass's default applies); a switch given sets its value."""
+    out = {}
+    for name, spec in specs(cls).items():
+        if spec.dest is None or not hasattr(args, spec.dest):
+            continue
+        value = getattr(args, spec.dest)
+        if spec.is_switch:
+            value = spec.switch_value if value else spec.default
+        if value is not None:
+            out[name] = value
+    return out
+
+
+# -- shared input options --------------------------------------------------------------------
 
 
 def add_input_arguments(p: argparse.ArgumentParser, series: bool = False) -> None:
@@ -174,14 +252,7 @@ def add_input_arguments(p: argparse.ArgumentParser, series: bool = False) -> Non
         metavar="N",
         help="downsample (announced) until every axis has at most N voxels",
     )
-    g.add_argument(
-        "--max-memory",
-        type=positive_int(1, 1 << 20, "--max-memory"),
-        default=None,
-        metavar="MIB",
-        help=f"volume texture budget; larger volumes are downsampled"
-        f" (default {DEFAULTS.max_volume_mib} MiB)",
-    )
+    add_setting(g, specs(RenderSettings)["max_volume_mib"], default=None)
 
 
 def load_from_args(args: argparse.Namespace) -> Volume:
@@ -221,42 +292,10 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def add_method_arguments(g) -> None:
-    """``--method``, ``--slices``, ``--slices-per-pass`` and ``--no-shadows``."""
-    g.add_argument(
-        "--method",
-        choices=list(METHODS),
-        default=DEFAULTS.method,
-        help=f"rendering method (default {DEFAULTS.method})",
-    )
-    g.add_argument(
-        "--slices",
-        type=positive_int(1, 8192, "--slices"),
-        default=DEFAULTS.slices,
-        metavar="N",
-        help=f"number of slices (default {DEFAULTS.slices})",
-    )
-    g.add_argument(
-        "--slices-per-pass",
-        type=positive_int(1, 64, "--slices-per-pass"),
-        default=DEFAULTS.slices_per_pass,
-        metavar="n",
-        help=f"MSPP slices per pass: 1..8 with shadows (one colour attachment per slice), up to"
-        f" 64 without (default {DEFAULTS.slices_per_pass})",
-    )
-    g.add_argument("--no-shadows", action="store_true", help="turn volume shadows off")
-    g.add_argument(
-        "--early-termination",
-        type=float,
-        default=DEFAULTS.early_termination,
-        metavar="A",
-        help="mspp-fused: stop a ray at this eye opacity, 0.5..1, 1 = off "
-        f"(default {DEFAULTS.early_termination})",
-    )
-    g.add_argument(
-        "--no-empty-skip",
-        action="store_true",
-        help="mspp-fused: do not skip blocks where the transfer function is zero",
-    )
+    """``--method``, ``--slices``, ``--slices-per-pass``, ``--no-shadows``,
+    ``--early-termination`` and ``--no-empty-skip``."""
+    names = ("method", "slices", "slices_per_pass", "shadows", "early_termination", "skip_empty")
+    add_settings(g, RenderSettings, names)
 
 
 def add_image_arguments(g) -> None:
@@ -268,30 +307,11 @@ def add_image_arguments(g) -> None:
         metavar="WxH",
         help="image size (default 512x512)",
     )
-    g.add_argument(
-        "--light-size",
-        type=positive_int(8, 8192, "--light-size"),
-        default=DEFAULTS.light_size,
-        metavar="R",
-        help=f"light buffer resolution R x R (default {DEFAULTS.light_size})",
-    )
-    g.add_argument(
-        "--precision",
-        choices=("float32", "float16"),
-        default=DEFAULTS.precision,
-        help="eye/light buffer format (default float32)",
-    )
-    g.add_argument(
-        "--background",
-        type=parse_colour,
-        default=DEFAULTS.background,
-        metavar="R,G,B",
-        help="background colour, 0..1 or 0..255",
-    )
+    add_settings(g, RenderSettings, ("light_size", "precision", "background"))
 
 
 def add_view_arguments(s) -> None:
-    """Transfer function, value window, camera and light options."""
+    """Transfer function, value window, camera, light and illumination options."""
     s.add_argument(
         "--tf",
         default=None,
@@ -307,78 +327,13 @@ def add_view_arguments(s) -> None:
         " above the histogram's background peak, full is the data range; presets: "
         + ", ".join(WINDOW_PRESETS),
     )
-    s.add_argument("--azimuth", type=float, default=Camera.azimuth, metavar="DEG")
-    s.add_argument("--elevation", type=float, default=Camera.elevation, metavar="DEG")
-    s.add_argument("--distance", type=float, default=None, help="eye distance (default: fit)")
-    s.add_argument("--fov", type=float, default=Camera.fov, metavar="DEG")
-    s.add_argument("--orthographic", action="store_true", help="orthographic projection")
-    s.add_argument(
-        "--up",
-        choices=("+y", "-y", "+z", "-z", "+x", "-x"),
-        default=None,
-        help="world axis shown upwards (default +y; the demo uses -z, as VTK does for headsq)",
-    )
-    s.add_argument(
-        "--light-dir",
-        type=parse_vec3,
-        default=DirectionalLight.direction,
-        metavar="X,Y,Z",
-        help="direction the light travels, in camera space (x right, y up, z towards"
-        " the viewer; default 1,-1,-1: from the upper left front)",
-    )
-    s.add_argument(
-        "--light-pos",
-        type=parse_vec3,
-        default=None,
-        metavar="X,Y,Z",
-        help="a point light at this position instead of --light-dir's directional light, in"
-        " the frame of --light-space (view: camera axes about the orbit centre; world: the"
-        " volume's box, centred at 0 with largest side 1); it must lie outside the box's"
-        " bounding sphere",
-    )
-    s.add_argument(
-        "--light-space",
-        choices=("view", "world"),
-        default="view",
-        help="frame of --light-dir / --light-pos (default view: the light turns with the camera)",
-    )
-    s.add_argument(
-        "--ambient",
-        type=float,
-        default=DirectionalLight.ambient,
-        help=f"unshadowed light fraction 0..1 (default {DirectionalLight.ambient})",
-    )
-    s.add_argument(
-        "--light-color",
-        type=parse_colour,
-        default=DirectionalLight.color,
-        metavar="R,G,B",
-        help="light colour, 0..1 or 0..255 (default white)",
-    )
-    il = Illumination()
-    s.add_argument(
-        "--shadow-tint",
-        type=parse_colour,
-        default=il.shadow_tint,
-        metavar="R,G,B",
-        help="the medium's transmitted colour: shadows take it (default white: grey shadows)",
-    )
-    s.add_argument(
-        "--translucency",
-        type=float,
-        default=il.translucency,
-        metavar="F",
-        help="soft shadows / forward scattering, 0 (hard) .. 1 (default 0)",
-    )
-    s.add_argument(
-        "--shading",
-        choices=("none", "phong"),
-        default=il.shading,
-        help="local shading: gradient Blinn-Phong times the volume shadow (default none)",
-    )
-    s.add_argument("--diffuse", type=float, default=il.diffuse, help="Phong diffuse weight")
-    s.add_argument("--specular", type=float, default=il.specular, help="Phong specular weight")
-    s.add_argument("--shininess", type=float, default=il.shininess, help="Phong exponent")
+    camera = ("azimuth", "elevation", "distance", "fov", "projection", "up")
+    add_settings(s, Camera, camera, unset=("up",))  # the command's default_up
+    add_settings(s, DirectionalLight, ("direction",))
+    add_settings(s, PointLight, ("position",), unset=("position",))  # None: a directional light
+    add_settings(s, DirectionalLight, ("space", "ambient", "color"))  # both lights have them
+    illumination = ("shadow_tint", "translucency", "shading", "diffuse", "specular", "shininess")
+    add_settings(s, Illumination, illumination)
 
 
 class _MeshAction(argparse.Action):
@@ -519,12 +474,11 @@ class Scene(View):
 def light_from_args(args: argparse.Namespace) -> Light:
     """The light of :func:`add_view_arguments`: a :class:`PointLight` with ``--light-pos``,
     else a :class:`DirectionalLight` along ``--light-dir``."""
-    common = dict(color=args.light_color, ambient=args.ambient, space=args.light_space)
     if getattr(args, "light_pos", None) is None:
-        return DirectionalLight(direction=args.light_dir, **common)
+        return DirectionalLight(**settings_from_args(DirectionalLight, args))
     if tuple(args.light_dir) != DirectionalLight.direction:
         raise MsppError("give --light-dir (a directional light) or --light-pos, not both")
-    return PointLight(position=args.light_pos, **common)
+    return PointLight(**settings_from_args(PointLight, args))
 
 
 def view_from_args(
@@ -548,23 +502,9 @@ def view_from_args(
     else:
         window = resolve_window(default_window, volume)
     volume = volume.with_window(window)
-    camera = Camera(
-        azimuth=args.azimuth,
-        elevation=args.elevation,
-        distance=args.distance,
-        fov=args.fov,
-        projection="orthographic" if args.orthographic else "perspective",
-        up=args.up or default_up,
-    )
+    camera = Camera(**{**settings_from_args(Camera, args), "up": args.up or default_up})
     light = light_from_args(args)
-    illumination = Illumination(
-        translucency=args.translucency,
-        shadow_tint=args.shadow_tint,
-        shading=args.shading,
-        diffuse=args.diffuse,
-        specular=args.specular,
-        shininess=args.shininess,
-    )
+    illumination = Illumination(**settings_from_args(Illumination, args))
     meshes, ground = meshes_from_args(args)
     return View(volume, tf, camera, light, illumination, meshes, ground)
 
@@ -576,20 +516,10 @@ def scene_from_args(
     default_up: str = "+y",
     default_window: str = "auto",
 ) -> Scene:
-    """Validate the shared options and build the scene objects (raises :class:`MsppError`)."""
-    mib = getattr(args, "max_memory", None)
-    settings = RenderSettings(
-        method=args.method,
-        slices=args.slices,
-        slices_per_pass=args.slices_per_pass,
-        shadows=not args.no_shadows,
-        light_size=args.light_size,
-        precision=args.precision,
-        background=args.background,
-        early_termination=args.early_termination,
-        skip_empty=not args.no_empty_skip,
-        max_volume_mib=mib or DEFAULTS.max_volume_mib,
-    )
-    METHODS[settings.method].check(settings.slices_per_pass, 8, settings.shadows)
+    """Validate the shared options and build the scene objects (raises :class:`MsppError`).
+
+    The slices per pass are checked against the GPU by the renderer, which knows its colour
+    attachments (:attr:`Renderer.max_targets`)."""
+    settings = RenderSettings(**settings_from_args(RenderSettings, args))
     view = view_from_args(args, volume, default_tf, default_up, default_window)
     return Scene(**vars(view), settings=settings, size=args.size)

@@ -13,12 +13,19 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from .. import __version__
-from ..options import add_image_arguments, add_view_arguments, positive_int, view_from_args
+from ..options import (
+    add_image_arguments,
+    add_view_arguments,
+    positive_int,
+    setting_type,
+    view_from_args,
+)
 from ..errors import MsppError
 from ..io import load
 from ..methods import METHODS
 from ..renderer import Renderer
-from ..scene import PRESETS
+from ..scene import PRESETS, RenderSettings
+from ..settings import specs
 from .cases import DEFAULT_SLICES, Table, custom_table, paper_table
 from .peers import PEERS, load_peer
 from .plot import plot
@@ -41,6 +48,8 @@ QUICK = {"size": (64, 64), "light_size": 64, "slices": (16, 32), "frames": 2, "w
 
 FULL = {"size": (512, 512), "light_size": 512, "frames": 8, "warmup": 2}
 """Defaults of a full run (slice counts: the table's, or :data:`DEFAULT_SLICES`)."""
+
+SETTINGS = specs(RenderSettings)  # the ranges of --slices and --slices-per-pass
 
 
 def default_dataset() -> Path:
@@ -93,7 +102,7 @@ def add_bench_parser(sub) -> None:
     c.add_argument(
         "--slices",
         nargs="+",
-        type=positive_int(1, 8192, "--slices"),
+        type=setting_type(SETTINGS["slices"]),
         metavar="N",
         help="slice counts (default: the table's, else 16 32 64 128 256 512)",
     )
@@ -107,7 +116,7 @@ def add_bench_parser(sub) -> None:
     c.add_argument(
         "--slices-per-pass",
         nargs="+",
-        type=positive_int(1, 64, "--slices-per-pass"),
+        type=setting_type(SETTINGS["slices_per_pass"]),
         metavar="n",
         help="MSPP cases, one per n (default: the paper's, 2..6 with shadows, 4 8 16 without)",
     )
@@ -144,7 +153,7 @@ def add_bench_parser(sub) -> None:
     o.add_argument(
         "--peer-slices",
         nargs="+",
-        type=positive_int(1, 8192, "--peer-slices"),
+        type=setting_type(SETTINGS["slices"], "--peer-slices"),
         metavar="N",
         help="slice counts for the peers (default: the run's largest)",
     )
