@@ -185,3 +185,132 @@ def test_method_choices_come_from_the_registry():
     actions = {flag: a for a in compare._actions for flag in a.option_strings}
     assert actions["--method"].choices == list(METHODS)
     assert actions["--compare-method"].choices == [n for n, m in METHODS.items() if m.comparable]
+
+
+# -- the viewer: set names, panel, notebook ----------------------------------------------------
+
+
+def _state(**kw):
+    import numpy as np
+
+    from mspp import TransferFunction, Volume
+    from mspp.viewer.state import ViewerState
+
+    return ViewerState(
+        frames=[Volume(np.zeros((4, 4, 4), np.float32))],
+        tf=TransferFunction.preset("grayscale"),
+        camera=Camera(),
+        light=DirectionalLight(),
+        illumination=Illumination(),
+        settings=RenderSettings(),
+        **kw,
+    )
+
+
+def test_every_declared_setting_has_a_set_name():
+    from mspp.viewer.state import DECLARED, SCENE_OBJECTS, SETTERS
+
+    for attr, classes in SCENE_OBJECTS.items():
+        for cls in classes:
+            for spec in specs(cls).values():
+                assert DECLARED[spec.set_key] == (attr, spec) and spec.set_key in SETTERS
+    assert {cls for classes in SCENE_OBJECTS.values() for cls in classes} == set(CLASSES)
+    # the names scripts used before the declarations
+    old = "method slices slices_per_pass shadows background translucency shading shadow_tint"
+    old += " light_color light_direction ambient azimuth elevation window tf frame playing"
+    assert set(old.split()) <= set(SETTERS)
+
+
+STATE_BOUNDED = [x for x in BOUNDED if x[0] is not PointLight]
+
+
+@pytest.mark.parametrize("cls,name,spec", STATE_BOUNDED, ids=_ids(STATE_BOUNDED))
+def test_set_value_refuses_as_the_dataclass_does(cls, name, spec):
+    from mspp.viewer.state import get_value, set_value
+
+    st = _state()
+    for v in _outside(spec):
+        with pytest.raises(InputError, match=re.escape(spec.range_text())):
+            set_value(st, spec.set_key, v)
+    set_value(st, spec.set_key, spec.hi)
+    assert get_value(st, spec.set_key) == spec.hi
+
+
+def test_set_value_checks_slices_per_pass_against_the_gpu_once_known():
+    from mspp.viewer.state import set_value
+
+    st = _state()
+    set_value(st, "slices_per_pass", 12)  # unknown GPU: only the declaration's 1..64
+    st = _state(max_targets=6)
+    with pytest.raises(InputError, match=r"1\.\.6 slices per pass on this GPU"):
+        set_value(st, "slices_per_pass", 7)
+    set_value(st, "shadows", False)
+    set_value(st, "slices_per_pass", 7)  # unshadowed MSPP is not bound by the attachments
+    with pytest.raises(InputError, match="bad value for background"):
+        set_value(st, "background", "red")
+
+
+class _FakeImgui:
+    """Records the widgets the panel draws and answers as if the user set ``edits``."""
+
+    def __init__(self, edits: dict):
+        self.drawn: list[tuple] = []
+        self.edits = edits
+
+    def __getattr__(self, widget: str):
+        def draw(label, value, *rest):
+            self.drawn.append((widget, label, rest))
+            return (True, self.edits[label]) if label in self.edits else (False, value)
+
+        return draw
+
+
+def test_the_panel_draws_each_shown_setting_with_the_widget_of_its_kind(monkeypatch):
+    pytest.importorskip("imgui_bundle", reason="the viewer extra: pip install 'mspp[viewer]'")
+    from types import SimpleNamespace
+
+    from mspp.viewer import panel
+    from mspp.viewer.state import DECLARED
+
+    st = _state(max_targets=6)
+    fake = _FakeImgui({"slices": 100, "translucency": 0.5, "shading": 1})
+    monkeypatch.setattr(panel, "imgui", fake)
+    p = panel.Panel(SimpleNamespace(state=st, renderer=SimpleNamespace(max_targets=6)))
+    p._settings()
+    shown = [DECLARED[name][1] for name in panel.SHOWN]
+    assert [(w, label) for w, label, _ in fake.drawn] == [
+        (panel.WIDGETS[spec.kind], spec.ui_label) for spec in shown
+    ]
+    ranges = {label: rest for _, label, rest in fake.drawn}
+    assert ranges["slices"] == specs(RenderSettings)["slices"].ui == (16, 1024)
+    assert ranges["slices per pass"] == (1, 6)  # mspp with shadows: the GPU's attachments
+    assert ranges["translucency"] == (0.0, 1.0)
+    assert ranges["method"][0] == list(specs(RenderSettings)["method"].choice_list())
+    il = st.illumination
+    assert (st.settings.slices, il.translucency, il.shading) == (100, 0.5, "phong")
+    # a method that takes fewer slices per pass brings n into its range
+    fake.drawn.clear()
+    fake.edits = {"method": ranges["method"][0].index("half-angle")}
+    p._settings()
+    assert (st.settings.method, st.settings.slices_per_pass) == ("half-angle", 1)
+    assert {label: rest for _, label, rest in fake.drawn}["slices per pass"] == (1, 1)
+
+
+def test_notebook_controls_are_made_from_the_declarations():
+    pytest.importorskip("ipywidgets", reason="the notebook extra: pip install 'mspp[notebook]'")
+    import ipywidgets as w
+
+    from mspp.viewer.notebook import CONTROLS, control
+    from mspp.viewer.state import DECLARED
+
+    kinds = {"choice": w.Dropdown, "bool": w.Checkbox, "float": w.FloatSlider}
+    for name in CONTROLS:
+        spec = DECLARED[name][1]
+        widget, convert = control(spec, spec.default)
+        assert isinstance(widget, kinds[spec.kind]) and widget.description == spec.ui_label
+        assert convert(widget.value) == spec.default
+    slices, _ = control(specs(RenderSettings)["slices"], 256)
+    assert isinstance(slices, w.IntSlider) and (slices.min, slices.max) == (16, 1024)
+    tint, convert = control(specs(Illumination)["shadow_tint"], (1.0, 0.6, 0.2))
+    assert isinstance(tint, w.ColorPicker) and tint.value == "#ff9933"
+    assert convert(tint.value) == (1.0, 0.6, 0.2)

@@ -225,6 +225,19 @@ def test_bad_input_is_one_line_and_status_2(datasets, tmp_path, make_args, messa
     assert message in lines[0]
 
 
+def test_slices_per_pass_beyond_the_gpus_targets_is_one_line(xvfb, tmp_path, datasets, gl):
+    # known only once the window's context is: the viewer checks n before its first frame
+    from mspp.gpu.context import max_color_attachments
+
+    n = max_color_attachments(gl) + 1
+    p = run_view(xvfb, [datasets / "engine.nrrd", "--slices-per-pass", n], [], tmp_path)
+    assert p.returncode == 2
+    assert (
+        p.stderr.strip()
+        == f"mspp: error: mspp takes 1..{n - 1} slices per pass on this GPU, got {n}"
+    )
+
+
 def test_bad_script_event_is_refused(tmp_path):
     from mspp.errors import InputError
     from mspp.viewer.script import check_events
@@ -296,6 +309,7 @@ def test_state_setters_validate(headsq):
         light=DirectionalLight(),
         illumination=Illumination(),
         settings=RenderSettings(),
+        max_targets=8,  # the GPU's colour attachments, as the window's renderer tells it
     )
     set_value(st, "method", "half-angle")
     set_value(st, "window", "full")

@@ -150,6 +150,7 @@ class ViewerApp:
         self.ctx = moderngl.create_context(require=REQUIRED_GL)
         check_context(self.ctx)
         self.renderer = Renderer(size, ctx=self.ctx, settings=state.settings)
+        state.max_targets = self.renderer.max_targets  # the panel's and set's bound on n
         self.blit = self.ctx.program(vertex_shader=BLIT_VS, fragment_shader=BLIT_FS)
         self.blit_vao = self.ctx.vertex_array(self.blit, [])
         self.drag: Drag | None = None
@@ -418,6 +419,7 @@ class ViewerApp:
         """The main loop, until the window closes (or the script ends)."""
         from .script import play
 
+        self.state.check_settings()  # the command line's slices per pass, now the GPU is known
         player = None if script is None else play(script, self)
         while not self.should_close and not glfw.window_should_close(self.window):
             if player is None:

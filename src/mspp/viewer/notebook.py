@@ -2,8 +2,10 @@
 
 Frames are rendered offscreen through EGL by :class:`mspp.Renderer` and sent to the browser
 as images; pointer drags orbit (shift: move the light, right button: pan), the wheel zooms,
-a few ipywidgets (method, shadows, translucency) change the scene. The state is the window
-viewer's :class:`.state.ViewerState` and the mouse arithmetic its :mod:`.controls`.
+a few ipywidgets (:data:`CONTROLS`: method, shadows, translucency) change the scene, each made
+from its setting's declaration (:mod:`mspp.settings`: a dropdown for a choice, a checkbox for a
+bool, a slider for a number, a colour picker for a colour). The state is the window viewer's
+:class:`.state.ViewerState` and the mouse arithmetic its :mod:`.controls`.
 jupyter_rfb and ipywidgets are imported when the class is first asked for
 (``pip install "mspp[notebook]"``).
 """
@@ -17,9 +19,42 @@ from ..renderer import Renderer
 from ..scene import Camera, DirectionalLight, Illumination, RenderSettings, TransferFunction
 from ..scene import Volume as _Volume
 from . import controls
-from .state import ViewerState, set_value
+from ..settings import Setting
+from .state import DECLARED, ViewerState, get_value, set_value
 
 BUTTON_NAMES = {1: "left", 2: "right", 3: "middle"}
+
+CONTROLS = ("method", "shadows", "translucency")
+"""The declared settings the widget's controls change, in order (their ``set`` names)."""
+
+
+def control(spec: Setting, value):
+    """An ipywidget for a declared setting showing ``value``, chosen by the setting's kind,
+    and the function that turns the widget's value into the setting's."""
+    import ipywidgets as w
+
+    label = spec.ui_label
+    if spec.kind == "choice":
+        options = list(spec.choice_list())
+        return w.Dropdown(options=options, value=value, description=label), str
+    if spec.kind == "bool":
+        return w.Checkbox(value=value, description=label), bool
+    if spec.kind == "colour":
+        rgb = "#" + "".join(f"{round(255 * x):02x}" for x in value)
+        return w.ColorPicker(value=rgb, description=label), _hex_colour
+    bounds = spec.ui_range()
+    if spec.kind not in ("int", "float") or bounds is None:
+        raise TypeError(f"no notebook control for the setting {spec.name!r} ({spec.kind})")
+    lo, hi = bounds
+    if spec.kind == "int":
+        return w.IntSlider(value=value, min=lo, max=hi, description=label), int
+    slider = w.FloatSlider(value=value, min=lo, max=hi, step=(hi - lo) / 20, description=label)
+    return slider, float
+
+
+def _hex_colour(text: str) -> tuple[float, float, float]:
+    """``#rrggbb`` -> sRGB in [0, 1]."""
+    return tuple(int(text[k : k + 2], 16) / 255 for k in (1, 3, 5))  # type: ignore[return-value]
 
 
 @cache
@@ -85,6 +120,7 @@ def viewer_class() -> type:
             )
             self.frame_size = (int(w), int(h))
             self.renderer: Renderer | None = None
+            self._renderer()  # the GPU's colour attachments bound the slices per pass
             self._drag: tuple[str, frozenset[str], float, float] | None = None
             self._controls = None
 
@@ -92,10 +128,18 @@ def viewer_class() -> type:
 
         def render_frame(self, preview: bool = False):
             """Render the current state: ``(H, W, 4)`` uint8 (fewer slices when ``preview``)."""
+            s = self.state
+            return self._renderer().render(
+                s.volume, size=self.frame_size, **s.render_kwargs(preview)
+            )
+
+        def _renderer(self) -> Renderer:
+            """The renderer (made again after :meth:`close`); the state learns its GPU's
+            colour attachments."""
             if self.renderer is None:
                 self.renderer = Renderer(self.frame_size, settings=self.state.settings)
-            s = self.state
-            return self.renderer.render(s.volume, size=self.frame_size, **s.render_kwargs(preview))
+                self.state.max_targets = self.renderer.max_targets
+            return self.renderer
 
         def get_frame(self):
             """jupyter_rfb's draw hook: preview quality while a drag goes on."""
@@ -152,22 +196,20 @@ def viewer_class() -> type:
 
         @property
         def controls(self):
-            """ipywidgets for method, shadows and translucency, bound to this viewer."""
+            """ipywidgets for the :data:`CONTROLS` settings, bound to this viewer."""
             if self._controls is None:
                 import ipywidgets as w
 
-                from ..methods import METHODS
+                children = []
+                for name in CONTROLS:
+                    widget, convert = control(DECLARED[name][1], get_value(self.state, name))
 
-                st, il = self.state.settings, self.state.illumination
-                method = w.Dropdown(options=list(METHODS), value=st.method, description="method")
-                shadows = w.Checkbox(value=st.shadows, description="shadows")
-                transl = w.FloatSlider(
-                    value=il.translucency, min=0.0, max=1.0, step=0.05, description="translucency"
-                )
-                method.observe(lambda c: self.set("method", c["new"]), names="value")
-                shadows.observe(lambda c: self.set("shadows", c["new"]), names="value")
-                transl.observe(lambda c: self.set("translucency", c["new"]), names="value")
-                self._controls = w.VBox([method, shadows, transl])
+                    def changed(change, name=name, convert=convert):
+                        self.set(name, convert(change["new"]))
+
+                    widget.observe(changed, names="value")
+                    children.append(widget)
+                self._controls = w.VBox(children)
             return self._controls
 
         def show(self):

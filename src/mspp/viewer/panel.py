@@ -3,6 +3,10 @@ function, time series, statistics and the frame-time graph; and the keyboard hel
 
 Every change goes through :func:`.state.set_value` (or the transfer-function editor's edit
 functions), as the script's ``set`` events do; a refused value shows its message in the panel.
+The render and illumination settings it shows (:data:`SHOWN`) are drawn from their
+declarations (:mod:`mspp.settings`): the widget from the setting's kind (:data:`WIDGETS`), the
+label and a slider's range from the declaration, the slices per pass up to what the method
+takes on this GPU.
 """
 
 from __future__ import annotations
@@ -14,7 +18,8 @@ from ..errors import MsppError
 from ..methods import METHODS
 from ..scene import PRESETS
 from ..windows import WINDOW_PRESETS
-from .state import set_value
+from ..settings import Setting
+from .state import DECLARED, get_value, set_value
 from .tfeditor import TFEditor
 
 HELP = """mouse
@@ -31,7 +36,30 @@ keys
   H, F1  this help
   Q, ESC quit"""
 
-METHOD_NAMES = list(METHODS)
+SHOWN = (
+    "method",
+    "slices",
+    "slices_per_pass",
+    "shadows",
+    "background",
+    "translucency",
+    "shading",
+    "light_color",
+    "shadow_tint",
+    "ambient",
+)
+"""The declared settings the panel shows, in order (their ``set`` names)."""
+
+WIDGETS = {
+    "choice": "combo",
+    "bool": "checkbox",
+    "colour": "color_edit3",
+    "int": "slider_int",
+    "float": "slider_float",
+    "vec3": "drag_float3",
+}
+"""The imgui widget that shows a setting of each kind (a float without a range: drag_float)."""
+
 TF_NAMES = list(PRESETS)
 WINDOW_NAMES = ["auto", "full", *WINDOW_PRESETS]
 
@@ -62,8 +90,7 @@ class Panel:
         imgui.set_next_window_size(imgui.ImVec2(330, 0), imgui.Cond_.first_use_ever)
         imgui.set_next_window_bg_alpha(0.85)
         imgui.begin("mspp")
-        self._render_settings()
-        self._illumination()
+        self._settings()
         if imgui.collapsing_header("transfer function", imgui.TreeNodeFlags_.default_open):
             self._transfer_function()
         if len(s.frames) > 1 and imgui.collapsing_header(
@@ -86,48 +113,31 @@ class Panel:
             imgui.text_disabled(self.app.message)
         imgui.end()
 
-    def _render_settings(self) -> None:
-        st = self.app.state.settings
-        i = METHOD_NAMES.index(st.method)
-        changed, i = imgui.combo("method", i, METHOD_NAMES)
-        if changed:
-            hi = METHODS[METHOD_NAMES[i]].max_slices_per_pass(8, st.shadows)
-            if st.slices_per_pass > hi:  # keep n in the new method's range
-                self._set("slices_per_pass", hi)
-            self._set("method", METHOD_NAMES[i])
-            st = self.app.state.settings
-        changed, v = imgui.slider_int("slices", st.slices, 16, 1024)
-        if changed:
-            self._set("slices", v)
-        hi = METHODS[st.method].max_slices_per_pass(8, st.shadows)
-        changed, v = imgui.slider_int("slices per pass", st.slices_per_pass, 1, hi)
-        if changed:
-            self._set("slices_per_pass", v)
-        changed, v = imgui.checkbox("shadows", st.shadows)
-        if changed:
-            self._set("shadows", v)
-        changed, v = imgui.color_edit3("background", list(st.background))
-        if changed:
-            self._set("background", v)
+    def _settings(self) -> None:
+        """The :data:`SHOWN` settings' widgets."""
+        for name in SHOWN:
+            self._setting(name)
 
-    def _illumination(self) -> None:
-        s = self.app.state
-        il = s.illumination
-        changed, v = imgui.slider_float("translucency", il.translucency, 0.0, 1.0)
-        if changed:
-            self._set("translucency", v)
-        changed, v = imgui.checkbox("phong shading", il.shading == "phong")
-        if changed:
-            self._set("shading", "phong" if v else "none")
-        changed, v = imgui.color_edit3("light colour", list(s.light.color))
-        if changed:
-            self._set("light_color", v)
-        changed, v = imgui.color_edit3("shadow tint", list(il.shadow_tint))
-        if changed:
-            self._set("shadow_tint", v)
-        changed, v = imgui.slider_float("ambient", s.light.ambient, 0.0, 1.0)
-        if changed:
-            self._set("ambient", v)
+    def _setting(self, name: str) -> None:
+        """The widget of the declared setting ``name``; a change goes to :func:`set_value`."""
+        spec = DECLARED[name][1]
+        changed, value = _widget(spec, get_value(self.app.state, name), self._range(name, spec))
+        if not changed:
+            return
+        if name == "method":  # keep n in the new method's range
+            hi = self._max_slices_per_pass(value)
+            if self.app.state.settings.slices_per_pass > hi:
+                self._set("slices_per_pass", hi)
+        self._set(name, value)
+
+    def _max_slices_per_pass(self, method: str) -> int:
+        st = self.app.state.settings
+        return METHODS[method].max_slices_per_pass(self.app.renderer.max_targets, st.shadows)
+
+    def _range(self, name: str, spec: Setting) -> tuple[float, float] | None:
+        if name == "slices_per_pass":  # what the method takes on this GPU
+            return 1, self._max_slices_per_pass(self.app.state.settings.method)
+        return spec.ui_range()
 
     def _transfer_function(self) -> None:
         s = self.app.state
@@ -191,3 +201,20 @@ class Panel:
         imgui.begin("help", None, flags)
         imgui.text(HELP)
         imgui.end()
+
+
+def _widget(spec: Setting, value, bounds: tuple[float, float] | None) -> tuple[bool, object]:
+    """Draw the :data:`WIDGETS` widget of ``spec`` showing ``value``: ``(changed, value)``."""
+    label, kind = spec.ui_label, spec.kind
+    if kind == "choice":
+        items = list(spec.choice_list())
+        changed, i = imgui.combo(label, items.index(value), items)
+        return changed, items[i]
+    if kind == "bool":
+        return imgui.checkbox(label, value)
+    if kind in ("colour", "vec3"):
+        changed, v = getattr(imgui, WIDGETS[kind])(label, list(value))
+        return changed, tuple(v)
+    if bounds is None:
+        return imgui.drag_float(label, value)
+    return getattr(imgui, WIDGETS[kind])(label, value, *bounds)

@@ -2,7 +2,10 @@
 
 The panel, the mouse, the script player and the notebook widget all change the state through
 :func:`set_value` (or the functions of :mod:`.controls`), so a scripted ``set`` event and a panel
-click take the same path and the same validation.
+click take the same path and the same validation. The names :func:`set_value` takes for the
+scene's settings are those their declarations give (:mod:`mspp.settings`: ``slices``,
+``translucency``, ``light_color``, ...), one for every declared setting of the render
+settings, the illumination, the camera and the light (:data:`DECLARED`).
 """
 
 from __future__ import annotations
@@ -17,12 +20,15 @@ from ..methods import METHODS
 from ..scene import (
     PRESETS,
     Camera,
+    DirectionalLight,
     Illumination,
     Light,
+    PointLight,
     RenderSettings,
     TransferFunction,
     Volume,
 )
+from ..settings import Setting, specs
 from ..windows import WINDOW_PRESETS, resolve_window
 
 MIN_PREVIEW_SLICES = 16
@@ -52,6 +58,9 @@ class ViewerState:
         when idle.
     show_panel, show_help : bool
         The imgui panel and the keyboard help overlay.
+    max_targets : int, optional
+        The GPU's colour attachments (:attr:`mspp.Renderer.max_targets`), set by whoever owns
+        the renderer; while ``None``, slices per pass are checked by the renderer only.
     """
 
     frames: list[Volume]
@@ -68,6 +77,7 @@ class ViewerState:
     preview_divisor: int = 4
     show_panel: bool = True
     show_help: bool = False
+    max_targets: int | None = None
 
     def __post_init__(self) -> None:
         if not self.frames:
@@ -89,6 +99,15 @@ class ViewerState:
     def window(self) -> tuple[float, float]:
         """The value window mapped onto the transfer function."""
         return self.frames[0].effective_window
+
+    def check_settings(self, settings: RenderSettings | None = None) -> None:
+        """:class:`InputError` if the slices per pass of ``settings`` (default: the state's) are
+        more than the method takes on this GPU (unchecked while :attr:`max_targets` is
+        unknown)."""
+        s = settings or self.settings
+        if self.max_targets is not None:
+            m = METHODS[s.method]
+            m.check(s.slices_per_pass, self.max_targets, s.shadows and m.casts_shadows)
 
     def preview_slices(self) -> int:
         """Slices for a frame drawn while the user drags."""
@@ -113,21 +132,20 @@ class ViewerState:
     def render_kwargs(self, preview: bool) -> dict:
         """Keywords for :meth:`mspp.Renderer.render` (besides volume and size)."""
         s = self.settings
+        settings = {name: getattr(s, name) for name in specs(RenderSettings)}
+        if preview:
+            settings["slices"] = self.preview_slices()
+            # a quarter of the light buffer too: the light passes are half the frame's cost
+            # (Engine, 512x512, 64 slices on llvmpipe: 147 ms at 512^2, 64 ms at 128^2)
+            settings["light_size"] = max(64, s.light_size // 4)
         return dict(
             tf=self.tf,
             camera=self.camera,
             light=self.light,
             illumination=self.illumination,
-            method=s.method,
-            slices=self.preview_slices() if preview else s.slices,
-            # a quarter of the light buffer too: the light passes are half the frame's cost
-            # (Engine, 512x512, 64 slices on llvmpipe: 147 ms at 512^2, 64 ms at 128^2)
-            light_size=max(64, s.light_size // 4) if preview else s.light_size,
-            slices_per_pass=s.slices_per_pass,
-            shadows=s.shadows,
-            background=s.background,
             meshes=self.meshes,
             ground=self.ground,
+            **settings,
         )
 
     def step_frame(self, delta: int) -> None:
@@ -137,14 +155,6 @@ class ViewerState:
     def reset_view(self) -> None:
         """Back to the camera the viewer started with."""
         self.camera = self.home
-
-
-def _colour(value) -> tuple[float, float, float]:
-    if isinstance(value, str):
-        from ..options import parse_colour
-
-        value = parse_colour(value)
-    return tuple(float(x) for x in value)  # type: ignore[return-value]
 
 
 def _window(state: ViewerState, value) -> None:
@@ -166,38 +176,66 @@ def _tf(state: ViewerState, value) -> None:
         state.tf = tfio.load(value)
 
 
-def _settings(**changes):
+SCENE_OBJECTS: dict[str, tuple[type, ...]] = {
+    "settings": (RenderSettings,),
+    "illumination": (Illumination,),
+    "camera": (Camera,),
+    "light": (DirectionalLight, PointLight),
+}
+"""The state's scene objects whose declared settings :func:`set_value` changes, and their
+types."""
+
+
+def _declared() -> dict[str, tuple[str, Setting]]:
+    out: dict[str, tuple[str, Setting]] = {}
+    for attr, classes in SCENE_OBJECTS.items():
+        for cls in classes:
+            for spec in specs(cls).values():
+                known = out.setdefault(spec.set_key, (attr, spec))
+                if (known[0], known[1].name) != (attr, spec.name):
+                    raise TypeError(f"two settings are declared as {spec.set_key!r}")
+    return out
+
+
+DECLARED = _declared()
+"""The declared settings by their ``set`` name: the state attribute that holds each and its
+declaration."""
+
+
+def _convert(spec: Setting, value):
+    """A value from a script or a UI in the setting's type (the declaration checks it)."""
+    if value is None:
+        return None
+    if spec.kind in ("colour", "vec3") and isinstance(value, str):
+        import argparse
+
+        from ..options import parse_colour, parse_vec3
+
+        try:
+            return (parse_colour if spec.kind == "colour" else parse_vec3)(value)
+        except argparse.ArgumentTypeError as exc:
+            raise InputError(f"{spec.set_key}: {exc}") from None
+    convert = {"int": int, "float": float, "bool": bool, "choice": str}.get(spec.kind)
+    return value if convert is None else convert(value)
+
+
+def _declared_setter(attr: str, spec: Setting):
     def apply(state: ViewerState, value) -> None:
-        (name,) = changes
-        s = replace(state.settings, **{name: changes[name](value)})
-        m = METHODS.get(s.method)
-        if m is None:
-            raise InputError(f"unknown method {s.method!r}; choose from {', '.join(METHODS)}")
-        m.check(s.slices_per_pass, 8, s.shadows and m.casts_shadows)
-        state.settings = s
+        obj = getattr(state, attr)
+        if spec.name not in specs(type(obj)):
+            raise InputError(f"{spec.set_key} does not apply to a {type(obj).__name__}")
+        obj = replace(obj, **{spec.name: _convert(spec, value)})
+        if attr == "settings":
+            state.check_settings(obj)
+        setattr(state, attr, obj)
 
     return apply
 
 
-def _illum(name: str, conv):
-    def apply(state: ViewerState, value) -> None:
-        state.illumination = replace(state.illumination, **{name: conv(value)})
-
-    return apply
-
-
-def _light(name: str, conv):
-    def apply(state: ViewerState, value) -> None:
-        state.light = replace(state.light, **{name: conv(value)})
-
-    return apply
-
-
-def _camera(name: str, conv):
-    def apply(state: ViewerState, value) -> None:
-        state.camera = replace(state.camera, **{name: conv(value)})
-
-    return apply
+def get_value(state: ViewerState, name: str):
+    """The current value of the declared setting ``name`` (a :data:`DECLARED` name)."""
+    attr, spec = DECLARED[name]
+    return getattr(getattr(state, attr), spec.name)
 
 
 def _frame(state: ViewerState, value) -> None:
@@ -212,19 +250,7 @@ def _playing(state: ViewerState, value) -> None:
 
 
 SETTERS = {
-    "method": _settings(method=str),
-    "slices": _settings(slices=int),
-    "slices_per_pass": _settings(slices_per_pass=int),
-    "shadows": _settings(shadows=bool),
-    "background": _settings(background=_colour),
-    "translucency": _illum("translucency", float),
-    "shading": _illum("shading", str),
-    "shadow_tint": _illum("shadow_tint", _colour),
-    "light_color": _light("color", _colour),
-    "light_direction": _light("direction", lambda v: tuple(float(x) for x in v)),
-    "ambient": _light("ambient", float),
-    "azimuth": _camera("azimuth", float),
-    "elevation": _camera("elevation", float),
+    **{name: _declared_setter(attr, spec) for name, (attr, spec) in DECLARED.items()},
     "window": _window,
     "tf": _tf,
     "frame": _frame,
