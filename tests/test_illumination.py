@@ -12,7 +12,7 @@ import pytest
 from mspp import DirectionalLight, Illumination, TransferFunction, Volume
 from mspp.figures import psnr
 
-from .test_render import FLOOR_TF, _floor_and_block, _synthetic, SYN_TF, fit_ortho
+from .test_render import FLOOR_TF, SHADOWED, _floor_and_block, _synthetic, SYN_TF, fit_ortho
 
 TOP = fit_ortho(np.ones(3), 0.5, azimuth=0, elevation=0)  # looks down -z, x right, y up
 SIDE_LIGHT = DirectionalLight(direction=(1.0, 0.0, -1.0), ambient=0.3, space="world")
@@ -33,7 +33,7 @@ def _floor_render(r, method="half-angle", n=1, **illum):
     )
 
 
-@pytest.mark.parametrize("method,n", [("half-angle", 1), ("mspp", 4), ("mspp-fused", 8)])
+@pytest.mark.parametrize("method,n", SHADOWED)
 def test_shadow_edges_widen_with_translucency(make_renderer, method, n):
     r = make_renderer((64, 64))
     widths = []
@@ -99,7 +99,7 @@ def test_tint_colours_the_shadow_and_nothing_else(make_renderer):
     ).mean()
 
 
-@pytest.mark.parametrize("method", ["half-angle", "mspp", "mspp-fused"])
+@pytest.mark.parametrize("method", [name for name, _ in SHADOWED])
 def test_phong_lights_the_side_facing_the_light(make_renderer, method):
     z, y, x = np.mgrid[0:48, 0:48, 0:48].astype(np.float32)
     ball = np.clip(1.0 - np.sqrt((x - 23.5) ** 2 + (y - 23.5) ** 2 + (z - 23.5) ** 2) / 16, 0, 1)

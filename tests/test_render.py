@@ -31,6 +31,11 @@ def fit_ortho(extents, axis_half_height: float, **kw) -> Camera:
     )
 
 
+SHADOWED = [(m.name, m.example_slices_per_pass) for m in METHODS.values() if m.casts_shadows]
+"""Every method with volume shadows, at its example slices per pass (the registry's)."""
+EQUAL_TO_HALF_ANGLE = [(name, n) for name, n in SHADOWED if METHODS[name].equals_half_angle]
+
+
 def to8(linear):
     return np.round(linear_to_srgb(linear) * 255).astype(int)
 
@@ -139,7 +144,7 @@ FLOOR_TF = TransferFunction(
 )
 
 
-@pytest.mark.parametrize("method,n", [("half-angle", 1), ("mspp", 4)])
+@pytest.mark.parametrize("method,n", SHADOWED)
 def test_block_shadow_exactly_where_projected(make_renderer, method, n):
     ka = 0.3
     r = make_renderer((64, 64))
@@ -347,7 +352,7 @@ def test_buffer_bytes_are_the_frames_targets(make_renderer, method, n, shadows, 
     assert r.stats.buffer_bytes == 40 * 30 * (16 + 4) + light_targets * 48 * 48 * 4
 
 
-@pytest.mark.parametrize("method,n", [("mspp", 4), ("mspp-fused", 16)])
+@pytest.mark.parametrize("method,n", EQUAL_TO_HALF_ANGLE)
 def test_float16_buffers_close_to_float32(make_renderer, method, n):
     vol, r = _synthetic(), make_renderer((64, 64))
     kw = dict(tf=SYN_TF, slices=128, light_size=64, method=method, slices_per_pass=n)

@@ -15,12 +15,23 @@ import pytest
 import mspp
 from mspp import Camera, DirectionalLight, Ground, Mesh, PointLight, TransferFunction, Volume
 from mspp.mesh import mesh_transform
+from mspp.methods import METHODS as REGISTRY
 from mspp.scene import srgb_to_linear
 
-from .test_render import FLOOR_TF, SYN_TF, _synthetic, fit_ortho, flat_tf, synthetic_scene, to8
+from .test_render import (
+    FLOOR_TF,
+    SHADOWED,
+    SYN_TF,
+    _synthetic,
+    fit_ortho,
+    flat_tf,
+    synthetic_scene,
+    to8,
+)
 
 TOP = fit_ortho(np.ones(3), 0.5, azimuth=0, elevation=0)  # looks down -z, x right, y up
-METHODS = [("view-aligned", 1), ("half-angle", 1), ("mspp", 4), ("mspp-fused", 8)]
+# every method but MIP (its image is no composite), at its example slices per pass
+METHODS = [(m.name, m.example_slices_per_pass) for m in REGISTRY.values() if m.name != "mip"]
 ORDERS = {  # light travelling along the view (front-to-back) or against it (back-to-front)
     "front-to-back": (0.3, 0.2, -1.0),
     "back-to-front": (0.3, 0.2, 1.0),
@@ -140,7 +151,7 @@ def _block_only() -> Volume:
     return Volume(a, window=(0.0, 1.0))
 
 
-@pytest.mark.parametrize("method,n", [("half-angle", 1), ("mspp", 4), ("mspp-fused", 8)])
+@pytest.mark.parametrize("method,n", SHADOWED)
 def test_ground_shadow_of_a_block_falls_where_projected(make_renderer, method, n):
     half = 0.75  # the view: x, y in [-0.75, 0.75], beyond the box
     cam = Camera(
@@ -184,7 +195,7 @@ def test_ground_shadow_of_a_block_falls_where_projected(make_renderer, method, n
     assert np.abs(img[core] - shadowed).max() <= 1  # only ambient light in the shadow
 
 
-@pytest.mark.parametrize("method,n", [("half-angle", 1), ("mspp", 4), ("mspp-fused", 8)])
+@pytest.mark.parametrize("method,n", SHADOWED)
 def test_mesh_casts_its_shadow_into_the_volume(make_renderer, method, n):
     a = np.zeros((64, 64, 64), np.float32)
     a[4:8] = 0.5  # a floor: z voxels 4..7
