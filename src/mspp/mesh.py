@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .scene import _UP_FRAMES, Camera, Vec3, _colour, srgb_to_linear
+from .scene import _UP_FRAMES, Camera, Vec3, srgb_to_linear
+from .settings import check_colour
 
 __all__ = ["MESH_FORMATS", "Ground", "Mesh", "SurfaceSet", "mesh_transform", "scene_surfaces"]
 
@@ -107,7 +108,7 @@ class Mesh:
         object.__setattr__(self, "vertices", v)
         object.__setattr__(self, "faces", f.astype(np.int64))
         object.__setattr__(self, "transform", m)
-        object.__setattr__(self, "color", _colour(self.color, f"mesh {self.name} colour"))
+        object.__setattr__(self, "color", check_colour(self.color, f"mesh {self.name} colour"))
 
     @classmethod
     def load(
@@ -185,7 +186,7 @@ class Ground:
     size: float = 2.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "color", _colour(self.color, "ground colour"))
+        object.__setattr__(self, "color", check_colour(self.color, "ground colour"))
         if not (math.isfinite(self.gap) and 0.0 <= self.gap <= 100.0):
             raise InputError(f"ground gap must lie in [0, 100], got {self.gap!r}")
         if not (math.isfinite(self.size) and 0.0 < self.size <= 1000.0):

@@ -23,7 +23,7 @@ from typing import Literal
 import numpy as np
 
 from .errors import InputError
-from .settings import check_colour, check_vec3, setting, validate
+from .settings import check_vec3, setting, validate
 import itertools
 
 __all__ = [
@@ -40,8 +40,6 @@ __all__ = [
 ]
 
 Vec3 = tuple[float, float, float]
-
-_colour = check_colour  # mesh.py checks its colours with it
 
 
 def srgb_to_linear(c: np.ndarray | Sequence[float]) -> np.ndarray:
