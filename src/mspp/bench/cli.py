@@ -258,7 +258,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     with Renderer(size=opts.size) as r:
         check_cases(tables, r.max_targets)
         total = render_count(scenes, tables, opts)
-        per_step = sum(2 * (1 + len(getattr(p, "MSPP_CASES", ()))) for p in peers)  # on, off
+        per_step = sum(p.RUNS_PER_VIEW for p in peers)
         total += per_step * len(scenes) * len(peer_slices) * (opts.warmup + opts.frames)
         out.mkdir(parents=True, exist_ok=True)
         with _progress(not args.no_progress) as progress:

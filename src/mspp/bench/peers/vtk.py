@@ -34,18 +34,28 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from functools import partial
 
 import numpy as np
 
 from ...errors import MsppError
 from ...geometry import view_aligned_stack
 from ...renderer import Renderer
-from ...scene import Camera, DirectionalLight, linear_to_srgb, srgb_to_linear
+from ...scene import Camera, DirectionalLight, srgb_to_linear
 from ..cases import Case
 from ..report import PeerResult
-from ..runner import Advance, BenchScene, Measurement, RunOptions, orbit, render_case
+from ..runner import Advance, BenchScene, Measurement, RunOptions
+from .common import image_agreement, interleave, linear8_to_srgb8, side_by_side
 
-__all__ = ["MSPP_CASES", "VTKRenderer", "available", "image_agreement", "require", "run_peer"]
+__all__ = [
+    "MSPP_CASES",
+    "RUNS_PER_VIEW",
+    "VTKRenderer",
+    "available",
+    "image_agreement",
+    "require",
+    "run_peer",
+]
 
 NAME = "vtk"
 LABEL = "VTK vtkGPUVolumeRayCastMapper"
@@ -56,6 +66,9 @@ MSPP_CASES = (
     Case("fused n=16", "mspp-fused", 16),
 )
 """The mspp cases measured beside VTK (each with shadows on and off)."""
+
+RUNS_PER_VIEW = 2 * (len(MSPP_CASES) + 1)
+"""Frames per view of the orbit: every case and VTK, shadows off and on (progress bars)."""
 
 
 def available() -> bool:
@@ -239,11 +252,7 @@ class VTKRenderer:
         self._rendered = True
         from vtkmodules.util.numpy_support import vtk_to_numpy
 
-        rgba = vtk_to_numpy(self._pixels).reshape(h, w, 4)[::-1]
-        out = np.empty((h, w, 4), np.uint8)
-        out[..., :3] = np.round(linear_to_srgb(rgba[..., :3] / 255.0) * 255)
-        out[..., 3] = 255
-        return out
+        return linear8_to_srgb8(vtk_to_numpy(self._pixels).reshape(h, w, 4)[::-1])
 
     def release(self) -> None:
         """Free the window (and its OpenGL context)."""
@@ -253,42 +262,13 @@ class VTKRenderer:
             self.window = None
 
 
-def image_agreement(a: np.ndarray, b: np.ndarray, background: Sequence[float]) -> dict:
-    """How alike two renderings are: mean absolute difference of the RGB values (0..255), the
-    share of pixels that differ by more than 32/255 in some channel, and the intersection over
-    union of the pixels each covers (differs from the background by more than 8/255)."""
-    a3, b3 = a[..., :3].astype(np.int32), b[..., :3].astype(np.int32)
-    bg = np.round(np.asarray(background) * 255).astype(np.int32)
-    diff = np.abs(a3 - b3)
-    cover_a = (np.abs(a3 - bg) > 8).any(axis=-1)
-    cover_b = (np.abs(b3 - bg) > 8).any(axis=-1)
-    union = np.logical_or(cover_a, cover_b).sum()
-    return {
-        "mean_abs": float(diff.mean()),
-        "far": float((diff > 32).any(axis=-1).mean()),
-        "iou": float(np.logical_and(cover_a, cover_b).sum() / union) if union else 1.0,
-    }
+def _name(label: str) -> str:
+    return "VTK" if label == LABEL else f"mspp {label}"
 
 
-def _side_by_side(images: dict[tuple[str, bool], np.ndarray], path, title: str) -> None:
-    from PIL import Image, ImageDraw
-
-    keys = [(LABEL, True), ("MSPP n=4", True), (LABEL, False), ("MSPP n=4", False)]
-    h, w = images[keys[0]].shape[:2]
-    # tiles 240..360 pixels wide: small files, room for the captions
-    scale = min(max(1.0, 240 / w), 360 / max(w, h))
-    tw, th = max(1, round(w * scale)), max(1, round(h * scale))
-    pad = 18
-    sheet = Image.new("RGB", (2 * tw, 2 * (th + pad) + pad), (255, 255, 255))
-    draw = ImageDraw.Draw(sheet)
-    draw.text((4, 2), title, fill=(0, 0, 0))
-    for i, key in enumerate(keys):
-        x, y = (i % 2) * tw, pad + (i // 2) * (th + pad)
-        tile = Image.fromarray(images[key][..., :3]).resize((tw, th), Image.LANCZOS)
-        sheet.paste(tile, (x, y + pad))
-        name = "VTK" if key[0] == LABEL else f"mspp {key[0]}"
-        draw.text((x + 4, y + 3), f"{name}, shadows {'on' if key[1] else 'off'}", fill=(0, 0, 0))
-    sheet.save(path, optimize=True)
+def _frame(vtk_r: VTKRenderer, light: DirectionalLight, n: int, view: Camera, shadows: bool):
+    img = vtk_r.render(view, light, shadows, n)
+    return img, vtk_r.gpu_ms, vtk_r.wall_ms
 
 
 def run_peer(
@@ -325,57 +305,13 @@ def run_peer(
     try:
         for scene in scenes:
             vtk_r.set_scene(scene)
-            views = orbit(scene.camera, opts.frames)
             for n in slices:
-                runs = [
-                    (case, shadows) for case in (*MSPP_CASES, None) for shadows in (False, True)
-                ]
-                times: dict[tuple, list[tuple[float, float]]] = {k: [] for k in _keys(runs)}
-                counts: dict[tuple, object] = {}
-                first: dict[tuple[str, bool], np.ndarray] = {}
-                for i in range(opts.warmup + opts.frames):
-                    timed = i >= opts.warmup
-                    view = views[(i - opts.warmup) % len(views)] if timed else views[i % len(views)]
-                    for case, shadows in runs:
-                        key = (case.label if case else LABEL, shadows)
-                        if case is None:
-                            img = vtk_r.render(view, scene.light, shadows, n)
-                            t = (vtk_r.gpu_ms, vtk_r.wall_ms)
-                        else:
-                            with r.ctx:
-                                c = Case(case.label, case.method, case.slices_per_pass, shadows)
-                                img = render_case(r, scene, c, n, view, opts)
-                            t = (r.stats.gpu_ms, r.stats.wall_ms)
-                            counts[key] = r.stats
-                        if timed:
-                            times[key].append(t)
-                            if i == opts.warmup:
-                                first[key] = img
-                        if advance is not None:
-                            phase = "timed" if timed else "warm-up"
-                            advance(f"{scene.name} vtk {key[0]} N={n} {phase}")
-                for (label, shadows), ts in times.items():
-                    s = counts.get((label, shadows))
-                    case = next((c for c in MSPP_CASES if c.label == label), None)
-                    measurements.append(
-                        Measurement(
-                            dataset=scene.name,
-                            table=NAME,
-                            label=label if case is None else f"mspp {label}",
-                            description=LABEL if case is None else case.description,
-                            renderer=NAME if case is None else "mspp",
-                            method="ray casting" if case is None else case.method,
-                            slices_per_pass=1 if case is None else case.slices_per_pass,
-                            shadows=shadows,
-                            slices=n,
-                            gpu_ms=tuple(t[0] for t in ts),
-                            wall_ms=tuple(t[1] for t in ts),
-                            passes=None if s is None else s.passes,
-                            target_switches=None if s is None else s.target_switches,
-                            draw_calls=None if s is None else s.draw_calls,
-                            buffer_bytes=None if s is None else s.buffer_bytes,
-                        )
-                    )
+                frame = partial(_frame, vtk_r, scene.light, n)
+                run = interleave(
+                    r, scene, n, opts, MSPP_CASES, frame, LABEL, (False, True), advance, NAME
+                )
+                first = run.first
+                measurements += run.measurements(scene, NAME, n, MSPP_CASES, NAME, LABEL)
                 for shadows in (True, False):
                     agree = image_agreement(
                         first[(LABEL, shadows)], first[("MSPP n=4", shadows)], opts.background
@@ -388,7 +324,12 @@ def run_peer(
                     )
                 if n == max(slices):
                     path = out_stem.with_name(f"{out_stem.name}-vtk-{scene.name.lower()}.png")
-                    _side_by_side(first, path, f"{scene.name}, N={n}, first view of the orbit")
+                    tiles = [
+                        (f"{_name(k)}, shadows {'on' if on else 'off'}", first[k, on])
+                        for on in (True, False)
+                        for k in (LABEL, "MSPP n=4")
+                    ]
+                    side_by_side(tiles, 2, path, f"{scene.name}, N={n}, first view of the orbit")
                     images_out.append(path)
         gl = vtk_r.gl_description
     finally:
@@ -408,7 +349,3 @@ def run_peer(
         notes=notes,
         images=images_out,
     )
-
-
-def _keys(runs):
-    return [(case.label if case else LABEL, shadows) for case, shadows in runs]
