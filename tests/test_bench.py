@@ -5,25 +5,33 @@ command's one-line errors. No test looks at a time."""
 from __future__ import annotations
 
 import math
+import os
 import re
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image
 
+import mspp
 from mspp.bench import PAPER_TABLES, Summary, custom_table, paper_table
-from mspp.bench.report import read_csv
+from mspp.bench.cases import OVERHEAD_TABLE
+from mspp.bench.overhead import FLOOR_PASSES, LP_ENV, Threading, rasteriser_threads
+from mspp.bench.report import OVERHEAD_COLUMNS, read_csv
 from mspp.cli import main
 
 
 def expected_counts(method: str, n: int, shadows: bool, slices: int) -> int:
-    """Passes (= draw calls) of one frame, the final resolve included (ALGORITHMS.md §3-5)."""
+    """Passes (= draw calls) of one frame, the final resolve included (ALGORITHMS.md §3-5, 7)."""
     if method == "view-aligned":
         return 2
     if method == "half-angle":
         return (2 * slices if shadows else slices) + 1
     groups = math.ceil(slices / n)
-    return (3 * groups if shadows else groups) + 1
+    per_group = 2 if method == "mspp-fused" else 3  # fused: light and eye; MSPP: + attenuation
+    return (per_group * groups if shadows else groups) + 1
 
 
 def light_targets(method: str, n: int, shadows: bool) -> int:
@@ -134,6 +142,8 @@ BAD = [
     (["--frames", "0"], "--frames must be in"),
     (["--name", "a/b"], "plain file name"),
     (["--size", "12by5"], "size must look like"),
+    (["--table", "overhead", "1"], "--table overhead runs on its own"),
+    (["--table", "overhead", "--peers", "vtk"], "--table overhead takes no --peers"),
 ]
 
 
@@ -247,3 +257,95 @@ def test_profiled_frame_times_every_pass(make_renderer):
     r.profile = False
     r.render(vol, slices=12)
     assert r.stats.breakdown is None
+
+
+def run_mspp(argv: list[str], env_drop: tuple[str, ...] = ()) -> subprocess.CompletedProcess:
+    """``mspp ARGV`` in a new Python process on this checkout's package (a fresh GL context)."""
+    env = {k: v for k, v in os.environ.items() if k not in env_drop}
+    env["PYTHONPATH"] = str(Path(mspp.__file__).resolve().parents[1])
+    code = "import sys; from mspp.cli import main; sys.exit(main(sys.argv[1:]))"
+    return subprocess.run(
+        [sys.executable, "-c", code, *argv], env=env, capture_output=True, text=True, timeout=300
+    )
+
+
+def test_overhead_table_quick(tmp_path, datasets):
+    # A new process: LP_NUM_THREADS only counts before the process's first GL context, and
+    # this one already has the session's.
+    out = tmp_path / "r"
+    argv = ["bench", "--table", "overhead", "--quick", "--no-progress", "-o", str(out)]
+    done = run_mspp([*argv, "--datasets", str(datasets / "engine.nrrd")], env_drop=(LP_ENV,))
+    assert done.returncode == 0, done.stderr
+    md, csv_path = out / "quick-tableoverhead.md", out / "quick-tableoverhead.csv"
+    assert f"wrote {md}, {csv_path}" in done.stdout
+
+    rows = read_csv(csv_path, OVERHEAD_COLUMNS)
+    cases, floor = rows[:-1], rows[-1]
+    assert [r["label"] for r in cases] == [c.label for c in OVERHEAD_TABLE.cases]
+    assert [(r["method"], r["slices_per_pass"], r["shadows"]) for r in cases] == [
+        ("half-angle", "1", "1"),
+        ("mspp", "4", "1"),
+        ("mspp", "8", "1"),
+        ("mspp-fused", "16", "1"),
+        ("view-aligned", "1", "0"),
+    ]
+    n = 40  # --quick's slice count: a partial last group for every n
+    by_method = {(r["method"], int(r["slices_per_pass"])): int(r["passes"]) for r in cases}
+    assert by_method == {
+        ("half-angle", 1): 2 * n + 1,
+        ("mspp", 4): 3 * math.ceil(n / 4) + 1,
+        ("mspp", 8): 3 * math.ceil(n / 8) + 1,
+        ("mspp-fused", 16): 2 * math.ceil(n / 16) + 1,
+        ("view-aligned", 1): 2,
+    }
+    floor_us = float(floor["us_per_pass"])
+    for r in cases:
+        method, k, shadows = r["method"], int(r["slices_per_pass"]), r["shadows"] == "1"
+        assert int(r["slices"]) == n and int(r["frames"]) == 2
+        assert int(r["passes"]) == int(r["draw_calls"]) == expected_counts(method, k, shadows, n)
+        assert (r["width"], r["height"], r["light_size"]) == ("8", "8", "8")
+        # the derived columns follow from the measured ones
+        per_pass = float(r["us_per_frame_median"]) / int(r["passes"])
+        assert float(r["us_per_pass"]) == pytest.approx(per_pass, rel=1e-3)
+        assert float(r["ratio_to_floor"]) == pytest.approx(per_pass / floor_us, rel=1e-3)
+        assert r["plan_ms_median"] == "" or float(r["plan_ms_median"]) >= 0
+    assert floor["label"] == "floor" and int(floor["passes"]) == FLOOR_PASSES
+    assert float(floor["ratio_to_floor"]) == 1.0 and int(floor["frames"]) == 2
+    assert float(floor["us_per_frame_median"]) == pytest.approx(floor_us * FLOOR_PASSES, rel=1e-3)
+
+    text = md.read_text()
+    if "llvmpipe" in floor["gl"]:  # the bench set LP_NUM_THREADS=0 itself, and it took effect
+        assert {r["lp_num_threads_0"] for r in rows} == {"1"}
+        assert "LP_NUM_THREADS=0 in effect (set by the bench)" in text
+    assert f"GL renderer: {floor['gl']}" in text
+    grid = next(g for g in markdown_grids(text) if g[0][:3] == ["Case", "", "passes"])
+    assert [r[0] for r in grid[1:]] == [*(c.label for c in OVERHEAD_TABLE.cases), "floor"]
+    assert [int(r[2]) for r in grid[1:]] == [int(r["passes"]) for r in rows]
+    assert re.search(r"fused MSPP n=16 frame / view-aligned frame: [\d.]+", text)
+
+
+def test_overhead_refused_where_llvmpipe_already_has_threads(
+    tmp_path, gl, datasets, capsys, monkeypatch
+):
+    if "llvmpipe" not in gl.info["GL_RENDERER"] or not rasteriser_threads():
+        pytest.skip("this process's llvmpipe rasterises in the calling thread already")
+    monkeypatch.delenv(LP_ENV, raising=False)
+    out = tmp_path / "r"
+    argv = ["bench", "--table", "overhead", "--quick", "--no-progress", "-o", str(out)]
+    assert main([*argv, "--datasets", str(datasets / "engine.nrrd")]) == 2
+    assert LP_ENV not in os.environ  # set for the context, then taken back
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mspp: error: --table overhead needs llvmpipe")
+    assert "LP_NUM_THREADS=0 mspp bench --table overhead" in lines[0]
+    assert not out.exists()
+
+
+def test_threading_line():
+    t = Threading("llvmpipe (LLVM 15.0.6, 256 bits)", None, 0)
+    assert t.single and "LP_NUM_THREADS=0 in effect (set by the bench)" in t.describe()
+    t = Threading("llvmpipe (LLVM 15.0.6, 256 bits)", "2", 2)
+    assert t.single is False and "NOT in effect (LP_NUM_THREADS=2 from the environment)" in (
+        t.describe()
+    )
+    t = Threading("NVIDIA H100/PCIe/SSE2", None, None)
+    assert t.single is None and "not applicable" in t.describe()

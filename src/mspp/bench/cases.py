@@ -15,6 +15,8 @@ from ..methods import METHODS
 
 __all__ = [
     "DEFAULT_SLICES",
+    "OTHER_TABLES",
+    "OVERHEAD_TABLE",
     "PAPER_TABLES",
     "Case",
     "Table",
@@ -195,13 +197,35 @@ the side (a quarter of the light samples; its quality cost is measured in
 docs/illumination.md)."""
 
 
+OVERHEAD_TABLE = Table(
+    key="overhead",
+    title="CPU cost per pass (8x8 image and light buffer)",
+    cases=_labelled(
+        [
+            ("half-angle", 1, True),
+            ("mspp", 4, True),
+            ("mspp", 8, True),
+            ("mspp-fused", 16, True),
+            ("view-aligned", 1, False),
+        ]
+    ),
+    slices=(512,),
+)
+"""Every method at a size where the GPU does almost nothing, so a frame costs what its passes cost
+the CPU (:mod:`mspp.bench.overhead`); the shadowed methods with shadows on."""
+
+OTHER_TABLES: dict[str, Table] = {"fused": FUSED_TABLE, "overhead": OVERHEAD_TABLE}
+"""The tables beyond the paper's, by key."""
+
+
 def paper_table(key: str, slices: Sequence[int] | None = None) -> Table:
-    """The paper's Table ``key`` (``"1"`` or ``"2"``), optionally at other slice counts.
+    """The paper's Table ``key`` (``"1"`` or ``"2"``) or one of :data:`OTHER_TABLES`,
+    optionally at other slice counts.
 
     With other slice counts the paper's figures are kept only for the counts it has.
     """
-    if str(key) == "fused":
-        table = FUSED_TABLE
+    if str(key) in OTHER_TABLES:
+        table = OTHER_TABLES[str(key)]
     else:
         try:
             table = PAPER_TABLES[str(key)]

@@ -8,7 +8,9 @@ the value parsers, so ``bench`` and ``render`` take those flags with the same me
 from __future__ import annotations
 
 import argparse
+import os
 import shlex
+from contextlib import contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -20,10 +22,21 @@ from ..methods import METHODS
 from ..renderer import Renderer
 from ..scene import PRESETS
 from .cases import DEFAULT_SLICES, Table, custom_table, paper_table
+from .overhead import LP_ENV, check_threading, prefer_single_thread, run_overhead
 from .peers import PEERS, load_peer
 from .plot import plot
 from .plot import require as plot_require
-from .report import BenchResult, SceneInfo, write_csv, write_markdown
+from .report import (
+    BenchResult,
+    OverheadResult,
+    SceneInfo,
+    fused_ratio_lines,
+    overhead_grid,
+    write_csv,
+    write_markdown,
+    write_overhead_csv,
+    write_overhead_markdown,
+)
 from .runner import (
     breakdown_markdown,
     run_breakdown,
@@ -34,13 +47,27 @@ from .runner import (
     run_tables,
 )
 
-__all__ = ["QUICK", "add_bench_parser", "cmd_bench", "default_dataset"]
+__all__ = [
+    "OVERHEAD",
+    "OVERHEAD_QUICK",
+    "QUICK",
+    "add_bench_parser",
+    "cmd_bench",
+    "default_dataset",
+]
 
 QUICK = {"size": (64, 64), "light_size": 64, "slices": (16, 32), "frames": 2, "warmup": 1}
 """``--quick``: both tables' cases at two small slice counts and a tiny image (a smoke test)."""
 
 FULL = {"size": (512, 512), "light_size": 512, "frames": 8, "warmup": 2}
 """Defaults of a full run (slice counts: the table's, or :data:`DEFAULT_SLICES`)."""
+
+OVERHEAD = {"size": (8, 8), "light_size": 8, "frames": 32, "warmup": 4}
+"""Defaults of ``--table overhead`` (slice counts: the table's, 512)."""
+
+OVERHEAD_QUICK = {"size": (8, 8), "light_size": 8, "slices": (40,), "frames": 2, "warmup": 1}
+"""``--table overhead --quick``: 40 slices, so that the last group of every multi-slice case is
+a partial one."""
 
 
 def default_dataset() -> Path:
@@ -84,11 +111,13 @@ def add_bench_parser(sub) -> None:
     c.add_argument(
         "--table",
         nargs="+",
-        choices=("1", "2", "fused"),
+        choices=("1", "2", "fused", "overhead"),
         help="the paper's Table 1 (no shadows: view-aligned, half-angle, MSPP 4/8/16 at 16..512"
         " slices) and/or Table 2 (shadows: half-angle, MSPP 2..6 at 32..512 slices); fused:"
         " fused MSPP n = 8/16/32 against them, the best unshadowed cases and fused n = 16"
-        " with a half-side light buffer (128..512)",
+        " with a half-side light buffer (128..512); overhead (on its own): the CPU cost per"
+        " pass of every method at 8x8 and 512 slices against a raw moderngl floor, with"
+        f" llvmpipe rasterising in the calling thread ({LP_ENV}=0)",
     )
     c.add_argument(
         "--slices",
@@ -164,9 +193,14 @@ def _tables(args: argparse.Namespace) -> list[Table]:
     custom = args.methods or args.slices_per_pass or args.shadows
     if args.table and custom:
         raise MsppError("--table sets the cases: leave out --methods, --slices-per-pass, --shadows")
-    slices = args.slices or (QUICK["slices"] if args.quick else None)
     if args.table:
-        return [paper_table(k, slices) for k in dict.fromkeys(args.table)]
+        keys = list(dict.fromkeys(args.table))
+        if "overhead" in keys and len(keys) > 1:
+            raise MsppError("--table overhead runs on its own (its own image size and cases)")
+        quick = OVERHEAD_QUICK if keys == ["overhead"] else QUICK
+        slices = args.slices or (quick["slices"] if args.quick else None)
+        return [paper_table(k, slices) for k in keys]
+    slices = args.slices or (QUICK["slices"] if args.quick else None)
     if args.methods or args.slices_per_pass:
         return [
             custom_table(
@@ -231,10 +265,16 @@ def _progress(enabled: bool):
     )
 
 
-def cmd_bench(args: argparse.Namespace) -> int:
-    """Run ``mspp bench``; returns the exit status."""
-    mode = QUICK if args.quick else FULL
-    opts = RunOptions(
+@contextmanager
+def _advancing(enabled: bool, total: int):
+    """A progress bar of ``total`` frames; yields the callback that advances it by one."""
+    with _progress(enabled) as progress:
+        task = progress.add_task("", total=total)
+        yield lambda text: progress.update(task, advance=1, description=text)
+
+
+def _options(args: argparse.Namespace, mode: dict) -> RunOptions:
+    return RunOptions(
         size=args.size or mode["size"],
         light_size=args.light_size or mode["light_size"],
         frames=args.frames or mode["frames"],
@@ -242,18 +282,45 @@ def cmd_bench(args: argparse.Namespace) -> int:
         precision=args.precision,
         background=args.background,
     )
-    tables = _tables(args)
-    name = _name(args, tables)
-    plot_require()
-    peers = [load_peer(p) for p in dict.fromkeys(args.peers or ())]
+
+
+def _out(args: argparse.Namespace) -> Path:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise MsppError(f"output folder {out} is a file")
+    return out
+
+
+def _scenes(args: argparse.Namespace) -> list[tuple[BenchScene, SceneInfo]]:
     paths = [Path(p) for p in args.datasets or ()] or [default_dataset()]
     loaded = [_scene(args, p) for p in paths]
-    scenes = [s for s, _ in loaded]
-    if len({s.name for s in scenes}) < len(scenes):
+    if len({s.name for s, _ in loaded}) < len(loaded):
         raise MsppError("--datasets: give files with distinct names (tables are keyed by name)")
+    return loaded
+
+
+def _provenance(args: argparse.Namespace, r: Renderer) -> dict[str, str]:
+    """What a report's header says it came from: command, date, GL renderer, mspp version."""
+    return {
+        "command": "mspp " + shlex.join(getattr(args, "argv", ["bench"])),
+        "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "gl": r.gl_description,
+        "version": __version__,
+    }
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    """Run ``mspp bench``; returns the exit status."""
+    tables = _tables(args)
+    if tables[0].key == "overhead":
+        return _cmd_overhead(args, tables[0])
+    opts = _options(args, QUICK if args.quick else FULL)
+    name = _name(args, tables)
+    plot_require()
+    peers = [load_peer(p) for p in dict.fromkeys(args.peers or ())]
+    out = _out(args)
+    loaded = _scenes(args)
+    scenes = [s for s, _ in loaded]
     peer_slices = args.peer_slices or [max(n for t in tables for n in t.slices)]
     with Renderer(size=opts.size) as r:
         check_cases(tables, r.max_targets)
@@ -261,22 +328,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
         per_step = sum(p.RUNS_PER_VIEW for p in peers)
         total += per_step * len(scenes) * len(peer_slices) * (opts.warmup + opts.frames)
         out.mkdir(parents=True, exist_ok=True)
-        with _progress(not args.no_progress) as progress:
-            task = progress.add_task("", total=total)
-
-            def advance(text: str) -> None:
-                progress.update(task, advance=1, description=text)
-
+        with _advancing(not args.no_progress, total) as advance:
             measurements = run_tables(r, scenes, tables, opts, advance)
             breakdown = run_breakdown(r, scenes, tables, opts) if args.breakdown else None
             peer_results = [
                 p.run_peer(r, scenes, peer_slices, opts, out / name, advance) for p in peers
             ]
         result = BenchResult(
-            command="mspp " + shlex.join(getattr(args, "argv", ["bench"])),
-            date=datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
-            gl=r.gl_description,
-            version=__version__,
+            **_provenance(args, r),
             options=opts,
             scenes=[i for _, i in loaded],
             tables=tables,
@@ -296,6 +355,70 @@ def cmd_bench(args: argparse.Namespace) -> int:
     extra = [str(p) for pr in peer_results for p in pr.images]
     print(f"wrote {md}, {csv_path}, {png}" + "".join(f", {p}" for p in extra))
     return 0
+
+
+def _cmd_overhead(args: argparse.Namespace, table: Table) -> int:
+    """``--table overhead``: see :mod:`mspp.bench.overhead`."""
+    for flag, given in (("--peers", args.peers), ("--breakdown", args.breakdown)):
+        if given:
+            raise MsppError(f"--table overhead takes no {flag}")
+    opts = _options(args, OVERHEAD_QUICK if args.quick else OVERHEAD)
+    name = _name(args, [table])
+    out = _out(args)
+    loaded = _scenes(args)
+    scenes = [s for s, _ in loaded]
+    before = prefer_single_thread()  # before the context: llvmpipe reads it once per process
+    try:
+        with Renderer(size=opts.size) as r:
+            threading = check_threading(r.ctx, before)
+            check_cases([table], r.max_targets)
+            out.mkdir(parents=True, exist_ok=True)
+            rounds = opts.warmup + opts.frames
+            total = len(scenes) * len(table.slices) * rounds * (len(table.cases) + 1)
+            with _advancing(not args.no_progress, total) as advance:
+                runs = run_overhead(r, scenes, table, opts, advance)
+            result = OverheadResult(
+                **_provenance(args, r),
+                options=opts,
+                threading=threading,
+                scenes=[i for _, i in loaded],
+                runs=runs,
+            )
+    finally:
+        if before is None:  # the context has read it; leave the environment as it was
+            os.environ.pop(LP_ENV, None)
+    md, csv_path = (out / f"{name}{ext}" for ext in (".md", ".csv"))
+    write_overhead_markdown(md, result)
+    write_overhead_csv(csv_path, result)
+    _print_overhead(result)
+    print(f"wrote {md}, {csv_path}")
+    return 0
+
+
+def _print_overhead(result: OverheadResult) -> None:
+    from rich.console import Console
+    from rich.table import Table as RichTable
+
+    console = Console()
+    for run in result.runs:
+        head, rows = overhead_grid(run, short=True)
+        rt = RichTable(
+            title=f"{run.dataset}, {run.slices} slices, CPU cost per pass ({result.gl})",
+            caption=result.threading.describe(),
+        )
+        # a terminal's width: no spread, and the renderer's split only where it reports one
+        keep = [
+            i
+            for i, col in enumerate(head)
+            if col != "p25-p75" and (not col.endswith(" ms") or any(r[i] for r in rows))
+        ]
+        for i in keep:
+            rt.add_column(head[i], justify="left" if head[i] in ("Case", "") else "right")
+        for row in rows:
+            rt.add_row(*(row[i] for i in keep))
+        console.print(rt)
+        for line in fused_ratio_lines(run):
+            console.print(line)
 
 
 def _print_summary(result: BenchResult) -> None:

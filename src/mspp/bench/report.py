@@ -13,12 +13,19 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 from .cases import PAPER_TABLES, Table
-from .runner import Measurement, RunOptions
+from .runner import Measurement, RunOptions, Summary
+
+if TYPE_CHECKING:
+    from .overhead import OverheadRun, Threading
 
 __all__ = [
     "CSV_COLUMNS",
+    "OVERHEAD_COLUMNS",
     "BenchResult",
+    "OverheadResult",
     "PeerResult",
     "SceneInfo",
     "read_csv",
@@ -26,6 +33,8 @@ __all__ = [
     "speedups",
     "write_csv",
     "write_markdown",
+    "write_overhead_csv",
+    "write_overhead_markdown",
 ]
 
 
@@ -412,10 +421,238 @@ def write_csv(path: Path, result: BenchResult) -> None:
                 w.writerow(_csv_row(result, m, peer.gl if m.renderer == peer.name else result.gl))
 
 
-def read_csv(path: Path) -> list[dict[str, str]]:
-    """The rows of a CSV written by :func:`write_csv` (checks the columns)."""
+def read_csv(path: Path, columns: Sequence[str] = CSV_COLUMNS) -> list[dict[str, str]]:
+    """The rows of a CSV written by :func:`write_csv` (or, with ``columns`` =
+    :data:`OVERHEAD_COLUMNS`, :func:`write_overhead_csv`); checks the columns."""
     with Path(path).open(newline="") as f:
         r = csv.DictReader(f)
-        if tuple(r.fieldnames or ()) != CSV_COLUMNS:
+        if tuple(r.fieldnames or ()) != tuple(columns):
             raise ValueError(f"{path} is not an mspp bench CSV (columns {r.fieldnames})")
         return list(r)
+
+
+# -- the overhead table ----------------------------------------------------------------------
+
+
+@dataclass
+class OverheadResult:
+    """Everything the overhead report is written from (:mod:`mspp.bench.overhead`)."""
+
+    command: str
+    date: str
+    gl: str
+    version: str
+    options: RunOptions
+    threading: Threading
+    scenes: list[SceneInfo]
+    runs: list[OverheadRun]
+
+
+OVERHEAD_COLUMNS = (
+    "dataset",
+    "slices",
+    "label",
+    "description",
+    "method",
+    "slices_per_pass",
+    "shadows",
+    "width",
+    "height",
+    "light_size",
+    "frames",
+    "passes",
+    "draw_calls",
+    "us_per_frame_median",
+    "us_per_frame_p25",
+    "us_per_frame_p75",
+    "us_per_frame_min",
+    "us_per_frame_max",
+    "us_per_pass",
+    "ratio_to_floor",
+    "plan_ms_median",
+    "submit_ms_median",
+    "lp_num_threads_0",
+    "gl",
+)
+"""Columns of the overhead CSV; the floor is the row labelled ``floor`` (its frame columns are
+per floor frame of ``passes`` passes)."""
+
+FLOOR_DESCRIPTION = (
+    "raw moderngl floor: per pass bind one of two framebuffers (alternating), bind the other's"
+    " texture, set a uniform, draw a full-screen triangle"
+)
+
+
+def _median_ms(values: Sequence[float]) -> float:
+    return Summary.of(values).median if values else math.nan
+
+
+def _overhead_rows(result: OverheadResult) -> list[dict]:
+    o = result.options
+    single = result.threading.single
+    common = {
+        "width": o.size[0],
+        "height": o.size[1],
+        "lp_num_threads_0": "" if single is None else int(single),
+        "gl": result.gl,
+    }
+    rows = []
+    for run in result.runs:
+        for t in run.cases:
+            c = t.case
+            rows.append(
+                {
+                    "dataset": run.dataset,
+                    "slices": run.slices,
+                    "label": c.label,
+                    "description": c.description,
+                    "method": c.method,
+                    "slices_per_pass": c.slices_per_pass,
+                    "shadows": int(c.shadows),
+                    "light_size": max(o.light_size // c.light_divisor, 1),
+                    "frames": t.frame.count,
+                    "passes": t.passes,
+                    "draw_calls": t.draw_calls,
+                    **_summary_cells("us_per_frame", t.frame),
+                    "us_per_pass": f"{t.us_per_pass:.4f}",
+                    "ratio_to_floor": f"{run.ratio_to_floor(t):.4f}",
+                    "plan_ms_median": _cell(_median_ms(t.plan_ms)),
+                    "submit_ms_median": _cell(_median_ms(t.submit_ms)),
+                    **common,
+                }
+            )
+        frame = Summary.of([us * run.floor_passes for us in run.floor_us])
+        rows.append(
+            {
+                "dataset": run.dataset,
+                "slices": run.slices,
+                "label": "floor",
+                "description": FLOOR_DESCRIPTION,
+                "method": "moderngl",
+                "slices_per_pass": "",
+                "shadows": "",
+                "light_size": "",
+                "frames": run.floor.count,
+                "passes": run.floor_passes,
+                "draw_calls": run.floor_passes,
+                **_summary_cells("us_per_frame", frame),
+                "us_per_pass": f"{run.floor.median:.4f}",
+                "ratio_to_floor": "1.0000",
+                "plan_ms_median": "",
+                "submit_ms_median": "",
+                **common,
+            }
+        )
+    return rows
+
+
+def _cell(v: float) -> str:
+    return "" if math.isnan(v) else f"{v:.4f}"
+
+
+def _summary_cells(prefix: str, s: Summary) -> dict[str, str]:
+    return {f"{prefix}_{k}": _cell(getattr(s, k)) for k in ("median", "p25", "p75", "min", "max")}
+
+
+def write_overhead_csv(path: Path, result: OverheadResult) -> None:
+    """One row per case and slice count, then the floor's, columns :data:`OVERHEAD_COLUMNS`."""
+    with Path(path).open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=OVERHEAD_COLUMNS)
+        w.writeheader()
+        w.writerows(_overhead_rows(result))
+
+
+def _plain_ms(x: float) -> str:
+    return "" if math.isnan(x) else f"{x:.3f}"
+
+
+def _us(x: float) -> str:
+    if math.isnan(x):
+        return ""
+    return f"{x:.2f}" if x < 100 else f"{x:.0f}"
+
+
+def overhead_grid(run: OverheadRun, short: bool = False) -> tuple[list[str], list[list[str]]]:
+    """The table of one run: header and rows (the cases, then the floor); ``short`` names the
+    cases by key (a terminal's width)."""
+    head = ["Case", "", "passes", "µs / frame", "p25-p75", "µs / pass", "x floor"]
+    head += ["plan ms", "submit ms"]
+    rows = []
+    for t in run.cases:
+        f = t.frame
+        rows.append(
+            [
+                t.case.label,
+                (t.case.key if short else t.case.description)
+                + ("" if t.case.shadows else ", no shadows"),
+                str(t.passes),
+                _us(f.median),
+                f"{_us(f.p25)}-{_us(f.p75)}",
+                _us(t.us_per_pass),
+                _x(run.ratio_to_floor(t)),
+                _plain_ms(_median_ms(t.plan_ms)),
+                _plain_ms(_median_ms(t.submit_ms)),
+            ]
+        )
+    fl, k = run.floor, run.floor_passes
+    frame = f"{_us(fl.p25 * k)}-{_us(fl.p75 * k)}"
+    rows.append(["floor", "moderngl" if short else "raw moderngl passes", str(k)])
+    rows[-1] += [_us(fl.median * k), frame]
+    rows[-1] += [_us(fl.median), "1.00", "", ""]
+    return head, rows
+
+
+def fused_ratio_lines(run: OverheadRun) -> list[str]:
+    """Each fused case's frame over view-aligned's (issue target: at most 2)."""
+    lines = []
+    for t in run.cases:
+        if t.case.method != "mspp-fused":
+            continue
+        ratio = run.frame_ratio("mspp-fused", t.case.slices_per_pass, "view-aligned")
+        if ratio is not None:
+            lines.append(
+                f"fused MSPP n={t.case.slices_per_pass} frame / view-aligned frame:"
+                f" {ratio:.2f} (target: at most 2)"
+            )
+    return lines
+
+
+def write_overhead_markdown(path: Path, result: OverheadResult) -> None:
+    """The overhead report: header, then per dataset and slice count the table and ratios."""
+    o = result.options
+    floor_passes = result.runs[0].floor_passes if result.runs else "-"
+    lines = [
+        "# mspp bench: CPU cost per pass",
+        "",
+        f"- command: `{result.command}`",
+        f"- date: {result.date}",
+        f"- GL renderer: {result.gl}",
+        f"- {result.threading.describe()}",
+        f"- mspp {result.version}; image {o.size[0]}x{o.size[1]}, light buffer"
+        f" {o.light_size}x{o.light_size}, {o.precision} buffers; shadowed methods with shadows"
+        " on, view-aligned without",
+        f"- {o.frames} timed rounds after {o.warmup} warm-up round(s); a round is one frame of"
+        f" every case (the round's view of the orbit, views 360/{o.frames} degrees apart) and"
+        f" then one floor frame of {floor_passes} passes, so the floor is interleaved with the"
+        " cases",
+        "- µs / frame: wall time of the whole `Renderer.render()` call, median over the frames:"
+        " planning, GL commands, what the GPU does (next to nothing at this size) and the"
+        " read-back of the image, all included; µs / pass: that over the frame's passes (so"
+        " it carries the frame's fixed costs too); x floor: µs / pass over the floor's",
+        "- plan ms / submit ms: the renderer's `FrameStats.plan_ms` (building the frame plan) and"
+        " `submit_ms` (issuing GL commands), medians, where it reports them (blank: it does not)",
+        f"- floor: {FLOOR_DESCRIPTION}; the read-back of its last target ends each floor frame",
+    ]
+    for s in result.scenes:
+        lines.append(
+            f"- dataset {s.name}: `{s.source}`, {s.dims[0]}x{s.dims[1]}x{s.dims[2]}, value"
+            f" window {s.window[0]:g}..{s.window[1]:g}, transfer function {s.tf}, {s.camera}"
+        )
+    for run in result.runs:
+        lines += ["", f"## {run.dataset}, {run.slices} slices", ""]
+        head, rows = overhead_grid(run)
+        lines += _table(head, rows)
+        ratios = fused_ratio_lines(run)
+        if ratios:
+            lines += ["", *ratios]
+    Path(path).write_text("\n".join(lines) + "\n")
