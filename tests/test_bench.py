@@ -4,6 +4,8 @@ command's one-line errors. No test looks at a time."""
 
 from __future__ import annotations
 
+import importlib
+import json
 import math
 import os
 import re
@@ -162,19 +164,22 @@ def test_bench_errors_one_line_exit_2_no_output(tmp_path, datasets, capsys, argv
     assert not out.exists()
 
 
-def test_missing_default_dataset_and_missing_vtk(tmp_path, monkeypatch, capsys):
+def test_missing_default_dataset_and_missing_peers(tmp_path, monkeypatch, capsys):
     import mspp.bench.cli as bench_cli
-    import mspp.bench.peers.vtk as peer
 
     monkeypatch.setattr(bench_cli, "__file__", str(tmp_path / "a" / "b" / "c" / "cli.py"))
     monkeypatch.chdir(tmp_path)
     assert main(["bench", "--quick", "-o", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "default dataset Engine not found" in err
-    monkeypatch.setattr(peer, "available", lambda: False)
-    assert main(["bench", "--quick", "--peers", "vtk", "--datasets", str(tmp_path / "x.nrrd")]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "pip install 'mspp[bench]'" in err
+    for name in ("vtk", "vispy"):
+        peer = importlib.import_module(f"mspp.bench.peers.{name}")
+        monkeypatch.setattr(peer, "available", lambda: False)
+        argv = ["bench", "--quick", "--peers", name, "--datasets", str(tmp_path / "x.nrrd")]
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and f"--peers {name} needs" in err
+        assert "pip install 'mspp[bench]'" in err
 
 
 def test_vtk_peer(tmp_path, gl, datasets, capsys):
@@ -349,3 +354,47 @@ def test_threading_line():
     )
     t = Threading("NVIDIA H100/PCIe/SSE2", None, None)
     assert t.single is None and "not applicable" in t.describe()
+
+
+def test_vispy_peer_draws_where_mspp_draws(tmp_path, datasets):
+    # vispy must be installed with its 3-D texture path (PyOpenGL); a new process, since vispy's
+    # EGL context becomes the current one
+    pytest.importorskip("vispy", reason="vispy not installed (mspp[bench])")
+    pytest.importorskip("OpenGL.GL", reason="PyOpenGL not installed (mspp[bench])")
+    block = np.zeros((40, 32, 24), np.float32)  # an off-centre box in an anisotropic grid
+    block[5:30, 4:20, 3:15] = 1.0
+    np.save(tmp_path / "block.npy", block)
+    tf = {"name": "block", "color": [[0, 1, 1, 1], [1, 1, 1, 1]]}
+    tf["opacity"] = [[0, 0], [0.5, 0], [0.6, 0.4], [1, 0.4]]
+    (tmp_path / "block.json").write_text(json.dumps(tf))
+    out = tmp_path / "r"
+    argv = ["bench", "--quick", "--no-progress", "--table", "1", "--slices", "64"]
+    argv += ["--peers", "vispy", "--size", "96x64", "--azimuth", "75", "--elevation", "35"]
+    argv += ["--tf", str(tmp_path / "block.json"), "--window", "full"]
+    done = run_mspp([*argv, "-o", str(out), "--datasets", str(tmp_path / "block.npy")])
+    assert done.returncode == 0, done.stderr
+
+    rows = read_csv(out / "quick-table1.csv")
+    vispy_rows = [r for r in rows if r["renderer"] == "vispy"]
+    assert len(vispy_rows) == 1 and vispy_rows[0]["shadows"] == "0"
+    assert int(vispy_rows[0]["frames"]) == 2 and float(vispy_rows[0]["wall_ms_median"]) > 0
+    assert "vispy" in vispy_rows[0]["gl"] and "EGL" in vispy_rows[0]["gl"]
+    beside = [r for r in rows if r["table"] == "vispy" and r["renderer"] == "mspp"]
+    assert {r["method"] for r in beside} == {"view-aligned", "half-angle", "mspp", "mspp-fused"}
+    assert {r["shadows"] for r in beside} == {"0"}
+
+    text = (out / "quick-table1.md").read_text()
+    found = re.search(
+        r"overlap ([\d.]+) % \(IoU\); silhouette boxes \(rows, columns\) \(([\d, ]+)\) and"
+        r" \(([\d, ]+)\)",
+        text,
+    )
+    assert found, text
+    iou = float(found[1])
+    vispy_box, mspp_box = ([int(v) for v in found[k].split(",")] for k in (2, 3))
+    # the same framing: the box covers a good part of the image, at the same place in both
+    assert vispy_box[1] - vispy_box[0] > 10 and vispy_box[3] - vispy_box[2] > 10
+    assert max(abs(a - b) for a, b in zip(vispy_box, mspp_box, strict=True)) <= 2
+    assert iou > 90
+    with Image.open(out / "quick-table1-vispy-block.png") as im:
+        assert im.format == "PNG"

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import os
 import shlex
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -168,7 +168,8 @@ def add_bench_parser(sub) -> None:
         "--peers",
         nargs="+",
         choices=list(PEERS),
-        help="also time other renderers on the same scene (vtk: pip install 'mspp[bench]')",
+        help="also time other renderers on the same scene: vtk (VTK's GPU ray caster, shadows"
+        " on and off), vispy (its Volume visual, no shadows); pip install 'mspp[bench]'",
     )
     o.add_argument(
         "--peer-slices",
@@ -322,7 +323,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     loaded = _scenes(args)
     scenes = [s for s, _ in loaded]
     peer_slices = args.peer_slices or [max(n for t in tables for n in t.slices)]
-    with Renderer(size=opts.size) as r:
+    # peers are released after mspp's renderer (see PeerResult.release)
+    with ExitStack() as releases, Renderer(size=opts.size) as r:
         check_cases(tables, r.max_targets)
         total = render_count(scenes, tables, opts)
         per_step = sum(p.RUNS_PER_VIEW for p in peers)
@@ -331,9 +333,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
         with _advancing(not args.no_progress, total) as advance:
             measurements = run_tables(r, scenes, tables, opts, advance)
             breakdown = run_breakdown(r, scenes, tables, opts) if args.breakdown else None
-            peer_results = [
-                p.run_peer(r, scenes, peer_slices, opts, out / name, advance) for p in peers
-            ]
+            peer_results = []
+            for p in peers:
+                peer_results.append(p.run_peer(r, scenes, peer_slices, opts, out / name, advance))
+                if peer_results[-1].release is not None:
+                    releases.callback(peer_results[-1].release)
+        if peers:
+            # A peer's context is current after its last frame, and what follows (the GL
+            # description, the renderer's release) issues GL calls on whatever context is
+            # current: make mspp's current, for good (it is released with the renderer).
+            r.ctx.__enter__()
         result = BenchResult(
             **_provenance(args, r),
             options=opts,

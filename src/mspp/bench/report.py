@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -60,6 +60,9 @@ class PeerResult:
     measurements: list[Measurement]
     notes: list[str] = field(default_factory=list)
     images: list[Path] = field(default_factory=list)
+    release: Callable[[], None] | None = field(default=None, repr=False)
+    """Frees the peer's renderer; called once mspp is done with its own context (releasing VTK's
+    EGL window terminates the EGL display it shares with mspp's context)."""
 
 
 @dataclass
@@ -277,27 +280,23 @@ def _peer_section(result: BenchResult, peer: PeerResult) -> list[str]:
     out += [f"- {note}" for note in peer.notes]
     for dataset in dict.fromkeys(m.dataset for m in peer.measurements):
         ms = [m for m in peer.measurements if m.dataset == dataset]
-        out += ["", f"{dataset}: median GPU time (ms) and wall time (ms), shadows off and on:", ""]
+        both = any(m.shadows for m in ms)  # a peer without shadows: one mode, shadows off
+        modes = (False, True) if both else (False,)
+        what = "shadows off and on" if both else "no shadows"
+        out += ["", f"{dataset}: median GPU time (ms) and wall time (ms), {what}:", ""]
         rows = []
         keys = list(dict.fromkeys((m.label, m.slices) for m in ms))
         for label, n in keys:
-            off, on = _find(ms, label, n, False), _find(ms, label, n, True)
-            g_off, g_on = (m.gpu.median if m else math.nan for m in (off, on))
-            w_off, w_on = (m.wall.median if m else math.nan for m in (off, on))
-            rows.append(
-                [
-                    label,
-                    str(n),
-                    _ms(g_off),
-                    _ms(g_on),
-                    _x(_ratio(g_on, g_off)),
-                    _ms(w_off),
-                    _ms(w_on),
-                ]
-            )
-        out += _table(
-            ["Renderer", "N", "GPU off", "GPU on", "on / off", "wall off", "wall on"], rows
-        )
+            found = [_find(ms, label, n, shadows) for shadows in modes]
+            gpu = [m.gpu.median if m else math.nan for m in found]
+            wall = [m.wall.median if m else math.nan for m in found]
+            ratio = [_x(_ratio(gpu[1], gpu[0]))] if both else []
+            rows.append([label, str(n), *map(_ms, gpu), *ratio, *map(_ms, wall)])
+        if both:
+            head = ["Renderer", "N", "GPU off", "GPU on", "on / off", "wall off", "wall on"]
+        else:
+            head = ["Renderer", "N", "GPU", "wall"]
+        out += _table(head, rows)
         mine = [(label, n) for label, n in keys if _renderer(ms, label) != peer.name]
         theirs = [(label, n) for label, n in keys if _renderer(ms, label) == peer.name]
         if mine and theirs:
@@ -308,12 +307,13 @@ def _peer_section(result: BenchResult, peer: PeerResult) -> list[str]:
                     if n != peer_n:
                         continue
                     cells = [f"{peer_label} / {label}", str(n)]
-                    for shadows in (False, True):
+                    for shadows in modes:
                         a = _find(ms, peer_label, n, shadows)
                         b = _find(ms, label, n, shadows)
                         cells.append(_x(_ratio(a.gpu.median, b.gpu.median)) if a and b else "-")
                     rows.append(cells)
-            out += _table(["Ratio", "N", "shadows off", "shadows on"], rows)
+            head = ["Ratio", "N", "shadows off", "shadows on"] if both else ["Ratio", "N", "GPU"]
+            out += _table(head, rows)
     for image in peer.images:
         out += ["", f"![{peer.name} and mspp side by side]({image.name})"]
     return out

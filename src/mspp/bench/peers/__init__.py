@@ -4,13 +4,14 @@ Each peer is a module with ``require()`` (raises a one-line :class:`~mspp.errors
 its package is missing) and ``run_peer(...)`` returning a
 :class:`~mspp.bench.report.PeerResult`. Peers are optional: their packages come with the
 ``bench`` extra (``pip install 'mspp[bench]'``) and nothing else in mspp imports them.
+:mod:`~mspp.bench.peers.common` holds what they share (interleaving, image comparisons).
 """
 
 from __future__ import annotations
 
 import importlib
 
-PEERS = {"vtk": "mspp.bench.peers.vtk"}
+PEERS = {"vtk": "mspp.bench.peers.vtk", "vispy": "mspp.bench.peers.vispy"}
 """Peer name -> module."""
 
 

@@ -8,11 +8,13 @@ of every run before frame ``i + 1`` of any, so load from elsewhere falls on all 
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ...errors import MsppError
 from ...renderer import FrameStats, Renderer
 from ...scene import Camera, linear_to_srgb
 from ..cases import Case
@@ -22,8 +24,10 @@ __all__ = [
     "Interleaved",
     "PeerFrame",
     "image_agreement",
+    "importable",
     "interleave",
     "linear8_to_srgb8",
+    "not_installed",
     "side_by_side",
     "silhouette_box",
 ]
@@ -172,3 +176,20 @@ def side_by_side(tiles: Sequence[tuple[str, np.ndarray]], columns: int, path, ti
         sheet.paste(tile, (x, y + pad))
         draw.text((x + 4, y + 3), caption, fill=(0, 0, 0))
     sheet.save(path, optimize=True)
+
+
+def importable(*modules: str) -> bool:
+    """Whether every one of ``modules`` can be imported (a peer's ``available()``)."""
+    try:
+        for name in modules:
+            importlib.import_module(name)
+    except ImportError:
+        return False
+    return True
+
+
+def not_installed(peer: str, packages: str) -> MsppError:
+    """The one-line error of ``--peers PEER`` without its packages (a peer's ``require()``)."""
+    return MsppError(
+        f"--peers {peer} needs {packages}, not installed here: pip install 'mspp[bench]'"
+    )

@@ -38,14 +38,20 @@ from functools import partial
 
 import numpy as np
 
-from ...errors import MsppError
 from ...geometry import view_aligned_stack
 from ...renderer import Renderer
 from ...scene import Camera, DirectionalLight, srgb_to_linear
 from ..cases import Case
 from ..report import PeerResult
 from ..runner import Advance, BenchScene, Measurement, RunOptions
-from .common import image_agreement, interleave, linear8_to_srgb8, side_by_side
+from .common import (
+    importable,
+    not_installed,
+    image_agreement,
+    interleave,
+    linear8_to_srgb8,
+    side_by_side,
+)
 
 __all__ = [
     "MSPP_CASES",
@@ -73,19 +79,13 @@ RUNS_PER_VIEW = 2 * (len(MSPP_CASES) + 1)
 
 def available() -> bool:
     """Whether the ``vtk`` package can be imported."""
-    try:
-        import vtkmodules.vtkRenderingCore  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    return importable("vtkmodules.vtkRenderingCore")
 
 
 def require() -> None:
     """Raise a one-line :class:`MsppError` naming the extra when VTK is not installed."""
     if not available():
-        raise MsppError(
-            "--peers vtk needs the vtk package, which is not installed: pip install 'mspp[bench]'"
-        )
+        raise not_installed("vtk", "the vtk package")
 
 
 def _render_window():
@@ -332,8 +332,9 @@ def run_peer(
                     side_by_side(tiles, 2, path, f"{scene.name}, N={n}, first view of the orbit")
                     images_out.append(path)
         gl = vtk_r.gl_description
-    finally:
+    except BaseException:
         vtk_r.release()
+        raise
     notes.insert(
         0,
         "VTK: vtkGPUVolumeRayCastMapper, shadows on = ShadeOn + VolumetricScatteringBlending 1.0"
@@ -348,4 +349,5 @@ def run_peer(
         measurements=measurements,
         notes=notes,
         images=images_out,
+        release=vtk_r.release,
     )
