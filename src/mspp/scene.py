@@ -15,6 +15,7 @@ converts the final image back to sRGB.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -199,6 +200,16 @@ class Volume:
 LUT_SIZE = 256
 
 
+@functools.lru_cache(maxsize=64)
+def _lut(color: tuple, opacity: tuple, size: int) -> np.ndarray:
+    s = np.linspace(0.0, 1.0, size)
+    c = np.asarray(color)
+    o = np.asarray(opacity)
+    rgb = np.stack([np.interp(s, c[:, 0], c[:, k]) for k in (1, 2, 3)], axis=1)
+    alpha = np.interp(s, o[:, 0], o[:, 1])
+    return np.concatenate([srgb_to_linear(rgb), alpha[:, None]], axis=1).astype(np.float32)
+
+
 @dataclass(frozen=True)
 class TransferFunction:
     """A 1-D transfer function: piecewise-linear colour and opacity over ``s`` in [0, 1].
@@ -246,12 +257,7 @@ class TransferFunction:
 
         Entry ``i`` holds the function at ``s = i / (size - 1)``.
         """
-        s = np.linspace(0.0, 1.0, size)
-        c = np.asarray(self.color)
-        o = np.asarray(self.opacity)
-        rgb = np.stack([np.interp(s, c[:, 0], c[:, k]) for k in (1, 2, 3)], axis=1)
-        alpha = np.interp(s, o[:, 0], o[:, 1])
-        return np.concatenate([srgb_to_linear(rgb), alpha[:, None]], axis=1).astype(np.float32)
+        return _lut(self.color, self.opacity, size).copy()
 
     @property
     def is_empty(self) -> bool:
@@ -343,6 +349,23 @@ _UP_FRAMES = {
 }
 
 
+@functools.lru_cache(maxsize=256)
+def _orbit_basis(azimuth: float, elevation: float, up: str) -> np.ndarray:
+    az, el = math.radians(azimuth), math.radians(elevation)
+    sa, ca, se, ce = math.sin(az), math.cos(az), math.sin(el), math.cos(el)
+    back = (sa * ce, se, ca * ce)
+    right = (ca, 0.0, -sa)
+    up_axis = (  # back x right
+        back[1] * right[2] - back[2] * right[1],
+        back[2] * right[0] - back[0] * right[2],
+        back[0] * right[1] - back[1] * right[0],
+    )
+    # Orbit in a canonical frame (right x, up y, back z), then turn it onto the chosen axes.
+    b = np.array([right, up_axis, back]) @ _UP_FRAMES[up]
+    b.flags.writeable = False
+    return b
+
+
 @dataclass(frozen=True)
 class Camera:
     """An orbit camera around ``target``.
@@ -399,13 +422,9 @@ class Camera:
         validate(self)
 
     def basis(self) -> np.ndarray:
-        """Rows: camera right, up and backward (eye direction from the target) in world space."""
-        az, el = math.radians(self.azimuth), math.radians(self.elevation)
-        back = np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
-        right = np.array([math.cos(az), 0.0, -math.sin(az)])
-        up = np.cross(back, right)
-        # Orbit in a canonical frame (right x, up y, back z), then turn it onto the chosen axes.
-        return np.stack([right, up, back]) @ _UP_FRAMES[self.up]
+        """Rows: camera right, up and backward (eye direction from the target) in world space
+        (read-only; computed once per orientation)."""
+        return _orbit_basis(self.azimuth, self.elevation, self.up)
 
     def resolved_distance(self, extents: np.ndarray) -> float:
         """The eye distance: explicit, or fitting the box's bounding sphere into the view."""
