@@ -29,7 +29,7 @@ from ..renderer import Renderer
 from ..scene import PRESETS, RenderSettings
 from ..settings import specs
 from .cases import DEFAULT_SLICES, Table, custom_table, paper_table
-from .overhead import LP_ENV, check_threading, prefer_single_thread, run_overhead
+from .overhead import LP_ENV, NOOP_ENV, check_threading, prefer_single_thread, run_overhead
 from .peers import PEERS, load_peer
 from .plot import plot
 from .plot import require as plot_require
@@ -127,6 +127,13 @@ def add_bench_parser(sub) -> None:
         " with a half-side light buffer (128..512); overhead (on its own): the CPU cost per"
         " pass of every method at 8x8 and 512 slices against a raw moderngl floor, with"
         f" llvmpipe rasterising in the calling thread ({LP_ENV}=0)",
+    )
+    c.add_argument(
+        "--gallium-noop",
+        action="store_true",
+        help="--table overhead: on Mesa's no-op driver (GALLIUM_NOOP=1): GL state tracking and"
+        " validation run, nothing is drawn, so a pass costs what it costs the CPU with a GPU"
+        " that costs nothing",
     )
     c.add_argument(
         "--slices",
@@ -324,6 +331,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     tables = _tables(args)
     if tables[0].key == "overhead":
         return _cmd_overhead(args, tables[0])
+    if args.gallium_noop:
+        raise MsppError("--gallium-noop goes with --table overhead only")
     opts = _options(args, QUICK if args.quick else FULL)
     name = _name(args, tables)
     plot_require()
@@ -386,8 +395,16 @@ def _cmd_overhead(args: argparse.Namespace, table: Table) -> int:
     loaded = _scenes(args)
     scenes = [s for s, _ in loaded]
     before = prefer_single_thread()  # before the context: llvmpipe reads it once per process
+    noop_before = os.environ.get(NOOP_ENV)
+    if args.gallium_noop:
+        os.environ[NOOP_ENV] = "1"
     try:
         with Renderer(size=opts.size) as r:
+            if args.gallium_noop and "NOOP" not in r.gl_description:
+                raise MsppError(
+                    f"--gallium-noop needs a Mesa Gallium driver (this context is"
+                    f" {r.gl_description}); or an earlier context of this process came first"
+                )
             threading = check_threading(r.ctx, before)
             check_cases([table], r.max_targets)
             out.mkdir(parents=True, exist_ok=True)
@@ -405,6 +422,8 @@ def _cmd_overhead(args: argparse.Namespace, table: Table) -> int:
     finally:
         if before is None:  # the context has read it; leave the environment as it was
             os.environ.pop(LP_ENV, None)
+        if noop_before is None:
+            os.environ.pop(NOOP_ENV, None)
     md, csv_path = (out / f"{name}{ext}" for ext in (".md", ".csv"))
     write_overhead_markdown(md, result)
     write_overhead_csv(csv_path, result)

@@ -51,6 +51,7 @@ FLOOR_PASSES = 1024
 is spread over them."""
 
 LP_ENV = "LP_NUM_THREADS"
+NOOP_ENV = "GALLIUM_NOOP"  # Mesa: a Gallium driver that validates state and draws nothing
 
 
 def rasteriser_threads() -> int | None:
