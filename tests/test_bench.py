@@ -146,6 +146,7 @@ BAD = [
     (["--size", "12by5"], "size must look like"),
     (["--table", "overhead", "1"], "--table overhead runs on its own"),
     (["--table", "overhead", "--peers", "vtk"], "--table overhead takes no --peers"),
+    (["--gallium-noop"], "--gallium-noop goes with --table overhead only"),
 ]
 
 
@@ -313,7 +314,7 @@ def test_overhead_table_quick(tmp_path, datasets):
         per_pass = float(r["us_per_frame_median"]) / int(r["passes"])
         assert float(r["us_per_pass"]) == pytest.approx(per_pass, rel=1e-3)
         assert float(r["ratio_to_floor"]) == pytest.approx(per_pass / floor_us, rel=1e-3)
-        assert r["plan_ms_median"] == "" or float(r["plan_ms_median"]) >= 0
+        assert float(r["plan_ms_median"]) > 0 and float(r["submit_ms_median"]) > 0
     assert floor["label"] == "floor" and int(floor["passes"]) == FLOOR_PASSES
     assert float(floor["ratio_to_floor"]) == 1.0 and int(floor["frames"]) == 2
     assert float(floor["us_per_frame_median"]) == pytest.approx(floor_us * FLOOR_PASSES, rel=1e-3)
@@ -327,6 +328,18 @@ def test_overhead_table_quick(tmp_path, datasets):
     assert [r[0] for r in grid[1:]] == [*(c.label for c in OVERHEAD_TABLE.cases), "floor"]
     assert [int(r[2]) for r in grid[1:]] == [int(r["passes"]) for r in rows]
     assert re.search(r"fused MSPP n=16 frame / view-aligned frame: [\d.]+", text)
+
+
+def test_overhead_table_on_the_noop_driver(tmp_path, datasets):
+    """--gallium-noop: Mesa's no-op driver validates and draws nothing; the table says so."""
+    out = tmp_path / "r"
+    argv = ["bench", "--table", "overhead", "--quick", "--no-progress", "--gallium-noop"]
+    argv += ["-o", str(out), "--datasets", str(datasets / "engine.nrrd")]
+    done = run_mspp(argv, env_drop=(LP_ENV, "GALLIUM_NOOP"))
+    assert done.returncode == 0, done.stderr
+    rows = read_csv(out / "quick-tableoverhead.csv", OVERHEAD_COLUMNS)
+    assert {r["gl"].split(" /")[0] for r in rows} == {"NOOP"}
+    assert "GL renderer: NOOP" in (out / "quick-tableoverhead.md").read_text()
 
 
 def test_overhead_refused_where_llvmpipe_already_has_threads(
