@@ -9,6 +9,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mspp.geometry import (
+    BOX_EDGES,
+    SliceStack,
+    _corners,
     box_corners,
     half_angle_direction,
     half_angle_stack,
@@ -139,3 +142,159 @@ def test_half_angle_direction_rule():
     h, ftb = half_angle_direction([0, 0, -1], [1, 0, 0])  # perpendicular: front-to-back
     assert ftb
     np.testing.assert_allclose(h, _unit([1, 0, -1]))
+
+
+# --- References: the implementations before they were vectorised, kept verbatim -------------
+
+
+def _ref_edge_hits(normal, d, extents, bounds=None):
+    c = _corners(extents, bounds)
+    p0, p1 = c[BOX_EDGES[:, 0]], c[BOX_EDGES[:, 1]]
+    a, b = p0 @ normal, p1 @ normal  # (12,)
+    denom = b - a
+    parallel = np.abs(denom) < 1e-9
+    t = (d[:, None] - a[None, :]) / np.where(parallel, 1.0, denom)[None, :]
+    valid = (~parallel)[None, :] & (t >= -1e-9) & (t <= 1 + 1e-9)
+    t = np.clip(t, 0.0, 1.0)
+    pts = p0[None] + t[..., None] * (p1 - p0)[None]
+    return pts, valid
+
+
+def _ref_plane_basis(normal):
+    n = normal / np.linalg.norm(normal)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(helper, n)
+    u /= np.linalg.norm(u)
+    return u, np.cross(n, u)
+
+
+def _ref_order(normal, pts, valid):
+    u, v = _ref_plane_basis(normal)
+    w = valid[..., None].astype(np.float64)
+    count = valid.sum(axis=1)
+    centroid = (pts * w).sum(axis=1) / np.maximum(count, 1)[:, None]
+    rel = pts - centroid[:, None, :]
+    angle = np.arctan2(rel @ v, rel @ u)
+    angle = np.where(valid, angle, np.inf)
+    order = np.argsort(angle, axis=1, kind="stable")
+    return np.take_along_axis(pts, order[..., None], axis=1), count
+
+
+def _ref_stack(normal, distances, spacing, front_to_back, extents, bounds=None):
+    normal = np.asarray(normal, dtype=np.float64)
+    extents = np.asarray(extents, dtype=np.float64)
+    pts, valid = _ref_edge_hits(normal, distances, extents, bounds)
+    ordered, count = _ref_order(normal, pts, valid)
+    slot = np.arange(pts.shape[1])[None, :]
+    live = slot < count[:, None]
+    tol = 1e-9 * float(extents.max())
+    dup = np.zeros_like(live)
+    dup[:, 1:] = np.linalg.norm(ordered[:, 1:] - ordered[:, :-1], axis=-1) < tol
+    last = np.take_along_axis(ordered, np.maximum(count - 1, 0)[:, None, None], axis=1)[:, 0]
+    wrap = (np.linalg.norm(last - ordered[:, 0], axis=-1) < tol) & (count > 1)
+    dup[np.arange(len(count)), np.maximum(count - 1, 0)] |= wrap
+    keep = live & ~dup
+    order = np.argsort(~keep, axis=1, kind="stable")
+    ordered = np.take_along_axis(ordered, order[..., None], axis=1)
+    count = keep.sum(axis=1)
+    j = np.arange(1, 11)
+    tri_ok = (j[None, :] + 1) < count[:, None]  # (N, 10)
+    idx = np.stack([np.zeros_like(j), j, j + 1], axis=1)  # (10, 3)
+    tris = ordered[:, idx, :]  # (N, 10, 3, 3)
+    verts = tris[tri_ok].reshape(-1, 3).astype(np.float32)
+    per_slice = tri_ok.sum(axis=1) * 3
+    first = np.concatenate([[0], np.cumsum(per_slice)]).astype(np.int64)
+    ids = np.repeat(np.arange(len(distances), dtype=np.int32), per_slice)
+    return SliceStack(normal, distances, float(spacing), front_to_back, verts, ids, first, bounds)
+
+
+def _ref_half_angle_stack(wv, wl, extents, count, bounds=None):
+    h, front_to_back = half_angle_direction(wv, wl)
+    d, dh = slice_distances(h, extents, count)
+    return _ref_stack(h, d, dh, front_to_back, extents, bounds)
+
+
+def _ref_view_aligned_stack(wv, extents, count):
+    wv = np.asarray(wv, dtype=np.float64)
+    wv = wv / np.linalg.norm(wv)
+    d, dh = slice_distances(wv, extents, count)
+    return _ref_stack(wv, d[::-1].copy(), dh, False, extents)
+
+
+# --- The stack equals the reference, bit for bit -----------------------------------------------
+
+
+def _assert_same_stack(new, ref):
+    for name in ("normal", "distances", "vertices", "slice_ids", "first"):
+        a, b = getattr(new, name), getattr(ref, name)
+        assert a.dtype == b.dtype and a.shape == b.shape, name
+        assert a.tobytes() == b.tobytes(), name  # bit for bit, signed zeros included
+    assert new.spacing == ref.spacing and new.front_to_back == ref.front_to_back
+    assert new.bounds is ref.bounds
+
+
+# Directions that put planes through box edges and corners (the de-duplicating path) as well as
+# arbitrary ones.
+special_dirs = st.sampled_from(
+    [(1, 1, 0), (1, 1, 1), (1, -1, 1), (0, 0, 1), (-1, 0, 0), (1, 2, 0), (1, 1, 2), (3, 1, 0)]
+)
+any_dir = st.one_of(directions, special_dirs)
+special_extents = st.sampled_from([(1.0, 1.0, 1.0), (1.0, 1.0, 0.5), (0.3, 0.7, 0.3), (2, 1, 1)])
+any_extents = st.one_of(extents_st, special_extents)
+slice_counts = st.one_of(st.integers(1, 70), st.sampled_from([127, 255, 512, 1024, 2048]))
+
+
+@st.composite
+def sub_boxes(draw, extents):
+    half = 0.5 * np.asarray(extents, dtype=float)
+    lo = -half + np.array([draw(st.floats(0.0, 0.45)) for _ in range(3)]) * 2 * half
+    hi = half - np.array([draw(st.floats(0.0, 0.45)) for _ in range(3)]) * 2 * half
+    return lo, hi
+
+
+@settings(max_examples=300, deadline=None)
+@given(any_dir, any_dir, any_extents, slice_counts, st.data())
+def test_stacks_equal_the_reference_bit_for_bit(wv, wl, extents, count, data):
+    _assert_same_stack(
+        view_aligned_stack(wv, extents, count), _ref_view_aligned_stack(wv, extents, count)
+    )
+    wv, wl = _unit(wv), _unit(wl)
+    bounds = data.draw(st.one_of(st.none(), sub_boxes(extents)))
+    _assert_same_stack(
+        half_angle_stack(wv, wl, extents, count, bounds),
+        _ref_half_angle_stack(wv, wl, extents, count, bounds),
+    )
+
+
+def test_stack_through_box_edges_and_corners_equals_the_reference():
+    # odd counts put the middle plane through an edge (1, 1, 0) or a corner (1, 1, 1) of the cube
+    for wv in ([1, 1, 0], [1, 1, 1], [1, -1, 0], [0, 1, 1]):
+        for count in (1, 3, 5, 7, 9, 33, 513):
+            _assert_same_stack(
+                view_aligned_stack(wv, [1, 1, 1], count),
+                _ref_view_aligned_stack(wv, [1, 1, 1], count),
+            )
+    # a flat sub-box: no generic planes at all
+    bounds = (np.array([-0.5, -0.5, 0.1]), np.array([0.5, 0.5, 0.1]))
+    _assert_same_stack(
+        half_angle_stack([0, 0, -1], [1, -1, -1], [1, 1, 0.5], 64, bounds),
+        _ref_half_angle_stack([0, 0, -1], [1, -1, -1], [1, 1, 0.5], 64, bounds),
+    )
+
+
+def test_stack_corner_planes_take_the_full_path(monkeypatch):
+    from mspp import geometry
+
+    seen = []
+    full = geometry._polygons_sorted
+
+    def spy(normal, d, extents, bounds):
+        seen.append(len(d))
+        return full(normal, d, extents, bounds)
+
+    monkeypatch.setattr(geometry, "_polygons_sorted", spy)
+    view_aligned_stack([1, 1, 0], [1, 1, 1], 7)  # the middle plane holds a z edge
+    assert seen == [1]
+    seen.clear()
+    half_angle_stack([-0.5, -0.34, -0.8], [1, -1, -1], [1, 1, 0.5], 512)  # no plane near a corner
+    assert seen == []

@@ -50,13 +50,21 @@ def box_corners(extents: np.ndarray) -> np.ndarray:
     return (2 * bits - 1) * half
 
 
+def _cross(a, b) -> np.ndarray:
+    """``np.cross`` of two 3-vectors, the same products and differences (bit for bit) without
+    its dozens of microseconds of overhead."""
+    a0, a1, a2 = (float(x) for x in a)
+    b0, b1, b2 = (float(x) for x in b)
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors ``u, v`` with ``(u, v, normal)`` right-handed and orthonormal."""
     n = normal / np.linalg.norm(normal)
     helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = np.cross(helper, n)
+    u = _cross(helper, n)
     u /= np.linalg.norm(u)
-    return u, np.cross(n, u)
+    return u, _cross(n, u)
 
 
 def _corners(extents, bounds=None) -> np.ndarray:
@@ -212,16 +220,30 @@ class SliceStack:
         return rec
 
 
-def _stack(normal, distances, spacing, front_to_back, extents, bounds=None) -> SliceStack:
-    normal = np.asarray(normal, dtype=np.float64)
-    extents = np.asarray(extents, dtype=np.float64)
+def _edge_frame(normal: np.ndarray, extents, bounds=None):
+    """The box edges' start points ``p0`` and directions ``p1 - p0`` ``(12, 3)``, the offsets
+    ``a`` of their start points along ``normal``, the divisors of the edge parameter and which
+    edges are parallel to the planes (:func:`_edge_hits` computes the same values)."""
+    c = _corners(extents, bounds)
+    p0, p1 = c[BOX_EDGES[:, 0]], c[BOX_EDGES[:, 1]]
+    a, b = p0 @ normal, p1 @ normal  # (12,)
+    denom = b - a
+    parallel = np.abs(denom) < _EPS
+    return p0, p1 - p0, a, np.where(parallel, 1.0, denom), parallel
+
+
+def _polygons_sorted(normal, distances, extents, bounds):
+    """:func:`_stack`'s polygons the way it always computed them: all slices at once through
+    ``(N, 12, 3)`` arrays, with the de-duplication of points at box corners.
+
+    Returns the ordered points ``(N, 12, 3)`` (the kept ones first) and their counts."""
     pts, valid = _edge_hits(normal, distances, extents, bounds)
     ordered, count = _order(normal, pts, valid)
     # A plane through a box corner meets it on several edges: after the angular sort the copies
     # are neighbours (or first and last). Drop them so each slice has its 3..6 vertices.
     slot = np.arange(pts.shape[1])[None, :]
     live = slot < count[:, None]
-    tol = 1e-9 * float(extents.max())
+    tol = 1e-9 * float(np.max(extents))
     dup = np.zeros_like(live)
     dup[:, 1:] = np.linalg.norm(ordered[:, 1:] - ordered[:, :-1], axis=-1) < tol
     last = np.take_along_axis(ordered, np.maximum(count - 1, 0)[:, None, None], axis=1)[:, 0]
@@ -230,15 +252,95 @@ def _stack(normal, distances, spacing, front_to_back, extents, bounds=None) -> S
     keep = live & ~dup
     order = np.argsort(~keep, axis=1, kind="stable")
     ordered = np.take_along_axis(ordered, order[..., None], axis=1)
-    count = keep.sum(axis=1)
-    # Fan (0, j, j+1); a triangle exists when j + 1 < count (up to 6 after de-duplication; the
-    # fan allows all 12 edge points so near-coincident points never drop a sliver).
-    j = np.arange(1, 11)
-    tri_ok = (j[None, :] + 1) < count[:, None]  # (N, 10)
-    idx = np.stack([np.zeros_like(j), j, j + 1], axis=1)  # (10, 3)
-    tris = ordered[:, idx, :]  # (N, 10, 3, 3)
-    verts = tris[tri_ok].reshape(-1, 3).astype(np.float32)
-    per_slice = tri_ok.sum(axis=1) * 3
+    return ordered, keep.sum(axis=1)
+
+
+def _polygons(normal, distances, extents, bounds):
+    """Each slice's polygon vertices, ordered: ``(M, 3)`` float64 rows, slice by slice, and the
+    count of each slice (the values :func:`_polygons_sorted` gives, bit for bit).
+
+    A plane that crosses every edge it meets at least ``delta`` (a few de-duplication
+    tolerances) away from the edge's ends has its points at least that far apart, so nothing is
+    de-duplicated and its polygon is its points in angular order: those "generic" planes take a
+    short path through ``(12, N)`` arrays and only the valid points. The arithmetic is the same
+    operation for operation: a sum over axis 0 of a ``(12, N)`` array adds in the same order as
+    one over axis 1 of ``(N, 12, 3)``, and BLAS gives each row of a matrix-vector product the
+    same bits wherever it sits in a matrix of two rows or more. The planes near a corner take
+    the full path (:func:`_polygons_sorted`).
+    """
+    n_planes = len(distances)
+    p0, diff, a, den, parallel = _edge_frame(normal, extents, bounds)
+    t = (distances[None, :] - a[:, None]) / den[:, None]  # (12, N)
+    valid = (~parallel)[:, None] & (t >= -_EPS) & (t <= 1 + _EPS)
+    c = _corners(extents, bounds)
+    shortest = float(np.min(c[7] - c[0]))  # the shortest edge
+    delta = 4e-9 * float(np.max(extents)) / shortest if shortest > 0 else np.inf
+    if delta < 0.25:
+        generic = ~np.any(valid & (np.abs(t - 0.5) > 0.5 - delta), axis=0)
+    else:
+        generic = np.zeros(n_planes, dtype=bool)
+    counts = np.zeros(n_planes, dtype=np.int64)
+    parts: list[tuple[np.ndarray, np.ndarray]] = []  # (slice numbers, their rows)
+    gen = np.flatnonzero(generic)
+    if len(gen) == n_planes:
+        tg, vg = np.clip(t, 0.0, 1.0), valid
+    else:
+        tg, vg = np.clip(t[:, gen], 0.0, 1.0), valid[:, gen]
+    n = len(gen)
+    edge, which = np.nonzero(vg)  # the valid points, edge by edge
+    if len(edge) >= 2:
+        cnt = vg.sum(axis=0)
+        w = vg.astype(np.float64)
+        xyz = [p0[:, k, None] + tg * diff[:, k, None] for k in range(3)]  # (12, n) each
+        inv = np.maximum(cnt, 1)
+        rel = np.stack([x[vg] - ((x * w).sum(axis=0) / inv)[which] for x in xyz], axis=1)
+        u, v = _plane_basis(normal)
+        angle = np.full((12, n), np.inf)
+        angle[edge, which] = np.arctan2(rel @ v, rel @ u)
+        order = np.argsort(angle.T, axis=1, kind="stable")  # (n, 12) edge numbers
+        slot = (order * n + np.arange(n)[:, None])[np.arange(12)[None, :] < cnt[:, None]]
+        counts[gen] = cnt
+        parts.append((gen, np.stack([x.ravel()[slot] for x in xyz], axis=1)))
+    else:
+        generic[:] = False
+    rest = np.flatnonzero(~generic)
+    if len(rest):
+        ordered, cnt = _polygons_sorted(normal, distances[rest], extents, bounds)
+        counts[rest] = cnt
+        parts.append((rest, ordered[np.arange(12)[None, :] < cnt[:, None]]))
+    if len(parts) == 1:
+        return parts[0][1], counts
+    rows = np.empty((int(counts.sum()), 3))
+    start = np.cumsum(counts) - counts
+    for which, r in parts:
+        c_w = counts[which]
+        rows[np.repeat(start[which] - (np.cumsum(c_w) - c_w), c_w) + np.arange(len(r))] = r
+    return rows, counts
+
+
+# Vertex j of a fan's triangle list, as a vertex of its polygon: triangles (0, k, k + 1).
+_FAN = np.array([0 if j % 3 == 0 else j // 3 + j % 3 for j in range(30)], dtype=np.int64)
+
+
+def _fan(counts: np.ndarray) -> np.ndarray:
+    """Indices of the fans ``(0, j, j + 1)`` of polygons stored one after another with
+    ``counts`` (at most 12) vertices each, none for fewer than 3: 3 per triangle, polygon after
+    polygon."""
+    per = 3 * np.maximum(counts - 2, 0)
+    start = np.cumsum(counts) - counts
+    base = np.repeat(np.stack([start, np.cumsum(per) - per]), per, axis=1)
+    return base[0] + _FAN[np.arange(base.shape[1]) - base[1]]
+
+
+def _stack(normal, distances, spacing, front_to_back, extents, bounds=None) -> SliceStack:
+    normal = np.asarray(normal, dtype=np.float64)
+    extents = np.asarray(extents, dtype=np.float64)
+    distances = np.asarray(distances, dtype=np.float64)
+    rows, counts = _polygons(normal, distances, extents, bounds)
+    # Fan (0, j, j+1) over each slice's kept points (up to 6 after de-duplication; the fan allows
+    # all 12 edge points so near-coincident points never drop a sliver).
+    verts = rows.astype(np.float32)[_fan(counts)]
+    per_slice = 3 * np.maximum(counts - 2, 0)
     first = np.concatenate([[0], np.cumsum(per_slice)]).astype(np.int64)
     ids = np.repeat(np.arange(len(distances), dtype=np.int32), per_slice)
     return SliceStack(normal, distances, float(spacing), front_to_back, verts, ids, first, bounds)
@@ -324,9 +426,9 @@ def light_matrix(
     wl = np.asarray(wl, dtype=np.float64)
     wl = wl / np.linalg.norm(wl)
     helper = np.array([0.0, 1.0, 0.0]) if abs(wl[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    u = np.cross(helper, wl)
+    u = _cross(helper, wl)
     u /= np.linalg.norm(u)
-    v = np.cross(wl, u)
+    v = _cross(wl, u)
     c = box_corners(extents) if points is None else np.asarray(points, dtype=np.float64)
     pu, pv, pd = c @ u, c @ v, c @ wl
     cu, cv, cd = (pu.max() + pu.min()) / 2, (pv.max() + pv.min()) / 2, (pd.max() + pd.min()) / 2
@@ -352,9 +454,9 @@ def point_light_matrix(position, points, margin: float = 1.01) -> np.ndarray:
     f = 0.5 * (pts.min(axis=0) + pts.max(axis=0)) - p
     f /= np.linalg.norm(f)
     helper = np.array([0.0, 1.0, 0.0]) if abs(f[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    u = np.cross(f, helper)
+    u = _cross(f, helper)
     u /= np.linalg.norm(u)
-    v = np.cross(u, f)
+    v = _cross(u, f)
     rel = pts - p
     x, y, z = rel @ u, rel @ v, rel @ f
     if z.min() <= 1e-9:
