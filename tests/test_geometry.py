@@ -12,13 +12,17 @@ from mspp.geometry import (
     BOX_EDGES,
     SliceStack,
     _corners,
+    band_covers,
     box_corners,
     half_angle_direction,
     half_angle_stack,
+    light_matrix,
     plane_box_polygon,
+    slab_hulls,
     slice_distances,
     view_aligned_stack,
 )
+from mspp.scene import Camera
 
 finite = st.floats(-1.0, 1.0, allow_nan=False)
 directions = st.tuples(finite, finite, finite).filter(lambda v: np.linalg.norm(v) > 1e-3)
@@ -298,3 +302,269 @@ def test_stack_corner_planes_take_the_full_path(monkeypatch):
     seen.clear()
     half_angle_stack([-0.5, -0.34, -0.8], [1, -1, -1], [1, 1, 0.5], 512)  # no plane near a corner
     assert seen == []
+
+
+# --- Slab and band covers ----------------------------------------------------------------------
+
+
+def _ref_convex_hull_2d(points):
+    pts = np.asarray(points, dtype=np.float64)
+    order = np.lexsort((pts[:, 1], pts[:, 0]))
+    if len(order) < 3:
+        return order
+
+    def half(idx):
+        chain: list[int] = []
+        for i in idx:
+            while len(chain) >= 2:
+                o, a = pts[chain[-2]], pts[chain[-1]]
+                b = pts[i]
+                if (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]) > 0:
+                    break
+                chain.pop()
+            chain.append(int(i))
+        return chain
+
+    lower, upper = half(order), half(order[::-1])
+    return np.array(lower[:-1] + upper[:-1], dtype=np.int64)
+
+
+def _ref_slab_points(stack, start, stop, extents):
+    a, b = stack.first[start], stack.first[start + 1]
+    c, d = stack.first[stop - 1], stack.first[stop]
+    pts = [stack.vertices[a:b], stack.vertices[c:d]]
+    lo, hi = sorted((stack.distances[start], stack.distances[stop - 1]))
+    corners = _corners(extents, stack.bounds)
+    proj = corners @ stack.normal
+    pts.append(corners[(proj > lo) & (proj < hi)])
+    return np.concatenate(pts).astype(np.float64)
+
+
+def _ref_cover(p, clip, margin):
+    full = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], dtype=np.float64)
+    h = np.c_[p, np.ones(len(p))] @ clip.T
+    if np.any(h[:, 3] <= 1e-9):
+        return full
+    ndc = h[:, :2] / h[:, 3:4]
+    if margin > 0:
+        shift = margin * np.array([[1, 0], [-1, 0], [0, 1], [0, -1]], dtype=np.float64)
+        ndc = (ndc[:, None, :] + shift[None]).reshape(-1, 2)
+    hull = ndc[_ref_convex_hull_2d(ndc)]
+    if len(hull) < 3:
+        return None
+    k = np.arange(1, len(hull) - 1)
+    return hull[np.stack([np.zeros_like(k), k, k + 1], axis=1).reshape(-1)]
+
+
+def _ref_pack(covers):
+    out, ranges, offset = [], [], 0
+    for tri in covers:
+        if tri is None:
+            ranges.append((offset, 0))
+            continue
+        out.append(tri)
+        ranges.append((offset, len(tri)))
+        offset += len(tri)
+    verts = np.concatenate(out).astype(np.float32) if out else np.zeros((0, 2), np.float32)
+    return verts, ranges
+
+
+def _ref_slab_hulls(stack, groups, extents, clip, margin=0.0):
+    covers = []
+    for start, stop in groups:
+        p = _ref_slab_points(stack, start, stop, extents)
+        covers.append(_ref_cover(p, clip, margin) if len(p) else None)
+    return _ref_pack(covers)
+
+
+def _ref_band_covers(normal, lo, hi, bands, clip, margin=0.0):
+    n = np.asarray(normal, dtype=np.float64)
+    bounds = (np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64))
+    corners = _corners(None, bounds)
+    proj = corners @ n
+    a_min, a_max = proj.min(), proj.max()
+    covers = []
+    for d_lo, d_hi in bands:
+        d0, d1 = max(d_lo, a_min), min(d_hi, a_max)
+        if d0 > d1:
+            covers.append(None)
+            continue
+        pts, valid = _ref_edge_hits(n, np.array([d0, d1]), None, bounds)
+        p = np.concatenate([pts[valid], corners[(proj >= d0) & (proj <= d1)]])
+        covers.append(_ref_cover(p, clip, margin) if len(p) else None)
+    return _ref_pack(covers)
+
+
+def _assert_same_covers(new, ref):
+    (verts, ranges), (ref_verts, ref_ranges) = new, ref
+    assert ranges == ref_ranges
+    assert all(isinstance(a, int) and isinstance(c, int) for a, c in ranges)
+    assert verts.dtype == ref_verts.dtype == np.float32 and verts.shape == ref_verts.shape
+    assert verts.tobytes() == ref_verts.tobytes()
+
+
+def _eye(cam_args, extents):
+    cam = Camera(**cam_args)
+    return cam.view_direction(), cam.projection_matrix(extents, 1.0) @ cam.view_matrix(extents)
+
+
+angles = st.floats(-180, 180) | st.sampled_from([0.0, 45.0, 90.0, 180.0, -90.0])
+cameras = st.fixed_dictionaries(
+    {
+        "azimuth": angles,
+        "elevation": st.floats(-89, 89) | st.sampled_from([0.0, 45.0, 30.0]),
+        "projection": st.sampled_from(["perspective", "orthographic"]),
+        "distance": st.none() | st.sampled_from([0.3, 0.8, 3.0]),  # 0.3: the eye in the box
+        "fov": st.floats(10, 90),
+    }
+)
+lights = directions | st.sampled_from([(1, -1, -1), (0, 0, -1), (1, 0, 0)])
+margins = st.sampled_from([0.0, 5.0 / 512, 2.0 / 64]) | st.floats(1e-3, 0.1)
+
+
+@settings(max_examples=150, deadline=None)
+@given(cameras, lights, any_extents, st.integers(1, 300), st.integers(1, 70), margins, st.data())
+def test_slab_hulls_equal_the_reference(cam, wl, extents, count, per, margin, data):
+    wv, eye_vp = _eye(cam, extents)
+    bounds = data.draw(st.one_of(st.none(), sub_boxes(extents)))
+    stack = half_angle_stack(wv, _unit(wl), extents, count, bounds)
+    groups = [(s, min(s + per, count)) for s in range(0, count, per)]
+    light_vp = light_matrix(_unit(wl), extents)
+    for clip in (eye_vp, light_vp):
+        _assert_same_covers(
+            slab_hulls(stack, groups, extents, clip, margin),
+            _ref_slab_hulls(stack, groups, extents, clip, margin),
+        )
+
+
+@settings(max_examples=100, deadline=None)
+@given(cameras, lights, any_extents, st.integers(2, 300), st.integers(1, 70), margins, st.data())
+def test_band_covers_equal_the_reference(cam, wl, extents, count, per, margin, data):
+    wv, eye_vp = _eye(cam, extents)
+    stack = half_angle_stack(wv, _unit(wl), extents, count)
+    d = stack.distances
+    groups = [(s, min(s + per, count)) for s in range(0, count, per)]
+    bands = [(-np.inf if a == 0 else d[a], np.inf if b >= count else d[b]) for a, b in groups]
+    half = 0.5 * np.asarray(extents)
+    lo = -half * data.draw(st.floats(0.2, 1.5))
+    hi = half * data.draw(st.floats(0.2, 1.5))
+    _assert_same_covers(
+        band_covers(stack.normal, lo, hi, bands, eye_vp, margin),
+        _ref_band_covers(stack.normal, lo, hi, bands, eye_vp, margin),
+    )
+
+
+def test_covers_of_degenerate_views_equal_the_reference():
+    extents = np.array([1.0, 1.0, 0.5])
+    for cam in (
+        {"azimuth": 0.0, "elevation": 0.0, "projection": "orthographic"},  # box: a rectangle
+        {"azimuth": 90.0, "elevation": 0.0},
+        {"azimuth": 45.0, "elevation": 0.0, "projection": "orthographic"},
+        {"azimuth": 30.0, "elevation": 20.0, "distance": 0.2},  # the eye inside the box
+    ):
+        wv, eye_vp = _eye(cam, extents)
+        for wl in ([1, -1, -1], [0, 0, -1], [0, -1, 0]):  # diagonal and axis-aligned edges
+            stack = half_angle_stack(wv, _unit(wl), extents, 64)
+            for groups in ([(s, s + 1) for s in range(64)], [(0, 64)], [(0, 5), (5, 64)]):
+                for clip, margin in (
+                    (eye_vp, 0.0),
+                    (eye_vp, 0.03),
+                    (light_matrix(wl, extents), 0.01),
+                ):
+                    _assert_same_covers(
+                        slab_hulls(stack, groups, extents, clip, margin),
+                        _ref_slab_hulls(stack, groups, extents, clip, margin),
+                    )
+    # a light along an axis: slice vertices (float32) within 1e-8 of the box corners (float64)
+    extents = np.array([0.3, 0.7, 0.3])
+    wv, eye_vp = _eye({"azimuth": 0.0, "elevation": 17.0, "fov": 10.0}, extents)
+    for count in (2, 64):
+        stack = half_angle_stack(wv, [0, 0, -1], extents, count)
+        for groups in ([(0, count)], [(s, s + 1) for s in range(count)]):
+            for margin in (0.0, 1 / 32):
+                clip = light_matrix([0, 0, -1], extents)
+                _assert_same_covers(
+                    slab_hulls(stack, groups, extents, clip, margin),
+                    _ref_slab_hulls(stack, groups, extents, clip, margin),
+                )
+    # no groups; a sub-box between two planes of a group, missed by both its slices
+    extents = np.array([1.0, 1.0, 0.5])
+    stack = half_angle_stack(
+        [0, 0, -1], [0, 0, -1], extents, 8, (np.full(3, -0.01), np.full(3, 0.01))
+    )
+    wv, eye_vp = _eye({"azimuth": 10.0, "elevation": 5.0}, extents)
+    for groups in ([], [(0, 8)], [(0, 4), (4, 8)], [(3, 4), (4, 5)]):
+        _assert_same_covers(
+            slab_hulls(stack, groups, extents, eye_vp),
+            _ref_slab_hulls(stack, groups, extents, eye_vp),
+        )
+
+
+def _fan_area_and_hull_area(tri, points):
+    t = tri.astype(np.float64).reshape(-1, 3, 2)
+    e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    signed = 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    hull = points[_ref_convex_hull_2d(points)]
+    x, y = hull[:, 0], hull[:, 1]
+    area = 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)
+    return signed, area
+
+
+@settings(max_examples=60, deadline=None)
+@given(cameras, lights, extents_st, st.integers(16, 300), st.integers(1, 40), margins)
+def test_covers_are_fans_covering_the_hull_once(cam, wl, extents, count, per, margin):
+    wv, eye_vp = _eye(cam, extents)
+    stack = half_angle_stack(wv, _unit(wl), extents, count)
+    groups = [(s, min(s + per, count)) for s in range(0, count, per)]
+    verts, ranges = slab_hulls(stack, groups, extents, eye_vp, margin)
+    assert ranges[0][0] == 0 and sum(c for _, c in ranges) == len(verts)
+    for (a, c), (start, stop) in zip(ranges, groups, strict=True):
+        assert c % 3 == 0
+        if c == 0:
+            continue
+        tri = verts[a : a + c]
+        p = _ref_slab_points(stack, start, stop, extents)
+        h = np.c_[p, np.ones(len(p))] @ eye_vp.T
+        if np.any(h[:, 3] <= 1e-9):  # reaches behind the eye: the full screen
+            assert c == 6 and np.abs(tri).max() == 1.0
+            continue
+        ndc = h[:, :2] / h[:, 3:4]
+        if margin > 0:
+            ndc = (ndc[:, None] + margin * np.array([[1, 0], [-1, 0], [0, 1], [0, -1]])).reshape(
+                -1, 2
+            )
+        signed, area = _fan_area_and_hull_area(tri, ndc)
+        # one fan from vertex 0, every triangle counter-clockwise: no overlap and no gap (up to
+        # float32 rounding: a vertex the hull keeps nearly collinear with its neighbours, as on
+        # an edge parallel to a diagonal of the margin's diamond, can make a sliver of either
+        # orientation once the vertices are float32, in the reference as here)
+        assert np.all(tri.reshape(-1, 3, 2)[:, 0] == tri[0])
+        size = float(np.abs(tri).max()) ** 2  # float32 rounding of the vertices scales with it
+        assert np.all(signed > -1e-7 * size)
+        assert signed.sum() == pytest.approx(area, rel=1e-5, abs=1e-6 * size * len(signed))
+
+
+def test_generic_views_take_the_vectorised_path(monkeypatch):
+    from mspp import geometry
+
+    calls = []
+    monkeypatch.setattr(geometry, "_cover", lambda *a: calls.append(1) or _ref_cover(*a))
+    extents = np.array([1.0, 1.0, 0.5])
+    for azimuth in range(30, 390, 45):  # the benchmark's orbit
+        wv, eye_vp = _eye({"azimuth": float(azimuth), "elevation": 20.0}, extents)
+        wl = _unit([1, -1, -1])
+        stack = half_angle_stack(wv, wl, extents, 512)
+        groups = [(s, s + 16) for s in range(0, 512, 16)]
+        new = slab_hulls(stack, groups, extents, eye_vp)
+        assert new[1] == _ref_slab_hulls(stack, groups, extents, eye_vp)[1]
+        slab_hulls(stack, groups, extents, light_matrix(wl, extents), margin=5.0 / 512)
+    assert calls == []
+    # exactly diagonal edges under a margin: left to the sequential algorithm
+    wv, eye_vp = _eye({"azimuth": 0.0, "elevation": 0.0}, extents)
+    stack = half_angle_stack(wv, _unit([1, -1, -1]), extents, 64)
+    groups = [(s, s + 16) for s in range(0, 64, 16)]
+    _assert_same_covers(
+        slab_hulls(stack, groups, extents, eye_vp, 0.03),
+        _ref_slab_hulls(stack, groups, extents, eye_vp, 0.03),
+    )
+    assert len(calls) > 0

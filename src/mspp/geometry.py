@@ -13,6 +13,7 @@ order (:func:`point_light_direction`).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -319,17 +320,27 @@ def _polygons(normal, distances, extents, bounds):
 
 
 # Vertex j of a fan's triangle list, as a vertex of its polygon: triangles (0, k, k + 1).
-_FAN = np.array([0 if j % 3 == 0 else j // 3 + j % 3 for j in range(30)], dtype=np.int64)
+_FAN = np.array([0 if j % 3 == 0 else j // 3 + j % 3 for j in range(3 * 62)], dtype=np.int64)
+
+
+def _fan_local(counts: np.ndarray):
+    """The fans ``(0, j, j + 1)`` of polygons with ``counts`` vertices each (none for fewer
+    than 3): for each fan vertex, 3 per triangle, polygon after polygon, its polygon and its
+    vertex number there."""
+    per = 3 * np.maximum(counts - 2, 0)
+    owner = np.repeat(np.arange(len(counts)), per)
+    local = np.arange(len(owner)) - np.repeat(np.cumsum(per) - per, per)
+    if per.max(initial=0) <= len(_FAN):
+        return owner, _FAN[local]
+    tri, corner = np.divmod(local, 3)
+    return owner, np.where(corner == 0, 0, tri + corner)
 
 
 def _fan(counts: np.ndarray) -> np.ndarray:
-    """Indices of the fans ``(0, j, j + 1)`` of polygons stored one after another with
-    ``counts`` (at most 12) vertices each, none for fewer than 3: 3 per triangle, polygon after
-    polygon."""
-    per = 3 * np.maximum(counts - 2, 0)
-    start = np.cumsum(counts) - counts
-    base = np.repeat(np.stack([start, np.cumsum(per) - per]), per, axis=1)
-    return base[0] + _FAN[np.arange(base.shape[1]) - base[1]]
+    """Indices of the fans of polygons stored one after another with ``counts`` vertices each
+    (:func:`_fan_local`)."""
+    owner, k = _fan_local(counts)
+    return (np.cumsum(counts) - counts)[owner] + k
 
 
 def _stack(normal, distances, spacing, front_to_back, extents, bounds=None) -> SliceStack:
@@ -553,6 +564,263 @@ def _pack(covers) -> tuple[np.ndarray, list]:
     return verts, ranges
 
 
+_TOL = 1e-9
+"""Relative tolerance under which the vectorised hulls call a configuration degenerate (an
+angle in radians, a length relative to the point set's size) and leave it to the sequential
+algorithm."""
+
+
+@functools.lru_cache(maxsize=64)
+def _pair_masks(k: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(k, k)`` masks: ``[i, j]`` for ``j != i`` and for ``j < i``."""
+    j = np.arange(k)
+    return j[None, :] != j[:, None], j[None, :] < j[:, None]
+
+
+def _convex_hulls(p: np.ndarray, live: np.ndarray):
+    """Convex hulls of ``G`` padded point sets at once (the vertices :func:`convex_hull_2d`
+    keeps).
+
+    Parameters
+    ----------
+    p : numpy.ndarray, shape (G, K, 2)
+        Points; those not ``live`` are padding (any finite values).
+    live : numpy.ndarray, shape (G, K), bool
+
+    Returns
+    -------
+    hull : numpy.ndarray, shape (G, K), int64
+        Each set's hull vertices counter-clockwise from its lexicographically smallest point
+        (x, then y), then padding; collinear points are dropped, duplicates kept once.
+    size : numpy.ndarray, shape (G,), int64
+        The number of hull vertices (1 for a single point, 2 for a segment).
+    sound : numpy.ndarray, shape (G,), bool
+        False where the set comes within a rounding-size tolerance of a tie (points
+        near-coincident, a point near the line through two others other than exactly on a
+        horizontal or vertical hull edge): the floating-point sequential algorithm may decide
+        those either way, so the caller hands them to it. Elsewhere ``hull`` is the exact hull
+        of the given points, which is what the sequential algorithm returns.
+    scale : numpy.ndarray, shape (G,)
+        The largest coordinate magnitude of each set.
+
+    Notes
+    -----
+    Seen from a point, the angles of the directions to all the others, measured from the
+    direction to the centroid, span less than a half-turn exactly when the point is a hull
+    vertex (the centroid lies inside the hull, so inside the vertex's cone; a point that is no
+    vertex has directions in no open half-plane). The most clockwise of them is the next vertex
+    counter-clockwise (the farthest of several exactly on one horizontal or vertical line).
+    The vertices are ordered by their angle about the centroid, and that order must agree with
+    those successors.
+    """
+    g_count, k_count = live.shape
+    other, lower = _pair_masks(k_count)
+    gi, ii = np.arange(g_count)[:, None], np.arange(k_count)[None, :]
+    x, y = p[..., 0], p[..., 1]
+    dx = x[:, None, :] - x[:, :, None]  # [g, i, j] = x_j - x_i
+    dy = y[:, None, :] - y[:, :, None]
+    span = np.abs(dx) + np.abs(dy)
+    twin = (span == 0) & live[:, None, :] & lower
+    if twin.any():  # exact duplicates: keep the first copy
+        live = live & ~np.any(twin, axis=2)
+    pair = live[:, :, None] & live[:, None, :] & other
+    scale = np.max(np.where(live, np.maximum(np.abs(x), np.abs(y)), 0.0), axis=1)
+    close = pair & (span <= _TOL * scale[:, None, None])
+    sound = ~np.any(close, axis=(1, 2)) if close.any() else np.ones(g_count, dtype=bool)
+    total = live.sum(axis=1)
+    n = np.where(live, total[:, None] - 1, 0)  # directions seen from each point
+    inv = 1.0 / np.maximum(total, 1)
+    cx = np.where(live, x, 0.0).sum(axis=1) * inv
+    cy = np.where(live, y, 0.0).sum(axis=1) * inv
+    phi = np.arctan2(cy[:, None] - y, cx[:, None] - x)  # towards the centroid
+    rel = np.arctan2(dy, dx) - phi[..., None]  # in [-2 pi, 2 pi]: wrap into [-pi, pi)
+    rel = np.where(rel >= np.pi, rel - 2 * np.pi, np.where(rel < -np.pi, rel + 2 * np.pi, rel))
+    succ = np.argmin(np.where(pair, rel, np.inf), axis=2)
+    pred = np.argmax(np.where(pair, rel, -np.inf), axis=2)
+    lo = rel[gi, ii, succ]
+    width = rel[gi, ii, pred] - lo
+    vertex = live & ((n == 0) | (width < np.pi - _TOL))
+    border = live & (n > 0) & ~vertex & (width <= np.pi + _TOL)
+    if border.any():  # exactly on a horizontal or vertical edge between two others: dropped
+        exact = ((dx[gi, ii, succ] == 0) & (dx[gi, ii, pred] == 0)) | (
+            (dy[gi, ii, succ] == 0) & (dy[gi, ii, pred] == 0)
+        )
+        sound &= ~np.any(border & ~exact, axis=1)
+    # several points (nearly) in the successor's direction: the farthest, if exactly on an axis
+    near = pair & (rel - lo[..., None] < _TOL) & vertex[..., None]
+    if np.count_nonzero(near) > np.count_nonzero(vertex & (n > 0)):
+        tied = near.sum(axis=2) > 1
+        axis_line = (rel == lo[..., None]) & ((dx == 0) | (dy == 0))
+        sound &= ~np.any(tied & np.any(near & ~axis_line, axis=2), axis=1)
+        succ = np.where(tied, np.argmax(np.where(near, span, -1.0), axis=2), succ)
+    # counter-clockwise about the centroid, from the lexicographically smallest point
+    size = vertex.sum(axis=1)
+    hull = np.argsort(np.where(vertex, np.arctan2(y - cy[:, None], x - cx[:, None]), np.inf), 1)
+    xm = np.where(live, x, np.inf)
+    low = live & (xm == xm[gi[:, 0], np.argmin(xm, axis=1)][:, None])
+    first = np.argmin(np.where(low, y, np.inf), axis=1)
+    at = np.argmax(hull == first[:, None], axis=1)
+    slot = ii
+    hull = hull[gi, (slot + at[:, None]) % np.maximum(size, 1)[:, None]]
+    nxt = hull[gi, np.where(slot + 1 < size[:, None], slot + 1, 0)]
+    wrong = (slot < size[:, None]) & (succ[gi, hull] != nxt) & (size[:, None] > 1)
+    if wrong.any():
+        sound &= ~np.any(wrong, axis=1)
+    sound &= vertex[gi[:, 0], first] | (size == 0)
+    return hull, size, sound, scale
+
+
+# Margin shifts as _cover makes them; the diamond's corners right, up, left, down (counter-
+# clockwise) are its rows 0, 2, 1, 3.
+_SHIFTS = np.array([[1, 0], [-1, 0], [0, 1], [0, -1]], dtype=np.float64)
+_DIAMOND = np.array([0, 2, 1, 3])
+_FULL_SCREEN = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], dtype=np.float64)
+
+
+def _covers(ndc: np.ndarray, live: np.ndarray, margin: float):
+    """Fans of the hulls of padded NDC point sets ``(G, K, 2)``, grown by ``margin`` as
+    :func:`_cover` grows them: the hull of each point shifted by ``+-margin`` along both axes.
+
+    That hull is the Minkowski sum of the points' hull and the diamond of the shifts, whose
+    vertices pair each hull vertex with the diamond corners whose normal cones overlap its own:
+    the outward normal of a hull edge lies in one corner's quarter-turn sector (exactly decided
+    by comparing ``|e_x|`` and ``|e_y|``), and a vertex takes the corners from its incoming
+    edge's sector to its outgoing edge's, counter-clockwise. It starts, as :func:`_cover`'s
+    does, at its lexicographically smallest vertex. An edge within a tolerance of a diagonal
+    (parallel to a diamond edge: the shifted copies nearly collinear) or too short for the
+    rounding of the shifted copies makes the set unsound.
+
+    Returns the fan vertices ``(M, 2)`` float64 of all sets one after another, each set's
+    vertex count (0: no cover) and which sets are sound (:func:`_convex_hulls`).
+    """
+    g_count = len(live)
+    if g_count == 0:
+        return np.zeros((0, 2)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=bool)
+    hull, size, sound, scale = _convex_hulls(ndc, live)
+    gid = np.repeat(np.arange(g_count), size)
+    pts = ndc[gid, hull[np.arange(hull.shape[1])[None, :] < size[:, None]]]  # set after set
+    start = np.cumsum(size) - size  # each set's first (lexicographically smallest) vertex
+    if margin > 0 and len(pts):
+        own = np.arange(len(pts))
+        last = (start + size - 1)[gid]
+        e = pts[np.where(own < last, own + 1, start[gid])] - pts  # edge to the next vertex
+        ax, ay = np.abs(e[:, 0]), np.abs(e[:, 1])
+        # The shifted copies are rounded (to about 1e-16 of the scale): an edge shorter than
+        # 1e-6 of it turns by up to 1e-10 there, so it is left to the sequential algorithm, as
+        # is an edge within a tolerance of a diagonal.
+        shaky = (np.abs(ax - ay) <= _TOL * (ax + ay)) | (ax + ay <= 1e-6 * scale[gid])
+        sound[gid[shaky & (size[gid] > 1)]] = False
+        sound &= margin >= 1e-5 * scale
+        # sector of the edge's outward normal (e_y, -e_x): right, up, left, down
+        sector = np.where(ay > ax, np.where(e[:, 1] > 0, 0, 2), np.where(e[:, 0] < 0, 1, 3))
+        s_in = sector[np.where(own > start[gid], own - 1, last)]
+        single = size[gid] == 1
+        many = np.where(single, 4, (sector - s_in) % 4 + 1)  # corners of each vertex
+        s_in = np.where(single, 0, s_in)
+        src = np.repeat(own, many)
+        corner = (s_in[src] + np.arange(len(src)) - np.repeat(np.cumsum(many) - many, many)) % 4
+        poly = pts[src] + (margin * _SHIFTS)[_DIAMOND[corner]]
+        count = np.bincount(gid, weights=many, minlength=g_count).astype(np.int64)
+        # start at the lexicographically smallest corner (after rounding: two corners of a
+        # near-vertical edge may share x)
+        owner = np.repeat(np.arange(g_count), count)
+        at = np.arange(len(poly)) - (np.cumsum(count) - count)[owner]
+        grid = np.full((2, g_count, int(count.max())), np.inf)
+        grid[:, owner, at] = poly.T
+        low = grid[0] == grid[0, np.arange(g_count), np.argmin(grid[0], axis=1)][:, None]
+        rot = np.argmin(np.where(low, grid[1], np.inf), axis=1)
+    else:
+        poly, count, rot = pts, size, np.zeros(g_count, dtype=np.int64)
+    layout = np.cumsum(count) - count
+    count = np.where(count >= 3, count, 0)
+    owner, k = _fan_local(count)
+    tri = poly[layout[owner] + (k + rot[owner]) % np.maximum(count, 1)[owner]]
+    return tri, 3 * np.maximum(count - 2, 0), sound
+
+
+def _pack_covers(groups_count, fast, fast_count, usable, fallback):
+    """Covers of all groups in order: ``fast`` (the fans of the groups with ``usable``, one
+    after another, ``fast_count`` vertices each) and ``fallback(i)`` (:func:`_cover`'s answer)
+    for the others; returns :func:`_pack`'s ``(vertices, ranges)``."""
+    if usable.all():
+        count = fast_count
+        verts = fast.astype(np.float32)
+    else:
+        starts = np.cumsum(fast_count) - fast_count
+        pieces = []
+        for i in range(groups_count):
+            if usable[i]:
+                pieces.append(fast[starts[i] : starts[i] + fast_count[i]])
+            else:
+                tri = fallback(i)
+                pieces.append(np.zeros((0, 2)) if tri is None else tri)
+        count = np.array([len(q) for q in pieces], dtype=np.int64)
+        verts = np.concatenate(pieces).astype(np.float32)
+    offset = np.cumsum(count) - count
+    return verts, list(zip(offset.tolist(), count.tolist(), strict=True))
+
+
+def _project(points: np.ndarray, clip: np.ndarray):
+    """Clip ``w`` and NDC ``(k, 2)`` of world points ``(k, 3)``, with :func:`_cover`'s
+    arithmetic (one matrix product: BLAS gives each row the same bits in any product of two
+    or more rows)."""
+    homogeneous = np.empty((len(points), 4))
+    homogeneous[:, :3], homogeneous[:, 3] = points, 1.0
+    h = homogeneous @ clip.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return h[:, 3], h[:, :2] / h[:, 3:4]
+
+
+def _set_covers(points, index_in, live_in, old_len, clip, margin, fallback):
+    """Covers of point sets given as rows ``index`` ``(G, K)`` (``live``) of the world
+    ``points``; ``old_len`` is the length of the point list :func:`_cover` gets for each set
+    (0: no cover; 1: left to ``fallback``, whose one-row product rounds differently)."""
+    w, ndc = _project(points, clip)
+    # compact: live points first, no more columns than the largest set needs
+    place = np.cumsum(live_in, axis=1) - 1
+    total = place[:, -1] + 1
+    k = max(int(total.max(initial=0)), 1)
+    rows = np.broadcast_to(np.arange(len(live_in))[:, None], live_in.shape)[live_in]
+    index = np.zeros((len(live_in), k), dtype=np.int64)
+    live = np.arange(k)[None, :] < total[:, None]
+    index[rows, place[live_in]] = index_in[live_in]
+    behind = np.any(live & (w[index] <= 1e-9), axis=1)
+    pts = np.where(live[..., None], ndc[index], 0.0)
+    todo = (old_len > 0) & ~behind
+    fast, fast_count, sound = _covers(pts[todo], live[todo], margin)
+    usable = np.ones(len(live), dtype=bool)
+    usable[todo] = sound
+    usable &= old_len != 1
+    count = np.zeros(len(live), dtype=np.int64)
+    count[todo] = fast_count
+    count[behind] = len(_FULL_SCREEN)
+    if behind.any():  # splice in the full-screen covers
+        pieces, at = [], 0
+        for i in range(len(live)):
+            if behind[i]:
+                pieces.append(_FULL_SCREEN)
+            elif todo[i]:
+                c = count[i]
+                pieces.append(fast[at : at + c])
+                at += c
+        fast = np.concatenate(pieces) if pieces else np.zeros((0, 2))
+    return _pack_covers(len(live), fast, count, usable, fallback)
+
+
+def _polygon_rows(first: np.ndarray, slices: np.ndarray):
+    """Rows of the stack's vertex array holding each slice's polygon vertices once (its fan
+    ``(0, j, j+1)`` lists vertex 0, then 1, 2, then one new vertex per triangle): ``(S, C)``
+    padded, and the mask of the real ones."""
+    a = first[slices]
+    m = first[slices + 1] - a  # 3 per triangle
+    c = np.where(m > 0, m // 3 + 2, 0)
+    j = np.arange(max(int(c.max(initial=0)), 1))[None, :]
+    rows = a[:, None] + np.where(
+        j == 0, 0, np.where(j == c[:, None] - 1, m[:, None] - 1, 3 * j - 2)
+    )
+    return rows, j < c[:, None]
+
+
 def slab_hulls(
     stack: SliceStack, groups, extents, clip: np.ndarray, margin: float = 0.0
 ) -> tuple[np.ndarray, list]:
@@ -562,12 +830,42 @@ def slab_hulls(
     ``margin`` (NDC units) grows each cover by at least that much in every direction (the
     hull of the points shifted by ``+-margin`` along both axes). A group whose slab reaches
     behind the eye (clip ``w <= 0``) gets the full screen.
+
+    All groups are planned at once (:func:`_convex_hulls`); the result is the same as running
+    :func:`_cover` on each group's :func:`slab_points`, which is what a group gets when its
+    points come too close to a tie for the vectorised hull to be sure of that.
     """
-    covers = []
-    for start, stop in groups:
-        p = slab_points(stack, start, stop, extents)
-        covers.append(_cover(p, clip, margin) if len(p) else None)
-    return _pack(covers)
+    spans = np.asarray(groups, dtype=np.int64).reshape(-1, 2)
+    clip = np.asarray(clip, dtype=np.float64)
+    start, last = spans[:, 0], spans[:, 1] - 1
+    proper = (last >= start) & (start >= 0) & (spans[:, 1] <= stack.count)
+    start, last = np.where(proper, start, 0), np.where(proper, last, 0)
+    corners = _corners(extents, stack.bounds)
+    proj = corners @ stack.normal
+    d = stack.distances
+    lo, hi = np.minimum(d[start], d[last]), np.maximum(d[start], d[last])
+    between = (proj[None, :] > lo[:, None]) & (proj[None, :] < hi[:, None])  # (G, 8)
+    rows, live = _polygon_rows(stack.first, np.concatenate([start, last]))
+    g_count = len(spans)
+    live[g_count:] &= (last != start)[:, None]  # one slice: its polygon once
+    width = 2 * rows.shape[1]  # columns: slice a's polygon, slice b's, the 8 corners
+    rows = np.concatenate([rows[:g_count], rows[g_count:]], axis=1)
+    live = np.concatenate([live[:g_count], live[g_count:], between], axis=1)
+    source = stack.vertices if len(stack.vertices) else np.zeros((1, 3), np.float32)
+    rows = np.where(live[:, :width], rows, 0)
+    points = np.concatenate([source[rows].reshape(-1, 3), corners]).astype(np.float64)
+    index = np.empty((g_count, width + 8), dtype=np.int64)
+    index[:, :width] = np.arange(g_count * width).reshape(g_count, width)
+    index[:, width:] = g_count * width + np.arange(8)
+    first = stack.first
+    old_len = (first[start + 1] - first[start]) + (first[last + 1] - first[last]) + between.sum(1)
+    old_len = np.where(proper, old_len, 1)  # anything unusual: the sequential path
+
+    def fallback(i):
+        p = slab_points(stack, int(spans[i, 0]), int(spans[i, 1]), extents)
+        return _cover(p, clip, margin) if len(p) else None
+
+    return _set_covers(points, index, live, old_len, clip, margin, fallback)
 
 
 def band_covers(
@@ -578,20 +876,34 @@ def band_covers(
     ``bands`` holds ``(d_lo, d_hi)`` offsets along the unit ``normal`` (``-inf`` / ``inf`` for
     an open side); each cover contains the projection of ``{x in box: d_lo <= dot(normal, x)
     <= d_hi}``. Returns the triangles in NDC ``(M, 2)`` float32 and each band's
-    ``(first, count)``, as :func:`slab_hulls`.
+    ``(first, count)``, as :func:`slab_hulls` (and planned at once as it is).
     """
     n = np.asarray(normal, dtype=np.float64)
+    clip = np.asarray(clip, dtype=np.float64)
     bounds = (np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64))
     corners = _corners(None, bounds)
     proj = corners @ n
     a_min, a_max = proj.min(), proj.max()
-    covers = []
-    for d_lo, d_hi in bands:
-        d0, d1 = max(d_lo, a_min), min(d_hi, a_max)
-        if d0 > d1:
-            covers.append(None)
-            continue
-        pts, valid = _edge_hits(n, np.array([d0, d1]), None, bounds)
-        p = np.concatenate([pts[valid], corners[(proj >= d0) & (proj <= d1)]])
-        covers.append(_cover(p, clip, margin) if len(p) else None)
-    return _pack(covers)
+    spans = np.asarray(bands, dtype=np.float64).reshape(-1, 2)
+    d0, d1 = np.maximum(spans[:, 0], a_min), np.minimum(spans[:, 1], a_max)
+    empty = d0 > d1
+    pts, valid = _edge_hits(n, np.stack([d0, d1], axis=1).ravel(), None, bounds)
+    b_count = len(spans)
+    inside = (proj[None, :] >= d0[:, None]) & (proj[None, :] <= d1[:, None])
+    points = np.concatenate([pts.reshape(-1, 3), corners])
+    index = np.concatenate(
+        [
+            np.arange(24)[None, :] + 24 * np.arange(b_count)[:, None],
+            np.broadcast_to(len(points) - 8 + np.arange(8), (b_count, 8)),
+        ],
+        axis=1,
+    )
+    live = np.concatenate([valid.reshape(b_count, 24), inside], axis=1) & ~empty[:, None]
+    old_len = live.sum(axis=1)
+
+    def fallback(i):
+        q, ok = _edge_hits(n, np.array([d0[i], d1[i]]), None, bounds)
+        p = np.concatenate([q[ok], corners[(proj >= d0[i]) & (proj <= d1[i])]])
+        return _cover(p, clip, margin) if len(p) else None
+
+    return _set_covers(points, index, live, old_len, clip, margin, fallback)
