@@ -288,20 +288,23 @@ def _polygons(normal, distances, extents, bounds):
     else:
         tg, vg = np.clip(t[:, gen], 0.0, 1.0), valid[:, gen]
     n = len(gen)
-    edge, which = np.nonzero(vg)  # the valid points, edge by edge
-    if len(edge) >= 2:
+    flat = np.flatnonzero(vg)  # the valid points, edge by edge: edge * n + slice
+    if len(flat) >= 2:
+        which = flat % n
         cnt = vg.sum(axis=0)
         w = vg.astype(np.float64)
         xyz = [p0[:, k, None] + tg * diff[:, k, None] for k in range(3)]  # (12, n) each
         inv = np.maximum(cnt, 1)
-        rel = np.stack([x[vg] - ((x * w).sum(axis=0) / inv)[which] for x in xyz], axis=1)
+        rel = np.stack(
+            [x.take(flat) - ((x * w).sum(axis=0) / inv).take(which) for x in xyz], axis=1
+        )
         u, v = _plane_basis(normal)
         angle = np.full((12, n), np.inf)
-        angle[edge, which] = np.arctan2(rel @ v, rel @ u)
+        angle.put(flat, np.arctan2(rel @ v, rel @ u))
         order = np.argsort(angle.T, axis=1, kind="stable")  # (n, 12) edge numbers
         slot = (order * n + np.arange(n)[:, None])[np.arange(12)[None, :] < cnt[:, None]]
         counts[gen] = cnt
-        parts.append((gen, np.stack([x.ravel()[slot] for x in xyz], axis=1)))
+        parts.append((gen, np.stack([x.take(slot) for x in xyz], axis=1)))
     else:
         generic[:] = False
     rest = np.flatnonzero(~generic)
@@ -319,28 +322,24 @@ def _polygons(normal, distances, extents, bounds):
     return rows, counts
 
 
-# Vertex j of a fan's triangle list, as a vertex of its polygon: triangles (0, k, k + 1).
-_FAN = np.array([0 if j % 3 == 0 else j // 3 + j % 3 for j in range(3 * 62)], dtype=np.int64)
-
-
 def _fan_local(counts: np.ndarray):
     """The fans ``(0, j, j + 1)`` of polygons with ``counts`` vertices each (none for fewer
     than 3): for each fan vertex, 3 per triangle, polygon after polygon, its polygon and its
     vertex number there."""
-    per = 3 * np.maximum(counts - 2, 0)
-    owner = np.repeat(np.arange(len(counts)), per)
-    local = np.arange(len(owner)) - np.repeat(np.cumsum(per) - per, per)
-    if per.max(initial=0) <= len(_FAN):
-        return owner, _FAN[local]
-    tri, corner = np.divmod(local, 3)
-    return owner, np.where(corner == 0, 0, tri + corner)
+    tris = np.maximum(counts - 2, 0)
+    owner = np.repeat(np.arange(len(counts)), tris)
+    j = np.arange(1, len(owner) + 1) - np.repeat(np.cumsum(tris) - tris, tris)
+    return np.repeat(owner, 3), np.stack([np.zeros_like(j), j, j + 1], axis=1).ravel()
 
 
 def _fan(counts: np.ndarray) -> np.ndarray:
     """Indices of the fans of polygons stored one after another with ``counts`` vertices each
     (:func:`_fan_local`)."""
-    owner, k = _fan_local(counts)
-    return (np.cumsum(counts) - counts)[owner] + k
+    tris = np.maximum(counts - 2, 0)
+    start = np.cumsum(counts) - counts
+    zero = np.repeat(start, tris)
+    j = zero + np.arange(1, len(zero) + 1) - np.repeat(np.cumsum(tris) - tris, tris)
+    return np.stack([zero, j, j + 1], axis=1).ravel()
 
 
 def _stack(normal, distances, spacing, front_to_back, extents, bounds=None) -> SliceStack:
@@ -350,7 +349,7 @@ def _stack(normal, distances, spacing, front_to_back, extents, bounds=None) -> S
     rows, counts = _polygons(normal, distances, extents, bounds)
     # Fan (0, j, j+1) over each slice's kept points (up to 6 after de-duplication; the fan allows
     # all 12 edge points so near-coincident points never drop a sliver).
-    verts = rows.astype(np.float32)[_fan(counts)]
+    verts = rows.astype(np.float32).take(_fan(counts), axis=0)
     per_slice = 3 * np.maximum(counts - 2, 0)
     first = np.concatenate([[0], np.cumsum(per_slice)]).astype(np.int64)
     ids = np.repeat(np.arange(len(distances), dtype=np.int32), per_slice)
@@ -535,7 +534,10 @@ def slab_points(stack: SliceStack, start: int, stop: int, extents) -> np.ndarray
 
 def _cover(p: np.ndarray, clip: np.ndarray, margin: float) -> np.ndarray | None:
     """Triangles (k, 2) in NDC covering the projection of points ``p`` (k, 3), grown by
-    ``margin``; the full screen when a point reaches behind the eye; None when degenerate."""
+    ``margin``; the full screen when a point reaches behind the eye; None when degenerate.
+
+    The sequential definition of one cover: :func:`slab_hulls` and :func:`band_covers` compute
+    the same for all groups at once and call this where their hulls are not sure of that."""
     full = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], dtype=np.float64)
     h = np.c_[p, np.ones(len(p))] @ clip.T
     if np.any(h[:, 3] <= 1e-9):
@@ -549,19 +551,6 @@ def _cover(p: np.ndarray, clip: np.ndarray, margin: float) -> np.ndarray | None:
         return None
     k = np.arange(1, len(hull) - 1)
     return hull[np.stack([np.zeros_like(k), k, k + 1], axis=1).reshape(-1)]
-
-
-def _pack(covers) -> tuple[np.ndarray, list]:
-    out, ranges, offset = [], [], 0
-    for tri in covers:
-        if tri is None:
-            ranges.append((offset, 0))
-            continue
-        out.append(tri)
-        ranges.append((offset, len(tri)))
-        offset += len(tri)
-    verts = np.concatenate(out).astype(np.float32) if out else np.zeros((0, 2), np.float32)
-    return verts, ranges
 
 
 _TOL = 1e-9
@@ -698,7 +687,9 @@ def _covers(ndc: np.ndarray, live: np.ndarray, margin: float):
         return np.zeros((0, 2)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=bool)
     hull, size, sound, scale = _convex_hulls(ndc, live)
     gid = np.repeat(np.arange(g_count), size)
-    pts = ndc[gid, hull[np.arange(hull.shape[1])[None, :] < size[:, None]]]  # set after set
+    k_count = ndc.shape[1]
+    at = gid * k_count + hull[np.arange(k_count)[None, :] < size[:, None]]
+    pts = ndc.reshape(-1, 2).take(at, axis=0)  # set after set
     start = np.cumsum(size) - size  # each set's first (lexicographically smallest) vertex
     if margin > 0 and len(pts):
         own = np.arange(len(pts))
@@ -719,29 +710,31 @@ def _covers(ndc: np.ndarray, live: np.ndarray, margin: float):
         s_in = np.where(single, 0, s_in)
         src = np.repeat(own, many)
         corner = (s_in[src] + np.arange(len(src)) - np.repeat(np.cumsum(many) - many, many)) % 4
-        poly = pts[src] + (margin * _SHIFTS)[_DIAMOND[corner]]
+        poly = pts.take(src, axis=0) + (margin * _SHIFTS).take(_DIAMOND[corner], axis=0)
         count = np.bincount(gid, weights=many, minlength=g_count).astype(np.int64)
         # start at the lexicographically smallest corner (after rounding: two corners of a
         # near-vertical edge may share x)
         owner = np.repeat(np.arange(g_count), count)
-        at = np.arange(len(poly)) - (np.cumsum(count) - count)[owner]
+        place = np.arange(len(poly)) - (np.cumsum(count) - count)[owner]
         grid = np.full((2, g_count, int(count.max())), np.inf)
-        grid[:, owner, at] = poly.T
+        grid[:, owner, place] = poly.T
         low = grid[0] == grid[0, np.arange(g_count), np.argmin(grid[0], axis=1)][:, None]
         rot = np.argmin(np.where(low, grid[1], np.inf), axis=1)
     else:
         poly, count, rot = pts, size, np.zeros(g_count, dtype=np.int64)
     layout = np.cumsum(count) - count
     count = np.where(count >= 3, count, 0)
-    owner, k = _fan_local(count)
-    tri = poly[layout[owner] + (k + rot[owner]) % np.maximum(count, 1)[owner]]
-    return tri, 3 * np.maximum(count - 2, 0), sound
+    per = 3 * np.maximum(count - 2, 0)
+    k = _fan_local(np.array([int(count.max(initial=0))]))[1][None, :]  # (1, max per)
+    at = layout[:, None] + (k + rot[:, None]) % np.maximum(count, 1)[:, None]
+    return poly.take(at[np.arange(k.shape[1])[None, :] < per[:, None]], axis=0), per, sound
 
 
 def _pack_covers(groups_count, fast, fast_count, usable, fallback):
     """Covers of all groups in order: ``fast`` (the fans of the groups with ``usable``, one
     after another, ``fast_count`` vertices each) and ``fallback(i)`` (:func:`_cover`'s answer)
-    for the others; returns :func:`_pack`'s ``(vertices, ranges)``."""
+    for the others. Returns the vertices ``(M, 2)`` float32 and each group's ``(first,
+    count)`` as Python ints."""
     if usable.all():
         count = fast_count
         verts = fast.astype(np.float32)
@@ -772,20 +765,20 @@ def _project(points: np.ndarray, clip: np.ndarray):
 
 
 def _set_covers(points, index_in, live_in, old_len, clip, margin, fallback):
-    """Covers of point sets given as rows ``index`` ``(G, K)`` (``live``) of the world
-    ``points``; ``old_len`` is the length of the point list :func:`_cover` gets for each set
-    (0: no cover; 1: left to ``fallback``, whose one-row product rounds differently)."""
+    """Covers of point sets given as rows ``index_in`` ``(G, K)`` (where ``live_in``) of the
+    world ``points``; ``old_len`` is the length of the point list :func:`_cover` gets for each
+    set (0: no cover; 1: left to ``fallback``, whose one-row product rounds differently)."""
     w, ndc = _project(points, clip)
     # compact: live points first, no more columns than the largest set needs
     place = np.cumsum(live_in, axis=1) - 1
     total = place[:, -1] + 1
     k = max(int(total.max(initial=0)), 1)
-    rows = np.broadcast_to(np.arange(len(live_in))[:, None], live_in.shape)[live_in]
+    rows = np.repeat(np.arange(len(live_in)), total)
     index = np.zeros((len(live_in), k), dtype=np.int64)
     live = np.arange(k)[None, :] < total[:, None]
     index[rows, place[live_in]] = index_in[live_in]
-    behind = np.any(live & (w[index] <= 1e-9), axis=1)
-    pts = np.where(live[..., None], ndc[index], 0.0)
+    behind = np.any(live & (w.take(index) <= 1e-9), axis=1)
+    pts = np.where(live[..., None], ndc.take(index, axis=0), 0.0)
     todo = (old_len > 0) & ~behind
     fast, fast_count, sound = _covers(pts[todo], live[todo], margin)
     usable = np.ones(len(live), dtype=bool)
@@ -812,13 +805,9 @@ def _polygon_rows(first: np.ndarray, slices: np.ndarray):
     ``(0, j, j+1)`` lists vertex 0, then 1, 2, then one new vertex per triangle): ``(S, C)``
     padded, and the mask of the real ones."""
     a = first[slices]
-    m = first[slices + 1] - a  # 3 per triangle
-    c = np.where(m > 0, m // 3 + 2, 0)
-    j = np.arange(max(int(c.max(initial=0)), 1))[None, :]
-    rows = a[:, None] + np.where(
-        j == 0, 0, np.where(j == c[:, None] - 1, m[:, None] - 1, 3 * j - 2)
-    )
-    return rows, j < c[:, None]
+    m = (first[slices + 1] - a)[:, None]  # 3 per triangle: m / 3 + 2 vertices
+    j = np.arange(int(m.max(initial=0)) // 3 + 2)[None, :]
+    return a[:, None] + np.clip(3 * j - 2, 0, m - 1), (m > 0) & (3 * j < m + 6)
 
 
 def slab_hulls(
@@ -853,7 +842,7 @@ def slab_hulls(
     live = np.concatenate([live[:g_count], live[g_count:], between], axis=1)
     source = stack.vertices if len(stack.vertices) else np.zeros((1, 3), np.float32)
     rows = np.where(live[:, :width], rows, 0)
-    points = np.concatenate([source[rows].reshape(-1, 3), corners]).astype(np.float64)
+    points = np.concatenate([source.take(rows.ravel(), axis=0), corners]).astype(np.float64)
     index = np.empty((g_count, width + 8), dtype=np.int64)
     index[:, :width] = np.arange(g_count * width).reshape(g_count, width)
     index[:, width:] = g_count * width + np.arange(8)
@@ -885,7 +874,9 @@ def band_covers(
     proj = corners @ n
     a_min, a_max = proj.min(), proj.max()
     spans = np.asarray(bands, dtype=np.float64).reshape(-1, 2)
-    d0, d1 = np.maximum(spans[:, 0], a_min), np.minimum(spans[:, 1], a_max)
+    # as max(d_lo, a_min), min(d_hi, a_max) of Python (which keep the first of equals)
+    d0 = np.where(a_min > spans[:, 0], a_min, spans[:, 0])
+    d1 = np.where(a_max < spans[:, 1], a_max, spans[:, 1])
     empty = d0 > d1
     pts, valid = _edge_hits(n, np.stack([d0, d1], axis=1).ravel(), None, bounds)
     b_count = len(spans)
