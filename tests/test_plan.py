@@ -197,3 +197,27 @@ def test_planning_loads_no_gl():
         "assert 'glcontext' not in sys.modules, 'a GL context backend was loaded'\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_fused_cuts_only_the_polygons_its_covers_need():
+    """Fused MSPP draws no slice polygons: its stack has those of each group's first and last
+    plane, bit for bit the full stack's, and none of the others; the covers are the same."""
+    fused = plan("mspp-fused", slices=40, n=16)
+    st = fused.frame.stack
+    full = plan("mspp", slices=40, n=8).frame.stack  # the same planes, every polygon
+    ends = {0, 15, 16, 31, 32, 39}
+    for k in range(40):
+        a, c = st.vertex_range(k, k + 1)
+        if k in ends:
+            b, d = full.vertex_range(k, k + 1)
+            assert c == d > 0
+            np.testing.assert_array_equal(st.vertices[a : a + c], full.vertices[b : b + d])
+        else:
+            assert c == 0
+    from mspp.geometry import slab_hulls
+
+    groups = fused.frame.groups.tolist()
+    got = slab_hulls(st, groups, fused.frame.extent, fused.frame.eye_vp)
+    want = slab_hulls(full, groups, fused.frame.extent, fused.frame.eye_vp)
+    np.testing.assert_array_equal(got[0], want[0])
+    assert got[1] == want[1]

@@ -342,11 +342,19 @@ def _fan(counts: np.ndarray) -> np.ndarray:
     return np.stack([zero, j, j + 1], axis=1).ravel()
 
 
-def _stack(normal, distances, spacing, front_to_back, extents, bounds=None) -> SliceStack:
+def _stack(
+    normal, distances, spacing, front_to_back, extents, bounds=None, planes=None
+) -> SliceStack:
     normal = np.asarray(normal, dtype=np.float64)
     extents = np.asarray(extents, dtype=np.float64)
     distances = np.asarray(distances, dtype=np.float64)
-    rows, counts = _polygons(normal, distances, extents, bounds)
+    if planes is None:
+        rows, counts = _polygons(normal, distances, extents, bounds)
+    else:  # polygons for these planes only (increasing); the others get none
+        planes = np.unique(np.asarray(planes, dtype=np.int64))
+        rows, some = _polygons(normal, distances[planes], extents, bounds)
+        counts = np.zeros(len(distances), dtype=np.int64)
+        counts[planes] = some
     # Fan (0, j, j+1) over each slice's kept points (up to 6 after de-duplication; the fan allows
     # all 12 edge points so near-coincident points never drop a sliver).
     verts = rows.astype(np.float32).take(_fan(counts), axis=0)
@@ -409,19 +417,23 @@ def point_light_direction(wv, position, extents) -> tuple[np.ndarray, bool]:
     return wc, front_to_back
 
 
-def half_angle_stack(wv, wl, extents, count: int, bounds=None, light_position=None) -> SliceStack:
+def half_angle_stack(
+    wv, wl, extents, count: int, bounds=None, light_position=None, planes=None
+) -> SliceStack:
     """``count`` planes perpendicular to the half-angle vector, nearest the light first (§4).
 
     ``bounds = (lo, hi)`` cuts the polygons from that sub-box only (empty-space skipping: the
     planes stay those of the whole box). With ``light_position`` (a point light) the normal is
-    :func:`point_light_direction`'s and ``wl`` is not used.
+    :func:`point_light_direction`'s and ``wl`` is not used. ``planes`` (indices) limits the
+    polygons to those planes, for a method that draws no slice polygons (fused MSPP needs the
+    first and last of each group, for its slabs' covers); the others have none.
     """
     if light_position is None:
         h, front_to_back = half_angle_direction(wv, wl)
     else:
         h, front_to_back = point_light_direction(wv, light_position, extents)
     d, dh = slice_distances(h, extents, count)
-    return _stack(h, d, dh, front_to_back, extents, bounds)
+    return _stack(h, d, dh, front_to_back, extents, bounds, planes)
 
 
 def light_matrix(

@@ -163,6 +163,10 @@ class VolumeInfo:
         The texture carries a validity channel (NaN / Inf voxels).
     blocks : tuple of numpy.ndarray or None
         Per-block min and max (:func:`mspp.emptyspace.block_min_max`) for empty-space skipping.
+    cache : dict
+        Where planning keeps what it derives from the data and may reuse for the same data
+        (the occupancy grid of a transfer function and window); a renderer passes one per data
+        array.
     """
 
     key: object
@@ -174,6 +178,7 @@ class VolumeInfo:
     texture: TextureSpec
     masked: bool = False
     blocks: tuple[np.ndarray, np.ndarray] | None = None
+    cache: dict = field(default_factory=dict, repr=False)
 
 
 @dataclass(frozen=True, eq=False)

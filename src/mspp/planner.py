@@ -44,6 +44,7 @@ from .scene import (
 __all__ = ["plan_frame", "volume_info"]
 
 SLICE_ATTRIBUTES = (("in_pos", "3f"), ("in_slice", "1i"))
+_DEFAULTS = (Camera(), DirectionalLight(), Illumination())  # immutable: made once
 
 
 def volume_info(
@@ -52,6 +53,7 @@ def volume_info(
     blocks: tuple[np.ndarray, np.ndarray] | None = None,
     key: object = None,
     need_blocks: bool = True,
+    cache: dict | None = None,
 ) -> VolumeInfo:
     """The description of ``volume`` that planning needs (``upload`` and ``blocks`` may come
     from a cache: :func:`~mspp.gpu.upload.plan_upload`, :func:`~mspp.emptyspace.block_min_max`;
@@ -71,7 +73,24 @@ def volume_info(
         texture=spec,
         masked=up.masked,
         blocks=block_min_max(volume.data) if blocks is None and need_blocks else blocks,
+        cache={} if cache is None else cache,
     )
+
+
+def _occupancy(volume: VolumeInfo, lut: np.ndarray):
+    """The occupied sub-box and the grown block grid the fused shaders read (fused_common.glsl)
+    for the transfer function ``lut``; kept in the volume's cache per (window, opacities)."""
+    key = ("occupancy", volume.window, lut[:, 3].tobytes())
+    hit = volume.cache.get(key)
+    if hit is None:
+        occ = occupancy(*volume.blocks, lut, volume.window)
+        # Nothing occupied: an empty box still gets its (empty) slices through the box.
+        bounds = occupied_bounds(occ, volume.dims, volume.extents)
+        hit = (bounds, np.ascontiguousarray(dilate(occ).astype(np.uint8) * 255))
+        for old in [k for k in volume.cache if k[0] == "occupancy"][:-3]:
+            del volume.cache[old]  # a few transfer functions at most (an editor's recent ones)
+        volume.cache[key] = hit
+    return hit
 
 
 def _aabb(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -142,9 +161,9 @@ def plan_frame(
         identifies them (an executor uploads them again only when it changes).
     """
     s = settings
-    camera = camera or Camera()
-    light = light or DirectionalLight()
-    illum = illumination or Illumination()
+    camera = camera or _DEFAULTS[0]
+    light = light or _DEFAULTS[1]
+    illum = illumination or _DEFAULTS[2]
     w, h = (int(x) for x in size)
     m = get_method(s.method)
     shadows = s.shadows and m.casts_shadows
@@ -166,12 +185,13 @@ def plan_frame(
     skip_empty = s.skip_empty and m.uses_occupancy and volume.blocks is not None
     bounds = occ_grid = None
     if skip_empty:
-        occ = occupancy(*volume.blocks, lut, volume.window)
-        # Nothing occupied: an empty box still gets its (empty) slices through the box.
-        bounds = occupied_bounds(occ, volume.dims, extents)
-        occ_grid = np.ascontiguousarray(dilate(occ).astype(np.uint8) * 255)  # see fused_common
+        bounds, occ_grid = _occupancy(volume, lut)
 
-    stack = m.slices(wv, wl, extents, s.slices, bounds, light_pos)
+    group = m.group_size(s.slices_per_pass, s.slices)
+    starts = np.arange(0, s.slices, group, dtype=np.int64)
+    groups = np.stack([starts, np.minimum(starts + group, s.slices)], axis=1).reshape(-1, 2)
+    planes = m.polygon_planes(groups)
+    stack = m.slices(wv, wl, extents, s.slices, bounds, light_pos, planes)
     eye_step, light_step = m.steps(stack, wv, wl)
     d0 = volume.reference_step
     # A point light's light step varies over the box (dh / |dot(wl(x), h)|): the shaders
@@ -199,9 +219,6 @@ def plan_frame(
             occluders |= Occluders.GROUND
 
     count = stack.count
-    group = m.group_size(s.slices_per_pass, count)
-    starts = np.arange(0, count, group, dtype=np.int64)
-    groups = np.stack([starts, np.minimum(starts + group, count)], axis=1)
     blur_radius = _blur_radius(illum, light_step, light_vp, s.light_size) if shadows else 0.0
     frame = Frame(
         method=m.name,
@@ -211,7 +228,7 @@ def plan_frame(
         shadows=shadows,
         n=group if m.multi_slice else 1,
         stack=stack,
-        groups=groups.reshape(-1, 2),
+        groups=groups,
         eye_vp=eye_vp,
         light_vp=light_vp,
         extent=extents,

@@ -138,6 +138,7 @@ class _VolumeSlot:
         self.key: tuple | None = None
         self._upload: VolumeUpload | None = None
         self.blocks: tuple[np.ndarray, np.ndarray] | None = None
+        self.cache: dict = {}  # planning's, for this data (VolumeInfo.cache)
 
     def hold(self, volume: Volume) -> None:
         if volume.data is not self.data:
@@ -145,6 +146,7 @@ class _VolumeSlot:
             self.key = ("volume", next(_TOKENS))
             self._upload = None
             self.blocks = None
+            self.cache = {}
         self.volume = volume
 
     def upload(self) -> VolumeUpload:
@@ -198,6 +200,7 @@ class Renderer:
         self._fitted: tuple[np.ndarray, int, Volume] | None = None
         self._surfaces: tuple | None = None  # (key, meshes, SurfaceSet): reused while unchanged
         self._slot = _VolumeSlot()
+        self._resolved: dict = {}  # resolve_settings' recent results
         self._output: moderngl.Framebuffer | None = None
         self._last: FramePlan | None = None
 
@@ -293,11 +296,23 @@ class Renderer:
         return fitted.with_window(volume.effective_window)
 
     def resolve_settings(self, **overrides) -> RenderSettings:
-        """This renderer's settings with the non-``None`` keywords replaced (validated)."""
+        """This renderer's settings with the non-``None`` keywords replaced (validated; the
+        last few combinations are remembered, as frames of an animation repeat them)."""
         given = {k: v for k, v in overrides.items() if v is not None}
         if "background" in given:
             given["background"] = tuple(given["background"])
-        return replace(self.settings, **given)
+        try:
+            key = (self.settings, tuple(sorted(given.items())))
+            hit = self._resolved.get(key)
+        except TypeError:  # an unhashable value: validation will say what is wrong
+            key = hit = None
+        if hit is None:
+            hit = replace(self.settings, **given)
+            if key is not None:
+                if len(self._resolved) >= 16:
+                    self._resolved.pop(next(iter(self._resolved)))
+                self._resolved[key] = hit
+        return hit
 
     # -- frames ----------------------------------------------------------------------------
 
@@ -364,7 +379,9 @@ class Renderer:
         slot.hold(fitted)
         if s.skip_empty and m.uses_occupancy and slot.blocks is None:
             slot.blocks = block_min_max(fitted.data)
-        info = volume_info(fitted, slot.upload(), slot.blocks, key=slot.key, need_blocks=False)
+        info = volume_info(
+            fitted, slot.upload(), slot.blocks, key=slot.key, need_blocks=False, cache=slot.cache
+        )
         surfaces, surfaces_key = self._scene_surfaces(meshes, ground, camera, fitted.extents)
         plan = plan_frame(
             info,

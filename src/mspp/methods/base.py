@@ -59,11 +59,17 @@ class Method:
         count: int,
         bounds=None,
         light_position: np.ndarray | None = None,
+        planes: np.ndarray | None = None,
     ) -> SliceStack:
         """The slice stack of one frame, in drawing order (``bounds``: the occupied sub-box
         that polygons may be cut from, for methods that skip empty space; ``light_position``:
-        a point light's position, whose rays replace ``wl`` in ordering the slices)."""
+        a point light's position, whose rays replace ``wl`` in ordering the slices;
+        ``planes``: the planes that need polygons, :meth:`polygon_planes`)."""
         raise NotImplementedError
+
+    def polygon_planes(self, groups: np.ndarray) -> np.ndarray | None:
+        """The planes whose slice polygons the method's passes use (None: all of them)."""
+        return None
 
     def steps(self, stack: SliceStack, wv: np.ndarray, wl: np.ndarray) -> tuple[float, float]:
         """Eye and light path lengths of one slice step: ``dh / |dot(w, h)|`` (§4)."""
@@ -88,5 +94,5 @@ class HalfAngleSlicing(Method):
 
     casts_shadows = True
 
-    def slices(self, wv, wl, extents, count, bounds=None, light_position=None):
-        return half_angle_stack(wv, wl, extents, count, bounds, light_position)
+    def slices(self, wv, wl, extents, count, bounds=None, light_position=None, planes=None):
+        return half_angle_stack(wv, wl, extents, count, bounds, light_position, planes)

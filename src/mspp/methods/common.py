@@ -63,19 +63,10 @@ def rect_records(rects: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, 
     r = np.asarray(rects, dtype=np.float64).reshape(-1, 4)
     x0, y0 = r[:, 0] / size * 2 - 1, r[:, 1] / size * 2 - 1
     x1, y1 = (r[:, 0] + r[:, 2]) / size * 2 - 1, (r[:, 1] + r[:, 3]) / size * 2 - 1
-    corners = np.stack(
-        [
-            np.stack([x0, y0], 1),
-            np.stack([x1, y0], 1),
-            np.stack([x1, y1], 1),
-            np.stack([x0, y0], 1),
-            np.stack([x1, y1], 1),
-            np.stack([x0, y1], 1),
-        ],
-        axis=1,
-    )  # (R, 6, 2)
     rec = np.empty(6 * len(r), dtype=COVER_RECORD)
-    rec["p"] = corners.reshape(-1, 2)
+    p = rec["p"].reshape(len(r), 6, 2)  # triangles (x0 y0, x1 y0, x1 y1), (x0 y0, x1 y1, x0 y1)
+    p[:, :, 0] = np.stack([x0, x1, x1, x0, x1, x0], axis=1)
+    p[:, :, 1] = np.stack([y0, y0, y1, y0, y1, y1], axis=1)
     rec["g"] = np.repeat(np.arange(len(r), dtype=np.int32), 6)
     first = 6 * np.arange(len(r), dtype=np.int64)
     count = np.where((r[:, 2] > 0) & (r[:, 3] > 0), 6, 0)
@@ -211,9 +202,10 @@ def light_regions(f: Frame) -> np.ndarray:
     """Per group, the light-buffer rectangle ``(x, y, w, h)`` its slices cover, grown by two
     texels for the 2 x 2 footprint of the bilinear reads (``(0, 0, 0, 0)`` for none)."""
     st, r = f.stack, f.light_size
-    v = st.vertices.astype(np.float64)
-    clip = v @ f.light_vp[:, :3].T + f.light_vp[:, 3]
-    texels = (clip[:, :2] / clip[:, 3:] * 0.5 + 0.5) * r
+    # float32 is plenty: the rectangle grows by two texels
+    m = f.light_vp[[0, 1, 3]].astype(np.float32)
+    clip = st.vertices @ m[:, :3].T + m[:, 3]
+    texels = (clip[:, :2] / clip[:, 2:] * 0.5 + 0.5) * r
     a, b = st.first[f.groups[:, 0]], st.first[f.groups[:, 1]]
     out = np.zeros((len(f.groups), 4), dtype=np.int64)
     live = b > a

@@ -52,6 +52,10 @@ class MSPPFused(HalfAngleSlicing):
         # T_j are layers of one texture array: nothing bounds n but the loop length
         return MAX_SLICES_PER_PASS
 
+    def polygon_planes(self, groups: np.ndarray) -> np.ndarray:
+        # no slice polygons are drawn: the slabs' covers need each group's first and last
+        return np.concatenate([groups[:, 0], groups[:, 1] - 1])
+
     def emit(self, b: PlanBuilder) -> None:
         f = b.frame
         groups = f.groups.tolist()
