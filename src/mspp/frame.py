@@ -17,7 +17,6 @@ from __future__ import annotations
 
 from enum import IntEnum
 
-from .emptyspace import BLOCK
 from .gpu.block import UniformBlock
 from .gpu.shader import ShaderLibrary
 from .scene import MAX_SLICES_PER_PASS
@@ -190,7 +189,6 @@ SHADERS = ShaderLibrary(
         **{f"BINDING_{m.name}": int(m) for m in Binding},
         **{f"IMAGE_{m.name}": int(m) for m in ImageBinding},
         "MAX_SLICES_PER_PASS": MAX_SLICES_PER_PASS,
-        "OCCUPANCY_BLOCK": BLOCK,
     },
     blocks=(FRAME,),
 )

@@ -37,7 +37,8 @@ def check_context(ctx: moderngl.Context) -> None:
 
 
 def max_color_attachments(ctx: moderngl.Context) -> int:
-    """How many colour targets a framebuffer can have (bounds MSPP's slices per pass)."""
+    """How many colour targets a framebuffer can have (bounds a pass that writes one per
+    slice)."""
     return int(min(ctx.info["GL_MAX_COLOR_ATTACHMENTS"], ctx.info["GL_MAX_DRAW_BUFFERS"]))
 
 
