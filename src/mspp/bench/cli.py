@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import os
 import shlex
-from contextlib import ExitStack, closing, contextmanager
+from contextlib import ExitStack, contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -45,7 +45,6 @@ from .report import (
     write_overhead_markdown,
 )
 from .runner import (
-    CaseRenderers,
     breakdown_markdown,
     run_breakdown,
     BenchScene,
@@ -343,12 +342,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     scenes = [s for s, _ in loaded]
     peer_slices = args.peer_slices or [max(n for t in tables for n in t.slices)]
     # peers are released after mspp's renderer (see PeerResult.release)
-    # released in reverse: the cases' renderers, mspp's context, then the peers
-    with (
-        ExitStack() as releases,
-        Renderer(size=opts.size) as base,
-        closing(CaseRenderers(base)) as r,
-    ):
+    with ExitStack() as releases, Renderer(size=opts.size) as r:
         check_cases(tables, r.max_targets)
         total = render_count(scenes, tables, opts)
         per_step = sum(p.RUNS_PER_VIEW for p in peers)
@@ -405,7 +399,7 @@ def _cmd_overhead(args: argparse.Namespace, table: Table) -> int:
     if args.gallium_noop:
         os.environ[NOOP_ENV] = "1"
     try:
-        with Renderer(size=opts.size) as base, closing(CaseRenderers(base)) as r:
+        with Renderer(size=opts.size) as r:
             if args.gallium_noop and "NOOP" not in r.gl_description:
                 raise MsppError(
                     f"--gallium-noop needs a Mesa Gallium driver (this context is"

@@ -1,8 +1,7 @@
 """Runs a benchmark: every case of every table at every slice count, over an orbit of views.
 
-One context renders everything, each case with its own :class:`~mspp.renderer.Renderer`
-(:class:`CaseRenderers`), so every case's textures, targets and programs are created once and
-reused across its frames, as in a viewer showing that method. For each slice count
+One :class:`~mspp.renderer.Renderer` (one context, one image size) renders everything, so
+textures, targets and programs are created once and reused across frames. For each slice count
 the cases of all the run's tables are *interleaved*: warm-up frames for every case first, then
 timed frame ``i`` of every case before frame ``i + 1`` of any. Other load on the machine then
 falls on all cases alike, so the ratios between cases (half-angle / MSPP, and shadowed /
@@ -28,7 +27,6 @@ from .cases import Case, Table
 
 __all__ = [
     "BenchScene",
-    "CaseRenderers",
     "Measurement",
     "RunOptions",
     "Summary",
@@ -180,48 +178,6 @@ def render_count(scenes: Sequence[BenchScene], tables: Sequence[Table], opts: Ru
     """How many frames :func:`run_tables` renders (for a progress bar)."""
     per = opts.warmup + opts.frames
     return len(scenes) * sum(len(t.cases) * len(t.slices) * per for t in tables)
-
-
-class CaseRenderers:
-    """One renderer per case (method, slices per pass, shadows, light size, precision) on the
-    context of ``base``, standing in for a renderer in the runner (``render``, ``stats``,
-    ``profile``; everything else is ``base``'s).
-
-    A renderer releases what a frame no longer declares, so cases interleaved frame by frame on
-    one renderer would re-create each other's buffers every frame (fused MSPP's 32 light layers
-    of 512 x 512 are 32 MiB); each case keeps its own instead, as a viewer showing that method
-    would. :meth:`release` frees them (before ``base`` is released).
-    """
-
-    def __init__(self, base: Renderer):
-        self.base = base
-        self.stats: FrameStats | None = None
-        self.profile = False
-        self._by: dict[tuple, Renderer] = {}
-
-    def __getattr__(self, name: str):
-        return getattr(self.base, name)
-
-    def render(self, volume: Volume, **kwargs) -> np.ndarray:
-        key = tuple(
-            kwargs.get(k)
-            for k in ("method", "slices_per_pass", "shadows", "light_size", "precision")
-        )
-        r = self._by.get(key)
-        if r is None:
-            b = self.base
-            r = self._by[key] = Renderer(b.size, ctx=b.ctx, settings=b.settings)
-        r.profile = self.profile
-        image = r.render(volume, **kwargs)
-        self.stats = r.stats
-        return image
-
-    def release(self) -> None:
-        for r in self._by.values():
-            r.release()
-        self._by = {}
-
-    close = release  # contextlib.closing
 
 
 def render_case(
