@@ -185,3 +185,34 @@ def test_shader_library_reads_a_folder(tmp_path):
     lib = ShaderLibrary(tmp_path, ".", {"ANSWER": 42})
     src = lib.compose("fullscreen.vert")
     assert "#define ANSWER 42" in src and "gl_VertexID" in src
+
+
+def test_keep_frames_holds_what_recent_frames_declared(make_renderer):
+    """With keep_frames = 2, two kinds of frame alternating keep each other's resources (the
+    same objects come back) and exactly the union of their plans is alive; back at 1, the next
+    frame releases the other's."""
+    base = live_gl_objects()
+    vol = _synthetic()
+    r = make_renderer((32, 24))
+    kinds = (
+        dict(method="mspp", slices_per_pass=4, light_size=32),
+        dict(method="mspp-fused", slices_per_pass=16, light_size=16),
+    )
+    r.keep_frames = 2
+    plans = [r.plan(vol, tf=SYN_TF, slices=32, **kw) for kw in kinds]
+    seen = {}
+    for i in range(4):
+        r.execute(plans[i % 2], volume=vol)
+        objs = dict(r.executor.textures)
+        if i >= 2:  # the same objects as two frames before: nothing re-created
+            assert all(objs[k] is seen[i % 2][k] for k in objs)
+        seen[i % 2] = objs
+    union = set(plans[0].textures.items()) | set(plans[1].textures.items())
+    live = delta(live_gl_objects(), base)
+    assert live["Texture"] + live["Renderbuffer"] == len(union)
+    r.keep_frames = 1
+    r.execute(plans[0], volume=vol)
+    live = delta(live_gl_objects(), base)
+    assert live["Texture"] + live["Renderbuffer"] == len(plans[0].textures)
+    with pytest.raises(InputError, match="keep_frames must be a positive integer"):
+        r.keep_frames = 0

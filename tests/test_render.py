@@ -366,10 +366,14 @@ def test_renderer_reuses_resources(make_renderer):
     vol, r = _synthetic(), make_renderer((32, 32))
     r.render(vol, tf=SYN_TF, slices=20)
     pool = r.executor.pool
-    tex, vbo, progs = pool.get("volume"), pool.get_buffer("slices"), dict(r.executor._programs)
+    tex, vbo, progs = (
+        r.executor.textures["volume"],
+        pool.get_buffer("slices"),
+        dict(r.executor._programs),
+    )
     for az in (10, 50, 90):
         r.render(vol, tf=SYN_TF, slices=20, camera=Camera(azimuth=az))
-    assert pool.get("volume") is tex and pool.get_buffer("slices") is vbo
+    assert r.executor.textures["volume"] is tex and pool.get_buffer("slices") is vbo
     assert r.executor._programs == progs
 
 

@@ -377,11 +377,11 @@ def test_surfaces_are_built_and_uploaded_once(make_renderer):
     a = r.render(_synthetic(), **kw)
     pool = r.executor.pool
     built, vbo, held = r._surfaces[2], pool.get_buffer("surfaces"), r.executor._uploaded
-    key = held["vertices:surfaces"]
+    key = held["vertices", "surfaces"]
     for az in (40, 80):  # the camera orbits: same triangles, same buffer, not written again
         r.render(_synthetic(), camera=Camera(azimuth=az), **kw)
     assert r._surfaces[2] is built and pool.get_buffer("surfaces") is vbo
-    assert r.executor._uploaded["vertices:surfaces"] is key
+    assert r.executor._uploaded["vertices", "surfaces"] is key
     assert np.array_equal(a, r.render(_synthetic(), **kw))
     r.render(_synthetic(), **{**kw, "meshes": box, "ground": None})  # one mesh, no ground
     assert r._surfaces[2] is not built and r._surfaces[2].ground is None

@@ -142,7 +142,7 @@ def test_renderer_budget_downsamples_not_crashes(make_renderer, rng):
     with pytest.warns(MsppWarning, match="memory budget"):
         img = r.render(Volume(a), slices=16, max_volume_mib=1)
     assert img.shape == (32, 32, 4)
-    assert r.executor.pool.spec("volume").size == (64, 64, 64)
+    assert r.executor.textures["volume"].size == (64, 64, 64)
     assert r.max_texture_size >= 256  # GL_MAX_3D_TEXTURE_SIZE (2048 on llvmpipe)
 
 

@@ -140,6 +140,9 @@ def test_500_frames_leave_gl_objects_and_memory_flat(xvfb, tmp_path, datasets):
         {"type": "drag", "from": [10, 10], "to": [60, 20], "steps": 20},
         {"type": "set", "name": "shadows", "value": False},
         {"type": "set", "name": "shadows", "value": True},
+        # the renderer keeps the last two frames' buffers (a preview's and a still's): end
+        # on a drag here too, so that both counts hold the same two kinds of frame
+        {"type": "drag", "from": [10, 10], "to": [20, 10], "steps": 5},
         {"type": "wait", "frames": 5},
         {"type": "stats", "path": "before.json"},
         {"type": "drag", "from": [10, 10], "to": [400, 60], "steps": 320},

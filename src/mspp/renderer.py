@@ -71,10 +71,10 @@ class FrameStats:
         caster, geometry, surface, resolve) when the renderer's ``profile`` is on, each pass
         bracketed by ``glFinish`` and timed on the CPU clock; then ``gpu_ms`` is their sum.
     buffer_bytes : int
-        GPU memory of the render targets resident after the frame (what the frame used; what
-        it did not use has been released): eye buffer, 8-bit output, light buffers, raster
-        targets, surface and caster buffers. The volume, transfer-function and occupancy
-        textures are not counted.
+        GPU memory of the render targets the frame used, as resident (eye buffer, 8-bit
+        output, light buffers, raster targets, surface and caster buffers); with
+        :attr:`Renderer.keep_frames` at 1 nothing else is. The volume, transfer-function and
+        occupancy textures are not counted.
     plan_ms : float
         CPU time of planning the frame (NumPy; NaN for a plan made elsewhere).
     submit_ms : float
@@ -205,6 +205,21 @@ class Renderer:
         self._last: FramePlan | None = None
 
     @property
+    def keep_frames(self) -> int:
+        """How many recent frames' GPU resources stay resident (default 1: a frame releases
+        what it does not declare, so a change of size, precision, n or method frees the old
+        buffers). Something that alternates between k kinds of frame (a viewer's preview and
+        still frames, a benchmark interleaving k cases) sets k, and no frame re-creates what
+        another declared."""
+        return self.executor.keep_plans
+
+    @keep_frames.setter
+    def keep_frames(self, value: int) -> None:
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise InputError(f"keep_frames must be a positive integer, got {value!r}")
+        self.executor.keep_plans = value
+
+    @property
     def max_targets(self) -> int:
         """The GPU's colour attachments (bounds MSPP's slices per pass with shadows)."""
         return self.caps.max_color_attachments
@@ -247,7 +262,7 @@ class Renderer:
         if plan is None or plan.light_result is None:
             return None
         spec = plan.textures[plan.light_result]
-        raw = self.executor.pool.get(plan.light_result).read(alignment=1)
+        raw = self.executor.pool.get(plan.light_result, spec).read(alignment=1)
         r = spec.size[0]
         dtype = np.float32 if spec.dtype == "f4" else np.float16
         a = np.frombuffer(raw, dtype=dtype).reshape(r, r).astype(np.float32)
@@ -479,7 +494,7 @@ class Renderer:
             gpu_ms=gpu_ms,
             breakdown=breakdown,
             wall_ms=(time.perf_counter() - t0) * 1e3,
-            buffer_bytes=self.executor.pool.resident_bytes(),
+            buffer_bytes=sum(s.nbytes for s in plan.textures.values() if s.target),
             plan_ms=plan_ms,
             submit_ms=submit,
         )

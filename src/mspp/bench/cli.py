@@ -343,6 +343,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     peer_slices = args.peer_slices or [max(n for t in tables for n in t.slices)]
     # peers are released after mspp's renderer (see PeerResult.release)
     with ExitStack() as releases, Renderer(size=opts.size) as r:
+        # the cases are interleaved frame by frame: each keeps its buffers (Renderer.keep_frames)
+        r.keep_frames = sum(len(t.cases) for t in tables)
         check_cases(tables, r.max_targets)
         total = render_count(scenes, tables, opts)
         per_step = sum(p.RUNS_PER_VIEW for p in peers)
@@ -406,6 +408,7 @@ def _cmd_overhead(args: argparse.Namespace, table: Table) -> int:
                     f" {r.gl_description}); or an earlier context of this process came first"
                 )
             threading = check_threading(r.ctx, before)
+            r.keep_frames = len(table.cases)  # interleaved: each case keeps its buffers
             check_cases([table], r.max_targets)
             out.mkdir(parents=True, exist_ok=True)
             rounds = opts.warmup + opts.frames

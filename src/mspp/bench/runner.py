@@ -1,7 +1,9 @@
 """Runs a benchmark: every case of every table at every slice count, over an orbit of views.
 
 One :class:`~mspp.renderer.Renderer` (one context, one image size) renders everything, so
-textures, targets and programs are created once and reused across frames. For each slice count
+textures, targets and programs are created once and reused across frames (its
+:attr:`~mspp.renderer.Renderer.keep_frames` covers the interleaved cases, so no case's frame
+re-creates another's buffers). For each slice count
 the cases of all the run's tables are *interleaved*: warm-up frames for every case first, then
 timed frame ``i`` of every case before frame ``i + 1`` of any. Other load on the machine then
 falls on all cases alike, so the ratios between cases (half-angle / MSPP, and shadowed /

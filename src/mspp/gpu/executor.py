@@ -18,6 +18,7 @@ frame's own (:attr:`~mspp.plan.FramePlan.frame_textures`).
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
@@ -136,6 +137,10 @@ class Executor:
         self._uploaded: dict[str, tuple[object, object]] = {}  # role -> (object, key)
         self._ubo = ctx.buffer(reserve=block.size)
         self._states: dict = {}
+        self.keep_plans = 1  # resources of the last this many plans stay resident
+        self._recent: deque = deque()
+        self.textures: dict = {}  # the last plan's texture objects by role
+        self.framebuffers: dict = {}
 
     # -- programs ----------------------------------------------------------------------------
 
@@ -240,47 +245,52 @@ class Executor:
         """Make ``plan``'s resources resident and current; resolve its templates.
 
         ``sources`` maps each external texture role to ``(key, content)``: ``content()``
-        returns the array, called only when ``key`` differs from what the texture holds."""
+        returns the array, called only when ``key`` differs from what the texture holds.
+        What neither this plan nor the previous ``keep_plans - 1`` declared is released."""
         pool = self.pool
-        pool.retain(plan.textures, plan.framebuffers, plan.vertices)
-        held = set(plan.textures) | {f"vertices:{n}" for n in plan.vertices}
-        self._uploaded = {r: v for r, v in self._uploaded.items() if r in held}
+        used = (
+            set(plan.textures.items()),
+            set(plan.framebuffers.items()),
+            set(plan.vertices),
+            {(p.program, p.geometry) for p in plan.passes if p.program is not None},
+        )
+        self._recent.append(used)
+        while len(self._recent) > max(self.keep_plans, 1):
+            self._recent.popleft()
+        keep = [set().union(*parts) for parts in zip(*self._recent, strict=True)]
+        pool.retain(keep[0], keep[1], keep[2])
+        held = keep[0] | {("vertices", n) for n in keep[2]}
+        self._uploaded = {k: v for k, v in self._uploaded.items() if k in held}
+        objs = {}
         for role, spec in plan.textures.items():
-            obj = pool.texture(role, spec)
+            obj = objs[role] = pool.texture(role, spec)
             if role in plan.data:
-                self._upload(role, obj, *plan.data[role])
+                self._upload((role, spec), obj, *plan.data[role])
             elif role in plan.external:
                 if role not in sources:
                     raise KeyError(f"the plan needs the content of texture {role!r}")
                 key, content = sources[role]
-                if self._uploaded.get(role, (None, None)) != (obj, key):
-                    self._upload(role, obj, content(), key)
-        fbos = {name: pool.framebuffer(name, spec) for name, spec in plan.framebuffers.items()}
+                if self._uploaded.get((role, spec), (None, None)) != (obj, key):
+                    self._upload((role, spec), obj, content(), key)
+        fbos = {
+            name: pool.framebuffer(name, spec, plan.textures)
+            for name, spec in plan.framebuffers.items()
+        }
         for name, vd in plan.vertices.items():
-            held = self._uploaded.get(f"vertices:{name}")
+            held = self._uploaded.get(("vertices", name))
             if vd.key is None or held is None or held[1] != vd.key:
                 buf = pool.buffer(name, vd.records)
-                self._uploaded[f"vertices:{name}"] = (buf, vd.key)
+                self._uploaded["vertices", name] = (buf, vd.key)
+        self.textures, self.framebuffers = objs, fbos
 
         frame_units = {u for u, _ in plan.frame_textures}
-        used_vaos = set()
         prepared = []
         for p in plan.passes:
             fbo = fbos[p.target]
             if p.program is None:
                 prepared.append(
                     _Prepared(
-                        p.kind,
-                        fbo,
-                        True,
-                        None,
-                        None,
-                        0,
-                        (),
-                        (),
-                        p.clear,
-                        p.clear_depth,
-                        False,
+                        p.kind, fbo, True, None, None, 0, (), (), p.clear, p.clear_depth, False
                     )
                 )
                 continue
@@ -288,31 +298,30 @@ class Executor:
             if p not in self._checked:
                 self._check_pass(p, built, frame_units)
                 self._checked.add(p)
-            vao = self._vao(built, p.program, p.geometry, plan)
-            used_vaos.add((p.program, p.geometry, pool.generation))
             prepared.append(
                 _Prepared(
                     p.kind,
                     fbo,
                     False,
                     self._state(p.blend, p.depth),
-                    vao,
+                    self._vao(built, p.program, p.geometry, plan),
                     moderngl.TRIANGLES,
-                    tuple((u, pool.get(r)) for u, r in p.textures),
-                    tuple((u, pool.get(r), "r" in a, "w" in a) for u, r, a in p.images),
+                    tuple((u, objs[r]) for u, r in p.textures),
+                    tuple((u, objs[r], "r" in a, "w" in a) for u, r, a in p.images),
                     p.clear,
                     p.clear_depth,
                     p.barrier,
                 )
             )
-        for key in [k for k in self._vaos if k not in used_vaos]:
+        live = {(ref, geometry, pool.generation) for ref, geometry in keep[3]}
+        for key in [k for k in self._vaos if k not in live]:
             self._vaos.pop(key).release()
         return prepared
 
-    def _upload(self, role: str, obj, array: np.ndarray, key) -> None:
-        if self._uploaded.get(role, (None, None)) != (obj, key):
+    def _upload(self, key_of: tuple, obj, array: np.ndarray, key) -> None:
+        if self._uploaded.get(key_of, (None, None)) != (obj, key):
             obj.write(np.ascontiguousarray(array))
-            self._uploaded[role] = (obj, key)
+            self._uploaded[key_of] = (obj, key)
 
     def execute(
         self,
@@ -324,13 +333,13 @@ class Executor:
         (:meth:`prepare`). Returns the output framebuffer. ``timer`` is called with the
         pass kind before every pass (:class:`PassTimer`)."""
         prepared = self.prepare(plan, sources or {})
-        ctx, pool = self.ctx, self.pool
+        ctx = self.ctx
         self._ubo.write(plan.uniforms)
         self._ubo.bind_to_uniform_block(self.block.binding)
         ctx.depth_func = "<"
         bound = {}
         for unit, role in plan.frame_textures:
-            tex = pool.get(role)
+            tex = self.textures[role]
             tex.use(unit)
             bound[unit] = tex
         images: dict[int, object] = {}
@@ -374,7 +383,7 @@ class Executor:
                 p.vao.render(p.mode, vertices=count, first=first)
             if p.barrier:
                 barrier()
-        return pool.framebuffer(plan.output, plan.framebuffers[plan.output])
+        return self.framebuffers[plan.output]
 
     def release(self) -> None:
         """Free every GL object: vertex arrays, programs, resources, the uniform buffer."""
@@ -386,3 +395,5 @@ class Executor:
         self.pool.release()
         self._ubo.release()
         self._uploaded = {}
+        self._recent.clear()
+        self.textures, self.framebuffers = {}, {}

@@ -1,10 +1,10 @@
 """GPU resources created on demand from their specs, cached by role, released in one place.
 
 A frame plan declares the specs it needs by role (:mod:`mspp.gpu.specs`); :class:`ResourcePool`
-keeps one GL object per role, re-creates it when the role's spec changes, and
-:meth:`ResourcePool.retain` releases every role a frame no longer declares (framebuffers
-first, then their attachments). Getting a resource never binds it: binding is the executor's
-business.
+keeps one GL object per (role, spec): a role whose spec changes gets a new object, and
+:meth:`ResourcePool.retain` releases every one that the frames to keep no longer declare
+(framebuffers first, then their attachments). Getting a resource never binds it: binding is
+the executor's business.
 
 Byte counts come from the specs of what is resident (:meth:`ResourcePool.resident_bytes`),
 not from a formula.
@@ -22,29 +22,26 @@ from .specs import FramebufferSpec, TextureSpec
 
 
 class ResourcePool:
-    """One GL object per role, kept while its spec stays the same."""
+    """One GL object per (role, spec) of texture or framebuffer, and per role of vertex
+    buffer."""
 
     def __init__(self, ctx: moderngl.Context):
         self.ctx = ctx
         # moderngl re-binds "the last used framebuffer" after creating or clearing one; before
         # a framebuffer is freed the default one is bound, so a freed name is never re-bound.
         self._home = ctx.detect_framebuffer(0)
-        self._textures: dict[str, tuple[TextureSpec, object]] = {}
-        self._framebuffers: dict[str, tuple[FramebufferSpec, tuple, moderngl.Framebuffer]] = {}
+        self._textures: dict[tuple[str, TextureSpec], object] = {}
+        self._framebuffers: dict[tuple[str, FramebufferSpec], tuple] = {}  # (attached, fbo)
         self._buffers: dict[str, moderngl.Buffer] = {}
         self.generation = 0  # bumps whenever a buffer is re-allocated (vertex arrays follow)
 
     # -- textures ----------------------------------------------------------------------------
 
     def texture(self, role: str, spec: TextureSpec):
-        """The object of ``role``, created (or re-created, when the spec changed) as ``spec``."""
-        entry = self._textures.get(role)
-        if entry is not None and entry[0] == spec:
-            return entry[1]
-        if entry is not None:
-            self._release_texture(role)
-        obj = self._create(spec)
-        self._textures[role] = (spec, obj)
+        """The object of ``role`` as ``spec``, created on first use."""
+        obj = self._textures.get((role, spec))
+        if obj is None:
+            obj = self._textures[role, spec] = self._create(spec)
         return obj
 
     def _create(self, spec: TextureSpec):
@@ -72,35 +69,28 @@ class ResourcePool:
             obj.repeat_z = False
         return obj
 
-    def get(self, role: str):
-        """The resident object of ``role`` (KeyError when there is none)."""
-        return self._textures[role][1]
-
-    def spec(self, role: str) -> TextureSpec | None:
-        """The spec of the resident ``role``, or None."""
-        entry = self._textures.get(role)
-        return None if entry is None else entry[0]
+    def get(self, role: str, spec: TextureSpec):
+        """The resident object of ``role`` as ``spec`` (KeyError when there is none)."""
+        return self._textures[role, spec]
 
     # -- framebuffers --------------------------------------------------------------------
 
-    def framebuffer(self, name: str, spec: FramebufferSpec) -> moderngl.Framebuffer:
-        """The framebuffer ``name`` over the resident attachments ``spec`` names; re-created
-        when the spec or an attachment object changed."""
-        attach = tuple(self.get(r) for r in spec.color)
-        depth = None if spec.depth is None else self.get(spec.depth)
-        key = (*attach, depth)
-        entry = self._framebuffers.get(name)
-        if (
-            entry is not None
-            and entry[0] == spec
-            and all(a is b for a, b in zip(entry[1], key, strict=True))
-        ):
-            return entry[2]
+    def framebuffer(
+        self, name: str, spec: FramebufferSpec, textures: dict[str, TextureSpec]
+    ) -> moderngl.Framebuffer:
+        """The framebuffer ``name`` as ``spec``, over the resident attachments its roles name
+        (as ``textures`` specifies them); re-created when an attachment object changed."""
+        attach = tuple(self.get(r, textures[r]) for r in spec.color)
+        depth = None if spec.depth is None else self.get(spec.depth, textures[spec.depth])
+        attached = (*attach, depth)
+        entry = self._framebuffers.get((name, spec))
+        if entry is not None and all(a is b for a, b in zip(entry[0], attached, strict=True)):
+            return entry[1]
         if entry is not None:
-            self._release_framebuffer(name)
+            self._release_framebuffer((name, spec))
         fbo = self.ctx.framebuffer(color_attachments=list(attach), depth_attachment=depth)
         fbo.depth_mask = spec.depth_mask
-        self._framebuffers[name] = (spec, key, fbo)
+        self._framebuffers[name, spec] = (attached, fbo)
         return fbo
 
     # -- buffers -----------------------------------------------------------------------------
@@ -125,30 +115,29 @@ class ResourcePool:
 
     # -- release -----------------------------------------------------------------------------
 
-    def retain(self, textures: Iterable[str], framebuffers: Iterable[str], buffers=None) -> None:
-        """Release every texture, framebuffer (and, when ``buffers`` is given, buffer) role not
-        in the given sets."""
+    def retain(self, textures: Iterable, framebuffers: Iterable, buffers: Iterable) -> None:
+        """Release every texture and framebuffer whose (role, spec) and every buffer whose
+        role is not in the given sets."""
         keep_fb = set(framebuffers)
-        for name in [n for n in self._framebuffers if n not in keep_fb]:
-            self._release_framebuffer(name)
+        for key in [k for k in self._framebuffers if k not in keep_fb]:
+            self._release_framebuffer(key)
         keep = set(textures)
-        for role in [r for r in self._textures if r not in keep]:
-            self._release_texture(role)
-        if buffers is not None:
-            keep_buf = set(buffers)
-            for role in [r for r in self._buffers if r not in keep_buf]:
-                self._buffers.pop(role).release()
-                self.generation += 1
+        for key in [k for k in self._textures if k not in keep]:
+            self._release_texture(key)
+        keep_buf = set(buffers)
+        for role in [r for r in self._buffers if r not in keep_buf]:
+            self._buffers.pop(role).release()
+            self.generation += 1
 
-    def _release_framebuffer(self, name: str) -> None:
+    def _release_framebuffer(self, key) -> None:
         self._home.use()
-        self._framebuffers.pop(name)[2].release()
+        self._framebuffers.pop(key)[1].release()
 
-    def _release_texture(self, role: str) -> None:
-        obj = self._textures[role][1]
-        for name in [n for n, e in self._framebuffers.items() if any(a is obj for a in e[1])]:
-            self._release_framebuffer(name)
-        self._textures.pop(role)
+    def _release_texture(self, key) -> None:
+        obj = self._textures[key]
+        for fb in [k for k, e in self._framebuffers.items() if any(a is obj for a in e[0])]:
+            self._release_framebuffer(fb)
+        self._textures.pop(key)
         obj.release()
 
     def release(self) -> None:
@@ -158,12 +147,8 @@ class ResourcePool:
     # -- accounting --------------------------------------------------------------------------
 
     def resident_bytes(self) -> int:
-        """Bytes of the resident render targets (data textures not counted)."""
-        return sum(s.nbytes for s, _ in self._textures.values() if s.target)
-
-    def resident(self) -> dict[str, TextureSpec]:
-        """The resident textures' specs by role."""
-        return {r: s for r, (s, _) in self._textures.items()}
+        """Bytes of all the resident render targets (data textures not counted)."""
+        return sum(s.nbytes for _, s in self._textures if s.target)
 
     def counts(self) -> dict[str, int]:
         """Live objects this pool owns, by kind."""

@@ -150,6 +150,7 @@ class ViewerApp:
         self.ctx = moderngl.create_context(require=REQUIRED_GL)
         check_context(self.ctx)
         self.renderer = Renderer(size, ctx=self.ctx, settings=state.settings)
+        self.renderer.keep_frames = 2  # preview and still frames keep their own light buffers
         state.max_targets = self.renderer.max_targets  # the panel's and set's bound on n
         self.blit = self.ctx.program(vertex_shader=BLIT_VS, fragment_shader=BLIT_FS)
         self.blit_vao = self.ctx.vertex_array(self.blit, [])

@@ -138,6 +138,7 @@ def viewer_class() -> type:
             colour attachments."""
             if self.renderer is None:
                 self.renderer = Renderer(self.frame_size, settings=self.state.settings)
+                self.renderer.keep_frames = 2  # preview and still frames: their own buffers
                 self.state.max_targets = self.renderer.max_targets
             return self.renderer
 
