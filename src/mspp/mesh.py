@@ -9,7 +9,7 @@ the world-space triangle soup the renderer uploads: per vertex a position, the f
 and the linear colour.
 
 How the renderer composites them with the volume and shadows them both ways is described in
-:mod:`mspp.gpu.passes` (the geometry, caster and surface passes).
+:mod:`mspp.methods.common` (the geometry, caster and surface passes).
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 // Opaque surfaces between the light and a point: the shadows meshes cast into the volume and
-// onto each other, and the ground's (see mspp.gpu.passes, "Opaque surfaces").
+// onto each other, and the ground's (see mspp.methods.common, "opaque surfaces").
 //! requires: OCCLUDERS
 // OCCLUDERS is a sum of flags (mspp.frame.Occluders); 0: nothing blocks the light (no
 // surfaces, or shadows off): visibility 1.
