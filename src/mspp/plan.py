@@ -218,10 +218,6 @@ class Frame:
         """The moderngl dtype of the eye and light buffers."""
         return "f4" if self.precision == "float32" else "f2"
 
-    @property
-    def group_starts(self) -> np.ndarray:
-        return self.groups[:, 0]
-
 
 @dataclass(eq=False)
 class FramePlan:
@@ -469,7 +465,10 @@ class PlanBuilder:
             uniforms=uniforms,
             textures=dict(self.textures),
             framebuffers=dict(self.framebuffers),
-            vertices=dict(self.vertices),
+            # vertex data that no pass draws is not uploaded (fused MSPP draws no slices)
+            vertices={
+                k: v for k, v in self.vertices.items() if any(p.geometry == k for p in self._passes)
+            },
             data=dict(self.data),
             external=dict(self.external),
             frame_textures=tuple(self.frame_textures),

@@ -297,7 +297,6 @@ def plan_frame(
 
     b = PlanBuilder(frame)
     b.meta["surfaces_key"] = surfaces_key
-    b.meta["volume_key"] = volume.key
     b.texture("volume", volume.texture)
     b.external["volume"] = volume.key
     b.texture("lut", TextureSpec("texture", (lut.shape[0], 1), 4, "f4", linear=True, target=False))

@@ -135,6 +135,7 @@ class _VolumeSlot:
 
     def __init__(self) -> None:
         self.data: np.ndarray | None = None
+        self.volume: Volume | None = None
         self.key: tuple | None = None
         self._upload: VolumeUpload | None = None
         self.blocks: tuple[np.ndarray, np.ndarray] | None = None
@@ -388,7 +389,6 @@ class Renderer:
         if ground is not None and not isinstance(ground, Ground):
             raise InputError(f"ground must be a mspp.Ground or a bool, got {type(ground).__name__}")
         m = get_method(s.method)
-        m.check(s.slices_per_pass, self.max_targets, s.shadows and m.casts_shadows)
         fitted = self.fit_volume(volume, s.max_volume_mib)
         slot = self._slot
         slot.hold(fitted)
@@ -440,7 +440,7 @@ class Renderer:
         slot = self._slot
         if volume is not None:
             slot.hold(self.fit_volume(volume))
-        elif plan.meta.get("volume_key") != slot.key:
+        elif plan.external.get("volume") != slot.key:
             raise InputError(
                 "this plan was made for a volume this renderer does not hold;"
                 " pass it: execute(plan, volume=...)"

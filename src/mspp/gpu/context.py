@@ -54,6 +54,5 @@ def capabilities(ctx: moderngl.Context) -> Capabilities:
         max_color_attachments=max_color_attachments(ctx),
         max_3d_texture_size=int(info["GL_MAX_3D_TEXTURE_SIZE"]),
         max_texture_size=int(info["GL_MAX_TEXTURE_SIZE"]),
-        max_array_layers=int(info["GL_MAX_ARRAY_TEXTURE_LAYERS"]),
         renderer=describe(ctx),
     )

@@ -68,7 +68,6 @@ class _Prepared:
     clear_only: bool
     state: tuple | None
     vao: moderngl.VertexArray | None
-    mode: int
     textures: tuple
     images: tuple
     clear: tuple | None
@@ -277,8 +276,8 @@ class Executor:
             for name, spec in plan.framebuffers.items()
         }
         for name, vd in plan.vertices.items():
-            held = self._uploaded.get(("vertices", name))
-            if vd.key is None or held is None or held[1] != vd.key:
+            had = self._uploaded.get(("vertices", name))
+            if vd.key is None or had is None or had[1] != vd.key:
                 buf = pool.buffer(name, vd.records)
                 self._uploaded["vertices", name] = (buf, vd.key)
         self.textures, self.framebuffers = objs, fbos
@@ -289,9 +288,7 @@ class Executor:
             fbo = fbos[p.target]
             if p.program is None:
                 prepared.append(
-                    _Prepared(
-                        p.kind, fbo, True, None, None, 0, (), (), p.clear, p.clear_depth, False
-                    )
+                    _Prepared(p.kind, fbo, True, None, None, (), (), p.clear, p.clear_depth, False)
                 )
                 continue
             built = self.program(p.program)
@@ -305,7 +302,6 @@ class Executor:
                     False,
                     self._state(p.blend, p.depth),
                     self._vao(built, p.program, p.geometry, plan),
-                    moderngl.TRIANGLES,
                     tuple((u, objs[r]) for u, r in p.textures),
                     tuple((u, objs[r], "r" in a, "w" in a) for u, r, a in p.images),
                     p.clear,
@@ -380,7 +376,7 @@ class Executor:
             if p.clear is not None:
                 fbo.clear(*p.clear)
             if count:
-                p.vao.render(p.mode, vertices=count, first=first)
+                p.vao.render(moderngl.TRIANGLES, vertices=count, first=first)
             if p.barrier:
                 barrier()
         return self.framebuffers[plan.output]

@@ -149,11 +149,3 @@ class ResourcePool:
     def resident_bytes(self) -> int:
         """Bytes of all the resident render targets (data textures not counted)."""
         return sum(s.nbytes for _, s in self._textures if s.target)
-
-    def counts(self) -> dict[str, int]:
-        """Live objects this pool owns, by kind."""
-        return {
-            "textures": len(self._textures),
-            "framebuffers": len(self._framebuffers),
-            "buffers": len(self._buffers),
-        }

@@ -81,5 +81,4 @@ class Capabilities:
     max_color_attachments: int = 8
     max_3d_texture_size: int = 2048
     max_texture_size: int = 16384
-    max_array_layers: int = 2048
     renderer: str = "unknown"

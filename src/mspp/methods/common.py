@@ -210,14 +210,11 @@ def light_regions(f: Frame) -> np.ndarray:
     out = np.zeros((len(f.groups), 4), dtype=np.int64)
     live = b > a
     if len(texels) and live.any():
+        # the groups' vertex ranges follow one another (empty ones hold nothing), so each
+        # non-empty range runs to the next one's start, as reduceat takes it
         starts = a[live]
         lo = np.minimum.reduceat(texels, starts, axis=0)
         hi = np.maximum.reduceat(texels, starts, axis=0)
-        # reduceat runs each range up to the next start: cut the ranges at their own ends
-        ends = b[live]
-        if not np.array_equal(ends[:-1], starts[1:]) or ends[-1] != len(texels):
-            lo = np.array([texels[s:e].min(axis=0) for s, e in zip(starts, ends, strict=True)])
-            hi = np.array([texels[s:e].max(axis=0) for s, e in zip(starts, ends, strict=True)])
         lo = np.clip(np.floor(lo) - 2, 0, r).astype(np.int64)
         hi = np.clip(np.ceil(hi) + 2, 0, r).astype(np.int64)
         out[live] = np.concatenate([lo, hi - lo], axis=1)
