@@ -216,3 +216,14 @@ def test_keep_frames_holds_what_recent_frames_declared(make_renderer):
     assert live["Texture"] + live["Renderbuffer"] == len(plans[0].textures)
     with pytest.raises(InputError, match="keep_frames must be a positive integer"):
         r.keep_frames = 0
+
+
+def test_voxels_come_back_for_a_new_texture(make_renderer):
+    """The renderer drops its converted voxel array once uploaded; a texture made again for the
+    same data (a fresh executor here) gets the voxels again and the same image."""
+    vol = _synthetic()
+    r = make_renderer((24, 20))
+    a = r.render(vol, tf=SYN_TF, slices=24)
+    r.executor.release()
+    r.executor = Executor(r.ctx, SHADERS, SAMPLERS, IMAGES, FRAME)
+    assert np.array_equal(r.render(vol, tf=SYN_TF, slices=24), a)

@@ -155,10 +155,14 @@ class _VolumeSlot:
             self._upload = plan_upload(self.volume)
         return self._upload
 
-    def uploaded(self) -> None:
-        """The voxels are on the GPU: keep the format, drop the converted array."""
-        if self._upload is not None and self._upload.array is not None:
-            self._upload = replace(self._upload, array=None)
+    def voxels(self) -> np.ndarray:
+        """The texture's content, once: afterwards only the format is kept (the converted
+        array is built again should a texture need it again)."""
+        up = self.upload()
+        if up.array is None:
+            up = plan_upload(self.volume)
+        self._upload = replace(up, array=None)
+        return up.array
 
 
 class Renderer:
@@ -452,12 +456,7 @@ class Renderer:
                 f" {' x '.join(map(str, slot.volume.dims))}"
             )
 
-        def voxels() -> np.ndarray:
-            up = slot.upload()
-            slot.uploaded()
-            return up.array
-
-        sources = {"volume": (slot.key, voxels)}
+        sources = {"volume": (slot.key, slot.voxels)}
         f = plan.frame
         if self.profile:  # every pass timed on its own
             timer = PassTimer(self.ctx)
