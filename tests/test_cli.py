@@ -82,7 +82,11 @@ BAD = [
     (["render", "{missing}", "-o", "{out}"], "input not found"),
     (["render", "{src}", "-o", "{out}", "--size", "12by5"], "size must look like"),
     (["render", "{src}", "-o", "{out}", "--size", "0x5"], "size must be"),
-    (["render", "{src}", "-o", "{out}", "--slices-per-pass", "9"], "1..8 slices per pass"),
+    (["render", "{src}", "-o", "{out}", "--method", "mspp", "--slices-per-pass", "9"], "1..8 sl"),
+    (["render", "{src}", "-o", "{out}", "--slices-per-pass", "65"], "--slices-per-pass"),
+    (["render", "{src}", "-o", "{out}", "--slices", "many"], "--slices must be an integer"),
+    (["render", "{src}", "-o", "{out}", "--light-size", "big"], "--light-size must be an int"),
+    (["render", "{src}", "-o", "{out}", "--quality", "0"], "--quality must lie in"),
     (["render", "{src}", "-o", "{out}", "--slices-per-pass", "0"], "--slices-per-pass"),
     (["render", "{src}", "-o", "{out}", "--method", "raycast"], "invalid choice"),
     (["render", "{src}", "-o", "{out}", "--light-dir", "1,2"], "3 comma-separated"),
@@ -133,7 +137,7 @@ def test_slices_per_pass_beyond_the_gpus_targets_is_the_renderers_one_line(
     # the CLI does not know the GPU's colour attachments: the renderer checks n against them
     n = make_renderer((8, 8)).max_targets + 1
     src, out = _npy(tmp_path), tmp_path / "out.png"
-    common = ["-o", str(out), "--size", "16x16", "--slices", "8"]
+    common = ["-o", str(out), "--size", "16x16", "--slices", "8", "--method", "mspp"]
     assert main(["render", str(src), *common, "--slices-per-pass", str(n)]) == 2
     err = capsys.readouterr().err.strip()
     assert err == f"mspp: error: mspp takes 1..{n - 1} slices per pass on this GPU, got {n}"

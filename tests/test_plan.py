@@ -137,7 +137,7 @@ def test_surfaces_add_caster_geometry_and_surface_passes():
 def test_every_pass_reads_and_writes_declared_resources():
     for name, m in METHODS.items():
         for shadows in (True, False):
-            p = plan(name, n=m.example_slices_per_pass, shadows=shadows)
+            p = plan(name, n=m.default_slices_per_pass, shadows=shadows)
             for q in p.passes:
                 assert q.target in p.framebuffers
                 for _, role in q.textures:

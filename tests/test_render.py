@@ -31,7 +31,7 @@ def fit_ortho(extents, axis_half_height: float, **kw) -> Camera:
     )
 
 
-SHADOWED = [(m.name, m.example_slices_per_pass) for m in METHODS.values() if m.casts_shadows]
+SHADOWED = [(m.name, m.default_slices_per_pass) for m in METHODS.values() if m.casts_shadows]
 """Every method with volume shadows, at its example slices per pass (the registry's)."""
 EQUAL_TO_HALF_ANGLE = [(name, n) for name, n in SHADOWED if METHODS[name].equals_half_angle]
 

@@ -242,6 +242,9 @@ def test_set_value_checks_slices_per_pass_against_the_gpu_once_known():
     st = _state()
     set_value(st, "slices_per_pass", 12)  # unknown GPU: only the declaration's 1..64
     st = _state(max_targets=6)
+    set_value(st, "slices_per_pass", 12)  # the default method, mspp-fused, takes up to 64
+    set_value(st, "slices_per_pass", "auto")  # each method's own n, within the GPU's
+    set_value(st, "method", "mspp")  # MSPP's light pass: one colour attachment per slice
     with pytest.raises(InputError, match=r"1\.\.6 slices per pass on this GPU"):
         set_value(st, "slices_per_pass", 7)
     set_value(st, "shadows", False)
@@ -270,17 +273,25 @@ def test_the_panel_draws_each_shown_setting_with_the_widget_of_its_kind(monkeypa
     from types import SimpleNamespace
 
     from mspp.viewer import panel
-    from mspp.viewer.state import DECLARED
+    from mspp.viewer.state import DECLARED, set_value
 
     st = _state(max_targets=6)
+    set_value(st, "method", "mspp")
+    set_value(st, "slices", 256)
+    set_value(st, "slices_per_pass", 4)
     fake = _FakeImgui({"slices": 100, "translucency": 0.5, "shading": 1})
     monkeypatch.setattr(panel, "imgui", fake)
-    p = panel.Panel(SimpleNamespace(state=st, renderer=SimpleNamespace(max_targets=6)))
+    stats = SimpleNamespace(slices=123, slices_per_pass=16, light_size=512)
+    renderer = SimpleNamespace(max_targets=6, stats=stats)
+    p = panel.Panel(SimpleNamespace(state=st, renderer=renderer))
     p._settings()
     shown = [DECLARED[name][1] for name in panel.SHOWN]
-    assert [(w, label) for w, label, _ in fake.drawn] == [
-        (panel.WIDGETS[spec.kind], spec.ui_label) for spec in shown
-    ]
+    widgets = []
+    for spec in shown:  # an "auto" setting: its checkbox, then (set to a number) its slider
+        if spec.auto:
+            widgets.append(("checkbox", f"auto {spec.ui_label}"))
+        widgets.append((panel.WIDGETS[spec.kind], spec.ui_label))
+    assert [(w, label) for w, label, _ in fake.drawn] == widgets
     ranges = {label: rest for _, label, rest in fake.drawn}
     assert ranges["slices"] == specs(RenderSettings)["slices"].ui == (16, 1024)
     assert ranges["slices per pass"] == (1, 6)  # mspp with shadows: the GPU's attachments
@@ -294,6 +305,16 @@ def test_the_panel_draws_each_shown_setting_with_the_widget_of_its_kind(monkeypa
     p._settings()
     assert (st.settings.method, st.settings.slices_per_pass) == ("half-angle", 1)
     assert {label: rest for _, label, rest in fake.drawn}["slices per pass"] == (1, 1)
+    # the defaults are "auto": a checkbox only; switched off, the slider starts at what the
+    # last frame used
+    st = _state(max_targets=6)
+    p = panel.Panel(SimpleNamespace(state=st, renderer=renderer))
+    fake.drawn.clear()
+    fake.edits = {"auto slices": False}
+    p._settings()
+    labels = [label for _, label, _ in fake.drawn]
+    assert "auto slices" in labels and "slices" not in labels and "slices per pass" not in labels
+    assert st.settings.slices == 123 and st.settings.slices_per_pass == "auto"
 
 
 def test_notebook_controls_are_made_from_the_declarations():

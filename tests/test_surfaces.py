@@ -31,7 +31,7 @@ from .test_render import (
 
 TOP = fit_ortho(np.ones(3), 0.5, azimuth=0, elevation=0)  # looks down -z, x right, y up
 # every method but MIP (its image is no composite), at its example slices per pass
-METHODS = [(m.name, m.example_slices_per_pass) for m in REGISTRY.values() if m.name != "mip"]
+METHODS = [(m.name, m.default_slices_per_pass) for m in REGISTRY.values() if m.name != "mip"]
 ORDERS = {  # light travelling along the view (front-to-back) or against it (back-to-front)
     "front-to-back": (0.3, 0.2, -1.0),
     "back-to-front": (0.3, 0.2, 1.0),
@@ -269,8 +269,10 @@ def test_frame_statistics_with_surfaces(make_renderer):
     assert r.stats.passes == 2 + 3 * 40 + 1
     r.render(_synthetic(), method="mspp", slices_per_pass=4, **kw)
     assert r.stats.passes == 2 + 4 * 10 + 1
-    light = 4 * 512**2 * 5  # A and L_0..L_3, float32
-    surfaces = 32 * 32 * (16 + 16 + 4 + 4) + 512**2 * 8  # geometry buffer, T; caster map
+    ls = r.stats.light_size
+    assert ls == 128  # the image's larger side, at least 128
+    light = 4 * ls**2 * 5  # A and L_0..L_3, float32
+    surfaces = 32 * 32 * (16 + 16 + 4 + 4) + ls**2 * 8  # geometry buffer, T; caster map
     assert r.stats.buffer_bytes == 32 * 32 * (16 + 4) + light + surfaces
     r.render(_synthetic(), method="mspp", slices_per_pass=4, shadows=False, **kw)
     assert r.stats.passes == 1 + 10 + 1  # no caster map, no surface passes

@@ -22,7 +22,8 @@ from PIL import Image
 
 from mspp.cli import build_parser
 from mspp.options import scene_from_args
-from mspp.scene import Camera, DirectionalLight, TransferFunction
+from mspp.methods import METHODS
+from mspp.scene import Camera, DirectionalLight, RenderSettings, TransferFunction
 from mspp.viewer import controls, tfeditor
 from mspp.viewer.state import ViewerState, set_value
 
@@ -199,7 +200,8 @@ def test_time_series_steps_frames_in_place(xvfb, tmp_path, make_renderer, rng):
     assert diff(shots[0], shots[1]) > 20
     stats = json.loads((tmp_path / "stats.json").read_text())
     assert stats["frame"] == 2
-    assert stats["gl_objects"]["Texture3D"] == 1  # frames written into one texture
+    # the frames written into one volume texture (and the default method's occupancy grid)
+    assert stats["gl_objects"]["Texture3D"] == 1 + METHODS[RenderSettings().method].uses_occupancy
     # set playing (1 step), 3 waits (3 steps), set paused: 4 steps from frame 0 of 3
     assert json.loads((tmp_path / "played.json").read_text())["frame"] == 4 % 3
 
@@ -233,7 +235,8 @@ def test_slices_per_pass_beyond_the_gpus_targets_is_one_line(xvfb, tmp_path, dat
     from mspp.gpu.context import max_color_attachments
 
     n = max_color_attachments(gl) + 1
-    p = run_view(xvfb, [datasets / "engine.nrrd", "--slices-per-pass", n], [], tmp_path)
+    args = [datasets / "engine.nrrd", "--method", "mspp", "--slices-per-pass", n]
+    p = run_view(xvfb, args, [], tmp_path)
     assert p.returncode == 2
     assert (
         p.stderr.strip()
@@ -326,4 +329,6 @@ def test_state_setters_validate(headsq):
     set_value(st, "method", "mspp")
     with pytest.raises(InputError, match=r"1\.\.8"):
         set_value(st, "slices_per_pass", 9)  # one light attachment per slice: 8 at most
-    assert st.preview_slices() == RenderSettings().slices // 4
+    assert st.preview_slices() == "auto"  # the default: the planner's count at quality / 4
+    set_value(st, "slices", 256)
+    assert st.preview_slices() == 256 // 4

@@ -32,7 +32,7 @@ from .scene import (
     TransferFunction,
     Volume,
 )
-from .settings import Setting, specs
+from .settings import AUTO, Setting, specs
 from .windows import WINDOW_PRESETS, resolve_window
 
 # -- value parsers ---------------------------------------------------------------------------
@@ -160,6 +160,8 @@ def setting_type(spec: Setting, what: str | None = None):
     what = what or spec.flag
 
     def parse(text: str):
+        if spec.auto and text == AUTO:
+            return AUTO
         value = _PARSERS[spec.kind](text, what)
         try:
             return spec.check(value, what)
@@ -292,9 +294,17 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def add_method_arguments(g) -> None:
-    """``--method``, ``--slices``, ``--slices-per-pass``, ``--no-shadows``,
+    """``--method``, ``--slices``, ``--quality``, ``--slices-per-pass``, ``--no-shadows``,
     ``--early-termination`` and ``--no-empty-skip``."""
-    names = ("method", "slices", "slices_per_pass", "shadows", "early_termination", "skip_empty")
+    names = (
+        "method",
+        "slices",
+        "quality",
+        "slices_per_pass",
+        "shadows",
+        "early_termination",
+        "skip_empty",
+    )
     add_settings(g, RenderSettings, names)
 
 

@@ -29,6 +29,7 @@ from .mesh import SurfaceSet
 from .methods import get_method
 from .methods.common import clear_eye, declare_eye, resolve, surface_setup
 from .plan import Frame, FramePlan, PlanBuilder, VolumeInfo
+from .settings import AUTO
 from .scene import (
     Camera,
     DirectionalLight,
@@ -41,7 +42,11 @@ from .scene import (
     srgb_to_linear,
 )
 
-__all__ = ["plan_frame", "volume_info"]
+__all__ = ["auto_slices", "plan_frame", "volume_info"]
+
+AUTO_SLICES_MIN = 16
+"""The fewest slices an ``"auto"`` count gives (a volume a few voxels thick still gets a
+smooth image, and a preview at a quarter of the quality at least this many)."""
 
 SLICE_ATTRIBUTES = (("in_pos", "3f"), ("in_slice", "1i"))
 _DEFAULTS = (Camera(), DirectionalLight(), Illumination())  # immutable: made once
@@ -119,6 +124,25 @@ def _caster_projection(light_vp, wl, light_pos, extents, surfaces, size: int):
     return vp, light_texel_size(vp, size, at) / float(np.linalg.norm(at - light_pos))
 
 
+def auto_slices(normal, extents, dims, quality: float = 1.0) -> int:
+    """The ``"auto"`` slice count: about one slice per voxel crossed along the unit ``normal``
+    of the slice planes, times ``quality``, within [:data:`AUTO_SLICES_MIN`, 8192].
+
+    The box's extent along the normal, over the plane spacing that moves one voxel in the
+    voxel-normalised metric (``1 / |normal / voxel|``: the voxel's side along an axis, and
+    ``sqrt(3)`` times fewer planes per unit length than voxel-boundary crossings along a cube's
+    diagonal would give). An axis-aligned view of an ``N`` voxel side gives ``N``; a cube of
+    ``N^3`` seen along a diagonal ``sqrt(3) N``.
+    """
+    h = np.abs(np.asarray(normal, dtype=np.float64))
+    ext = np.asarray(extents, dtype=np.float64)
+    voxel = ext / np.asarray(dims, dtype=np.float64)
+    span = float(h @ ext)
+    spacing = 1.0 / float(np.linalg.norm(h / voxel))
+    count = int(np.ceil(quality * span / spacing - 1e-9))
+    return int(min(max(count, AUTO_SLICES_MIN), 8192))
+
+
 def _blur_radius(illum: Illumination, light_step: float, light_vp, size: int) -> float:
     """Translucency: the per-slice blur radius in light texels (translucency times the
     light-path step, over the texel's world size)."""
@@ -167,10 +191,16 @@ def plan_frame(
     w, h = (int(x) for x in size)
     m = get_method(s.method)
     shadows = s.shadows and m.casts_shadows
-    m.check(s.slices_per_pass, caps.max_color_attachments, shadows)
-    if s.light_size > caps.max_texture_size:
+    n = s.slices_per_pass
+    if n == AUTO:
+        n = m.default_n(caps.max_color_attachments, shadows)
+    m.check(n, caps.max_color_attachments, shadows)
+    light_size = s.light_size_for((w, h))
+    if s.light_size == AUTO:
+        light_size = min(light_size, caps.max_texture_size)
+    elif light_size > caps.max_texture_size:
         raise InputError(
-            f"light buffer {s.light_size} exceeds this GPU's texture size"
+            f"light buffer {light_size} exceeds this GPU's texture size"
             f" {caps.max_texture_size}; use a smaller light size"
         )
 
@@ -180,6 +210,10 @@ def plan_frame(
     light_pos = light.world_position(camera) if isinstance(light, PointLight) else None
     if light_pos is not None:
         check_point_light(light_pos, extents)
+    slices = s.slices
+    if slices == AUTO:
+        normal = m.normal(wv, wl, extents, light_pos)
+        slices = auto_slices(normal, extents, volume.dims, s.quality)
     lut = np.ascontiguousarray(tf.lut(), dtype=np.float32)
 
     skip_empty = s.skip_empty and m.uses_occupancy and volume.blocks is not None
@@ -187,11 +221,11 @@ def plan_frame(
     if skip_empty:
         bounds, occ_grid = _occupancy(volume, lut)
 
-    group = m.group_size(s.slices_per_pass, s.slices)
-    starts = np.arange(0, s.slices, group, dtype=np.int64)
-    groups = np.stack([starts, np.minimum(starts + group, s.slices)], axis=1).reshape(-1, 2)
+    group = m.group_size(n, slices)
+    starts = np.arange(0, slices, group, dtype=np.int64)
+    groups = np.stack([starts, np.minimum(starts + group, slices)], axis=1).reshape(-1, 2)
     planes = m.polygon_planes(groups)
-    stack = m.slices(wv, wl, extents, s.slices, bounds, light_pos, planes)
+    stack = m.slices(wv, wl, extents, slices, bounds, light_pos, planes)
     eye_step, light_step = m.steps(stack, wv, wl)
     d0 = volume.reference_step
     # A point light's light step varies over the box (dh / |dot(wl(x), h)|): the shaders
@@ -212,18 +246,18 @@ def plan_frame(
     if surfaces is not None and shadows:
         if surfaces.caster_count:
             caster_vp, caster_texel = _caster_projection(
-                light_vp, wl, light_pos, extents, surfaces, s.light_size
+                light_vp, wl, light_pos, extents, surfaces, light_size
             )
             occluders |= Occluders.MESHES
         if surfaces.ground is not None:
             occluders |= Occluders.GROUND
 
     count = stack.count
-    blur_radius = _blur_radius(illum, light_step, light_vp, s.light_size) if shadows else 0.0
+    blur_radius = _blur_radius(illum, light_step, light_vp, light_size) if shadows else 0.0
     frame = Frame(
         method=m.name,
         size=(w, h),
-        light_size=s.light_size,
+        light_size=light_size,
         precision=s.precision,
         shadows=shadows,
         n=group if m.multi_slice else 1,
@@ -270,7 +304,7 @@ def plan_frame(
         "u_background": srgb_to_linear(s.background),
         "u_orthographic": int(camera.projection == "orthographic"),
         "u_eye_pos": camera.eye(extents),
-        "u_light_size": s.light_size,
+        "u_light_size": light_size,
         "u_view_dir": wv,
         "u_diffuse": illum.diffuse,
         "u_voxel": 1.0 / dims,
@@ -297,6 +331,7 @@ def plan_frame(
 
     b = PlanBuilder(frame)
     b.meta["surfaces_key"] = surfaces_key
+    b.meta["slices"] = slices  # the count asked for or worked out (the stack may hold fewer)
     b.texture("volume", volume.texture)
     b.external["volume"] = volume.key
     b.texture("lut", TextureSpec("texture", (lut.shape[0], 1), 4, "f4", linear=True, target=False))

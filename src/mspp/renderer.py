@@ -345,12 +345,13 @@ class Renderer:
         light: Light | None = None,
         illumination: Illumination | None = None,
         method: str | None = None,
-        slices: int | None = None,
-        slices_per_pass: int | None = None,
+        slices: int | str | None = None,
+        quality: float | None = None,
+        slices_per_pass: int | str | None = None,
         shadows: bool | None = None,
         size: Sequence[int] | None = None,
         background: Sequence[float] | None = None,
-        light_size: int | None = None,
+        light_size: int | str | None = None,
         precision: str | None = None,
         early_termination: float | None = None,
         skip_empty: bool | None = None,
@@ -374,6 +375,7 @@ class Renderer:
         s = self.resolve_settings(
             method=method,
             slices=slices,
+            quality=quality,
             slices_per_pass=slices_per_pass,
             shadows=shadows,
             background=background,
@@ -415,7 +417,6 @@ class Renderer:
             surfaces_key=surfaces_key,
         )
         plan.meta["plan_ms"] = (time.perf_counter() - t0) * 1e3
-        plan.meta["slices"] = s.slices
         return plan
 
     def execute(
@@ -522,9 +523,11 @@ class Renderer:
         illumination : Illumination, optional
             Translucency, shadow tint and local shading (default: hard grey shadows, no
             local shading).
-        method, slices, slices_per_pass, shadows, background, light_size, precision, \
+        method, slices, quality, slices_per_pass, shadows, background, light_size, precision, \
 early_termination, skip_empty, max_volume_mib
-            Override the :class:`RenderSettings` fields of the same names.
+            Override the :class:`RenderSettings` fields of the same names (``slices``,
+            ``slices_per_pass`` and ``light_size`` also take ``"auto"``, their default: from
+            the volume, the method and the image; :attr:`stats` reports what a frame used).
         size : tuple of int, optional
             Image size; changes this renderer's size.
         meshes : sequence of Mesh

@@ -24,7 +24,7 @@ from typing import Literal
 import numpy as np
 
 from .errors import InputError
-from .settings import check_vec3, setting, validate
+from .settings import AUTO, check_vec3, setting, validate
 import itertools
 
 __all__ = [
@@ -669,6 +669,9 @@ class Illumination:
 # --------------------------------------------------------------------------------------------
 
 
+LIGHT_SIZE_AUTO = (128, 1024)
+"""The range of the ``"auto"`` light buffer resolution (the image's larger side)."""
+
 MAX_SLICES_PER_PASS = 64
 """The largest slices per pass any method takes (fused MSPP's light layers, MSPP unshadowed)."""
 
@@ -687,16 +690,25 @@ class RenderSettings:
     Parameters
     ----------
     method : str
-        A name in :data:`mspp.methods.METHODS` (``view-aligned``, ``half-angle``, ``mspp``).
-    slices : int
-        Number of slices ``N`` across the box.
-    slices_per_pass : int
+        A name in :data:`mspp.methods.METHODS` (``view-aligned``, ``half-angle``, ``mspp``,
+        ``mspp-fused``: the default, the fastest shadowed method).
+    slices : int or "auto"
+        Number of slices ``N`` across the box; ``"auto"`` (the default): about one slice per
+        voxel crossed along the slicing direction, times ``quality``
+        (:func:`mspp.planner.auto_slices`).
+    quality : float
+        Scales the ``"auto"`` slice count (2: twice the slices; ignored for a given count).
+    slices_per_pass : int or "auto"
         ``n`` for the multi-slice methods (``mspp``: up to the GPU's colour attachments with
-        shadows, :data:`MAX_SLICES_PER_PASS` without, where no light targets are written).
+        shadows, :data:`MAX_SLICES_PER_PASS` without, where no light targets are written);
+        ``"auto"`` (the default): the method's own
+        (:attr:`~mspp.methods.base.Method.default_slices_per_pass`: 16 for ``mspp-fused``, 4
+        for ``mspp``).
     shadows : bool
         Volume shadows on or off (methods without shadows ignore it).
-    light_size : int
-        Light and attenuation buffer resolution ``R`` (``R x R``).
+    light_size : int or "auto"
+        Light and attenuation buffer resolution ``R`` (``R x R``); ``"auto"`` (the default):
+        the image's larger side within [128, 1024] (:meth:`light_size_for`).
     precision : {"float32", "float16"}
         Eye, light and attenuation buffer format. float16 halves memory and bandwidth but
         moves a 512-slice shadowed image by several 1/255 (docs/precision).
@@ -714,37 +726,56 @@ class RenderSettings:
     """
 
     method: str = setting(
-        "mspp",
+        "mspp-fused",
         choices=_method_names,
         flag="--method",
-        help="rendering method (default {default})",
+        help="rendering method (default {default}; mspp is the paper's algorithm)",
     )
-    slices: int = setting(
-        256,
+    slices: int | Literal["auto"] = setting(
+        "auto",
+        kind="int",
+        auto=True,
         lo=1,
         hi=8192,
         ui=(16, 1024),
         flag="--slices",
-        metavar="N",
-        help="number of slices (default {default})",
+        metavar="N|auto",
+        help="number of slices; auto: about one per voxel crossed along the slicing direction,"
+        " times --quality (default {default})",
     )
-    slices_per_pass: int = setting(
-        4,
+    quality: float = setting(
+        1.0,
+        lo=0.05,
+        hi=16.0,
+        ui=(0.25, 4.0),
+        flag="--quality",
+        metavar="Q",
+        help="scales the auto slice count, {lo}..{hi} (default {default})",
+    )
+    slices_per_pass: int | Literal["auto"] = setting(
+        "auto",
+        kind="int",
+        auto=True,
         lo=1,
         hi=MAX_SLICES_PER_PASS,
+        ui=(1, MAX_SLICES_PER_PASS),
         flag="--slices-per-pass",
-        metavar="n",
-        help="MSPP slices per pass: 1..8 with shadows (one colour attachment per slice), up to"
-        " {hi} without (default {default})",
+        metavar="n|auto",
+        help="slices per pass of mspp (1..8 with shadows: one colour attachment per slice, up to"
+        " {hi} without) and mspp-fused (up to {hi}); auto: the method's own, 16 for mspp-fused,"
+        " 4 for mspp (default {default})",
     )
     shadows: bool = setting(True, flag="--no-shadows", help="turn volume shadows off")
-    light_size: int = setting(
-        512,
+    light_size: int | Literal["auto"] = setting(
+        "auto",
+        kind="int",
+        auto=True,
         lo=8,
         hi=8192,
         flag="--light-size",
-        metavar="R",
-        help="light buffer resolution R x R (default {default})",
+        metavar="R|auto",
+        help="light buffer resolution R x R; auto: the image's larger side within"
+        f" [{LIGHT_SIZE_AUTO[0]}, {LIGHT_SIZE_AUTO[1]}] (default {{default}})",
     )
     precision: Literal["float32", "float16"] = setting(
         "float32", flag="--precision", help="eye/light buffer format (default {default})"
@@ -780,3 +811,11 @@ class RenderSettings:
 
     def __post_init__(self) -> None:
         validate(self)
+
+    def light_size_for(self, size: Sequence[int]) -> int:
+        """The light buffer's resolution for an image of ``size`` ``(W, H)``: ``light_size``,
+        or for ``"auto"`` the larger side clamped to :data:`LIGHT_SIZE_AUTO`."""
+        if self.light_size != AUTO:
+            return int(self.light_size)
+        lo, hi = LIGHT_SIZE_AUTO
+        return int(min(max(max(int(x) for x in size), lo), hi))

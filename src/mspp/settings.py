@@ -30,9 +30,20 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["Setting", "check_colour", "check_vec3", "describe", "setting", "specs", "validate"]
+__all__ = [
+    "AUTO",
+    "Setting",
+    "check_colour",
+    "check_vec3",
+    "describe",
+    "setting",
+    "specs",
+    "validate",
+]
 
 Kind = Literal["int", "float", "bool", "choice", "colour", "vec3"]
+AUTO = "auto"
+"""The word a setting declared with ``auto=True`` takes instead of a number."""
 KINDS = typing.get_args(Kind)
 
 _METADATA = "mspp.setting"
@@ -102,6 +113,10 @@ class Setting:
         ``bool`` flag is a switch that sets the opposite of the default (``--no-shadows``).
     flag_value : object, optional
         For a choice: the flag is a switch that sets this value (``--orthographic``).
+    auto : bool
+        A number that may also be the word ``"auto"`` (the default of ``slices``, the slices
+        per pass and the light size): the value is then worked out for each frame by the
+        planner (:mod:`mspp.planner`) from the volume, the method or the image.
     ui : tuple of float, optional
         A UI slider's range where it is narrower than ``lo..hi`` (slices 16..1024).
     key : str, optional
@@ -123,6 +138,7 @@ class Setting:
     metavar: str | None = None
     help: str | None = None
     flag_value: Any = None
+    auto: bool = False
     ui: tuple[float, float] | None = None
     key: str | None = None
     name: str = ""
@@ -208,6 +224,8 @@ class Setting:
         name = name or self.title
         if value is None and self.optional:
             return None
+        if self.auto and isinstance(value, str) and value == AUTO:
+            return AUTO
         kind = self.kind
         if kind == "bool":
             return bool(value)
@@ -232,10 +250,13 @@ class Setting:
         return (self.lo is not None and v < self.lo) or (self.hi is not None and v > self.hi)
 
     def _check_number(self, value: Any, name: str) -> int | float:
+        auto = f" or {AUTO}" if self.auto else ""
         if self.kind == "int":
             integer = not isinstance(value, bool) and isinstance(value, (int, np.integer))
             if not integer or self._out_of_range(value):
-                raise InputError(f"{name} must be an integer in {self.range_text()}, got {value!r}")
+                raise InputError(
+                    f"{name} must be an integer in {self.range_text()}{auto}, got {value!r}"
+                )
             return int(value)
         if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
             raise InputError(f"{name} must be a number, got {value!r}")

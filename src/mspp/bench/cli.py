@@ -8,6 +8,7 @@ the value parsers, so ``bench`` and ``render`` take those flags with the same me
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import shlex
 from contextlib import ExitStack, contextmanager
@@ -27,7 +28,7 @@ from ..io import load
 from ..methods import METHODS
 from ..renderer import Renderer
 from ..scene import PRESETS, RenderSettings
-from ..settings import specs
+from ..settings import AUTO, specs
 from .cases import DEFAULT_SLICES, Table, custom_table, paper_table
 from .overhead import LP_ENV, NOOP_ENV, check_threading, prefer_single_thread, run_overhead
 from .peers import PEERS, load_peer
@@ -69,7 +70,8 @@ QUICK = {"size": (64, 64), "light_size": 64, "slices": (16, 32), "frames": 2, "w
 FULL = {"size": (512, 512), "light_size": 512, "frames": 8, "warmup": 2}
 """Defaults of a full run (slice counts: the table's, or :data:`DEFAULT_SLICES`)."""
 
-SETTINGS = specs(RenderSettings)  # the ranges of --slices and --slices-per-pass
+# the ranges of --slices and --slices-per-pass: numbers (a table's columns and cases)
+SETTINGS = {k: dataclasses.replace(v, auto=False) for k, v in specs(RenderSettings).items()}
 
 OVERHEAD = {"size": (8, 8), "light_size": 8, "frames": 32, "warmup": 4}
 """Defaults of ``--table overhead`` (slice counts: the table's, 512)."""
@@ -291,9 +293,13 @@ def _advancing(enabled: bool, total: int):
 
 
 def _options(args: argparse.Namespace, mode: dict) -> RunOptions:
+    size = args.size or mode["size"]
+    light_size = args.light_size or mode["light_size"]
+    if light_size == AUTO:  # the image's larger side, as a render's default
+        light_size = RenderSettings(light_size=AUTO).light_size_for(size)
     return RunOptions(
-        size=args.size or mode["size"],
-        light_size=args.light_size or mode["light_size"],
+        size=size,
+        light_size=light_size,
         frames=args.frames or mode["frames"],
         warmup=mode["warmup"] if args.warmup is None else args.warmup,
         precision=args.precision,

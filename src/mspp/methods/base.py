@@ -7,7 +7,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..frame import Composite
-from ..geometry import SliceStack, half_angle_stack
+from ..geometry import SliceStack, half_angle_direction, half_angle_stack, point_light_direction
 from ..plan import PlanBuilder
 
 
@@ -26,7 +26,9 @@ class Method:
     uses_occupancy: bool = False  # reads the empty-space block grid
     comparable: bool = False  # offered by ``mspp compare`` (set against half-angle, n = 2..6)
     equals_half_angle: bool = False  # with hard shadows, its image equals half-angle's
-    example_slices_per_pass: int = 1  # the n that examples and tests use for this method
+    # the n a frame uses when slices_per_pass is "auto" (the fastest on llvmpipe), and the
+    # examples and tests; capped by what the GPU takes (default_n)
+    default_slices_per_pass: int = 1
 
     def max_slices_per_pass(self, max_targets: int, shadows: bool = True) -> int:
         """Largest ``n`` this method can draw per pass.
@@ -39,6 +41,11 @@ class Method:
             Whether the frame is shadowed; a method may allow more without shadows.
         """
         return 1
+
+    def default_n(self, max_targets: int, shadows: bool = True) -> int:
+        """The ``n`` of ``slices_per_pass="auto"``: :attr:`default_slices_per_pass`, within
+        what this GPU takes."""
+        return min(self.default_slices_per_pass, self.max_slices_per_pass(max_targets, shadows))
 
     def check(self, slices_per_pass: int, max_targets: int, shadows: bool = True) -> None:
         """Raise :class:`InputError` if ``slices_per_pass`` is out of range for this method."""
@@ -66,6 +73,11 @@ class Method:
         a point light's position, whose rays replace ``wl`` in ordering the slices;
         ``planes``: the planes that need polygons, :meth:`polygon_planes`)."""
         raise NotImplementedError
+
+    def normal(self, wv: np.ndarray, wl: np.ndarray, extents: np.ndarray, light_position=None):
+        """The slice planes' unit normal (what :meth:`slices` slices along; the ``"auto"``
+        slice count follows the voxels crossed along it)."""
+        return np.asarray(wv, dtype=np.float64) / np.linalg.norm(wv)
 
     def polygon_planes(self, groups: np.ndarray) -> np.ndarray | None:
         """The planes whose slice polygons the method's passes use (None: all of them)."""
@@ -96,3 +108,8 @@ class HalfAngleSlicing(Method):
 
     def slices(self, wv, wl, extents, count, bounds=None, light_position=None, planes=None):
         return half_angle_stack(wv, wl, extents, count, bounds, light_position, planes)
+
+    def normal(self, wv, wl, extents, light_position=None):
+        if light_position is None:
+            return half_angle_direction(wv, wl)[0]
+        return point_light_direction(wv, light_position, extents)[0]

@@ -40,7 +40,7 @@ class MSPP(HalfAngleSlicing):
     multi_slice = True
     comparable = True
     equals_half_angle = True
-    example_slices_per_pass = 4
+    default_slices_per_pass = 4
 
     def max_slices_per_pass(self, max_targets: int, shadows: bool = True) -> int:
         # With shadows the light pass writes one colour attachment per slice of the group.

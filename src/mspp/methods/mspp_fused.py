@@ -46,7 +46,7 @@ class MSPPFused(HalfAngleSlicing):
     uses_occupancy = True
     comparable = True
     equals_half_angle = True
-    example_slices_per_pass = 16
+    default_slices_per_pass = 16
 
     def max_slices_per_pass(self, max_targets: int, shadows: bool = True) -> int:
         # T_j are layers of one texture array: nothing bounds n but the loop length

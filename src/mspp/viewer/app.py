@@ -379,7 +379,8 @@ class ViewerApp:
         self.preview = preview
         key = (*s.render_key(preview), (w, h))
         if key != self.last_key:
-            self.renderer.render(s.volume, size=(w, h), readback=False, **s.render_kwargs(preview))
+            kwargs = s.render_kwargs(preview, (w, h))
+            self.renderer.render(s.volume, size=(w, h), readback=False, **kwargs)
             self.last_key = key
             self.renders += 1
             if np.isfinite(self.renderer.stats.gpu_ms):

@@ -130,7 +130,7 @@ def viewer_class() -> type:
             """Render the current state: ``(H, W, 4)`` uint8 (fewer slices when ``preview``)."""
             s = self.state
             return self._renderer().render(
-                s.volume, size=self.frame_size, **s.render_kwargs(preview)
+                s.volume, size=self.frame_size, **s.render_kwargs(preview, self.frame_size)
             )
 
         def _renderer(self) -> Renderer:

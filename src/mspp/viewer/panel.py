@@ -18,7 +18,7 @@ from ..errors import MsppError
 from ..methods import METHODS
 from ..scene import PRESETS
 from ..windows import WINDOW_PRESETS
-from ..settings import Setting
+from ..settings import AUTO, Setting
 from .state import DECLARED, get_value, set_value
 from .tfeditor import TFEditor
 
@@ -121,14 +121,34 @@ class Panel:
     def _setting(self, name: str) -> None:
         """The widget of the declared setting ``name``; a change goes to :func:`set_value`."""
         spec = DECLARED[name][1]
-        changed, value = _widget(spec, get_value(self.app.state, name), self._range(name, spec))
+        value = get_value(self.app.state, name)
+        bounds = self._range(name, spec)
+        if spec.auto:  # a checkbox for "auto", the slider when a number is set
+            changed, auto = imgui.checkbox(f"auto {spec.ui_label}", value == AUTO)
+            if changed:
+                self._set(name, AUTO if auto else self._in_use(name, bounds))
+                return
+            if value == AUTO:
+                return
+        changed, value = _widget(spec, value, bounds)
         if not changed:
             return
         if name == "method":  # keep n in the new method's range
             hi = self._max_slices_per_pass(value)
-            if self.app.state.settings.slices_per_pass > hi:
+            n = self.app.state.settings.slices_per_pass
+            if n != AUTO and n > hi:
                 self._set("slices_per_pass", hi)
         self._set(name, value)
+
+    def _in_use(self, name: str, bounds: tuple[float, float] | None) -> int:
+        """What the last frame used for the ``auto`` setting ``name`` (the slider starts there
+        when auto is switched off), within ``bounds``."""
+        st = self.app.renderer.stats
+        value = getattr(st, name, None) if st is not None else None
+        if bounds is None:
+            return int(value or 1)
+        lo, hi = (int(x) for x in bounds)
+        return min(max(int(value or lo), lo), hi)
 
     def _max_slices_per_pass(self, method: str) -> int:
         st = self.app.state.settings

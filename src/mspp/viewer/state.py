@@ -28,7 +28,7 @@ from ..scene import (
     TransferFunction,
     Volume,
 )
-from ..settings import Setting, specs
+from ..settings import AUTO, Setting, specs
 from ..windows import WINDOW_PRESETS, resolve_window
 
 MIN_PREVIEW_SLICES = 16
@@ -54,8 +54,8 @@ class ViewerState:
         Whether the time series advances.
     preview_divisor : int
         Progressive quality: while the user drags, ``settings.slices // preview_divisor``
-        slices (at least 16) and a quarter of the light buffer's resolution; full quality
-        when idle.
+        slices (at least 16; for ``"auto"`` slices, the quality over ``preview_divisor``) and
+        a quarter of the light buffer's resolution; full quality when idle.
     show_panel, show_help : bool
         The imgui panel and the keyboard help overlay.
     max_targets : int, optional
@@ -105,13 +105,16 @@ class ViewerState:
         more than the method takes on this GPU (unchecked while :attr:`max_targets` is
         unknown)."""
         s = settings or self.settings
-        if self.max_targets is not None:
+        if self.max_targets is not None and s.slices_per_pass != AUTO:
             m = METHODS[s.method]
             m.check(s.slices_per_pass, self.max_targets, s.shadows and m.casts_shadows)
 
-    def preview_slices(self) -> int:
-        """Slices for a frame drawn while the user drags."""
+    def preview_slices(self) -> int | str:
+        """Slices for a frame drawn while the user drags (``"auto"`` stays ``"auto"``: its
+        quality is divided instead, :meth:`render_kwargs`)."""
         s = self.settings.slices
+        if s == AUTO:
+            return AUTO
         return min(s, max(MIN_PREVIEW_SLICES, s // self.preview_divisor))
 
     def render_key(self, preview: bool) -> tuple:
@@ -129,15 +132,19 @@ class ViewerState:
             self.ground,
         )
 
-    def render_kwargs(self, preview: bool) -> dict:
-        """Keywords for :meth:`mspp.Renderer.render` (besides volume and size)."""
+    def render_kwargs(self, preview: bool, size: Sequence[int] = (512, 512)) -> dict:
+        """Keywords for :meth:`mspp.Renderer.render` (besides volume and size; ``size``, the
+        image's, sets the preview's light buffer when the light size is ``"auto"``)."""
         s = self.settings
         settings = {name: getattr(s, name) for name in specs(RenderSettings)}
         if preview:
             settings["slices"] = self.preview_slices()
+            if s.slices == AUTO:  # the planner keeps at least 16 (AUTO_SLICES_MIN)
+                lo = specs(RenderSettings)["quality"].lo
+                settings["quality"] = max(lo, s.quality / self.preview_divisor)
             # a quarter of the light buffer too: the light passes are half the frame's cost
             # (Engine, 512x512, 64 slices on llvmpipe: 147 ms at 512^2, 64 ms at 128^2)
-            settings["light_size"] = max(64, s.light_size // 4)
+            settings["light_size"] = max(64, s.light_size_for(size) // 4)
         return dict(
             tf=self.tf,
             camera=self.camera,
@@ -215,6 +222,8 @@ def _convert(spec: Setting, value):
             return (parse_colour if spec.kind == "colour" else parse_vec3)(value)
         except argparse.ArgumentTypeError as exc:
             raise InputError(f"{spec.set_key}: {exc}") from None
+    if spec.auto and value == AUTO:
+        return AUTO
     convert = {"int": int, "float": float, "bool": bool, "choice": str}.get(spec.kind)
     return value if convert is None else convert(value)
 
