@@ -167,7 +167,7 @@ FRAME = UniformBlock(
         ("u_ground_u", "vec3", "the ground square's first axis"),
         ("u_d_step", "float", "offset from one slice plane to the next"),
         ("u_ground_v", "vec3", "the ground square's second axis"),
-        ("u_blur_radius", "float", "translucency: light-buffer blur per slice, texels"),
+        ("u_blur_radius", "float", "translucency: light-buffer blur per group carried, texels"),
         ("u_value_map", "vec2", "s = texel * x + y maps the value window onto [0, 1]"),
         ("u_size", "vec2", "image size, pixels"),
         ("u_slice_count", "int", "slices N"),

@@ -200,7 +200,7 @@ class Frame:
     composite: int
     shading: int  # 0: none, 1: Blinn-Phong
     tinted: int  # 1: a non-grey shadow tint
-    blur_radius: float  # translucency: light-buffer blur per slice, texels (0: none)
+    blur_radius: float  # translucency: light-buffer blur per group carried, texels (0: none)
     skip_empty: bool
     early_termination: float
     point_light: bool

@@ -42,7 +42,7 @@ from .scene import (
     srgb_to_linear,
 )
 
-__all__ = ["auto_slices", "plan_frame", "volume_info"]
+__all__ = ["auto_slices", "penumbra_width", "plan_frame", "scatter_variance", "volume_info"]
 
 AUTO_SLICES_MIN = 16
 """The fewest slices an ``"auto"`` count gives (a volume a few voxels thick still gets a
@@ -143,13 +143,81 @@ def auto_slices(normal, extents, dims, quality: float = 1.0) -> int:
     return int(min(max(count, AUTO_SLICES_MIN), 8192))
 
 
-def _blur_radius(illum: Illumination, light_step: float, light_vp, size: int) -> float:
-    """Translucency: the per-slice blur radius in light texels (translucency times the
-    light-path step, over the texel's world size)."""
+SCATTER_TAN = 0.25
+"""Translucency 1's spread: the tangent of a forward-scattering cone of 14 degrees half-angle
+(ALGORITHMS.md §6, "Strength")."""
+
+SCATTER_LENGTH = 3**0.5
+"""The light path (world units: the box's largest side is 1) over which translucency's spread
+equals its cone's, and beyond none: the diagonal of the largest box."""
+
+EDGE_WIDTH = 2.5631031
+"""The 10-90% width of a Gaussian-blurred edge in standard deviations (2 x 1.2816)."""
+
+# The translucency kernel of disk.glsl: the centre, 6 taps at r/2, 12 at r (mirrored here).
+_DISK = np.concatenate(
+    [
+        np.zeros((1, 2)),
+        0.5 * np.stack([np.cos(a := 2 * np.pi * (np.arange(6) + 0.5) / 6), np.sin(a)], axis=1),
+        np.stack([np.cos(b := 2 * np.pi * np.arange(12) / 12), np.sin(b)], axis=1),
+    ]
+)
+
+
+def penumbra_width(translucency: float, distance) -> np.ndarray:
+    """Translucency's penumbra: the 10-90% width (world units) of an opaque occluder's shadow
+    edge on a receiver ``distance`` behind it along the light.
+
+    The light buffer is blurred as it is carried, so the variances of the blurs add along the
+    path: the edge is Gaussian with variance ``kappa(F) * distance``, ``kappa`` set so that the
+    width is ``tan(cone(F)) * sqrt(distance * SCATTER_LENGTH)``, ``tan(cone(F)) = 0.25 F``: at
+    ``F = 1`` at least the width of a 14-degree cone, ``0.25 distance``, on every light path the
+    box holds (equal at its diagonal, wider nearer the occluder); growing from 0 with ``F``.
+    """
+    d = np.maximum(np.asarray(distance, dtype=np.float64), 0.0)
+    return SCATTER_TAN * translucency * np.sqrt(d * SCATTER_LENGTH)
+
+
+def scatter_variance(translucency: float, path: float) -> float:
+    """The variance (world units squared, per axis) translucency adds over a light ``path``."""
+    return (SCATTER_TAN * translucency / EDGE_WIDTH) ** 2 * SCATTER_LENGTH * path
+
+
+def disk_variance(radius: float) -> float:
+    """The per-axis variance (texels squared) of disk.glsl's kernel of ``radius`` texels as
+    the GPU samples it: each tap bilinear, whose spread adds ``f (1 - f)`` per axis for the
+    fractional offset ``f`` (a sample at a texel centre, as the blur passes take them)."""
+    d = radius * _DISK
+    f = d - np.floor(d)
+    return float(np.mean(d**2 + f * (1.0 - f)))
+
+
+def disk_radius(variance: float) -> float:
+    """The disk radius (texels) whose kernel, bilinear taps and all, has ``variance``
+    (texels squared, per axis): :func:`disk_variance` inverted by bisection (it grows with
+    the radius, as ``r / 2`` for small ones and ``0.355 r^2`` for large)."""
+    if variance <= 0:
+        return 0.0
+    lo, hi = 0.0, max(1.0, 2.0 * np.sqrt(variance / 0.3))
+    while disk_variance(hi) < variance:
+        hi *= 2.0
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if disk_variance(mid) < variance else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def _blur_radius(illum: Illumination, light_step: float, group: int, light_vp, size: int):
+    """Translucency: the blur radius in light texels for one carry of the light buffer, over
+    ``group`` slices of ``light_step`` world units each (half-angle: 1; MSPP and fused: the
+    group's ``n``; a short last group's carry is never read), so that the blurs add up to
+    :func:`scatter_variance` along the light path whatever the slice count and the light
+    buffer's resolution."""
     if illum.translucency <= 0:
         return 0.0
     texel = light_texel_size(light_vp, size)  # at the box centre
-    return illum.translucency * light_step / texel
+    variance = scatter_variance(illum.translucency, group * light_step) / texel**2
+    return disk_radius(variance)
 
 
 def plan_frame(
@@ -253,7 +321,10 @@ def plan_frame(
             occluders |= Occluders.GROUND
 
     count = stack.count
-    blur_radius = _blur_radius(illum, light_step, light_vp, light_size) if shadows else 0.0
+    blur_radius = 0.0
+    if shadows:
+        carried = group if m.multi_slice else 1
+        blur_radius = _blur_radius(illum, light_step, carried, light_vp, light_size)
     frame = Frame(
         method=m.name,
         size=(w, h),

@@ -624,8 +624,11 @@ class Illumination:
     ----------
     translucency : float
         Forward-scattering spread in [0, 1]: the light buffer is blurred from slice to slice
-        (half-angle) or group to group (MSPP) with a disk whose radius is ``translucency``
-        times the light-path step per slice. 0 gives hard shadows.
+        (half-angle) or group to group (MSPP, fused MSPP) with a disk whose spread is set in
+        world units along the light path (:func:`mspp.planner.penumbra_width`), whatever the
+        slice count and the light buffer's resolution: at 1 an opaque occluder's penumbra on a
+        receiver at distance ``D`` is at least ``0.25 D`` wide (a 14-degree cone's). 0 gives
+        hard shadows.
     shadow_tint : tuple of float
         The medium's transmitted colour (sRGB-free, linear weights in [0, 1]): a sample
         attenuates channel c by ``(1 - alpha)^(2 - tint_c)``; white gives grey shadows.
