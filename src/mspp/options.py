@@ -162,7 +162,14 @@ def setting_type(spec: Setting, what: str | None = None):
     def parse(text: str):
         if spec.auto and text == AUTO:
             return AUTO
-        value = _PARSERS[spec.kind](text, what)
+        try:
+            value = _PARSERS[spec.kind](text, what)
+        except argparse.ArgumentTypeError:
+            if not spec.auto:
+                raise
+            raise argparse.ArgumentTypeError(
+                f"{what} must be an integer or {AUTO}, got {text!r}"
+            ) from None
         try:
             return spec.check(value, what)
         except InputError as exc:
