@@ -45,7 +45,9 @@ def test_shadow_edges_widen_with_translucency(make_renderer, method, n):
         widths.append(int(between.sum()) + float(np.abs(np.diff(row)).max() < 40))
         if f == 0.0:
             hard_range = lit - dark
-    assert hard_range > 60
+    # the converged contrast (point-sampled at 4000 slices, or pre-integrated at 160) is 54;
+    # point sampling at 160 slices overshoots it (72)
+    assert hard_range > 45
     assert all(b >= a for a, b in itertools.pairwise(widths)), widths
     assert widths[-1] > widths[0] + 2, widths
 
@@ -79,7 +81,8 @@ def test_tint_colours_the_shadow_and_nothing_else(make_renderer):
     block = np.zeros((64, 64), bool)
     block[24:40, 24:40] = True  # seen from above; rows are y from the top, symmetric here
     shadowed = ~block & ((no_block[..., 0] - grey[..., 0]) > 8)
-    lit = ~block & (np.abs(no_block[..., 0] - grey[..., 0]) <= 1)
+    # untouched by the block's shadow: the tint's exponent would amplify a 1/255 difference
+    lit = ~block & (np.abs(no_block[..., :3] - grey[..., :3]).max(axis=-1) == 0)
     assert shadowed.sum() > 50 and lit.sum() > 1000
     # red is transmitted fully (tint 1): unchanged everywhere
     assert np.abs(tinted[..., 0] - grey[..., 0]).max() <= 1

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from enum import IntEnum
 
+from . import preintegration
 from .gpu.block import UniformBlock
 from .gpu.shader import ShaderLibrary
 from .scene import MAX_SLICES_PER_PASS
@@ -92,6 +93,7 @@ class Binding(IntEnum):
     SURFACE_DIRECT = 16
     SURFACE_T = 17  # the volume's transmittance at each surface pixel
     LAYERS = 18  # fused MSPP: T_0..T_{n-1}, one texture-array layer per group slice
+    PREINT = 19  # the pre-integration integrals (mspp.preintegration)
 
 
 class ImageBinding(IntEnum):
@@ -115,6 +117,7 @@ SAMPLERS: dict[str, int] = {
     "u_surface_direct": Binding.SURFACE_DIRECT,
     "u_surface_T": Binding.SURFACE_T,
     "u_layers": Binding.LAYERS,
+    "u_preint": Binding.PREINT,
 }
 """Every sampler a shader may declare, by name, and the unit its source must fix."""
 
@@ -172,6 +175,7 @@ FRAME = UniformBlock(
         ("u_size", "vec2", "image size, pixels"),
         ("u_slice_count", "int", "slices N"),
         ("u_group_size", "int", "slices per group n (the last group may be short)"),
+        ("u_preintegrate", "int", "1: classify slabs by the pre-integration table (§8)"),
     ],
 )
 """The frame's constants (see :func:`mspp.plan.frame_values` for how they are computed)."""
@@ -189,6 +193,9 @@ SHADERS = ShaderLibrary(
         **{f"BINDING_{m.name}": int(m) for m in Binding},
         **{f"IMAGE_{m.name}": int(m) for m in ImageBinding},
         "MAX_SLICES_PER_PASS": MAX_SLICES_PER_PASS,
+        "PREINT_SIZE": preintegration.SIZE,
+        "PREINT_EPSILON": preintegration.EPSILON,
+        "PREINT_ALPHA_MAX": preintegration.ALPHA_MAX,
     },
     blocks=(FRAME,),
 )

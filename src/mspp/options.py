@@ -293,8 +293,16 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
 
 def add_method_arguments(g) -> None:
     """``--method``, ``--slices``, ``--slices-per-pass``, ``--no-shadows``,
-    ``--early-termination`` and ``--no-empty-skip``."""
-    names = ("method", "slices", "slices_per_pass", "shadows", "early_termination", "skip_empty")
+    ``--early-termination``, ``--no-empty-skip`` and ``--no-preintegration``."""
+    names = (
+        "method",
+        "slices",
+        "slices_per_pass",
+        "shadows",
+        "early_termination",
+        "skip_empty",
+        "preintegrate",
+    )
     add_settings(g, RenderSettings, names)
 
 

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .emptyspace import BLOCK, block_min_max, dilate, occupancy, occupied_bounds
+from . import preintegration
 from .errors import InputError
 from .frame import FRAME, Binding, Occluders
 from .geometry import (
@@ -186,6 +187,13 @@ def plan_frame(
     bounds = occ_grid = None
     if skip_empty:
         bounds, occ_grid = _occupancy(volume, lut)
+        if bounds is not None and s.preintegrate:
+            # A slab reaches one plane further along its ray than its sample: slices begin that
+            # far outside the occupied blocks (twice the largest plane spacing, for rays up to
+            # 60 degrees off the slice normal).
+            reach = 2.0 * float(np.linalg.norm(extents)) / max(s.slices - 1, 1)
+            half = 0.5 * np.asarray(extents, dtype=np.float64)
+            bounds = (np.maximum(bounds[0] - reach, -half), np.minimum(bounds[1] + reach, half))
 
     group = m.group_size(s.slices_per_pass, s.slices)
     starts = np.arange(0, s.slices, group, dtype=np.int64)
@@ -293,6 +301,7 @@ def plan_frame(
         "u_size": (float(w), float(h)),
         "u_slice_count": count,
         "u_group_size": group,
+        "u_preintegrate": int(s.preintegrate),
     }
 
     b = PlanBuilder(frame)
@@ -302,6 +311,12 @@ def plan_frame(
     b.texture("lut", TextureSpec("texture", (lut.shape[0], 1), 4, "f4", linear=True, target=False))
     b.data["lut"] = (lut, lut.tobytes())
     b.frame_textures += [(Binding.VOLUME, "volume"), (Binding.LUT, "lut")]
+    # the pre-integration integrals: step-independent, rebuilt (and uploaded) with the TF
+    integrals = preintegration.table(lut)
+    spec = TextureSpec("texture", (len(integrals), 1), 4, "f4", linear=True, target=False)
+    b.texture("preint", spec)
+    b.data["preint"] = (integrals, ("preint", lut.tobytes()))
+    b.frame_textures.append((Binding.PREINT, "preint"))
     if occ_grid is not None:
         nz, ny, nx = occ_grid.shape
         b.texture("occupancy", TextureSpec("volume", (nx, ny, nz), 1, "f1", target=False))

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from . import preintegration
 from .errors import InputError
 from .geometry import half_angle_stack, light_matrix
 from .scene import (
@@ -107,6 +108,7 @@ def render_half_angle(
     size: Sequence[int],
     background: Sequence[float],
     shadows: bool = True,
+    preintegrate: bool = True,
 ) -> np.ndarray:
     """Render ``volume`` by half-angle slicing with volume shadows, in NumPy (ALGORITHMS.md §4).
 
@@ -130,6 +132,9 @@ def render_half_angle(
         sRGB background colour.
     shadows : bool
         When False, ``T = 1`` everywhere (the light buffer is neither written nor read).
+    preintegrate : bool
+        Classify each sample's slab to the next plane along its ray by the pre-integration
+        table (ALGORITHMS.md §8), as the renderer does by default; False point-samples.
 
     Returns
     -------
@@ -169,14 +174,31 @@ def render_half_angle(
     l_dir = np.broadcast_to(wl, l_origin.shape)
     trans = np.ones(light_size * light_size)  # T, cleared to full transmittance
 
+    dist = stack.distances
+    d_step = float(dist[1] - dist[0]) if len(dist) > 1 else 0.0
+
+    def classify(points, direction, exponent: float, centred: bool) -> np.ndarray:
+        """RGB and opacity of the samples at ``points`` for their rays along ``direction``:
+        pre-integrated, the slab to the next plane, or ``centred`` on the plane (eye samples;
+        ``classify_slab`` in common.glsl)."""
+        if not preintegrate:
+            rgba = _transfer(lut, _sample_s(volume, points / extents + 0.5))
+            rgba[:, 3] = 1.0 - np.maximum(1.0 - rgba[:, 3], 0.0) ** exponent
+            return rgba
+        along = direction * (d_step / (direction @ hn))[:, None]  # to the next plane
+        front = points - 0.5 * along if centred else points
+        back = points + 0.5 * along if centred else points + along
+        sf = _sample_s(volume, front / extents + 0.5)
+        return preintegration.slab(lut, sf, _sample_s(volume, back / extents + 0.5), exponent)
+
     acc_c = np.zeros((w * h, 3))
     acc_a = np.zeros(w * h)
-    for d in stack.distances:  # processing order: nearest the light first
+    for d in dist:  # processing order: nearest the light first
         # 1. Eye pass: shade this slice with T as the previous slices left it.
         p, inside = _hits(near, ray, hn, d, half)
         p = p[inside]
-        rgba = _transfer(lut, _sample_s(volume, p / extents + 0.5))
-        a = 1.0 - np.maximum(1.0 - rgba[:, 3], 0.0) ** eye_exp
+        rgba = classify(p, ray[inside], eye_exp, centred=True)
+        a = rgba[:, 3]
         if shadows:
             uv = (p @ light_vp[:2, :3].T + light_vp[:2, 3]) * 0.5 + 0.5
             t_light = _bilinear(trans.reshape(light_size, light_size), uv)
@@ -193,8 +215,7 @@ def render_half_angle(
         # 2. Light pass: attenuate T by this slice for the light-path step.
         if shadows:
             q, lit = _hits(l_origin, l_dir, hn, d, half)
-            alpha0 = _transfer(lut, _sample_s(volume, q[lit] / extents + 0.5))[:, 3]
-            trans[lit] *= np.maximum(1.0 - alpha0, 0.0) ** light_exp
+            trans[lit] *= 1.0 - classify(q[lit], l_dir[lit], light_exp, centred=False)[:, 3]
 
     final = acc_c + (1.0 - acc_a)[:, None] * srgb_to_linear(background)
     rgb = np.round(linear_to_srgb(final) * 255.0).astype(np.uint8)

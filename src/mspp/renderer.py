@@ -354,6 +354,7 @@ class Renderer:
         precision: str | None = None,
         early_termination: float | None = None,
         skip_empty: bool | None = None,
+        preintegrate: bool | None = None,
         max_volume_mib: int | None = None,
         meshes: Sequence[Mesh] = (),
         ground: Ground | bool | None = None,
@@ -381,6 +382,7 @@ class Renderer:
             precision=precision,
             early_termination=early_termination,
             skip_empty=skip_empty,
+            preintegrate=preintegrate,
             max_volume_mib=max_volume_mib,
         )
         tf = TransferFunction.preset(tf) if isinstance(tf, str) else tf
@@ -523,7 +525,7 @@ class Renderer:
             Translucency, shadow tint and local shading (default: hard grey shadows, no
             local shading).
         method, slices, slices_per_pass, shadows, background, light_size, precision, \
-early_termination, skip_empty, max_volume_mib
+early_termination, skip_empty, preintegrate, max_volume_mib
             Override the :class:`RenderSettings` fields of the same names.
         size : tuple of int, optional
             Image size; changes this renderer's size.

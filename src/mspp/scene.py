@@ -708,6 +708,10 @@ class RenderSettings:
         changes a pixel by at most ``1 - early_termination`` of full scale.
     skip_empty : bool
         Fused MSPP: skip samples in blocks where the transfer function is zero (exact).
+    preintegrate : bool
+        Classify the slab between a sample and the next slice along its ray by the
+        pre-integration table (ALGORITHMS.md §8; :mod:`mspp.preintegration`), eye and light
+        samples alike, in every slice method; False point-samples the transfer function.
     max_volume_mib : int
         GPU memory budget for the volume texture; a larger volume (or one beyond the driver's
         3-D texture size) is downsampled, with a :class:`~mspp.errors.MsppWarning`.
@@ -768,6 +772,12 @@ class RenderSettings:
         True,
         flag="--no-empty-skip",
         help="mspp-fused: do not skip blocks where the transfer function is zero",
+    )
+    preintegrate: bool = setting(
+        True,
+        flag="--no-preintegration",
+        help="point-sample the transfer function on each slice instead of pre-integrating"
+        " it between slices",
     )
     max_volume_mib: int = setting(
         4096,

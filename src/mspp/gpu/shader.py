@@ -36,8 +36,9 @@ class ShaderLibrary:
         Where the ``.glsl`` files are: ``importlib.resources.files(package) / folder``, or a
         directory ``package / folder``.
     folder : str
-    constants : mapping of str to int
-        Emitted as ``#define`` lines into every shader; a caller's define may not reuse a name.
+    constants : mapping of str to int or float
+        Emitted as ``#define`` lines into every shader (a float as a GLSL float literal); a
+        caller's define may not reuse a name.
     blocks : sequence of UniformBlock
         Declared in every shader (std140, fixed bindings).
     """
@@ -46,7 +47,7 @@ class ShaderLibrary:
         self,
         package: str,
         folder: str,
-        constants: Mapping[str, int] | None = None,
+        constants: Mapping[str, int | float] | None = None,
         blocks: Sequence[UniformBlock] = (),
     ):
         self.package, self.folder = package, folder
@@ -54,7 +55,7 @@ class ShaderLibrary:
         self.root = base.joinpath(folder)
         self.constants = dict(constants or {})
         self.blocks = tuple(blocks)
-        lines = [f"#define {k} {int(v)}" for k, v in self.constants.items()]
+        lines = [f"#define {k} {_literal(v)}" for k, v in self.constants.items()]
         lines += [b.glsl() for b in self.blocks]
         self.prelude = "\n".join(lines)
         self._read = lru_cache(maxsize=None)(self._read_uncached)
@@ -113,3 +114,11 @@ class ShaderLibrary:
             for p in self.root.iterdir()
             if p.name.endswith((".glsl", ".vert", ".frag"))
         }
+
+
+def _literal(value) -> str:
+    """A constant as GLSL source: an integer, or a float literal that reads back exactly."""
+    if isinstance(value, float):
+        text = repr(value)
+        return text if any(c in text for c in ".e") else text + ".0"
+    return str(int(value))

@@ -28,13 +28,18 @@ bool plane_point(vec3 origin, vec3 dir, int k, out vec3 tex, out vec3 world) {
 // How many consecutive planes from one sample one lookup of the grown grid answers for, on a
 // ray whose texture coordinate moves by `dtex` from plane to plane: the samples j .. j+s-1
 // stay less than one block (per axis) from sample j, so they lie in its block or one touching
-// it, and an empty grown cell there means all s are empty.
+// it, and an empty grown cell there means all s are empty (with pre-integration, their slabs:
+// j .. j+s; a step of a block or more per plane is beyond what one lookup answers for even
+// then).
 int occupancy_stride(vec3 dtex) {
 #if ESS == 1
     vec3 b = abs(dtex) * u_occ_blocks;  // blocks per plane step
     float m = max(max(b.x, b.y), b.z);
-    return m > 0.0 ? int(clamp(0.999 / m, 0.0, float(MAX_SLICES_PER_PASS - 1))) + 1
-                   : MAX_SLICES_PER_PASS;
+    if (m <= 0.0) return MAX_SLICES_PER_PASS;
+    int s = int(clamp(0.999 / m, 0.0, float(MAX_SLICES_PER_PASS - 1))) + 1;
+    // a pre-integrated sample reads up to one plane further (a light slab) or half a plane
+    // each way (an eye slab): j .. j+s must stay within the reach
+    return u_preintegrate == 1 ? max(s - 1, 1) : s;
 #else
     return MAX_SLICES_PER_PASS;
 #endif
@@ -49,7 +54,3 @@ bool occupied_near(vec3 tex) {
 #endif
 }
 
-// The texture-coordinate step between consecutive planes along the ray (origin, dir).
-vec3 plane_step(vec3 dir) {
-    return dir / u_extent * (u_d_step / dot(u_h, dir));
-}

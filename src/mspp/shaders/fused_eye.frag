@@ -43,7 +43,8 @@ void main() {
     // surfaces and possibly occupied (cheap tests only; one occupancy lookup answers for
     // `stride` planes), then samples and composites it: lanes skip empty space independently
     // instead of idling through masked samples.
-    int stride = occupancy_stride(plane_step(dir));
+    vec3 dtex = plane_step(dir);
+    int stride = occupancy_stride(dtex);
     int j = 0, checked = 0;  // the next plane that needs a lookup
     bool occ = false;
     while (true) {
@@ -73,8 +74,8 @@ void main() {
         }
         if (!hit) break;
         int slice = j++;
-        vec4 c = classify(tex);
-        float a = correct_opacity(c.a, u_eye_exponent);
+        vec4 c = classify_slab(tex, tex - 0.5 * dtex, tex + 0.5 * dtex, u_eye_exponent);
+        float a = c.a;
         if (a <= 0.0) continue;
         float T = 1.0;
 #if SHADOW == 1

@@ -41,7 +41,8 @@ void main() {
     // independently instead of idling through masked samples. Once the light is spent
     // (trans <= 1 - u_ert) the group attenuates it no further: the walk stops and the rest of
     // T_j is stored.
-    int stride = occupancy_stride(plane_step(dir));
+    vec3 dtex = plane_step(dir);
+    int stride = occupancy_stride(dtex);
     int j = 0, checked = 0;  // the next plane that needs a lookup
     bool occ = false;
     while (j < count && trans > 1.0 - u_ert) {
@@ -60,7 +61,7 @@ void main() {
             }
         }
         if (!hit) break;
-        trans *= 1.0 - correct_opacity(classify(tex).a, exponent);
+        trans *= 1.0 - classify_slab(tex, tex, tex + dtex, exponent).a;
         ++j;
     }
     for (; j < count; ++j) imageStore(u_T_layers, ivec3(texel, j), vec4(trans));

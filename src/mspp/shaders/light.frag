@@ -21,7 +21,8 @@ layout(location = 0) out vec4 frag[N_TARGETS];
 #endif
 
 void main() {
-    float a = correct_opacity(classify(v_tex).a, light_exponent_at(v_world));
+    vec3 back = v_tex + plane_step(light_direction(v_world));
+    float a = classify_slab(v_tex, v_tex, back, light_exponent_at(v_world)).a;
     if (a <= 0.0) discard;
 #if N_TARGETS == 0
     frag = vec4(1.0 - a);

@@ -1,0 +1,136 @@
+"""Pre-integrated classification (ALGORITHMS.md §8, mspp.preintegration): the integral table
+against closed forms, its point-sampling limit, the setting's plumbing, and the thin-peak
+criterion: 64 pre-integrated slices come closer to a 1024-slice point-sampled image than 256
+point-sampled ones."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mspp import Camera, TransferFunction, Volume
+from mspp import preintegration
+from mspp.figures import psnr
+from mspp.reference import render_half_angle
+from mspp.scene import RenderSettings
+
+
+def _lut(alpha: np.ndarray, rgb=(1.0, 0.5, 0.25)) -> np.ndarray:
+    lut = np.empty((len(alpha), 4), np.float32)
+    lut[:, :3] = rgb
+    lut[:, 3] = alpha
+    return lut
+
+
+def test_table_integrates_a_constant_opacity_in_closed_form():
+    a0 = 0.3
+    tab = preintegration.table(_lut(np.full(256, a0)))
+    assert tab.shape == (preintegration.SIZE, 4) and not tab.flags.writeable
+    s = np.arange(preintegration.SIZE) / (preintegration.SIZE - 1)
+    tau = -np.log(1 - a0)
+    np.testing.assert_allclose(tab[:, 3], tau * s, rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(tab[:, 0], tau * s, rtol=1e-6, atol=1e-7)  # colour 1
+    np.testing.assert_allclose(tab[:, 1], 0.5 * tau * s, rtol=1e-6, atol=1e-7)
+    # any slab of a constant opacity: the opacity correction, the colour itself
+    sf, sb = np.array([0.1, 0.7, 0.3]), np.array([0.6, 0.2, 0.3])
+    for e in (0.25, 1.0, 3.0):
+        out = preintegration.slab(_lut(np.full(256, a0)), sf, sb, e)
+        np.testing.assert_allclose(out[:, 3], 1 - (1 - a0) ** e, rtol=1e-5)
+        np.testing.assert_allclose(out[:, :3], [[1, 0.5, 0.25]] * 3, rtol=1e-5)
+
+
+def test_slab_of_a_linear_ramp_and_of_a_step():
+    # tau linear in s: alpha0 = 1 - exp(-k s) gives tau = k s, mean over [a, b] = k (a + b) / 2
+    k = 4.0
+    s = np.arange(256) / 255
+    lut = _lut(1 - np.exp(-k * s))
+    sf, sb = np.array([0.1, 0.9, 0.25]), np.array([0.5, 0.3, 0.75])
+    out = preintegration.slab(lut, sf, sb, 1.0)
+    # the 1-D table is linear in alpha0 between entries, not in tau: 1e-4 of that curvature
+    np.testing.assert_allclose(out[:, 3], 1 - np.exp(-k * (sf + sb) / 2), rtol=2e-4)
+    # a step of the colour at s = 0.5 under a constant opacity: the mean colour of the slab
+    lut = _lut(np.full(256, 0.5))
+    lut[:128, 0], lut[128:, 0] = 0.0, 1.0
+    out = preintegration.slab(lut, np.array([0.25]), np.array([0.75]), 1.0)
+    assert out[0, 0] == pytest.approx(0.5, abs=0.01)
+
+
+def test_slab_reduces_to_point_sampling_where_the_ends_agree():
+    rng = np.random.default_rng(3)
+    lut = _lut(rng.random(256) ** 2, rgb=(0.2, 0.4, 0.6))
+    lut[:, 0] = rng.random(256)
+    sf = rng.random(200)
+    sb = np.clip(sf + rng.uniform(-1, 1, 200) * 1e-4, 0, 1)
+    out = preintegration.slab(lut, sf, sb, 0.7)
+    x = (sf + sb) / 2 * 255  # sampled at the slab's mean scalar
+    i = np.floor(x).astype(int)
+    f = x - i
+    j = np.minimum(i + 1, 255)
+    point = (1 - f)[:, None] * lut[i] + f[:, None] * lut[j]
+    np.testing.assert_allclose(out[:, 3], 1 - (1 - point[:, 3]) ** 0.7, atol=2e-4)
+    np.testing.assert_allclose(out[:, 0], point[:, 0], atol=2e-3)
+
+
+def test_the_setting_reaches_the_frame(make_renderer):
+    assert RenderSettings().preintegrate is True
+    r = make_renderer((16, 16))
+    vol = Volume(np.linspace(0, 1, 8**3, dtype=np.float32).reshape(8, 8, 8))
+    from mspp.frame import FRAME
+
+    for on in (True, False):
+        plan = r.plan(vol, slices=8, preintegrate=on)
+        assert FRAME.unpack(plan.uniforms)["u_preintegrate"] == int(on)
+        assert plan.textures["preint"].size == (preintegration.SIZE, 1)
+
+
+def _peak_scene(width: float):
+    n = 64
+    z, y, x = np.mgrid[0:n, 0:n, 0:n] / (n - 1) - 0.5
+    f = np.sqrt(x**2 + y**2 + z**2) + 0.15 * np.sin(6 * x) * np.cos(5 * y)
+    vol = Volume(f.astype(np.float32), window=(0.0, 0.8))
+    tf = TransferFunction(
+        color=((0, 1, 0.8, 0.5), (1, 1, 0.8, 0.5)),
+        opacity=((0, 0), (0.5 - width, 0), (0.5, 0.9), (0.5 + width, 0), (1, 0)),
+    )
+    return vol, tf
+
+
+@pytest.mark.parametrize("shadows", [False, True])
+def test_thin_peak_64_preintegrated_beat_256_point_sampled(make_renderer, shadows):
+    """ALGORITHMS.md §8's criterion, a TF of one peak 0.008 of the value range wide on a smooth
+    field (a shell): PSNR against 1024 point-sampled slices (measured 46.5 against 40.1 dB
+    without shadows, 41.5 against 40.7 with)."""
+    vol, tf = _peak_scene(0.004)
+    r = make_renderer((96, 96))
+    kw = dict(
+        tf=tf,
+        camera=Camera(azimuth=30, elevation=20),
+        shadows=shadows,
+        light_size=96,
+        method="mspp-fused",
+        slices_per_pass=16,
+        background=(0, 0, 0),
+    )
+    ref = r.render(vol, slices=1024, preintegrate=False, **kw)
+    pre64 = psnr(r.render(vol, slices=64, preintegrate=True, **kw), ref)
+    point256 = psnr(r.render(vol, slices=256, preintegrate=False, **kw), ref)
+    point64 = psnr(r.render(vol, slices=64, preintegrate=False, **kw), ref)
+    assert pre64 > point256 + (3.0 if not shadows else 0.3), (pre64, point256)
+    assert pre64 > point64 + 15, (pre64, point64)
+
+
+def test_gpu_equals_the_numpy_reference_point_sampled(make_renderer):
+    """The reference's point-sampled path against the renderer's (the pre-integrated one is
+    test_reference's default)."""
+    vol, tf = _peak_scene(0.05)
+    cam = Camera(azimuth=30, elevation=20, projection="orthographic")
+    kw = dict(tf=tf, camera=cam, slices=48, light_size=48, background=(0.1, 0.1, 0.1))
+    from mspp import DirectionalLight
+
+    light = DirectionalLight()
+    ref = render_half_angle(vol, light=light, size=(48, 48), preintegrate=False, **kw)
+    r = make_renderer((48, 48))
+    gpu = r.render(vol, light=light, method="half-angle", preintegrate=False, **kw)
+    assert psnr(gpu, ref) >= 50
+    pre = r.render(vol, light=light, method="half-angle", **kw)
+    assert psnr(pre, ref) < psnr(gpu, ref)  # the setting changes the picture
