@@ -302,7 +302,7 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
 
 def add_method_arguments(g) -> None:
     """``--method``, ``--slices``, ``--quality``, ``--slices-per-pass``, ``--no-shadows``,
-    ``--early-termination`` and ``--no-empty-skip``."""
+    ``--early-termination``, ``--no-empty-skip`` and ``--no-preintegration``."""
     names = (
         "method",
         "slices",
@@ -311,6 +311,7 @@ def add_method_arguments(g) -> None:
         "shadows",
         "early_termination",
         "skip_empty",
+        "preintegrate",
     )
     add_settings(g, RenderSettings, names)
 
