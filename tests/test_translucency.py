@@ -32,7 +32,10 @@ OPAQUE = TransferFunction(
 )
 LIGHT_SIZES = (96, 256)
 SLICES = (64, 192)  # multiples of 16: every group of every method is full
-TOLERANCE = 0.08  # relative, measured against the closed form (worst seen: 6%, fused n = 16)
+# relative, measured against the closed form (worst seen: 6% point-sampled, 11% pre-integrated:
+# fused n = 16 at 64 slices, light 96, F = 0.5, where the pre-integrated slabs on the plate's
+# edge widen the start of the penumbra)
+TOLERANCE = 0.13
 
 
 def _scene(floor: bool) -> Volume:

@@ -177,18 +177,16 @@ def render_half_angle(
     dist = stack.distances
     d_step = float(dist[1] - dist[0]) if len(dist) > 1 else 0.0
 
-    def classify(points, direction, exponent: float, centred: bool) -> np.ndarray:
+    def classify(points, direction, exponent: float) -> np.ndarray:
         """RGB and opacity of the samples at ``points`` for their rays along ``direction``:
-        pre-integrated, the slab to the next plane, or ``centred`` on the plane (eye samples;
-        ``classify_slab`` in common.glsl)."""
+        pre-integrated, the slab to the next plane (``classify_slab`` in common.glsl)."""
         if not preintegrate:
             rgba = _transfer(lut, _sample_s(volume, points / extents + 0.5))
             rgba[:, 3] = 1.0 - np.maximum(1.0 - rgba[:, 3], 0.0) ** exponent
             return rgba
         along = direction * (d_step / (direction @ hn))[:, None]  # to the next plane
-        front = points - 0.5 * along if centred else points
-        back = points + 0.5 * along if centred else points + along
-        sf = _sample_s(volume, front / extents + 0.5)
+        sf = _sample_s(volume, points / extents + 0.5)
+        back = points + along
         return preintegration.slab(lut, sf, _sample_s(volume, back / extents + 0.5), exponent)
 
     acc_c = np.zeros((w * h, 3))
@@ -197,7 +195,7 @@ def render_half_angle(
         # 1. Eye pass: shade this slice with T as the previous slices left it.
         p, inside = _hits(near, ray, hn, d, half)
         p = p[inside]
-        rgba = classify(p, ray[inside], eye_exp, centred=True)
+        rgba = classify(p, ray[inside], eye_exp)
         a = rgba[:, 3]
         if shadows:
             uv = (p @ light_vp[:2, :3].T + light_vp[:2, 3]) * 0.5 + 0.5
@@ -215,7 +213,7 @@ def render_half_angle(
         # 2. Light pass: attenuate T by this slice for the light-path step.
         if shadows:
             q, lit = _hits(l_origin, l_dir, hn, d, half)
-            trans[lit] *= 1.0 - classify(q[lit], l_dir[lit], light_exp, centred=False)[:, 3]
+            trans[lit] *= 1.0 - classify(q[lit], l_dir[lit], light_exp)[:, 3]
 
     final = acc_c + (1.0 - acc_a)[:, None] * srgb_to_linear(background)
     rgb = np.round(linear_to_srgb(final) * 255.0).astype(np.uint8)

@@ -54,12 +54,12 @@ vec4 preintegral(float s) {
 }
 
 // Colour and opacity of the sample at t for a step of `exponent` reference steps
-// (ALGORITHMS.md §2, §8). With pre-integration: the slab of its ray from t_front to t_back. A light sample's slab runs
-// from its plane to the next one along the light, so the light buffer before slice k holds
-// the light at plane k; an eye sample's slab is centred on its plane (half a plane step each
-// way), so it is lit by the light at its middle: lit from its front, a slab would be lit
-// before its own attenuation, a first-order brightening of shadowed samples that point
-// sampling does not have (measured: twice point sampling's error at 256 and 1024 slices).
+// (ALGORITHMS.md §2, §8). With pre-integration: the slab of its ray from t_front to t_back,
+// from its plane to the next one (eye and light samples alike), lit by the light at its
+// plane: the light buffer before slice k holds the light through the slabs before plane k.
+// (A slab centred on its plane, lit at its middle, was tried: a thin diffuse shell's shadow
+// came out better, but an opaque surface that begins in the slab's front half was lit after
+// its own attenuation and rendered about half as bright as point sampling draws it.)
 // The slab's colour and opacity come from the integral table (mspp.preintegration: mean extinction
 // (I(sb) - I(sf)) / (sb - sf), opacity 1 - exp(-exponent * mean), extinction-weighted mean
 // colour; a slab whose ends differ by less than PREINT_EPSILON is sampled at its mean scalar);

@@ -33,9 +33,9 @@ void main() {
     float s = sv.x * sv.y;  // masked data counts as s = 0
     frag = vec4(s, s, s, 1.0);
 #else
-    // the eye slab is centred on the slice (common.glsl, classify_slab)
-    vec3 half_step = 0.5 * plane_step(u_orthographic == 1 ? u_view_dir : v_world - u_eye_pos);
-    vec4 c = classify_slab(v_tex, v_tex - half_step, v_tex + half_step, u_eye_exponent);
+    // the slab from this plane to the next along the eye ray (common.glsl, classify_slab)
+    vec3 step = plane_step(u_orthographic == 1 ? u_view_dir : v_world - u_eye_pos);
+    vec4 c = classify_slab(v_tex, v_tex, v_tex + step, u_eye_exponent);
     float a = c.a;
     if (a <= 0.0) discard;  // blend-neutral: skip the shadow reads
     float T = 1.0;

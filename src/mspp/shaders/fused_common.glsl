@@ -37,8 +37,7 @@ int occupancy_stride(vec3 dtex) {
     float m = max(max(b.x, b.y), b.z);
     if (m <= 0.0) return MAX_SLICES_PER_PASS;
     int s = int(clamp(0.999 / m, 0.0, float(MAX_SLICES_PER_PASS - 1))) + 1;
-    // a pre-integrated sample reads up to one plane further (a light slab) or half a plane
-    // each way (an eye slab): j .. j+s must stay within the reach
+    // a pre-integrated sample reads one plane further: j .. j+s must stay within the reach
     return u_preintegrate == 1 ? max(s - 1, 1) : s;
 #else
     return MAX_SLICES_PER_PASS;

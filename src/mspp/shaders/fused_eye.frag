@@ -74,7 +74,7 @@ void main() {
         }
         if (!hit) break;
         int slice = j++;
-        vec4 c = classify_slab(tex, tex - 0.5 * dtex, tex + 0.5 * dtex, u_eye_exponent);
+        vec4 c = classify_slab(tex, tex, tex + dtex, u_eye_exponent);
         float a = c.a;
         if (a <= 0.0) continue;
         float T = 1.0;
