@@ -50,8 +50,6 @@ def test_empty_tf_gives_background_exactly(make_renderer, rng, method, shadows):
     bg = (0.2, 0.4, 0.6)
     r = make_renderer((40, 30))
     tf = TransferFunction(color=((0, 1, 1, 1), (1, 1, 1, 1)), opacity=((0, 0), (1, 0)))
-    if method == "mip":  # MIP shows the transfer colour wherever the box is: use an empty box
-        tf = TransferFunction(color=((0, *bg), (1, *bg)), opacity=((0, 0), (1, 0)))
     img = r.render(vol, tf=tf, method=method, shadows=shadows, slices=32, background=bg)
     assert img.shape == (30, 40, 4) and img.dtype == np.uint8
     expected = np.round(np.array(bg) * 255).astype(int)
@@ -223,6 +221,38 @@ def test_mip_equals_numpy_max(make_renderer, rng):
     )
     expected = a.max(axis=2).T[::-1, ::-1]  # rows: y from the top; columns: z descending
     assert np.abs(img[..., 0].astype(int) - expected).max() <= 1
+
+
+@pytest.mark.parametrize("alpha", [0.4, 0.1])
+def test_mip_composites_over_the_background(make_renderer, alpha):
+    """Columns of value 1, 0.5 and 0 seen along z: the transfer colour over the background
+    with opacity alpha(s) / max alpha (1, 0.5, 0), whatever the opacities' scale; where the
+    largest value is transparent the background shows exactly (not the box in black)."""
+    a = np.zeros((24, 40, 48), np.float32)
+    a[:, :, :16] = 1.0
+    a[:, :, 16:32] = 0.5
+    vol = Volume(a, window=(0.0, 1.0))
+    rgb, bg = (0.9, 0.3, 0.1), (0.2, 0.4, 0.6)
+    tf = TransferFunction(color=((0, *rgb), (1, *rgb)), opacity=((0, 0), (1, alpha)))
+    ext = vol.extents
+    r = make_renderer((48, 40))
+    img = r.render(
+        vol,
+        tf=tf,
+        method="mip",
+        slices=24,
+        background=bg,
+        camera=fit_ortho(ext, ext[1] / 2, azimuth=0, elevation=0),
+    )[..., :3].astype(int)
+    c, b = srgb_to_linear(rgb), srgb_to_linear(bg)
+    for cols, expected in (
+        (slice(2, 14), to8(c)),
+        (slice(18, 30), to8(0.5 * c + 0.5 * b)),
+        (slice(34, 46), to8(b)),
+    ):
+        block = img[:, cols].reshape(-1, 3)
+        assert np.abs(block - expected).max() <= 1, (cols, expected, block.min(0), block.max(0))
+    assert np.array_equal(img[:, 34:46].reshape(-1, 3), np.broadcast_to(to8(b), (40 * 12, 3)))
 
 
 # -- MSPP equals half-angle ------------------------------------------------------------------

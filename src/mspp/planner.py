@@ -15,7 +15,7 @@ import numpy as np
 
 from .emptyspace import BLOCK, block_min_max, dilate, occupancy, occupied_bounds
 from .errors import InputError
-from .frame import FRAME, Binding, Occluders
+from .frame import FRAME, Binding, Composite, Occluders
 from .geometry import (
     box_corners,
     check_point_light,
@@ -128,6 +128,19 @@ def _blur_radius(illum: Illumination, light_step: float, light_vp, size: int) ->
     return illum.translucency * light_step / texel
 
 
+def mip_lut(lut: np.ndarray) -> np.ndarray:
+    """The lookup table a maximum intensity projection reads: the transfer colour, and the
+    opacity relative to the function's largest (a pixel is ``mix(background, colour(s),
+    alpha(s) / max alpha)`` at the largest ``s`` on its ray). A MIP is one sample, not an
+    integral over steps, so the per-step scale of the opacities does not matter: a function
+    and the same function with its opacities halved give the same MIP; an empty one gives the
+    background."""
+    top = float(lut[:, 3].max())
+    out = lut.copy()
+    out[:, 3] = lut[:, 3] / top if top > 0 else 0.0
+    return out
+
+
 def plan_frame(
     volume: VolumeInfo,
     settings: RenderSettings,
@@ -181,6 +194,8 @@ def plan_frame(
     if light_pos is not None:
         check_point_light(light_pos, extents)
     lut = np.ascontiguousarray(tf.lut(), dtype=np.float32)
+    if m.composite == Composite.MIP:
+        lut = mip_lut(lut)
 
     skip_empty = s.skip_empty and m.uses_occupancy and volume.blocks is not None
     bounds = occ_grid = None

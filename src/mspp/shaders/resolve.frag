@@ -1,5 +1,7 @@
 // Final image: C + (1 - A) * background, encoded as sRGB (ALGORITHMS.md §2). For maximum
-// intensity projection the eye buffer holds the largest s, shown through the transfer colour.
+// intensity projection the eye buffer holds the largest s (alpha 1 where the box is drawn),
+// shown as the transfer colour over the background with the transfer opacity there; the
+// planner scales the MIP's opacities so that the function's largest is 1 (planner.mip_lut).
 //! requires: COMPOSITE GEOMETRY
 // GEOMETRY 1: where an opaque surface is, it replaces the background: its ambient term plus its
 // direct term times the volume's transmittance there, T^(2 - tint) (geometry.frag).
@@ -33,7 +35,8 @@ void main() {
     }
 #endif
 #if COMPOSITE == COMPOSITE_MIP
-    vec3 c = mix(behind, transfer(e.r).rgb, e.a);
+    vec4 t = transfer(e.r);
+    vec3 c = mix(behind, t.rgb, t.a * e.a);
 #else
     vec3 c = e.rgb + (1.0 - e.a) * behind;
 #endif
