@@ -316,7 +316,8 @@ def add_view_arguments(s) -> None:
         "--tf",
         default=None,
         metavar="PRESET|FILE.json",
-        help=f"transfer function: {', '.join(PRESETS)} or a JSON file",
+        help=f"transfer function: {', '.join(PRESETS)}, a matplotlib colour-map name (viridis,"
+        " magma, gray, ...: its colours with a linear opacity ramp) or a JSON file",
     )
     s.add_argument(
         "--window",
@@ -427,7 +428,7 @@ def meshes_from_args(args: argparse.Namespace) -> tuple[list[Mesh], Ground | Non
 
 
 def transfer_function(spec: str | None, default: str = "grayscale") -> TransferFunction:
-    """A preset name or a JSON file path."""
+    """A preset name, a colour-map name (:mod:`mspp.colormaps`) or a JSON file path."""
     if spec is None:
         return TransferFunction.preset(default)
     if spec in PRESETS:

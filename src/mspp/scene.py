@@ -266,13 +266,20 @@ class TransferFunction:
 
     @classmethod
     def preset(cls, name: str) -> TransferFunction:
-        """A named preset; see :data:`PRESETS` for the names."""
-        try:
+        """A named preset (:data:`PRESETS`) or a matplotlib colour-map name (``viridis``,
+        ``gray``, ``magma``...: its colours with a linear opacity ramp, :mod:`mspp.colormaps`)."""
+        if name in PRESETS:
             return PRESETS[name]()
-        except KeyError:
+        from . import colormaps
+
+        found = colormaps.points(name) if isinstance(name, str) else None
+        if found is None:
             raise InputError(
                 f"unknown transfer function preset {name!r}; choose one of {', '.join(PRESETS)}"
-            ) from None
+                f" {colormaps.unknown_hint()}"
+            )
+        color, opacity = found
+        return cls(color=color, opacity=opacity, name=name)
 
 
 def _grayscale() -> TransferFunction:

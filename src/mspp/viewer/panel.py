@@ -16,6 +16,7 @@ from imgui_bundle import imgui
 
 from ..errors import MsppError
 from ..methods import METHODS
+from ..colormaps import BUILTIN
 from ..scene import PRESETS
 from ..windows import WINDOW_PRESETS
 from ..settings import Setting
@@ -60,7 +61,7 @@ WIDGETS = {
 }
 """The imgui widget that shows a setting of each kind (a float without a range: drag_float)."""
 
-TF_NAMES = list(PRESETS)
+TF_NAMES = [*PRESETS, *(n for n in BUILTIN if n != "grey")]  # presets, colour maps
 WINDOW_NAMES = ["auto", "full", *WINDOW_PRESETS]
 
 

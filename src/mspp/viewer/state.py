@@ -18,7 +18,6 @@ from ..errors import InputError
 from ..mesh import Ground, Mesh
 from ..methods import METHODS
 from ..scene import (
-    PRESETS,
     Camera,
     DirectionalLight,
     Illumination,
@@ -29,6 +28,7 @@ from ..scene import (
     Volume,
 )
 from ..settings import Setting, specs
+from ..options import transfer_function
 from ..windows import WINDOW_PRESETS, resolve_window
 
 MIN_PREVIEW_SLICES = 16
@@ -170,10 +170,8 @@ def _tf(state: ViewerState, value) -> None:
         state.tf = value
     elif isinstance(value, dict):
         state.tf = tfio.from_dict(value)
-    elif value in PRESETS:
-        state.tf = TransferFunction.preset(value)
-    else:
-        state.tf = tfio.load(value)
+    else:  # a preset, a colour-map name or a JSON file, as --tf takes it
+        state.tf = transfer_function(value)
 
 
 SCENE_OBJECTS: dict[str, tuple[type, ...]] = {
