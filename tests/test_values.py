@@ -172,3 +172,21 @@ def test_constant_volume_renders(make_renderer):
     assert v.effective_window == (7.0, 8.0) and v.suggested_window() == (7.0, 8.0)
     img = make_renderer((32, 32)).render(v, slices=16)
     assert img.shape == (32, 32, 4)
+
+
+def test_few_levels_are_spread_over_the_format():
+    """A mask or labels in 8 / 16 bits: the levels are spread over the format (exactly), so
+    filtering interpolates between them (llvmpipe keeps a filtered unorm texel to its levels)."""
+    mask = np.zeros((4, 4, 4), np.uint8)
+    mask[1:3] = 1
+    up = plan_upload(Volume(mask))
+    assert up.dtype == "f1" and up.texel_scale == 1.0 and up.texel_offset == 0.0
+    assert np.array_equal(up.array, mask * 255)
+    labels = (mask * 7 + 100).astype(np.int16)  # 100 and 107
+    up = plan_upload(Volume(labels))
+    k = 65535 // 7
+    assert up.dtype == "nu2" and np.array_equal(up.array, (labels.astype(np.int64) - 100) * k)
+    texel = up.array / 65535.0
+    assert np.allclose(texel * up.texel_scale + up.texel_offset, labels)
+    wide = np.array([0, 200], np.uint8).repeat(32).reshape(4, 4, 4)
+    assert np.array_equal(plan_upload(Volume(wide)).array, wide)  # span > half: as it was

@@ -49,6 +49,10 @@ def plan_upload(volume: Volume) -> VolumeUpload:
     - uint8 / int8: 8-bit unorm (int8 offset by 128): exact.
     - uint16 / int16: 16-bit unorm (int16 offset by 32768; snorm would merge -32768 and
       -32767): exact.
+    - 8- and 16-bit data spanning at most half the format's levels (a mask, a label array):
+      offset by the minimum and multiplied by the largest integer that keeps them in range,
+      exact, so that texture filtering, whose output some drivers (llvmpipe) keep to the
+      format's levels, interpolates between them as it does for float data.
     - 32/64-bit integers: offset by the minimum; a span under 2**16 goes to 16-bit unorm, under
       2**24 to float32, both exact; a wider span is rounded to float32 with a warning.
     - float32, float16: float32, exact. float64: float32 (about 7 significant digits); values
@@ -61,6 +65,19 @@ def plan_upload(volume: Volume) -> VolumeUpload:
     kind, size = dt.kind, dt.itemsize
     if kind in "ui" and size <= 2:
         bits = 8 * size
+        lo, hi = volume.value_range
+        stretch = int((2**bits - 1) // max(hi - lo, 1))
+        if stretch >= 2:  # few levels (a mask, labels): spread them over the format's range
+            unsigned = np.dtype(f"u{size}")
+            arr = ((data.astype(np.int32) - int(lo)) * stretch).astype(unsigned)
+            fmt = "f1" if size == 1 else "nu2"
+            return VolumeUpload(
+                fmt,
+                float(2**bits - 1) / stretch,
+                np.ascontiguousarray(arr),
+                float(lo),
+                description=f"{bits}-bit unorm (offset {-lo:g}, x{stretch}), exact",
+            )
         offset = -(2 ** (bits - 1)) if kind == "i" else 0
         unsigned = np.dtype(f"u{size}")
         arr = data.astype(dt, copy=False)
