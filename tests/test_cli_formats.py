@@ -148,7 +148,7 @@ def test_window_presets(headsq, dicom_series):
     lo, hi = resolve_window("mri", headsq)
     nz = np.asarray(headsq.data)[np.asarray(headsq.data) != 0]
     assert (lo, hi) == pytest.approx(tuple(np.percentile(nz, (1, 99.5))))
-    assert resolve_window("full", headsq) is None
+    assert resolve_window("full", headsq) == headsq.value_range == (0.0, 3926.0)
     assert set(WINDOW_PRESETS) >= {"ct-bone", "ct-soft", "ct-vessels", "mri"}
     with pytest.warns(mspp.MsppWarning, match="Hounsfield"):
         resolve_window("ct-lung", mspp.Volume(np.arange(8, dtype=np.uint8).reshape(2, 2, 2) + 200))

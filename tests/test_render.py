@@ -424,5 +424,9 @@ def test_bad_render_arguments(make_renderer):
         r.render(vol, method="raycast")
     with pytest.raises(mspp.InputError, match="slices"):
         r.render(vol, slices=0)
-    with pytest.raises(mspp.InputError, match=r"mspp\.Volume"):
-        r.render(np.zeros((4, 4, 4)))
+    with pytest.raises(mspp.InputError, match="must be 3-D"):
+        r.render(np.zeros((4, 4)))
+    with pytest.raises(mspp.InputError, match=r"mspp\.load"):
+        r.render("engine.nrrd")
+    with pytest.raises(mspp.InputError, match="real number type"):
+        r.render(np.zeros((4, 4, 4), complex))

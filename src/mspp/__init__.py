@@ -4,6 +4,7 @@ The public API::
 
     import mspp
     vol = mspp.load("engine.nrrd")                  # or mspp.Volume(array, spacing=...)
+    img = mspp.render(array, spacing=(1, 1, 2))     # NumPy, dask, xarray (coords: spacing)
     img = mspp.render(vol, tf="engine", method="mspp", slices_per_pass=4)   # (H, W, 4) uint8
     tf = mspp.load_tf("bone.json")                  # mspp's JSON or ParaView's colour map
     with mspp.Renderer(size=(512, 512)) as r:       # reuse GPU resources across frames
@@ -15,6 +16,7 @@ The public API::
 See ALGORITHMS.md (shipped in the docs) for what each method computes.
 """
 
+from .arrays import as_volume
 from .data import default_volume
 from .errors import GLError, InputError, MsppError, MsppWarning
 from .io import ReadOptions, load
@@ -65,6 +67,7 @@ __all__ = [
     "Renderer",
     "TransferFunction",
     "Volume",
+    "as_volume",
     "default_volume",
     "load",
     "load_tf",

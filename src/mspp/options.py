@@ -33,7 +33,7 @@ from .scene import (
     Volume,
 )
 from .settings import Setting, specs
-from .windows import WINDOW_PRESETS, resolve_window
+from .windows import WINDOW_PRESETS, choose_window
 
 # -- value parsers ---------------------------------------------------------------------------
 
@@ -493,16 +493,11 @@ def view_from_args(
     (raises :class:`MsppError`).
 
     The window is ``--window``, else the data range an imported (ParaView) transfer function
-    was made for, else ``default_window``.
+    was made for, else ``default_window`` (:func:`mspp.windows.choose_window`, as the API
+    chooses it).
     """
     tf = transfer_function(args.tf, default_tf)
-    if args.window is not None:
-        window = resolve_window(args.window, volume)
-    elif tf.data_range is not None:
-        window = tf.data_range
-    else:
-        window = resolve_window(default_window, volume)
-    volume = volume.with_window(window)
+    volume = volume.with_window(choose_window(volume, args.window, tf, default_window))
     camera = Camera(**{**settings_from_args(Camera, args), "up": args.up or default_up})
     light = light_from_args(args)
     illumination = Illumination(**settings_from_args(Illumination, args))

@@ -35,6 +35,8 @@ from .methods import get_method
 from .plan import FramePlan
 from .planner import plan_frame, volume_info
 from .resample import fit
+from .windows import choose_window
+from .arrays import as_volume
 from .scene import (
     Camera,
     Illumination,
@@ -208,6 +210,7 @@ class Renderer:
         self._resolved: dict = {}  # resolve_settings' recent results
         self._output: moderngl.Framebuffer | None = None
         self._last: FramePlan | None = None
+        self._wrapped: tuple | None = None  # (array, spacing, Volume) of the last array drawn
 
     @property
     def keep_frames(self) -> int:
@@ -336,11 +339,27 @@ class Renderer:
 
     # -- frames ----------------------------------------------------------------------------
 
+    def _volume(self, data, spacing) -> Volume:
+        """``data`` as a Volume (:func:`mspp.arrays.as_volume`); the same array and spacing
+        as the last call give the same Volume again, so its upload and auto window are
+        reused from frame to frame."""
+        if isinstance(data, Volume) and spacing is None:
+            return data
+        key = (spacing if spacing is None else tuple(float(x) for x in spacing),)
+        last = self._wrapped
+        if last is not None and last[0] is data and last[1] == key:
+            return last[2]
+        volume = as_volume(data, spacing)
+        self._wrapped = (data, key, volume)
+        return volume
+
     def plan(
         self,
         volume: Volume,
         *,
         tf: TransferFunction | str | None = None,
+        window: Sequence[float] | str | None = None,
+        spacing: Sequence[float] | None = None,
         camera: Camera | None = None,
         light: Light | None = None,
         illumination: Illumination | None = None,
@@ -367,8 +386,7 @@ class Renderer:
         t0 = time.perf_counter()
         if self.ctx is None:
             raise InputError("this Renderer was released; create a new one")
-        if not isinstance(volume, Volume):
-            raise InputError(f"render() needs a mspp.Volume, got {type(volume).__name__}")
+        volume = self._volume(volume, spacing)
         if size is not None:
             self.size = _size(size)
         s = self.resolve_settings(
@@ -385,6 +403,9 @@ class Renderer:
         )
         tf = TransferFunction.preset(tf) if isinstance(tf, str) else tf
         tf = tf or TransferFunction.preset("grayscale")
+        chosen = choose_window(volume, window, tf)
+        if chosen != volume.window:
+            volume = volume.with_window(chosen)
         camera = camera or Camera()
         if ground is True:
             ground = Ground()
@@ -443,7 +464,7 @@ class Renderer:
             raise InputError("this Renderer was released; create a new one")
         slot = self._slot
         if volume is not None:
-            slot.hold(self.fit_volume(volume))
+            slot.hold(self.fit_volume(self._volume(volume, None)))
         elif plan.external.get("volume") != slot.key:
             raise InputError(
                 "this plan was made for a volume this renderer does not hold;"
@@ -510,10 +531,19 @@ class Renderer:
 
         Parameters
         ----------
-        volume : Volume
-            The data; uploaded once and reused while the same array is passed.
+        volume : Volume, numpy.ndarray, dask array or xarray.DataArray
+            The data (:func:`mspp.arrays.as_volume`: ``[z][y][x]``, a boolean mask as 0 / 1,
+            a DataArray's coordinates give the spacing); uploaded once and reused while the
+            same array is passed.
         tf : TransferFunction or str, optional
-            Transfer function or preset name (default ``grayscale``).
+            Transfer function, preset or matplotlib colour-map name (default ``grayscale``).
+        window : (lo, hi) or str, optional
+            The value window: numbers, ``auto``, ``full`` or a preset name
+            (:data:`mspp.windows.WINDOW_PRESETS`). Default: the volume's own window, else the
+            data range of an imported transfer function, else ``auto``, as the CLI chooses
+            (:func:`mspp.windows.choose_window`).
+        spacing : (sx, sy, sz), optional
+            The voxel size, replacing the volume's (or the coordinates').
         camera : Camera, optional
             Default :class:`Camera`.
         light : DirectionalLight or PointLight, optional
@@ -548,7 +578,7 @@ early_termination, skip_empty, max_volume_mib
         return image
 
 
-def render(volume: Volume, *, size: Sequence[int] = (512, 512), **kwargs) -> np.ndarray:
+def render(volume, *, size: Sequence[int] = (512, 512), **kwargs) -> np.ndarray:
     """Render one image with a temporary :class:`Renderer` (keywords as :meth:`Renderer.render`).
 
     Returns an ``(H, W, 4)`` uint8 sRGB array.

@@ -67,11 +67,15 @@ class Volume:
     Parameters
     ----------
     data : numpy.ndarray
-        Three-dimensional array indexed ``[z][y][x]`` (x varies fastest).
+        Three-dimensional array indexed ``[z][y][x]`` (x varies fastest), of a real number
+        type or bool (a mask: viewed as 0 / 1 uint8).
     spacing : tuple of float
         Voxel size ``(sx, sy, sz)``, all positive. Shapes the box (ALGORITHMS.md §1).
-    window : tuple of float, optional
-        Value window ``(lo, hi)`` mapped onto ``s in [0, 1]``. Default: the data's min..max.
+    window : tuple of float or str, optional
+        Value window ``(lo, hi)`` mapped onto ``s in [0, 1]``, or ``"auto"``, ``"full"`` (the
+        data's min..max) or a preset name (:data:`mspp.windows.WINDOW_PRESETS`), resolved to
+        numbers here. Default (``None``): ``auto``, :meth:`suggested_window`, as the CLI, the
+        viewer and the notebook use.
     name : str
         A label for messages and statistics (the file name when loaded).
     meta : dict of str to str
@@ -81,15 +85,18 @@ class Volume:
 
     data: np.ndarray
     spacing: Vec3 = (1.0, 1.0, 1.0)
-    window: tuple[float, float] | None = None
+    window: tuple[float, float] | str | None = None
     name: str = "volume"
     meta: dict[str, str] = field(default_factory=dict)
     _range: tuple[float, float] | None = field(default=None, init=False, repr=False)
+    _auto: tuple[float, float] | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         data = self.data
         if not isinstance(data, np.ndarray):
             data = np.asarray(data)
+        if data.dtype == np.bool_:
+            data = data.view(np.uint8)  # a mask: 0 / 1, no copy
         if data.ndim != 3:
             raise InputError(f"volume data must be 3-D [z][y][x], got shape {data.shape}")
         if min(data.shape) < 1:
@@ -102,7 +109,18 @@ class Volume:
             raise InputError(f"spacing must be positive, got {self.spacing!r}")
         self.spacing = sp
         if self.window is not None:
-            self.window = self._check_window(self.window)
+            self.window = self._resolve_window(self.window)
+
+    def _resolve_window(self, spec) -> tuple[float, float] | None:
+        """``(lo, hi)`` for a window spec: numbers, ``auto`` (None: computed when needed),
+        ``full`` or a preset name (:func:`mspp.windows.resolve_window`)."""
+        if isinstance(spec, str):
+            if spec == "auto":
+                return None
+            from .windows import resolve_window
+
+            return resolve_window(spec, self)
+        return self._check_window(spec)
 
     @staticmethod
     def _check_window(window: Sequence[float]) -> tuple[float, float]:
@@ -145,21 +163,33 @@ class Volume:
         return self._range
 
     @property
-    def effective_window(self) -> tuple[float, float]:
-        """The window in use: the explicit one, or the value range (widened if constant)."""
-        if self.window is not None:
-            return self.window
+    def full_window(self) -> tuple[float, float]:
+        """The value range as a window (widened by 1 if the data are constant)."""
         lo, hi = self.value_range
         if not hi > lo:
             hi = lo + 1.0
         return lo, hi
 
+    @property
+    def effective_window(self) -> tuple[float, float]:
+        """The window in use: the explicit one, or the ``auto`` window
+        (:meth:`suggested_window`)."""
+        if self.window is not None:
+            return self.window
+        return self.suggested_window()
+
     def suggested_window(self) -> tuple[float, float]:
-        """A window that leaves out the background: from the end of the histogram's tallest
-        peak (the first valley after it, or where it falls to 1 % of its height) to the max.
+        """The ``auto`` window (computed once): one that leaves out the background, from the
+        end of the histogram's tallest peak (the first valley after it, or where it falls to
+        1 % of its height) to the max.
 
         Falls back to the value range when the data has no such structure.
         """
+        if self._auto is None:
+            self._auto = self._suggest()
+        return self._auto
+
+    def _suggest(self) -> tuple[float, float]:
         lo, hi = self.value_range
         if not hi > lo:
             return lo, lo + 1.0
@@ -180,10 +210,13 @@ class Volume:
             return lo, hi
         return start, hi
 
-    def with_window(self, window: Sequence[float] | None) -> Volume:
-        """A copy sharing the data (and its computed value range) with another value window."""
-        out = replace(self, window=None if window is None else self._check_window(window))
-        out._range = self._range
+    def with_window(self, window: Sequence[float] | str | None) -> Volume:
+        """A copy sharing the data (and what was computed from it: value range, auto window)
+        with another value window (as the ``window`` parameter takes it; None: ``auto``)."""
+        out = replace(self, window=None)
+        out._range, out._auto = self._range, self._auto
+        if window is not None:
+            out.window = out._resolve_window(window)
         return out
 
     def normalized(self) -> np.ndarray:

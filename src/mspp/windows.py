@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError, MsppWarning
-from .scene import Volume
+from .scene import TransferFunction, Volume
 
 
 @dataclass(frozen=True)
@@ -47,9 +47,9 @@ class WindowPreset:
         sample = np.asarray(data[::step, ::step, ::step]).ravel()
         sample = sample[np.isfinite(sample) & (sample != 0)] if sample.size else sample
         if sample.size == 0:
-            return volume.effective_window
+            return volume.full_window
         lo, hi = (float(x) for x in np.percentile(sample, self.percentiles))
-        return (lo, hi) if hi > lo else volume.effective_window
+        return (lo, hi) if hi > lo else volume.full_window
 
 
 WINDOW_PRESETS: dict[str, WindowPreset] = {
@@ -73,8 +73,8 @@ WINDOW_PRESETS: dict[str, WindowPreset] = {
 """Window presets by name (``--window NAME``)."""
 
 
-def resolve_window(spec, volume: Volume) -> tuple[float, float] | None:
-    """The window for ``spec``: ``(lo, hi)``, ``"auto"``, ``"full"`` (``None``: the data
+def resolve_window(spec, volume: Volume) -> tuple[float, float]:
+    """The window for ``spec``: ``(lo, hi)``, ``"auto"`` (also ``None``), ``"full"`` (the data
     range) or a preset name.
 
     Raises
@@ -82,10 +82,10 @@ def resolve_window(spec, volume: Volume) -> tuple[float, float] | None:
     InputError
         An unknown name or a window with ``lo >= hi``.
     """
-    if spec == "auto":
+    if spec == "auto" or spec is None:
         return volume.suggested_window()
-    if spec == "full" or spec is None:
-        return None
+    if spec == "full":
+        return volume.full_window
     if isinstance(spec, str):
         preset = WINDOW_PRESETS.get(spec)
         if preset is None:
@@ -95,3 +95,22 @@ def resolve_window(spec, volume: Volume) -> tuple[float, float] | None:
             )
         return preset.window(volume)
     return Volume._check_window(spec)
+
+
+def choose_window(
+    volume: Volume,
+    spec=None,
+    tf: TransferFunction | None = None,
+    default="auto",
+) -> tuple[float, float]:
+    """The window a frame maps onto the transfer function, the same for the CLI, the API,
+    the viewer and the notebook: ``spec`` when given (as :func:`resolve_window` takes it);
+    else the volume's own window; else the data range an imported transfer function was made
+    for (``tf.data_range``, a ParaView colour map); else ``default`` (``auto``)."""
+    if spec is not None:
+        return resolve_window(spec, volume)
+    if volume.window is not None:
+        return volume.window
+    if tf is not None and tf.data_range is not None:
+        return tf.data_range
+    return resolve_window(default, volume)

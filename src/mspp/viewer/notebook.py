@@ -17,7 +17,8 @@ from functools import cache
 from ..errors import InputError
 from ..renderer import Renderer
 from ..scene import Camera, DirectionalLight, Illumination, RenderSettings, TransferFunction
-from ..scene import Volume as _Volume
+from ..arrays import as_volume
+from ..windows import choose_window
 from . import controls
 from ..settings import Setting
 from .state import DECLARED, ViewerState, get_value, set_value
@@ -72,10 +73,15 @@ def viewer_class() -> type:
 
         Parameters
         ----------
-        volume : Volume
-            The data (its window as set on it; default the data range).
+        volume : Volume, numpy.ndarray, dask array or xarray.DataArray
+            The data, as :func:`mspp.render` takes it (:func:`mspp.arrays.as_volume`).
         tf : TransferFunction or str, optional
-            Transfer function or preset name (default ``grayscale``).
+            Transfer function, preset or matplotlib colour-map name (default ``grayscale``).
+        window : (lo, hi) or str, optional
+            The value window, chosen as :func:`mspp.render` chooses it (default: the volume's
+            own, else an imported function's data range, else ``auto``).
+        spacing : (sx, sy, sz), optional
+            The voxel size, replacing the volume's (or the coordinates').
         camera, light, illumination : optional
             The scene, as for :meth:`mspp.Renderer.render`.
         size : tuple of int
@@ -92,9 +98,11 @@ def viewer_class() -> type:
 
         def __init__(
             self,
-            volume: _Volume,
+            volume,
             *,
             tf: TransferFunction | str | None = None,
+            window=None,
+            spacing=None,
             camera: Camera | None = None,
             light: DirectionalLight | None = None,
             illumination: Illumination | None = None,
@@ -109,6 +117,8 @@ def viewer_class() -> type:
             if isinstance(tf, str) or tf is None:
                 tf = TransferFunction.preset(tf or "grayscale")
             camera = camera or Camera()
+            volume = as_volume(volume, spacing)
+            volume = volume.with_window(choose_window(volume, window, tf))
             self.state = ViewerState(
                 frames=[volume],
                 tf=tf,
