@@ -80,7 +80,11 @@ def describe(volume: Volume, label: str, bins: int = 16) -> str:
         ("value range", f"{lo:g} .. {hi:g}" + (" (constant)" if lo == hi else "")),
         ("NaN / Inf voxels", f"{nan} / {inf}" + (" (masked when rendered)" if nan + inf else "")),
         ("GPU texture", plan.description),
-        ("suggested window", "{:g},{:g}".format(*v.suggested_window())),
+        (
+            "suggested window",
+            "{:g},{:g}".format(*v.suggested_window())
+            + (" (ct-bone: the data look like CT in HU)" if v.looks_like_hu() else ""),
+        ),
         ("memory", f"{v.data.nbytes / 2**20:.1f} MiB"),
     ]
     width = max(len(k) for k, _ in rows)

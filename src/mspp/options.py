@@ -324,9 +324,9 @@ def add_view_arguments(s) -> None:
         type=parse_window,
         default=None,
         metavar="LO,HI|auto|full|PRESET",
-        help="value window mapped onto the transfer function: auto (default for render) starts"
-        " above the histogram's background peak, full is the data range; presets: "
-        + ", ".join(WINDOW_PRESETS),
+        help="value window mapped onto the transfer function: auto (the default) is ct-bone's"
+        " for CT in HU and otherwise starts above the histogram's background peak, full is"
+        " the data range; presets: " + ", ".join(WINDOW_PRESETS),
     )
     camera = ("azimuth", "elevation", "distance", "fov", "projection", "up")
     add_settings(s, Camera, camera, unset=("up",))  # the command's default_up

@@ -179,9 +179,10 @@ class Volume:
         return self.suggested_window()
 
     def suggested_window(self) -> tuple[float, float]:
-        """The ``auto`` window (computed once): one that leaves out the background, from the
-        end of the histogram's tallest peak (the first valley after it, or where it falls to
-        1 % of its height) to the max.
+        """The ``auto`` window (computed once). For CT in Hounsfield units
+        (:meth:`looks_like_hu`) the ``ct-bone`` preset's window, which shows bone and contrast;
+        otherwise one that leaves out the background, from the end of the histogram's tallest
+        peak (the first valley after it, or where it falls to 1 % of its height) to the max.
 
         Falls back to the value range when the data has no such structure.
         """
@@ -189,15 +190,60 @@ class Volume:
             self._auto = self._suggest()
         return self._auto
 
+    def _sample(self) -> np.ndarray:
+        """A few million of the finite voxels (every k-th along each axis)."""
+        data = self.data
+        step = max(1, round((data.size / 4e6) ** (1 / 3)))
+        sample = data[::step, ::step, ::step]
+        if sample.dtype.kind == "f":
+            sample = sample[np.isfinite(sample)]
+        return np.asarray(sample)
+
+    def looks_like_hu(self) -> bool:
+        """Whether the data look like CT in Hounsfield units: of a signed type (signed integers
+        or floats), reaching above 0, and with air where HU put it, either
+
+        - a peak near -1000: at least 5 % of the voxels within -1100..-900 (air outside the
+          body and in the airways; padding at -1024 counts too), or
+        - clipped below at a floor in -1024..0 holding at least 25 % of the voxels (air and
+          fat clipped, as in some published CT volumes), the voxels above it peaking in soft
+          tissue (-100..100 HU, 25-HU bins) and the data reaching bone (1000 or more).
+
+        Unsigned data (an offset CT such as ``headsq``, uint8 scans, MRI magnitudes) never
+        match, nor do signed data with a background of zeros beside tissue of other values.
+        """
+        lo, hi = self.value_range
+        if self.data.dtype.kind not in "if" or not hi > 0:
+            return False
+        sample = self._sample()
+        if sample.size == 0:
+            return False
+        if lo <= -900:
+            air = np.count_nonzero((sample >= -1100) & (sample <= -900))
+            if air >= 0.05 * sample.size:
+                return True
+        if not (-1024 <= lo <= 0 and hi >= 1000):
+            return False
+        if np.count_nonzero(sample == lo) < 0.25 * sample.size:
+            return False
+        above = sample[sample > lo]
+        if above.size == 0:
+            return False
+        edges = np.arange(lo, min(hi, 3100.0) + 25.0, 25.0)
+        counts, edges = np.histogram(above, bins=edges)
+        mode = float(edges[int(np.argmax(counts))])
+        return -100.0 <= mode <= 100.0
+
     def _suggest(self) -> tuple[float, float]:
         lo, hi = self.value_range
         if not hi > lo:
             return lo, lo + 1.0
-        data = self.data
-        step = max(1, round((data.size / 4e6) ** (1 / 3)))  # a few million voxels are plenty
-        sample = data[::step, ::step, ::step]
-        if sample.dtype.kind == "f":
-            sample = sample[np.isfinite(sample)]
+        if self.looks_like_hu():
+            from .windows import WINDOW_PRESETS
+
+            level, width = WINDOW_PRESETS["ct-bone"].level_width
+            return level - width / 2, level + width / 2
+        sample = self._sample()
         bins = 128
         h, edges = np.histogram(sample, bins=bins, range=(lo, hi))
         h = np.convolve(h, np.ones(5) / 5, mode="same")
