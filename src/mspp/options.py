@@ -33,7 +33,7 @@ from .scene import (
     Volume,
 )
 from .settings import AUTO, Setting, specs
-from .windows import WINDOW_PRESETS, resolve_window
+from .windows import WINDOW_PRESETS, choose_window
 
 # -- value parsers ---------------------------------------------------------------------------
 
@@ -334,16 +334,17 @@ def add_view_arguments(s) -> None:
         "--tf",
         default=None,
         metavar="PRESET|FILE.json",
-        help=f"transfer function: {', '.join(PRESETS)} or a JSON file",
+        help=f"transfer function: {', '.join(PRESETS)}, a matplotlib colour-map name (viridis,"
+        " magma, gray, ...: its colours with a linear opacity ramp) or a JSON file",
     )
     s.add_argument(
         "--window",
         type=parse_window,
         default=None,
         metavar="LO,HI|auto|full|PRESET",
-        help="value window mapped onto the transfer function: auto (default for render) starts"
-        " above the histogram's background peak, full is the data range; presets: "
-        + ", ".join(WINDOW_PRESETS),
+        help="value window mapped onto the transfer function: auto (the default) is ct-bone's"
+        " for CT in HU and otherwise starts above the histogram's background peak, full is"
+        " the data range; presets: " + ", ".join(WINDOW_PRESETS),
     )
     camera = ("azimuth", "elevation", "distance", "fov", "projection", "up")
     add_settings(s, Camera, camera, unset=("up",))  # the command's default_up
@@ -445,7 +446,7 @@ def meshes_from_args(args: argparse.Namespace) -> tuple[list[Mesh], Ground | Non
 
 
 def transfer_function(spec: str | None, default: str = "grayscale") -> TransferFunction:
-    """A preset name or a JSON file path."""
+    """A preset name, a colour-map name (:mod:`mspp.colormaps`) or a JSON file path."""
     if spec is None:
         return TransferFunction.preset(default)
     if spec in PRESETS:
@@ -510,16 +511,11 @@ def view_from_args(
     (raises :class:`MsppError`).
 
     The window is ``--window``, else the data range an imported (ParaView) transfer function
-    was made for, else ``default_window``.
+    was made for, else ``default_window`` (:func:`mspp.windows.choose_window`, as the API
+    chooses it).
     """
     tf = transfer_function(args.tf, default_tf)
-    if args.window is not None:
-        window = resolve_window(args.window, volume)
-    elif tf.data_range is not None:
-        window = tf.data_range
-    else:
-        window = resolve_window(default_window, volume)
-    volume = volume.with_window(window)
+    volume = volume.with_window(choose_window(volume, args.window, tf, default_window))
     camera = Camera(**{**settings_from_args(Camera, args), "up": args.up or default_up})
     light = light_from_args(args)
     illumination = Illumination(**settings_from_args(Illumination, args))

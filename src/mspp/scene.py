@@ -67,11 +67,15 @@ class Volume:
     Parameters
     ----------
     data : numpy.ndarray
-        Three-dimensional array indexed ``[z][y][x]`` (x varies fastest).
+        Three-dimensional array indexed ``[z][y][x]`` (x varies fastest), of a real number
+        type or bool (a mask: viewed as 0 / 1 uint8).
     spacing : tuple of float
         Voxel size ``(sx, sy, sz)``, all positive. Shapes the box (ALGORITHMS.md §1).
-    window : tuple of float, optional
-        Value window ``(lo, hi)`` mapped onto ``s in [0, 1]``. Default: the data's min..max.
+    window : tuple of float or str, optional
+        Value window ``(lo, hi)`` mapped onto ``s in [0, 1]``, or ``"auto"``, ``"full"`` (the
+        data's min..max) or a preset name (:data:`mspp.windows.WINDOW_PRESETS`), resolved to
+        numbers here. Default (``None``): ``auto``, :meth:`suggested_window`, as the CLI, the
+        viewer and the notebook use.
     name : str
         A label for messages and statistics (the file name when loaded).
     meta : dict of str to str
@@ -81,15 +85,18 @@ class Volume:
 
     data: np.ndarray
     spacing: Vec3 = (1.0, 1.0, 1.0)
-    window: tuple[float, float] | None = None
+    window: tuple[float, float] | str | None = None
     name: str = "volume"
     meta: dict[str, str] = field(default_factory=dict)
     _range: tuple[float, float] | None = field(default=None, init=False, repr=False)
+    _auto: tuple[float, float] | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         data = self.data
         if not isinstance(data, np.ndarray):
             data = np.asarray(data)
+        if data.dtype == np.bool_:
+            data = data.view(np.uint8)  # a mask: 0 / 1, no copy
         if data.ndim != 3:
             raise InputError(f"volume data must be 3-D [z][y][x], got shape {data.shape}")
         if min(data.shape) < 1:
@@ -102,7 +109,18 @@ class Volume:
             raise InputError(f"spacing must be positive, got {self.spacing!r}")
         self.spacing = sp
         if self.window is not None:
-            self.window = self._check_window(self.window)
+            self.window = self._resolve_window(self.window)
+
+    def _resolve_window(self, spec) -> tuple[float, float] | None:
+        """``(lo, hi)`` for a window spec: numbers, ``auto`` (None: computed when needed),
+        ``full`` or a preset name (:func:`mspp.windows.resolve_window`)."""
+        if isinstance(spec, str):
+            if spec == "auto":
+                return None
+            from .windows import resolve_window
+
+            return resolve_window(spec, self)
+        return self._check_window(spec)
 
     @staticmethod
     def _check_window(window: Sequence[float]) -> tuple[float, float]:
@@ -145,29 +163,87 @@ class Volume:
         return self._range
 
     @property
-    def effective_window(self) -> tuple[float, float]:
-        """The window in use: the explicit one, or the value range (widened if constant)."""
-        if self.window is not None:
-            return self.window
+    def full_window(self) -> tuple[float, float]:
+        """The value range as a window (widened by 1 if the data are constant)."""
         lo, hi = self.value_range
         if not hi > lo:
             hi = lo + 1.0
         return lo, hi
 
+    @property
+    def effective_window(self) -> tuple[float, float]:
+        """The window in use: the explicit one, or the ``auto`` window
+        (:meth:`suggested_window`)."""
+        if self.window is not None:
+            return self.window
+        return self.suggested_window()
+
     def suggested_window(self) -> tuple[float, float]:
-        """A window that leaves out the background: from the end of the histogram's tallest
+        """The ``auto`` window (computed once). For CT in Hounsfield units
+        (:meth:`looks_like_hu`) the ``ct-bone`` preset's window, which shows bone and contrast;
+        otherwise one that leaves out the background, from the end of the histogram's tallest
         peak (the first valley after it, or where it falls to 1 % of its height) to the max.
 
         Falls back to the value range when the data has no such structure.
         """
-        lo, hi = self.value_range
-        if not hi > lo:
-            return lo, lo + 1.0
+        if self._auto is None:
+            self._auto = self._suggest()
+        return self._auto
+
+    def _sample(self) -> np.ndarray:
+        """A few million of the finite voxels (every k-th along each axis)."""
         data = self.data
-        step = max(1, round((data.size / 4e6) ** (1 / 3)))  # a few million voxels are plenty
+        step = max(1, round((data.size / 4e6) ** (1 / 3)))
         sample = data[::step, ::step, ::step]
         if sample.dtype.kind == "f":
             sample = sample[np.isfinite(sample)]
+        return np.asarray(sample)
+
+    def looks_like_hu(self) -> bool:
+        """Whether the data look like CT in Hounsfield units: of a signed type (signed integers
+        or floats), reaching above 0, and with air where HU put it, either
+
+        - a peak near -1000: at least 5 % of the voxels within -1100..-900 (air outside the
+          body and in the airways; padding at -1024 counts too), or
+        - clipped below at a floor in -1024..0 holding at least 25 % of the voxels (air and
+          fat clipped, as in some published CT volumes), the voxels above it peaking in soft
+          tissue (-100..100 HU, 25-HU bins) and the data reaching bone (1000 or more).
+
+        Unsigned data (an offset CT such as ``headsq``, uint8 scans, MRI magnitudes) never
+        match, nor do signed data with a background of zeros beside tissue of other values.
+        """
+        lo, hi = self.value_range
+        if self.data.dtype.kind not in "if" or not hi > 0:
+            return False
+        sample = self._sample()
+        if sample.size == 0:
+            return False
+        if lo <= -900:
+            air = np.count_nonzero((sample >= -1100) & (sample <= -900))
+            if air >= 0.05 * sample.size:
+                return True
+        if not (-1024 <= lo <= 0 and hi >= 1000):
+            return False
+        if np.count_nonzero(sample == lo) < 0.25 * sample.size:
+            return False
+        above = sample[sample > lo]
+        if above.size == 0:
+            return False
+        edges = np.arange(lo, min(hi, 3100.0) + 25.0, 25.0)
+        counts, edges = np.histogram(above, bins=edges)
+        mode = float(edges[int(np.argmax(counts))])
+        return -100.0 <= mode <= 100.0
+
+    def _suggest(self) -> tuple[float, float]:
+        lo, hi = self.value_range
+        if not hi > lo:
+            return lo, lo + 1.0
+        if self.looks_like_hu():
+            from .windows import WINDOW_PRESETS
+
+            level, width = WINDOW_PRESETS["ct-bone"].level_width
+            return level - width / 2, level + width / 2
+        sample = self._sample()
         bins = 128
         h, edges = np.histogram(sample, bins=bins, range=(lo, hi))
         h = np.convolve(h, np.ones(5) / 5, mode="same")
@@ -180,10 +256,13 @@ class Volume:
             return lo, hi
         return start, hi
 
-    def with_window(self, window: Sequence[float] | None) -> Volume:
-        """A copy sharing the data (and its computed value range) with another value window."""
-        out = replace(self, window=None if window is None else self._check_window(window))
-        out._range = self._range
+    def with_window(self, window: Sequence[float] | str | None) -> Volume:
+        """A copy sharing the data (and what was computed from it: value range, auto window)
+        with another value window (as the ``window`` parameter takes it; None: ``auto``)."""
+        out = replace(self, window=None)
+        out._range, out._auto = self._range, self._auto
+        if window is not None:
+            out.window = out._resolve_window(window)
         return out
 
     def normalized(self) -> np.ndarray:
@@ -266,13 +345,20 @@ class TransferFunction:
 
     @classmethod
     def preset(cls, name: str) -> TransferFunction:
-        """A named preset; see :data:`PRESETS` for the names."""
-        try:
+        """A named preset (:data:`PRESETS`) or a matplotlib colour-map name (``viridis``,
+        ``gray``, ``magma``...: its colours with a linear opacity ramp, :mod:`mspp.colormaps`)."""
+        if name in PRESETS:
             return PRESETS[name]()
-        except KeyError:
+        from . import colormaps
+
+        found = colormaps.points(name) if isinstance(name, str) else None
+        if found is None:
             raise InputError(
                 f"unknown transfer function preset {name!r}; choose one of {', '.join(PRESETS)}"
-            ) from None
+                f" {colormaps.unknown_hint()}"
+            )
+        color, opacity = found
+        return cls(color=color, opacity=opacity, name=name)
 
 
 def _grayscale() -> TransferFunction:

@@ -18,7 +18,6 @@ from ..errors import InputError
 from ..mesh import Ground, Mesh
 from ..methods import METHODS
 from ..scene import (
-    PRESETS,
     Camera,
     DirectionalLight,
     Illumination,
@@ -28,6 +27,7 @@ from ..scene import (
     TransferFunction,
     Volume,
 )
+from ..options import transfer_function
 from ..settings import AUTO, Setting, specs
 from ..windows import WINDOW_PRESETS, resolve_window
 
@@ -177,10 +177,8 @@ def _tf(state: ViewerState, value) -> None:
         state.tf = value
     elif isinstance(value, dict):
         state.tf = tfio.from_dict(value)
-    elif value in PRESETS:
-        state.tf = TransferFunction.preset(value)
-    else:
-        state.tf = tfio.load(value)
+    else:  # a preset, a colour-map name or a JSON file, as --tf takes it
+        state.tf = transfer_function(value)
 
 
 SCENE_OBJECTS: dict[str, tuple[type, ...]] = {
