@@ -14,10 +14,12 @@ from mspp.geometry import (
     _corners,
     band_covers,
     box_corners,
+    convex_hull_2d,
     half_angle_direction,
     half_angle_stack,
     light_matrix,
     plane_box_polygon,
+    raster_margin,
     slab_hulls,
     slice_distances,
     view_aligned_stack,
@@ -568,3 +570,62 @@ def test_generic_views_take_the_vectorised_path(monkeypatch):
         _ref_slab_hulls(stack, groups, extents, eye_vp, 0.03),
     )
     assert len(calls) > 0
+
+
+def _pixels(points, clip, size):
+    """Raster coordinates (pixels) of world points through ``clip``."""
+    h = np.c_[points, np.ones(len(points))] @ clip.T
+    return (h[:, :2] / h[:, 3:4] * 0.5 + 0.5) * np.asarray(size, dtype=float)
+
+
+def test_raster_margin_computed():
+    # ndc = 2 * world: 100 x 50 pixels per world unit on a 100 x 50 raster
+    clip = np.diag([2.0, 2.0, 1.0, 1.0])
+    box = (np.full(3, -0.5), np.full(3, 0.5))
+    assert raster_margin(clip, (100, 50), [0, 0, 1], box) == pytest.approx(0.25 / 50)
+    assert raster_margin(clip, (100, 50), [0, 0, 1], box, pixels=0.4) == pytest.approx(0.4 / 50)
+    # a plane seen edge-on (the view axis lies in it), the box behind the eye: the cap
+    assert raster_margin(clip, (100, 50), [1, 0, 0], box) == pytest.approx(0.01)
+    behind = clip.copy()
+    behind[3] = [0.0, 0.0, 1.0, 0.2]  # w < 0 at z = -0.5
+    assert raster_margin(behind, (100, 50), [0, 0, 1], box) == pytest.approx(0.01)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    cameras.filter(lambda c: c["distance"] != 0.3),
+    lights,
+    extents_st,
+    st.integers(1, 24),
+    st.sampled_from([(64, 48), (512, 512)]),
+)
+def test_grown_slices_contain_the_box_polygons_by_a_quarter_pixel(cam, wl, extents, count, size):
+    """Cut from the box grown by the rasters' margin, every slice polygon holds its exact
+    plane/box polygon with a quarter of a pixel to spare in each raster: no rounding of a
+    rasteriser (1/16 pixel at GL's minimum) loses a pixel centre whose ray meets the plane in
+    the box. The planes are those of the box."""
+    wv, eye_vp = _eye(cam, extents)
+    wl = _unit(wl)
+    rasters = [(eye_vp, size), (light_matrix(wl, extents), (size[0], size[0]))]
+    stack = half_angle_stack(wv, wl, extents, count, rasters=rasters)
+    plain = half_angle_stack(wv, wl, extents, count)
+    np.testing.assert_array_equal(stack.distances, plain.distances)
+    assert stack.margin > 0 and plain.margin == 0
+    half = 0.5 * np.asarray(extents)
+    cap = 0.01 * float(np.max(extents))
+    for clip, raster in rasters:
+        own = raster_margin(clip, raster, stack.normal, (-half, half))
+        if own >= cap:  # capped: no pixel promise
+            continue
+        for k in range(count):
+            exact = plane_box_polygon(stack.normal, stack.distances[k], extents)
+            if len(exact) < 3:
+                continue
+            grown = _pixels(stack.vertices[stack.first[k] : stack.first[k + 1]], clip, raster)
+            hull = grown[convex_hull_2d(grown)]
+            if len(hull) < 3:
+                continue
+            edges = np.roll(hull, -1, axis=0) - hull
+            normals = np.c_[edges[:, 1], -edges[:, 0]] / np.linalg.norm(edges, axis=1)[:, None]
+            inside = -((_pixels(exact, clip, raster)[:, None, :] - hull[None]) * normals).sum(-1)
+            assert inside.min() >= 0.2 * stack.margin / own, (k, inside.min())

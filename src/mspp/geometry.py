@@ -31,6 +31,7 @@ __all__ = [
     "plane_box_polygon",
     "point_light_direction",
     "point_light_matrix",
+    "raster_margin",
     "slice_distances",
     "view_aligned_stack",
 ]
@@ -192,6 +193,10 @@ class SliceStack:
     bounds : tuple of numpy.ndarray or None
         The sub-box ``(lo, hi)`` the polygons were cut from (None: the whole box). The planes
         are always those of the whole box, so the samples do not depend on it.
+    margin : float
+        How far that box was grown beyond the box (or the sub-box) so that the rasteriser's
+        rounding never drops a sample inside (:func:`raster_margin`); 0: not grown. With a
+        margin the passes that draw the polygons discard the fragments outside the box.
     """
 
     normal: np.ndarray
@@ -202,6 +207,7 @@ class SliceStack:
     slice_ids: np.ndarray
     first: np.ndarray
     bounds: tuple | None = None
+    margin: float = 0.0
 
     @property
     def count(self) -> int:
@@ -343,7 +349,7 @@ def _fan(counts: np.ndarray) -> np.ndarray:
 
 
 def _stack(
-    normal, distances, spacing, front_to_back, extents, bounds=None, planes=None
+    normal, distances, spacing, front_to_back, extents, bounds=None, planes=None, margin=0.0
 ) -> SliceStack:
     normal = np.asarray(normal, dtype=np.float64)
     extents = np.asarray(extents, dtype=np.float64)
@@ -361,7 +367,9 @@ def _stack(
     per_slice = 3 * np.maximum(counts - 2, 0)
     first = np.concatenate([[0], np.cumsum(per_slice)]).astype(np.int64)
     ids = np.repeat(np.arange(len(distances), dtype=np.int32), per_slice)
-    return SliceStack(normal, distances, float(spacing), front_to_back, verts, ids, first, bounds)
+    return SliceStack(
+        normal, distances, float(spacing), front_to_back, verts, ids, first, bounds, margin
+    )
 
 
 def view_aligned_stack(wv, extents, count: int) -> SliceStack:
@@ -418,7 +426,7 @@ def point_light_direction(wv, position, extents) -> tuple[np.ndarray, bool]:
 
 
 def half_angle_stack(
-    wv, wl, extents, count: int, bounds=None, light_position=None, planes=None
+    wv, wl, extents, count: int, bounds=None, light_position=None, planes=None, rasters=()
 ) -> SliceStack:
     """``count`` planes perpendicular to the half-angle vector, nearest the light first (§4).
 
@@ -426,14 +434,23 @@ def half_angle_stack(
     planes stay those of the whole box). With ``light_position`` (a point light) the normal is
     :func:`point_light_direction`'s and ``wl`` is not used. ``planes`` (indices) limits the
     polygons to those planes, for a method that draws no slice polygons (fused MSPP needs the
-    first and last of each group, for its slabs' covers); the others have none.
+    first and last of each group, for its slabs' covers); the others have none. ``rasters``:
+    ``(clip matrix, (W, H))`` of each rasterisation the polygons go through; the polygons are
+    then cut from the box (or ``bounds``) grown by the largest :func:`raster_margin` of them,
+    recorded as :attr:`SliceStack.margin` (the fragments outside the box are to be discarded).
     """
     if light_position is None:
         h, front_to_back = half_angle_direction(wv, wl)
     else:
         h, front_to_back = point_light_direction(wv, light_position, extents)
     d, dh = slice_distances(h, extents, count)
-    return _stack(h, d, dh, front_to_back, extents, bounds, planes)
+    margin = 0.0
+    if len(rasters):
+        half = 0.5 * np.asarray(extents, dtype=np.float64)
+        box = (-half, half) if bounds is None else bounds
+        margin = max(raster_margin(clip, size, h, box) for clip, size in rasters)
+        bounds = (np.asarray(box[0]) - margin, np.asarray(box[1]) + margin)
+    return _stack(h, d, dh, front_to_back, extents, bounds, planes, margin)
 
 
 def light_matrix(
@@ -505,6 +522,38 @@ def light_texel_size(light_vp: np.ndarray, size: int, at=(0.0, 0.0, 0.0)) -> flo
     # d(ndc.x)/d(world) along the row's direction, at `at`: (row0 * w - row3 * x) / w^2
     grad = (light_vp[0, :3] * clip[3] - light_vp[3, :3] * clip[0]) / clip[3] ** 2
     return 2.0 / (size * float(np.linalg.norm(grad)))
+
+
+def raster_margin(clip: np.ndarray, size, normal, box, pixels: float = 0.25) -> float:
+    """How far (world units) to grow the box that slice polygons are cut from so that their
+    rasterisation through ``clip`` onto a ``size = (W, H)`` raster covers every pixel centre
+    whose ray meets the plane inside ``box = (lo, hi)``, with ``pixels`` to spare.
+
+    A rasteriser snaps vertices to its sub-pixel grid (1/256 pixel on llvmpipe, 1/16 at
+    GL's minimum), so a polygon cut exactly from the box covers or misses the pixel centres
+    within that distance of its edges as the rounding falls; a sample there sits on the box's
+    face, and taking it or not changes the pixel by that whole sample. Cut from a box grown by
+    this margin, the polygons cover those pixels for sure, and the fragment shaders keep the
+    samples inside the box by the test fused MSPP's rays use (``CLIP``, common.glsl).
+
+    The margin is ``pixels`` over the smallest stretch (pixels per world unit) of directions
+    in the plane at the box's corners; capped at 1% of the box where the plane is nearly
+    edge-on or the box reaches behind the eye.
+    """
+    corners = _corners(None, box)
+    cap = 0.01 * float(np.max(corners[7] - corners[0]))
+    c = np.c_[corners, np.ones(8)] @ clip.T  # (8, 4)
+    w = c[:, 3]
+    if np.any(w <= 1e-9):
+        return cap
+    # d(ndc)/d(world) at each corner, (8, 2, 3): (row_i * w - row_3 * clip_i) / w^2
+    jac = (clip[None, :2, :3] * w[:, None, None] - c[:, :2, None] * clip[None, 3:4, :3]) / (
+        w[:, None, None] ** 2
+    )
+    jac *= 0.5 * np.asarray(size, dtype=np.float64)[None, :, None]  # pixels per world unit
+    u, v = _plane_basis(np.asarray(normal, dtype=np.float64))
+    stretch = np.linalg.svd(jac @ np.stack([u, v], axis=1), compute_uv=False)[:, -1].min()
+    return cap if stretch * cap <= pixels else pixels / float(stretch)
 
 
 def convex_hull_2d(points: np.ndarray) -> np.ndarray:

@@ -191,12 +191,6 @@ def plan_frame(
     starts = np.arange(0, s.slices, group, dtype=np.int64)
     groups = np.stack([starts, np.minimum(starts + group, s.slices)], axis=1).reshape(-1, 2)
     planes = m.polygon_planes(groups)
-    stack = m.slices(wv, wl, extents, s.slices, bounds, light_pos, planes)
-    eye_step, light_step = m.steps(stack, wv, wl)
-    d0 = volume.reference_step
-    # A point light's light step varies over the box (dh / |dot(wl(x), h)|): the shaders
-    # take dh and divide per fragment.
-    light_exponent = (stack.spacing if light_pos is not None else light_step) / d0
 
     depth_radius = None
     if surfaces is not None:  # near and far around the surfaces too
@@ -207,6 +201,15 @@ def plan_frame(
         light_vp = light_matrix(wl, extents)
     else:
         light_vp = point_light_matrix(light_pos, box_corners(extents))
+
+    # The slice polygons go through the eye's rasteriser and, shadowed, the light's.
+    rasters = [(eye_vp, (w, h))] + ([(light_vp, (s.light_size,) * 2)] if shadows else [])
+    stack = m.slices(wv, wl, extents, s.slices, bounds, light_pos, planes, rasters)
+    eye_step, light_step = m.steps(stack, wv, wl)
+    d0 = volume.reference_step
+    # A point light's light step varies over the box (dh / |dot(wl(x), h)|): the shaders
+    # take dh and divide per fragment.
+    light_exponent = (stack.spacing if light_pos is not None else light_step) / d0
     caster_vp, caster_texel = None, 0.0
     occluders = Occluders.NONE
     if surfaces is not None and shadows:

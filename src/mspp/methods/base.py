@@ -60,11 +60,14 @@ class Method:
         bounds=None,
         light_position: np.ndarray | None = None,
         planes: np.ndarray | None = None,
+        rasters=(),
     ) -> SliceStack:
         """The slice stack of one frame, in drawing order (``bounds``: the occupied sub-box
         that polygons may be cut from, for methods that skip empty space; ``light_position``:
         a point light's position, whose rays replace ``wl`` in ordering the slices;
-        ``planes``: the planes that need polygons, :meth:`polygon_planes`)."""
+        ``planes``: the planes that need polygons, :meth:`polygon_planes`; ``rasters``: the
+        ``(clip matrix, size)`` of each rasterisation the polygons go through, for methods
+        whose samples must not depend on its rounding, :func:`~mspp.geometry.raster_margin`)."""
         raise NotImplementedError
 
     def polygon_planes(self, groups: np.ndarray) -> np.ndarray | None:
@@ -94,5 +97,7 @@ class HalfAngleSlicing(Method):
 
     casts_shadows = True
 
-    def slices(self, wv, wl, extents, count, bounds=None, light_position=None, planes=None):
-        return half_angle_stack(wv, wl, extents, count, bounds, light_position, planes)
+    def slices(
+        self, wv, wl, extents, count, bounds=None, light_position=None, planes=None, rasters=()
+    ):
+        return half_angle_stack(wv, wl, extents, count, bounds, light_position, planes, rasters)

@@ -131,6 +131,7 @@ def slice_eye_pass(b: PlanBuilder, shadow: Shadow, light: str | None = None, n: 
         SHADING=f.shading if f.composite == Composite.EA else 0,
         TINT=f.tinted,
         OCCLUDERS=occluders,
+        CLIP=int(f.stack.margin > 0),
     )
     target = eye_target(f)
     return b.template(

@@ -42,7 +42,13 @@ class HalfAngle(HalfAngleSlicing):
                 for i, r in enumerate(roles)
             ]
             rows.column(np.take(blur, before), first=3 * k, count=3)
-        prog = Program.of("slice.vert", "light.frag", {"SPACE": Space.LIGHT}, N_TARGETS=0)
+        prog = Program.of(
+            "slice.vert",
+            "light.frag",
+            {"SPACE": Space.LIGHT},
+            N_TARGETS=0,
+            CLIP=int(f.stack.margin > 0),
+        )
         light = [b.template(Pass("light", r, prog, "slices", "multiply")) for r in roles]
         rows.column(np.take(light, after))
         covers = surface_covers(b)

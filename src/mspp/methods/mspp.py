@@ -61,7 +61,13 @@ class MSPP(HalfAngleSlicing):
         # The light buffers are cleared whole before each group: a full clear is the fast path
         # (lazy per tile on llvmpipe, a fast clear on GPUs), a scissored one a quad draw
         # (measured on llvmpipe: 27 us at 8x8, 300 us at 512x512, against 1 us).
-        prog = Program.of("slice.vert", "light.frag", {"SPACE": Space.LIGHT}, N_TARGETS=n)
+        prog = Program.of(
+            "slice.vert",
+            "light.frag",
+            {"SPACE": Space.LIGHT},
+            N_TARGETS=n,
+            CLIP=int(f.stack.margin > 0),
+        )
         mrt = Pass("light-mrt", "light.mrt", prog, "slices", "add", clear=(0.0, 0.0, 0.0, 0.0))
         rows.column(b.template(mrt))
         rows.column(np.take([slice_eye_pass(b, Shadow.MULTI, r, n) for r in roles], current))

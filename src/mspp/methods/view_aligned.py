@@ -16,7 +16,9 @@ class ViewAligned(Method):
     name = "view-aligned"
     description = "view-aligned slicing, one draw call, no shadows (§3)"
 
-    def slices(self, wv, wl, extents, count, bounds=None, light_position=None, planes=None):
+    def slices(
+        self, wv, wl, extents, count, bounds=None, light_position=None, planes=None, rasters=()
+    ):
         return view_aligned_stack(wv, extents, count)
 
     def steps(self, stack, wv, wl):

@@ -32,6 +32,13 @@ vec4 classify(vec3 t) {
     return c;
 }
 
+// Whether texture coordinate t lies in the box (faces included): the samples a ray takes are
+// its crossings with the slice planes that pass this test (fused MSPP tests them directly,
+// the slice passes discard the fragments of their slightly grown polygons that fail it).
+bool inside_box(vec3 t) {
+    return all(greaterThanEqual(t, vec3(0.0))) && all(lessThanEqual(t, vec3(1.0)));
+}
+
 // Opacity correction for a step of `exponent` reference steps: 1 - (1 - alpha0)^(d / d0).
 float correct_opacity(float alpha0, float exponent) {
     return 1.0 - pow(max(1.0 - alpha0, 0.0), exponent);

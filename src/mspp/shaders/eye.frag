@@ -1,6 +1,8 @@
 // Eye pass: shade slice fragments per ALGORITHMS.md §2 and emit premultiplied colour for the
 // blend state the pass sets ("under" or "over"), or the scalar for maximum intensity projection.
-//! requires: SHADOW N_LIGHT COMPOSITE
+//! requires: SHADOW N_LIGHT COMPOSITE CLIP
+// CLIP 1: the polygons were cut from a slightly grown box (SliceStack.margin): fragments
+// outside the box are discarded, so a pixel's samples do not depend on the rasteriser's rounding.
 // SHADOW_NONE: T = 1; SHADOW_SINGLE: one light buffer T (half-angle, §4);
 // SHADOW_MULTI: attenuation A and the N_LIGHT per-slice light buffers L_j of the group (MSPP,
 //               §5); groups start at multiples of N_LIGHT, so slice k is slot k % N_LIGHT.
@@ -28,6 +30,9 @@ layout(binding = BINDING_L0) uniform sampler2D u_L[N_LIGHT];
 out vec4 frag;
 
 void main() {
+#if CLIP == 1
+    if (!inside_box(v_tex)) discard;
+#endif
 #if COMPOSITE == COMPOSITE_MIP
     vec2 sv = sample_sv(v_tex);
     float s = sv.x * sv.y;  // masked data counts as s = 0

@@ -22,7 +22,7 @@ bool plane_point(vec3 origin, vec3 dir, int k, out vec3 tex, out vec3 world) {
     float t = (d - dot(u_h, origin)) / dot(u_h, dir);
     world = origin + t * dir;
     tex = world / u_extent + 0.5;
-    return all(greaterThanEqual(tex, vec3(0.0))) && all(lessThanEqual(tex, vec3(1.0)));
+    return inside_box(tex);
 }
 
 // How many consecutive planes from one sample one lookup of the grown grid answers for, on a

@@ -1,5 +1,6 @@
 // Light pass: attenuate the light by the slice's opacity for the light-path step.
-//! requires: N_TARGETS
+//! requires: N_TARGETS CLIP
+// CLIP 1: fragments outside the box (of polygons cut from a grown box) are discarded (eye.frag).
 // N_TARGETS 0: one buffer, T <- T * (1 - alpha) by multiplicative blending (half-angle, §4).
 // N_TARGETS n: MRT; a fragment of group slot i = slice % n writes alpha to L_i and
 //              blend-neutral 0 to the others (additive blending onto targets cleared to 0;
@@ -21,6 +22,9 @@ layout(location = 0) out vec4 frag[N_TARGETS];
 #endif
 
 void main() {
+#if CLIP == 1
+    if (!inside_box(v_tex)) discard;
+#endif
     float a = correct_opacity(classify(v_tex).a, light_exponent_at(v_world));
     if (a <= 0.0) discard;
 #if N_TARGETS == 0
