@@ -50,8 +50,8 @@ case "${1:-}" in
         ;;
     test)
         venv
-        .venv/bin/ruff check src tests
-        .venv/bin/ruff format --check src tests
+        .venv/bin/ruff check src tests tools
+        .venv/bin/ruff format --check src tests tools
         .venv/bin/python -m pytest "${@:2}"
         ;;
     setup)

@@ -6,21 +6,24 @@ renderer. A benchmark, not a test: ``.venv/bin/python tools/default_timings.py``
 
 import sys
 
-import numpy as np, mspp
+import mspp
+
 vol = mspp.load(sys.argv[1] if len(sys.argv) > 1 else "../shared/datasets/engine.nrrd")
 vol = vol.with_window(vol.suggested_window())
 cases = {
     "default (mspp-fused, auto)": {},
     "preview of the default (quality 0.25, light 128)": dict(quality=0.25, light_size=128),
     "mspp (n=4 auto, slices auto)": dict(method="mspp"),
-    "old default: mspp n=4, 256 slices, light 512": dict(method="mspp", slices=256, slices_per_pass=4, light_size=512),
+    "old default: mspp n=4, 256 slices, light 512": dict(
+        method="mspp", slices=256, slices_per_pass=4, light_size=512
+    ),
     "half-angle (slices auto)": dict(method="half-angle"),
 }
 times = {k: [] for k in cases}
 info = {}
 with mspp.Renderer(size=(512, 512)) as r:
     r.keep_frames = len(cases)
-    for k, kw in cases.items():
+    for kw in cases.values():  # warm-up: programs and buffers
         r.render(vol, tf="engine", **kw)
     for _ in range(3):
         for k, kw in cases.items():
