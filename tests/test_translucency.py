@@ -141,3 +141,16 @@ def test_penumbra_on_the_floor_in_the_image(make_renderer):
         expected = float(penumbra_width(f, geometric))
         assert expected * 0.95 <= width <= expected * 1.25, (f, width, expected)
     assert widths[0] < 3.0 / N and widths[2] >= 0.25 * geometric, widths
+
+
+def test_disk_radius_inverts_the_kernel_variance():
+    """disk_radius interpolates a table of disk_variance: the table must increase, and the
+    radius found must give the variance asked for, inside and beyond the table."""
+    from mspp import planner
+
+    table = planner._disk_variances()
+    assert np.all(np.diff(table) > 0)
+    for variance in (0.05, 0.7, 3.7, 50.0, 2000.0, 1e5):
+        r = planner.disk_radius(variance)
+        assert planner.disk_variance(r) == pytest.approx(variance, rel=1e-3)
+    assert planner.disk_radius(0.0) == 0.0

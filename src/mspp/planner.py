@@ -9,6 +9,7 @@ it with the renderer's cached volume description; tests call it with
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -183,24 +184,39 @@ def scatter_variance(translucency: float, path: float) -> float:
     return (SCATTER_TAN * translucency / EDGE_WIDTH) ** 2 * SCATTER_LENGTH * path
 
 
-def disk_variance(radius: float) -> float:
-    """The per-axis variance (texels squared) of disk.glsl's kernel of ``radius`` texels as
-    the GPU samples it: each tap bilinear, whose spread adds ``f (1 - f)`` per axis for the
-    fractional offset ``f`` (a sample at a texel centre, as the blur passes take them)."""
-    d = radius * _DISK
+def disk_variance(radius) -> float | np.ndarray:
+    """The per-axis variance (texels squared) of disk.glsl's kernel of ``radius`` texels (a
+    number or an array of them) as the GPU samples it: each tap bilinear, whose spread adds
+    ``f (1 - f)`` per axis for the fractional offset ``f`` (a sample at a texel centre, as the
+    blur passes take them)."""
+    r = np.asarray(radius, dtype=np.float64)
+    d = r[..., None, None] * _DISK
     f = d - np.floor(d)
-    return float(np.mean(d**2 + f * (1.0 - f)))
+    v = np.mean(d**2 + f * (1.0 - f), axis=(-2, -1))
+    return float(v) if v.ndim == 0 else v
+
+
+_DISK_RADII = np.linspace(0.0, 256.0, 256 * 64 + 1)  # 1/64 texel apart
+
+
+@functools.lru_cache(maxsize=1)
+def _disk_variances() -> np.ndarray:
+    return disk_variance(_DISK_RADII)  # increasing (checked in tests/test_translucency.py)
 
 
 def disk_radius(variance: float) -> float:
     """The disk radius (texels) whose kernel, bilinear taps and all, has ``variance``
-    (texels squared, per axis): :func:`disk_variance` inverted by bisection (it grows with
-    the radius, as ``r / 2`` for small ones and ``0.355 r^2`` for large)."""
+    (texels squared, per axis): :func:`disk_variance` inverted, by interpolation in a table of
+    radii 1/64 texel apart up to 256 texels (made once), beyond it by bisection (it grows
+    with the radius, as ``r / 2`` for small ones and ``0.355 r^2`` for large)."""
     if variance <= 0:
         return 0.0
-    lo, hi = 0.0, max(1.0, 2.0 * np.sqrt(variance / 0.3))
+    table = _disk_variances()
+    if variance <= table[-1]:
+        return float(np.interp(variance, table, _DISK_RADII))
+    lo, hi = _DISK_RADII[-1], 2.0 * _DISK_RADII[-1]
     while disk_variance(hi) < variance:
-        hi *= 2.0
+        lo, hi = hi, 2.0 * hi
     for _ in range(50):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if disk_variance(mid) < variance else (lo, mid)
