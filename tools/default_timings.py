@@ -6,7 +6,7 @@ renderer. A benchmark, not a test: ``.venv/bin/python tools/default_timings.py``
 
 import sys
 
-import numpy as np, mspp
+import mspp
 
 vol = mspp.load(sys.argv[1] if len(sys.argv) > 1 else "../shared/datasets/engine.nrrd")
 vol = vol.with_window(vol.suggested_window())
@@ -23,7 +23,7 @@ times = {k: [] for k in cases}
 info = {}
 with mspp.Renderer(size=(512, 512)) as r:
     r.keep_frames = len(cases)
-    for k, kw in cases.items():
+    for kw in cases.values():  # warm-up: programs and buffers
         r.render(vol, tf="engine", **kw)
     for _ in range(3):
         for k, kw in cases.items():
