@@ -67,7 +67,9 @@ def test_window_keyword_and_an_imported_functions_range(make_renderer):
     a = _blob()
     r = make_renderer(SIZE, settings=SETTINGS)
     assert np.array_equal(r.render(a, window=(10, 90)), r.render(Volume(a, window=(10, 90))))
-    assert np.array_equal(r.render(a, window="full"), r.render(Volume(a, window=(a.min(), a.max()))))
+    assert np.array_equal(
+        r.render(a, window="full"), r.render(Volume(a, window=(a.min(), a.max())))
+    )
     assert Volume(a, window="full").window == Volume(a).full_window
     assert Volume(a, window="auto").window is None
     # a ParaView map's data range is the window unless one is given, as in the CLI
