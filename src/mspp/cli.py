@@ -49,11 +49,18 @@ class _Parser(argparse.ArgumentParser):
 # -- commands --------------------------------------------------------------------------------
 
 
+def _check_writable(path: Path) -> None:
+    """Refuse an output path that cannot become a file, before any work is done."""
+    if not path.parent.resolve().is_dir():
+        raise MsppError(f"output folder {path.parent} does not exist")
+    if path.is_dir():
+        raise MsppError(f"output {path} is a directory; give a file name")
+
+
 def _check_output(path: Path) -> None:
     if path.suffix.lower() not in IMAGE_SUFFIXES:
         raise MsppError(f"output {path} must end in one of {', '.join(IMAGE_SUFFIXES)}")
-    if not path.parent.resolve().is_dir():
-        raise MsppError(f"output folder {path.parent} does not exist")
+    _check_writable(path)
 
 
 def _print_stats(renderer: Renderer) -> None:
@@ -116,8 +123,7 @@ def _check_render_output(path: Path, args: argparse.Namespace) -> None:
 
         if path.suffix.lower() not in ANIMATION_SUFFIXES:
             raise MsppError(f"--turntable writes {' or '.join(ANIMATION_SUFFIXES)}, not {path}")
-        if not path.parent.resolve().is_dir():
-            raise MsppError(f"output folder {path.parent} does not exist")
+        _check_writable(path)
         return
     _check_output(path)
 
@@ -178,14 +184,14 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def cmd_info(args: argparse.Namespace) -> int:
     from .info import describe, histogram_png
 
-    if args.histogram is not None and Path(args.histogram).suffix.lower() != ".png":
-        raise MsppError(f"--histogram {args.histogram} must end in .png")
+    if args.histogram is not None:
+        if Path(args.histogram).suffix.lower() != ".png":
+            raise MsppError(f"--histogram {args.histogram} must end in .png")
+        _check_writable(Path(args.histogram))
     v = load_from_args(args)
     print(describe(v, str(args.input), bins=args.bins))
     if args.histogram is not None:
         out = Path(args.histogram)
-        if not out.parent.resolve().is_dir():
-            raise MsppError(f"output folder {out.parent} does not exist")
         histogram_png(v, out)
         print(f"wrote {out}")
     return 0

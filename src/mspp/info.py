@@ -13,6 +13,7 @@ import numpy as np
 
 from .errors import InputError, MsppWarning
 from .gpu.upload import plan_upload
+from .output import atomic_output
 from .scene import Volume
 
 BAR = 40
@@ -114,6 +115,7 @@ def histogram_png(volume: Volume, path: Path, bins: int = 128) -> None:
         ax.set_title(volume.name)
         ax.legend(loc="upper right")
         fig.tight_layout()
-        fig.savefig(path)
+        with atomic_output(path) as tmp:
+            fig.savefig(tmp, format="png")
     finally:
         plt.close(fig)

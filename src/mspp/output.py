@@ -11,13 +11,18 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import MsppError
+
 
 @contextmanager
 def atomic_output(path: str | Path) -> Iterator[str]:
     """Yield a temporary path in ``path``'s folder; on success it becomes ``path`` with the
     usual file mode (``0666 & ~umask``; mkstemp makes 0600 files), on error it is removed."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=".mspp-", suffix=path.suffix, dir=path.parent.resolve())
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".mspp-", suffix=path.suffix, dir=path.parent.resolve())
+    except OSError as exc:
+        raise MsppError(f"cannot write {path}: {exc.strerror or exc}") from None
     os.close(fd)
     try:
         yield tmp
@@ -25,6 +30,9 @@ def atomic_output(path: str | Path) -> Iterator[str]:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise MsppError(f"cannot write {path}: {exc.strerror or exc}") from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

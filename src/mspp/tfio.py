@@ -18,6 +18,7 @@ import json
 from pathlib import Path
 
 from .errors import InputError
+from .io._base import read_json
 from .paraview import from_paraview, is_paraview
 from .scene import TransferFunction
 
@@ -66,14 +67,7 @@ def from_dict(d: dict | list) -> TransferFunction:
 def load(path: str | Path) -> TransferFunction:
     """Read a transfer function from a JSON file (the :func:`to_dict` schema, or ParaView's
     exported colour map)."""
-    path = Path(path)
-    try:
-        d = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"transfer function file not found: {path}") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"cannot read transfer function {path}: {exc}") from None
-    return from_dict(d)
+    return from_dict(read_json(Path(path), "transfer function file"))
 
 
 def save(tf: TransferFunction, path: str | Path) -> None:

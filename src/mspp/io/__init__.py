@@ -16,7 +16,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..scene import Volume
 from . import dicom, nifti, npy, nrrd, raw, slc, tiff, vti, vtk_legacy
-from ._base import DTYPES, SNIFF_BYTES, Format, ReadOptions
+from ._base import DTYPES, SNIFF_BYTES, Format, ReadOptions, check_regular
 
 FORMATS: dict[str, Format] = {
     f.name: f
@@ -73,8 +73,7 @@ def detect(path: str | Path, options: ReadOptions | None = None) -> Format:
         A missing path, a folder with no volume, or a file no reader recognises.
     """
     path = Path(path)
-    if not path.exists():
-        raise InputError(f"input not found: {path}")
+    check_regular(path, "input", folder=True)
     if path.is_dir():
         if dicom.dicom_files(path):
             return FORMATS["dicom"]
@@ -140,8 +139,7 @@ def load(
     if format is not None:
         if format not in FORMATS:
             raise InputError(f"unknown format {format!r}; choose one of {', '.join(FORMATS)}")
-        if not path.exists():
-            raise InputError(f"input not found: {path}")
+        check_regular(path, "input", folder=True)
         fmt = FORMATS[format]
     else:
         fmt = detect(path, options)

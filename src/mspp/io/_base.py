@@ -9,8 +9,10 @@ or could expand to (compressed data, :data:`MAX_RATIO`) before it allocates anyt
 from __future__ import annotations
 
 import bz2
+import json
 import lzma
 import math
+import stat
 import zlib
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -198,6 +200,71 @@ def native(a: np.ndarray) -> np.ndarray:
 
 
 _NATIVE = "<" if np.little_endian else ">"
+
+
+def _kind(mode: int) -> str:
+    for test, name in (
+        (stat.S_ISFIFO, "a FIFO (named pipe)"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    ):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def check_regular(path: Path, what: str, folder: bool = False) -> None:
+    """Refuse a path that is not a regular file (or, with ``folder``, a folder) before anything
+    opens it: opening a FIFO blocks until a writer comes, a device never ends.
+
+    Raises
+    ------
+    InputError
+        A missing path, or a FIFO, device or socket.
+    """
+    try:
+        mode = Path(path).stat().st_mode
+    except FileNotFoundError:
+        raise InputError(f"{what} not found: {path}") from None
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+    if stat.S_ISREG(mode) or (folder and stat.S_ISDIR(mode)):
+        return
+    if stat.S_ISDIR(mode):
+        raise InputError(f"{what} {path} is a directory, not a file")
+    raise InputError(f"{what} {path} is {_kind(mode)}; give a regular file")
+
+
+MAX_JSON_BYTES = 16 * 2**20
+"""Transfer functions, sidecars and viewer scripts are small; a larger JSON file is refused."""
+
+
+def read_json(path: Path, what: str):
+    """Parse a small JSON file (a transfer function, a raw sidecar, a viewer script).
+
+    Raises
+    ------
+    InputError
+        Not a regular file, larger than :data:`MAX_JSON_BYTES`, not UTF-8, not JSON, or nested
+        too deeply for the parser.
+    """
+    path = Path(path)
+    check_regular(path, what)
+    size = file_size(path)
+    if size > MAX_JSON_BYTES:
+        raise InputError(
+            f"{what} {path} is {size / 2**20:.0f} MiB; JSON files up to"
+            f" {MAX_JSON_BYTES // 2**20} MiB are read"
+        )
+    try:
+        with open(path, "rb") as fh:
+            text = fh.read(MAX_JSON_BYTES + 1).decode("utf-8")
+        return json.loads(text)
+    except RecursionError:
+        raise InputError(f"cannot read {what} {path}: JSON nested too deeply") from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise InputError(f"cannot read {what} {path}: {exc}") from None
 
 
 def file_size(path: Path) -> int:

@@ -14,7 +14,6 @@ bytes.
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -22,7 +21,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..scene import Volume
-from ._base import DTYPES, Format, ReadOptions, check_dims, file_size
+from ._base import DTYPES, Format, ReadOptions, check_dims, file_size, read_json
 
 EXTENSIONS = (".raw", ".bin", ".dat")
 
@@ -36,10 +35,7 @@ def sidecar_path(path: Path) -> Path | None:
 
 
 def _from_sidecar(path: Path) -> ReadOptions:
-    try:
-        d = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"cannot read raw sidecar {path}: {exc}") from None
+    d = read_json(path, "raw sidecar")
     if not isinstance(d, dict):
         raise InputError(f"raw sidecar {path} must hold a JSON object")
     unknown = set(d) - {"dims", "dtype", "endian", "header_bytes", "spacing"}

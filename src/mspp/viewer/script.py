@@ -27,12 +27,12 @@ event queue is left out.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from ..io._base import read_json
 
 EVENT_FIELDS: dict[str, dict[str, type | tuple[type, ...]]] = {
     "resize": {"size": list},
@@ -50,13 +50,7 @@ EVENT_FIELDS: dict[str, dict[str, type | tuple[type, ...]]] = {
 def load_script(path: str | Path) -> list[dict[str, Any]]:
     """Read and check a script (raises :class:`InputError` naming the bad event)."""
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"script {p} does not exist")
-    try:
-        events = json.loads(p.read_text())
-    except (OSError, ValueError) as exc:
-        raise InputError(f"script {p} is not valid JSON ({exc})") from None
-    return check_events(events, str(p))
+    return check_events(read_json(p, "script"), str(p))
 
 
 def check_events(events: object, where: str = "script") -> list[dict[str, Any]]:
