@@ -5,14 +5,16 @@ exit 2, or one ``mspp: warning:`` line and a correct result; never a traceback o
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import warnings
 
+import mspp
 import nrrd
 import numpy as np
 import pytest
-from mspp import TransferFunction
+from mspp import Camera, TransferFunction, Volume
 from mspp.cli import main
 
 RAMP_TF = TransferFunction(color=((0, 0, 0, 0), (1, 1, 1, 1)), opacity=((0, 1), (1, 1)))
@@ -109,6 +111,60 @@ def test_a_failed_write_leaves_no_file(tmp_path):
     assert not list(tmp_path.glob(".mspp-*"))
 
 
+# -- 3. values at the ends of their type -----------------------------------------------------
+
+EDGES = [("float16", 60000.0), ("float32", 2e38), ("float64", 1e308)]
+
+
+@pytest.mark.parametrize("dtype,top", EDGES, ids=[d for d, _ in EDGES])
+def test_info_and_render_at_the_ends_of_the_type(tmp_path, capsys, dtype, top):
+    a = np.linspace(-1, 1, 64).reshape(4, 4, 4) * top
+    np.save(tmp_path / "v.npy", a.astype(dtype))
+    code, lines, out = _mspp(capsys, "info", tmp_path / "v.npy")
+    assert code == 0 and lines == []
+    lo, hi = float(a.astype(dtype).min()), float(a.astype(dtype).max())
+    assert f"value range       {lo:g} .. {hi:g}" in out
+    v = mspp.load(tmp_path / "v.npy")
+    wlo, whi = v.suggested_window()
+    assert lo <= wlo < whi <= hi
+    counts, edges = mspp.info.histogram(v, 16)
+    assert (
+        counts.sum() == 64
+        and edges[0] == lo
+        and edges[-1] == hi
+        and np.all(counts == 4)
+    )
+    code, lines, _ = _mspp(
+        capsys, "render", tmp_path / "v.npy", "-o", tmp_path / "o.png", *SMALL
+    )
+    assert code == 0 and lines == []
+
+
+@pytest.mark.parametrize("dtype,top", EDGES, ids=[d for d, _ in EDGES])
+def test_every_level_of_a_ramp_at_the_ends_of_the_type_reaches_the_image(
+    make_renderer, dtype, top
+):
+    """16 values from -top to top, a window half a step wider: an orthographic MIP shows
+    column i at s = (i + 1/2) / 16, as for any other range (float64 used to be clipped to
+    float32's range, float32's value map to underflow)."""
+    step = top / 7.5
+    values = (np.linspace(-1, 1, 16) * top).astype(dtype)
+    a = np.broadcast_to(values, (4, 16, 16))
+    window = (float(values[0]) - step / 2, float(values[-1]) + step / 2)
+    v = Volume(a, window=window)
+    half = math.tan(math.radians(15))
+    camera = Camera(
+        projection="orthographic", fov=30, distance=0.5 / half, azimuth=0, elevation=0
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        img = make_renderer((16, 16)).render(
+            v, tf=RAMP_TF, method="mip", camera=camera, slices=8, skip_empty=True
+        )
+    expected = np.round((np.arange(16) + 0.5) / 16 * 255)
+    assert np.abs(img[8, :, 0] - expected).max() <= 1
+
+
 # -- 5. deeply nested JSON -------------------------------------------------------------------
 
 
@@ -129,3 +185,91 @@ def test_deeply_nested_json_is_one_error(tmp_path, capsys):
         '{"dims": ' + "[" * 100000 + "]" * 100000 + "}"
     )
     assert "nested too deeply" in _one_error(capsys, "info", car)
+
+
+# -- 7. constant and one-voxel volumes -------------------------------------------------------
+
+
+@pytest.mark.parametrize("shape", [(6, 6, 6), (1, 1, 1)], ids=["constant", "one voxel"])
+@pytest.mark.parametrize(
+    "window", [[], ["--window", "auto"], ["--window", "full"]], ids=str
+)
+def test_constant_volumes_show_by_default(tmp_path, capsys, shape, window):
+    from PIL import Image
+
+    src = _write(tmp_path / "c.nrrd", np.full(shape, 7, np.uint8))
+    out = tmp_path / "c.png"
+    args = ["--background", "0,0,0", *window]
+    code, lines, _ = _mspp(capsys, "render", src, "-o", out, *SMALL, *args)
+    assert code == 0 and lines == []
+    assert (
+        np.asarray(Image.open(out))[..., :3].max() > 40
+    )  # the box, not the background
+
+
+def test_a_constant_volume_under_a_transfer_function_opaque_only_low_shows(
+    tmp_path, capsys
+):
+    from PIL import Image
+
+    src = _write(tmp_path / "c.nrrd", np.full((6, 6, 6), 7, np.uint8))
+    tf = tmp_path / "low.json"
+    mspp.save_tf(
+        TransferFunction(
+            color=((0, 1, 1, 1), (1, 1, 1, 1)), opacity=((0, 0.5), (0.3, 0), (1, 0))
+        ),
+        tf,
+    )
+    out = tmp_path / "c.png"
+    code, lines, _ = _mspp(
+        capsys, "render", src, "-o", out, *SMALL, "--tf", tf, "--background", "0,0,0"
+    )
+    assert code == 0 and lines == []
+    assert np.asarray(Image.open(out))[..., :3].max() > 40
+    # a window that gives the value no opacity: drawn, but said
+    code, lines, _ = _mspp(
+        capsys, "render", src, "-o", out, *SMALL, "--window", "0,100"
+    )
+    assert code == 0 and len(lines) == 1 and "no opacity" in lines[0]
+
+
+# -- 8. NumPy's warnings: none; mspp's own instead -------------------------------------------
+
+
+def test_all_nan_and_all_inf_volumes_say_so(tmp_path, capsys):
+    for name, fill in (("nan", np.nan), ("inf", np.inf)):
+        src = _write(tmp_path / f"{name}.nrrd", np.full((4, 4, 4), fill, np.float32))
+        code, lines, out = _mspp(capsys, "info", src)
+        assert code == 0 and lines == []
+        assert "every voxel is NaN or Inf" in out and "0 .. 1" not in out
+        code, lines, _ = _mspp(capsys, "render", src, "-o", tmp_path / "o.png", *SMALL)
+        assert code == 0 and len(lines) == 1 and "every voxel is NaN or Inf" in lines[0]
+    v = Volume(np.full((2, 2, 2), np.nan, np.float32))
+    assert not v.has_finite_values and Volume(np.zeros((2, 2, 2))).has_finite_values
+
+
+def test_huge_float64_values_and_a_far_light_give_no_numpy_warning(tmp_path, capsys):
+    a = np.linspace(0, 1, 64).reshape(4, 4, 4) * 1e300
+    src = _write(tmp_path / "big.nrrd", a)
+    code, lines, out = _mspp(capsys, "info", src)
+    assert code == 0 and lines == [] and "scaled by 2**" in out
+    code, lines, _ = _mspp(capsys, "render", src, "-o", tmp_path / "o.png", *SMALL)
+    assert code == 0 and lines == []
+    far = ["--light-pos", "1e300,1e300,1e300"]
+    code, lines, _ = _mspp(
+        capsys, "render", src, "-o", tmp_path / "o.png", *SMALL, *far
+    )
+    assert code == 0 and len(lines) == 1 and "directional light" in lines[0]
+    code, lines, _ = _mspp(
+        capsys,
+        "render",
+        src,
+        "-o",
+        tmp_path / "o.png",
+        *SMALL,
+        "--light-dir",
+        "1e300,-1e300,1",
+    )
+    assert code == 0 and lines == []
+    with pytest.raises(mspp.InputError, match="directional light"):
+        mspp.PointLight(position=(1e7, 0, 0))

@@ -81,7 +81,7 @@ def test_volume_validation_and_box():
     assert v.dims == (64, 64, 93)
     np.testing.assert_allclose(v.extents, [1, 1, 93 * 1.5 / (64 * 3.2)])
     assert v.reference_step == 1 / 93
-    assert v.effective_window == (0.0, 1.0)  # constant volume: widened, not a division by 0
+    assert v.effective_window == (-1.0, 0.0)  # constant volume: widened, its value on top
     with pytest.raises(mspp.InputError, match="3-D"):
         Volume(np.zeros((4, 4)))
     with pytest.raises(mspp.InputError, match="positive"):
@@ -132,4 +132,4 @@ def test_suggested_window_leaves_out_the_background(rng):
     # no background peak to leave out: a uniform ramp keeps its range
     ramp = Volume(np.arange(4096, dtype=np.float32).reshape(16, 16, 16))
     assert ramp.suggested_window()[0] < 100
-    assert Volume(np.full((4, 4, 4), 7.0)).suggested_window() == (7.0, 8.0)
+    assert Volume(np.full((4, 4, 4), 7.0)).suggested_window() == (6.0, 7.0)

@@ -9,15 +9,24 @@ from __future__ import annotations
 
 import numpy as np
 
+from .scene import span_map
+
 BLOCK = 8  # voxels per block edge
 
 
-def block_min_max(data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def block_min_max(data: np.ndarray, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Per-block min and max over ``BLOCK``-voxel blocks grown by one voxel on each side (the
-    reach of trilinear filtering), as float64 arrays ``[bz][by][bx]``."""
-    d = data.astype(np.float32) if data.dtype.kind == "f" else data
-    if d.dtype.kind == "f":
-        d = np.where(np.isfinite(d), d, 0)
+    reach of trilinear filtering), as float64 arrays ``[bz][by][bx]``.
+
+    Float data is reduced in float32, as its texture holds it: values divided by ``scale``
+    (the upload's ``texel_scale``, a power of two for float64 beyond float32's range), the
+    results multiplied back."""
+    if data.dtype.kind == "f":
+        with np.errstate(over="ignore"):  # finite values fit once scaled; Inf is zeroed
+            d = (data / scale if scale != 1.0 else data).astype(np.float32)
+        d = np.where(np.isfinite(d), d, np.float32(0))
+    else:
+        d = data
     pad = [(1, (-s) % BLOCK + 1) for s in d.shape]
     lo = np.pad(d, pad, mode="edge")
     shape = [(s + BLOCK - 1) // BLOCK for s in d.shape]
@@ -31,6 +40,8 @@ def block_min_max(data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     bz, by, bx = shape
     mn = mn.reshape(bz, BLOCK, by, BLOCK, bx, BLOCK).min(axis=(1, 3, 5)).astype(np.float64)
     mx = mx.reshape(bz, BLOCK, by, BLOCK, bx, BLOCK).max(axis=(1, 3, 5)).astype(np.float64)
+    if data.dtype.kind == "f" and scale != 1.0:
+        mn, mx = mn * scale, mx * scale
     return mn, mx
 
 
@@ -42,9 +53,9 @@ def occupancy(bmin: np.ndarray, bmax: np.ndarray, lut: np.ndarray, window) -> np
     ``floor(255 s_lo)`` to ``ceil(255 s_hi)``, widened by one entry on each side for the
     shader's float rounding.
     """
-    lo, hi = window
-    s_lo = np.clip((bmin - lo) / (hi - lo), 0.0, 1.0)
-    s_hi = np.clip((bmax - lo) / (hi - lo), 0.0, 1.0)
+    a, b = span_map(*window)
+    s_lo = np.clip(bmin * a + b, 0.0, 1.0)
+    s_hi = np.clip(bmax * a + b, 0.0, 1.0)
     nonzero = np.concatenate([[0], np.cumsum(lut[:, 3] > 0)])
     i_lo = np.maximum(np.floor(s_lo * 255).astype(int) - 1, 0)
     i_hi = np.minimum(np.ceil(s_hi * 255).astype(int) + 1, 255)

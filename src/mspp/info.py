@@ -14,7 +14,7 @@ import numpy as np
 from .errors import InputError, MsppWarning
 from .gpu.upload import plan_upload
 from .output import atomic_output
-from .scene import Volume
+from .scene import Volume, value_histogram
 
 BAR = 40
 
@@ -36,16 +36,13 @@ def histogram(volume: Volume, bins: int) -> tuple[np.ndarray, np.ndarray]:
     """Counts and bin edges of the finite values over the value range."""
     lo, hi = volume.value_range
     if not hi > lo:
-        hi = lo + 1.0
+        lo, hi = volume.effective_window
     counts = np.zeros(bins, dtype=np.int64)
     data = volume.data
     for k in range(0, data.shape[0], 16):
-        slab = np.asarray(data[k : k + 16])
-        if slab.dtype.kind == "f":
-            slab = slab[np.isfinite(slab)]
-        c, _ = np.histogram(slab, bins=bins, range=(lo, hi))
+        c, edges = value_histogram(np.asarray(data[k : k + 16]), lo, hi, bins)
         counts += c
-    return counts, np.linspace(lo, hi, bins + 1)
+    return counts, edges
 
 
 def text_histogram(counts: np.ndarray, edges: np.ndarray) -> list[str]:
@@ -84,8 +81,16 @@ def describe(volume: Volume, label: str, bins: int = 16) -> str:
         ("suggested window", "{:g},{:g}".format(*v.suggested_window())),
         ("memory", f"{v.data.nbytes / 2**20:.1f} MiB"),
     ]
+    if not v.has_finite_values:
+        rows[rows.index(("value range", f"{lo:g} .. {hi:g}"))] = (
+            "value range",
+            "none: every voxel is NaN or Inf (nothing to draw)",
+        )
+        rows = [r for r in rows if r[0] != "suggested window"]
     width = max(len(k) for k, _ in rows)
     lines = [f"{k:<{width}}  {val}" for k, val in rows]
+    if not v.has_finite_values:
+        return "\n".join(lines)
     counts, edges = histogram(v, bins)
     lines.append("histogram (log scale)")
     lines.extend(text_histogram(counts, edges))

@@ -13,15 +13,17 @@ from __future__ import annotations
 
 import argparse
 import os
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import tfio
-from .errors import InputError, MsppError
+from .errors import InputError, MsppError, MsppWarning
 from .io import DTYPES, FORMATS, ReadOptions, load
 from .mesh import Ground, Mesh, mesh_transform
 from .scene import (
+    MAX_LIGHT_DISTANCE,
     PRESETS,
     Camera,
     DirectionalLight,
@@ -33,7 +35,7 @@ from .scene import (
     Volume,
 )
 from .settings import Setting, specs
-from .windows import WINDOW_PRESETS, resolve_window
+from .windows import WINDOW_PRESETS, constant_window, resolve_window
 
 # -- value parsers ---------------------------------------------------------------------------
 
@@ -478,7 +480,44 @@ def light_from_args(args: argparse.Namespace) -> Light:
         return DirectionalLight(**settings_from_args(DirectionalLight, args))
     if tuple(args.light_dir) != DirectionalLight.direction:
         raise MsppError("give --light-dir (a directional light) or --light-pos, not both")
-    return PointLight(**settings_from_args(PointLight, args))
+    kw = settings_from_args(PointLight, args)
+    p = kw["position"]
+    if max(abs(x) for x in p) > MAX_LIGHT_DISTANCE:
+        direction = tuple(-x / max(abs(y) for y in p) for x in p)
+        warnings.warn(
+            f"--light-pos {','.join(f'{x:g}' for x in p)} lies more than"
+            f" {MAX_LIGHT_DISTANCE:g} from the volume: lit as a directional light,"
+            f" --light-dir {','.join(f'{x:.6g}' for x in direction)}",
+            MsppWarning,
+            stacklevel=2,
+        )
+        kw.pop("position")
+        return DirectionalLight(**kw, direction=direction)
+    return PointLight(**kw)
+
+
+def _warn_if_invisible(volume: Volume, tf: TransferFunction) -> None:
+    """Say so when nothing of the volume can show: every voxel NaN / Inf, or a constant volume
+    whose one value the window and transfer function give no opacity."""
+    if not volume.has_finite_values:
+        warnings.warn(
+            f"{volume.name}: every voxel is NaN or Inf; there is nothing to draw",
+            MsppWarning,
+            stacklevel=3,
+        )
+        return
+    lo, hi = volume.value_range
+    if lo != hi:
+        return
+    wlo, whi = volume.effective_window
+    s = min(max((lo - wlo) / (whi - wlo), 0.0), 1.0)
+    if np.interp(s, [p[0] for p in tf.opacity], [p[1] for p in tf.opacity]) == 0:
+        warnings.warn(
+            f"{volume.name} is constant ({lo:g}) and the window {wlo:g},{whi:g} gives that value"
+            f" no opacity in transfer function {tf.name}: the image is empty",
+            MsppWarning,
+            stacklevel=3,
+        )
 
 
 def view_from_args(
@@ -495,13 +534,18 @@ def view_from_args(
     was made for, else ``default_window``.
     """
     tf = transfer_function(args.tf, default_tf)
-    if args.window is not None:
+    lo, hi = volume.value_range
+    constant = volume.has_finite_values and lo == hi
+    if args.window is not None and not (constant and args.window in ("auto", "full")):
         window = resolve_window(args.window, volume)
     elif tf.data_range is not None:
         window = tf.data_range
+    elif constant:
+        window = constant_window(lo, tf)
     else:
         window = resolve_window(default_window, volume)
     volume = volume.with_window(window)
+    _warn_if_invisible(volume, tf)
     camera = Camera(**{**settings_from_args(Camera, args), "up": args.up or default_up})
     light = light_from_args(args)
     illumination = Illumination(**settings_from_args(Illumination, args))

@@ -38,6 +38,7 @@ from .scene import (
     RenderSettings,
     TransferFunction,
     Volume,
+    span_map,
     srgb_to_linear,
 )
 
@@ -60,8 +61,10 @@ def volume_info(
     computed here otherwise; without ``need_blocks`` none are, and empty-space skipping is
     off)."""
     up = plan_upload(volume) if upload is None else upload
+    if blocks is None and need_blocks:
+        blocks = block_min_max(volume.data, up.texel_scale)
     lo, hi = volume.effective_window
-    value_map = (up.texel_scale / (hi - lo), (up.texel_offset - lo) / (hi - lo))
+    value_map = span_map(lo, hi, up.texel_scale, up.texel_offset)
     spec = TextureSpec("volume", volume.dims, up.components, up.dtype, linear=True, target=False)
     return VolumeInfo(
         key=("volume", id(volume.data)) if key is None else key,
@@ -72,7 +75,7 @@ def volume_info(
         value_map=value_map,
         texture=spec,
         masked=up.masked,
-        blocks=block_min_max(volume.data) if blocks is None and need_blocks else blocks,
+        blocks=blocks,
         cache={} if cache is None else cache,
     )
 

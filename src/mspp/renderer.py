@@ -396,10 +396,11 @@ class Renderer:
         fitted = self.fit_volume(volume, s.max_volume_mib)
         slot = self._slot
         slot.hold(fitted)
+        upload = slot.upload()
         if s.skip_empty and m.uses_occupancy and slot.blocks is None:
-            slot.blocks = block_min_max(fitted.data)
+            slot.blocks = block_min_max(fitted.data, upload.texel_scale)
         info = volume_info(
-            fitted, slot.upload(), slot.blocks, key=slot.key, need_blocks=False, cache=slot.cache
+            fitted, upload, slot.blocks, key=slot.key, need_blocks=False, cache=slot.cache
         )
         surfaces, surfaces_key = self._scene_surfaces(meshes, ground, camera, fitted.extents)
         plan = plan_frame(

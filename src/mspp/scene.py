@@ -59,6 +59,73 @@ def linear_to_srgb(c: np.ndarray | Sequence[float]) -> np.ndarray:
 # Volume
 # --------------------------------------------------------------------------------------------
 
+_SLAB = 1 << 22
+"""Voxels per piece when scanning a volume: no full-size temporary."""
+
+
+def _pieces(data: np.ndarray):
+    """``data`` as 1-D float64 pieces of about :data:`_SLAB` voxels, finite values only."""
+    nz = data.shape[0]
+    per = max(1, _SLAB // max(1, data.shape[1] * data.shape[2]))
+    for k in range(0, nz, per):
+        slab = np.asarray(data[k : k + per])
+        if slab.dtype.kind == "f":
+            slab = slab[np.isfinite(slab)]
+        yield slab.reshape(-1)
+
+
+def finite_range(data: np.ndarray) -> tuple[float, float]:
+    """``(min, max)`` of the finite values of ``data``; ``(nan, nan)`` when there are none."""
+    lo, hi = math.inf, -math.inf
+    for piece in _pieces(data):
+        if piece.size:
+            lo, hi = min(lo, float(piece.min())), max(hi, float(piece.max()))
+    return (lo, hi) if lo <= hi else (math.nan, math.nan)
+
+
+def span_map(lo: float, hi: float, scale: float = 1.0, offset: float = 0.0) -> tuple[float, float]:
+    """``(a, b)`` with ``s = x * a + b`` equal to ``(x * scale + offset - lo) / (hi - lo)``,
+    computed from halved terms so that a window spanning most of float64 (``hi - lo``
+    overflowing, as for -1e308..1e308) maps correctly."""
+    half = hi / 2 - lo / 2
+    return (scale / 2) / half, (offset / 2 - lo / 2) / half
+
+
+def pow2_scale(lo: float, hi: float) -> float:
+    """A power of two that brings values in ``[lo, hi]`` to magnitudes of about 1 when their
+    largest magnitude lies outside ``[2**-64, 2**64]`` (else 1): float64 data beyond float32's
+    range (or below its normal numbers) reaches the GPU scaled, exactly, instead of clipped."""
+    big = max(abs(lo), abs(hi))
+    if big == 0 or 2.0**-64 <= big <= 2.0**64:
+        return 1.0
+    # big * 2**-shift in [1, 2); 2**shift itself stays finite (float64 tops out at 2**1024)
+    shift = min(max(math.frexp(big)[1] - 1, -1000), 1000)
+    return 2.0**-shift
+
+
+def value_histogram(
+    values: np.ndarray, lo: float, hi: float, bins: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Counts of the finite ``values`` in ``bins`` equal bins over ``[lo, hi]`` (``hi > lo``),
+    and the ``bins + 1`` edges.
+
+    The values are mapped onto [0, 1] in float64 from halved terms (``hi / 2 - lo / 2`` is
+    finite for any finite ``lo``, ``hi``, and ``hi`` maps onto 1 exactly) before they are
+    counted: NumPy's own histogram computes in the data's type, and overflows (float16 over
+    -60000..60000) or fails (float64 over -1e308..1e308) at the ends of a type's range.
+    """
+    half = hi / 2 - lo / 2
+    counts = np.zeros(bins, dtype=np.int64)
+    flat = np.asarray(values).reshape(-1)
+    for i in range(0, flat.size, _SLAB):
+        v = flat[i : i + _SLAB].astype(np.float64)
+        v = v[np.isfinite(v)]
+        counts += np.histogram((v / 2 - lo / 2) / half, bins=bins, range=(0.0, 1.0))[0]
+    u = np.linspace(0.0, 1.0, bins + 1)
+    edges = lo * (1 - u) + hi * u
+    edges[0], edges[-1] = lo, hi
+    return counts, edges
+
 
 @dataclass(eq=False)
 class Volume:
@@ -133,43 +200,48 @@ class Volume:
 
     @property
     def value_range(self) -> tuple[float, float]:
-        """Finite min and max of the data (computed once)."""
+        """Finite min and max of the data (computed once, a slab at a time); ``(0, 1)`` when
+        no value is finite (:attr:`has_finite_values`)."""
         if self._range is None:
-            finite = (
-                self.data if self.data.dtype.kind in "ui" else self.data[np.isfinite(self.data)]
-            )
-            if finite.size == 0:
-                self._range = (0.0, 1.0)
-            else:
-                self._range = (float(finite.min()), float(finite.max()))
-        return self._range
+            self._range = finite_range(self.data)
+        lo, hi = self._range
+        return (0.0, 1.0) if math.isnan(lo) else (lo, hi)
+
+    @property
+    def has_finite_values(self) -> bool:
+        """False when every voxel is NaN or Inf (nothing can be drawn)."""
+        self.value_range  # noqa: B018 - computes the range once
+        return not math.isnan(self._range[0])
 
     @property
     def effective_window(self) -> tuple[float, float]:
-        """The window in use: the explicit one, or the value range (widened if constant)."""
+        """The window in use: the explicit one, or the value range; a constant volume's value
+        is put at the window's top (``v - 1 .. v``), where transfer functions are opaque."""
         if self.window is not None:
             return self.window
         lo, hi = self.value_range
         if not hi > lo:
-            hi = lo + 1.0
+            return lo - 1.0, lo
         return lo, hi
 
     def suggested_window(self) -> tuple[float, float]:
         """A window that leaves out the background: from the end of the histogram's tallest
         peak (the first valley after it, or where it falls to 1 % of its height) to the max.
 
-        Falls back to the value range when the data has no such structure.
+        Falls back to the value range when the data has no such structure, and to
+        :attr:`effective_window`'s ``v - 1 .. v`` for a constant volume.
         """
         lo, hi = self.value_range
         if not hi > lo:
-            return lo, lo + 1.0
+            return lo - 1.0, lo
         data = self.data
         step = max(1, round((data.size / 4e6) ** (1 / 3)))  # a few million voxels are plenty
-        sample = data[::step, ::step, ::step]
-        if sample.dtype.kind == "f":
-            sample = sample[np.isfinite(sample)]
+        sample = np.asarray(data[::step, ::step, ::step], dtype=np.float64)
+        sample = sample[np.isfinite(sample)]
+        if sample.size == 0:
+            return lo, hi
         bins = 128
-        h, edges = np.histogram(sample, bins=bins, range=(lo, hi))
+        h, edges = value_histogram(sample, lo, hi, bins)
         h = np.convolve(h, np.ones(5) / 5, mode="same")
         peak = int(np.argmax(h))
         i = peak
@@ -549,9 +621,15 @@ class DirectionalLight:
     def world_direction(self, camera: Camera) -> np.ndarray:
         """Unit ``wl`` in world space."""
         d = np.asarray(self.direction, dtype=np.float64)
+        d = d / np.abs(d).max()  # first to magnitude 1: a direction of 1e300 cannot overflow
         if self.space == "view":
             d = camera.basis().T @ d
         return d / np.linalg.norm(d)
+
+
+MAX_LIGHT_DISTANCE = 1e6
+"""A point light farther than this (box sizes, per coordinate) is a directional light to
+within float32 precision; the GPU's light projection would overflow long before 1e300."""
 
 
 @dataclass(frozen=True)
@@ -594,6 +672,12 @@ class PointLight:
 
     def __post_init__(self) -> None:
         validate(self)
+        if max(abs(x) for x in self.position) > MAX_LIGHT_DISTANCE:
+            raise InputError(
+                f"light position {','.join(f'{x:g}' for x in self.position)} lies more than"
+                f" {MAX_LIGHT_DISTANCE:g} from the volume: so far away it is a directional"
+                " light (--light-dir, DirectionalLight)"
+            )
 
     def world_position(self, camera: Camera) -> np.ndarray:
         """The light's position in world space."""

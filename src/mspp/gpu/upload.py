@@ -7,13 +7,14 @@ the array to write; the shaders map texels back to data values with ``texel_scal
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import MsppWarning
-from ..scene import Volume
+from ..scene import Volume, pow2_scale
 
 
 @dataclass(frozen=True)
@@ -51,8 +52,10 @@ def plan_upload(volume: Volume) -> VolumeUpload:
       -32767): exact.
     - 32/64-bit integers: offset by the minimum; a span under 2**16 goes to 16-bit unorm, under
       2**24 to float32, both exact; a wider span is rounded to float32 with a warning.
-    - float32, float16: float32, exact. float64: float32 (about 7 significant digits); values
-      beyond float32's range are clipped, with a warning.
+    - float32, float16: float32, exact. float64: float32 (about 7 significant digits).
+      Values whose magnitude lies beyond 2**64 (or all below 2**-64) are scaled by a power of
+      two first (:func:`~mspp.scene.pow2_scale`, exact), so float64's range fits float32 and
+      the shader's value map stays a normal float32 number.
     - NaN / Inf: masked (two channels: value x validity, validity), never filtered into their
       neighbours, drawn transparent; counted by ``mspp info``.
     """
@@ -99,19 +102,17 @@ def plan_upload(volume: Volume) -> VolumeUpload:
         return VolumeUpload(
             "f4", 1.0, np.ascontiguousarray(shifted.astype(np.float32)), float(lo), description=desc
         )
-    arr = data.astype(np.float32)
+    lo, hi = volume.value_range
+    scale = pow2_scale(lo, hi) if volume.has_finite_values else 1.0
+    arr = np.empty(data.shape, dtype=np.float32)
+    step = max(1, (1 << 22) // max(1, data.shape[1] * data.shape[2]))
+    for k in range(0, data.shape[0], step):  # no full-size float64 temporary
+        slab = np.asarray(data[k : k + step])
+        arr[k : k + step] = slab * slab.dtype.type(scale) if scale != 1.0 else slab
     desc = "float32, exact" if size <= 4 else "float32 (from float64, ~7 significant digits)"
-    if size > 4:
-        big = np.abs(data[np.isfinite(data)]).max(initial=0.0)
-        if big > np.finfo(np.float32).max:
-            warnings.warn(
-                f"{volume.name}: float64 values up to {big:.3g} exceed float32; clipped",
-                MsppWarning,
-                stacklevel=3,
-            )
-            with np.errstate(over="ignore", invalid="ignore"):
-                f32 = np.finfo(np.float32).max
-                arr = np.where(np.isfinite(data), np.clip(data, -f32, f32), data).astype(np.float32)
+    if scale != 1.0:
+        head, _, tail = desc.partition(",")
+        desc = f"{head} scaled by 2**{math.log2(scale):.0f}" + (f",{tail}" if tail else "")
     finite = np.isfinite(arr)
     if not finite.all():
         valid = finite.astype(np.float32)
@@ -119,10 +120,10 @@ def plan_upload(volume: Volume) -> VolumeUpload:
         n = int(finite.size - np.count_nonzero(finite))
         return VolumeUpload(
             "f4",
-            1.0,
+            1.0 / scale,
             np.ascontiguousarray(rg),
             components=2,
             masked=True,
             description=f"{desc.split(',')[0]} + validity channel ({n} NaN/Inf voxels masked)",
         )
-    return VolumeUpload("f4", 1.0, np.ascontiguousarray(arr), description=desc)
+    return VolumeUpload("f4", 1.0 / scale, np.ascontiguousarray(arr), description=desc)
