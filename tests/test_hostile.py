@@ -10,12 +10,14 @@ import os
 import signal
 import warnings
 
-import mspp
 import nrrd
 import numpy as np
 import pytest
+
+import mspp
 from mspp import Camera, TransferFunction, Volume
 from mspp.cli import main
+from mspp.errors import MsppWarning
 
 RAMP_TF = TransferFunction(color=((0, 0, 0, 0), (1, 1, 1, 1)), opacity=((0, 1), (1, 1)))
 SMALL = ["--size", "32x32", "--slices", "16"]
@@ -89,13 +91,9 @@ def test_an_output_that_is_a_directory_is_refused_before_rendering(tmp_path, cap
     (tmp_path / "d.gif").mkdir()
     line = _one_error(capsys, "render", src, "-o", tmp_path / "d.png", *SMALL)
     assert "is a directory" in line
-    line = _one_error(
-        capsys, "render", src, "-o", tmp_path / "d.gif", "--turntable", "2", *SMALL
-    )
+    line = _one_error(capsys, "render", src, "-o", tmp_path / "d.gif", "--turntable", "2", *SMALL)
     assert "is a directory" in line
-    assert "is a directory" in _one_error(
-        capsys, "info", src, "--histogram", tmp_path / "d.png"
-    )
+    assert "is a directory" in _one_error(capsys, "info", src, "--histogram", tmp_path / "d.png")
     assert not list(tmp_path.glob(".mspp-*"))
 
 
@@ -128,22 +126,13 @@ def test_info_and_render_at_the_ends_of_the_type(tmp_path, capsys, dtype, top):
     wlo, whi = v.suggested_window()
     assert lo <= wlo < whi <= hi
     counts, edges = mspp.info.histogram(v, 16)
-    assert (
-        counts.sum() == 64
-        and edges[0] == lo
-        and edges[-1] == hi
-        and np.all(counts == 4)
-    )
-    code, lines, _ = _mspp(
-        capsys, "render", tmp_path / "v.npy", "-o", tmp_path / "o.png", *SMALL
-    )
+    assert counts.sum() == 64 and edges[0] == lo and edges[-1] == hi and np.all(counts == 4)
+    code, lines, _ = _mspp(capsys, "render", tmp_path / "v.npy", "-o", tmp_path / "o.png", *SMALL)
     assert code == 0 and lines == []
 
 
 @pytest.mark.parametrize("dtype,top", EDGES, ids=[d for d, _ in EDGES])
-def test_every_level_of_a_ramp_at_the_ends_of_the_type_reaches_the_image(
-    make_renderer, dtype, top
-):
+def test_every_level_of_a_ramp_at_the_ends_of_the_type_reaches_the_image(make_renderer, dtype, top):
     """16 values from -top to top, a window half a step wider: an orthographic MIP shows
     column i at s = (i + 1/2) / 16, as for any other range (float64 used to be clipped to
     float32's range, float32's value map to underflow)."""
@@ -153,9 +142,7 @@ def test_every_level_of_a_ramp_at_the_ends_of_the_type_reaches_the_image(
     window = (float(values[0]) - step / 2, float(values[-1]) + step / 2)
     v = Volume(a, window=window)
     half = math.tan(math.radians(15))
-    camera = Camera(
-        projection="orthographic", fov=30, distance=0.5 / half, azimuth=0, elevation=0
-    )
+    camera = Camera(projection="orthographic", fov=30, distance=0.5 / half, azimuth=0, elevation=0)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         img = make_renderer((16, 16)).render(
@@ -181,19 +168,73 @@ def test_deeply_nested_json_is_one_error(tmp_path, capsys):
         load_script(deep)
     car = tmp_path / "r.raw"
     car.write_bytes(bytes(8))
-    (tmp_path / "r.raw.json").write_text(
-        '{"dims": ' + "[" * 100000 + "]" * 100000 + "}"
-    )
+    (tmp_path / "r.raw.json").write_text('{"dims": ' + "[" * 100000 + "]" * 100000 + "}")
     assert "nested too deeply" in _one_error(capsys, "info", car)
+
+
+# -- 6. spacings that cannot be used ---------------------------------------------------------
+
+SPACINGS = [
+    ("nan 1 2", (1, 1, 2), "x nan is not a spacing"),
+    ("0 1 2", (1, 1, 2), "x 0 is not a spacing"),
+    ("1 inf 2", (1, 1, 2), "y inf is not a spacing"),
+    ("1e-300 1 1", (1, 1, 1), "x 1e-300 makes a box of aspect over 1e+06"),
+    ("1 1 1e12", (1, 1, 1), "z 1e+12 makes a box of aspect over 1e+06"),
+    ("nan nan nan", (1, 1, 1), "z nan is not a spacing"),
+]
+
+
+def _nrrd_spacings(tmp_path, text, a):
+    p = tmp_path / "s.nrrd"
+    head = f"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 3 2\nspacings: {text}\nencoding: raw\n\n"
+    p.write_bytes(head.encode() + a.tobytes())
+    return p
+
+
+@pytest.mark.parametrize("text,spacing,why", SPACINGS, ids=[t for t, _, _ in SPACINGS])
+def test_unusable_nrrd_spacings_keep_the_valid_axes_and_say_so(
+    tmp_path, capsys, text, spacing, why
+):
+    a = np.arange(24, dtype=np.uint8).reshape(2, 3, 4)
+    p = _nrrd_spacings(tmp_path, text, a)
+    with pytest.warns(MsppWarning, match="spacing") as record:
+        v = mspp.load(p)
+    assert len(record) == 1 and why in str(record[0].message)
+    assert v.spacing == spacing and np.array_equal(v.data, a)
+    assert why in v.meta["spacing"]
+    code, lines, out = _mspp(capsys, "info", p)
+    assert code == 0 and len(lines) == 1 and lines[0].startswith("mspp: warning:")
+    assert why in lines[0] and why in out
+
+
+def test_a_negative_nrrd_spacing_flips_its_axis_and_says_so(tmp_path):
+    a = np.arange(24, dtype=np.uint8).reshape(2, 3, 4)
+    with pytest.warns(MsppWarning, match="x flipped"):
+        v = mspp.load(_nrrd_spacings(tmp_path, "-0.5 1 2", a))
+    assert v.spacing == (0.5, 1, 2) and np.array_equal(v.data, a[:, :, ::-1])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        v = mspp.load(_nrrd_spacings(tmp_path, "0.5 1 2", a))
+    assert v.spacing == (0.5, 1, 2) and "spacing" not in v.meta
+
+
+def test_zero_space_direction_is_repaired_and_said(tmp_path):
+    p = tmp_path / "d.nrrd"
+    head = (
+        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 3 2\nspace: left-posterior-superior\n"
+        "space directions: (0,0,0) (0,1,0) (0,0,2)\nencoding: raw\n\n"
+    )
+    p.write_bytes(head.encode() + bytes(24))
+    with pytest.warns(MsppWarning, match="x 0 is not a spacing"):
+        v = mspp.load(p)
+    assert v.spacing == (1, 1, 2)
 
 
 # -- 7. constant and one-voxel volumes -------------------------------------------------------
 
 
 @pytest.mark.parametrize("shape", [(6, 6, 6), (1, 1, 1)], ids=["constant", "one voxel"])
-@pytest.mark.parametrize(
-    "window", [[], ["--window", "auto"], ["--window", "full"]], ids=str
-)
+@pytest.mark.parametrize("window", [[], ["--window", "auto"], ["--window", "full"]], ids=str)
 def test_constant_volumes_show_by_default(tmp_path, capsys, shape, window):
     from PIL import Image
 
@@ -202,22 +243,16 @@ def test_constant_volumes_show_by_default(tmp_path, capsys, shape, window):
     args = ["--background", "0,0,0", *window]
     code, lines, _ = _mspp(capsys, "render", src, "-o", out, *SMALL, *args)
     assert code == 0 and lines == []
-    assert (
-        np.asarray(Image.open(out))[..., :3].max() > 40
-    )  # the box, not the background
+    assert np.asarray(Image.open(out))[..., :3].max() > 40  # the box, not the background
 
 
-def test_a_constant_volume_under_a_transfer_function_opaque_only_low_shows(
-    tmp_path, capsys
-):
+def test_a_constant_volume_under_a_transfer_function_opaque_only_low_shows(tmp_path, capsys):
     from PIL import Image
 
     src = _write(tmp_path / "c.nrrd", np.full((6, 6, 6), 7, np.uint8))
     tf = tmp_path / "low.json"
     mspp.save_tf(
-        TransferFunction(
-            color=((0, 1, 1, 1), (1, 1, 1, 1)), opacity=((0, 0.5), (0.3, 0), (1, 0))
-        ),
+        TransferFunction(color=((0, 1, 1, 1), (1, 1, 1, 1)), opacity=((0, 0.5), (0.3, 0), (1, 0))),
         tf,
     )
     out = tmp_path / "c.png"
@@ -227,9 +262,7 @@ def test_a_constant_volume_under_a_transfer_function_opaque_only_low_shows(
     assert code == 0 and lines == []
     assert np.asarray(Image.open(out))[..., :3].max() > 40
     # a window that gives the value no opacity: drawn, but said
-    code, lines, _ = _mspp(
-        capsys, "render", src, "-o", out, *SMALL, "--window", "0,100"
-    )
+    code, lines, _ = _mspp(capsys, "render", src, "-o", out, *SMALL, "--window", "0,100")
     assert code == 0 and len(lines) == 1 and "no opacity" in lines[0]
 
 
@@ -256,19 +289,10 @@ def test_huge_float64_values_and_a_far_light_give_no_numpy_warning(tmp_path, cap
     code, lines, _ = _mspp(capsys, "render", src, "-o", tmp_path / "o.png", *SMALL)
     assert code == 0 and lines == []
     far = ["--light-pos", "1e300,1e300,1e300"]
-    code, lines, _ = _mspp(
-        capsys, "render", src, "-o", tmp_path / "o.png", *SMALL, *far
-    )
+    code, lines, _ = _mspp(capsys, "render", src, "-o", tmp_path / "o.png", *SMALL, *far)
     assert code == 0 and len(lines) == 1 and "directional light" in lines[0]
     code, lines, _ = _mspp(
-        capsys,
-        "render",
-        src,
-        "-o",
-        tmp_path / "o.png",
-        *SMALL,
-        "--light-dir",
-        "1e300,-1e300,1",
+        capsys, "render", src, "-o", tmp_path / "o.png", *SMALL, "--light-dir", "1e300,-1e300,1"
     )
     assert code == 0 and lines == []
     with pytest.raises(mspp.InputError, match="directional light"):

@@ -13,6 +13,7 @@ import json
 import lzma
 import math
 import stat
+import warnings
 import zlib
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -21,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, MsppError
+from ..errors import InputError, MsppError, MsppWarning
 
 MAX_VOXELS = 2**36
 """More voxels than any volume mspp can render (a 4096^3 volume is 2**36): refused outright."""
@@ -190,6 +191,49 @@ def decompress(data: bytes, method: str, expected: int, what: str) -> bytes:
     if len(out) < expected:
         raise InputError(f"{what}: {method} data is truncated: {len(out)} of {expected} bytes")
     return out
+
+
+MAX_ASPECT = 1e6
+"""A box whose longest side is more than this many times its shortest cannot be drawn (the
+thin side falls below float32's resolution of the long one): its spacing is not usable."""
+
+
+def repair_spacing(
+    spacing, dims: Sequence[int], name: str
+) -> tuple[tuple[float, float, float], str]:
+    """A usable spacing from what a file says, and what was changed ("" when nothing was).
+
+    Each axis whose spacing is not a positive finite number (NaN, Inf, 0) takes the median
+    of the usable axes (1 when none is); then, while the box ``dims * spacing`` has an aspect
+    above :data:`MAX_ASPECT`, the axis furthest from that median takes it. The valid axes are
+    kept. A change is announced with one :class:`~mspp.errors.MsppWarning`; the returned note
+    is for ``mspp info`` (``meta["spacing"]``).
+    """
+    sp = [float(x) for x in spacing]
+    ok = [math.isfinite(x) and x > 0 for x in sp]
+    good = sorted(x for x, k in zip(sp, ok, strict=True) if k)
+    med = good[(len(good) - 1) // 2] if good else 1.0
+    notes = []
+    for i in range(3):
+        if not ok[i]:
+            notes.append(f"{'xyz'[i]} {sp[i]:g} is not a spacing")
+            sp[i] = med
+    for _ in range(3):
+        ext = [d * x for d, x in zip(dims, sp, strict=True)]
+        if max(ext) <= MAX_ASPECT * min(ext):
+            break
+        i = max(range(3), key=lambda k: abs(math.log(sp[k] / med)))
+        if sp[i] == med:
+            break
+        notes.append(f"{'xyz'[i]} {sp[i]:g} makes a box of aspect over {MAX_ASPECT:g}")
+        sp[i] = med
+    if not notes:
+        return (sp[0], sp[1], sp[2]), ""
+    old = ", ".join(f"{x:g}" for x in spacing)
+    new = ", ".join(f"{x:g}" for x in sp)
+    note = f"repaired: the file says {old} ({'; '.join(notes)}: taken as {med:g})"
+    warnings.warn(f"{name}: spacing {new}, {note}", MsppWarning, stacklevel=3)
+    return (sp[0], sp[1], sp[2]), note
 
 
 def native(a: np.ndarray) -> np.ndarray:

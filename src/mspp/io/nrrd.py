@@ -9,12 +9,14 @@ data is memory-mapped.
 
 from __future__ import annotations
 
+import math
+import warnings
 from pathlib import Path
 
 import nrrd
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, MsppWarning
 from ..scene import Volume
 from ._base import (
     Format,
@@ -26,6 +28,7 @@ from ._base import (
     file_size,
     native,
     reading,
+    repair_spacing,
 )
 from ._orient import RAS_TO_LPS, to_world_axes
 
@@ -54,31 +57,60 @@ _SPACES = {
 }
 
 
-def spacing_from_header(header: dict) -> tuple[float, float, float]:
-    """Voxel spacing ``(sx, sy, sz)`` from ``space directions`` or ``spacings`` (else 1)."""
-    dirs = header.get("space directions")
+def _per_axis(header: dict, key: str, n: int) -> list | None:
+    """The entries of ``key`` for the last ``n`` axes (leading 1-long axes were dropped)."""
+    v = header.get(key)
+    if v is None:
+        return None
+    v = list(v)
+    return v[-n:] if len(v) >= n else None
+
+
+def geometry(header: dict, dims, name: str) -> tuple[np.ndarray | None, tuple, list[str]]:
+    """The world step of each index axis (columns, LPS when the header names a patient space;
+    ``None`` when the header gives no usable directions), the spacing and notes.
+
+    ``space directions`` gives both when its three vectors are finite and non-zero; else
+    ``spacings`` gives the spacing, a negative one flipping its axis. Values that cannot be
+    used are repaired by :func:`~._base.repair_spacing`, which says so.
+    """
+    notes = []
+    dirs = _per_axis(header, "space directions", 3)
     if dirs is not None:
-        rows = [np.asarray(r, dtype=float) for r in dirs]
-        rows = [r for r in rows if r.ndim == 1 and np.all(np.isfinite(r))]  # skip 'none' axes
-        if len(rows) == 3:
-            return tuple(float(np.linalg.norm(r)) or 1.0 for r in rows)
-    sp = header.get("spacings")
-    if sp is not None and len(sp) == 3 and all(np.isfinite(sp)):
-        return tuple(float(abs(x)) or 1.0 for x in sp)
-    return (1.0, 1.0, 1.0)
-
-
-def _axes(header: dict) -> np.ndarray | None:
-    """Columns: world step of each index axis, in LPS when the header names a patient space."""
-    dirs = header.get("space directions")
-    if dirs is None:
-        return None
-    rows = [np.asarray(r, dtype=float) for r in dirs]
-    rows = [r for r in rows if r.ndim == 1 and r.size == 3 and np.all(np.isfinite(r))]
-    if len(rows) != 3:
-        return None
-    frame = _SPACES.get(str(header.get("space", "")).lower(), np.eye(3))
-    return frame @ np.stack(rows, axis=1)
+        rows = [np.asarray(r, dtype=float).ravel() for r in dirs]
+        if all(r.size == 3 for r in rows):
+            lengths = [
+                float(np.linalg.norm(r)) if np.all(np.isfinite(r)) else math.nan for r in rows
+            ]
+            if all(math.isfinite(x) and x > 0 for x in lengths):
+                spacing, note = repair_spacing(lengths, dims, name)
+                frame = _SPACES.get(str(header.get("space", "")).lower(), np.eye(3))
+                axes = np.stack(
+                    [r / n * x for r, n, x in zip(rows, lengths, spacing, strict=True)], 1
+                )
+                if note:
+                    notes.append(note)
+                return frame @ axes, spacing, notes
+            spacing, note = repair_spacing(lengths, dims, name)
+            notes.append(f"{note}; space directions not usable, axes as stored")
+            return None, spacing, notes
+    sp = _per_axis(header, "spacings", 3)
+    if sp is None:
+        return None, (1.0, 1.0, 1.0), notes
+    sp = [float(x) for x in sp]
+    spacing, note = repair_spacing([abs(x) for x in sp], dims, name)
+    if note:
+        notes.append(note)
+    if any(x < 0 for x in sp):
+        flipped = ", ".join("xyz"[i] for i in range(3) if sp[i] < 0)
+        notes.append(f"negative in the file ({', '.join(f'{x:g}' for x in sp)}): {flipped} flipped")
+        warnings.warn(f"{name}: spacing {notes[-1]}", MsppWarning, stacklevel=3)
+        return (
+            np.diag([math.copysign(x, y) for x, y in zip(spacing, sp, strict=True)]),
+            spacing,
+            notes,
+        )
+    return None, spacing, notes
 
 
 def _dtype(header: dict, what: str) -> np.dtype:
@@ -133,17 +165,17 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
         need = int(np.prod(dims)) * dtype.itemsize
         data_path, offset = _data_bytes(header, path, fh, what)
         data = _read_data(header, data_path, offset, dtype, dims, need, what)
-    axes = _axes(header)
+    axes, spacing, notes = geometry(header, dims, path.name)
     note = ""
     if axes is not None:
         data, spacing, note = to_world_axes(data, axes)
-    else:
-        spacing = spacing_from_header(header)
     meta = {"format": "nrrd", "encoding": str(header.get("encoding"))}
     if header.get("space"):
         meta["space"] = str(header["space"])
     if note:
         meta["orientation"] = note
+    if notes:
+        meta["spacing"] = "; ".join(notes)
     return Volume(data, spacing=spacing, name=path.name, meta=meta)
 
 
