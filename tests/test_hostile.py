@@ -297,3 +297,102 @@ def test_huge_float64_values_and_a_far_light_give_no_numpy_warning(tmp_path, cap
     assert code == 0 and lines == []
     with pytest.raises(mspp.InputError, match="directional light"):
         mspp.PointLight(position=(1e7, 0, 0))
+
+
+# -- 4. decompression bombs ------------------------------------------------------------------
+
+
+def _bomb(path, n: int, encoding="gzip", dtype="uint8") -> None:
+    """A small NRRD of zeros that decodes to n^3 voxels (512^3 uint8: 128 MiB from 128 KB)."""
+    import bz2
+    import zlib
+
+    head = (
+        f"NRRD0004\ntype: {dtype}\ndimension: 3\nsizes: {n} {n} {n}\nspacings: 1 2 3\n"
+        f"encoding: {encoding}\n\n"
+    ).encode()
+    c = zlib.compressobj(9, zlib.DEFLATED, 31) if encoding == "gzip" else bz2.BZ2Compressor(9)
+    plane = bytes(n * n * np.dtype(dtype).itemsize)
+    path.write_bytes(head + b"".join(c.compress(plane) for _ in range(n)) + c.flush())
+
+
+def _peak(fn):
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        out = fn()
+        return out, tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def test_a_gzip_bomb_decodes_into_the_budget_while_it_is_read(tmp_path):
+    """512^3 zeros from 128 KB: with a 16 MiB budget the decoder downsamples as it goes and
+    never holds more than the 16 MiB result and a few buffers (the old reader held the whole
+    128 MiB twice); without a budget the result is the whole array, held once."""
+    p = tmp_path / "bomb.nrrd"
+    _bomb(p, 512)
+    with pytest.warns(MsppWarning, match="downsampled by 2 to 256 x 256 x 256"):
+        v, peak = _peak(lambda: mspp.load(p, max_bytes=16 * 2**20))
+    assert v.dims == (256, 256, 256) and v.spacing == (2, 4, 6) and not v.data.any()
+    assert "while decoding" in v.meta["downsampled"]
+    assert peak < 16 * 2**20 + 12 * 2**20  # the result, a 2 MiB piece and the row buffers
+    v, peak = _peak(lambda: mspp.load(p))
+    assert v.dims == (512, 512, 512) and peak < 1.2 * 128 * 2**20
+
+
+def test_max_size_bounds_decoding_too(tmp_path):
+    p = tmp_path / "bomb.nrrd"
+    _bomb(p, 256, dtype="int16")
+    with pytest.warns(MsppWarning, match="downsampled by 4 to 64 x 64 x 64"):
+        v, peak = _peak(lambda: mspp.load(p, max_size=64))
+    assert v.dims == (64, 64, 64) and v.data.dtype == np.int16
+    assert peak < 16 * 2**20  # not the 32 MiB the whole volume needs
+
+
+@pytest.mark.parametrize("encoding", ["gzip", "bzip2"])
+@pytest.mark.parametrize("dtype", ["int16", "float32"])
+def test_streamed_decoding_equals_decoding_then_downsampling(tmp_path, rng, encoding, dtype):
+    from mspp.resample import downsample
+
+    a = rng.integers(0, 4000, (19, 23, 29)).astype(dtype)
+    if dtype == "float32":
+        a[a > 3900] = np.nan
+    p = tmp_path / "g.nrrd"
+    nrrd.write(str(p), a, {"encoding": encoding, "spacings": [1, 2, 3]}, index_order="C")
+    whole = mspp.load(p)
+    assert np.array_equal(whole.data, a, equal_nan=True)
+    with pytest.warns(MsppWarning, match="downsampled by 3"):
+        v = mspp.load(p, max_size=10)
+    ref = downsample(whole, (3, 3, 3))
+    assert np.array_equal(v.data, ref.data, equal_nan=True) and v.spacing == ref.spacing
+
+
+def test_the_cli_bounds_a_bomb_under_a_memory_limit(tmp_path):
+    """``mspp info`` on 250 MiB of zeros (250 KB of gzip) in a process whose address space is
+    limited to 400 MiB: the default budget (half the limit) makes it downsample while it
+    reads (the old reader ran out of memory holding the array twice)."""
+    import resource
+    import subprocess
+    import sys
+
+    p = tmp_path / "bomb.nrrd"
+    _bomb(p, 640)
+    limit = 400 * 2**20
+
+    def cap():
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+    run = subprocess.run(
+        [sys.executable, "-m", "mspp.cli", "info", str(p)],
+        preexec_fn=cap,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"},
+    )
+    assert run.returncode == 0, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "downsampled by 2 to 320 x 320 x 320" in lines[0]
+    assert "dims (x, y, z)    320 x 320 x 320" in run.stdout

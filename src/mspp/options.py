@@ -34,6 +34,7 @@ from .scene import (
     TransferFunction,
     Volume,
 )
+from .resample import machine_budget
 from .settings import Setting, specs
 from .windows import WINDOW_PRESETS, constant_window, resolve_window
 
@@ -258,7 +259,11 @@ def add_input_arguments(p: argparse.ArgumentParser, series: bool = False) -> Non
 
 
 def load_from_args(args: argparse.Namespace) -> Volume:
-    """Read ``args.input`` with the shared input options (raises :class:`MsppError`)."""
+    """Read ``args.input`` with the shared input options (raises :class:`MsppError`).
+
+    Without ``--max-memory`` the budget is :func:`~mspp.resample.machine_budget`: the
+    renderer's default, at most half the machine's memory; a volume that decodes to more is
+    downsampled while it is read where the reader streams (compressed NRRD)."""
     options = ReadOptions(
         dims=args.dims,
         dtype=args.dtype,
@@ -272,7 +277,7 @@ def load_from_args(args: argparse.Namespace) -> Volume:
         options,
         format=args.format,
         max_size=args.max_size,
-        max_bytes=None if mib is None else mib * 2**20,
+        max_bytes=machine_budget() if mib is None else mib * 2**20,
     )
 
 

@@ -117,14 +117,25 @@ def value_histogram(
     half = hi / 2 - lo / 2
     counts = np.zeros(bins, dtype=np.int64)
     flat = np.asarray(values).reshape(-1)
+    span = hi - lo
+    if flat.dtype.kind in "ui" and span < 2**20 and float(lo).is_integer():
+        # integers over a modest span: count each value once, then give each its bin
+        per_value = np.bincount(flat.astype(np.intp) - int(lo))
+        which = np.minimum((np.arange(per_value.size) / span * bins).astype(np.intp), bins - 1)
+        np.add.at(counts, which, per_value)
+        return counts, _edges(lo, hi, bins)
     for i in range(0, flat.size, _SLAB):
         v = flat[i : i + _SLAB].astype(np.float64)
         v = v[np.isfinite(v)]
         counts += np.histogram((v / 2 - lo / 2) / half, bins=bins, range=(0.0, 1.0))[0]
+    return counts, _edges(lo, hi, bins)
+
+
+def _edges(lo: float, hi: float, bins: int) -> np.ndarray:
     u = np.linspace(0.0, 1.0, bins + 1)
     edges = lo * (1 - u) + hi * u
     edges[0], edges[-1] = lo, hi
-    return counts, edges
+    return edges
 
 
 @dataclass(eq=False)

@@ -132,10 +132,10 @@ def load(
     InputError
         Missing file, unknown format, or data that cannot be read.
     """
-    from ..resample import fit
+    from ..resample import LOAD_REASON, fit
 
     path = Path(path)
-    options = options or ReadOptions()
+    options = replace(options or ReadOptions(), max_size=max_size, max_bytes=max_bytes)
     if format is not None:
         if format not in FORMATS:
             raise InputError(f"unknown format {format!r}; choose one of {', '.join(FORMATS)}")
@@ -150,7 +150,7 @@ def load(
         meta = {**volume.meta, "spacing": f"given (the file says {_fmt(volume.spacing)})"}
         volume = replace(volume, spacing=tuple(options.spacing), meta=meta)
     if max_size is not None or max_bytes is not None:
-        volume = fit(volume, max_size, max_bytes, reason="--max-size / memory budget")
+        volume = fit(volume, max_size, max_bytes, reason=LOAD_REASON)
     return volume
 
 

@@ -60,6 +60,10 @@ class ReadOptions:
     spacing : tuple of float, optional
         Voxel size ``(sx, sy, sz)``; for raw data the spacing, for any other format an override
         of what the header says.
+    max_size, max_bytes : int, optional
+        The limits :func:`mspp.io.load` fits the volume into; a reader that decodes a stream
+        (:func:`decode_stream`) downsamples while it decodes, so a small file that expands to
+        a huge volume never needs the huge volume's memory.
     """
 
     dims: tuple[int, int, int] | None = None
@@ -67,6 +71,8 @@ class ReadOptions:
     endian: str | None = None
     header_bytes: int | None = None
     spacing: tuple[float, float, float] | None = None
+    max_size: int | None = None
+    max_bytes: int | None = None
 
     @property
     def has_layout(self) -> bool:
@@ -234,6 +240,87 @@ def repair_spacing(
     note = f"repaired: the file says {old} ({'; '.join(notes)}: taken as {med:g})"
     warnings.warn(f"{name}: spacing {new}, {note}", MsppWarning, stacklevel=3)
     return (sp[0], sp[1], sp[2]), note
+
+
+IN_CHUNK = 1 << 20
+OUT_CHUNK = 1 << 21
+"""Compressed bytes read, and decompressed bytes produced, at a time by :func:`decode_stream`."""
+
+
+def _inflate(fh, method: str, what: str) -> Iterator[bytes]:
+    """The decompressed bytes of the rest of ``fh``, in pieces of at most :data:`OUT_CHUNK`
+    (gzip: every member, one after the other)."""
+    if method in ("zlib", "gzip"):
+        wbits = zlib.MAX_WBITS | (16 if method == "gzip" else 0)
+        d, data = zlib.decompressobj(wbits), b""
+        while True:
+            if not data:
+                data = fh.read(IN_CHUNK)
+                if not data:
+                    return
+            out = d.decompress(data, OUT_CHUNK)
+            data = d.unconsumed_tail
+            if out:
+                yield out
+            if d.eof:
+                data = d.unused_data + data
+                if method != "gzip" or not (data or (data := fh.read(IN_CHUNK))):
+                    return
+                d = zlib.decompressobj(wbits)
+    d = bz2.BZ2Decompressor() if method == "bzip2" else lzma.LZMADecompressor()
+    while not d.eof:
+        data = fh.read(IN_CHUNK) if d.needs_input else b""
+        if d.needs_input and not data:
+            return
+        out = d.decompress(data, OUT_CHUNK)
+        if out:
+            yield out
+
+
+def decode_stream(
+    fh, method: str, dtype: np.dtype, dims, skip: int, options: ReadOptions | None, what: str
+) -> tuple[np.ndarray, int]:
+    """Decompress the rest of ``fh`` (``gzip``, ``zlib``, ``bzip2`` or ``xz``) into the volume
+    ``dims`` (x, y, z) of ``dtype``, after ``skip`` decompressed bytes; downsampled while
+    decoding to the ``max_size`` / ``max_bytes`` of ``options`` (:class:`~mspp.resample.Shrinker`)
+    so that memory stays at the result and a few megabytes, whatever the data expands to.
+
+    Returns the array ``[z][y][x]`` and the factor it was shrunk by (1: not at all).
+
+    Raises
+    ------
+    InputError
+        Corrupt data, or data that expands to more or fewer bytes than ``skip`` plus the dims.
+    """
+    from ..resample import Shrinker, fit_factor, texture_bytes_per_voxel
+
+    options = options or ReadOptions()
+    dtype = np.dtype(dtype)
+    per_voxel = texture_bytes_per_voxel(dtype)
+    f = fit_factor(dims, per_voxel, options.max_size, options.max_bytes)
+    sink = Shrinker(dims, dtype, (f, f, f))
+    need = math.prod(dims) * dtype.itemsize
+    errors = (zlib.error, OSError, EOFError, ValueError, lzma.LZMAError)
+    got, pending = 0, b""
+    try:
+        for piece in _inflate(fh, method, what):
+            if got + len(piece) > skip + need:
+                raise InputError(
+                    f"{what}: {method} data expands to more than the {need} bytes the dims need"
+                )
+            start = max(0, skip - got)
+            got += len(piece)
+            if start >= len(piece):
+                continue
+            buf = pending + piece[start:] if pending else piece[start:]
+            whole = len(buf) - len(buf) % dtype.itemsize
+            pending = buf[whole:]
+            sink.feed(native(np.frombuffer(buf, dtype=dtype, count=whole // dtype.itemsize)))
+    except errors as exc:
+        raise InputError(f"{what}: corrupt {method} data ({exc})") from None
+    if got < skip + need:
+        raise InputError(f"{what}: {method} data is truncated: {got - skip} of {need} bytes")
+    return sink.out, f
 
 
 def native(a: np.ndarray) -> np.ndarray:

@@ -17,13 +17,14 @@ import nrrd
 import numpy as np
 
 from ..errors import InputError, MsppWarning
+from ..resample import LOAD_REASON, announce
 from ..scene import Volume
 from ._base import (
     Format,
     ReadOptions,
     check_dims,
     check_fits,
-    decompress,
+    decode_stream,
     exact_size,
     file_size,
     native,
@@ -164,8 +165,16 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
         dtype = _dtype(header, what)
         need = int(np.prod(dims)) * dtype.itemsize
         data_path, offset = _data_bytes(header, path, fh, what)
-        data = _read_data(header, data_path, offset, dtype, dims, need, what)
+        data, f = _read_data(header, data_path, offset, dtype, dims, need, what, options)
     axes, spacing, notes = geometry(header, dims, path.name)
+    if f > 1:  # downsampled while decoding: the same box, larger voxels
+        grow = np.asarray(dims, dtype=np.float64) / data.shape[::-1]
+        spacing = tuple(float(x) for x in np.asarray(spacing) * grow)
+        axes = None if axes is None else axes * grow[None, :]
+        limits = options or ReadOptions()
+        announce(
+            path.name, dims, data.shape[::-1], f, limits.max_size, limits.max_bytes, LOAD_REASON
+        )
     note = ""
     if axes is not None:
         data, spacing, note = to_world_axes(data, axes)
@@ -176,10 +185,16 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
         meta["orientation"] = note
     if notes:
         meta["spacing"] = "; ".join(notes)
+    if f > 1:
+        meta["downsampled"] = (
+            f"{' x '.join(map(str, dims))} -> {' x '.join(map(str, data.shape[::-1]))},"
+            " while decoding"
+        )
     return Volume(data, spacing=spacing, name=path.name, meta=meta)
 
 
-def _read_data(header, data_path, offset, dtype, dims, need, what) -> np.ndarray:
+def _read_data(header, data_path, offset, dtype, dims, need, what, options) -> tuple:
+    """The data ``[z][y][x]`` and the factor it was downsampled by while decoding."""
     shape = dims[::-1]
     encoding = str(header.get("encoding", "")).lower()
     with open(data_path, "rb") as fh:
@@ -198,15 +213,14 @@ def _read_data(header, data_path, offset, dtype, dims, need, what) -> np.ndarray
             else:
                 start += byte_skip
                 exact_size(need, max(0, size - start), what)
-            return native(np.memmap(data_path, dtype=dtype, mode="r", offset=start, shape=shape))
+            data = np.memmap(data_path, dtype=dtype, mode="r", offset=start, shape=shape)
+            return native(data), 1
         if encoding in ("gzip", "gz", "bzip2", "bz2"):
             if byte_skip == -1:
                 raise InputError(f"{what}: byte skip -1 with {encoding} data is not supported")
-            blob = fh.read()
-            check_fits(need + byte_skip, len(blob), what, compressed=True)
+            check_fits(need + byte_skip, size - start, what, compressed=True)
             method = "gzip" if encoding.startswith("gz") else "bzip2"
-            raw = decompress(blob, method, need + byte_skip, what)[byte_skip:]
-            return native(np.frombuffer(raw, dtype=dtype).reshape(shape))
+            return decode_stream(fh, method, dtype, dims, byte_skip, options, what)
         if encoding in ("ascii", "text", "txt"):
             text = fh.read().decode("ascii", errors="replace")
             values = np.array(text.split(), dtype=np.float64)
@@ -215,11 +229,11 @@ def _read_data(header, data_path, offset, dtype, dims, need, what) -> np.ndarray
                     f"{what}: the header's dims need {need // dtype.itemsize} values"
                     f" but there are {values.size}"
                 )
-            return values.astype(dtype.newbyteorder("=")).reshape(shape)
+            return values.astype(dtype.newbyteorder("=")).reshape(shape), 1
         if encoding == "hex":
             raw = bytes.fromhex("".join(fh.read().decode("ascii").split()))
             exact_size(need, len(raw), what)
-            return native(np.frombuffer(raw, dtype=dtype).reshape(shape))
+            return native(np.frombuffer(raw, dtype=dtype).reshape(shape)), 1
         raise InputError(f"{what}: unsupported encoding {encoding!r}")
 
 
