@@ -5,10 +5,12 @@ file could hold (traced with tracemalloc, which sees NumPy's buffers)."""
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import tempfile
 import tracemalloc
+import warnings
 from pathlib import Path
 
 import nibabel as nib
@@ -20,6 +22,7 @@ from hypothesis import strategies as st
 from .volume_writers import write_dicom_series, write_legacy_vtk, write_vti
 
 import mspp
+from mspp import Volume
 from mspp.errors import MsppError
 
 # Third-party parsers warn about the garbage they are fed; that is expected here.
@@ -177,3 +180,106 @@ def test_header_numbers_replaced_by_extremes(seed, picks):
 def test_raw_options(dims, dtype, header, size):
     opts = mspp.ReadOptions(dims=dims, dtype=dtype or None, header_bytes=header)
     _check("x.raw", bytes(size), opts)
+
+
+# -- issue 12: the fields that describe geometry and values, and the JSON mspp reads ---------
+
+FLOATS = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([0.0, -0.0, 1e-300, -1e-300, 1e300, 5e-324, 1e6, 1e-6]),
+)
+
+
+@FUZZ
+@given(sp=st.tuples(FLOATS, FLOATS, FLOATS), directions=st.booleans())
+def test_nrrd_spacings_and_directions_give_a_drawable_box(sp, directions):
+    """Any spacing or space direction a header gives: a Volume whose spacing is finite and
+    positive with a box of aspect at most 1e6, and whose voxels are the file's (maybe
+    flipped), or one MsppError; never a NumPy warning."""
+    from mspp.io._base import MAX_ASPECT
+
+    a = np.arange(24, dtype=np.uint8).reshape(2, 3, 4)
+    if directions:
+        rows = [f"({sp[0]!r},0,0)", f"(0,{sp[1]!r},0)", f"(0,0,{sp[2]!r})"]
+        field = "space directions: " + " ".join(rows)
+        field = f"space: left-posterior-superior\n{field}"
+    else:
+        field = "spacings: " + " ".join(repr(x) for x in sp)
+    head = f"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 3 2\n{field}\nencoding: raw\n\n"
+    with tempfile.TemporaryDirectory() as d, warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        warnings.simplefilter("ignore", mspp.MsppWarning)
+        path = Path(d) / "s.nrrd"
+        path.write_bytes(head.encode() + a.tobytes())
+        try:
+            v = mspp.load(path)
+        except MsppError:
+            return
+    assert all(math.isfinite(x) and x > 0 for x in v.spacing)
+    ext = np.asarray(v.dims) * np.asarray(v.spacing)
+    assert ext.max() <= MAX_ASPECT * ext.min() * (1 + 1e-9)
+    assert sorted(v.data.ravel().tolist()) == list(range(24))
+
+
+JSON = st.recursive(
+    st.none() | st.booleans() | st.integers() | FLOATS | st.text(max_size=8),
+    lambda kids: (
+        st.lists(kids, max_size=5) | st.dictionaries(st.text(max_size=8), kids, max_size=5)
+    ),
+    max_leaves=40,
+)
+TF_KEYS = ["name", "color", "opacity", "data_range", "RGBPoints", "Points", "ColorSpace", "Name"]
+
+
+@FUZZ
+@given(
+    doc=st.one_of(
+        JSON,
+        st.dictionaries(st.sampled_from(TF_KEYS), JSON, max_size=6),
+        st.lists(st.dictionaries(st.sampled_from(TF_KEYS), JSON, max_size=6), max_size=3),
+    )
+)
+def test_transfer_function_json_gives_a_function_or_one_error(doc):
+    """Any JSON document as --tf FILE.json (mspp's schema or ParaView's): a TransferFunction
+    or an InputError."""
+    import json
+
+    from mspp import tfio
+
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "tf.json"
+        path.write_text(json.dumps(doc))
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            try:
+                tf = tfio.load(path)
+            except MsppError:
+                return
+    assert isinstance(tf, mspp.TransferFunction) and tf.lut().shape == (256, 4)
+    assert np.all(np.isfinite(tf.lut()))
+
+
+@FUZZ
+@given(
+    values=st.lists(FLOATS, min_size=1, max_size=27),
+    dtype=st.sampled_from(["float16", "float32", "float64"]),
+)
+def test_any_float_values_give_a_report_and_a_window(values, dtype):
+    """Whatever floats a volume holds (NaN, Inf, the ends of the type, subnormals): its value
+    range, suggested window, histogram and GPU upload, with no NumPy warning."""
+    from mspp.gpu.upload import plan_upload
+    from mspp.info import describe
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # making float16 from big values
+        a = np.resize(np.array(values, dtype=np.float64).astype(dtype), 27).reshape(3, 3, 3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        warnings.simplefilter("ignore", mspp.MsppWarning)
+        v = Volume(a)
+        text = describe(v, "x")
+        up = plan_upload(v)
+        lo, hi = v.suggested_window()
+    assert math.isfinite(lo) and math.isfinite(hi) and lo < hi
+    finite = np.isfinite(up.array).all() and 0 < up.texel_scale < math.inf
+    assert finite and ("every voxel is NaN or Inf" in text) == (not np.isfinite(a).any())

@@ -168,9 +168,11 @@ def test_thin_volumes_render(make_renderer, shape):
 
 
 def test_constant_volume_renders(make_renderer):
-    """The value sits at the window's top, where the default transfer function is opaque: the
-    box shows (a ``v .. v + 1`` window put it at s = 0, opacity 0, and drew the background)."""
+    """The suggested window puts the value at its top, where the default transfer function is
+    opaque: the box shows (``v .. v + 1``, the effective window, puts it at s = 0, opacity 0)."""
     v = Volume(np.full((8, 8, 8), 7.0, np.float32))
-    assert v.effective_window == (6.0, 7.0) and v.suggested_window() == (6.0, 7.0)
-    img = make_renderer((32, 32)).render(v, slices=16, background=(0, 0, 0))
+    assert v.effective_window == (7.0, 8.0) and v.suggested_window() == (6.0, 7.0)
+    img = make_renderer((32, 32)).render(
+        v.with_window(v.suggested_window()), slices=16, background=(0, 0, 0)
+    )
     assert img.shape == (32, 32, 4) and img[16, 16, :3].min() > 20

@@ -91,6 +91,12 @@ def span_map(lo: float, hi: float, scale: float = 1.0, offset: float = 0.0) -> t
     return (scale / 2) / half, (offset / 2 - lo / 2) / half
 
 
+def constant_width(value: float) -> float:
+    """The width of a constant volume's window: 1, or ``|value| / 1024`` where 1 is below the
+    resolution of ``value`` (float64 beyond 2**53, float32 on the GPU beyond a few thousand)."""
+    return max(1.0, abs(value) * 2.0**-10)
+
+
 def pow2_scale(lo: float, hi: float) -> float:
     """A power of two that brings values in ``[lo, hi]`` to magnitudes of about 1 when their
     largest magnitude lies outside ``[2**-64, 2**64]`` (else 1): float64 data beyond float32's
@@ -201,7 +207,8 @@ class Volume:
     @property
     def extents(self) -> np.ndarray:
         """Box size in world units ``(ex, ey, ez)``: dims * spacing scaled so the largest is 1."""
-        size = np.asarray(self.dims, dtype=np.float64) * np.asarray(self.spacing)
+        sp = np.asarray(self.spacing)
+        size = np.asarray(self.dims, dtype=np.float64) * (sp / sp.max())  # no overflow
         return size / size.max()
 
     @property
@@ -226,25 +233,27 @@ class Volume:
 
     @property
     def effective_window(self) -> tuple[float, float]:
-        """The window in use: the explicit one, or the value range; a constant volume's value
-        is put at the window's top (``v - 1 .. v``), where transfer functions are opaque."""
+        """The window in use: the explicit one, or the value range (a constant volume's widened
+        to ``v .. v + 1``, wider for ``|v| > 1024``: :func:`constant_width`; its value then sits
+        at ``s = 0``: :meth:`suggested_window` and the CLI put it where it shows)."""
         if self.window is not None:
             return self.window
         lo, hi = self.value_range
         if not hi > lo:
-            return lo - 1.0, lo
+            return lo, lo + constant_width(lo)
         return lo, hi
 
     def suggested_window(self) -> tuple[float, float]:
         """A window that leaves out the background: from the end of the histogram's tallest
         peak (the first valley after it, or where it falls to 1 % of its height) to the max.
 
-        Falls back to the value range when the data has no such structure, and to
-        :attr:`effective_window`'s ``v - 1 .. v`` for a constant volume.
+        Falls back to the value range when the data has no such structure; a constant volume
+        gets ``v - 1 .. v`` (:func:`constant_width`), which puts its value at ``s = 1``, where
+        transfer functions are opaque.
         """
         lo, hi = self.value_range
         if not hi > lo:
-            return lo - 1.0, lo
+            return lo - constant_width(lo), lo
         data = self.data
         step = max(1, round((data.size / 4e6) ** (1 / 3)))  # a few million voxels are plenty
         sample = np.asarray(data[::step, ::step, ::step], dtype=np.float64)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError, MsppWarning
-from .scene import TransferFunction, Volume
+from .scene import TransferFunction, Volume, constant_width
 
 
 @dataclass(frozen=True)
@@ -74,13 +74,15 @@ WINDOW_PRESETS: dict[str, WindowPreset] = {
 
 
 def constant_window(value: float, tf: TransferFunction) -> tuple[float, float]:
-    """The window for a constant volume: one unit wide, placed so that ``value`` falls where
+    """The window for a constant volume: one unit wide (:func:`~mspp.scene.constant_width`),
+    placed so that ``value`` falls where
     ``tf`` is most opaque (the highest such ``s``; ``s = 1`` for every preset), so the volume
     shows instead of landing on the transparent ``s = 0`` of a ``value .. value + 1`` window."""
     s = np.array([p[0] for p in tf.opacity])
     a = np.array([p[1] for p in tf.opacity])
     best = float(s[np.flatnonzero(a == a.max())[-1]])
-    return value - best, value - best + 1.0
+    w = constant_width(value)
+    return value - best * w, value + (1.0 - best) * w
 
 
 def resolve_window(spec, volume: Volume) -> tuple[float, float] | None:

@@ -225,10 +225,11 @@ def repair_spacing(
             notes.append(f"{'xyz'[i]} {sp[i]:g} is not a spacing")
             sp[i] = med
     for _ in range(3):
-        ext = [d * x for d, x in zip(dims, sp, strict=True)]
+        top = max(sp)
+        ext = [d * (x / top) for d, x in zip(dims, sp, strict=True)]  # no overflow
         if max(ext) <= MAX_ASPECT * min(ext):
             break
-        i = max(range(3), key=lambda k: abs(math.log(sp[k] / med)))
+        i = max(range(3), key=lambda k: abs(math.log(sp[k]) - math.log(med)))
         if sp[i] == med:
             break
         notes.append(f"{'xyz'[i]} {sp[i]:g} makes a box of aspect over {MAX_ASPECT:g}")

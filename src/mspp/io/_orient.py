@@ -17,6 +17,18 @@ import numpy as np
 RAS_TO_LPS = np.diag([-1.0, -1.0, 1.0])
 
 
+def safe_norm(v: np.ndarray, axis: int | None = None) -> np.ndarray:
+    """``np.linalg.norm`` without overflow for components beyond 1e154 (scaled by the largest
+    magnitude first)."""
+    v = np.asarray(v, dtype=np.float64)
+    m = np.abs(v).max(axis=axis, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(
+            m > 0, m * np.linalg.norm(np.where(m > 0, v / m, 0), axis=axis, keepdims=True), 0
+        )
+    return out.squeeze() if axis is None else np.squeeze(out, axis=axis)
+
+
 def to_world_axes(
     data: np.ndarray, axes: np.ndarray
 ) -> tuple[np.ndarray, tuple[float, float, float], str]:
@@ -42,7 +54,7 @@ def to_world_axes(
     axes = np.asarray(axes, dtype=np.float64)
     if axes.shape != (3, 3) or not np.all(np.isfinite(axes)):
         return data, (1.0, 1.0, 1.0), "axes unknown"
-    lengths = np.linalg.norm(axes, axis=0)
+    lengths = safe_norm(axes, axis=0)
     if np.any(lengths <= 0):
         return data, (1.0, 1.0, 1.0), "degenerate axes"
     unit = axes / lengths

@@ -31,7 +31,7 @@ from ._base import (
     reading,
     repair_spacing,
 )
-from ._orient import RAS_TO_LPS, to_world_axes
+from ._orient import RAS_TO_LPS, safe_norm, to_world_axes
 
 _TYPES = {
     np.int8: "signed char, int8, int8_t",
@@ -80,9 +80,7 @@ def geometry(header: dict, dims, name: str) -> tuple[np.ndarray | None, tuple, l
     if dirs is not None:
         rows = [np.asarray(r, dtype=float).ravel() for r in dirs]
         if all(r.size == 3 for r in rows):
-            lengths = [
-                float(np.linalg.norm(r)) if np.all(np.isfinite(r)) else math.nan for r in rows
-            ]
+            lengths = [float(safe_norm(r)) if np.all(np.isfinite(r)) else math.nan for r in rows]
             if all(math.isfinite(x) and x > 0 for x in lengths):
                 spacing, note = repair_spacing(lengths, dims, name)
                 frame = _SPACES.get(str(header.get("space", "")).lower(), np.eye(3))
