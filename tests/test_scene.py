@@ -132,4 +132,4 @@ def test_suggested_window_leaves_out_the_background(rng):
     # no background peak to leave out: a uniform ramp keeps its range
     ramp = Volume(np.arange(4096, dtype=np.float32).reshape(16, 16, 16))
     assert ramp.suggested_window()[0] < 100
-    assert Volume(np.full((4, 4, 4), 7.0)).suggested_window() == (7.0, 8.0)
+    assert Volume(np.full((4, 4, 4), 7.0)).suggested_window() == (6.0, 7.0)

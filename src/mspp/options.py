@@ -13,15 +13,17 @@ from __future__ import annotations
 
 import argparse
 import os
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import tfio
-from .errors import InputError, MsppError
+from .errors import InputError, MsppError, MsppWarning
 from .io import DTYPES, FORMATS, ReadOptions, load
 from .mesh import Ground, Mesh, mesh_transform
 from .scene import (
+    MAX_LIGHT_DISTANCE,
     PRESETS,
     Camera,
     DirectionalLight,
@@ -32,6 +34,7 @@ from .scene import (
     TransferFunction,
     Volume,
 )
+from .resample import machine_budget
 from .settings import AUTO, Setting, specs
 from .windows import WINDOW_PRESETS, choose_window
 
@@ -265,7 +268,11 @@ def add_input_arguments(p: argparse.ArgumentParser, series: bool = False) -> Non
 
 
 def load_from_args(args: argparse.Namespace) -> Volume:
-    """Read ``args.input`` with the shared input options (raises :class:`MsppError`)."""
+    """Read ``args.input`` with the shared input options (raises :class:`MsppError`).
+
+    Without ``--max-memory`` the budget is :func:`~mspp.resample.machine_budget`: the
+    renderer's default, at most half the machine's memory; a volume that decodes to more is
+    downsampled while it is read where the reader streams (compressed NRRD)."""
     options = ReadOptions(
         dims=args.dims,
         dtype=args.dtype,
@@ -279,7 +286,7 @@ def load_from_args(args: argparse.Namespace) -> Volume:
         options,
         format=args.format,
         max_size=args.max_size,
-        max_bytes=None if mib is None else mib * 2**20,
+        max_bytes=machine_budget() if mib is None else mib * 2**20,
     )
 
 
@@ -497,7 +504,44 @@ def light_from_args(args: argparse.Namespace) -> Light:
         return DirectionalLight(**settings_from_args(DirectionalLight, args))
     if tuple(args.light_dir) != DirectionalLight.direction:
         raise MsppError("give --light-dir (a directional light) or --light-pos, not both")
-    return PointLight(**settings_from_args(PointLight, args))
+    kw = settings_from_args(PointLight, args)
+    p = kw["position"]
+    if max(abs(x) for x in p) > MAX_LIGHT_DISTANCE:
+        direction = tuple(-x / max(abs(y) for y in p) for x in p)
+        warnings.warn(
+            f"--light-pos {','.join(f'{x:g}' for x in p)} lies more than"
+            f" {MAX_LIGHT_DISTANCE:g} from the volume: lit as a directional light,"
+            f" --light-dir {','.join(f'{x:.6g}' for x in direction)}",
+            MsppWarning,
+            stacklevel=2,
+        )
+        kw.pop("position")
+        return DirectionalLight(**kw, direction=direction)
+    return PointLight(**kw)
+
+
+def _warn_if_invisible(volume: Volume, tf: TransferFunction) -> None:
+    """Say so when nothing of the volume can show: every voxel NaN / Inf, or a constant volume
+    whose one value the window and transfer function give no opacity."""
+    if not volume.has_finite_values:
+        warnings.warn(
+            f"{volume.name}: every voxel is NaN or Inf; there is nothing to draw",
+            MsppWarning,
+            stacklevel=3,
+        )
+        return
+    lo, hi = volume.value_range
+    if lo != hi:
+        return
+    wlo, whi = volume.effective_window
+    s = min(max((lo - wlo) / (whi - wlo), 0.0), 1.0)
+    if np.interp(s, [p[0] for p in tf.opacity], [p[1] for p in tf.opacity]) == 0:
+        warnings.warn(
+            f"{volume.name} is constant ({lo:g}) and the window {wlo:g},{whi:g} gives that value"
+            f" no opacity in transfer function {tf.name}: the image is empty",
+            MsppWarning,
+            stacklevel=3,
+        )
 
 
 def view_from_args(
@@ -516,6 +560,7 @@ def view_from_args(
     """
     tf = transfer_function(args.tf, default_tf)
     volume = volume.with_window(choose_window(volume, args.window, tf, default_window))
+    _warn_if_invisible(volume, tf)
     camera = Camera(**{**settings_from_args(Camera, args), "up": args.up or default_up})
     light = light_from_args(args)
     illumination = Illumination(**settings_from_args(Illumination, args))

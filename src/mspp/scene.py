@@ -59,6 +59,90 @@ def linear_to_srgb(c: np.ndarray | Sequence[float]) -> np.ndarray:
 # Volume
 # --------------------------------------------------------------------------------------------
 
+_SLAB = 1 << 22
+"""Voxels per piece when scanning a volume: no full-size temporary."""
+
+
+def _pieces(data: np.ndarray):
+    """``data`` as 1-D float64 pieces of about :data:`_SLAB` voxels, finite values only."""
+    nz = data.shape[0]
+    per = max(1, _SLAB // max(1, data.shape[1] * data.shape[2]))
+    for k in range(0, nz, per):
+        slab = np.asarray(data[k : k + per])
+        if slab.dtype.kind == "f":
+            slab = slab[np.isfinite(slab)]
+        yield slab.reshape(-1)
+
+
+def finite_range(data: np.ndarray) -> tuple[float, float]:
+    """``(min, max)`` of the finite values of ``data``; ``(nan, nan)`` when there are none."""
+    lo, hi = math.inf, -math.inf
+    for piece in _pieces(data):
+        if piece.size:
+            lo, hi = min(lo, float(piece.min())), max(hi, float(piece.max()))
+    return (lo, hi) if lo <= hi else (math.nan, math.nan)
+
+
+def span_map(lo: float, hi: float, scale: float = 1.0, offset: float = 0.0) -> tuple[float, float]:
+    """``(a, b)`` with ``s = x * a + b`` equal to ``(x * scale + offset - lo) / (hi - lo)``,
+    computed from halved terms so that a window spanning most of float64 (``hi - lo``
+    overflowing, as for -1e308..1e308) maps correctly."""
+    half = hi / 2 - lo / 2
+    return (scale / 2) / half, (offset / 2 - lo / 2) / half
+
+
+def constant_width(value: float) -> float:
+    """The width of a constant volume's window: 1, or ``|value| / 1024`` where 1 is below the
+    resolution of ``value`` (float64 beyond 2**53, float32 on the GPU beyond a few thousand)."""
+    return max(1.0, abs(value) * 2.0**-10)
+
+
+def pow2_scale(lo: float, hi: float) -> float:
+    """A power of two that brings values in ``[lo, hi]`` to magnitudes of about 1 when their
+    largest magnitude lies outside ``[2**-64, 2**64]`` (else 1): float64 data beyond float32's
+    range (or below its normal numbers) reaches the GPU scaled, exactly, instead of clipped."""
+    big = max(abs(lo), abs(hi))
+    if big == 0 or 2.0**-64 <= big <= 2.0**64:
+        return 1.0
+    # big * 2**-shift in [1, 2); 2**shift itself stays finite (float64 tops out at 2**1024)
+    shift = min(max(math.frexp(big)[1] - 1, -1000), 1000)
+    return 2.0**-shift
+
+
+def value_histogram(
+    values: np.ndarray, lo: float, hi: float, bins: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Counts of the finite ``values`` in ``bins`` equal bins over ``[lo, hi]`` (``hi > lo``),
+    and the ``bins + 1`` edges.
+
+    The values are mapped onto [0, 1] in float64 from halved terms (``hi / 2 - lo / 2`` is
+    finite for any finite ``lo``, ``hi``, and ``hi`` maps onto 1 exactly) before they are
+    counted: NumPy's own histogram computes in the data's type, and overflows (float16 over
+    -60000..60000) or fails (float64 over -1e308..1e308) at the ends of a type's range.
+    """
+    half = hi / 2 - lo / 2
+    counts = np.zeros(bins, dtype=np.int64)
+    flat = np.asarray(values).reshape(-1)
+    span = hi - lo
+    if flat.dtype.kind in "ui" and span < 2**20 and float(lo).is_integer():
+        # integers over a modest span: count each value once, then give each its bin
+        per_value = np.bincount(flat.astype(np.intp) - int(lo))
+        which = np.minimum((np.arange(per_value.size) / span * bins).astype(np.intp), bins - 1)
+        np.add.at(counts, which, per_value)
+        return counts, _edges(lo, hi, bins)
+    for i in range(0, flat.size, _SLAB):
+        v = flat[i : i + _SLAB].astype(np.float64)
+        v = v[np.isfinite(v)]
+        counts += np.histogram((v / 2 - lo / 2) / half, bins=bins, range=(0.0, 1.0))[0]
+    return counts, _edges(lo, hi, bins)
+
+
+def _edges(lo: float, hi: float, bins: int) -> np.ndarray:
+    u = np.linspace(0.0, 1.0, bins + 1)
+    edges = lo * (1 - u) + hi * u
+    edges[0], edges[-1] = lo, hi
+    return edges
+
 
 @dataclass(eq=False)
 class Volume:
@@ -141,7 +225,8 @@ class Volume:
     @property
     def extents(self) -> np.ndarray:
         """Box size in world units ``(ex, ey, ez)``: dims * spacing scaled so the largest is 1."""
-        size = np.asarray(self.dims, dtype=np.float64) * np.asarray(self.spacing)
+        sp = np.asarray(self.spacing)
+        size = np.asarray(self.dims, dtype=np.float64) * (sp / sp.max())  # no overflow
         return size / size.max()
 
     @property
@@ -151,23 +236,28 @@ class Volume:
 
     @property
     def value_range(self) -> tuple[float, float]:
-        """Finite min and max of the data (computed once)."""
+        """Finite min and max of the data (computed once, a slab at a time); ``(0, 1)`` when
+        no value is finite (:attr:`has_finite_values`)."""
         if self._range is None:
-            finite = (
-                self.data if self.data.dtype.kind in "ui" else self.data[np.isfinite(self.data)]
-            )
-            if finite.size == 0:
-                self._range = (0.0, 1.0)
-            else:
-                self._range = (float(finite.min()), float(finite.max()))
-        return self._range
+            self._range = finite_range(self.data)
+        lo, hi = self._range
+        return (0.0, 1.0) if math.isnan(lo) else (lo, hi)
+
+    @property
+    def has_finite_values(self) -> bool:
+        """False when every voxel is NaN or Inf (nothing can be drawn)."""
+        self.value_range  # noqa: B018 - computes the range once
+        return not math.isnan(self._range[0])
 
     @property
     def full_window(self) -> tuple[float, float]:
-        """The value range as a window (widened by 1 if the data are constant)."""
+        """The value range as a window (a constant volume's widened to ``v .. v + 1``, wider
+        for ``|v| > 1024``: :func:`constant_width`; its value then sits at ``s = 0``:
+        :meth:`suggested_window` and :func:`mspp.windows.choose_window` put it where it
+        shows)."""
         lo, hi = self.value_range
         if not hi > lo:
-            hi = lo + 1.0
+            return lo, lo + constant_width(lo)
         return lo, hi
 
     @property
@@ -184,7 +274,9 @@ class Volume:
         otherwise one that leaves out the background, from the end of the histogram's tallest
         peak (the first valley after it, or where it falls to 1 % of its height) to the max.
 
-        Falls back to the value range when the data has no such structure.
+        Falls back to the value range when the data has no such structure; a constant volume
+        gets ``v - 1 .. v`` (:func:`constant_width`), which puts its value at ``s = 1``, where
+        transfer functions are opaque.
         """
         if self._auto is None:
             self._auto = self._suggest()
@@ -194,10 +286,11 @@ class Volume:
         """A few million of the finite voxels (every k-th along each axis)."""
         data = self.data
         step = max(1, round((data.size / 4e6) ** (1 / 3)))
-        sample = data[::step, ::step, ::step]
-        if sample.dtype.kind == "f":
+        # float64: histograms of float16 or float32 data near their type's edge do not overflow
+        sample = np.asarray(data[::step, ::step, ::step], dtype=np.float64)
+        if data.dtype.kind == "f":
             sample = sample[np.isfinite(sample)]
-        return np.asarray(sample)
+        return sample
 
     def looks_like_hu(self) -> bool:
         """Whether the data look like CT in Hounsfield units: of a signed type (signed integers
@@ -237,15 +330,17 @@ class Volume:
     def _suggest(self) -> tuple[float, float]:
         lo, hi = self.value_range
         if not hi > lo:
-            return lo, lo + 1.0
+            return lo - constant_width(lo), lo
         if self.looks_like_hu():
             from .windows import WINDOW_PRESETS
 
             level, width = WINDOW_PRESETS["ct-bone"].level_width
             return level - width / 2, level + width / 2
         sample = self._sample()
+        if sample.size == 0:
+            return lo, hi
         bins = 128
-        h, edges = np.histogram(sample, bins=bins, range=(lo, hi))
+        h, edges = value_histogram(sample, lo, hi, bins)
         h = np.convolve(h, np.ones(5) / 5, mode="same")
         peak = int(np.argmax(h))
         i = peak
@@ -635,9 +730,15 @@ class DirectionalLight:
     def world_direction(self, camera: Camera) -> np.ndarray:
         """Unit ``wl`` in world space."""
         d = np.asarray(self.direction, dtype=np.float64)
+        d = d / np.abs(d).max()  # first to magnitude 1: a direction of 1e300 cannot overflow
         if self.space == "view":
             d = camera.basis().T @ d
         return d / np.linalg.norm(d)
+
+
+MAX_LIGHT_DISTANCE = 1e6
+"""A point light farther than this (box sizes, per coordinate) is a directional light to
+within float32 precision; the GPU's light projection would overflow long before 1e300."""
 
 
 @dataclass(frozen=True)
@@ -680,6 +781,12 @@ class PointLight:
 
     def __post_init__(self) -> None:
         validate(self)
+        if max(abs(x) for x in self.position) > MAX_LIGHT_DISTANCE:
+            raise InputError(
+                f"light position {','.join(f'{x:g}' for x in self.position)} lies more than"
+                f" {MAX_LIGHT_DISTANCE:g} from the volume: so far away it is a directional"
+                " light (--light-dir, DirectionalLight)"
+            )
 
     def world_position(self, camera: Camera) -> np.ndarray:
         """The light's position in world space."""

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError, MsppWarning
-from .scene import TransferFunction, Volume
+from .scene import TransferFunction, Volume, constant_width
 
 
 @dataclass(frozen=True)
@@ -73,6 +73,18 @@ WINDOW_PRESETS: dict[str, WindowPreset] = {
 """Window presets by name (``--window NAME``)."""
 
 
+def constant_window(value: float, tf: TransferFunction) -> tuple[float, float]:
+    """The window for a constant volume: one unit wide (:func:`~mspp.scene.constant_width`),
+    placed so that ``value`` falls where
+    ``tf`` is most opaque (the highest such ``s``; ``s = 1`` for every preset), so the volume
+    shows instead of landing on the transparent ``s = 0`` of a ``value .. value + 1`` window."""
+    s = np.array([p[0] for p in tf.opacity])
+    a = np.array([p[1] for p in tf.opacity])
+    best = float(s[np.flatnonzero(a == a.max())[-1]])
+    w = constant_width(value)
+    return value - best * w, value + (1.0 - best) * w
+
+
 def resolve_window(spec, volume: Volume) -> tuple[float, float]:
     """The window for ``spec``: ``(lo, hi)``, ``"auto"`` (also ``None``), ``"full"`` (the data
     range) or a preset name.
@@ -106,11 +118,18 @@ def choose_window(
     """The window a frame maps onto the transfer function, the same for the CLI, the API,
     the viewer and the notebook: ``spec`` when given (as :func:`resolve_window` takes it);
     else the volume's own window; else the data range an imported transfer function was made
-    for (``tf.data_range``, a ParaView colour map); else ``default`` (``auto``)."""
-    if spec is not None:
+    for (``tf.data_range``, a ParaView colour map); else ``default`` (``auto``). A constant
+    volume's ``auto`` and ``full`` windows put its value where ``tf`` is most opaque
+    (:func:`constant_window`)."""
+    lo, hi = volume.value_range
+    constant = volume.has_finite_values and lo == hi
+    named = isinstance(spec, str) and spec in ("auto", "full")
+    if spec is not None and not (constant and named):
         return resolve_window(spec, volume)
     if volume.window is not None:
         return volume.window
     if tf is not None and tf.data_range is not None:
         return tf.data_range
+    if constant and tf is not None:
+        return constant_window(lo, tf)
     return resolve_window(default, volume)

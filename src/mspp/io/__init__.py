@@ -16,7 +16,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..scene import Volume
 from . import dicom, nifti, npy, nrrd, raw, slc, tiff, vti, vtk_legacy
-from ._base import DTYPES, SNIFF_BYTES, Format, ReadOptions
+from ._base import DTYPES, SNIFF_BYTES, Format, ReadOptions, check_regular
 
 FORMATS: dict[str, Format] = {
     f.name: f
@@ -73,8 +73,7 @@ def detect(path: str | Path, options: ReadOptions | None = None) -> Format:
         A missing path, a folder with no volume, or a file no reader recognises.
     """
     path = Path(path)
-    if not path.exists():
-        raise InputError(f"input not found: {path}")
+    check_regular(path, "input", folder=True)
     if path.is_dir():
         if dicom.dicom_files(path):
             return FORMATS["dicom"]
@@ -133,15 +132,14 @@ def load(
     InputError
         Missing file, unknown format, or data that cannot be read.
     """
-    from ..resample import fit
+    from ..resample import LOAD_REASON, fit
 
     path = Path(path)
-    options = options or ReadOptions()
+    options = replace(options or ReadOptions(), max_size=max_size, max_bytes=max_bytes)
     if format is not None:
         if format not in FORMATS:
             raise InputError(f"unknown format {format!r}; choose one of {', '.join(FORMATS)}")
-        if not path.exists():
-            raise InputError(f"input not found: {path}")
+        check_regular(path, "input", folder=True)
         fmt = FORMATS[format]
     else:
         fmt = detect(path, options)
@@ -152,7 +150,7 @@ def load(
         meta = {**volume.meta, "spacing": f"given (the file says {_fmt(volume.spacing)})"}
         volume = replace(volume, spacing=tuple(options.spacing), meta=meta)
     if max_size is not None or max_bytes is not None:
-        volume = fit(volume, max_size, max_bytes, reason="--max-size / memory budget")
+        volume = fit(volume, max_size, max_bytes, reason=LOAD_REASON)
     return volume
 
 

@@ -9,8 +9,11 @@ or could expand to (compressed data, :data:`MAX_RATIO`) before it allocates anyt
 from __future__ import annotations
 
 import bz2
+import json
 import lzma
 import math
+import stat
+import warnings
 import zlib
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -19,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, MsppError
+from ..errors import InputError, MsppError, MsppWarning
 
 MAX_VOXELS = 2**36
 """More voxels than any volume mspp can render (a 4096^3 volume is 2**36): refused outright."""
@@ -57,6 +60,10 @@ class ReadOptions:
     spacing : tuple of float, optional
         Voxel size ``(sx, sy, sz)``; for raw data the spacing, for any other format an override
         of what the header says.
+    max_size, max_bytes : int, optional
+        The limits :func:`mspp.io.load` fits the volume into; a reader that decodes a stream
+        (:func:`decode_stream`) downsamples while it decodes, so a small file that expands to
+        a huge volume never needs the huge volume's memory.
     """
 
     dims: tuple[int, int, int] | None = None
@@ -64,6 +71,8 @@ class ReadOptions:
     endian: str | None = None
     header_bytes: int | None = None
     spacing: tuple[float, float, float] | None = None
+    max_size: int | None = None
+    max_bytes: int | None = None
 
     @property
     def has_layout(self) -> bool:
@@ -190,6 +199,131 @@ def decompress(data: bytes, method: str, expected: int, what: str) -> bytes:
     return out
 
 
+MAX_ASPECT = 1e6
+"""A box whose longest side is more than this many times its shortest cannot be drawn (the
+thin side falls below float32's resolution of the long one): its spacing is not usable."""
+
+
+def repair_spacing(
+    spacing, dims: Sequence[int], name: str
+) -> tuple[tuple[float, float, float], str]:
+    """A usable spacing from what a file says, and what was changed ("" when nothing was).
+
+    Each axis whose spacing is not a positive finite number (NaN, Inf, 0) takes the median
+    of the usable axes (1 when none is); then, while the box ``dims * spacing`` has an aspect
+    above :data:`MAX_ASPECT`, the axis furthest from that median takes it. The valid axes are
+    kept. A change is announced with one :class:`~mspp.errors.MsppWarning`; the returned note
+    is for ``mspp info`` (``meta["spacing"]``).
+    """
+    sp = [float(x) for x in spacing]
+    ok = [math.isfinite(x) and x > 0 for x in sp]
+    good = sorted(x for x, k in zip(sp, ok, strict=True) if k)
+    med = good[(len(good) - 1) // 2] if good else 1.0
+    notes = []
+    for i in range(3):
+        if not ok[i]:
+            notes.append(f"{'xyz'[i]} {sp[i]:g} is not a spacing")
+            sp[i] = med
+    for _ in range(3):
+        top = max(sp)
+        ext = [d * (x / top) for d, x in zip(dims, sp, strict=True)]  # no overflow
+        if max(ext) <= MAX_ASPECT * min(ext):
+            break
+        i = max(range(3), key=lambda k: abs(math.log(sp[k]) - math.log(med)))
+        if sp[i] == med:
+            break
+        notes.append(f"{'xyz'[i]} {sp[i]:g} makes a box of aspect over {MAX_ASPECT:g}")
+        sp[i] = med
+    if not notes:
+        return (sp[0], sp[1], sp[2]), ""
+    old = ", ".join(f"{x:g}" for x in spacing)
+    new = ", ".join(f"{x:g}" for x in sp)
+    note = f"repaired: the file says {old} ({'; '.join(notes)}: taken as {med:g})"
+    warnings.warn(f"{name}: spacing {new}, {note}", MsppWarning, stacklevel=3)
+    return (sp[0], sp[1], sp[2]), note
+
+
+IN_CHUNK = 1 << 20
+OUT_CHUNK = 1 << 21
+"""Compressed bytes read, and decompressed bytes produced, at a time by :func:`decode_stream`."""
+
+
+def _inflate(fh, method: str, what: str) -> Iterator[bytes]:
+    """The decompressed bytes of the rest of ``fh``, in pieces of at most :data:`OUT_CHUNK`
+    (gzip: every member, one after the other)."""
+    if method in ("zlib", "gzip"):
+        wbits = zlib.MAX_WBITS | (16 if method == "gzip" else 0)
+        d, data = zlib.decompressobj(wbits), b""
+        while True:
+            if not data:
+                data = fh.read(IN_CHUNK)
+                if not data:
+                    return
+            out = d.decompress(data, OUT_CHUNK)
+            data = d.unconsumed_tail
+            if out:
+                yield out
+            if d.eof:
+                data = d.unused_data + data
+                if method != "gzip" or not (data or (data := fh.read(IN_CHUNK))):
+                    return
+                d = zlib.decompressobj(wbits)
+    d = bz2.BZ2Decompressor() if method == "bzip2" else lzma.LZMADecompressor()
+    while not d.eof:
+        data = fh.read(IN_CHUNK) if d.needs_input else b""
+        if d.needs_input and not data:
+            return
+        out = d.decompress(data, OUT_CHUNK)
+        if out:
+            yield out
+
+
+def decode_stream(
+    fh, method: str, dtype: np.dtype, dims, skip: int, options: ReadOptions | None, what: str
+) -> tuple[np.ndarray, int]:
+    """Decompress the rest of ``fh`` (``gzip``, ``zlib``, ``bzip2`` or ``xz``) into the volume
+    ``dims`` (x, y, z) of ``dtype``, after ``skip`` decompressed bytes; downsampled while
+    decoding to the ``max_size`` / ``max_bytes`` of ``options`` (:class:`~mspp.resample.Shrinker`)
+    so that memory stays at the result and a few megabytes, whatever the data expands to.
+
+    Returns the array ``[z][y][x]`` and the factor it was shrunk by (1: not at all).
+
+    Raises
+    ------
+    InputError
+        Corrupt data, or data that expands to more or fewer bytes than ``skip`` plus the dims.
+    """
+    from ..resample import Shrinker, fit_factor, texture_bytes_per_voxel
+
+    options = options or ReadOptions()
+    dtype = np.dtype(dtype)
+    per_voxel = texture_bytes_per_voxel(dtype)
+    f = fit_factor(dims, per_voxel, options.max_size, options.max_bytes)
+    sink = Shrinker(dims, dtype, (f, f, f))
+    need = math.prod(dims) * dtype.itemsize
+    errors = (zlib.error, OSError, EOFError, ValueError, lzma.LZMAError)
+    got, pending = 0, b""
+    try:
+        for piece in _inflate(fh, method, what):
+            if got + len(piece) > skip + need:
+                raise InputError(
+                    f"{what}: {method} data expands to more than the {need} bytes the dims need"
+                )
+            start = max(0, skip - got)
+            got += len(piece)
+            if start >= len(piece):
+                continue
+            buf = pending + piece[start:] if pending else piece[start:]
+            whole = len(buf) - len(buf) % dtype.itemsize
+            pending = buf[whole:]
+            sink.feed(native(np.frombuffer(buf, dtype=dtype, count=whole // dtype.itemsize)))
+    except errors as exc:
+        raise InputError(f"{what}: corrupt {method} data ({exc})") from None
+    if got < skip + need:
+        raise InputError(f"{what}: {method} data is truncated: {got - skip} of {need} bytes")
+    return sink.out, f
+
+
 def native(a: np.ndarray) -> np.ndarray:
     """``a`` in native byte order (a copy only when it was not)."""
     if a.dtype.byteorder not in ("=", "|") and a.dtype.byteorder != _NATIVE:
@@ -198,6 +332,71 @@ def native(a: np.ndarray) -> np.ndarray:
 
 
 _NATIVE = "<" if np.little_endian else ">"
+
+
+def _kind(mode: int) -> str:
+    for test, name in (
+        (stat.S_ISFIFO, "a FIFO (named pipe)"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    ):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def check_regular(path: Path, what: str, folder: bool = False) -> None:
+    """Refuse a path that is not a regular file (or, with ``folder``, a folder) before anything
+    opens it: opening a FIFO blocks until a writer comes, a device never ends.
+
+    Raises
+    ------
+    InputError
+        A missing path, or a FIFO, device or socket.
+    """
+    try:
+        mode = Path(path).stat().st_mode
+    except FileNotFoundError:
+        raise InputError(f"{what} not found: {path}") from None
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+    if stat.S_ISREG(mode) or (folder and stat.S_ISDIR(mode)):
+        return
+    if stat.S_ISDIR(mode):
+        raise InputError(f"{what} {path} is a directory, not a file")
+    raise InputError(f"{what} {path} is {_kind(mode)}; give a regular file")
+
+
+MAX_JSON_BYTES = 16 * 2**20
+"""Transfer functions, sidecars and viewer scripts are small; a larger JSON file is refused."""
+
+
+def read_json(path: Path, what: str):
+    """Parse a small JSON file (a transfer function, a raw sidecar, a viewer script).
+
+    Raises
+    ------
+    InputError
+        Not a regular file, larger than :data:`MAX_JSON_BYTES`, not UTF-8, not JSON, or nested
+        too deeply for the parser.
+    """
+    path = Path(path)
+    check_regular(path, what)
+    size = file_size(path)
+    if size > MAX_JSON_BYTES:
+        raise InputError(
+            f"{what} {path} is {size / 2**20:.0f} MiB; JSON files up to"
+            f" {MAX_JSON_BYTES // 2**20} MiB are read"
+        )
+    try:
+        with open(path, "rb") as fh:
+            text = fh.read(MAX_JSON_BYTES + 1).decode("utf-8")
+        return json.loads(text)
+    except RecursionError:
+        raise InputError(f"cannot read {what} {path}: JSON nested too deeply") from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise InputError(f"cannot read {what} {path}: {exc}") from None
 
 
 def file_size(path: Path) -> int:

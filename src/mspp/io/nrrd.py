@@ -9,25 +9,29 @@ data is memory-mapped.
 
 from __future__ import annotations
 
+import math
+import warnings
 from pathlib import Path
 
 import nrrd
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, MsppWarning
+from ..resample import LOAD_REASON, announce
 from ..scene import Volume
 from ._base import (
     Format,
     ReadOptions,
     check_dims,
     check_fits,
-    decompress,
+    decode_stream,
     exact_size,
     file_size,
     native,
     reading,
+    repair_spacing,
 )
-from ._orient import RAS_TO_LPS, to_world_axes
+from ._orient import RAS_TO_LPS, safe_norm, to_world_axes
 
 _TYPES = {
     np.int8: "signed char, int8, int8_t",
@@ -54,31 +58,58 @@ _SPACES = {
 }
 
 
-def spacing_from_header(header: dict) -> tuple[float, float, float]:
-    """Voxel spacing ``(sx, sy, sz)`` from ``space directions`` or ``spacings`` (else 1)."""
-    dirs = header.get("space directions")
+def _per_axis(header: dict, key: str, n: int) -> list | None:
+    """The entries of ``key`` for the last ``n`` axes (leading 1-long axes were dropped)."""
+    v = header.get(key)
+    if v is None:
+        return None
+    v = list(v)
+    return v[-n:] if len(v) >= n else None
+
+
+def geometry(header: dict, dims, name: str) -> tuple[np.ndarray | None, tuple, list[str]]:
+    """The world step of each index axis (columns, LPS when the header names a patient space;
+    ``None`` when the header gives no usable directions), the spacing and notes.
+
+    ``space directions`` gives both when its three vectors are finite and non-zero; else
+    ``spacings`` gives the spacing, a negative one flipping its axis. Values that cannot be
+    used are repaired by :func:`~._base.repair_spacing`, which says so.
+    """
+    notes = []
+    dirs = _per_axis(header, "space directions", 3)
     if dirs is not None:
-        rows = [np.asarray(r, dtype=float) for r in dirs]
-        rows = [r for r in rows if r.ndim == 1 and np.all(np.isfinite(r))]  # skip 'none' axes
-        if len(rows) == 3:
-            return tuple(float(np.linalg.norm(r)) or 1.0 for r in rows)
-    sp = header.get("spacings")
-    if sp is not None and len(sp) == 3 and all(np.isfinite(sp)):
-        return tuple(float(abs(x)) or 1.0 for x in sp)
-    return (1.0, 1.0, 1.0)
-
-
-def _axes(header: dict) -> np.ndarray | None:
-    """Columns: world step of each index axis, in LPS when the header names a patient space."""
-    dirs = header.get("space directions")
-    if dirs is None:
-        return None
-    rows = [np.asarray(r, dtype=float) for r in dirs]
-    rows = [r for r in rows if r.ndim == 1 and r.size == 3 and np.all(np.isfinite(r))]
-    if len(rows) != 3:
-        return None
-    frame = _SPACES.get(str(header.get("space", "")).lower(), np.eye(3))
-    return frame @ np.stack(rows, axis=1)
+        rows = [np.asarray(r, dtype=float).ravel() for r in dirs]
+        if all(r.size == 3 for r in rows):
+            lengths = [float(safe_norm(r)) if np.all(np.isfinite(r)) else math.nan for r in rows]
+            if all(math.isfinite(x) and x > 0 for x in lengths):
+                spacing, note = repair_spacing(lengths, dims, name)
+                frame = _SPACES.get(str(header.get("space", "")).lower(), np.eye(3))
+                axes = np.stack(
+                    [r / n * x for r, n, x in zip(rows, lengths, spacing, strict=True)], 1
+                )
+                if note:
+                    notes.append(note)
+                return frame @ axes, spacing, notes
+            spacing, note = repair_spacing(lengths, dims, name)
+            notes.append(f"{note}; space directions not usable, axes as stored")
+            return None, spacing, notes
+    sp = _per_axis(header, "spacings", 3)
+    if sp is None:
+        return None, (1.0, 1.0, 1.0), notes
+    sp = [float(x) for x in sp]
+    spacing, note = repair_spacing([abs(x) for x in sp], dims, name)
+    if note:
+        notes.append(note)
+    if any(x < 0 for x in sp):
+        flipped = ", ".join("xyz"[i] for i in range(3) if sp[i] < 0)
+        notes.append(f"negative in the file ({', '.join(f'{x:g}' for x in sp)}): {flipped} flipped")
+        warnings.warn(f"{name}: spacing {notes[-1]}", MsppWarning, stacklevel=3)
+        return (
+            np.diag([math.copysign(x, y) for x, y in zip(spacing, sp, strict=True)]),
+            spacing,
+            notes,
+        )
+    return None, spacing, notes
 
 
 def _dtype(header: dict, what: str) -> np.dtype:
@@ -132,22 +163,36 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
         dtype = _dtype(header, what)
         need = int(np.prod(dims)) * dtype.itemsize
         data_path, offset = _data_bytes(header, path, fh, what)
-        data = _read_data(header, data_path, offset, dtype, dims, need, what)
-    axes = _axes(header)
+        data, f = _read_data(header, data_path, offset, dtype, dims, need, what, options)
+    axes, spacing, notes = geometry(header, dims, path.name)
+    if f > 1:  # downsampled while decoding: the same box, larger voxels
+        grow = np.asarray(dims, dtype=np.float64) / data.shape[::-1]
+        spacing = tuple(float(x) for x in np.asarray(spacing) * grow)
+        axes = None if axes is None else axes * grow[None, :]
+        limits = options or ReadOptions()
+        announce(
+            path.name, dims, data.shape[::-1], f, limits.max_size, limits.max_bytes, LOAD_REASON
+        )
     note = ""
     if axes is not None:
         data, spacing, note = to_world_axes(data, axes)
-    else:
-        spacing = spacing_from_header(header)
     meta = {"format": "nrrd", "encoding": str(header.get("encoding"))}
     if header.get("space"):
         meta["space"] = str(header["space"])
     if note:
         meta["orientation"] = note
+    if notes:
+        meta["spacing"] = "; ".join(notes)
+    if f > 1:
+        meta["downsampled"] = (
+            f"{' x '.join(map(str, dims))} -> {' x '.join(map(str, data.shape[::-1]))},"
+            " while decoding"
+        )
     return Volume(data, spacing=spacing, name=path.name, meta=meta)
 
 
-def _read_data(header, data_path, offset, dtype, dims, need, what) -> np.ndarray:
+def _read_data(header, data_path, offset, dtype, dims, need, what, options) -> tuple:
+    """The data ``[z][y][x]`` and the factor it was downsampled by while decoding."""
     shape = dims[::-1]
     encoding = str(header.get("encoding", "")).lower()
     with open(data_path, "rb") as fh:
@@ -166,15 +211,14 @@ def _read_data(header, data_path, offset, dtype, dims, need, what) -> np.ndarray
             else:
                 start += byte_skip
                 exact_size(need, max(0, size - start), what)
-            return native(np.memmap(data_path, dtype=dtype, mode="r", offset=start, shape=shape))
+            data = np.memmap(data_path, dtype=dtype, mode="r", offset=start, shape=shape)
+            return native(data), 1
         if encoding in ("gzip", "gz", "bzip2", "bz2"):
             if byte_skip == -1:
                 raise InputError(f"{what}: byte skip -1 with {encoding} data is not supported")
-            blob = fh.read()
-            check_fits(need + byte_skip, len(blob), what, compressed=True)
+            check_fits(need + byte_skip, size - start, what, compressed=True)
             method = "gzip" if encoding.startswith("gz") else "bzip2"
-            raw = decompress(blob, method, need + byte_skip, what)[byte_skip:]
-            return native(np.frombuffer(raw, dtype=dtype).reshape(shape))
+            return decode_stream(fh, method, dtype, dims, byte_skip, options, what)
         if encoding in ("ascii", "text", "txt"):
             text = fh.read().decode("ascii", errors="replace")
             values = np.array(text.split(), dtype=np.float64)
@@ -183,11 +227,11 @@ def _read_data(header, data_path, offset, dtype, dims, need, what) -> np.ndarray
                     f"{what}: the header's dims need {need // dtype.itemsize} values"
                     f" but there are {values.size}"
                 )
-            return values.astype(dtype.newbyteorder("=")).reshape(shape)
+            return values.astype(dtype.newbyteorder("=")).reshape(shape), 1
         if encoding == "hex":
             raw = bytes.fromhex("".join(fh.read().decode("ascii").split()))
             exact_size(need, len(raw), what)
-            return native(np.frombuffer(raw, dtype=dtype).reshape(shape))
+            return native(np.frombuffer(raw, dtype=dtype).reshape(shape)), 1
         raise InputError(f"{what}: unsupported encoding {encoding!r}")
 
 
