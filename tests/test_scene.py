@@ -81,7 +81,8 @@ def test_volume_validation_and_box():
     assert v.dims == (64, 64, 93)
     np.testing.assert_allclose(v.extents, [1, 1, 93 * 1.5 / (64 * 3.2)])
     assert v.reference_step == 1 / 93
-    assert v.effective_window == (0.0, 1.0)  # constant volume: widened, not a division by 0
+    assert v.full_window == (0.0, 1.0)  # constant volume: widened, not a division by 0
+    assert v.effective_window == (-1.0, 0.0)  # auto: the value at s = 1, where TFs are opaque
     with pytest.raises(mspp.InputError, match="3-D"):
         Volume(np.zeros((4, 4)))
     with pytest.raises(mspp.InputError, match="positive"):
