@@ -177,7 +177,8 @@ def test_ground_shadow_of_a_block_falls_where_projected(make_renderer, method, n
         ground=ground,
     )
     img = r.render(_block_only(), **kw)[..., :3].astype(int)
-    plain = r.render(Volume(np.zeros((4, 4, 4), np.float32)), **kw)[..., :3].astype(int)
+    empty = Volume(np.zeros((4, 4, 4), np.float32), window=(0, 1))  # 0 at s = 0: clear
+    plain = r.render(empty, **kw)[..., :3].astype(int)
     c = ((np.arange(96) + 0.5) / 96 * 2 - 1) * half
     x, y = np.meshgrid(c, c[::-1])
     # A ground point (x, y, -1/2) is in the block's shadow when its ray towards the light,
