@@ -110,7 +110,9 @@ def test_glsl_reads_the_packed_block(gl):
     rng = np.random.default_rng(5)
     values, expected = {}, []
     for name, gtype, _ in FRAME.fields:
-        shape = {"float": (), "int": (), "vec2": (2,), "vec3": (3,), "mat4": (4, 4)}[gtype]
+        shape = {"float": (), "int": (), "vec2": (2,), "vec3": (3,), "mat4": (4, 4)}.get(gtype)
+        if gtype.startswith("vec4["):  # an array of vec4: element by element
+            shape = (int(gtype[5:-1]), 4)
         v = rng.integers(-1000, 1000, shape) if gtype == "int" else rng.normal(size=shape)
         values[name] = v
         # what the shader writes: mat4 column by column (GL reads them column-major)
@@ -129,6 +131,11 @@ def test_glsl_reads_the_packed_block(gl):
         elif gtype in ("float", "int"):
             lines.append(f"out_v[{k}] = float({name});")
             k += 1
+        elif gtype.startswith("vec4["):
+            for i in range(int(gtype[5:-1])):
+                for c in range(4):
+                    lines.append(f"out_v[{k}] = {name}[{i}][{c}];")
+                    k += 1
         else:
             for c in range(int(gtype[-1])):
                 lines.append(f"out_v[{k}] = {name}[{c}];")

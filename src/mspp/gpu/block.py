@@ -8,7 +8,8 @@ missing or an unknown name: a value cannot silently stay zero, nor be provided f
 
 std140 (OpenGL 4.6 core spec §7.6.2.2): scalars align to 4 bytes, ``vec2`` to 8, ``vec3`` and
 ``vec4`` to 16 (a ``vec3`` occupies 12, so a scalar can follow it in the same 16 bytes),
-``mat4`` is four ``vec4`` columns; the block's size is rounded up to 16.
+``mat4`` is four ``vec4`` columns, ``vec4[N]`` N consecutive ``vec4``; the block's size is
+rounded up to 16.
 """
 
 from __future__ import annotations
@@ -31,6 +32,18 @@ _TYPES = {
 }
 
 
+def _type(block: str, field: str, gtype: str) -> tuple[str, tuple[int, ...], int]:
+    """A member's NumPy base type, shape and base alignment; ``vec4[N]`` is an array of N
+    ``vec4`` (std140: stride 16, so it packs as a ``(N, 4)`` array)."""
+    if gtype.startswith("vec4[") and gtype.endswith("]") and gtype[5:-1].isdigit():
+        count = int(gtype[5:-1])
+        if count > 0:
+            return "<f4", (count, 4), 16
+    if gtype not in _TYPES:
+        raise ShaderError(f"uniform block {block}: unsupported type {gtype} of {field}")
+    return _TYPES[gtype]
+
+
 class UniformBlock:
     """A std140 uniform block.
 
@@ -51,9 +64,7 @@ class UniformBlock:
         names, formats, offsets = [], [], []
         offset = 0
         for fname, gtype, _ in self.fields:
-            if gtype not in _TYPES:
-                raise ShaderError(f"uniform block {name}: unsupported type {gtype} of {fname}")
-            base, shape, align = _TYPES[gtype]
+            base, shape, align = _type(name, fname, gtype)
             offset = -(-offset // align) * align
             names.append(fname)
             formats.append((base, shape) if shape else base)
