@@ -19,7 +19,7 @@ from enum import IntEnum
 
 from .gpu.block import UniformBlock
 from .gpu.shader import ShaderLibrary
-from .scene import MAX_SLICES_PER_PASS
+from .scene import MAX_CLIP_PLANES, MAX_SLICES_PER_PASS
 
 __all__ = [
     "FRAME",
@@ -168,6 +168,14 @@ FRAME = UniformBlock(
         ("u_d_step", "float", "offset from one slice plane to the next"),
         ("u_ground_v", "vec3", "the ground square's second axis"),
         ("u_blur_radius", "float", "translucency: light-buffer blur per slice, texels"),
+        ("u_crop_lo", "vec3", "crop: the kept box's low corner, texture coordinates"),
+        ("u_clip_count", "int", "clip planes in u_clip"),
+        ("u_crop_hi", "vec3", "crop: the kept box's high corner, texture coordinates"),
+        (
+            "u_clip",
+            f"vec4[{MAX_CLIP_PLANES}]",
+            "clip planes (unit n, d), world: kept where n.x + d >= 0",
+        ),
         ("u_value_map", "vec2", "s = texel * x + y maps the value window onto [0, 1]"),
         ("u_size", "vec2", "image size, pixels"),
         ("u_slice_count", "int", "slices N"),

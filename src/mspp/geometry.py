@@ -138,15 +138,16 @@ def plane_box_polygon(normal, d: float, extents) -> np.ndarray:
     return ordered[0]
 
 
-def slice_distances(normal, extents, count: int) -> tuple[np.ndarray, float]:
+def slice_distances(normal, extents, count: int, box=None) -> tuple[np.ndarray, float]:
     """Offsets ``d_k = d_min + (k + 1/2) dh`` of ``count`` planes across the box along ``normal``.
 
     Returns the increasing offsets and the spacing ``dh``; ``[d_min, d_max]`` is the box's extent
-    along the unit ``normal`` (ALGORITHMS.md §4).
+    along the unit ``normal`` (ALGORITHMS.md §4), or that of the sub-box ``box = (lo, hi)`` (a
+    crop: the planes span what is kept).
     """
     n = np.asarray(normal, dtype=np.float64)
     n = n / np.linalg.norm(n)
-    proj = box_corners(extents) @ n
+    proj = _corners(extents, box) @ n
     d_min, d_max = proj.min(), proj.max()
     dh = (d_max - d_min) / count
     return d_min + (np.arange(count) + 0.5) * dh, float(dh)
@@ -364,12 +365,13 @@ def _stack(
     return SliceStack(normal, distances, float(spacing), front_to_back, verts, ids, first, bounds)
 
 
-def view_aligned_stack(wv, extents, count: int) -> SliceStack:
-    """``count`` planes perpendicular to ``wv``, back-to-front (ALGORITHMS.md §3)."""
+def view_aligned_stack(wv, extents, count: int, box=None, bounds=None) -> SliceStack:
+    """``count`` planes perpendicular to ``wv``, back-to-front (ALGORITHMS.md §3), spanning
+    the sub-box ``box`` (a crop; None: the whole box), their polygons cut from ``bounds``."""
     wv = np.asarray(wv, dtype=np.float64)
     wv = wv / np.linalg.norm(wv)
-    d, dh = slice_distances(wv, extents, count)
-    return _stack(wv, d[::-1].copy(), dh, False, extents)
+    d, dh = slice_distances(wv, extents, count, box)
+    return _stack(wv, d[::-1].copy(), dh, False, extents, bounds)
 
 
 MIN_LIGHT_COSINE = 0.5
@@ -418,12 +420,13 @@ def point_light_direction(wv, position, extents) -> tuple[np.ndarray, bool]:
 
 
 def half_angle_stack(
-    wv, wl, extents, count: int, bounds=None, light_position=None, planes=None
+    wv, wl, extents, count: int, bounds=None, light_position=None, planes=None, box=None
 ) -> SliceStack:
     """``count`` planes perpendicular to the half-angle vector, nearest the light first (§4).
 
-    ``bounds = (lo, hi)`` cuts the polygons from that sub-box only (empty-space skipping: the
-    planes stay those of the whole box). With ``light_position`` (a point light) the normal is
+    The planes span the box, or the sub-box ``box = (lo, hi)`` (a crop). ``bounds = (lo, hi)``
+    cuts the polygons from that sub-box only (empty-space skipping, clipping: the planes stay
+    those of the box). With ``light_position`` (a point light) the normal is
     :func:`point_light_direction`'s and ``wl`` is not used. ``planes`` (indices) limits the
     polygons to those planes, for a method that draws no slice polygons (fused MSPP needs the
     first and last of each group, for its slabs' covers); the others have none.
@@ -432,7 +435,7 @@ def half_angle_stack(
         h, front_to_back = half_angle_direction(wv, wl)
     else:
         h, front_to_back = point_light_direction(wv, light_position, extents)
-    d, dh = slice_distances(h, extents, count)
+    d, dh = slice_distances(h, extents, count, box)
     return _stack(h, d, dh, front_to_back, extents, bounds, planes)
 
 

@@ -145,13 +145,34 @@ def positive_int(lo: int, hi: int, what: str):
 
 # -- options made from the settings' declarations --------------------------------------------
 
+
+def parse_box(text: str, what: str = "crop") -> tuple[float, ...]:
+    """``X0,X1,Y0,Y1,Z0,Z1`` -> six floats (checked by the setting)."""
+    return _floats(text, 6, what)
+
+
+def parse_plane(text: str, what: str = "clip plane") -> tuple[float, ...]:
+    """``NX,NY,NZ,D`` -> four floats (checked by the setting)."""
+    return _floats(text, 4, what)
+
+
 _PARSERS = {
     "int": _integer,
     "float": _number,
     "colour": lambda text, what: parse_colour(text),
     "vec3": lambda text, what: parse_vec3(text),
+    "box": parse_box,
+    "planes": parse_plane,  # one plane per use of the flag
 }
 """How the text of a setting's option becomes a value, by the setting's kind."""
+
+
+class _AppendTuple(argparse.Action):
+    """A repeated option collecting its values into a tuple (``--clip`` once per plane): the
+    default stays the declared ``()``, and the setting checks how many there are."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, (*(getattr(namespace, self.dest) or ()), values))
 
 
 def setting_type(spec: Setting, what: str | None = None):
@@ -162,6 +183,8 @@ def setting_type(spec: Setting, what: str | None = None):
     def parse(text: str):
         value = _PARSERS[spec.kind](text, what)
         try:
+            if spec.kind == "planes":  # one plane per use of the flag
+                return spec.check((value,), what)[0]
             return spec.check(value, what)
         except InputError as exc:
             raise argparse.ArgumentTypeError(str(exc)) from None
@@ -182,6 +205,8 @@ def add_setting(g, spec: Setting, **overrides) -> None:
         kw.update(choices=list(spec.choice_list()), default=spec.default)
     else:
         kw.update(type=setting_type(spec), default=spec.default, metavar=spec.metavar)
+        if spec.kind == "planes":
+            kw["action"] = _AppendTuple
     g.add_argument(spec.flag, **{**kw, **overrides})
 
 
@@ -288,7 +313,13 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     add_method_arguments(g)
     add_image_arguments(g)
     add_view_arguments(p.add_argument_group("scene"))
+    add_clip_arguments(p.add_argument_group("clipping"))
     add_geometry_arguments(p.add_argument_group("geometry"))
+
+
+def add_clip_arguments(g) -> None:
+    """``--crop X0,X1,Y0,Y1,Z0,Z1`` and ``--clip NX,NY,NZ,D`` (repeatable)."""
+    add_settings(g, RenderSettings, ("crop", "clip_planes"))
 
 
 def add_method_arguments(g) -> None:

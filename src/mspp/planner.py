@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .clipping import ClipRegion
 from .emptyspace import BLOCK, block_min_max, dilate, occupancy, occupied_bounds
 from .errors import InputError
 from .frame import FRAME, Binding, Occluders
@@ -77,13 +78,14 @@ def volume_info(
     )
 
 
-def _occupancy(volume: VolumeInfo, lut: np.ndarray):
+def _occupancy(volume: VolumeInfo, lut: np.ndarray, clip: ClipRegion):
     """The occupied sub-box and the grown block grid the fused shaders read (fused_common.glsl)
-    for the transfer function ``lut``; kept in the volume's cache per (window, opacities)."""
-    key = ("occupancy", volume.window, lut[:, 3].tobytes())
+    for the transfer function ``lut``, blocks cut away by ``clip`` counted empty; kept in the
+    volume's cache per (window, opacities, clipping)."""
+    key = ("occupancy", volume.window, lut[:, 3].tobytes(), clip.key)
     hit = volume.cache.get(key)
     if hit is None:
-        occ = occupancy(*volume.blocks, lut, volume.window)
+        occ = clip.clip_occupancy(occupancy(*volume.blocks, lut, volume.window), volume.dims)
         # Nothing occupied: an empty box still gets its (empty) slices through the box.
         bounds = occupied_bounds(occ, volume.dims, volume.extents)
         hit = (bounds, np.ascontiguousarray(dilate(occ).astype(np.uint8) * 255))
@@ -182,16 +184,20 @@ def plan_frame(
         check_point_light(light_pos, extents)
     lut = np.ascontiguousarray(tf.lut(), dtype=np.float32)
 
+    # the crop and the clip planes: the slices span the crop box, their polygons are cut from
+    # what is kept (clipping.py); every sample is tested (clip.glsl)
+    clip = ClipRegion(s.crop, s.clip_planes, extents)
     skip_empty = s.skip_empty and m.uses_occupancy and volume.blocks is not None
-    bounds = occ_grid = None
+    occupied = occ_grid = None
     if skip_empty:
-        bounds, occ_grid = _occupancy(volume, lut)
+        occupied, occ_grid = _occupancy(volume, lut, clip)
+    bounds = clip.polygon_bounds(occupied)
 
     group = m.group_size(s.slices_per_pass, s.slices)
     starts = np.arange(0, s.slices, group, dtype=np.int64)
     groups = np.stack([starts, np.minimum(starts + group, s.slices)], axis=1).reshape(-1, 2)
     planes = m.polygon_planes(groups)
-    stack = m.slices(wv, wl, extents, s.slices, bounds, light_pos, planes)
+    stack = m.slices(wv, wl, extents, s.slices, bounds, light_pos, planes, clip.box)
     eye_step, light_step = m.steps(stack, wv, wl)
     d0 = volume.reference_step
     # A point light's light step varies over the box (dh / |dot(wl(x), h)|): the shaders
@@ -203,10 +209,12 @@ def plan_frame(
         corners = np.concatenate([box_corners(extents), _aabb(surfaces.lo, surfaces.hi)])
         depth_radius = float(np.linalg.norm(corners, axis=1).max())
     eye_vp = camera.projection_matrix(extents, w / h, depth_radius) @ camera.view_matrix(extents)
+    # the light projection covers the box the slices span
+    sliced = box_corners(extents) if clip.box is None else _aabb(*clip.box)
     if light_pos is None:
-        light_vp = light_matrix(wl, extents)
+        light_vp = light_matrix(wl, extents, points=sliced)
     else:
-        light_vp = point_light_matrix(light_pos, box_corners(extents))
+        light_vp = point_light_matrix(light_pos, sliced)
     caster_vp, caster_texel = None, 0.0
     occluders = Occluders.NONE
     if surfaces is not None and shadows:
@@ -289,6 +297,7 @@ def plan_frame(
         "u_d_step": float(d[1] - d[0]) if count > 1 else 0.0,
         "u_ground_v": zero3 if ground is None else ground[3],
         "u_blur_radius": blur_radius,
+        **clip.frame_values(),
         "u_value_map": volume.value_map,
         "u_size": (float(w), float(h)),
         "u_slice_count": count,

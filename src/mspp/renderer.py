@@ -321,6 +321,9 @@ class Renderer:
         given = {k: v for k, v in overrides.items() if v is not None}
         if "background" in given:
             given["background"] = tuple(given["background"])
+        for name in ("crop", "clip_planes"):  # hashable for the cache; checked by the dataclass
+            if name in given and not isinstance(given[name], str):
+                given[name] = _nested_tuple(given[name])
         try:
             key = (self.settings, tuple(sorted(given.items())))
             hit = self._resolved.get(key)
@@ -355,6 +358,8 @@ class Renderer:
         early_termination: float | None = None,
         skip_empty: bool | None = None,
         max_volume_mib: int | None = None,
+        crop: Sequence[float] | None = None,
+        clip_planes: Sequence[Sequence[float]] | None = None,
         meshes: Sequence[Mesh] = (),
         ground: Ground | bool | None = None,
     ) -> FramePlan:
@@ -382,6 +387,8 @@ class Renderer:
             early_termination=early_termination,
             skip_empty=skip_empty,
             max_volume_mib=max_volume_mib,
+            crop=crop,
+            clip_planes=clip_planes,
         )
         tf = TransferFunction.preset(tf) if isinstance(tf, str) else tf
         tf = tf or TransferFunction.preset("grayscale")
@@ -523,8 +530,10 @@ class Renderer:
             Translucency, shadow tint and local shading (default: hard grey shadows, no
             local shading).
         method, slices, slices_per_pass, shadows, background, light_size, precision, \
-early_termination, skip_empty, max_volume_mib
-            Override the :class:`RenderSettings` fields of the same names.
+early_termination, skip_empty, max_volume_mib, crop, clip_planes
+            Override the :class:`RenderSettings` fields of the same names (``crop``:
+            ``(x0, x1, y0, y1, z0, z1)``, fractions of the box; ``clip_planes``: planes
+            ``(nx, ny, nz, d)`` keeping ``dot(n, p) + d >= 0`` in the volume's frame).
         size : tuple of int, optional
             Image size; changes this renderer's size.
         meshes : sequence of Mesh
@@ -546,6 +555,14 @@ early_termination, skip_empty, max_volume_mib
         image = self.execute(plan, readback=readback)
         self.stats = replace(self.stats, wall_ms=self.stats.wall_ms + plan.meta["plan_ms"])
         return image
+
+
+def _nested_tuple(value):
+    """Lists (and arrays) of numbers, or of lists of numbers, as tuples."""
+    try:
+        return tuple(_nested_tuple(v) if np.ndim(v) else v for v in value)
+    except TypeError:
+        return value
 
 
 def render(volume: Volume, *, size: Sequence[int] = (512, 512), **kwargs) -> np.ndarray:

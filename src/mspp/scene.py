@@ -672,6 +672,14 @@ class Illumination:
 MAX_SLICES_PER_PASS = 64
 """The largest slices per pass any method takes (fused MSPP's light layers, MSPP unshadowed)."""
 
+MAX_CLIP_PLANES = 6
+"""The most clip planes a frame takes (:attr:`RenderSettings.clip_planes`)."""
+
+FULL_BOX = (0.0, 1.0, 0.0, 1.0, 0.0, 1.0)
+""":attr:`RenderSettings.crop` that keeps the whole box."""
+
+Plane = tuple[float, float, float, float]
+
 
 def _method_names() -> tuple[str, ...]:
     """The names in the method registry, asked when needed: its modules import this one."""
@@ -708,6 +716,17 @@ class RenderSettings:
         changes a pixel by at most ``1 - early_termination`` of full scale.
     skip_empty : bool
         Fused MSPP: skip samples in blocks where the transfer function is zero (exact).
+    crop : tuple of float
+        The part of the box kept, ``(x0, x1, y0, y1, z0, z1)`` as fractions of the box along
+        the data's x, y and z axes (``0 <= lo < hi <= 1``; default the whole box). The slices
+        span the cropped box, so a crop renders as the cropped sub-volume would.
+    clip_planes : tuple of (nx, ny, nz, d)
+        Up to :data:`MAX_CLIP_PLANES` planes, in the volume's frame (the box centred at the
+        origin, its largest side 1, x, y, z the data's axes): a point ``p`` is kept where
+        ``nx px + ny py + nz pz + d >= 0`` for every plane (the side the normal points to;
+        with a unit normal, ``-d`` is the plane's signed distance from the box centre).
+        What is cropped or clipped away is neither seen nor casts a shadow; opaque meshes and
+        the ground are not clipped.
     max_volume_mib : int
         GPU memory budget for the volume texture; a larger volume (or one beyond the driver's
         3-D texture size) is downsampled, with a :class:`~mspp.errors.MsppWarning`.
@@ -755,6 +774,27 @@ class RenderSettings:
         flag="--background",
         metavar="R,G,B",
         help="background colour, 0..1 or 0..255",
+    )
+    crop: tuple[float, ...] = setting(
+        FULL_BOX,
+        kind="box",
+        flag="--crop",
+        metavar="X0,X1,Y0,Y1,Z0,Z1",
+        help="keep only this part of the box, as fractions 0..1 of the box along the data's x,"
+        " y, z (default {default}: all); nothing cropped away is seen or casts a shadow",
+    )
+    clip_planes: tuple[Plane, ...] = setting(
+        (),
+        kind="planes",
+        hi=MAX_CLIP_PLANES,
+        label="clip planes",
+        key="clip",
+        flag="--clip",
+        metavar="NX,NY,NZ,D",
+        help="clip plane (repeat, up to {hi}): keep the points x, y, z with NX*x + NY*y + NZ*z"
+        " + D >= 0, in the volume's frame (box centred at 0, largest side 1; x, y, z the data's"
+        " axes); e.g. 0,0,1,0 keeps the upper half in z. Nothing clipped away is seen or casts"
+        " a shadow",
     )
     early_termination: float = setting(
         0.995,

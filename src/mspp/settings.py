@@ -30,9 +30,19 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["Setting", "check_colour", "check_vec3", "describe", "setting", "specs", "validate"]
+__all__ = [
+    "Setting",
+    "check_box",
+    "check_colour",
+    "check_plane",
+    "check_vec3",
+    "describe",
+    "setting",
+    "specs",
+    "validate",
+]
 
-Kind = Literal["int", "float", "bool", "choice", "colour", "vec3"]
+Kind = Literal["int", "float", "bool", "choice", "colour", "vec3", "box", "planes"]
 KINDS = typing.get_args(Kind)
 
 _METADATA = "mspp.setting"
@@ -59,11 +69,45 @@ def check_colour(value: Sequence[float], name: str) -> tuple[float, float, float
     return v
 
 
+def _finite(value: Sequence[float], count: int, name: str, what: str) -> tuple[float, ...]:
+    try:
+        v = tuple(float(x) for x in value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be {what}, got {value!r}") from None
+    if len(v) != count or not all(math.isfinite(x) for x in v):
+        raise InputError(f"{name} must be {what}, got {value!r}")
+    return v
+
+
+def check_box(value: Sequence[float], name: str) -> tuple[float, ...]:
+    """A sub-box as fractions of the box, ``(x0, x1, y0, y1, z0, z1)`` with ``0 <= lo < hi
+    <= 1`` on each axis, else :class:`InputError` naming ``name``."""
+    v = _finite(value, 6, name, "six numbers X0,X1,Y0,Y1,Z0,Z1")
+    for axis, lo, hi in zip("xyz", v[0::2], v[1::2], strict=True):
+        if not 0.0 <= lo < hi <= 1.0:
+            raise InputError(
+                f"{name} must have 0 <= {axis}0 < {axis}1 <= 1 (fractions of the box),"
+                f" got {axis} {describe(lo)},{describe(hi)}"
+            )
+    return v
+
+
+def check_plane(value: Sequence[float], name: str) -> tuple[float, float, float, float]:
+    """A plane ``(nx, ny, nz, d)``: four finite numbers with a non-zero normal, else
+    :class:`InputError` naming ``name``."""
+    v = _finite(value, 4, name, "four numbers NX,NY,NZ,D")
+    if math.hypot(*v[:3]) < 1e-9:
+        raise InputError(f"{name}: the plane's normal NX,NY,NZ must not be zero, got {value!r}")
+    return v  # type: ignore[return-value]
+
+
 def describe(value: object) -> str:
     """A value as help texts show it: ``0.995``, ``256``, ``1,-1,-1``, ``mspp``."""
     if isinstance(value, float):
         return f"{value:g}"
     if isinstance(value, tuple):
+        if value and all(isinstance(x, tuple) for x in value):  # planes: one per group
+            return " ".join(describe(x) for x in value)
         return ",".join(describe(x) for x in value)
     return str(value)
 
@@ -81,11 +125,13 @@ class Setting:
     default : object
         The field's default value (``None`` for an optional setting such as the camera's
         distance).
-    kind : {"int", "float", "bool", "choice", "colour", "vec3"}, optional
+    kind : {"int", "float", "bool", "choice", "colour", "vec3", "box", "planes"}, optional
         Inferred from the default (a ``str`` default is a choice, a tuple a ``vec3``); give it
-        for ``colour`` (sRGB in [0, 1]) and for a ``None`` default.
+        for ``colour`` (sRGB in [0, 1]), ``box`` (a sub-box as fractions of the box,
+        ``x0, x1, y0, y1, z0, z1``), ``planes`` (a tuple of planes ``(nx, ny, nz, d)``, at most
+        ``hi`` of them; its flag is repeated, once a plane) and for a ``None`` default.
     lo, hi : float, optional
-        Inclusive bounds of a number.
+        Inclusive bounds of a number (``planes``: ``hi`` is the most planes).
     positive : bool
         A number that must be greater than 0.
     nonzero : bool
@@ -221,7 +267,20 @@ class Setting:
             if self.nonzero and math.hypot(*v) < 1e-9:
                 raise InputError(f"{name} must not be zero")
             return v
+        if kind == "box":
+            return check_box(value, name)
+        if kind == "planes":
+            return self._check_planes(value, name)
         return self._check_number(value, name)
+
+    def _check_planes(self, value: Any, name: str) -> tuple[tuple[float, ...], ...]:
+        if isinstance(value, str) or not isinstance(value, Sequence | np.ndarray):
+            raise InputError(f"{name} must be a sequence of planes NX,NY,NZ,D, got {value!r}")
+        if len(value) and not isinstance(value[0], Sequence | np.ndarray):
+            value = [value]  # one plane
+        if self.hi is not None and len(value) > self.hi:
+            raise InputError(f"{name}: at most {describe(self.hi)} planes, got {len(value)}")
+        return tuple(check_plane(p, name) for p in value)
 
     def range_text(self) -> str:
         """The range as messages give it: ``[lo, hi]`` (and the unit)."""

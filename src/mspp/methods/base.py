@@ -60,11 +60,13 @@ class Method:
         bounds=None,
         light_position: np.ndarray | None = None,
         planes: np.ndarray | None = None,
+        box=None,
     ) -> SliceStack:
-        """The slice stack of one frame, in drawing order (``bounds``: the occupied sub-box
-        that polygons may be cut from, for methods that skip empty space; ``light_position``:
-        a point light's position, whose rays replace ``wl`` in ordering the slices;
-        ``planes``: the planes that need polygons, :meth:`polygon_planes`)."""
+        """The slice stack of one frame, in drawing order (``bounds``: the sub-box that
+        polygons are cut from: what the crop and the clip planes keep, and for methods that
+        skip empty space what is occupied; ``light_position``: a point light's position, whose
+        rays replace ``wl`` in ordering the slices; ``planes``: the planes that need polygons,
+        :meth:`polygon_planes`; ``box``: the sub-box the planes span, the crop)."""
         raise NotImplementedError
 
     def polygon_planes(self, groups: np.ndarray) -> np.ndarray | None:
@@ -94,5 +96,7 @@ class HalfAngleSlicing(Method):
 
     casts_shadows = True
 
-    def slices(self, wv, wl, extents, count, bounds=None, light_position=None, planes=None):
-        return half_angle_stack(wv, wl, extents, count, bounds, light_position, planes)
+    def slices(
+        self, wv, wl, extents, count, bounds=None, light_position=None, planes=None, box=None
+    ):
+        return half_angle_stack(wv, wl, extents, count, bounds, light_position, planes, box)

@@ -16,8 +16,10 @@ class ViewAligned(Method):
     name = "view-aligned"
     description = "view-aligned slicing, one draw call, no shadows (§3)"
 
-    def slices(self, wv, wl, extents, count, bounds=None, light_position=None, planes=None):
-        return view_aligned_stack(wv, extents, count)
+    def slices(
+        self, wv, wl, extents, count, bounds=None, light_position=None, planes=None, box=None
+    ):
+        return view_aligned_stack(wv, extents, count, box, bounds)
 
     def steps(self, stack, wv, wl):
         return stack.spacing, stack.spacing

@@ -12,6 +12,7 @@
 #include "light_lookup.glsl"
 #include "shade.glsl"
 #include "occluders.glsl"
+#include "clip.glsl"
 
 in vec3 v_tex;
 in vec3 v_world;
@@ -28,6 +29,7 @@ layout(binding = BINDING_L0) uniform sampler2D u_L[N_LIGHT];
 out vec4 frag;
 
 void main() {
+    if (clipped(v_world)) discard;  // cut away: not seen
 #if COMPOSITE == COMPOSITE_MIP
     vec2 sv = sample_sv(v_tex);
     float s = sv.x * sv.y;  // masked data counts as s = 0

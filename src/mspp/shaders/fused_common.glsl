@@ -9,6 +9,7 @@
 #include "common.glsl"
 #include "light.glsl"
 #include "groups.glsl"
+#include "clip.glsl"
 
 #if ESS == 1
 // coarse blocks, 1 where the transfer function can be non-zero, grown by one block
@@ -16,13 +17,16 @@
 layout(binding = BINDING_OCCUPANCY) uniform sampler3D u_occupancy;
 #endif
 
-// Texture coordinate of the ray's crossing with plane k; false when it is outside the box.
+// Texture coordinate of the ray's crossing with plane k; false when it is outside the box or
+// cropped or clipped away (clip.glsl): both passes skip such a sample, before the occupancy
+// lookup and the termination tests, as they skip one outside the box.
 bool plane_point(vec3 origin, vec3 dir, int k, out vec3 tex, out vec3 world) {
     float d = plane_offset(k);
     float t = (d - dot(u_h, origin)) / dot(u_h, dir);
     world = origin + t * dir;
     tex = world / u_extent + 0.5;
-    return all(greaterThanEqual(tex, vec3(0.0))) && all(lessThanEqual(tex, vec3(1.0)));
+    return all(greaterThanEqual(tex, vec3(0.0))) && all(lessThanEqual(tex, vec3(1.0)))
+        && !clipped(world);
 }
 
 // How many consecutive planes from one sample one lookup of the grown grid answers for, on a

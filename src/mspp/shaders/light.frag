@@ -9,6 +9,7 @@
 
 #include "common.glsl"
 #include "light.glsl"
+#include "clip.glsl"
 
 in vec3 v_tex;
 in vec3 v_world;
@@ -21,6 +22,7 @@ layout(location = 0) out vec4 frag[N_TARGETS];
 #endif
 
 void main() {
+    if (clipped(v_world)) discard;  // cut away: casts no shadow
     float a = correct_opacity(classify(v_tex).a, light_exponent_at(v_world));
     if (a <= 0.0) discard;
 #if N_TARGETS == 0
