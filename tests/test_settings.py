@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import re
 
+import numpy as np
 import pytest
 
 from mspp import Camera, DirectionalLight, Illumination, InputError, PointLight, RenderSettings
@@ -314,3 +315,46 @@ def test_notebook_controls_are_made_from_the_declarations():
     tint, convert = control(specs(Illumination)["shadow_tint"], (1.0, 0.6, 0.2))
     assert isinstance(tint, w.ColorPicker) and tint.value == "#ff9933"
     assert convert(tint.value) == (1.0, 0.6, 0.2)
+
+
+def test_the_panel_clipping_section_edits_crop_and_planes(monkeypatch):
+    pytest.importorskip("imgui_bundle", reason="the viewer extra: pip install 'mspp[viewer]'")
+    from types import SimpleNamespace
+
+    from mspp.viewer import panel
+
+    class Fake:
+        """Answers as a user would: drags crop y to 0.2..0.8, presses the add-plane button."""
+
+        def __init__(self):
+            self.drawn = []
+
+        def drag_float_range2(self, label, lo, hi, *rest):
+            self.drawn.append(label)
+            return label == "crop y", 0.2, 0.8
+
+        def drag_float4(self, label, v, *rest):
+            self.drawn.append(label)
+            return False, v
+
+        def button(self, label):
+            return label.startswith("add plane")
+
+        def checkbox(self, label, value):
+            return False, value
+
+        def __getattr__(self, name):  # same_line, small_button, text_disabled
+            return lambda *a, **k: False
+
+    st = _state(max_targets=6)
+    fake = Fake()
+    monkeypatch.setattr(panel, "imgui", fake)
+    p = panel.Panel(SimpleNamespace(state=st, renderer=SimpleNamespace(max_targets=6)))
+    p._clipping()
+    assert fake.drawn == ["crop x", "crop y", "crop z"]  # no planes yet
+    assert st.settings.crop == (0.0, 1.0, 0.2, 0.8, 0.0, 1.0)
+    (plane,) = st.settings.clip_planes  # added: through the centre, cutting the front away
+    assert plane[3] == 0 and np.allclose(plane[:3], st.camera.view_direction())
+    p._clipping()
+    assert fake.drawn[3:] == ["crop x", "crop y", "crop z", "clip planes 1"]
+    assert not p.error

@@ -135,6 +135,77 @@ def test_window_matches_offscreen(xvfb, tmp_path, datasets, make_renderer):
     assert stats["last"]["size"] == [200, 150]
 
 
+def test_crop_box_widget_and_clip_planes(xvfb, tmp_path, datasets, make_renderer):
+    """A left drag on the crop box widget's handle of the +x face moves that face by the part of
+    the motion along the x axis on the screen (cropbox.drag_face); the window then shows the
+    offscreen render of that crop, and of a clip plane set as the panel sets it."""
+    from mspp import load
+    from mspp.scene import FULL_BOX
+    from mspp.viewer import cropbox
+
+    engine = datasets / "engine.nrrd"
+    size = (160, 120)
+    camera, extents = Camera(), load(engine).extents  # the viewer's camera: the default
+    handles, front = cropbox.handles(FULL_BOX, camera, extents, size)
+    x, y = handles[1]  # the +x face
+    assert front[1] and 0 < x < size[0] and 0 < y < size[1]
+    events = [
+        {"type": "key", "key": "B"},  # the widget
+        {"type": "drag", "from": [x, y], "to": [x - 36, y + 6], "steps": 3},
+        {"type": "screenshot", "path": "cropped.png"},
+        {"type": "screenshot", "path": "widget.png", "what": "window"},
+        {"type": "stats", "path": "cropped.json"},
+        {"type": "set", "name": "clip", "value": [[0, 1, 0.5, 0.05]]},
+        {"type": "key", "key": "B"},
+        {"type": "screenshot", "path": "clipped.png"},
+        {"type": "stats", "path": "clipped.json"},
+    ]
+    p = run_view(xvfb, [engine, *SCENE], events, tmp_path)
+    assert p.returncode == 0, p.stderr
+    crop = FULL_BOX
+    for _ in range(3):  # the script's three moves of (-12, 2) pixels
+        crop = cropbox.drag_face(crop, 1, -12.0, 2.0, camera, extents, size)
+    assert 0.5 < crop[1] < 0.9 and crop[0] == 0 and crop[2:] == FULL_BOX[2:]
+    stats = json.loads((tmp_path / "cropped.json").read_text())
+    assert np.allclose(stats["crop"], crop)
+    assert stats["camera"]["azimuth"] == camera.azimuth  # the drag did not orbit
+    assert json.loads((tmp_path / "clipped.json").read_text())["clip_planes"] == [[0, 1, 0.5, 0.05]]
+    shot = {k: np.asarray(Image.open(tmp_path / f"{k}.png")) for k in ("cropped", "clipped")}
+    crop_arg = ["--crop", ",".join(map(repr, crop))]
+    ref = offscreen(make_renderer, [engine, *SCENE, *crop_arg])
+    assert diff(shot["cropped"], ref) <= WINDOW_TOLERANCE
+    assert diff(shot["cropped"], offscreen(make_renderer, [engine, *SCENE])) > 30
+    ref = offscreen(make_renderer, [engine, *SCENE, *crop_arg, "--clip", "0,1,0.5,0.05"])
+    assert diff(shot["clipped"], ref) <= WINDOW_TOLERANCE
+    widget = np.asarray(Image.open(tmp_path / "widget.png"))
+    assert diff(widget, shot["cropped"]) > 50  # the box and its handles drawn over it
+
+
+def test_crop_box_arithmetic():
+    from mspp.scene import FULL_BOX
+    from mspp.viewer import cropbox
+
+    cam, ext, size = Camera(azimuth=0, elevation=0), np.array([1.0, 0.5, 0.5]), (200, 100)
+    px, front = cropbox.handles(FULL_BOX, cam, ext, size)
+    assert front.all()
+    # looking down -z with x right and y up: the x faces left and right, +y at the top
+    assert px[0, 0] < 100 < px[1, 0] and px[3, 1] < 50 < px[2, 1]
+    assert np.allclose(px[[0, 1], 1], 50) and np.allclose(px[[2, 3], 0], 100)
+    assert cropbox.pick(FULL_BOX, cam, ext, size, *px[1] + 3) == 1
+    assert cropbox.pick(FULL_BOX, cam, ext, size, 100, 50) in (4, 5)  # the z faces, centred
+    assert cropbox.pick(FULL_BOX, cam, ext, size, 2, 2) is None
+    # dragging the +x handle half-way to the -x one halves the box along x
+    half = (px[0, 0] - px[1, 0]) / 2
+    crop = cropbox.drag_face(FULL_BOX, 1, half, 0.0, cam, ext, size)
+    assert crop[1] == pytest.approx(0.5, abs=0.02) and crop[0] == 0 and crop[2:] == FULL_BOX[2:]
+    # motion across the axis moves nothing; a face stops at the box and short of the other
+    assert cropbox.drag_face(FULL_BOX, 1, 0.0, 30.0, cam, ext, size) == FULL_BOX
+    assert cropbox.drag_face(FULL_BOX, 1, 500.0, 0.0, cam, ext, size)[1] == 1.0
+    stop = cropbox.drag_face(FULL_BOX, 0, 500.0, 0.0, cam, ext, size)[0]
+    assert stop == pytest.approx(1 - cropbox.MIN_SIZE)
+    assert cropbox.edges(FULL_BOX, cam, ext, size).shape == (12, 2, 2)
+
+
 def test_500_frames_leave_gl_objects_and_memory_flat(xvfb, tmp_path, datasets):
     events = [
         {"type": "drag", "from": [10, 10], "to": [60, 20], "steps": 20},
@@ -319,6 +390,15 @@ def test_state_setters_validate(headsq):
     assert st.window == headsq.value_range
     set_value(st, "light_color", "255,0,0")
     assert st.light.color == (1.0, 0.0, 0.0)
+    set_value(st, "crop", "0,1,0.25,0.75,0,1")
+    set_value(st, "clip", "1,0,0,0 0,0,-1,0.2")  # planes as describe() writes them
+    assert st.settings.crop == (0, 1, 0.25, 0.75, 0, 1)
+    assert st.settings.clip_planes == ((1, 0, 0, 0), (0, 0, -1, 0.2))
+    set_value(st, "crop_box", True)
+    assert st.show_crop_box
+    for name, value in [("crop", (0, 1, 0.5, 0.5, 0, 1)), ("clip", [(0, 0, 0, 1)])]:
+        with pytest.raises(InputError):
+            set_value(st, name, value)
     for name, value in [("method", "nope"), ("frame", 3), ("x", 1), ("translucency", -1)]:
         with pytest.raises(InputError):
             set_value(st, name, value)

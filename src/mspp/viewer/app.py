@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import GLError, InputError
 from ..gpu.context import REQUIRED_GL, check_context
 from ..renderer import Renderer
-from . import controls
+from . import controls, cropbox
 from .state import ViewerState, set_value
 
 # imgui_bundle first: it points pyglfw at the libglfw it ships, so both share one library.
@@ -50,20 +50,22 @@ BUTTONS = {
 }
 KEY_NAMES = {
     getattr(glfw, "KEY_" + name): name
-    for name in ("R", "H", "F1", "S", "P", "SPACE", "LEFT", "RIGHT", "TAB", "ESCAPE", "Q")
+    for name in ("R", "H", "F1", "S", "P", "B", "SPACE", "LEFT", "RIGHT", "TAB", "ESCAPE", "Q")
 }
 HISTORY = 240
 
 
 @dataclass
 class Drag:
-    """A mouse drag in progress: which button, the modifiers held, the last position."""
+    """A mouse drag in progress: which button, the modifiers held, the last position, and the
+    crop box face it moves (None: it turns the view or the light)."""
 
     button: str
     mods: frozenset[str]
     x: float
     y: float
     moved: bool = False
+    face: int | None = None
 
 
 def count_gl_objects(*roots) -> dict[str, int]:
@@ -232,10 +234,20 @@ class ViewerApp:
         glfw.set_key_callback(self.window, on_key)
 
     def press(self, button: str, x: float, y: float, mods: frozenset[str] = frozenset()) -> None:
-        """Start a drag: left orbits, right or middle pans, shift + left moves the light."""
+        """Start a drag: left orbits (or, on a handle of the crop box widget, moves that face),
+        right or middle pans, shift + left moves the light."""
         if button not in BUTTONS:
             raise InputError(f"unknown mouse button {button!r}; use left, right or middle")
-        self.drag = Drag(button, frozenset(mods), float(x), float(y))
+        face = None
+        if button == "left" and not mods and self.state.show_crop_box:
+            face = cropbox.pick(*self._crop_view(), x, y)
+        self.drag = Drag(button, frozenset(mods), float(x), float(y), face=face)
+
+    def _crop_view(self) -> tuple:
+        """The crop and what places it on the screen: the arguments of :mod:`.cropbox`."""
+        s = self.state
+        size = glfw.get_framebuffer_size(self.window)
+        return s.settings.crop, s.camera, s.volume.extents, size
 
     def move(self, x: float, y: float) -> None:
         """The pointer moved to ``(x, y)`` window pixels."""
@@ -248,7 +260,10 @@ class ViewerApp:
             return
         d.moved = True
         s = self.state
-        if d.button == "left" and ("shift" in d.mods or "ctrl" in d.mods):
+        if d.face is not None:
+            crop, camera, extents, size = self._crop_view()
+            set_value(s, "crop", cropbox.drag_face(crop, d.face, dx, dy, camera, extents, size))
+        elif d.button == "left" and ("shift" in d.mods or "ctrl" in d.mods):
             s.light = controls.move_light(s.light, s.camera, dx, dy)
         elif d.button == "left":
             s.camera = controls.orbit(s.camera, dx, dy)
@@ -273,6 +288,8 @@ class ViewerApp:
             s.reset_view()
         elif name in ("H", "F1"):
             s.show_help = not s.show_help
+        elif name == "B":
+            s.show_crop_box = not s.show_crop_box
         elif name == "TAB":
             s.show_panel = not s.show_panel
         elif name in ("S", "P"):
@@ -345,6 +362,8 @@ class ViewerApp:
             "frames_drawn": self.frames_drawn,
             "renders": self.renders,
             "frame": self.state.frame,
+            "crop": list(self.state.settings.crop),
+            "clip_planes": [list(p) for p in self.state.settings.clip_planes],
             "camera": {
                 "azimuth": self.state.camera.azimuth,
                 "elevation": self.state.camera.elevation,
@@ -397,6 +416,8 @@ class ViewerApp:
         imgui.backends.opengl3_new_frame()
         imgui.backends.glfw_new_frame()
         imgui.new_frame()
+        if s.show_crop_box:
+            self._draw_crop_box()
         self.panel.draw()
         imgui.render()
         imgui.backends.opengl3_render_draw_data(imgui.get_draw_data())
@@ -406,6 +427,27 @@ class ViewerApp:
             self.screenshot_request = None
         glfw.swap_buffers(self.window)
         self.frames_drawn += 1
+
+    def _draw_crop_box(self) -> None:
+        """The crop box widget over the volume (behind the panel): its edges, and a handle on
+        each face, the one dragged or under the pointer highlighted."""
+        dl = imgui.get_background_draw_list()
+        view = self._crop_view()
+        line = imgui.IM_COL32(255, 210, 80, 220)
+        for (x0, y0), (x1, y1) in cropbox.edges(*view):
+            dl.add_line(imgui.ImVec2(x0, y0), imgui.ImVec2(x1, y1), line, 1.5)
+        active = self.drag.face if self.drag is not None else None
+        if active is None and not imgui.get_io().want_capture_mouse:
+            x, y = glfw.get_cursor_pos(self.window)
+            active = cropbox.pick(*view, x, y)
+        px, front = cropbox.handles(*view)
+        for f in range(6):
+            if front[f]:
+                hot = f == active
+                colour = imgui.IM_COL32(255, 120, 40, 255) if hot else line
+                centre = imgui.ImVec2(*px[f])
+                dl.add_circle_filled(centre, 7.0 if hot else 5.0, colour)
+                dl.add_circle(centre, 7.0 if hot else 5.0, imgui.IM_COL32(0, 0, 0, 200))
 
     def _advance_playback(self, scripted: bool) -> None:
         s = self.state

@@ -16,9 +16,10 @@ from imgui_bundle import imgui
 
 from ..errors import MsppError
 from ..methods import METHODS
-from ..scene import PRESETS
+from ..scene import FULL_BOX, MAX_CLIP_PLANES, PRESETS
 from ..windows import WINDOW_PRESETS
 from ..settings import Setting
+from .cropbox import MIN_SIZE
 from .state import DECLARED, get_value, set_value
 from .tfeditor import TFEditor
 
@@ -27,8 +28,10 @@ HELP = """mouse
   right/middle drag  pan
   wheel              zoom
   shift + left drag  move the light
+  left drag a handle move a face of the crop box (B)
 keys
   R      reset view
+  B      show / hide the crop box widget
   S, P   screenshot (mspp-view-NNN.png)
   SPACE  play / pause the time series
   LEFT/RIGHT  previous / next frame
@@ -57,6 +60,8 @@ WIDGETS = {
     "int": "slider_int",
     "float": "slider_float",
     "vec3": "drag_float3",
+    "box": "drag_float_range2",  # one per axis
+    "planes": "drag_float4",  # one per plane
 }
 """The imgui widget that shows a setting of each kind (a float without a range: drag_float)."""
 
@@ -71,6 +76,7 @@ class Panel:
         self.app = app
         self.tf_editor = TFEditor()
         self.error = ""
+        self._crop_box_shown = False
 
     def _set(self, name: str, value) -> None:
         try:
@@ -91,6 +97,11 @@ class Panel:
         imgui.set_next_window_bg_alpha(0.85)
         imgui.begin("mspp")
         self._settings()
+        if s.show_crop_box and not self._crop_box_shown:  # B opens the section
+            imgui.set_next_item_open(True)
+        self._crop_box_shown = s.show_crop_box
+        if imgui.collapsing_header("clipping"):
+            self._clipping()
         if imgui.collapsing_header("transfer function", imgui.TreeNodeFlags_.default_open):
             self._transfer_function()
         if len(s.frames) > 1 and imgui.collapsing_header(
@@ -129,6 +140,25 @@ class Panel:
             if self.app.state.settings.slices_per_pass > hi:
                 self._set("slices_per_pass", hi)
         self._set(name, value)
+
+    def _clipping(self) -> None:
+        """The crop (a range per axis), the crop box widget's switch, the clip planes (each
+        ``n, d`` with a remove button) and a button adding a plane that cuts the front half
+        away (its normal along the view: it keeps what is behind the box centre)."""
+        s = self.app.state
+        self._setting("crop")
+        changed, v = imgui.checkbox("crop box widget (B)", s.show_crop_box)
+        if changed:
+            self._set("crop_box", v)
+        imgui.same_line()
+        if imgui.button("reset crop"):
+            self._set("crop", FULL_BOX)
+        self._setting("clip")
+        planes = get_value(s, "clip")
+        if len(planes) < MAX_CLIP_PLANES and imgui.button("add plane (cuts the front away)"):
+            n = s.camera.view_direction()
+            self._set("clip", (*planes, (*(float(x) for x in n), 0.0)))
+        imgui.text_disabled("kept: n . p + d >= 0 (box centre 0, largest side 1)")
 
     def _max_slices_per_pass(self, method: str) -> int:
         st = self.app.state.settings
@@ -215,6 +245,40 @@ def _widget(spec: Setting, value, bounds: tuple[float, float] | None) -> tuple[b
     if kind in ("colour", "vec3"):
         changed, v = getattr(imgui, WIDGETS[kind])(label, list(value))
         return changed, tuple(v)
+    if kind == "box":
+        return _box_widget(label, value)
+    if kind == "planes":
+        return _planes_widget(label, value)
     if bounds is None:
         return imgui.drag_float(label, value)
     return getattr(imgui, WIDGETS[kind])(label, value, *bounds)
+
+
+def _box_widget(label: str, value) -> tuple[bool, tuple[float, ...]]:
+    """A crop: a range of fractions per axis (``crop x`` ...), kept at least ``MIN_SIZE``
+    wide."""
+    out, any_changed = list(value), False
+    for i, axis in enumerate("xyz"):
+        lo, hi = out[2 * i], out[2 * i + 1]
+        changed, a, b = imgui.drag_float_range2(f"{label} {axis}", lo, hi, 0.002, 0.0, 1.0)
+        if changed:
+            a, b = min(max(a, 0.0), 1.0 - MIN_SIZE), min(max(b, 0.0), 1.0)
+            if b - a < MIN_SIZE:  # the end that moved stops short of the other
+                a, b = (b - MIN_SIZE, b) if a != lo else (a, a + MIN_SIZE)
+            out[2 * i], out[2 * i + 1] = a, b
+            any_changed = True
+    return any_changed, tuple(out)
+
+
+def _planes_widget(label: str, value) -> tuple[bool, tuple[tuple[float, ...], ...]]:
+    """Clip planes: ``nx, ny, nz, d`` of each (``clip planes 1`` ...) with a button removing
+    it."""
+    planes, any_changed = [tuple(p) for p in value], False
+    for i, p in enumerate(list(planes)):
+        changed, v = imgui.drag_float4(f"{label} {i + 1}", list(p), 0.005, -2.0, 2.0)
+        if changed:
+            planes[i], any_changed = tuple(v), True
+        imgui.same_line()
+        if imgui.small_button(f"x##{label}{i}"):
+            planes[i], any_changed = None, True
+    return any_changed, tuple(p for p in planes if p is not None)

@@ -8,9 +8,11 @@ A script is a JSON list of events, each an object with a ``type``:
                "mods": ["shift"], "steps": 8}``: press, ``steps`` moves (one a frame), release
 ``scroll``     ``{"type": "scroll", "steps": 2}``: the wheel (positive zooms in)
 ``key``        ``{"type": "key", "key": "R"}``: a key as the window gets it (``R``, ``H``,
-               ``F1``, ``SPACE``, ``LEFT``, ``RIGHT``, ``S``, ``P``, ``TAB``, ``ESCAPE``)
+               ``F1``, ``B``, ``SPACE``, ``LEFT``, ``RIGHT``, ``S``, ``P``, ``TAB``, ``ESCAPE``)
 ``set``        ``{"type": "set", "name": "method", "value": "half-angle"}``: a panel value
-               (the names of :data:`mspp.viewer.state.SETTERS`)
+               (the names of :data:`mspp.viewer.state.SETTERS`: ``crop`` takes
+               ``[x0, x1, y0, y1, z0, z1]``, ``clip`` a list of ``[nx, ny, nz, d]``,
+               ``crop_box`` shows the crop box widget)
 ``screenshot`` ``{"type": "screenshot", "path": "shot.png", "what": "volume"|"window"}``: the
                window's pixels after the next full-quality frame, without the panel
                (``volume``, the default) or with it (``window``)

@@ -58,6 +58,9 @@ class ViewerState:
         when idle.
     show_panel, show_help : bool
         The imgui panel and the keyboard help overlay.
+    show_crop_box : bool
+        The crop box widget: the crop box's edges and a handle on each face, which a left drag
+        moves (:mod:`.cropbox`).
     max_targets : int, optional
         The GPU's colour attachments (:attr:`mspp.Renderer.max_targets`), set by whoever owns
         the renderer; while ``None``, slices per pass are checked by the renderer only.
@@ -77,6 +80,7 @@ class ViewerState:
     preview_divisor: int = 4
     show_panel: bool = True
     show_help: bool = False
+    show_crop_box: bool = False
     max_targets: int | None = None
 
     def __post_init__(self) -> None:
@@ -215,6 +219,17 @@ def _convert(spec: Setting, value):
             return (parse_colour if spec.kind == "colour" else parse_vec3)(value)
         except argparse.ArgumentTypeError as exc:
             raise InputError(f"{spec.set_key}: {exc}") from None
+    if spec.kind in ("box", "planes") and isinstance(value, str):
+        import argparse
+
+        from ..options import parse_box, parse_plane
+
+        try:
+            if spec.kind == "box":
+                return parse_box(value, spec.set_key)
+            return tuple(parse_plane(p, spec.set_key) for p in value.split())
+        except argparse.ArgumentTypeError as exc:
+            raise InputError(f"{spec.set_key}: {exc}") from None
     convert = {"int": int, "float": float, "bool": bool, "choice": str}.get(spec.kind)
     return value if convert is None else convert(value)
 
@@ -249,12 +264,17 @@ def _playing(state: ViewerState, value) -> None:
     state.playing = bool(value)
 
 
+def _crop_box(state: ViewerState, value) -> None:
+    state.show_crop_box = bool(value)
+
+
 SETTERS = {
     **{name: _declared_setter(attr, spec) for name, (attr, spec) in DECLARED.items()},
     "window": _window,
     "tf": _tf,
     "frame": _frame,
     "playing": _playing,
+    "crop_box": _crop_box,
 }
 """The values :func:`set_value` (the panel, the script's ``set`` event) can change."""
 
