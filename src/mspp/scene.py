@@ -793,7 +793,7 @@ class RenderSettings:
         metavar="NX,NY,NZ,D",
         help="clip plane (repeat, up to {hi}): keep the points x, y, z with NX*x + NY*y + NZ*z"
         " + D >= 0, in the volume's frame (box centred at 0, largest side 1; x, y, z the data's"
-        " axes); e.g. 0,0,1,0 keeps the upper half in z. Nothing clipped away is seen or casts"
+        " axes); e.g. 0,0,1,0 keeps z >= 0. Nothing clipped away is seen or casts"
         " a shadow",
     )
     early_termination: float = setting(
