@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .clipping import ClipRegion
 from .emptyspace import BLOCK, block_min_max, dilate, occupancy, occupied_bounds
 from . import preintegration
 from .errors import InputError
@@ -87,13 +88,14 @@ def volume_info(
     )
 
 
-def _occupancy(volume: VolumeInfo, lut: np.ndarray):
+def _occupancy(volume: VolumeInfo, lut: np.ndarray, clip: ClipRegion):
     """The occupied sub-box and the grown block grid the fused shaders read (fused_common.glsl)
-    for the transfer function ``lut``; kept in the volume's cache per (window, opacities)."""
-    key = ("occupancy", volume.window, lut[:, 3].tobytes())
+    for the transfer function ``lut``, blocks cut away by ``clip`` counted empty; kept in the
+    volume's cache per (window, opacities, clipping)."""
+    key = ("occupancy", volume.window, lut[:, 3].tobytes(), clip.key)
     hit = volume.cache.get(key)
     if hit is None:
-        occ = occupancy(*volume.blocks, lut, volume.window)
+        occ = clip.clip_occupancy(occupancy(*volume.blocks, lut, volume.window), volume.dims)
         # Nothing occupied: an empty box still gets its (empty) slices through the box.
         bounds = occupied_bounds(occ, volume.dims, volume.extents)
         hit = (bounds, np.ascontiguousarray(dilate(occ).astype(np.uint8) * 255))
@@ -319,17 +321,24 @@ def plan_frame(
     if m.composite == Composite.MIP:
         lut = mip_lut(lut)
 
+    # the crop and the clip planes: the slices span the crop box, their polygons are cut from
+    # what is kept (clipping.py); every sample is tested (clip.glsl)
+    clip = ClipRegion(s.crop, s.clip_planes, extents)
     skip_empty = s.skip_empty and m.uses_occupancy and volume.blocks is not None
-    bounds = occ_grid = None
+    occupied = occ_grid = None
     if skip_empty:
-        bounds, occ_grid = _occupancy(volume, lut)
-        if bounds is not None and s.preintegrate:
+        occupied, occ_grid = _occupancy(volume, lut, clip)
+        if occupied is not None and s.preintegrate:
             # A slab reaches one plane further along its ray than its sample: slices begin that
             # far outside the occupied blocks (twice the largest plane spacing, for rays up to
             # 60 degrees off the slice normal).
             reach = 2.0 * float(np.linalg.norm(extents)) / max(slices - 1, 1)
             half = 0.5 * np.asarray(extents, dtype=np.float64)
-            bounds = (np.maximum(bounds[0] - reach, -half), np.minimum(bounds[1] + reach, half))
+            occupied = (
+                np.maximum(occupied[0] - reach, -half),
+                np.minimum(occupied[1] + reach, half),
+            )
+    bounds = clip.polygon_bounds(occupied)
 
     group = m.group_size(n, slices)
     starts = np.arange(0, slices, group, dtype=np.int64)
@@ -341,14 +350,16 @@ def plan_frame(
         corners = np.concatenate([box_corners(extents), _aabb(surfaces.lo, surfaces.hi)])
         depth_radius = float(np.linalg.norm(corners, axis=1).max())
     eye_vp = camera.projection_matrix(extents, w / h, depth_radius) @ camera.view_matrix(extents)
+    # the light projection covers the box the slices span
+    sliced = box_corners(extents) if clip.box is None else _aabb(*clip.box)
     if light_pos is None:
-        light_vp = light_matrix(wl, extents)
+        light_vp = light_matrix(wl, extents, points=sliced)
     else:
-        light_vp = point_light_matrix(light_pos, box_corners(extents))
+        light_vp = point_light_matrix(light_pos, sliced)
 
     # The slice polygons go through the eye's rasteriser and, shadowed, the light's.
     rasters = [(eye_vp, (w, h))] + ([(light_vp, (light_size,) * 2)] if shadows else [])
-    stack = m.slices(wv, wl, extents, slices, bounds, light_pos, planes, rasters)
+    stack = m.slices(wv, wl, extents, slices, bounds, light_pos, planes, rasters, clip.box)
     eye_step, light_step = m.steps(stack, wv, wl)
     d0 = volume.reference_step
     # A point light's light step varies over the box (dh / |dot(wl(x), h)|): the shaders
@@ -439,6 +450,7 @@ def plan_frame(
         "u_d_step": float(d[1] - d[0]) if count > 1 else 0.0,
         "u_ground_v": zero3 if ground is None else ground[3],
         "u_blur_radius": blur_radius,
+        **clip.frame_values(),
         "u_value_map": volume.value_map,
         "u_size": (float(w), float(h)),
         "u_slice_count": count,

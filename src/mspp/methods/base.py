@@ -68,13 +68,16 @@ class Method:
         light_position: np.ndarray | None = None,
         planes: np.ndarray | None = None,
         rasters=(),
+        box=None,
     ) -> SliceStack:
-        """The slice stack of one frame, in drawing order (``bounds``: the occupied sub-box
-        that polygons may be cut from, for methods that skip empty space; ``light_position``:
-        a point light's position, whose rays replace ``wl`` in ordering the slices;
-        ``planes``: the planes that need polygons, :meth:`polygon_planes`; ``rasters``: the
-        ``(clip matrix, size)`` of each rasterisation the polygons go through, for methods
-        whose samples must not depend on its rounding, :func:`~mspp.geometry.raster_margin`)."""
+        """The slice stack of one frame, in drawing order (``bounds``: the sub-box that
+        polygons are cut from: what the crop and the clip planes keep, and for methods that
+        skip empty space what is occupied; ``light_position``: a point light's position, whose
+        rays replace ``wl`` in ordering the slices; ``planes``: the planes that need polygons,
+        :meth:`polygon_planes`; ``rasters``: the ``(clip matrix, size)`` of each rasterisation
+        the polygons go through, for methods whose samples must not depend on its rounding,
+        :func:`~mspp.geometry.raster_margin`; ``box``: the sub-box the planes span, the
+        crop)."""
         raise NotImplementedError
 
     def normal(self, wv: np.ndarray, wl: np.ndarray, extents: np.ndarray, light_position=None):
@@ -110,9 +113,20 @@ class HalfAngleSlicing(Method):
     casts_shadows = True
 
     def slices(
-        self, wv, wl, extents, count, bounds=None, light_position=None, planes=None, rasters=()
+        self,
+        wv,
+        wl,
+        extents,
+        count,
+        bounds=None,
+        light_position=None,
+        planes=None,
+        rasters=(),
+        box=None,
     ):
-        return half_angle_stack(wv, wl, extents, count, bounds, light_position, planes, rasters)
+        return half_angle_stack(
+            wv, wl, extents, count, bounds, light_position, planes, rasters, box
+        )
 
     def normal(self, wv, wl, extents, light_position=None):
         if light_position is None:

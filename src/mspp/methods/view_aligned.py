@@ -17,9 +17,18 @@ class ViewAligned(Method):
     description = "view-aligned slicing, one draw call, no shadows (§3)"
 
     def slices(
-        self, wv, wl, extents, count, bounds=None, light_position=None, planes=None, rasters=()
+        self,
+        wv,
+        wl,
+        extents,
+        count,
+        bounds=None,
+        light_position=None,
+        planes=None,
+        rasters=(),
+        box=None,
     ):
-        return view_aligned_stack(wv, extents, count)
+        return view_aligned_stack(wv, extents, count, box, bounds)
 
     def steps(self, stack, wv, wl):
         return stack.spacing, stack.spacing

@@ -14,6 +14,7 @@
 #include "light_lookup.glsl"
 #include "shade.glsl"
 #include "occluders.glsl"
+#include "clip.glsl"
 
 in vec3 v_tex;
 in vec3 v_world;
@@ -33,6 +34,7 @@ void main() {
 #if CLIP == 1
     if (!inside_box(v_tex)) discard;
 #endif
+    if (clipped(v_world)) discard;  // cut away: not seen
 #if COMPOSITE == COMPOSITE_MIP
     vec2 sv = sample_sv(v_tex);
     float s = sv.x * sv.y;  // masked data counts as s = 0

@@ -10,6 +10,7 @@
 
 #include "common.glsl"
 #include "light.glsl"
+#include "clip.glsl"
 
 in vec3 v_tex;
 in vec3 v_world;
@@ -25,6 +26,7 @@ void main() {
 #if CLIP == 1
     if (!inside_box(v_tex)) discard;
 #endif
+    if (clipped(v_world)) discard;  // cut away: casts no shadow
     vec3 back = v_tex + plane_step(light_direction(v_world));
     float a = classify_slab(v_tex, v_tex, back, light_exponent_at(v_world)).a;
     if (a <= 0.0) discard;
