@@ -192,10 +192,12 @@ def test_the_planner_slices_the_crop_box_and_cuts_polygons_from_what_is_kept():
         d = np.sort(cut.frame.stack.distances)
         dh = np.ptp(corners @ h) / 64
         assert np.allclose(d, (corners @ h).min() + (np.arange(64) + 0.5) * dh)
-        # every polygon vertex lies in the crop box, and on the kept side of the plane
+        # every polygon vertex lies in the crop box (grown by the raster margin, whose
+        # fragments outside it the shaders discard), and on the kept side of the plane
         for plan in (cut, clipped):
             v = plan.frame.stack.vertices
-            assert np.all(v >= lo - 1e-6) and np.all(v <= hi + 1e-6)
+            e = plan.frame.stack.margin + 1e-6
+            assert np.all(v >= lo - e) and np.all(v <= hi + e)
         v = clipped.frame.stack.vertices
         kept_lo, kept_hi = clipped.frame.stack.bounds
         assert np.all(v >= kept_lo - 1e-6) and np.all(v <= kept_hi + 1e-6)
@@ -305,7 +307,7 @@ def test_a_crop_renders_as_the_cropped_sub_volume(make_renderer, method):
     r = make_renderer((96, 80))
     kw = synthetic_scene(LIGHTS["front-to-back"])
     kw.update(method=method, camera=Camera(azimuth=35, elevation=25, distance=2.2))
-    kw["slices_per_pass"] = METHODS[method].example_slices_per_pass
+    kw["slices_per_pass"] = METHODS[method].default_slices_per_pass
     cropped = r.render(vol, crop=crop, **kw).astype(int)
     expected = r.render(sub, **kw).astype(int)
     assert np.abs(cropped - expected).max() <= CROP_TOLERANCE
