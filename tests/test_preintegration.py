@@ -55,6 +55,40 @@ def test_slab_of_a_linear_ramp_and_of_a_step():
     assert out[0, 0] == pytest.approx(0.5, abs=0.01)
 
 
+def test_centroid_of_a_constant_and_of_a_linear_extinction():
+    """Where a slab's extinction lies: its middle for a constant opacity; for tau = k s over
+    [a, b] the mean scalar (2/3) (b^3 - a^3) / (b^2 - a^2), as a fraction of the slab."""
+    sf, sb = np.array([0.1, 0.7, 0.3, 0.4]), np.array([0.6, 0.2, 0.3005, 0.9])
+    u = preintegration.centroid(_lut(np.full(256, 0.3)), sf, sb)
+    np.testing.assert_allclose(u, 0.5, atol=1e-3)
+    k = 4.0
+    lut = _lut(1 - np.exp(-k * np.arange(256) / 255))
+    a, b = sf[[0, 1, 3]], sb[[0, 1, 3]]
+    mean = 2 / 3 * (b**3 - a**3) / (b**2 - a**2)
+    np.testing.assert_allclose(preintegration.centroid(lut, a, b), (mean - a) / (b - a), atol=2e-3)
+    # a thin peak inside the slab: the light is looked up at the peak
+    peak = np.zeros(256)
+    peak[200] = 0.9
+    u = preintegration.centroid(_lut(peak), np.array([0.0, 1.0]), np.array([1.0, 0.0]))
+    np.testing.assert_allclose(u, [200 / 255, 1 - 200 / 255], atol=2e-3)
+    assert preintegration.centroid(_lut(np.zeros(256)), sf, sb).tolist() == [0.5] * 4
+
+
+def test_self_shadow_in_closed_form():
+    """A slab of one extinction crossed by the eye over tau_e and by the light over r tau_e
+    scatters (tau_e / (tau_e + tau_l)) (1 - exp(-(tau_e + tau_l))) of the light at its plane:
+    over alpha, 1 for r = 0, 1 - r tau_e / 2 for a thin slab, 1 / (1 + r) when opaque."""
+    alpha = np.array([1e-7, 0.01, 0.3, 0.9, 1 - 1e-6])
+    tau = -np.log1p(-alpha)
+    np.testing.assert_allclose(preintegration.self_shadow(alpha, 0.0), 1.0, rtol=1e-12)
+    for r in (0.5, 1.0, 3.0):
+        want = (1 / (1 + r)) * -np.expm1(-tau * (1 + r)) / alpha
+        np.testing.assert_allclose(preintegration.self_shadow(alpha, r), want, rtol=1e-9)
+        assert preintegration.self_shadow(1e-9, r) == pytest.approx(1 - 0.5 * r * 1e-9)
+        assert preintegration.self_shadow(1 - 1e-6, r) == pytest.approx(1 / (1 + r), rel=1e-5)
+    assert preintegration.self_shadow(0.0, 1.0) == 1.0
+
+
 def test_slab_reduces_to_point_sampling_where_the_ends_agree():
     rng = np.random.default_rng(3)
     lut = _lut(rng.random(256) ** 2, rgb=(0.2, 0.4, 0.6))
@@ -80,7 +114,7 @@ def test_the_setting_reaches_the_frame(make_renderer):
     for on in (True, False):
         plan = r.plan(vol, slices=8, preintegrate=on)
         assert FRAME.unpack(plan.uniforms)["u_preintegrate"] == int(on)
-        assert plan.textures["preint"].size == (preintegration.SIZE, 1)
+        assert plan.textures["preint"].size == (preintegration.SIZE, 2)
 
 
 def _peak_scene(width: float):
@@ -98,11 +132,9 @@ def _peak_scene(width: float):
 @pytest.mark.parametrize("shadows", [False, True])
 def test_thin_peak_preintegrated_against_point_sampled(make_renderer, shadows):
     """ALGORITHMS.md §8's criterion, a TF of one peak 0.008 of the value range wide on a smooth
-    field (a shell), PSNR against 1024 point-sampled slices. Without shadows 64 pre-integrated
-    slices beat 256 point-sampled ones (measured 43.7 against 40.1 dB); with shadows they do
-    not (35.7 against 40.7: the slab is lit at its front plane, docs/illumination.md), but
-    pre-integration beats point sampling at the same count (64: 35.7 against 19.8; 256: 46.4
-    against 40.7)."""
+    field (a shell), PSNR against 1024 point-sampled slices: 64 pre-integrated slices beat 256
+    point-sampled ones, without shadows and with them (the light looked up where the slab's
+    extinction lies, the slab's own shadow: mspp.preintegration.centroid, self_shadow)."""
     vol, tf = _peak_scene(0.004)
     r = make_renderer((96, 96))
     kw = dict(
@@ -120,11 +152,11 @@ def test_thin_peak_preintegrated_against_point_sampled(make_renderer, shadows):
         return psnr(r.render(vol, slices=n, preintegrate=pre, **kw), ref)
 
     pre64, point64, point256 = score(64, True), score(64, False), score(256, False)
+    print(
+        f"shadows {shadows}: 64 pre {pre64:.1f}, 64 point {point64:.1f}, 256 point {point256:.1f}"
+    )
     assert pre64 > point64 + 15, (pre64, point64)
-    if shadows:
-        assert score(256, True) > point256 + 3, point256
-    else:
-        assert pre64 > point256 + 2, (pre64, point256)
+    assert pre64 > point256, (pre64, point256)
 
 
 def test_gpu_equals_the_numpy_reference_point_sampled(make_renderer):

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import mspp
-from mspp import Camera, DirectionalLight, TransferFunction, Volume
+from mspp import Camera, DirectionalLight, TransferFunction, Volume, preintegration
 from mspp.methods import METHODS
 from mspp.scene import linear_to_srgb, srgb_to_linear
 
@@ -92,37 +92,43 @@ def test_slab_closed_form_unshadowed(make_renderer, slices, alpha0):
 @pytest.mark.parametrize("method,n", [("half-angle", 1), ("mspp", 1), ("mspp", 4), ("mspp", 7)])
 @pytest.mark.parametrize("alpha0", [0.05, 0.3])
 def test_slab_closed_form_shadowed(make_renderer, method, n, alpha0):
-    """Light along the view: slice k is lit by T = q^k, q = 1 - alpha (a geometric series)."""
+    """Light along the view: slice k is lit by T = q^k, q = 1 - alpha (a geometric series).
+    Pre-integrated (the default), each slab also shades its own far part: its light is scaled
+    by g = (1 - q^2) / (2 alpha) (mspp.preintegration.self_shadow, eye and light steps equal)."""
     vol = Volume(np.ones((16, 16, 16), np.float32))
     rgb, ka, slices = (0.8, 0.8, 0.8), 0.25, 48
     r = make_renderer((32, 32))
     cam = fit_ortho(vol.extents, 0.5, azimuth=0, elevation=0)
     light = DirectionalLight(direction=(0, 0, -1), ambient=ka)
-    img = r.render(
-        vol,
-        tf=flat_tf(rgb, alpha0),
-        camera=cam,
-        light=light,
-        method=method,
-        slices=slices,
-        slices_per_pass=n,
-        background=(0, 0, 0),
-    )
     alpha = 1 - (1 - alpha0) ** (16 / slices)
     q = 1 - alpha
     k = np.arange(slices)
     c = srgb_to_linear(rgb)
-    expected_lin = (q**k * alpha * (ka + (1 - ka) * q**k)).sum() * c
-    # the same sum in closed form, as a check on the check
-    closed = alpha * (
-        ka * (1 - q**slices) / (1 - q) + (1 - ka) * (1 - q ** (2 * slices)) / (1 - q**2)
-    )
-    assert expected_lin[0] == pytest.approx(closed * c[0])
-    got = img[8:24, 8:24, :3].reshape(-1, 3).astype(int)
-    assert np.abs(got - to8(expected_lin)).max() <= 1
-    # and the shadow matters: clearly darker than unshadowed
-    unshadowed = to8(c * (1 - q**slices))
-    assert (unshadowed - to8(expected_lin)).min() >= 10
+    for pre in (False, True):
+        img = r.render(
+            vol,
+            tf=flat_tf(rgb, alpha0),
+            camera=cam,
+            light=light,
+            method=method,
+            slices=slices,
+            slices_per_pass=n,
+            background=(0, 0, 0),
+            preintegrate=pre,
+        )
+        g = (1 - q**2) / (2 * alpha) if pre else 1.0
+        assert g == pytest.approx(float(preintegration.self_shadow(alpha, 1.0)) if pre else 1)
+        expected_lin = (q**k * alpha * (ka + (1 - ka) * g * q**k)).sum() * c
+        # the same sum in closed form, as a check on the check
+        closed = alpha * (
+            ka * (1 - q**slices) / (1 - q) + (1 - ka) * g * (1 - q ** (2 * slices)) / (1 - q**2)
+        )
+        assert expected_lin[0] == pytest.approx(closed * c[0])
+        got = img[8:24, 8:24, :3].reshape(-1, 3).astype(int)
+        assert np.abs(got - to8(expected_lin)).max() <= 1, pre
+        # and the shadow matters: clearly darker than unshadowed
+        unshadowed = to8(c * (1 - q**slices))
+        assert (unshadowed - to8(expected_lin)).min() >= 10
 
 
 # -- a block's shadow falls exactly where it is projected ----------------------------------------

@@ -467,8 +467,8 @@ def plan_frame(
     b.data["lut"] = (lut, lut.tobytes())
     b.frame_textures += [(Binding.VOLUME, "volume"), (Binding.LUT, "lut")]
     # the pre-integration integrals: step-independent, rebuilt (and uploaded) with the TF
-    integrals = preintegration.table(lut)
-    spec = TextureSpec("texture", (len(integrals), 1), 4, "f4", linear=True, target=False)
+    integrals = preintegration.texture(lut)
+    spec = TextureSpec("texture", (preintegration.SIZE, 2), 4, "f4", linear=True, target=False)
     b.texture("preint", spec)
     b.data["preint"] = (integrals, ("preint", lut.tobytes()))
     b.frame_textures.append((Binding.PREINT, "preint"))

@@ -22,6 +22,13 @@ formulation of Lum, Wilson and Ma 2004), and the shaders form the slab's means f
   Engel et al.'s fast variant.
 - Where ``|sb - sf| < EPSILON`` the difference quotient loses its digits; the slab is then
   point-sampled at the mean scalar (the exact limit, to within ``tau'' * EPSILON^2``).
+- With shadows, a slab is lit by the light that crossed its plane, looked up where its
+  extinction lies: at the fraction ``u`` of the slab at its extinction-weighted mean scalar,
+  ``(M(sb) - M(sf)) / (I(sb) - I(sf))`` with ``M(s)`` the integral of ``s * tau``
+  (:func:`centroid`); and its own material shades its far part from the light
+  (:func:`self_shadow`). Without both, a thin shell of the transfer function crossed by few
+  slices comes out in rings of light (the light of the slab's plane, not of its material) and
+  too bright.
 
 The table depends on the transfer function only, not on the step: one table serves the eye and
 the light samples, and it is rebuilt (and uploaded) only when the transfer function changes.
@@ -33,7 +40,7 @@ import functools
 
 import numpy as np
 
-__all__ = ["ALPHA_MAX", "EPSILON", "SIZE", "slab", "table"]
+__all__ = ["ALPHA_MAX", "EPSILON", "SIZE", "centroid", "self_shadow", "slab", "table", "texture"]
 
 ALPHA_MAX = 1.0 - 1e-6
 """Opacities above this count as this (``tau`` stays finite: about 13.8 per reference step)."""
@@ -84,6 +91,29 @@ def _table(data: bytes, k: int) -> np.ndarray:
     return out
 
 
+def texture(lut: np.ndarray) -> np.ndarray:
+    """What the shaders read, ``(2, SIZE, 4)`` float32: row 0 :func:`table`, row 1 ``M(s)``
+    (the integral of ``s * tau``, for :func:`centroid`) in its first channel."""
+    lut = np.ascontiguousarray(lut, dtype=np.float32)
+    return _texture(lut.tobytes(), lut.shape[0])
+
+
+@functools.lru_cache(maxsize=8)
+def _texture(data: bytes, k: int) -> np.ndarray:
+    lut = np.frombuffer(data, dtype=np.float32).reshape(k, 4).astype(np.float64)
+    fine_n = (SIZE - 1) * 16 + 1
+    x = np.linspace(0.0, 1.0, fine_n)
+    alpha = np.interp(x * (k - 1), np.arange(k), lut[:, 3])
+    f = x * _tau(alpha)
+    ds = 1.0 / (fine_n - 1)
+    moment = np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * ds)])
+    out = np.zeros((2, SIZE, 4), dtype=np.float32)
+    out[0] = table(lut)
+    out[1, :, 0] = moment[::16]
+    out.setflags(write=False)
+    return out
+
+
 def _linear(tab: np.ndarray, s: np.ndarray) -> np.ndarray:
     """``tab`` (M, C) read linearly at ``s`` in [0, 1], as a sampler at texel centres."""
     x = np.clip(s, 0.0, 1.0) * (len(tab) - 1)
@@ -91,6 +121,37 @@ def _linear(tab: np.ndarray, s: np.ndarray) -> np.ndarray:
     i1 = np.minimum(i0 + 1, len(tab) - 1)
     a = (x - i0)[:, None]
     return (1 - a) * tab[i0].astype(np.float64) + a * tab[i1]
+
+
+def centroid(lut: np.ndarray, sf: np.ndarray, sb: np.ndarray) -> np.ndarray:
+    """Where along slabs from ``sf`` to ``sb`` their extinction lies: the fraction ``u`` in
+    [0, 1] of the slab at the extinction-weighted mean scalar (1/2 where the slab's ends differ
+    by less than :data:`EPSILON` or it holds no extinction), as ``slab_centroid`` in
+    ``common.glsl`` computes it."""
+    sf, sb = np.asarray(sf, dtype=np.float64), np.asarray(sb, dtype=np.float64)
+    tex = texture(lut)
+    d_i = _linear(tex[0], sb)[:, 3] - _linear(tex[0], sf)[:, 3]
+    d_m = _linear(tex[1], sb)[:, 0] - _linear(tex[1], sf)[:, 0]
+    ds = sb - sf
+    ok = (np.abs(ds) >= EPSILON) & (np.abs(d_i) > 1e-7)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = (d_m / np.where(ok, d_i, 1.0) - sf) / np.where(ok, ds, 1.0)
+    return np.where(ok, np.clip(u, 0.0, 1.0), 0.5)
+
+
+def self_shadow(alpha: np.ndarray, ratio) -> np.ndarray:
+    """The factor on the light a slab of opacity ``alpha`` scatters towards the eye for its
+    own material's shadow (``slab_self_shadow`` in ``common.glsl``): a slab of one extinction
+    that the eye crosses over an optical depth ``tau_e`` and the light over ``ratio * tau_e``
+    scatters ``(tau_e / (tau_e + tau_l)) (1 - exp(-(tau_e + tau_l)))`` of the light that
+    reached its plane instead of ``alpha`` of it."""
+    alpha = np.asarray(alpha, dtype=np.float64)
+    ratio = np.asarray(ratio, dtype=np.float64)
+    tau_e = -np.log1p(-np.clip(alpha, 0.0, ALPHA_MAX))
+    tau = tau_e * (1.0 + ratio)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g = -np.expm1(-tau) / ((1.0 + ratio) * alpha)
+    return np.where(tau < 1e-4, 1.0 - 0.5 * tau_e * ratio, np.where(alpha > 0, g, 1.0))
 
 
 def slab(lut: np.ndarray, sf: np.ndarray, sb: np.ndarray, exponent) -> np.ndarray:

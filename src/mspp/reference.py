@@ -177,17 +177,19 @@ def render_half_angle(
     dist = stack.distances
     d_step = float(dist[1] - dist[0]) if len(dist) > 1 else 0.0
 
-    def classify(points, direction, exponent: float) -> np.ndarray:
-        """RGB and opacity of the samples at ``points`` for their rays along ``direction``:
-        pre-integrated, the slab to the next plane (``classify_slab`` in common.glsl)."""
+    def classify(points, direction, exponent: float) -> tuple[np.ndarray, np.ndarray]:
+        """RGB and opacity of the samples at ``points`` for their rays along ``direction``
+        (pre-integrated: the slab to the next plane, ``classify_slab`` in common.glsl), and
+        the offsets from the points to where their slabs' extinction lies (0 point-sampled)."""
         if not preintegrate:
             rgba = _transfer(lut, _sample_s(volume, points / extents + 0.5))
             rgba[:, 3] = 1.0 - np.maximum(1.0 - rgba[:, 3], 0.0) ** exponent
-            return rgba
+            return rgba, np.zeros_like(points)
         along = direction * (d_step / (direction @ hn))[:, None]  # to the next plane
         sf = _sample_s(volume, points / extents + 0.5)
-        back = points + along
-        return preintegration.slab(lut, sf, _sample_s(volume, back / extents + 0.5), exponent)
+        sb = _sample_s(volume, (points + along) / extents + 0.5)
+        centre = preintegration.centroid(lut, sf, sb)
+        return preintegration.slab(lut, sf, sb, exponent), centre[:, None] * along
 
     acc_c = np.zeros((w * h, 3))
     acc_a = np.zeros(w * h)
@@ -195,11 +197,14 @@ def render_half_angle(
         # 1. Eye pass: shade this slice with T as the previous slices left it.
         p, inside = _hits(near, ray, hn, d, half)
         p = p[inside]
-        rgba = classify(p, ray[inside], eye_exp)
+        rgba, offset = classify(p, ray[inside], eye_exp)
         a = rgba[:, 3]
-        if shadows:
-            uv = (p @ light_vp[:2, :3].T + light_vp[:2, 3]) * 0.5 + 0.5
+        if shadows:  # the light through the plane, on the ray through the slab's extinction
+            at = p + offset
+            uv = (at @ light_vp[:2, :3].T + light_vp[:2, 3]) * 0.5 + 0.5
             t_light = _bilinear(trans.reshape(light_size, light_size), uv)
+            if preintegrate:  # and the slab's own shadow
+                t_light *= preintegration.self_shadow(a, light_exp / eye_exp)
         else:
             t_light = np.ones(len(p))
         col = rgba[:, :3] * light_col * (ka + (1.0 - ka) * t_light)[..., None]
@@ -213,7 +218,7 @@ def render_half_angle(
         # 2. Light pass: attenuate T by this slice for the light-path step.
         if shadows:
             q, lit = _hits(l_origin, l_dir, hn, d, half)
-            trans[lit] *= 1.0 - classify(q[lit], l_dir[lit], light_exp)[:, 3]
+            trans[lit] *= 1.0 - classify(q[lit], l_dir[lit], light_exp)[0][:, 3]
 
     final = acc_c + (1.0 - acc_a)[:, None] * srgb_to_linear(background)
     rgb = np.round(linear_to_srgb(final) * 255.0).astype(np.uint8)

@@ -54,25 +54,31 @@ vec3 plane_step(vec3 dir) {
     return dir / u_extent * (u_d_step / dot(u_h, dir));
 }
 
-// The running integrals (W, I) of tau * colour and tau at s (mspp.preintegration).
+// The running integrals (W, I) of tau * colour and tau at s (mspp.preintegration, row 0).
 vec4 preintegral(float s) {
     float x = (s * float(PREINT_SIZE - 1) + 0.5) / float(PREINT_SIZE);
-    return textureLod(u_preint, vec2(x, 0.5), 0.0);
+    return textureLod(u_preint, vec2(x, 0.25), 0.0);
+}
+
+// The running integral M of s * tau at s (row 1).
+float premoment(float s) {
+    float x = (s * float(PREINT_SIZE - 1) + 0.5) / float(PREINT_SIZE);
+    return textureLod(u_preint, vec2(x, 0.75), 0.0).r;
 }
 
 // Colour and opacity of the sample at t for a step of `exponent` reference steps
 // (ALGORITHMS.md §2, §8). With pre-integration: the slab of its ray from t_front to t_back,
-// from its plane to the next one (eye and light samples alike), lit by the light at its
-// plane: the light buffer before slice k holds the light through the slabs before plane k.
-// (A slab centred on its plane, lit at its middle, was tried: a thin diffuse shell's shadow
-// came out better, but an opaque surface that begins in the slab's front half was lit after
-// its own attenuation and rendered about half as bright as point sampling draws it.)
-// The slab's colour and opacity come from the integral table (mspp.preintegration: mean extinction
-// (I(sb) - I(sf)) / (sb - sf), opacity 1 - exp(-exponent * mean), extinction-weighted mean
-// colour; a slab whose ends differ by less than PREINT_EPSILON is sampled at its mean scalar);
-// without: the transfer function at t (on the plane), opacity-corrected. Masked data scale the extinction by
-// the slab's mean fraction of finite data; an end without any takes the other end's value.
-vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent) {
+// from its plane to the next one (eye and light samples alike); the light buffer before slice k
+// holds the light through the slabs before plane k. The slab's colour and opacity come from the
+// integral table (mspp.preintegration: mean extinction (I(sb) - I(sf)) / (sb - sf), opacity
+// 1 - exp(-exponent * mean), extinction-weighted mean colour; a slab whose ends differ by less
+// than PREINT_EPSILON is sampled at its mean scalar); `centre` is the fraction of the slab where
+// its extinction lies (mspp.preintegration.centroid), where the eye samples look up their light.
+// Without: the transfer function at t (on the plane), opacity-corrected, centre 0. Masked data
+// scale the extinction by the slab's mean fraction of finite data; an end without any takes the
+// other end's value.
+vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent, out float centre) {
+    centre = 0.0;
     if (u_preintegrate == 0) {
         vec4 c = classify(t);
         return vec4(c.rgb, correct_opacity(c.a, exponent));
@@ -85,12 +91,37 @@ vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent) {
     vec4 mid = transfer(0.5 * (f.x + b.x));
     float tau;
     vec3 rgb = mid.rgb;
+    centre = 0.5;
     if (abs(ds) < PREINT_EPSILON) {
         tau = -log(1.0 - min(mid.a, PREINT_ALPHA_MAX));
     } else {
         vec4 d = preintegral(b.x) - preintegral(f.x);
         tau = d.a / ds;
-        if (abs(d.a) > 1e-7) rgb = d.rgb / d.a;
+        if (abs(d.a) > 1e-7) {
+            rgb = d.rgb / d.a;
+            float mean_s = (premoment(b.x) - premoment(f.x)) / d.a;
+            centre = clamp((mean_s - f.x) / ds, 0.0, 1.0);
+        }
     }
     return vec4(rgb, 1.0 - exp(-exponent * tau * 0.5 * (f.y + b.y)));
+}
+
+vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent) {
+    float centre;
+    return classify_slab(t, t_front, t_back, exponent, centre);
+}
+
+// With pre-integration and shadows, the light at a slab's plane lights its whole slab, while
+// the slab's own material shades its back part from the light (a thin shell otherwise shows too
+// bright at few slices). For a slab of one extinction that the eye crosses over an optical depth
+// tau_e and the light over tau_l = ratio * tau_e (the light step over the eye step), the light
+// it scatters towards the eye is T (tau_e / (tau_e + tau_l)) (1 - exp(-(tau_e + tau_l))) instead
+// of T * alpha: this is that factor over alpha (1 without pre-integration, which takes the light
+// of the sample's plane as the paper does; -> 1 as the slab thins, so many slices agree).
+float slab_self_shadow(float alpha, float ratio) {
+    if (u_preintegrate == 0 || alpha <= 0.0) return 1.0;
+    float tau_e = -log(1.0 - alpha);
+    float tau = tau_e * (1.0 + ratio);
+    if (tau < 1e-4) return 1.0 - 0.5 * tau_e * ratio;
+    return (1.0 - exp(-tau)) / ((1.0 + ratio) * alpha);
 }

@@ -42,12 +42,15 @@ void main() {
 #else
     // the slab from this plane to the next along the eye ray (common.glsl, classify_slab)
     vec3 step = plane_step(u_orthographic == 1 ? u_view_dir : v_world - u_eye_pos);
-    vec4 c = classify_slab(v_tex, v_tex, v_tex + step, u_eye_exponent);
+    float centre;
+    vec4 c = classify_slab(v_tex, v_tex, v_tex + step, u_eye_exponent, centre);
     float a = c.a;
     if (a <= 0.0) discard;  // blend-neutral: skip the shadow reads
     float T = 1.0;
 #if SHADOW != SHADOW_NONE
-    vec2 luv = light_uv(v_light_clip);
+    // the light that crossed this plane, on the light ray through the slab's extinction
+    vec3 lit = v_world + centre * step * u_extent;
+    vec2 luv = light_uv(v_light_clip + centre * (u_light_vp * vec4(step * u_extent, 0.0)).xyw);
 #endif
 #if SHADOW == SHADOW_SINGLE
     T = bilinear(textureGather(u_T, luv), bilinear_weights(u_T, luv));
@@ -60,7 +63,8 @@ void main() {
     T = bilinear(g, bilinear_weights(u_T, luv));
 #endif
 #if SHADOW != SHADOW_NONE
-    T *= occluder_visibility(v_world, 1.5);
+    T *= occluder_visibility(lit, 1.5);
+    T *= slab_self_shadow(a, light_exponent_at(lit) / u_eye_exponent);
 #endif
     vec3 col = shade(c.rgb, T, v_tex, v_world);
     frag = vec4(col * a, a);

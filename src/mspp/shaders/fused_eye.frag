@@ -74,15 +74,19 @@ void main() {
         }
         if (!hit) break;
         int slice = j++;
-        vec4 c = classify_slab(tex, tex, tex + dtex, u_eye_exponent);
+        float centre;
+        vec4 c = classify_slab(tex, tex, tex + dtex, u_eye_exponent, centre);
         float a = c.a;
         if (a <= 0.0) continue;
         float T = 1.0;
 #if SHADOW == 1
-        vec4 l = u_light_vp * vec4(world, 1.0);
+        // the light that crossed this plane, on the light ray through the slab's extinction
+        vec3 lit = world + centre * dtex * u_extent;
+        vec4 l = u_light_vp * vec4(lit, 1.0);
         vec2 luv = l.xy / l.w * 0.5 + 0.5;
         T = textureLod(u_layers, vec3(luv, float(slice)), 0.0).r;
-        T *= occluder_visibility(world, 1.5);
+        T *= occluder_visibility(lit, 1.5);
+        T *= slab_self_shadow(a, light_exponent_at(lit) / u_eye_exponent);
 #endif
         vec3 col = shade(c.rgb, T, tex, world) * a;
 #if FTB == 1
