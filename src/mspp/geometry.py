@@ -32,6 +32,7 @@ __all__ = [
     "point_light_direction",
     "point_light_matrix",
     "raster_margin",
+    "slab_reach",
     "slice_distances",
     "view_aligned_stack",
 ]
@@ -373,13 +374,50 @@ def _stack(
     )
 
 
-def view_aligned_stack(wv, extents, count: int, box=None, bounds=None) -> SliceStack:
+def _grown(extents, bounds, distance: float):
+    """``bounds`` (None: the box) grown by ``distance`` on every side."""
+    half = 0.5 * np.asarray(extents, dtype=np.float64)
+    cut = (-half, half) if bounds is None else bounds
+    return (np.asarray(cut[0]) - distance, np.asarray(cut[1]) + distance)
+
+
+def view_aligned_stack(
+    wv, extents, count: int, box=None, bounds=None, slab: float = 0.0
+) -> SliceStack:
     """``count`` planes perpendicular to ``wv``, back-to-front (ALGORITHMS.md §3), spanning
-    the sub-box ``box`` (a crop; None: the whole box), their polygons cut from ``bounds``."""
+    the sub-box ``box`` (a crop; None: the whole box), their polygons cut from ``bounds``
+    grown by ``slab`` plane spacings (:func:`slab_reach`; recorded as the margin)."""
     wv = np.asarray(wv, dtype=np.float64)
     wv = wv / np.linalg.norm(wv)
     d, dh = slice_distances(wv, extents, count, box)
-    return _stack(wv, d[::-1].copy(), dh, False, extents, bounds)
+    margin = slab * dh
+    if margin > 0:
+        bounds = _grown(extents, bounds, margin)
+    return _stack(wv, d[::-1].copy(), dh, False, extents, bounds, None, margin)
+
+
+def slab_reach(normal, extents, eye=None, view=None, light_position=None, light=None) -> float:
+    """How far, in plane spacings, a pre-integrated slab (from a plane to the next along a ray)
+    reaches: ``1 / |cos|`` of the steepest ray against the unit ``normal``, over the eye's rays
+    (from ``eye`` through the box's corners, or along ``view`` if orthographic) and the light's
+    (from ``light_position``, or along ``light``), with a tenth to spare (between corners a
+    perspective ray may be a little steeper). Slice polygons cut from the box grown by that
+    many spacings hold every plane point whose slab reaches into the box (common.glsl,
+    kept_segment), also where it enters the box between two planes."""
+    n = np.asarray(normal, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    corners = box_corners(extents)
+    rays = []
+    for origin, direction in ((eye, view), (light_position, light)):
+        if origin is not None:
+            rays.append(corners - np.asarray(origin, dtype=np.float64))
+        elif direction is not None:
+            rays.append(np.asarray(direction, dtype=np.float64)[None, :])
+    if not rays:
+        return 0.0
+    r = np.concatenate(rays)
+    cos = np.abs(r @ n) / np.linalg.norm(r, axis=1)
+    return 1.1 / max(float(cos.min()), 0.05)
 
 
 MIN_LIGHT_COSINE = 0.5
@@ -437,6 +475,7 @@ def half_angle_stack(
     planes=None,
     rasters=(),
     box=None,
+    slab: float = 0.0,
 ) -> SliceStack:
     """``count`` planes perpendicular to the half-angle vector, nearest the light first (§4).
 
@@ -449,29 +488,38 @@ def half_angle_stack(
     ``(clip matrix, (W, H))`` of each rasterisation the polygons go through; the polygons are
     then cut from the box (or ``bounds``) grown by the largest :func:`raster_margin` of them,
     recorded as :attr:`SliceStack.margin` (the fragments outside the box are to be discarded).
+    ``slab``: the box (or ``bounds``) is grown by that many plane spacings first
+    (:func:`slab_reach`, for pre-integrated slabs that enter the box between two planes).
     """
     if light_position is None:
         h, front_to_back = half_angle_direction(wv, wl)
     else:
         h, front_to_back = point_light_direction(wv, light_position, extents)
     d, dh = slice_distances(h, extents, count, box)
-    margin = 0.0
+    margin = slab * dh
+    if margin > 0:
+        bounds = _grown(extents, bounds, margin)
     if len(rasters):
-        half = 0.5 * np.asarray(extents, dtype=np.float64)
-        cut = (-half, half) if bounds is None else bounds
-        margin = max(raster_margin(clip, size, h, cut) for clip, size in rasters)
-        bounds = (np.asarray(cut[0]) - margin, np.asarray(cut[1]) + margin)
+        cut = _grown(extents, bounds, 0.0)
+        grow = max(raster_margin(clip, size, h, cut) for clip, size in rasters)
+        bounds = _grown(extents, cut, grow)
+        margin += grow
     return _stack(h, d, dh, front_to_back, extents, bounds, planes, margin)
 
 
 def light_matrix(
-    wl: np.ndarray, extents: np.ndarray, margin: float = 1.01, points=None
+    wl: np.ndarray,
+    extents: np.ndarray,
+    margin: float = 1.01,
+    points=None,
+    depth_pad: float = 0.0,
 ) -> np.ndarray:
     """World -> light clip: orthographic along ``wl`` covering the box's shadow (§4).
 
     The light plane is square (isotropic texels), centred on the box's projection, slightly
     larger than the projection so bilinear reads at the edge stay inside. ``points`` (k, 3)
-    replaces the box corners as what the projection must cover.
+    replaces the box corners as what the projection must cover. The depth range reaches
+    ``depth_pad`` further on both sides (slice polygons beyond the box, pre-integration).
     """
     wl = np.asarray(wl, dtype=np.float64)
     wl = wl / np.linalg.norm(wl)
@@ -483,7 +531,7 @@ def light_matrix(
     pu, pv, pd = c @ u, c @ v, c @ wl
     cu, cv, cd = (pu.max() + pu.min()) / 2, (pv.max() + pv.min()) / 2, (pd.max() + pd.min()) / 2
     half = margin * max(pu.max() - pu.min(), pv.max() - pv.min()) / 2
-    half_d = margin * (pd.max() - pd.min()) / 2
+    half_d = margin * (pd.max() - pd.min()) / 2 + depth_pad
     m = np.zeros((4, 4))
     m[0, :3], m[0, 3] = u / half, -cu / half
     m[1, :3], m[1, 3] = v / half, -cv / half
@@ -492,12 +540,15 @@ def light_matrix(
     return m
 
 
-def point_light_matrix(position, points, margin: float = 1.01) -> np.ndarray:
+def point_light_matrix(
+    position, points, margin: float = 1.01, depth_pad: float = 0.0
+) -> np.ndarray:
     """World -> light clip: a perspective projection from ``position`` covering ``points``.
 
     The view axis points from the light to the centre of the points' bounding box; the
     (square) frustum is centred on the points' projection and slightly larger, like
-    :func:`light_matrix`'s plane. Every point must lie in front of the light.
+    :func:`light_matrix`'s plane. Every point must lie in front of the light. The depth
+    range reaches ``depth_pad`` further on both sides (near stays in front of the light).
     """
     p = np.asarray(position, dtype=np.float64)
     pts = np.asarray(points, dtype=np.float64)
@@ -514,7 +565,8 @@ def point_light_matrix(position, points, margin: float = 1.01) -> np.ndarray:
     a, b = x / z, y / z
     ca, cb = (a.max() + a.min()) / 2, (b.max() + b.min()) / 2
     half = margin * max(a.max() - a.min(), b.max() - b.min()) / 2
-    near, far = z.min() / margin, z.max() * margin
+    near = max(z.min() / margin - depth_pad, 0.5 * z.min() / margin)
+    far = z.max() * margin + depth_pad
     m = np.zeros((4, 4))
     m[0, :3] = (u - ca * f) / half
     m[1, :3] = (v - cb * f) / half

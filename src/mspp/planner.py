@@ -10,6 +10,7 @@ it with the renderer's cached volume description; tests call it with
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -25,6 +26,8 @@ from .geometry import (
     light_matrix,
     light_texel_size,
     point_light_matrix,
+    slab_reach,
+    slice_distances,
 )
 from .gpu.specs import Capabilities, TextureSpec
 from .gpu.upload import VolumeUpload, plan_upload
@@ -345,21 +348,41 @@ def plan_frame(
     groups = np.stack([starts, np.minimum(starts + group, slices)], axis=1).reshape(-1, 2)
     planes = m.polygon_planes(groups)
 
+    # A pre-integrated slab runs from its plane to the next along its ray: the polygons reach
+    # as far outside the box as a slab does (`reach`, world units), so the slab of the plane
+    # before a ray enters the box (or the crop, or a clip plane) covers the part of the ray in
+    # front of the first plane; the eye's and the light's depth ranges hold them.
+    slab = reach = 0.0
+    if s.preintegrate and m.composite != Composite.MIP:
+        normal = m.normal(wv, wl, extents, light_pos)
+        slab = slab_reach(
+            normal,
+            extents,
+            eye=None if camera.projection == "orthographic" else camera.eye(extents),
+            view=wv,
+            light_position=light_pos if shadows else None,
+            light=wl if shadows else None,
+        )
+        reach = slab * slice_distances(normal, extents, slices, clip.box)[1]
+
     depth_radius = None
     if surfaces is not None:  # near and far around the surfaces too
         corners = np.concatenate([box_corners(extents), _aabb(surfaces.lo, surfaces.hi)])
         depth_radius = float(np.linalg.norm(corners, axis=1).max())
+    if reach > 0:
+        radius = 0.5 * float(np.linalg.norm(extents)) if depth_radius is None else depth_radius
+        depth_radius = radius + math.sqrt(3.0) * reach
     eye_vp = camera.projection_matrix(extents, w / h, depth_radius) @ camera.view_matrix(extents)
     # the light projection covers the box the slices span
     sliced = box_corners(extents) if clip.box is None else _aabb(*clip.box)
     if light_pos is None:
-        light_vp = light_matrix(wl, extents, points=sliced)
+        light_vp = light_matrix(wl, extents, points=sliced, depth_pad=math.sqrt(3.0) * reach)
     else:
-        light_vp = point_light_matrix(light_pos, sliced)
+        light_vp = point_light_matrix(light_pos, sliced, depth_pad=math.sqrt(3.0) * reach)
 
     # The slice polygons go through the eye's rasteriser and, shadowed, the light's.
     rasters = [(eye_vp, (w, h))] + ([(light_vp, (light_size,) * 2)] if shadows else [])
-    stack = m.slices(wv, wl, extents, slices, bounds, light_pos, planes, rasters, clip.box)
+    stack = m.slices(wv, wl, extents, slices, bounds, light_pos, planes, rasters, clip.box, slab)
     eye_step, light_step = m.steps(stack, wv, wl)
     d0 = volume.reference_step
     # A point light's light step varies over the box (dh / |dot(wl(x), h)|): the shaders

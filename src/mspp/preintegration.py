@@ -18,8 +18,8 @@ formulation of Lum, Wilson and Ma 2004), and the shaders form the slab's means f
 - The slab's mean extinction is ``(I(sb) - I(sf)) / (sb - sf)``, its opacity for a step of
   ``e`` reference steps ``1 - exp(-e * mean)`` (the opacity correction ``1 - (1 - alpha0)^e``
   where the scalar is constant), and its colour the extinction-weighted mean
-  ``(W(sb) - W(sf)) / (I(sb) - I(sf))``. Self-attenuation inside one slab is left out, as in
-  Engel et al.'s fast variant.
+  ``(W(sb) - W(sf)) / (I(sb) - I(sf))`` (self-attenuation of the slab's emission towards the
+  eye inside it is left out, as in Engel et al.'s fast variant).
 - Where ``|sb - sf| < EPSILON`` the difference quotient loses its digits; the slab is then
   point-sampled at the mean scalar (the exact limit, to within ``tau'' * EPSILON^2``).
 - With shadows, a slab is lit by the light that crossed its plane, looked up where its

@@ -177,36 +177,57 @@ def render_half_angle(
     dist = stack.distances
     d_step = float(dist[1] - dist[0]) if len(dist) > 1 else 0.0
 
-    def classify(points, direction, exponent: float) -> tuple[np.ndarray, np.ndarray]:
-        """RGB and opacity of the samples at ``points`` for their rays along ``direction``
-        (pre-integrated: the slab to the next plane, ``classify_slab`` in common.glsl), and
-        the offsets from the points to where their slabs' extinction lies (0 point-sampled)."""
+    def segments(origin, direction, d):
+        """Per line, where it crosses the plane at offset ``d``, the slab from there to the
+        next plane, and the part ``[u0, u1]`` of that slab inside the box; a mask of the lines
+        with a sample (point-sampled: the plane point is inside; pre-integrated: a part of the
+        slab is, clip.glsl's kept_segment)."""
+        p, inside = _hits(origin, direction, hn, d, half)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            along = direction * (d_step / (direction @ hn))[:, None]  # to the next plane
         if not preintegrate:
-            rgba = _transfer(lut, _sample_s(volume, points / extents + 0.5))
+            return p, along, np.zeros(len(p)), np.ones(len(p)), inside
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a, b = (-half - p) / along, (half - p) / along
+        a = np.where(np.isfinite(a), a, -np.inf)
+        b = np.where(np.isfinite(b), b, np.inf)
+        u0 = np.maximum(np.minimum(a, b).max(axis=1), 0.0)
+        u1 = np.minimum(np.maximum(a, b).min(axis=1), 1.0)
+        flat = np.abs(along) < 1e-12  # parallel to a face: inside its slab or not at all
+        outside = np.any(flat & (np.abs(p) > half), axis=1)
+        keep = np.all(np.isfinite(p), axis=1) & (u0 < u1) & ~outside
+        return p, along, u0, u1, keep
+
+    def classify(p, along, u0, u1, exponent: float) -> tuple[np.ndarray, np.ndarray]:
+        """RGB and opacity of the samples at ``p`` (pre-integrated: of the part ``[u0, u1]``
+        of their slabs ``p + u along``, ``classify_slab`` in common.glsl), and where each
+        slab's extinction lies (``p`` point-sampled)."""
+        if not preintegrate:
+            rgba = _transfer(lut, _sample_s(volume, p / extents + 0.5))
             rgba[:, 3] = 1.0 - np.maximum(1.0 - rgba[:, 3], 0.0) ** exponent
-            return rgba, np.zeros_like(points)
-        along = direction * (d_step / (direction @ hn))[:, None]  # to the next plane
-        sf = _sample_s(volume, points / extents + 0.5)
-        sb = _sample_s(volume, (points + along) / extents + 0.5)
-        centre = preintegration.centroid(lut, sf, sb)
-        return preintegration.slab(lut, sf, sb, exponent), centre[:, None] * along
+            return rgba, p
+        front = p + u0[:, None] * along
+        back = p + u1[:, None] * along
+        sf = _sample_s(volume, front / extents + 0.5)
+        sb = _sample_s(volume, back / extents + 0.5)
+        u = u0 + preintegration.centroid(lut, sf, sb) * (u1 - u0)
+        rgba = preintegration.slab(lut, sf, sb, exponent * (u1 - u0))
+        return rgba, p + u[:, None] * along
 
     acc_c = np.zeros((w * h, 3))
     acc_a = np.zeros(w * h)
     for d in dist:  # processing order: nearest the light first
         # 1. Eye pass: shade this slice with T as the previous slices left it.
-        p, inside = _hits(near, ray, hn, d, half)
-        p = p[inside]
-        rgba, offset = classify(p, ray[inside], eye_exp)
+        p, along, u0, u1, inside = segments(near, ray, d)
+        rgba, at = classify(p[inside], along[inside], u0[inside], u1[inside], eye_exp)
         a = rgba[:, 3]
         if shadows:  # the light through the plane, on the ray through the slab's extinction
-            at = p + offset
             uv = (at @ light_vp[:2, :3].T + light_vp[:2, 3]) * 0.5 + 0.5
             t_light = _bilinear(trans.reshape(light_size, light_size), uv)
             if preintegrate:  # and the slab's own shadow
                 t_light *= preintegration.self_shadow(a, light_exp / eye_exp)
         else:
-            t_light = np.ones(len(p))
+            t_light = np.ones(len(a))
         col = rgba[:, :3] * light_col * (ka + (1.0 - ka) * t_light)[..., None]
         col *= a[:, None]  # premultiplied, as eye.frag emits it
         if stack.front_to_back:  # "under"
@@ -217,8 +238,9 @@ def render_half_angle(
             acc_a[inside] = a + (1.0 - a) * acc_a[inside]
         # 2. Light pass: attenuate T by this slice for the light-path step.
         if shadows:
-            q, lit = _hits(l_origin, l_dir, hn, d, half)
-            trans[lit] *= 1.0 - classify(q[lit], l_dir[lit], light_exp)[0][:, 3]
+            q, l_along, v0, v1, lit = segments(l_origin, l_dir, d)
+            rgba, _ = classify(q[lit], l_along[lit], v0[lit], v1[lit], light_exp)
+            trans[lit] *= 1.0 - rgba[:, 3]
 
     final = acc_c + (1.0 - acc_a)[:, None] * srgb_to_linear(background)
     rgb = np.round(linear_to_srgb(final) * 255.0).astype(np.uint8)

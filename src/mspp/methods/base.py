@@ -69,6 +69,7 @@ class Method:
         planes: np.ndarray | None = None,
         rasters=(),
         box=None,
+        slab=0.0,
     ) -> SliceStack:
         """The slice stack of one frame, in drawing order (``bounds``: the sub-box that
         polygons are cut from: what the crop and the clip planes keep, and for methods that
@@ -77,7 +78,8 @@ class Method:
         :meth:`polygon_planes`; ``rasters``: the ``(clip matrix, size)`` of each rasterisation
         the polygons go through, for methods whose samples must not depend on its rounding,
         :func:`~mspp.geometry.raster_margin`; ``box``: the sub-box the planes span, the
-        crop)."""
+        crop; ``slab``: plane spacings to grow the polygons' box by, for pre-integrated slabs
+        that start outside it, :func:`~mspp.geometry.slab_reach`)."""
         raise NotImplementedError
 
     def normal(self, wv: np.ndarray, wl: np.ndarray, extents: np.ndarray, light_position=None):
@@ -123,9 +125,10 @@ class HalfAngleSlicing(Method):
         planes=None,
         rasters=(),
         box=None,
+        slab=0.0,
     ):
         return half_angle_stack(
-            wv, wl, extents, count, bounds, light_position, planes, rasters, box
+            wv, wl, extents, count, bounds, light_position, planes, rasters, box, slab
         )
 
     def normal(self, wv, wl, extents, light_position=None):

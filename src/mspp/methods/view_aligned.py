@@ -27,8 +27,9 @@ class ViewAligned(Method):
         planes=None,
         rasters=(),
         box=None,
+        slab=0.0,
     ):
-        return view_aligned_stack(wv, extents, count, box, bounds)
+        return view_aligned_stack(wv, extents, count, box, bounds, slab)
 
     def steps(self, stack, wv, wl):
         return stack.spacing, stack.spacing

@@ -14,3 +14,39 @@ bool clipped(vec3 world) {
     }
     return false;
 }
+
+// Pre-integrated slabs: the part u in [u0, u1] of the segment t + u dt (texture coordinates, u in
+// [0, 1]: a slab from its plane to the next) inside the box, the crop box and every clip plane's
+// half-space; false when no part is. A slab that begins outside (its plane point before the ray
+// enters) keeps its part inside, so the ray's first partial slab is not lost, and one that leaves
+// the box reads no data beyond it.
+bool kept_segment(vec3 t, vec3 dt, out float u0, out float u1) {
+    u0 = 0.0;
+    u1 = 1.0;
+    vec3 lo = max(vec3(0.0), u_crop_lo);
+    vec3 hi = min(vec3(1.0), u_crop_hi);
+    for (int i = 0; i < 3; ++i) {
+        if (abs(dt[i]) < 1e-12) {
+            if (t[i] < lo[i] || t[i] > hi[i]) return false;
+        } else {
+            float a = (lo[i] - t[i]) / dt[i];
+            float b = (hi[i] - t[i]) / dt[i];
+            u0 = max(u0, min(a, b));
+            u1 = min(u1, max(a, b));
+        }
+    }
+    vec3 w = (t - 0.5) * u_extent;
+    vec3 dw = dt * u_extent;
+    for (int i = 0; i < u_clip_count; ++i) {
+        float f = dot(u_clip[i].xyz, w) + u_clip[i].w;  // kept where >= 0
+        float g = dot(u_clip[i].xyz, dw);
+        if (abs(g) < 1e-12) {
+            if (f < 0.0) return false;
+        } else if (g > 0.0) {
+            u0 = max(u0, -f / g);
+        } else {
+            u1 = min(u1, -f / g);
+        }
+    }
+    return u0 < u1;
+}

@@ -31,26 +31,38 @@ layout(binding = BINDING_L0) uniform sampler2D u_L[N_LIGHT];
 out vec4 frag;
 
 void main() {
+#if COMPOSITE == COMPOSITE_MIP
 #if CLIP == 1
     if (!inside_box(v_tex)) discard;
 #endif
     if (clipped(v_world)) discard;  // cut away: not seen
-#if COMPOSITE == COMPOSITE_MIP
     vec2 sv = sample_sv(v_tex);
     float s = sv.x * sv.y;  // masked data counts as s = 0
     frag = vec4(s, s, s, 1.0);
 #else
-    // the slab from this plane to the next along the eye ray (common.glsl, classify_slab)
+    // the slab from this plane to the next along the eye ray (common.glsl, classify_slab);
+    // pre-integrated, its part inside what is kept (clip.glsl, kept_segment)
     vec3 step = plane_step(u_orthographic == 1 ? u_view_dir : v_world - u_eye_pos);
+    float u0 = 0.0, u1 = 1.0;
+    if (u_preintegrate == 1) {
+        if (!kept_segment(v_tex, step, u0, u1)) discard;
+    } else {
+#if CLIP == 1
+        if (!inside_box(v_tex)) discard;
+#endif
+        if (clipped(v_world)) discard;  // cut away: not seen
+    }
+    vec3 front = v_tex + u0 * step;
     float centre;
-    vec4 c = classify_slab(v_tex, v_tex, v_tex + step, u_eye_exponent, centre);
+    vec4 c = classify_slab(v_tex, front, v_tex + u1 * step, u_eye_exponent * (u1 - u0), centre);
     float a = c.a;
     if (a <= 0.0) discard;  // blend-neutral: skip the shadow reads
     float T = 1.0;
+    float u = u0 + centre * (u1 - u0);  // where the slab's extinction lies
 #if SHADOW != SHADOW_NONE
     // the light that crossed this plane, on the light ray through the slab's extinction
-    vec3 lit = v_world + centre * step * u_extent;
-    vec2 luv = light_uv(v_light_clip + centre * (u_light_vp * vec4(step * u_extent, 0.0)).xyw);
+    vec3 lit = v_world + u * step * u_extent;
+    vec2 luv = light_uv(v_light_clip + u * (u_light_vp * vec4(step * u_extent, 0.0)).xyw);
 #endif
 #if SHADOW == SHADOW_SINGLE
     T = bilinear(textureGather(u_T, luv), bilinear_weights(u_T, luv));
@@ -66,7 +78,7 @@ void main() {
     T *= occluder_visibility(lit, 1.5);
     T *= slab_self_shadow(a, light_exponent_at(lit) / u_eye_exponent);
 #endif
-    vec3 col = shade(c.rgb, T, v_tex, v_world);
+    vec3 col = shade(c.rgb, T, front, (front - 0.5) * u_extent);
     frag = vec4(col * a, a);
 #endif
 }

@@ -28,6 +28,21 @@ bool plane_point(vec3 origin, vec3 dir, int k, out vec3 tex, out vec3 world) {
     return inside_box(tex) && !clipped(world);
 }
 
+// The sample of plane k and, pre-integrated, the part [u0, u1] of its slab to the next plane
+// (`dtex` on) inside what is kept (clip.glsl, kept_segment): a plane point outside the box whose
+// slab reaches in is a sample too, as in the slice passes. Point-sampled: plane_point, [0, 1].
+bool plane_slab(vec3 origin, vec3 dir, int k, vec3 dtex, out vec3 tex, out vec3 world,
+                out float u0, out float u1) {
+    u0 = 0.0;
+    u1 = 1.0;
+    if (u_preintegrate == 0) return plane_point(origin, dir, k, tex, world);
+    float d = plane_offset(k);
+    float t = (d - dot(u_h, origin)) / dot(u_h, dir);
+    world = origin + t * dir;
+    tex = world / u_extent + 0.5;
+    return kept_segment(tex, dtex, u0, u1);
+}
+
 // How many consecutive planes from one sample one lookup of the grown grid answers for, on a
 // ray whose texture coordinate moves by `dtex` from plane to plane: the samples j .. j+s-1
 // stay less than one block (per axis) from sample j, so they lie in its block or one touching

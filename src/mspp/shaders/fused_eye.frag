@@ -49,9 +49,10 @@ void main() {
     bool occ = false;
     while (true) {
         vec3 tex, world;
+        float u0, u1;
         bool hit = false;
         for (; j < count; ++j) {
-            if (!plane_point(origin, dir, first + j, tex, world)) continue;
+            if (!plane_slab(origin, dir, first + j, dtex, tex, world, u0, u1)) continue;
 #if GEOMETRY == 1
             vec4 e = u_eye_vp * vec4(world, 1.0);
             if (e.z / e.w * 0.5 + 0.5 >= surface) {  // the depth test the slices get
@@ -74,21 +75,22 @@ void main() {
         }
         if (!hit) break;
         int slice = j++;
+        vec3 front = tex + u0 * dtex;
         float centre;
-        vec4 c = classify_slab(tex, tex, tex + dtex, u_eye_exponent, centre);
+        vec4 c = classify_slab(tex, front, tex + u1 * dtex, u_eye_exponent * (u1 - u0), centre);
         float a = c.a;
         if (a <= 0.0) continue;
         float T = 1.0;
 #if SHADOW == 1
         // the light that crossed this plane, on the light ray through the slab's extinction
-        vec3 lit = world + centre * dtex * u_extent;
+        vec3 lit = world + (u0 + centre * (u1 - u0)) * dtex * u_extent;
         vec4 l = u_light_vp * vec4(lit, 1.0);
         vec2 luv = l.xy / l.w * 0.5 + 0.5;
         T = textureLod(u_layers, vec3(luv, float(slice)), 0.0).r;
         T *= occluder_visibility(lit, 1.5);
         T *= slab_self_shadow(a, light_exponent_at(lit) / u_eye_exponent);
 #endif
-        vec3 col = shade(c.rgb, T, tex, world) * a;
+        vec3 col = shade(c.rgb, T, front, (front - 0.5) * u_extent) * a;
 #if FTB == 1
         C += (1.0 - A) * col;
         A += (1.0 - A) * a;

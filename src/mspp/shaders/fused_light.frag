@@ -47,10 +47,11 @@ void main() {
     bool occ = false;
     while (j < count && trans > 1.0 - u_ert) {
         vec3 tex, world;
+        float u0, u1;
         bool hit = false;
         for (; j < count; ++j) {
             imageStore(u_T_layers, ivec3(texel, j), vec4(trans));
-            if (!plane_point(origin, dir, first + j, tex, world)) continue;
+            if (!plane_slab(origin, dir, first + j, dtex, tex, world, u0, u1)) continue;
             if (j >= checked) {
                 occ = occupied_near(tex);
                 checked = j + stride;
@@ -61,7 +62,8 @@ void main() {
             }
         }
         if (!hit) break;
-        trans *= 1.0 - classify_slab(tex, tex, tex + dtex, exponent).a;
+        vec3 front = tex + u0 * dtex, back = tex + u1 * dtex;
+        trans *= 1.0 - classify_slab(tex, front, back, exponent * (u1 - u0)).a;
         ++j;
     }
     for (; j < count; ++j) imageStore(u_T_layers, ivec3(texel, j), vec4(trans));

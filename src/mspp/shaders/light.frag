@@ -23,12 +23,20 @@ layout(location = 0) out vec4 frag[N_TARGETS];
 #endif
 
 void main() {
+    // the slab from this plane to the next along the light ray; pre-integrated, its part inside
+    // what is kept (clip.glsl, kept_segment): what is cut away casts no shadow
+    vec3 step = plane_step(light_direction(v_world));
+    float u0 = 0.0, u1 = 1.0;
+    if (u_preintegrate == 1) {
+        if (!kept_segment(v_tex, step, u0, u1)) discard;
+    } else {
 #if CLIP == 1
-    if (!inside_box(v_tex)) discard;
+        if (!inside_box(v_tex)) discard;
 #endif
-    if (clipped(v_world)) discard;  // cut away: casts no shadow
-    vec3 back = v_tex + plane_step(light_direction(v_world));
-    float a = classify_slab(v_tex, v_tex, back, light_exponent_at(v_world)).a;
+        if (clipped(v_world)) discard;
+    }
+    float e = light_exponent_at(v_world) * (u1 - u0);
+    float a = classify_slab(v_tex, v_tex + u0 * step, v_tex + u1 * step, e).a;
     if (a <= 0.0) discard;
 #if N_TARGETS == 0
     frag = vec4(1.0 - a);
