@@ -12,7 +12,8 @@ from mspp import Camera, TransferFunction, Volume
 from mspp import preintegration
 from mspp.figures import psnr
 from mspp.reference import render_half_angle
-from mspp.scene import RenderSettings
+from mspp.scene import RenderSettings, srgb_to_linear
+from tests.test_render import flat_tf, to8
 
 
 def _lut(alpha: np.ndarray, rgb=(1.0, 0.5, 0.25)) -> np.ndarray:
@@ -174,3 +175,41 @@ def test_gpu_equals_the_numpy_reference_point_sampled(make_renderer):
     assert psnr(gpu, ref) >= 50
     pre = r.render(vol, light=light, method="half-angle", **kw)
     assert psnr(pre, ref) < psnr(gpu, ref)  # the setting changes the picture
+
+
+@pytest.mark.parametrize("method", ["view-aligned", "half-angle", "mspp-fused"])
+def test_every_ray_integrates_its_whole_chord_through_the_box(make_renderer, method):
+    """A constant volume viewed obliquely: pre-integrated, each pixel's opacity is that of
+    its ray's whole chord through the box, 1 - (1 - alpha0)^(L / d0), at a slice count of
+    about one per voxel, also where the ray enters or leaves between two planes (the slab of
+    the plane before the box keeps its part inside, the first plane's slab reaches back to the
+    box's corner: clip.glsl, sample_segment). Point-sampled,
+    the count of samples on a ray steps with where it enters: stripes of several 1/255."""
+    from mspp.reference import _texel_centres, _unproject
+
+    vol = Volume(np.ones((16, 20, 24), np.float32), spacing=(1.0, 1.0, 1.2))
+    rgb, alpha0, bg, size = (0.9, 0.7, 0.4), 0.12, (0.1, 0.1, 0.1), (64, 56)
+    cam = Camera(azimuth=33, elevation=21, projection="orthographic")
+    r = make_renderer(size)
+    kw = dict(tf=flat_tf(rgb, alpha0), camera=cam, method=method, background=bg, slices=24)
+    kw.update(shadows=False, slices_per_pass=1 if method == "half-angle" else 16)
+    pre = r.render(vol, **kw)[::-1].reshape(-1, 4)[:, :3].astype(int)  # GL's rows: bottom up
+    point = r.render(vol, preintegrate=False, **kw)[::-1].reshape(-1, 4)[:, :3].astype(int)
+    # each pixel centre's ray and its chord through the box
+    ext = vol.extents
+    eye_vp = cam.projection_matrix(ext, size[0] / size[1]) @ cam.view_matrix(ext)
+    inv = np.linalg.inv(eye_vp)
+    x, y = _texel_centres(*size)
+    near = _unproject(inv, x, y, -1.0)
+    ray = _unproject(inv, x, y, 1.0) - near
+    ray /= np.linalg.norm(ray, axis=1, keepdims=True)
+    with np.errstate(divide="ignore"):
+        a, b = (-ext / 2 - near) / ray, (ext / 2 - near) / ray
+    t0, t1 = np.minimum(a, b).max(axis=1), np.maximum(a, b).min(axis=1)
+    chord = np.maximum(t1 - t0, 0.0)
+    trans = (1 - alpha0) ** (chord / vol.reference_step)
+    want = to8(srgb_to_linear(rgb) * (1 - trans)[:, None] + srgb_to_linear(bg) * trans[:, None])
+    inner = chord > 0
+    assert inner.sum() > 600
+    assert np.abs(pre[inner] - want[inner]).max() <= 1
+    assert np.abs(point[inner] - want[inner]).max() >= 4  # the test tells them apart

@@ -40,7 +40,17 @@ import functools
 
 import numpy as np
 
-__all__ = ["ALPHA_MAX", "EPSILON", "SIZE", "centroid", "self_shadow", "slab", "table", "texture"]
+__all__ = [
+    "ALPHA_MAX",
+    "EPSILON",
+    "SIZE",
+    "centroid",
+    "self_shadow",
+    "slab",
+    "split_slab",
+    "table",
+    "texture",
+]
 
 ALPHA_MAX = 1.0 - 1e-6
 """Opacities above this count as this (``tau`` stays finite: about 13.8 per reference step)."""
@@ -152,6 +162,32 @@ def self_shadow(alpha: np.ndarray, ratio) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         g = -np.expm1(-tau) / ((1.0 + ratio) * alpha)
     return np.where(tau < 1e-4, 1.0 - 0.5 * tau_e * ratio, np.where(alpha > 0, g, 1.0))
+
+
+def split_slab(
+    lut: np.ndarray, sf: np.ndarray, sm: np.ndarray, sb: np.ndarray, exponent
+) -> tuple[np.ndarray, np.ndarray]:
+    """A slab classified as its two halves, from the scalars at its front, middle and back
+    (``classify_slab`` in ``common.glsl``): each half by :func:`slab` for half the step, the
+    front one composited over the back one. Returns the RGBA ``(M, 4)`` and where the slab's
+    extinction lies (:func:`centroid` of each half, weighted by what each contributes).
+
+    One slab spans about a voxel at the default slice count; within it the trilinear scalar
+    across a sharp boundary (air to metal) is far from the straight line a single slab assumes,
+    and where the boundary falls in the slab showed as stripes along the slices' lines on flat
+    faces (Engine: RMS 2.4/255 against 1024 slices; halved slabs: 0.65)."""
+    half = 0.5 * np.asarray(exponent, dtype=np.float64)
+    p, q = slab(lut, sf, sm, half), slab(lut, sm, sb, half)
+    c1, c2 = centroid(lut, sf, sm), centroid(lut, sm, sb)
+    a = 1.0 - (1.0 - p[:, 3]) * (1.0 - q[:, 3])
+    wq = (1.0 - p[:, 3]) * q[:, 3]
+    out = np.empty_like(p)
+    out[:, 3] = a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rgb = (p[:, :3] * p[:, 3:4] + q[:, :3] * wq[:, None]) / a[:, None]
+        centre = (p[:, 3] * 0.5 * c1 + wq * (0.5 + 0.5 * c2)) / np.maximum(p[:, 3] + wq, 1e-20)
+    out[:, :3] = np.where(a[:, None] > 0, rgb, p[:, :3])
+    return out, np.where(a > 0, centre, 0.0)
 
 
 def slab(lut: np.ndarray, sf: np.ndarray, sb: np.ndarray, exponent) -> np.ndarray:

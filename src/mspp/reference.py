@@ -177,16 +177,20 @@ def render_half_angle(
     dist = stack.distances
     d_step = float(dist[1] - dist[0]) if len(dist) > 1 else 0.0
 
-    def segments(origin, direction, d):
-        """Per line, where it crosses the plane at offset ``d``, the slab from there to the
-        next plane, and the part ``[u0, u1]`` of that slab inside the box; a mask of the lines
-        with a sample (point-sampled: the plane point is inside; pre-integrated: a part of the
-        slab is, clip.glsl's kept_segment)."""
+    def segments(origin, direction, d, first: bool):
+        """Per line, where it crosses the plane at offset ``d``, the segment its sample
+        classifies (``p + u along``, u in [0, 1]: the slab to the next plane in processing
+        order, and for the first plane, ``first``, the slab's length before it too) and the part
+        ``[u0, u1]`` of it inside the box; a mask of the lines with a sample (point-sampled:
+        the plane point is inside; pre-integrated: a part of the segment is, clip.glsl's
+        sample_segment)."""
         p, inside = _hits(origin, direction, hn, d, half)
         with np.errstate(divide="ignore", invalid="ignore"):
             along = direction * (d_step / (direction @ hn))[:, None]  # to the next plane
         if not preintegrate:
             return p, along, np.zeros(len(p)), np.ones(len(p)), inside
+        if first:
+            p, along = p - along, 2.0 * along
         with np.errstate(divide="ignore", invalid="ignore"):
             a, b = (-half - p) / along, (half - p) / along
         a = np.where(np.isfinite(a), a, -np.inf)
@@ -196,6 +200,9 @@ def render_half_angle(
         flat = np.abs(along) < 1e-12  # parallel to a face: inside its slab or not at all
         outside = np.any(flat & (np.abs(p) > half), axis=1)
         keep = np.all(np.isfinite(p), axis=1) & (u0 < u1) & ~outside
+        if first:
+            u0, u1 = 2.0 * u0, 2.0 * u1  # in slab lengths
+            along = 0.5 * along
         return p, along, u0, u1, keep
 
     def classify(p, along, u0, u1, exponent: float) -> tuple[np.ndarray, np.ndarray]:
@@ -206,19 +213,19 @@ def render_half_angle(
             rgba = _transfer(lut, _sample_s(volume, p / extents + 0.5))
             rgba[:, 3] = 1.0 - np.maximum(1.0 - rgba[:, 3], 0.0) ** exponent
             return rgba, p
-        front = p + u0[:, None] * along
-        back = p + u1[:, None] * along
-        sf = _sample_s(volume, front / extents + 0.5)
-        sb = _sample_s(volume, back / extents + 0.5)
-        u = u0 + preintegration.centroid(lut, sf, sb) * (u1 - u0)
-        rgba = preintegration.slab(lut, sf, sb, exponent * (u1 - u0))
+        sf, sm, sb = (
+            _sample_s(volume, (p + u[:, None] * along) / extents + 0.5)
+            for u in (u0, 0.5 * (u0 + u1), u1)
+        )
+        rgba, centre = preintegration.split_slab(lut, sf, sm, sb, exponent * (u1 - u0))
+        u = u0 + centre * (u1 - u0)
         return rgba, p + u[:, None] * along
 
     acc_c = np.zeros((w * h, 3))
     acc_a = np.zeros(w * h)
-    for d in dist:  # processing order: nearest the light first
+    for k, d in enumerate(dist):  # processing order: nearest the light first
         # 1. Eye pass: shade this slice with T as the previous slices left it.
-        p, along, u0, u1, inside = segments(near, ray, d)
+        p, along, u0, u1, inside = segments(near, ray, d, k == 0)
         rgba, at = classify(p[inside], along[inside], u0[inside], u1[inside], eye_exp)
         a = rgba[:, 3]
         if shadows:  # the light through the plane, on the ray through the slab's extinction
@@ -238,7 +245,7 @@ def render_half_angle(
             acc_a[inside] = a + (1.0 - a) * acc_a[inside]
         # 2. Light pass: attenuate T by this slice for the light-path step.
         if shadows:
-            q, l_along, v0, v1, lit = segments(l_origin, l_dir, d)
+            q, l_along, v0, v1, lit = segments(l_origin, l_dir, d, k == 0)
             rgba, _ = classify(q[lit], l_along[lit], v0[lit], v1[lit], light_exp)
             trans[lit] *= 1.0 - rgba[:, 3]
 

@@ -50,3 +50,15 @@ bool kept_segment(vec3 t, vec3 dt, out float u0, out float u1) {
     }
     return u0 < u1;
 }
+
+// The segment a pre-integrated sample at t classifies: its slab to the next plane in drawing
+// order, `step` on (plane_step), and for the first plane drawn (`first`: slice 0) also the
+// slab's length before it, where the ray may enter the box before any plane (at most half a
+// plane spacing along the normal: no other slab reaches there).
+// `origin + u * span` for u in [u0, u1] is its part that is kept (kept_segment).
+bool sample_segment(vec3 t, vec3 step, bool first, out vec3 origin, out vec3 span,
+                    out float u0, out float u1) {
+    origin = first ? t - step : t;
+    span = first ? 2.0 * step : step;
+    return kept_segment(origin, span, u0, u1);
+}

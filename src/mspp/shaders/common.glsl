@@ -77,14 +77,7 @@ float premoment(float s) {
 // Without: the transfer function at t (on the plane), opacity-corrected, centre 0. Masked data
 // scale the extinction by the slab's mean fraction of finite data; an end without any takes the
 // other end's value.
-vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent, out float centre) {
-    centre = 0.0;
-    if (u_preintegrate == 0) {
-        vec4 c = classify(t);
-        return vec4(c.rgb, correct_opacity(c.a, exponent));
-    }
-    vec2 f = sample_sv(t_front);
-    vec2 b = sample_sv(t_back);
+vec4 slab_ends(vec2 f, vec2 b, float exponent, out float centre) {
     if (b.y <= 0.0) b.x = f.x;
     if (f.y <= 0.0) f.x = b.x;
     float ds = b.x - f.x;
@@ -104,6 +97,25 @@ vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent, out float 
         }
     }
     return vec4(rgb, 1.0 - exp(-exponent * tau * 0.5 * (f.y + b.y)));
+}
+
+vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent, out float centre) {
+    centre = 0.0;
+    if (u_preintegrate == 0) {
+        vec4 c = classify(t);
+        return vec4(c.rgb, correct_opacity(c.a, exponent));
+    }
+    vec2 f = sample_sv(t_front);
+    vec2 m = sample_sv(0.5 * (t_front + t_back));
+    vec2 b = sample_sv(t_back);
+    float c1, c2;
+    vec4 p = slab_ends(f, m, 0.5 * exponent, c1);
+    vec4 q = slab_ends(m, b, 0.5 * exponent, c2);
+    float a = 1.0 - (1.0 - p.a) * (1.0 - q.a);
+    if (a <= 0.0) return vec4(p.rgb, 0.0);
+    float wq = (1.0 - p.a) * q.a;
+    centre = (p.a * 0.5 * c1 + wq * (0.5 + 0.5 * c2)) / max(p.a + wq, 1e-20);
+    return vec4((p.rgb * p.a + q.rgb * wq) / a, a);
 }
 
 vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent) {

@@ -43,26 +43,27 @@ void main() {
     // the slab from this plane to the next along the eye ray (common.glsl, classify_slab);
     // pre-integrated, its part inside what is kept (clip.glsl, kept_segment)
     vec3 step = plane_step(u_orthographic == 1 ? u_view_dir : v_world - u_eye_pos);
+    vec3 origin = v_tex, span = step;
     float u0 = 0.0, u1 = 1.0;
     if (u_preintegrate == 1) {
-        if (!kept_segment(v_tex, step, u0, u1)) discard;
+        if (!sample_segment(v_tex, step, v_slice == 0, origin, span, u0, u1)) discard;
     } else {
 #if CLIP == 1
         if (!inside_box(v_tex)) discard;
 #endif
         if (clipped(v_world)) discard;  // cut away: not seen
     }
-    vec3 front = v_tex + u0 * step;
+    vec3 front = origin + u0 * span;
+    float e = u_eye_exponent * (u1 - u0) * length(span) / length(step);
     float centre;
-    vec4 c = classify_slab(v_tex, front, v_tex + u1 * step, u_eye_exponent * (u1 - u0), centre);
+    vec4 c = classify_slab(v_tex, front, origin + u1 * span, e, centre);
     float a = c.a;
     if (a <= 0.0) discard;  // blend-neutral: skip the shadow reads
     float T = 1.0;
-    float u = u0 + centre * (u1 - u0);  // where the slab's extinction lies
 #if SHADOW != SHADOW_NONE
     // the light that crossed this plane, on the light ray through the slab's extinction
-    vec3 lit = v_world + u * step * u_extent;
-    vec2 luv = light_uv(v_light_clip + u * (u_light_vp * vec4(step * u_extent, 0.0)).xyw);
+    vec3 lit = (origin + (u0 + centre * (u1 - u0)) * span - 0.5) * u_extent;
+    vec2 luv = light_uv((u_light_vp * vec4(lit, 1.0)).xyw);
 #endif
 #if SHADOW == SHADOW_SINGLE
     T = bilinear(textureGather(u_T, luv), bilinear_weights(u_T, luv));

@@ -28,19 +28,23 @@ bool plane_point(vec3 origin, vec3 dir, int k, out vec3 tex, out vec3 world) {
     return inside_box(tex) && !clipped(world);
 }
 
-// The sample of plane k and, pre-integrated, the part [u0, u1] of its slab to the next plane
-// (`dtex` on) inside what is kept (clip.glsl, kept_segment): a plane point outside the box whose
-// slab reaches in is a sample too, as in the slice passes. Point-sampled: plane_point, [0, 1].
-bool plane_slab(vec3 origin, vec3 dir, int k, vec3 dtex, out vec3 tex, out vec3 world,
-                out float u0, out float u1) {
-    u0 = 0.0;
-    u1 = 1.0;
-    if (u_preintegrate == 0) return plane_point(origin, dir, k, tex, world);
+// The sample of plane k and, pre-integrated, the part `origin + u * span`, u in [u0, u1], of
+// its segment (clip.glsl, sample_segment: the slab to the next plane, `dtex` on, and for the
+// first plane drawn, `first`, the slab's length before it too) inside what is kept: a plane
+// point outside the box whose slab reaches in is a sample too, as in the slice passes.
+// Point-sampled: plane_point, the plane point itself.
+bool plane_slab(vec3 origin, vec3 dir, int k, vec3 dtex, bool first, out vec3 tex,
+                out vec3 world, out vec3 seg, out vec3 span, out float u0, out float u1) {
     float d = plane_offset(k);
     float t = (d - dot(u_h, origin)) / dot(u_h, dir);
     world = origin + t * dir;
     tex = world / u_extent + 0.5;
-    return kept_segment(tex, dtex, u0, u1);
+    seg = tex;
+    span = dtex;
+    u0 = 0.0;
+    u1 = 1.0;
+    if (u_preintegrate == 0) return inside_box(tex) && !clipped(world);
+    return sample_segment(tex, dtex, first, seg, span, u0, u1);
 }
 
 // How many consecutive planes from one sample one lookup of the grown grid answers for, on a

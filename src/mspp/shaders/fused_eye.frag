@@ -48,11 +48,13 @@ void main() {
     int j = 0, checked = 0;  // the next plane that needs a lookup
     bool occ = false;
     while (true) {
-        vec3 tex, world;
+        vec3 tex, world, seg, span;
         float u0, u1;
         bool hit = false;
         for (; j < count; ++j) {
-            if (!plane_slab(origin, dir, first + j, dtex, tex, world, u0, u1)) continue;
+            if (!plane_slab(origin, dir, first + j, dtex, first + j == 0, tex, world, seg, span,
+                            u0, u1))
+                continue;
 #if GEOMETRY == 1
             vec4 e = u_eye_vp * vec4(world, 1.0);
             if (e.z / e.w * 0.5 + 0.5 >= surface) {  // the depth test the slices get
@@ -75,15 +77,16 @@ void main() {
         }
         if (!hit) break;
         int slice = j++;
-        vec3 front = tex + u0 * dtex;
+        vec3 front = seg + u0 * span;
+        float e = u_eye_exponent * (u1 - u0) * length(span) / length(dtex);
         float centre;
-        vec4 c = classify_slab(tex, front, tex + u1 * dtex, u_eye_exponent * (u1 - u0), centre);
+        vec4 c = classify_slab(tex, front, seg + u1 * span, e, centre);
         float a = c.a;
         if (a <= 0.0) continue;
         float T = 1.0;
 #if SHADOW == 1
         // the light that crossed this plane, on the light ray through the slab's extinction
-        vec3 lit = world + (u0 + centre * (u1 - u0)) * dtex * u_extent;
+        vec3 lit = (seg + (u0 + centre * (u1 - u0)) * span - 0.5) * u_extent;
         vec4 l = u_light_vp * vec4(lit, 1.0);
         vec2 luv = l.xy / l.w * 0.5 + 0.5;
         T = textureLod(u_layers, vec3(luv, float(slice)), 0.0).r;

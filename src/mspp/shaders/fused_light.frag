@@ -46,12 +46,14 @@ void main() {
     int j = 0, checked = 0;  // the next plane that needs a lookup
     bool occ = false;
     while (j < count && trans > 1.0 - u_ert) {
-        vec3 tex, world;
+        vec3 tex, world, seg, span;
         float u0, u1;
         bool hit = false;
         for (; j < count; ++j) {
             imageStore(u_T_layers, ivec3(texel, j), vec4(trans));
-            if (!plane_slab(origin, dir, first + j, dtex, tex, world, u0, u1)) continue;
+            if (!plane_slab(origin, dir, first + j, dtex, first + j == 0, tex, world, seg, span,
+                            u0, u1))
+                continue;
             if (j >= checked) {
                 occ = occupied_near(tex);
                 checked = j + stride;
@@ -62,8 +64,8 @@ void main() {
             }
         }
         if (!hit) break;
-        vec3 front = tex + u0 * dtex, back = tex + u1 * dtex;
-        trans *= 1.0 - classify_slab(tex, front, back, exponent * (u1 - u0)).a;
+        float e = exponent * (u1 - u0) * length(span) / length(dtex);
+        trans *= 1.0 - classify_slab(tex, seg + u0 * span, seg + u1 * span, e).a;
         ++j;
     }
     for (; j < count; ++j) imageStore(u_T_layers, ivec3(texel, j), vec4(trans));

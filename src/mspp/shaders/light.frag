@@ -26,17 +26,18 @@ void main() {
     // the slab from this plane to the next along the light ray; pre-integrated, its part inside
     // what is kept (clip.glsl, kept_segment): what is cut away casts no shadow
     vec3 step = plane_step(light_direction(v_world));
+    vec3 origin = v_tex, span = step;
     float u0 = 0.0, u1 = 1.0;
     if (u_preintegrate == 1) {
-        if (!kept_segment(v_tex, step, u0, u1)) discard;
+        if (!sample_segment(v_tex, step, v_slice == 0, origin, span, u0, u1)) discard;
     } else {
 #if CLIP == 1
         if (!inside_box(v_tex)) discard;
 #endif
         if (clipped(v_world)) discard;
     }
-    float e = light_exponent_at(v_world) * (u1 - u0);
-    float a = classify_slab(v_tex, v_tex + u0 * step, v_tex + u1 * step, e).a;
+    float e = light_exponent_at(v_world) * (u1 - u0) * length(span) / length(step);
+    float a = classify_slab(v_tex, origin + u0 * span, origin + u1 * span, e).a;
     if (a <= 0.0) discard;
 #if N_TARGETS == 0
     frag = vec4(1.0 - a);
