@@ -244,6 +244,8 @@ def test_negative_vectors_after_an_option(tmp_path, gl):
         "-30",
     ]
     assert join_negative_lists(["--window", "-1000,400"]) == ["--window=-1000,400"]
+    # an axis: only after --up (elsewhere -z would be an unknown option, as it should)
+    assert join_negative_lists(["--up", "-z", "--ground", "-x"]) == ["--up=-z", "--ground", "-x"]
     out = tmp_path / "o.png"
     assert (
         main(
@@ -262,3 +264,12 @@ def test_negative_vectors_after_an_option(tmp_path, gl):
         )
         == 0
     )
+    # --up -z without "=": the same image as --up=-z, and not the default +y
+    src = str(_npy(tmp_path, shape=(12, 20, 28)))
+    common = ["--size", "24x24", "--slices", "16", "--light-size", "32"]
+    shots = {}
+    for name, up in (("spaced", ["--up", "-z"]), ("joined", ["--up=-z"]), ("default", [])):
+        shots[name] = tmp_path / f"{name}.png"
+        assert main(["render", src, "-o", str(shots[name]), *common, *up]) == 0
+    spaced, joined, default = (np.asarray(Image.open(shots[k])).astype(int) for k in shots)
+    assert np.array_equal(spaced, joined) and np.abs(spaced - default).max() > 20

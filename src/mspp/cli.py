@@ -351,15 +351,22 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 
 _NEGATIVE_LIST = re.compile(r"^-[\d.][\d.eE+-]*(,[-\d.eE+]*)+$")
+_NEGATIVE_AXIS = re.compile(r"^-[xyz]$")
+AXIS_OPTIONS = ("--up",)
+"""Options whose value is an axis (``-z``): argparse would read ``-z`` as an option."""
 
 
 def join_negative_lists(argv: Sequence[str]) -> list[str]:
-    """``--light-dir -1,-1,-1`` as ``--light-dir=-1,-1,-1``: argparse takes a value that starts
-    with ``-`` and is not a plain number for an option."""
+    """``--light-dir -1,-1,-1`` as ``--light-dir=-1,-1,-1`` and ``--up -z`` as ``--up=-z``:
+    argparse takes a value that starts with ``-`` and is not a plain number for an option."""
     out: list[str] = []
     for token in argv:
-        if out and out[-1].startswith("--") and "=" not in out[-1] and _NEGATIVE_LIST.match(token):
-            out[-1] = f"{out[-1]}={token}"
+        last = out[-1] if out else ""
+        value = _NEGATIVE_LIST.match(token) or (
+            last in AXIS_OPTIONS and _NEGATIVE_AXIS.match(token)
+        )
+        if last.startswith("--") and "=" not in last and value:
+            out[-1] = f"{last}={token}"
         else:
             out.append(token)
     return out
