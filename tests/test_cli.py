@@ -100,6 +100,16 @@ BAD = [
     (["render", "{src}", "-o", "{dir}/x.gif2"], "must end in"),
     (["info", "{missing}"], "input not found"),
     (["render", "{badnpy}", "-o", "{out}"], "cannot read NumPy"),
+    (["render", "{src}", "-o", "{dir}/x.jpg", "--transparent"], "needs an image format with alpha"),
+    (["render", "{src}", "-o", "{dir}/x.gif", "--turntable", "4", "--transparent"], "no alpha"),
+    (["render", "{src}", "-o", "{out}", "--fps", "10"], "--fps applies to a turntable"),
+    (["render", "{src}", "-o", "{out}", "--elevation-sweep", "10"], "--elevation-sweep applies"),
+    (["render", "{src}", "-o", "{dir}/x.gif", "--turntable", "2", "--fps", "0"], "(0, 120]"),
+    (
+        ["render", "{src}", "-o", "{dir}/x.gif", "--turntable", "2", "--elevation-sweep", "95"],
+        "[0, 89]",
+    ),
+    (["render", "{src}", "-o", "{out}", "--up", "-w"], "--up"),
 ]
 
 

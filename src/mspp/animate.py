@@ -1,4 +1,5 @@
-"""Turntables: ``K`` frames around the orbit written as an animated GIF or an MP4 (imageio).
+"""Turntables: ``K`` frames around the orbit written as an animated GIF or an MP4 (imageio),
+at a chosen frame rate, the elevation optionally swinging up and down once per turn.
 
 The renderer and its GPU resources are reused for every frame; the file is written to a
 temporary name beside the target and renamed at the end, so an interrupted run leaves no
@@ -11,6 +12,8 @@ from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
+import math
+
 import numpy as np
 
 from .errors import InputError
@@ -19,13 +22,31 @@ from .renderer import Renderer
 from .scene import Camera, Volume
 
 ANIMATION_SUFFIXES = (".gif", ".mp4")
+MAX_ELEVATION_SWEEP = 89.0
+"""The largest elevation swing (degrees) on either side of the camera's elevation."""
+MAX_FPS = 120.0
+DEFAULT_FPS = 24.0
 
 
-def orbit(camera: Camera, frames: int) -> list[Camera]:
-    """``frames`` cameras a full turn of azimuth apart, starting at ``camera``."""
+def orbit(camera: Camera, frames: int, elevation_sweep: float = 0.0) -> list[Camera]:
+    """``frames`` cameras a full turn of azimuth apart, starting at ``camera``; with
+    ``elevation_sweep`` the elevation swings ``elevation + sweep * sin(2 pi k / frames)``, once
+    up and down per turn, so that the loop closes."""
     if frames < 1:
         raise InputError(f"a turntable needs at least 1 frame, got {frames}")
-    return [replace(camera, azimuth=camera.azimuth + 360.0 * k / frames) for k in range(frames)]
+    if not 0.0 <= elevation_sweep <= MAX_ELEVATION_SWEEP:
+        raise InputError(
+            f"the elevation sweep must lie in [0, {MAX_ELEVATION_SWEEP:g}] degrees,"
+            f" got {elevation_sweep!r}"
+        )
+    return [
+        replace(
+            camera,
+            azimuth=camera.azimuth + 360.0 * k / frames,
+            elevation=camera.elevation + elevation_sweep * math.sin(2.0 * math.pi * k / frames),
+        )
+        for k in range(frames)
+    ]
 
 
 def write_turntable(
@@ -35,14 +56,17 @@ def write_turntable(
     frames: int,
     *,
     camera: Camera | None = None,
-    fps: float = 24.0,
+    fps: float = DEFAULT_FPS,
+    elevation_sweep: float = 0.0,
     progress: Callable[[int, int], None] | None = None,
     **render_kwargs,
 ) -> None:
-    """Render ``frames`` views around the orbit and write them to ``path`` (.gif or .mp4).
+    """Render ``frames`` views around the orbit (:func:`orbit`) and write them to ``path``
+    (.gif or .mp4) at ``fps`` frames per second.
 
     ``progress(done, total)`` is called after each frame; other keywords go to
-    :meth:`Renderer.render`.
+    :meth:`Renderer.render`. A GIF stores frame times in hundredths of a second, so its rate
+    is ``100 / round(100 / fps)``.
     """
     import imageio.v3 as iio
 
@@ -50,8 +74,13 @@ def write_turntable(
     suffix = path.suffix.lower()
     if suffix not in ANIMATION_SUFFIXES:
         raise InputError(f"a turntable is written as {' or '.join(ANIMATION_SUFFIXES)}: {path}")
+    if not (math.isfinite(fps) and 0 < fps <= MAX_FPS):
+        raise InputError(f"the frame rate must lie in (0, {MAX_FPS:g}] per second, got {fps!r}")
+    transparent = render_kwargs.get("transparent")
+    if renderer.settings.transparent if transparent is None else transparent:
+        raise InputError("a turntable (GIF, MP4) has no alpha channel: drop transparent")
     images = []
-    for k, cam in enumerate(orbit(camera or Camera(), frames)):
+    for k, cam in enumerate(orbit(camera or Camera(), frames, elevation_sweep)):
         img = renderer.render(volume, camera=cam, **render_kwargs)
         images.append(img[..., :3] if suffix == ".mp4" else img)
         if progress is not None:
@@ -59,7 +88,8 @@ def write_turntable(
     stack = np.stack(images)
     with atomic_output(path) as tmp:
         if suffix == ".gif":
-            iio.imwrite(tmp, stack, extension=".gif", duration=1000.0 / fps, loop=0)
+            duration = 10 * max(1, round(100 / fps))  # ms, in whole hundredths
+            iio.imwrite(tmp, stack, extension=".gif", duration=duration, loop=0)
         else:
             h, w = stack.shape[1:3]
             if h % 2 or w % 2:  # yuv420p needs even sides

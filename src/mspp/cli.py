@@ -28,15 +28,19 @@ from .options import (
     Scene,
     add_input_arguments,
     add_scene_arguments,
+    add_transparent_argument,
+    float_in,
     load_from_args,
     positive_int,
     scene_from_args,
 )
+from .animate import DEFAULT_FPS, MAX_ELEVATION_SWEEP, MAX_FPS
 from .output import save_image
 from .renderer import Renderer
 from .scene import MAX_SLICES_PER_PASS
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+ALPHA_SUFFIXES = (".png", ".tif", ".tiff")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -79,7 +83,7 @@ def _render_scene(scene: Scene, out: Path, args: argparse.Namespace) -> None:
     turntable = getattr(args, "turntable", None)
     with Renderer(size=scene.size, settings=scene.settings) as r:
         if turntable:
-            _write_turntable(r, scene, out, turntable)
+            _write_turntable(r, scene, out, turntable, args)
             return
         image = r.render(scene.volume, **scene.render_kwargs())
         if getattr(args, "inset_attenuation", False):
@@ -97,7 +101,9 @@ def _render_scene(scene: Scene, out: Path, args: argparse.Namespace) -> None:
             _print_stats(r)
 
 
-def _write_turntable(r: Renderer, scene: Scene, out: Path, frames: int) -> None:
+def _write_turntable(
+    r: Renderer, scene: Scene, out: Path, frames: int, args: argparse.Namespace
+) -> None:
     from rich.progress import Progress
 
     from .animate import write_turntable
@@ -112,19 +118,37 @@ def _write_turntable(r: Renderer, scene: Scene, out: Path, frames: int) -> None:
             out,
             frames,
             camera=camera,
+            fps=DEFAULT_FPS if args.fps is None else args.fps,
+            elevation_sweep=args.elevation_sweep,
             progress=lambda done, total: bar.update(task, completed=done),
             **kw,
         )
 
 
+def _check_transparent_output(path: Path, args: argparse.Namespace) -> None:
+    if getattr(args, "transparent", False) and path.suffix.lower() not in ALPHA_SUFFIXES:
+        raise MsppError(
+            f"--transparent needs an image format with alpha ({', '.join(ALPHA_SUFFIXES)}),"
+            f" not {path}"
+        )
+
+
 def _check_render_output(path: Path, args: argparse.Namespace) -> None:
-    if getattr(args, "turntable", None):
+    turntable = getattr(args, "turntable", None)
+    sweep = ("--elevation-sweep", args.elevation_sweep)
+    for flag, given in (("--fps", args.fps is not None), sweep):
+        if given and not turntable:
+            raise MsppError(f"{flag} applies to a turntable: give --turntable K")
+    if turntable:
         from .animate import ANIMATION_SUFFIXES
 
         if path.suffix.lower() not in ANIMATION_SUFFIXES:
             raise MsppError(f"--turntable writes {' or '.join(ANIMATION_SUFFIXES)}, not {path}")
+        if args.transparent:
+            raise MsppError("--transparent needs PNG or TIFF images; a turntable has no alpha")
         _check_writable(path)
         return
+    _check_transparent_output(path, args)
     _check_output(path)
 
 
@@ -170,6 +194,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from .data import default_volume
 
     out = Path(args.output)
+    _check_transparent_output(out, args)
     _check_output(out)
     volume = default_volume()
     _render_scene(
@@ -260,6 +285,23 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="K",
         help="K frames around the orbit, written as OUT.gif or OUT.mp4",
     )
+    r.add_argument(
+        "--fps",
+        type=float_in(0.0, MAX_FPS, "--fps", above_lo=True),
+        default=None,
+        metavar="F",
+        help=f"turntable frames per second (default {DEFAULT_FPS:g}; a GIF keeps hundredths"
+        " of a second per frame)",
+    )
+    r.add_argument(
+        "--elevation-sweep",
+        type=float_in(0.0, MAX_ELEVATION_SWEEP, "--elevation-sweep"),
+        default=0.0,
+        metavar="DEG",
+        help="turntable: the elevation swings DEG up and down about --elevation, once per turn"
+        " (default 0)",
+    )
+    add_transparent_argument(r)
     add_scene_arguments(r)
     r.set_defaults(func=cmd_render)
 
@@ -302,6 +344,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="draw the final light attenuation buffer as an inset at the bottom left",
     )
+    add_transparent_argument(d)
     add_scene_arguments(d)
     d.set_defaults(func=cmd_demo)
 

@@ -146,6 +146,27 @@ def positive_int(lo: int, hi: int, what: str):
     return parse
 
 
+def float_in(lo: float, hi: float, what: str, above_lo: bool = False):
+    """An argparse type: a finite number in ``[lo, hi]`` (``(lo, hi]`` with ``above_lo``),
+    with ``what`` named in the message."""
+
+    def parse(text: str) -> float:
+        v = _number(text, what)
+        low_ok = v > lo if above_lo else v >= lo
+        if not (np.isfinite(v) and low_ok and v <= hi):
+            bounds = f"{'(' if above_lo else '['}{lo:g}, {hi:g}]"
+            raise argparse.ArgumentTypeError(f"{what} must lie in {bounds}, got {text}")
+        return v
+
+    return parse
+
+
+def add_transparent_argument(p) -> None:
+    """``--transparent`` (render, demo, view): alpha from the volume, the background left
+    out (``RenderSettings.transparent``)."""
+    add_setting(p, specs(RenderSettings)["transparent"])
+
+
 # -- options made from the settings' declarations --------------------------------------------
 
 

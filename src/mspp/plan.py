@@ -208,6 +208,7 @@ class Frame:
     surface_shadows: bool = False  # surfaces shadowed by and shadowing the volume
     occluders: int = 0  # mspp.frame.Occluders flags: what blocks the light
     caster_vp: np.ndarray | None = None
+    transparent: bool = False  # the resolve leaves the background out (alpha: the opacity)
 
     @property
     def blur(self) -> bool:

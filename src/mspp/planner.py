@@ -404,6 +404,7 @@ def plan_frame(
         surface_shadows=surfaces is not None and shadows,
         occluders=int(occluders),
         caster_vp=caster_vp,
+        transparent=s.transparent,
     )
 
     dims = np.asarray(volume.dims, dtype=np.float64)

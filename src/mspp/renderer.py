@@ -373,6 +373,7 @@ class Renderer:
         shadows: bool | None = None,
         size: Sequence[int] | None = None,
         background: Sequence[float] | None = None,
+        transparent: bool | None = None,
         light_size: int | str | None = None,
         precision: str | None = None,
         early_termination: float | None = None,
@@ -403,6 +404,7 @@ class Renderer:
             slices_per_pass=slices_per_pass,
             shadows=shadows,
             background=background,
+            transparent=transparent,
             light_size=light_size,
             precision=precision,
             early_termination=early_termination,
@@ -563,8 +565,8 @@ class Renderer:
         illumination : Illumination, optional
             Translucency, shadow tint and local shading (default: hard grey shadows, no
             local shading).
-        method, slices, quality, slices_per_pass, shadows, background, light_size, precision, \
-early_termination, skip_empty, preintegrate, max_volume_mib, crop, clip_planes
+        method, slices, quality, slices_per_pass, shadows, background, transparent, light_size, \
+precision, early_termination, skip_empty, preintegrate, max_volume_mib, crop, clip_planes
             Override the :class:`RenderSettings` fields of the same names (``slices``,
             ``slices_per_pass`` and ``light_size`` also take ``"auto"``, their default: from
             the volume, the method and the image; :attr:`stats` reports what a frame used;
@@ -584,7 +586,8 @@ early_termination, skip_empty, preintegrate, max_volume_mib, crop, clip_planes
         Returns
         -------
         numpy.ndarray or None
-            ``(H, W, 4)`` uint8 sRGB image, row 0 at the top (``None`` without ``readback``).
+            ``(H, W, 4)`` uint8 sRGB image, row 0 at the top (``None`` without ``readback``);
+            alpha 255, or with ``transparent=True`` the volume's opacity (straight colour).
             :attr:`stats` holds the frame's :class:`FrameStats`.
         """
         plan = self.plan(volume, **kwargs)

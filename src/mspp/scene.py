@@ -918,6 +918,12 @@ class RenderSettings:
         moves a 512-slice shadowed image by several 1/255 (docs/precision).
     background : tuple of float
         sRGB background colour.
+    transparent : bool
+        Leave the background out: the image's alpha is the volume's accumulated opacity (1
+        where an opaque mesh or the ground is) and its colour is straight (not premultiplied)
+        sRGB, so that the image composited over the background colour (in linear light) is
+        the opaque image; where nothing is drawn the pixel is the background colour with alpha
+        0. For figures composited over other content (PNG, TIFF).
     early_termination : float
         Fused MSPP: a front-to-back eye ray stops once its opacity reaches this, and a light
         ray once its transmittance falls to ``1 - early_termination`` (1 disables both). Each
@@ -1005,6 +1011,13 @@ class RenderSettings:
         flag="--background",
         metavar="R,G,B",
         help="background colour, 0..1 or 0..255",
+    )
+    transparent: bool = setting(
+        False,
+        label="transparent background",
+        flag="--transparent",
+        help="transparent background: alpha from the volume's opacity (straight sRGB colour;"
+        " PNG or TIFF), for compositing",
     )
     crop: tuple[float, ...] = setting(
         FULL_BOX,

@@ -145,7 +145,8 @@ def clear_eye(b: PlanBuilder) -> None:
 
 
 def resolve(b: PlanBuilder) -> None:
-    """Composite the eye buffer over the background (or the surfaces) into the 8-bit output."""
+    """Composite the eye buffer over the background (or the surfaces) into the 8-bit output;
+    a transparent frame leaves the background out (its alpha: the opacity)."""
     f = b.frame
     geometry = f.surfaces is not None
     textures = [(Binding.EYE, "eye")]
@@ -157,7 +158,11 @@ def resolve(b: PlanBuilder) -> None:
             (Binding.SURFACE_T, "surfaces.T"),
         ]
     prog = Program.of(
-        "fullscreen.vert", "resolve.frag", COMPOSITE=f.composite, GEOMETRY=int(geometry)
+        "fullscreen.vert",
+        "resolve.frag",
+        COMPOSITE=f.composite,
+        GEOMETRY=int(geometry),
+        TRANSPARENT=int(f.transparent),
     )
     t = b.template(Pass("resolve", "output", prog, "fullscreen", textures=tuple(textures)))
     b.add(t, 0, 0, 0, 3)

@@ -2,9 +2,13 @@
 // intensity projection the eye buffer holds the largest s (alpha 1 where the box is drawn),
 // shown as the transfer colour over the background with the transfer opacity there; the
 // planner scales the MIP's opacities so that the function's largest is 1 (planner.mip_lut).
-//! requires: COMPOSITE GEOMETRY
+//! requires: COMPOSITE GEOMETRY TRANSPARENT
 // GEOMETRY 1: where an opaque surface is, it replaces the background: its ambient term plus its
 // direct term times the volume's transmittance there, T^(2 - tint) (geometry.frag).
+// TRANSPARENT 1: the background is left out. Alpha is the coverage (the volume's opacity, 1
+// over a surface) and the colour straight, premultiplied / alpha, so that the image
+// composited over the background in linear light is the opaque one; where nothing is drawn
+// the pixel is the background colour with alpha 0.
 
 #include "common.glsl"
 
@@ -28,18 +32,25 @@ void main() {
     ivec2 p = ivec2(gl_FragCoord.xy);
     vec4 e = texelFetch(u_eye, p, 0);
     vec3 behind = u_background;
+    float behind_a = TRANSPARENT == 1 ? 0.0 : 1.0;  // the background's coverage
 #if GEOMETRY == 1
     if (texelFetch(u_depth, p, 0).r < 1.0) {
         vec3 T = pow(vec3(texelFetch(u_surface_T, p, 0).r), u_tint_exponent);
         behind = texelFetch(u_surface_ambient, p, 0).rgb + texelFetch(u_surface_direct, p, 0).rgb * T;
+        behind_a = 1.0;
     }
 #endif
 #if COMPOSITE == COMPOSITE_MIP
     vec4 t = transfer(e.r);
-    vec3 c = mix(behind, t.rgb, t.a * e.a);
+    float a = t.a * e.a;
+    vec3 c = a * t.rgb + (1.0 - a) * behind_a * behind;  // premultiplied
 #else
-    vec3 c = e.rgb + (1.0 - e.a) * behind;
+    float a = e.a;
+    vec3 c = e.rgb + (1.0 - a) * behind_a * behind;
 #endif
+    float alpha = a + (1.0 - a) * behind_a;
     // Round here: the float -> 8-bit conversion rule differs between drivers (llvmpipe truncates).
-    frag = vec4(floor(linear_to_srgb(c) * 255.0 + 0.5) / 255.0, 1.0);
+    float alpha8 = floor(clamp(alpha, 0.0, 1.0) * 255.0 + 0.5) / 255.0;
+    vec3 straight = alpha8 > 0.0 ? c / alpha : u_background;
+    frag = vec4(floor(linear_to_srgb(straight) * 255.0 + 0.5) / 255.0, alpha8);
 }
