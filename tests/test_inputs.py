@@ -21,7 +21,7 @@ SETTINGS = mspp.RenderSettings(slices=48, light_size=64)
 SIZE = (64, 56)
 
 
-def _widget_snapshot(gl, data, **kw) -> np.ndarray | None:
+def _widget_screenshot(gl, data, **kw) -> np.ndarray | None:
     """What ``mspp.Viewer(data, **kw)`` shows (None without jupyter_rfb); the widget's own
     context is made and released, and the tests' made current again."""
     try:
@@ -30,7 +30,7 @@ def _widget_snapshot(gl, data, **kw) -> np.ndarray | None:
         return None
     v = mspp.Viewer(data, size=SIZE, settings=SETTINGS, **kw)
     try:
-        return v.snapshot()
+        return v.screenshot()
     finally:
         v.close()
         gl.__enter__()
@@ -49,7 +49,7 @@ def test_api_cli_and_notebook_agree_on_the_defaults(tmp_path, gl, make_renderer,
     vol = mspp.load(path)
     assert vol.effective_window == vol.suggested_window() != vol.full_window
     # the widget and the CLI make (and release) their own contexts: before the test's renderer
-    widget = _widget_snapshot(gl, vol, tf="ct-bone")
+    widget = _widget_screenshot(gl, vol, tf="ct-bone")
     out = tmp_path / "t.png"
     argv = ["render", str(path), "-o", str(out), "--tf", "ct-bone", "--size", "64x56"]
     assert main([*argv, "--slices", "48", "--light-size", "64"]) == 0
@@ -146,7 +146,7 @@ def test_xarray_dataarrays_give_their_spacing(make_renderer):
 def test_the_notebook_widget_takes_arrays(gl, make_renderer):
     pytest.importorskip("jupyter_rfb")
     a = _blob()
-    widget = _widget_snapshot(gl, a, spacing=(1, 1, 2), tf="viridis")
+    widget = _widget_screenshot(gl, a, spacing=(1, 1, 2), tf="viridis")
     r = make_renderer(SIZE, settings=SETTINGS)
     assert np.array_equal(widget, r.render(a, spacing=(1, 1, 2), tf="viridis"))
 

@@ -118,7 +118,8 @@ class FrameStats:
         ]
 
 
-def _size(size: Sequence[int]) -> tuple[int, int]:
+def check_size(size: Sequence[int]) -> tuple[int, int]:
+    """An image size ``(W, H)`` as two integers in 1..16384, else :class:`InputError`."""
     try:
         w, h = (int(x) for x in size)
     except (TypeError, ValueError):
@@ -195,7 +196,7 @@ class Renderer:
         ctx: moderngl.Context | None = None,
         settings: RenderSettings | None = None,
     ):
-        self.size = _size(size)
+        self.size = check_size(size)
         self.settings = settings or RenderSettings()
         self._owns_ctx = ctx is None
         self.ctx = create_context() if ctx is None else ctx
@@ -396,7 +397,7 @@ class Renderer:
             raise InputError("this Renderer was released; create a new one")
         volume = self._volume(volume, spacing)
         if size is not None:
-            self.size = _size(size)
+            self.size = check_size(size)
         s = self.resolve_settings(
             method=method,
             slices=slices,

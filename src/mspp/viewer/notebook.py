@@ -6,6 +6,12 @@ a few ipywidgets (:data:`CONTROLS`: method, shadows, translucency) change the sc
 from its setting's declaration (:mod:`mspp.settings`: a dropdown for a choice, a checkbox for a
 bool, a slider for a number, a colour picker for a colour). The state is the window viewer's
 :class:`.state.ViewerState` and the mouse arithmetic its :mod:`.controls`.
+
+``display(viewer)`` gives the live widget and, beside it in the same output, the current frame
+as a PNG (``image/png``), which a saved notebook keeps: nbconvert, GitHub and a notebook
+opened without the kernel show that picture where the widget cannot run (as pyvista's static
+fallback does). :meth:`Viewer.screenshot` returns the image as an array; jupyter_rfb's own
+``snapshot()`` is not overridden.
 jupyter_rfb and ipywidgets are imported when the class is first asked for
 (``pip install "mspp[notebook]"``).
 """
@@ -15,7 +21,7 @@ from __future__ import annotations
 from functools import cache
 
 from ..errors import InputError
-from ..renderer import Renderer
+from ..renderer import Renderer, check_size
 from ..scene import Camera, DirectionalLight, Illumination, RenderSettings, TransferFunction
 from ..arrays import as_volume
 from ..windows import choose_window
@@ -51,6 +57,18 @@ def control(spec: Setting, value):
         return w.IntSlider(value=value, min=lo, max=hi, description=label), int
     slider = w.FloatSlider(value=value, min=lo, max=hi, step=(hi - lo) / 20, description=label)
     return slider, float
+
+
+def _png(image) -> str:
+    """An RGBA uint8 image as a PNG, base64 text (a notebook's ``image/png`` output)."""
+    import base64
+    import io
+
+    from PIL import Image
+
+    out = io.BytesIO()
+    Image.fromarray(image).save(out, format="PNG")
+    return base64.b64encode(out.getvalue()).decode("ascii")
 
 
 def _hex_colour(text: str) -> tuple[float, float, float]:
@@ -93,8 +111,12 @@ def viewer_class() -> type:
         --------
         >>> v = mspp.Viewer(mspp.default_volume(), tf="ct-bone")   # doctest: +SKIP
         >>> v.show()                 # the frame with its controls, in a notebook cell
-        >>> image = v.snapshot()     # (H, W, 4) uint8
+        >>> display(v)               # the frame alone (a saved notebook keeps it as a PNG)
+        >>> image = v.screenshot()   # (H, W, 4) uint8
         """
+
+        renderer: Renderer | None = None  # before __init__ runs: close() may see it
+        _ready = False  # jupyter_rfb's __init__ has run (the widget exists)
 
         def __init__(
             self,
@@ -110,16 +132,15 @@ def viewer_class() -> type:
             settings: RenderSettings | None = None,
             **kwargs,
         ):
-            w, h = size
-            kwargs.setdefault("css_width", f"{w}px")
-            kwargs.setdefault("css_height", f"{h}px")
-            super().__init__(**kwargs)
+            # Everything the user gives is checked before the widget exists: a bad argument
+            # raises one InputError and leaves no half-made widget behind.
+            w, h = check_size(size)
             if isinstance(tf, str) or tf is None:
                 tf = TransferFunction.preset(tf or "grayscale")
             camera = camera or Camera()
             volume = as_volume(volume, spacing)
             volume = volume.with_window(choose_window(volume, window, tf))
-            self.state = ViewerState(
+            state = ViewerState(
                 frames=[volume],
                 tf=tf,
                 camera=camera,
@@ -128,20 +149,28 @@ def viewer_class() -> type:
                 settings=settings or RenderSettings(),
                 home=camera,
             )
-            self.frame_size = (int(w), int(h))
-            self.renderer: Renderer | None = None
-            self._renderer()  # the GPU's colour attachments bound the slices per pass
+            kwargs.setdefault("css_width", f"{w}px")
+            kwargs.setdefault("css_height", f"{h}px")
+            super().__init__(**kwargs)
+            self._ready = True
+            self.state = state
+            self.frame_size = (w, h)
             self._drag: tuple[str, frozenset[str], float, float] | None = None
             self._controls = None
+            self._still: tuple[tuple, object] | None = None  # (render key, image)
+            self._renderer()  # the GPU's colour attachments bound the slices per pass
 
         # -- rendering ---------------------------------------------------------------------
 
-        def render_frame(self, preview: bool = False):
-            """Render the current state: ``(H, W, 4)`` uint8 (fewer slices when ``preview``)."""
+        def render_frame(self, preview: bool = False, size=None, transparent: bool = False):
+            """Render the current state: ``(H, W, 4)`` uint8 (fewer slices when ``preview``;
+            at ``size``, default the widget's; the background left out when
+            ``transparent``)."""
             s = self.state
-            return self._renderer().render(
-                s.volume, size=self.frame_size, **s.render_kwargs(preview, self.frame_size)
-            )
+            size = self.frame_size if size is None else check_size(size)
+            kwargs = s.render_kwargs(preview, size)
+            kwargs["transparent"] = transparent
+            return self._renderer().render(s.volume, size=size, **kwargs)
 
         def _renderer(self) -> Renderer:
             """The renderer (made again after :meth:`close`); the state learns its GPU's
@@ -154,11 +183,43 @@ def viewer_class() -> type:
 
         def get_frame(self):
             """jupyter_rfb's draw hook: preview quality while a drag goes on."""
-            return self.render_frame(preview=self._drag is not None)
+            if self._drag is not None:
+                return self.render_frame(preview=True)
+            return self._still_frame()
 
-        def snapshot(self):
-            """The image the widget shows now at full quality, ``(H, W, 4)`` uint8."""
-            return self.render_frame(preview=False)
+        def _still_frame(self):
+            """The full-quality frame of the current state at the widget's size (rendered
+            once per state: the draw hook and the static PNG share it)."""
+            key = (*self.state.render_key(False), self.frame_size)
+            if self._still is None or self._still[0] != key:
+                self._still = (key, self.render_frame(preview=False))
+            return self._still[1]
+
+        def screenshot(self, size=None, transparent: bool | None = None):
+            """The image the widget shows, at full quality: ``(H, W, 4)`` uint8.
+
+            Parameters
+            ----------
+            size : (W, H), optional
+                Render at this size instead of the widget's.
+            transparent : bool, optional
+                Leave the background out (alpha: the volume's opacity,
+                :attr:`mspp.RenderSettings.transparent`); default: the settings' value.
+            """
+            if transparent is None:
+                transparent = self.state.settings.transparent
+            if size is None and not transparent:
+                return self._still_frame().copy()
+            return self.render_frame(preview=False, size=size, transparent=transparent)
+
+        def _repr_mimebundle_(self, **kwargs):
+            """The widget, and the current frame as a PNG beside it for a saved notebook (a
+            viewer without the kernel shows the picture)."""
+            bundle = super()._repr_mimebundle_(**kwargs)
+            data = bundle[0] if isinstance(bundle, tuple) else bundle
+            if isinstance(data, dict) and self._ready:
+                data["image/png"] = _png(self._still_frame())
+            return bundle
 
         def set(self, name: str, value) -> None:
             """Change a scene value (:data:`mspp.viewer.state.SETTERS`) and redraw."""
@@ -234,7 +295,8 @@ def viewer_class() -> type:
             if self.renderer is not None:
                 self.renderer.release()
                 self.renderer = None
-            super().close(*args, **kwargs)
+            if self._ready:  # else there is no widget (its arguments were refused)
+                super().close(*args, **kwargs)
 
     Viewer.__module__ = "mspp"
     return Viewer
