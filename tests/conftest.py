@@ -1,9 +1,13 @@
 """Shared fixtures: one standalone EGL context for the session, GL error checks around each test,
-renderers on that context, and the shared datasets folder."""
+renderers on that context, the shared datasets folder, and an Xvfb display for the window
+tests."""
 
 from __future__ import annotations
 
 import os
+import shutil
+import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -89,3 +93,29 @@ def dicom_series(tmp_path_factory, headsq):
     folder = tmp_path_factory.mktemp("dicom") / "series"
     write_dicom_series(folder, np.asarray(headsq.data), spacing=headsq.spacing)
     return folder
+
+
+@pytest.fixture(scope="session")
+def xvfb():
+    """Environment with ``DISPLAY`` set to a fresh Xvfb server, shared by the window tests
+    (stopped at the end of the session)."""
+    exe = shutil.which("Xvfb")
+    if exe is None:
+        pytest.skip("Xvfb not installed (Debian: apt-get install xvfb; ./do installs it)")
+    n = next(n for n in range(90, 200) if not Path(f"/tmp/.X{n}-lock").exists())
+    proc = subprocess.Popen(
+        [exe, f":{n}", "-screen", "0", "1280x1024x24", "-nolisten", "tcp"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    socket = Path(f"/tmp/.X11-unix/X{n}")
+    for _ in range(100):  # up to 10 s for the server to listen
+        if socket.exists() or proc.poll() is not None:
+            break
+        time.sleep(0.1)
+    if not socket.exists():
+        proc.kill()
+        pytest.skip(f"Xvfb :{n} did not start (exit status {proc.poll()})")
+    yield {**os.environ, "DISPLAY": f":{n}"}
+    proc.terminate()
+    proc.wait(timeout=10)

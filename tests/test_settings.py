@@ -260,10 +260,20 @@ class _FakeImgui:
     def __init__(self, edits: dict):
         self.drawn: list[tuple] = []
         self.edits = edits
+        self.disabled: list[str] = []  # the labels drawn disabled
+        self._off = False
+
+    def begin_disabled(self, disabled: bool = True) -> None:
+        self._off = disabled
+
+    def end_disabled(self) -> None:
+        self._off = False
 
     def __getattr__(self, widget: str):
         def draw(label, value, *rest):
             self.drawn.append((widget, label, rest))
+            if self._off:
+                self.disabled.append(label)
             return (True, self.edits[label]) if label in self.edits else (False, value)
 
         return draw
@@ -306,6 +316,11 @@ def test_the_panel_draws_each_shown_setting_with_the_widget_of_its_kind(monkeypa
     p._settings()
     assert (st.settings.method, st.settings.slices_per_pass) == ("half-angle", 1)
     assert {label: rest for _, label, rest in fake.drawn}["slices per pass"] == (1, 1)
+    assert fake.disabled == []  # drawn while the method was still mspp
+    fake.drawn.clear()
+    fake.edits = {}
+    p._settings()  # half-angle draws one slice per pass: the control is disabled
+    assert fake.disabled == ["slices per pass"]
     # the defaults are "auto": a checkbox only; switched off, the slider starts at what the
     # last frame used
     st = _state(max_targets=6)

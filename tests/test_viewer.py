@@ -2,19 +2,17 @@
 flat GL object counts and memory, a time series, bad input; and the pure parts of the viewer
 (mouse arithmetic, transfer-function edits, state setters) without a window.
 
-The window tests start their own Xvfb (Debian package ``xvfb``, which ``./do`` installs) on a
-free display and skip, saying why, only when it cannot be started.
+The window tests start their own Xvfb (the ``xvfb`` fixture of conftest.py; Debian package
+``xvfb``, which ``./do`` installs) on a free display and skip, saying why, only when it cannot
+be started.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
-import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,36 +23,12 @@ from mspp.options import scene_from_args
 from mspp.methods import METHODS
 from mspp.scene import Camera, DirectionalLight, RenderSettings, TransferFunction
 from mspp.viewer import controls, tfeditor
+from mspp.viewer.layout import PANEL_WIDTH
 from mspp.viewer.state import ViewerState, set_value
 
 # The window shows the renderer's own 8-bit target, copied by texelFetch: measured 0/255 on
 # llvmpipe (GLX under Xvfb against EGL). The bound leaves room for a GPU driver's rounding.
 WINDOW_TOLERANCE = 1
-
-
-@pytest.fixture(scope="module")
-def xvfb():
-    """Environment with ``DISPLAY`` set to a fresh Xvfb server (stopped after the module)."""
-    exe = shutil.which("Xvfb")
-    if exe is None:
-        pytest.skip("Xvfb not installed (Debian: apt-get install xvfb; ./do installs it)")
-    n = next(n for n in range(90, 200) if not Path(f"/tmp/.X{n}-lock").exists())
-    proc = subprocess.Popen(
-        [exe, f":{n}", "-screen", "0", "1280x1024x24", "-nolisten", "tcp"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    socket = Path(f"/tmp/.X11-unix/X{n}")
-    for _ in range(100):  # up to 10 s for the server to listen
-        if socket.exists() or proc.poll() is not None:
-            break
-        time.sleep(0.1)
-    if not socket.exists():
-        proc.kill()
-        pytest.skip(f"Xvfb :{n} did not start (exit status {proc.poll()})")
-    yield {**os.environ, "DISPLAY": f":{n}"}
-    proc.terminate()
-    proc.wait(timeout=10)
 
 
 def run_view(env, args, events, tmp_path, timeout=240) -> subprocess.CompletedProcess:
@@ -66,8 +40,9 @@ def run_view(env, args, events, tmp_path, timeout=240) -> subprocess.CompletedPr
     )
 
 
-def offscreen(make_renderer, argv, camera=None, volume=None, size=None):
-    """The offscreen (EGL) render of the scene ``mspp render`` builds from ``argv``."""
+def offscreen(make_renderer, argv, camera=None, volume=None, size=None, rgba=False):
+    """The offscreen (EGL) render of the scene ``mspp render`` builds from ``argv`` (RGB, or
+    with ``rgba`` RGBA)."""
     args = build_parser().parse_args(["render", *map(str, argv), "-o", "unused.png"])
     from mspp.options import load_from_args
 
@@ -79,7 +54,8 @@ def offscreen(make_renderer, argv, camera=None, volume=None, size=None):
     kw = scene.render_kwargs()
     if camera is not None:
         kw["camera"] = camera(scene.camera)
-    return r.render(scene.volume, **kw)[..., :3]
+    image = r.render(scene.volume, **kw)
+    return image if rgba else image[..., :3]
 
 
 def diff(a: np.ndarray, b: np.ndarray) -> int:
@@ -100,7 +76,8 @@ def test_window_matches_offscreen(xvfb, tmp_path, datasets, make_renderer):
         {"type": "set", "name": "method", "value": "half-angle"},
         {"type": "set", "name": "tf", "value": "ct-bone"},
         {"type": "set", "name": "translucency", "value": 0.5},
-        {"type": "resize", "size": [200, 150]},
+        # the panel keeps its width: the view beside it is 200 x 150 (the aspect kept)
+        {"type": "resize", "size": [200 + PANEL_WIDTH, 150]},
         {"type": "wait", "frames": 3},
         {"type": "screenshot", "path": "edited.png"},
         {"type": "key", "key": "R"},
@@ -129,7 +106,9 @@ def test_window_matches_offscreen(xvfb, tmp_path, datasets, make_renderer):
     assert diff(shot["edited"], ref) <= WINDOW_TOLERANCE
     ref = offscreen(make_renderer, edited, size=(200, 150))
     assert diff(shot["reset"], ref) <= WINDOW_TOLERANCE
-    assert diff(shot["panel"], shot["reset"]) > 50  # the panel and the help overlay drawn
+    # the window: the help overlay over the view, the panel beside it
+    assert shot["panel"].shape == (150, 200 + PANEL_WIDTH, 3)
+    assert diff(shot["panel"][:, :200], shot["reset"]) > 50
     stats = json.loads((tmp_path / "stats.json").read_text())
     assert stats["last"]["method"] == "half-angle"
     assert stats["last"]["passes"] == 3 * 64 + 1  # eye, light, blur (translucency) + resolve
@@ -178,7 +157,8 @@ def test_crop_box_widget_and_clip_planes(xvfb, tmp_path, datasets, make_renderer
     assert diff(shot["cropped"], offscreen(make_renderer, [engine, *SCENE])) > 30
     ref = offscreen(make_renderer, [engine, *SCENE, *crop_arg, "--clip", "0,1,0.5,0.05"])
     assert diff(shot["clipped"], ref) <= WINDOW_TOLERANCE
-    widget = np.asarray(Image.open(tmp_path / "widget.png"))
+    vx, vy, vw, vh = stats["layout"]["view"]
+    widget = np.asarray(Image.open(tmp_path / "widget.png"))[vy : vy + vh, vx : vx + vw]
     assert diff(widget, shot["cropped"]) > 50  # the box and its handles drawn over it
 
 
@@ -375,19 +355,26 @@ def test_tf_edits_keep_points_ordered():
     assert len(tfeditor.delete_color(tf, 0).color) == 2  # the last two points stay
 
 
-def test_state_setters_validate(headsq):
-    from mspp.errors import InputError
-    from mspp.scene import Illumination, RenderSettings
+def headsq_state(headsq, **kw) -> ViewerState:
+    """A viewer state of headsq (window 0..1000, ct-bone) with the default scene."""
+    from mspp.scene import Illumination
 
-    st = ViewerState(
+    return ViewerState(
         frames=[headsq.with_window((0, 1000))],
         tf=TransferFunction.preset("ct-bone"),
         camera=Camera(),
         light=DirectionalLight(),
         illumination=Illumination(),
         settings=RenderSettings(),
-        max_targets=8,  # the GPU's colour attachments, as the window's renderer tells it
+        **kw,
     )
+
+
+def test_state_setters_validate(headsq):
+    from mspp.errors import InputError
+
+    # max_targets: the GPU's colour attachments, as the window's renderer tells it
+    st = headsq_state(headsq, max_targets=8)
     set_value(st, "method", "half-angle")
     set_value(st, "window", "full")
     assert st.window == headsq.value_range

@@ -31,6 +31,7 @@ from .options import (
     add_transparent_argument,
     float_in,
     load_from_args,
+    parse_size,
     positive_int,
     scene_from_args,
 )
@@ -249,7 +250,13 @@ def cmd_view(args: argparse.Namespace) -> int:
         meshes=tuple(scene.meshes),
         ground=scene.ground,
     )
-    app = ViewerApp(state, scene.size, screenshot_dir=Path("."), visible=not args.hidden)
+    app = ViewerApp(
+        state,
+        scene.size,
+        screenshot_size=args.screenshot_size,
+        screenshot_dir=Path("."),
+        visible=not args.hidden,
+    )
     try:
         app.run(script)
     finally:
@@ -365,7 +372,9 @@ def build_parser() -> argparse.ArgumentParser:
         "view",
         help="open a volume (or a time series) in an interactive window",
         description="Interactive viewer (glfw + imgui): orbit, zoom, pan, move the light, edit"
-        " the transfer function. Keys: H or F1 for help.",
+        " the transfer function. The view has --size's size and aspect; the panel is docked"
+        " beside it (drag its left edge to widen it, its arrow collapses it, TAB hides it)."
+        " Keys: H or F1 for help.",
     )
     add_input_arguments(v, series=True)
     v.add_argument(
@@ -376,6 +385,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     v.add_argument("--play", action="store_true", help="start playing the time series")
     v.add_argument("--hidden", action="store_true", help="do not show the window (scripts)")
+    v.add_argument(
+        "--screenshot-size",
+        type=parse_size,
+        default=None,
+        metavar="WxH",
+        help="the S key and the screenshot button render the volume at this size offscreen"
+        " (default: the view's size on screen)",
+    )
+    add_transparent_argument(v)
     add_scene_arguments(v)
     v.set_defaults(func=cmd_view)
 

@@ -1,11 +1,13 @@
 """The ``mspp view`` window: glfw + an OpenGL 4.3 core context shared with mspp's Renderer.
 
-Each frame: poll events (or take the next scripted ones), render the volume with
-:class:`mspp.Renderer` into its own target when the state changed (fewer slices while a drag
-goes on: progressive quality), draw that target onto the window with one full-screen triangle
-(``texelFetch``: the pixels arrive unchanged), then the imgui panel on top
-(:mod:`.panel`), then swap. GL objects belong to the renderer, the viewer's blit program and
-imgui's OpenGL3 backend; :meth:`ViewerApp.close` releases them in that order.
+Each frame: poll events (or take the next scripted ones), lay the window out (:mod:`.layout`:
+the panel docked at the right, the view beside it), render the volume with
+:class:`mspp.Renderer` into its own target at the view's size when the state changed (fewer
+slices while a drag goes on: progressive quality), copy that target into the view rectangle
+(``texelFetch``: the pixels arrive unchanged), then draw the imgui panel (:mod:`.panel`) beside
+it, then swap. Render times are those of the frames rendered, interaction (preview) and still
+frames apart. GL objects belong to the renderer, the viewer's blit program and imgui's OpenGL3
+backend; :meth:`ViewerApp.release_all` releases them in that order.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from ..errors import GLError, InputError
 from ..gpu.context import REQUIRED_GL, check_context
 from ..renderer import Renderer
 from . import controls, cropbox
+from .layout import Layout, default_window, layout
 from .state import ViewerState, set_value
 
 # imgui_bundle first: it points pyglfw at the libglfw it ships, so both share one library.
@@ -39,9 +42,12 @@ void main() {
 """
 BLIT_FS = """#version 430
 uniform sampler2D image;
+uniform ivec2 origin;  // the view's lower left corner, framebuffer pixels
 out vec4 color;
-void main() { color = texelFetch(image, ivec2(gl_FragCoord.xy), 0); }
+void main() { color = texelFetch(image, ivec2(gl_FragCoord.xy) - origin, 0); }
 """
+MARGIN_COLOUR = (0.05, 0.05, 0.06)
+"""What the window shows around the view (where the view's aspect leaves room)."""
 
 BUTTONS = {
     "left": glfw.MOUSE_BUTTON_LEFT,
@@ -53,6 +59,8 @@ KEY_NAMES = {
     for name in ("R", "H", "F1", "S", "P", "B", "SPACE", "LEFT", "RIGHT", "TAB", "ESCAPE", "Q")
 }
 HISTORY = 240
+RATE_FRAMES = 10
+"""The FPS shown is that of the last this many rendered frames of each kind."""
 
 
 @dataclass
@@ -114,10 +122,13 @@ class ViewerApp:
     ----------
     state : ViewerState
         The scene to show; edited in place by mouse, keys, panel and script.
-    size : tuple of int
-        Initial window (framebuffer) size ``(W, H)``.
-    light_size : int, precision : str
-        Render settings the panel does not change.
+    view_size : tuple of int
+        The view's requested size ``(W, H)`` (``--size``): the render size in the default
+        window, and the aspect the view keeps when the window or the panel changes.
+    window_size : tuple of int, optional
+        The window's size (default: the view beside the panel, :func:`.layout.default_window`).
+    screenshot_size : tuple of int, optional
+        The size the screenshot key and button write (default: the view's size on screen).
     screenshot_dir : Path
         Where the screenshot key writes ``mspp-view-NNN.png``.
     visible : bool
@@ -127,13 +138,17 @@ class ViewerApp:
     def __init__(
         self,
         state: ViewerState,
-        size: tuple[int, int] = (512, 512),
+        view_size: tuple[int, int] = (512, 512),
         *,
+        window_size: tuple[int, int] | None = None,
+        screenshot_size: tuple[int, int] | None = None,
         screenshot_dir: Path = Path("."),
         visible: bool = True,
         title: str = "mspp view",
     ):
         self.state = state
+        self.view_size = (int(view_size[0]), int(view_size[1]))
+        self.screenshot_size = screenshot_size
         self.screenshot_dir = screenshot_dir
         glfw.ERROR_REPORTING = "ignore"  # failures become one GLError line, not warnings
         if not glfw.init():
@@ -145,13 +160,14 @@ class ViewerApp:
             )
         self.window = None
         try:
+            size = window_size or default_window(self.view_size, state.panel_width)
             self._create_window(size, visible, title)
         except BaseException:
             glfw.terminate()
             raise
         self.ctx = moderngl.create_context(require=REQUIRED_GL)
         check_context(self.ctx)
-        self.renderer = Renderer(size, ctx=self.ctx, settings=state.settings)
+        self.renderer = Renderer(self.view_size, ctx=self.ctx, settings=state.settings)
         self.renderer.keep_frames = 2  # preview and still frames keep their own light buffers
         state.max_targets = self.renderer.max_targets  # the panel's and set's bound on n
         self.blit = self.ctx.program(vertex_shader=BLIT_VS, fragment_shader=BLIT_FS)
@@ -160,16 +176,23 @@ class ViewerApp:
         self.last_key: tuple | None = None
         self.preview = False
         self.frames_drawn = 0
-        self.renders = 0
-        self.frame_ms: deque[float] = deque(maxlen=HISTORY)
+        self.renders = {"interaction": 0, "still": 0}
+        # milliseconds of the rendered frames (render + GPU finish), by kind; idle frames that
+        # only redraw the panel are not counted
+        self.render_ms: dict[str, deque[float]] = {
+            "interaction": deque(maxlen=HISTORY),
+            "still": deque(maxlen=HISTORY),
+        }
+        self.history_ms: deque[float] = deque(maxlen=HISTORY)  # both kinds, in order
         self.gpu_ms: deque[float] = deque(maxlen=HISTORY)
-        self._t_last = time.perf_counter()
-        self._t_play = self._t_last
+        self._t_play = time.perf_counter()
         self.play_fps = 10.0
-        self.screenshot_request: tuple[Path, str] | None = None
+        self.screenshot_request: tuple[Path, str, tuple[int, int] | None] | None = None
         self.screenshots_written: list[Path] = []
         self.message = ""
         self.should_close = False
+        self._pointer_in = False
+        self.layout = self._layout()
         self._install_callbacks()
         imgui.create_context()
         imgui.get_io().set_ini_filename("")  # no imgui.ini written beside the data
@@ -197,6 +220,38 @@ class ViewerApp:
         glfw.make_context_current(self.window)
         glfw.swap_interval(0 if not visible else 1)
 
+    # -- layout: window pixels (glfw's cursor, imgui) and framebuffer pixels (GL) -------------
+
+    def _layout(self) -> Layout:
+        s = self.state
+        return layout(
+            glfw.get_window_size(self.window),
+            self.view_size,
+            show_panel=s.show_panel,
+            collapsed=s.panel_collapsed,
+            width=s.panel_width,
+        )
+
+    def _scale(self) -> tuple[float, float]:
+        """Framebuffer pixels per window pixel (1 but on high-DPI displays)."""
+        (w, h), (fw, fh) = self.layout.window, glfw.get_framebuffer_size(self.window)
+        return fw / max(w, 1), fh / max(h, 1)
+
+    def _gl_rect(self, rect) -> tuple[int, int, int, int]:
+        """A window rectangle ``(x, y, w, h)`` (top-left origin) in framebuffer pixels with
+        GL's bottom-left origin."""
+        sx, sy = self._scale()
+        fh = glfw.get_framebuffer_size(self.window)[1]
+        x, y, w, h = rect
+        x0, x1 = round(x * sx), round((x + w) * sx)
+        y0, y1 = round(y * sy), round((y + h) * sy)
+        return x0, fh - y1, max(x1 - x0, 1), max(y1 - y0, 1)
+
+    def view_origin(self) -> tuple[int, int]:
+        """The view's top-left corner in window pixels (a script's drags are relative to
+        it)."""
+        return self.layout.view[:2]
+
     # -- input: the glfw callbacks and the script both land here --------------------------
 
     def _install_callbacks(self) -> None:
@@ -206,7 +261,7 @@ class ViewerApp:
             if name is None:
                 return
             if action == glfw.PRESS and not imgui.get_io().want_capture_mouse:
-                x, y = glfw.get_cursor_pos(self.window)
+                x, y = self._cursor
                 held = {"shift"} if mods & glfw.MOD_SHIFT else set()
                 if mods & glfw.MOD_CONTROL:
                     held.add("ctrl")
@@ -215,10 +270,11 @@ class ViewerApp:
                 self.release(name)
 
         def on_motion(_w, x, y):
+            self._cursor = (x, y)
             self.move(x, y)
 
         def on_scroll(_w, _dx, dy):
-            if not imgui.get_io().want_capture_mouse:
+            if not imgui.get_io().want_capture_mouse and self.layout.in_view(*self._cursor):
                 self.scroll(dy)
 
         def on_key(_w, key, _scancode, action, _mods):
@@ -227,27 +283,50 @@ class ViewerApp:
                 if name:
                     self.key(name)
 
+        self._cursor = (0.0, 0.0)  # the pointer's last position, window pixels
         self._callbacks = (on_button, on_motion, on_scroll, on_key)  # kept alive
         glfw.set_mouse_button_callback(self.window, on_button)
         glfw.set_cursor_pos_callback(self.window, on_motion)
         glfw.set_scroll_callback(self.window, on_scroll)
         glfw.set_key_callback(self.window, on_key)
 
+    def pointer(self, x: float, y: float, button: str | None = None, down: bool = False) -> None:
+        """Deliver a pointer event as glfw does, through imgui's backend (which hands it on to
+        the viewer unless the panel takes it): the pointer moved to window pixel ``(x, y)``,
+        and ``button`` went down or up there. What a script's ``pointer`` event does; the
+        panel's edge, arrow and widgets answer it as they answer the mouse."""
+        backends = imgui.backends
+        addr = ctypes.cast(self.window, ctypes.c_void_p).value
+        if not self._pointer_in:  # as when the pointer enters the focused window
+            backends.glfw_window_focus_callback(addr, 1)
+            backends.glfw_cursor_enter_callback(addr, 1)
+            self._pointer_in = True
+        backends.glfw_cursor_pos_callback(addr, float(x), float(y))
+        if button is not None:
+            if button not in BUTTONS:
+                raise InputError(f"unknown mouse button {button!r}; use left, right or middle")
+            action = glfw.PRESS if down else glfw.RELEASE
+            backends.glfw_mouse_button_callback(addr, BUTTONS[button], action, 0)
+
     def press(self, button: str, x: float, y: float, mods: frozenset[str] = frozenset()) -> None:
-        """Start a drag: left orbits (or, on a handle of the crop box widget, moves that face),
-        right or middle pans, shift + left moves the light."""
+        """Start a drag at window pixel ``(x, y)`` (in the view; elsewhere nothing happens):
+        left orbits (or, on a handle of the crop box widget, moves that face), right or
+        middle pans, shift + left moves the light."""
         if button not in BUTTONS:
             raise InputError(f"unknown mouse button {button!r}; use left, right or middle")
+        if not self.layout.in_view(x, y):
+            return
         face = None
         if button == "left" and not mods and self.state.show_crop_box:
-            face = cropbox.pick(*self._crop_view(), x, y)
+            vx, vy = self.view_origin()
+            face = cropbox.pick(*self._crop_view(), x - vx, y - vy)
         self.drag = Drag(button, frozenset(mods), float(x), float(y), face=face)
 
     def _crop_view(self) -> tuple:
-        """The crop and what places it on the screen: the arguments of :mod:`.cropbox`."""
+        """The crop and what places it on the screen: the arguments of :mod:`.cropbox`, in
+        view pixels (window pixels less the view's origin)."""
         s = self.state
-        size = glfw.get_framebuffer_size(self.window)
-        return s.settings.crop, s.camera, s.volume.extents, size
+        return s.settings.crop, s.camera, s.volume.extents, self.layout.view[2:]
 
     def move(self, x: float, y: float) -> None:
         """The pointer moved to ``(x, y)`` window pixels."""
@@ -268,8 +347,7 @@ class ViewerApp:
         elif d.button == "left":
             s.camera = controls.orbit(s.camera, dx, dy)
         else:
-            h = glfw.get_framebuffer_size(self.window)[1]
-            s.camera = controls.pan(s.camera, dx, dy, s.volume.extents, h)
+            s.camera = controls.pan(s.camera, dx, dy, s.volume.extents, self.layout.view[3])
 
     def release(self, button: str) -> None:
         """End the drag of ``button``."""
@@ -293,7 +371,7 @@ class ViewerApp:
         elif name == "TAB":
             s.show_panel = not s.show_panel
         elif name in ("S", "P"):
-            self.request_screenshot(self.next_screenshot_path(), "volume")
+            self.request_screenshot(self.next_screenshot_path(), "volume", self.screenshot_size)
         elif name == "SPACE":
             s.playing = not s.playing
         elif name == "LEFT":
@@ -310,7 +388,7 @@ class ViewerApp:
         set_value(self.state, name, value)
 
     def resize(self, w: int, h: int) -> None:
-        """Resize the window to ``w`` x ``h`` pixels."""
+        """Resize the window to ``w`` x ``h`` pixels (the view refits beside the panel)."""
         glfw.set_window_size(self.window, int(w), int(h))
 
     def close(self) -> None:
@@ -326,24 +404,45 @@ class ViewerApp:
             k += 1
         return p
 
-    def request_screenshot(self, path: Path, what: str = "volume") -> None:
-        """Write the window's pixels to ``path`` (PNG) after the next full-quality frame:
-        ``volume`` without the panel, ``window`` with it."""
+    def request_screenshot(
+        self, path: Path, what: str = "volume", size: tuple[int, int] | None = None
+    ) -> None:
+        """Write a PNG to ``path`` after the next full-quality frame: ``volume``, the view
+        without the panel (at ``size``, default the view's own, rendered again offscreen
+        when that differs or the background is transparent), or ``window``, the whole
+        window with the panel (at its own size)."""
         if what not in ("volume", "window"):
             raise InputError(f"screenshot what must be volume or window, got {what!r}")
-        self.screenshot_request = (Path(path), what)
+        if size is not None:
+            if what != "volume":
+                raise InputError("a screenshot of the window has the window's size: drop size")
+            w, h = (int(v) for v in size)
+            if not (1 <= w <= 16384 and 1 <= h <= 16384):
+                raise InputError(f"screenshot size must be 1..16384 on each side, got {size}")
+            size = (w, h)
+        self.screenshot_request = (Path(path), what, size)
 
     @property
     def screenshot_pending(self) -> bool:
         """Whether a requested screenshot is still to be written."""
         return self.screenshot_request is not None
 
-    def _grab(self, w: int, h: int) -> np.ndarray:
-        data = self.ctx.screen.read(viewport=(0, 0, w, h), components=3, alignment=1)
+    def _grab(self, rect) -> np.ndarray:
+        """The window's pixels in ``rect`` (window pixels), row 0 at the top."""
+        x, y, w, h = self._gl_rect(rect)
+        data = self.ctx.screen.read(viewport=(x, y, w, h), components=3, alignment=1)
         # moderngl selects GL_COLOR_ATTACHMENT0 as read buffer, which the default framebuffer
         # refuses (GL_INVALID_OPERATION) while reading its back buffer all the same: clear it.
         _ = self.ctx.error
         return np.frombuffer(data, np.uint8).reshape(h, w, 3)[::-1].copy()
+
+    def _offscreen_shot(self, size: tuple[int, int]) -> np.ndarray:
+        """The still frame at ``size`` rendered offscreen (RGBA: transparent when the
+        settings say so); the view is rendered again on the next frame."""
+        s = self.state
+        image = self.renderer.render(s.volume, size=size, **s.render_kwargs(False, size))
+        self.last_key = None  # the renderer's target now holds this image
+        return image
 
     def _save(self, image: np.ndarray, path: Path) -> None:
         from ..output import save_image
@@ -352,15 +451,33 @@ class ViewerApp:
         self.screenshots_written.append(path)
         self.message = f"wrote {path}"
 
+    def rates(self) -> dict[str, tuple[float, float] | None]:
+        """``(FPS, ms)`` of the last :data:`RATE_FRAMES` rendered frames of each kind
+        (``interaction``: while a drag goes on; ``still``: full quality), None before any."""
+        out: dict[str, tuple[float, float] | None] = {}
+        for kind, ms in self.render_ms.items():
+            recent = list(ms)[-RATE_FRAMES:]
+            mean = float(np.mean(recent)) if recent else None
+            out[kind] = None if mean is None else (1000.0 / max(mean, 1e-3), mean)
+        return out
+
     def stats_dict(self) -> dict:
-        """GL objects owned by the renderer and the viewer, RSS, frames, last frame stats."""
+        """GL objects owned by the renderer and the viewer, RSS, frames drawn and rendered,
+        the layout, the last frame's statistics."""
         st = self.renderer.stats
+        lay = self.layout
         return {
             "gl_objects": count_gl_objects(self.renderer),
             "viewer_gl_objects": count_gl_objects(self.blit, self.blit_vao),
             "rss_bytes": rss_bytes(),
             "frames_drawn": self.frames_drawn,
-            "renders": self.renders,
+            "renders": sum(self.renders.values()),
+            "rendered": dict(self.renders),
+            "layout": {
+                "window": list(lay.window),
+                "view": list(lay.view),
+                "panel": None if lay.panel is None else list(lay.panel),
+            },
             "frame": self.state.frame,
             "crop": list(self.state.settings.crop),
             "clip_planes": [list(p) for p in self.state.settings.clip_planes],
@@ -386,33 +503,50 @@ class ViewerApp:
     # -- the loop ----------------------------------------------------------------------------
 
     def frame(self) -> None:
-        """Draw one frame: render the volume if the state changed, blit, panel, swap."""
-        now = time.perf_counter()
-        self.frame_ms.append((now - self._t_last) * 1e3)
-        self._t_last = now
+        """Draw one frame: lay out, render the volume if the state changed, blit, panel,
+        swap."""
         s = self.state
-        w, h = glfw.get_framebuffer_size(self.window)
-        if w == 0 or h == 0:  # minimised
+        fw, fh = glfw.get_framebuffer_size(self.window)
+        if fw == 0 or fh == 0:  # minimised
             return
-        preview = self.drag is not None and self.drag.moved
+        self.layout = self._layout()
+        vx, vy, w, h = self._gl_rect(self.layout.view)
+        # a drag in the view, or of the panel's edge (the view's size follows it): preview
+        preview = (self.drag is not None and self.drag.moved) or self.panel.resizing
         self.preview = preview
         key = (*s.render_key(preview), (w, h))
         if key != self.last_key:
+            t0 = time.perf_counter()
             kwargs = s.render_kwargs(preview, (w, h))
+            kwargs["transparent"] = False  # the window shows the opaque image
             self.renderer.render(s.volume, size=(w, h), readback=False, **kwargs)
+            self.ctx.finish()  # the frame's cost, not its submission's
+            ms = (time.perf_counter() - t0) * 1e3
+            kind = "interaction" if preview else "still"
+            self.render_ms[kind].append(ms)
+            self.history_ms.append(ms)
+            self.renders[kind] += 1
             self.last_key = key
-            self.renders += 1
             if np.isfinite(self.renderer.stats.gpu_ms):
                 self.gpu_ms.append(self.renderer.stats.gpu_ms)
         self.ctx.screen.use()
-        self.ctx.viewport = (0, 0, w, h)
+        self.ctx.viewport = (0, 0, fw, fh)
+        self.ctx.clear(*MARGIN_COLOUR)
+        self.ctx.viewport = (vx, vy, w, h)
         self.ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST)
         self.renderer.framebuffer.color_attachments[0].use(0)
         self.blit["image"] = 0
+        self.blit["origin"] = (vx, vy)
         self.blit_vao.render(moderngl.TRIANGLES, vertices=3)
+        self.ctx.viewport = (0, 0, fw, fh)
         req = self.screenshot_request
         if req is not None and not preview and req[1] == "volume":
-            self._save(self._grab(w, h), req[0])
+            size, shown = req[2], (w, h)
+            if (size or shown) != shown or s.settings.transparent:
+                image = self._offscreen_shot(size or shown)
+            else:
+                image = self._grab(self.layout.view)
+            self._save(image, req[0])
             self.screenshot_request = None
         imgui.backends.opengl3_new_frame()
         imgui.backends.glfw_new_frame()
@@ -424,31 +558,34 @@ class ViewerApp:
         imgui.backends.opengl3_render_draw_data(imgui.get_draw_data())
         req = self.screenshot_request
         if req is not None and not preview:
-            self._save(self._grab(w, h), req[0])
+            self._save(self._grab((0, 0, *self.layout.window)), req[0])
             self.screenshot_request = None
         glfw.swap_buffers(self.window)
         self.frames_drawn += 1
 
     def _draw_crop_box(self) -> None:
-        """The crop box widget over the volume (behind the panel): its edges, and a handle on
-        each face, the one dragged or under the pointer highlighted."""
+        """The crop box widget over the view (clipped to it): its edges, and a handle on each
+        face, the one dragged or under the pointer highlighted."""
         dl = imgui.get_background_draw_list()
+        vx, vy, vw, vh = self.layout.view
+        dl.push_clip_rect(imgui.ImVec2(vx, vy), imgui.ImVec2(vx + vw, vy + vh))
         view = self._crop_view()
         line = imgui.IM_COL32(255, 210, 80, 220)
         for (x0, y0), (x1, y1) in cropbox.edges(*view):
-            dl.add_line(imgui.ImVec2(x0, y0), imgui.ImVec2(x1, y1), line, 1.5)
+            dl.add_line(imgui.ImVec2(vx + x0, vy + y0), imgui.ImVec2(vx + x1, vy + y1), line, 1.5)
         active = self.drag.face if self.drag is not None else None
         if active is None and not imgui.get_io().want_capture_mouse:
             x, y = glfw.get_cursor_pos(self.window)
-            active = cropbox.pick(*view, x, y)
+            active = cropbox.pick(*view, x - vx, y - vy)
         px, front = cropbox.handles(*view)
         for f in range(6):
             if front[f]:
                 hot = f == active
                 colour = imgui.IM_COL32(255, 120, 40, 255) if hot else line
-                centre = imgui.ImVec2(*px[f])
+                centre = imgui.ImVec2(vx + px[f][0], vy + px[f][1])
                 dl.add_circle_filled(centre, 7.0 if hot else 5.0, colour)
                 dl.add_circle(centre, 7.0 if hot else 5.0, imgui.IM_COL32(0, 0, 0, 200))
+        dl.pop_clip_rect()
 
     def _advance_playback(self, scripted: bool) -> None:
         s = self.state

@@ -1,12 +1,16 @@
-"""The imgui panel of ``mspp view``: render settings, illumination, value window, transfer
-function, time series, statistics and the frame-time graph; and the keyboard help overlay.
+"""The imgui panel of ``mspp view``: the frame rates, render settings, illumination, value
+window, transfer function, time series, clipping, statistics and the frame-time graph; and the
+keyboard help overlay.
 
-Every change goes through :func:`.state.set_value` (or the transfer-function editor's edit
-functions), as the script's ``set`` events do; a refused value shows its message in the panel.
-The render and illumination settings it shows (:data:`SHOWN`) are drawn from their
-declarations (:mod:`mspp.settings`): the widget from the setting's kind (:data:`WIDGETS`), the
-label and a slider's range from the declaration, the slices per pass up to what the method
-takes on this GPU.
+The panel is docked at the window's right edge at the full height (:mod:`.layout`): its left
+edge drags its width, its title bar's arrow collapses it, TAB hides it; the view beside it is
+laid out to leave it room. Every change goes through :func:`.state.set_value` (or the transfer
+function editor's edit functions), as the script's ``set`` events do; a refused value shows its
+message in the panel. The render and illumination settings it shows (:data:`SHOWN`) are drawn
+from their declarations (:mod:`mspp.settings`): the widget from the setting's kind
+(:data:`WIDGETS`), the label and a slider's range from the declaration, the slices per pass up
+to what the method takes on this GPU (disabled for a method that draws one slice per pass).
+Labels keep a column of their own, as wide as the longest, so none is cut.
 """
 
 from __future__ import annotations
@@ -17,19 +21,22 @@ from imgui_bundle import imgui
 from ..errors import MsppError
 from ..methods import METHODS
 from ..colormaps import BUILTIN
-from ..scene import FULL_BOX, MAX_CLIP_PLANES, PRESETS
-from ..windows import WINDOW_PRESETS
+from ..scene import FULL_BOX, MAX_CLIP_PLANES, PRESETS, TransferFunction
+from ..windows import WINDOW_PRESETS, resolve_window
 from ..settings import AUTO, Setting
 from .cropbox import MIN_SIZE
+from .layout import PANEL_MAX, PANEL_MIN
 from .state import DECLARED, get_value, set_value
 from .tfeditor import TFEditor
 
-HELP = """mouse
+HELP = """mouse (over the view)
   left drag          orbit
   right/middle drag  pan
   wheel              zoom
   shift + left drag  move the light
   left drag a handle move a face of the crop box (B)
+panel
+  drag its left edge to widen it, its arrow collapses it
 keys
   R      reset view
   B      show / hide the crop box widget
@@ -40,19 +47,11 @@ keys
   H, F1  this help
   Q, ESC quit"""
 
-SHOWN = (
-    "method",
-    "slices",
-    "slices_per_pass",
-    "shadows",
-    "background",
-    "translucency",
-    "shading",
-    "light_color",
-    "shadow_tint",
-    "ambient",
-)
-"""The declared settings the panel shows, in order (their ``set`` names)."""
+RENDER = ("method", "slices", "slices_per_pass", "shadows", "background", "transparent")
+ILLUMINATION = ("translucency", "shading", "light_color", "shadow_tint", "ambient")
+SHOWN = RENDER + ILLUMINATION
+"""The declared settings the panel shows, in order (their ``set`` names): :data:`RENDER` in
+the render section, :data:`ILLUMINATION` in the illumination section."""
 
 WIDGETS = {
     "choice": "combo",
@@ -68,6 +67,25 @@ WIDGETS = {
 
 TF_NAMES = [*PRESETS, *(n for n in BUILTIN if n != "grey")]  # presets, colour maps
 WINDOW_NAMES = ["auto", "full", *WINDOW_PRESETS]
+CUSTOM = "(custom)"
+"""What a preset box shows when the value is none of its presets (edited, or from a file)."""
+
+OTHER_LABELS = (
+    "window",
+    "window preset",
+    "preset",
+    "frame",
+    "colour point",
+    "position",
+    "colour",
+    "file",
+    "crop x",
+    "clip planes 1",
+    "render ms",
+)
+"""Labels of widgets besides the declared settings', for the width of the label column."""
+
+FLAGS = imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_saved_settings
 
 
 class Panel:
@@ -78,6 +96,11 @@ class Panel:
         self.tf_editor = TFEditor()
         self.error = ""
         self._crop_box_shown = False
+        self._collapsed = False  # as imgui last had it
+        self._size: tuple[int, int] | None = None  # imgui's window size, while open
+        self.resizing = False  # the user drags the panel's edge: the view renders as a preview
+        self._presets: dict[str, TransferFunction] = {}
+        self._windows: tuple[object, dict[str, tuple[float, float]]] | None = None
 
     def _set(self, name: str, value) -> None:
         try:
@@ -86,33 +109,86 @@ class Panel:
         except MsppError as exc:
             self.error = str(exc)
 
+    # -- docking -----------------------------------------------------------------------------
+
+    def _dock(self) -> None:
+        """Place the panel where the layout has it: at the right edge, the window's height;
+        its width is the user's to drag within :data:`PANEL_MIN`..:data:`PANEL_MAX` unless
+        the layout changed it (a script, the window's height, collapsing)."""
+        s = self.app.state
+        x, y, w, h = self.app.layout.panel
+        imgui.set_next_window_pos(imgui.ImVec2(x, y), imgui.Cond_.always)
+        if s.panel_collapsed != self._collapsed:  # set from outside (a script): tell imgui
+            imgui.set_next_window_collapsed(s.panel_collapsed, imgui.Cond_.always)
+        if s.panel_collapsed or self._size != (w, h):
+            imgui.set_next_window_size(imgui.ImVec2(w, h), imgui.Cond_.always)
+        else:
+            lo, hi = min(PANEL_MIN, w), max(min(PANEL_MAX, x + w - 1), w)
+            imgui.set_next_window_size_constraints(imgui.ImVec2(lo, h), imgui.ImVec2(hi, h))
+
+    def _track(self) -> None:
+        """Take back what the user did to the panel: its arrow (collapsed), its left edge
+        (width); the layout follows on the next frame."""
+        s = self.app.state
+        collapsed = imgui.is_window_collapsed()
+        if collapsed != self._collapsed:
+            s.panel_collapsed = self._collapsed = collapsed
+        if collapsed:
+            self._size, self.resizing = None, False
+            return
+        size = (int(imgui.get_window_width()), int(imgui.get_window_height()))
+        if self._size is not None and size != self._size:
+            s.panel_width = size[0]
+            self.resizing = imgui.is_mouse_down(0)
+        elif not imgui.is_mouse_down(0):
+            self.resizing = False
+        self._size = size
+
+    # -- the panel ---------------------------------------------------------------------------
+
     def draw(self) -> None:
         """The panel (unless hidden) and the help overlay (when asked for)."""
         s = self.app.state
         if s.show_help:
             self._help()
-        if not s.show_panel:
+        if not s.show_panel or self.app.layout.panel is None:
             return
-        imgui.set_next_window_pos(imgui.ImVec2(8, 8), imgui.Cond_.first_use_ever)
-        imgui.set_next_window_size(imgui.ImVec2(330, 0), imgui.Cond_.first_use_ever)
-        imgui.set_next_window_bg_alpha(0.85)
-        imgui.begin("mspp")
-        self._settings()
+        self._dock()
+        expanded, _ = imgui.begin("mspp", None, FLAGS)
+        self._track()
+        if expanded:
+            imgui.push_item_width(-self._label_width())
+            self._contents()
+            imgui.pop_item_width()
+        imgui.end()
+
+    def _label_width(self) -> float:
+        """The label column: the longest label and the gap before it."""
+        labels = [DECLARED[name][1].ui_label for name in SHOWN] + list(OTHER_LABELS)
+        widest = max(imgui.calc_text_size(label).x for label in labels)
+        return widest + imgui.get_style().item_inner_spacing.x + 4
+
+    def _contents(self) -> None:
+        s = self.app.state
+        self._rates()
+        if len(s.frames) > 1:
+            self._series()
+        if imgui.collapsing_header("render", imgui.TreeNodeFlags_.default_open):
+            self._settings(RENDER)
+        if imgui.collapsing_header("illumination"):
+            self._settings(ILLUMINATION)
+        if imgui.collapsing_header("transfer function", imgui.TreeNodeFlags_.default_open):
+            self._transfer_function()
         if s.show_crop_box and not self._crop_box_shown:  # B opens the section
             imgui.set_next_item_open(True)
         self._crop_box_shown = s.show_crop_box
         if imgui.collapsing_header("clipping"):
             self._clipping()
-        if imgui.collapsing_header("transfer function", imgui.TreeNodeFlags_.default_open):
-            self._transfer_function()
-        if len(s.frames) > 1 and imgui.collapsing_header(
-            "time series", imgui.TreeNodeFlags_.default_open
-        ):
-            self._series()
         if imgui.collapsing_header("statistics", imgui.TreeNodeFlags_.default_open):
             self._statistics()
         if imgui.button("screenshot (S)"):
-            self.app.request_screenshot(self.app.next_screenshot_path(), "volume")
+            app = self.app
+            app.request_screenshot(app.next_screenshot_path(), "volume", app.screenshot_size)
         imgui.same_line()
         if imgui.button("reset view (R)"):
             s.reset_view()
@@ -120,19 +196,41 @@ class Panel:
         if imgui.button("help (H)"):
             s.show_help = not s.show_help
         if self.error:
-            imgui.text_colored(imgui.ImVec4(1, 0.4, 0.4, 1), self.error)
+            imgui.push_style_color(imgui.Col_.text, imgui.ImVec4(1, 0.4, 0.4, 1))
+            imgui.text_wrapped(self.error)
+            imgui.pop_style_color()
         elif self.app.message:
-            imgui.text_disabled(self.app.message)
-        imgui.end()
+            imgui.text_wrapped(self.app.message)
 
-    def _settings(self) -> None:
-        """The :data:`SHOWN` settings' widgets."""
-        for name in SHOWN:
+    def _rates(self) -> None:
+        """FPS and milliseconds of the frames rendered, still and while dragging (frames that
+        only redraw the panel do not count)."""
+        rates = self.app.rates()
+        parts = []
+        for kind, name in (("still", "still"), ("interaction", "drag")):
+            r = rates[kind]
+            parts.append(f"{name} {r[0]:.1f} FPS, {r[1]:.0f} ms" if r else f"{name} -")
+        imgui.text_wrapped("   ".join(parts))
+
+    def _settings(self, names=SHOWN) -> None:
+        """The widgets of the declared settings ``names`` (default :data:`SHOWN`)."""
+        for name in names:
             self._setting(name)
 
     def _setting(self, name: str) -> None:
         """The widget of the declared setting ``name``; a change goes to :func:`set_value`."""
         spec = DECLARED[name][1]
+        method = METHODS[self.app.state.settings.method]
+        unused = name == "slices_per_pass" and not method.multi_slice
+        if unused:  # one slice per pass: nothing to choose
+            imgui.begin_disabled(True)
+        try:
+            self._setting_widget(name, spec)
+        finally:
+            if unused:
+                imgui.end_disabled()
+
+    def _setting_widget(self, name: str, spec: Setting) -> None:
         value = get_value(self.app.state, name)
         bounds = self._range(name, spec)
         if spec.auto:  # a checkbox for "auto", the slider when a number is set
@@ -198,18 +296,45 @@ class Panel:
         changed, (a, b) = imgui.drag_float2("window", [lo, hi], span / 500, vlo, vhi)
         if changed and b > a:
             self._set("window", (a, b))
-        changed, i = imgui.combo("window preset", 0, ["(choose)", *WINDOW_NAMES])
-        if changed and i > 0:
-            self._set("window", WINDOW_NAMES[i - 1])
-        names = ["(choose)", *TF_NAMES]
-        changed, i = imgui.combo("preset", 0, names)
-        if changed and i > 0:
-            self._set("tf", TF_NAMES[i - 1])
+        self._preset_box("window preset", WINDOW_NAMES, self.window_preset(), "window")
+        self._preset_box("preset", TF_NAMES, self.tf_preset(), "tf")
         tf, msg = self.tf_editor.draw(s.tf, s.volume)
         if tf != s.tf:
             self._set("tf", tf)
         if msg:
             self.app.message = msg
+
+    def _preset_box(self, label: str, names: list[str], current: str | None, name: str) -> None:
+        """A combo of ``names`` showing ``current`` (:data:`CUSTOM` when it is None); the
+        preset picked is set as ``name``."""
+        shown = names.index(current) if current in names else len(names)
+        changed, i = imgui.combo(label, shown, [*names, CUSTOM])
+        if changed and i < len(names):
+            self._set(name, names[i])
+
+    def tf_preset(self) -> str | None:
+        """The preset (or colour map) the transfer function is, unedited; else None."""
+        tf = self.app.state.tf
+        if tf.name not in TF_NAMES:
+            return None
+        preset = self._presets.get(tf.name)
+        if preset is None:
+            preset = self._presets[tf.name] = TransferFunction.preset(tf.name)
+        return tf.name if tf == preset else None
+
+    def window_preset(self) -> str | None:
+        """The first of :data:`WINDOW_NAMES` that gives the current value window; else
+        None (a window dragged or typed)."""
+        s = self.app.state
+        volume = s.frames[0]
+        if self._windows is None or self._windows[0] is not volume.data:
+            windows = {name: resolve_window(name, volume) for name in WINDOW_NAMES}
+            self._windows = (volume.data, windows)
+        window = tuple(float(x) for x in s.window)
+        for name, w in self._windows[1].items():
+            if np.allclose(window, w, rtol=1e-6, atol=0):
+                return name
+        return None
 
     def _series(self) -> None:
         s = self.app.state
@@ -224,21 +349,25 @@ class Panel:
     def _statistics(self) -> None:
         app = self.app
         st = app.renderer.stats
-        ms = np.asarray(app.frame_ms, dtype=np.float32)
+        ms = np.asarray(app.history_ms, dtype=np.float32)
         if len(ms):
-            fps = 1000.0 / max(float(np.mean(ms[-30:])), 1e-3)
             imgui.plot_lines(
-                "frame ms",
+                "render ms",
                 ms,
-                overlay_text=f"{ms[-1]:.1f} ms  {fps:.1f} FPS",
+                overlay_text=f"last {ms[-1]:.0f} ms",
                 scale_min=0.0,
                 graph_size=imgui.ImVec2(0, 50),
             )
+        renders = app.renders
+        imgui.text(f"rendered: {renders['still']} still, {renders['interaction']} while dragging")
         if st is not None:
             gpu = "n/a" if not np.isfinite(st.gpu_ms) else f"{st.gpu_ms:.1f} ms"
             imgui.text(f"{st.method}, {st.slices} slices, n = {st.slices_per_pass}")
             imgui.text(f"passes {st.passes}  draw calls {st.draw_calls}  GPU {gpu}")
-            imgui.text(f"{st.size[0]}x{st.size[1]}{'  (preview)' if app.preview else ''}")
+            imgui.text(f"view {st.size[0]}x{st.size[1]}{'  (preview)' if app.preview else ''}")
+        if app.screenshot_size is not None:
+            w, h = app.screenshot_size
+            imgui.text(f"screenshots {w}x{h}")
 
     def _help(self) -> None:
         io = imgui.get_io()

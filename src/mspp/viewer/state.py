@@ -30,6 +30,7 @@ from ..scene import (
 from ..options import transfer_function
 from ..settings import AUTO, Setting, specs
 from ..windows import WINDOW_PRESETS, resolve_window
+from .layout import PANEL_MAX, PANEL_MIN, PANEL_WIDTH
 
 MIN_PREVIEW_SLICES = 16
 
@@ -58,6 +59,11 @@ class ViewerState:
         a quarter of the light buffer's resolution; full quality when idle.
     show_panel, show_help : bool
         The imgui panel and the keyboard help overlay.
+    panel_collapsed : bool
+        The panel collapsed to its title bar (its arrow, or ``set panel_collapsed``).
+    panel_width : int
+        The panel's width, window pixels, when open (its left edge drags it,
+        :mod:`.layout`).
     show_crop_box : bool
         The crop box widget: the crop box's edges and a handle on each face, which a left drag
         moves (:mod:`.cropbox`).
@@ -80,6 +86,8 @@ class ViewerState:
     preview_divisor: int = 4
     show_panel: bool = True
     show_help: bool = False
+    panel_collapsed: bool = False
+    panel_width: int = PANEL_WIDTH
     show_crop_box: bool = False
     max_targets: int | None = None
 
@@ -275,6 +283,21 @@ def _crop_box(state: ViewerState, value) -> None:
     state.show_crop_box = bool(value)
 
 
+def _panel(state: ViewerState, value) -> None:
+    state.show_panel = bool(value)
+
+
+def _panel_collapsed(state: ViewerState, value) -> None:
+    state.panel_collapsed = bool(value)
+
+
+def _panel_width(state: ViewerState, value) -> None:
+    w = int(value)
+    if not PANEL_MIN <= w <= PANEL_MAX:
+        raise InputError(f"panel_width must be in {PANEL_MIN}..{PANEL_MAX} pixels, got {w}")
+    state.panel_width = w
+
+
 SETTERS = {
     **{name: _declared_setter(attr, spec) for name, (attr, spec) in DECLARED.items()},
     "window": _window,
@@ -282,6 +305,9 @@ SETTERS = {
     "frame": _frame,
     "playing": _playing,
     "crop_box": _crop_box,
+    "panel": _panel,
+    "panel_collapsed": _panel_collapsed,
+    "panel_width": _panel_width,
 }
 """The values :func:`set_value` (the panel, the script's ``set`` event) can change."""
 

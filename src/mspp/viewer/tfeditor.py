@@ -160,7 +160,10 @@ class TFEditor:
             tf = move_opacity(tf, self.dragging[1], ms, ma)
         elif not imgui.is_mouse_down(0):
             self.dragging = None
-        imgui.text_disabled("click: add point, drag: move, right click: delete")
+        grey = imgui.get_style_color_vec4(imgui.Col_.text_disabled)
+        imgui.push_style_color(imgui.Col_.text, grey)
+        imgui.text_wrapped("click: add point, drag: move, right click: delete")
+        imgui.pop_style_color()
 
         # colour bar and its points
         p1 = imgui.get_cursor_screen_pos()
