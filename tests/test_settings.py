@@ -304,6 +304,7 @@ def test_the_panel_draws_each_shown_setting_with_the_widget_of_its_kind(monkeypa
         widgets.append((panel.WIDGETS[spec.kind], spec.ui_label))
     assert [(w, label) for w, label, _ in fake.drawn] == widgets
     ranges = {label: rest for _, label, rest in fake.drawn}
+    assert fake.disabled == []  # mspp takes several slices per pass
     assert ranges["slices"] == specs(RenderSettings)["slices"].ui == (16, 1024)
     assert ranges["slices per pass"] == (1, 6)  # mspp with shadows: the GPU's attachments
     assert ranges["translucency"] == (0.0, 1.0)
@@ -316,11 +317,8 @@ def test_the_panel_draws_each_shown_setting_with_the_widget_of_its_kind(monkeypa
     p._settings()
     assert (st.settings.method, st.settings.slices_per_pass) == ("half-angle", 1)
     assert {label: rest for _, label, rest in fake.drawn}["slices per pass"] == (1, 1)
-    assert fake.disabled == []  # drawn while the method was still mspp
-    fake.drawn.clear()
-    fake.edits = {}
-    p._settings()  # half-angle draws one slice per pass: the control is disabled
-    assert fake.disabled == ["slices per pass"]
+    # half-angle draws one slice per pass: the control (drawn after the method) is disabled
+    assert fake.disabled == ["auto slices per pass", "slices per pass"]
     # the defaults are "auto": a checkbox only; switched off, the slider starts at what the
     # last frame used
     st = _state(max_targets=6)

@@ -381,7 +381,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--script",
         default=None,
         metavar="EVENTS.json",
-        help="replay scripted events (resize, drag, key, set, screenshot, wait, quit) and exit",
+        help="replay scripted events (resize, drag, pointer, scroll, key, set, screenshot,"
+        " stats, wait, quit) and exit",
     )
     v.add_argument("--play", action="store_true", help="start playing the time series")
     v.add_argument("--hidden", action="store_true", help="do not show the window (scripts)")

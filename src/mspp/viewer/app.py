@@ -177,8 +177,8 @@ class ViewerApp:
         self.preview = False
         self.frames_drawn = 0
         self.renders = {"interaction": 0, "still": 0}
-        # milliseconds of the rendered frames (render + GPU finish), by kind; idle frames that
-        # only redraw the panel are not counted
+        # milliseconds of the rendered frames (render + GPU finish), by kind, but the first;
+        # idle frames that only redraw the panel are not counted
         self.render_ms: dict[str, deque[float]] = {
             "interaction": deque(maxlen=HISTORY),
             "still": deque(maxlen=HISTORY),
@@ -523,8 +523,9 @@ class ViewerApp:
             self.ctx.finish()  # the frame's cost, not its submission's
             ms = (time.perf_counter() - t0) * 1e3
             kind = "interaction" if preview else "still"
-            self.render_ms[kind].append(ms)
-            self.history_ms.append(ms)
+            if sum(self.renders.values()):  # the first frame compiles and uploads: not a rate
+                self.render_ms[kind].append(ms)
+                self.history_ms.append(ms)
             self.renders[kind] += 1
             self.last_key = key
             if np.isfinite(self.renderer.stats.gpu_ms):

@@ -15,10 +15,12 @@ Labels keep a column of their own, as wide as the longest, so none is cut.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from imgui_bundle import imgui
 
-from ..errors import MsppError
+from ..errors import MsppError, MsppWarning
 from ..methods import METHODS
 from ..colormaps import BUILTIN
 from ..scene import FULL_BOX, MAX_CLIP_PLANES, PRESETS, TransferFunction
@@ -328,7 +330,9 @@ class Panel:
         s = self.app.state
         volume = s.frames[0]
         if self._windows is None or self._windows[0] is not volume.data:
-            windows = {name: resolve_window(name, volume) for name in WINDOW_NAMES}
+            with warnings.catch_warnings():  # a CT preset on other data: asked, not chosen
+                warnings.simplefilter("ignore", MsppWarning)
+                windows = {name: resolve_window(name, volume) for name in WINDOW_NAMES}
             self._windows = (volume.data, windows)
         window = tuple(float(x) for x in s.window)
         for name, w in self._windows[1].items():
