@@ -37,6 +37,15 @@ def test_screenshot_is_the_offscreen_render(viewer, headsq, make_renderer):
     assert np.array_equal(viewer.get_frame(), ref)  # what jupyter_rfb sends
 
 
+def test_screenshot_at_a_size_and_transparent(viewer, headsq, make_renderer):
+    image = viewer.screenshot(size=(40, 30), transparent=True)
+    r = make_renderer((40, 30), settings=mspp.RenderSettings(slices=48, light_size=64))
+    ref = r.render(headsq.with_window((0, 1500)), tf="ct-bone", transparent=True)
+    assert image.shape == (30, 40, 4) and np.array_equal(image, ref)
+    assert image[0, 0, 3] == 0 and image[..., 3].max() == 255
+    assert np.all(viewer.get_frame()[..., 3] == 255)  # the widget shows the opaque frame
+
+
 def test_drag_orbits_and_the_next_frame_differs(viewer):
     before = viewer.screenshot()
     az = viewer.state.camera.azimuth
