@@ -28,15 +28,20 @@ from .options import (
     Scene,
     add_input_arguments,
     add_scene_arguments,
+    add_transparent_argument,
+    float_in,
     load_from_args,
+    parse_size,
     positive_int,
     scene_from_args,
 )
+from .animate import DEFAULT_FPS, MAX_ELEVATION_SWEEP, MAX_FPS
 from .output import save_image
 from .renderer import Renderer
 from .scene import MAX_SLICES_PER_PASS
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+ALPHA_SUFFIXES = (".png", ".tif", ".tiff")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -79,7 +84,7 @@ def _render_scene(scene: Scene, out: Path, args: argparse.Namespace) -> None:
     turntable = getattr(args, "turntable", None)
     with Renderer(size=scene.size, settings=scene.settings) as r:
         if turntable:
-            _write_turntable(r, scene, out, turntable)
+            _write_turntable(r, scene, out, turntable, args)
             return
         image = r.render(scene.volume, **scene.render_kwargs())
         if getattr(args, "inset_attenuation", False):
@@ -97,7 +102,9 @@ def _render_scene(scene: Scene, out: Path, args: argparse.Namespace) -> None:
             _print_stats(r)
 
 
-def _write_turntable(r: Renderer, scene: Scene, out: Path, frames: int) -> None:
+def _write_turntable(
+    r: Renderer, scene: Scene, out: Path, frames: int, args: argparse.Namespace
+) -> None:
     from rich.progress import Progress
 
     from .animate import write_turntable
@@ -112,19 +119,37 @@ def _write_turntable(r: Renderer, scene: Scene, out: Path, frames: int) -> None:
             out,
             frames,
             camera=camera,
+            fps=DEFAULT_FPS if args.fps is None else args.fps,
+            elevation_sweep=args.elevation_sweep,
             progress=lambda done, total: bar.update(task, completed=done),
             **kw,
         )
 
 
+def _check_transparent_output(path: Path, args: argparse.Namespace) -> None:
+    if getattr(args, "transparent", False) and path.suffix.lower() not in ALPHA_SUFFIXES:
+        raise MsppError(
+            f"--transparent needs an image format with alpha ({', '.join(ALPHA_SUFFIXES)}),"
+            f" not {path}"
+        )
+
+
 def _check_render_output(path: Path, args: argparse.Namespace) -> None:
-    if getattr(args, "turntable", None):
+    turntable = getattr(args, "turntable", None)
+    sweep = ("--elevation-sweep", args.elevation_sweep)
+    for flag, given in (("--fps", args.fps is not None), sweep):
+        if given and not turntable:
+            raise MsppError(f"{flag} applies to a turntable: give --turntable K")
+    if turntable:
         from .animate import ANIMATION_SUFFIXES
 
         if path.suffix.lower() not in ANIMATION_SUFFIXES:
             raise MsppError(f"--turntable writes {' or '.join(ANIMATION_SUFFIXES)}, not {path}")
+        if args.transparent:
+            raise MsppError("--transparent needs PNG or TIFF images; a turntable has no alpha")
         _check_writable(path)
         return
+    _check_transparent_output(path, args)
     _check_output(path)
 
 
@@ -170,6 +195,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from .data import default_volume
 
     out = Path(args.output)
+    _check_transparent_output(out, args)
     _check_output(out)
     volume = default_volume()
     _render_scene(
@@ -224,7 +250,13 @@ def cmd_view(args: argparse.Namespace) -> int:
         meshes=tuple(scene.meshes),
         ground=scene.ground,
     )
-    app = ViewerApp(state, scene.size, screenshot_dir=Path("."), visible=not args.hidden)
+    app = ViewerApp(
+        state,
+        scene.size,
+        screenshot_size=args.screenshot_size,
+        screenshot_dir=Path("."),
+        visible=not args.hidden,
+    )
     try:
         app.run(script)
     finally:
@@ -260,6 +292,23 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="K",
         help="K frames around the orbit, written as OUT.gif or OUT.mp4",
     )
+    r.add_argument(
+        "--fps",
+        type=float_in(0.0, MAX_FPS, "--fps", above_lo=True),
+        default=None,
+        metavar="F",
+        help=f"turntable frames per second (default {DEFAULT_FPS:g}; a GIF keeps hundredths"
+        " of a second per frame)",
+    )
+    r.add_argument(
+        "--elevation-sweep",
+        type=float_in(0.0, MAX_ELEVATION_SWEEP, "--elevation-sweep"),
+        default=0.0,
+        metavar="DEG",
+        help="turntable: the elevation swings DEG up and down about --elevation, once per turn"
+        " (default 0)",
+    )
+    add_transparent_argument(r)
     add_scene_arguments(r)
     r.set_defaults(func=cmd_render)
 
@@ -302,6 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="draw the final light attenuation buffer as an inset at the bottom left",
     )
+    add_transparent_argument(d)
     add_scene_arguments(d)
     d.set_defaults(func=cmd_demo)
 
@@ -322,17 +372,29 @@ def build_parser() -> argparse.ArgumentParser:
         "view",
         help="open a volume (or a time series) in an interactive window",
         description="Interactive viewer (glfw + imgui): orbit, zoom, pan, move the light, edit"
-        " the transfer function. Keys: H or F1 for help.",
+        " the transfer function. The view has --size's size and aspect; the panel is docked"
+        " beside it (drag its left edge to widen it, its arrow collapses it, TAB hides it)."
+        " Keys: H or F1 for help.",
     )
     add_input_arguments(v, series=True)
     v.add_argument(
         "--script",
         default=None,
         metavar="EVENTS.json",
-        help="replay scripted events (resize, drag, key, set, screenshot, wait, quit) and exit",
+        help="replay scripted events (resize, drag, pointer, scroll, key, set, screenshot,"
+        " stats, wait, quit) and exit",
     )
     v.add_argument("--play", action="store_true", help="start playing the time series")
     v.add_argument("--hidden", action="store_true", help="do not show the window (scripts)")
+    v.add_argument(
+        "--screenshot-size",
+        type=parse_size,
+        default=None,
+        metavar="WxH",
+        help="the S key and the screenshot button render the volume at this size offscreen"
+        " (default: the view's size on screen)",
+    )
+    add_transparent_argument(v)
     add_scene_arguments(v)
     v.set_defaults(func=cmd_view)
 
@@ -351,15 +413,22 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 
 _NEGATIVE_LIST = re.compile(r"^-[\d.][\d.eE+-]*(,[-\d.eE+]*)+$")
+_NEGATIVE_AXIS = re.compile(r"^-[xyz]$")
+AXIS_OPTIONS = ("--up",)
+"""Options whose value is an axis (``-z``): argparse would read ``-z`` as an option."""
 
 
 def join_negative_lists(argv: Sequence[str]) -> list[str]:
-    """``--light-dir -1,-1,-1`` as ``--light-dir=-1,-1,-1``: argparse takes a value that starts
-    with ``-`` and is not a plain number for an option."""
+    """``--light-dir -1,-1,-1`` as ``--light-dir=-1,-1,-1`` and ``--up -z`` as ``--up=-z``:
+    argparse takes a value that starts with ``-`` and is not a plain number for an option."""
     out: list[str] = []
     for token in argv:
-        if out and out[-1].startswith("--") and "=" not in out[-1] and _NEGATIVE_LIST.match(token):
-            out[-1] = f"{out[-1]}={token}"
+        last = out[-1] if out else ""
+        value = _NEGATIVE_LIST.match(token) or (
+            last in AXIS_OPTIONS and _NEGATIVE_AXIS.match(token)
+        )
+        if last.startswith("--") and "=" not in last and value:
+            out[-1] = f"{last}={token}"
         else:
             out.append(token)
     return out

@@ -118,7 +118,8 @@ class FrameStats:
         ]
 
 
-def _size(size: Sequence[int]) -> tuple[int, int]:
+def check_size(size: Sequence[int]) -> tuple[int, int]:
+    """An image size ``(W, H)`` as two integers in 1..16384, else :class:`InputError`."""
     try:
         w, h = (int(x) for x in size)
     except (TypeError, ValueError):
@@ -195,7 +196,7 @@ class Renderer:
         ctx: moderngl.Context | None = None,
         settings: RenderSettings | None = None,
     ):
-        self.size = _size(size)
+        self.size = check_size(size)
         self.settings = settings or RenderSettings()
         self._owns_ctx = ctx is None
         self.ctx = create_context() if ctx is None else ctx
@@ -373,6 +374,7 @@ class Renderer:
         shadows: bool | None = None,
         size: Sequence[int] | None = None,
         background: Sequence[float] | None = None,
+        transparent: bool | None = None,
         light_size: int | str | None = None,
         precision: str | None = None,
         early_termination: float | None = None,
@@ -395,7 +397,7 @@ class Renderer:
             raise InputError("this Renderer was released; create a new one")
         volume = self._volume(volume, spacing)
         if size is not None:
-            self.size = _size(size)
+            self.size = check_size(size)
         s = self.resolve_settings(
             method=method,
             slices=slices,
@@ -403,6 +405,7 @@ class Renderer:
             slices_per_pass=slices_per_pass,
             shadows=shadows,
             background=background,
+            transparent=transparent,
             light_size=light_size,
             precision=precision,
             early_termination=early_termination,
@@ -563,8 +566,8 @@ class Renderer:
         illumination : Illumination, optional
             Translucency, shadow tint and local shading (default: hard grey shadows, no
             local shading).
-        method, slices, quality, slices_per_pass, shadows, background, light_size, precision, \
-early_termination, skip_empty, preintegrate, max_volume_mib, crop, clip_planes
+        method, slices, quality, slices_per_pass, shadows, background, transparent, light_size, \
+precision, early_termination, skip_empty, preintegrate, max_volume_mib, crop, clip_planes
             Override the :class:`RenderSettings` fields of the same names (``slices``,
             ``slices_per_pass`` and ``light_size`` also take ``"auto"``, their default: from
             the volume, the method and the image; :attr:`stats` reports what a frame used;
@@ -584,7 +587,8 @@ early_termination, skip_empty, preintegrate, max_volume_mib, crop, clip_planes
         Returns
         -------
         numpy.ndarray or None
-            ``(H, W, 4)`` uint8 sRGB image, row 0 at the top (``None`` without ``readback``).
+            ``(H, W, 4)`` uint8 sRGB image, row 0 at the top (``None`` without ``readback``);
+            alpha 255, or with ``transparent=True`` the volume's opacity (straight colour).
             :attr:`stats` holds the frame's :class:`FrameStats`.
         """
         plan = self.plan(volume, **kwargs)
