@@ -8,8 +8,10 @@ set -euo pipefail
 cd "$(dirname "$0")"
 
 # xvfb and the GLX / X libraries glfw loads: the viewer tests run `mspp view` under Xvfb.
+# chromium: the `mspp serve` tests load its page in headless Chromium.
 PKGS=(python3 python3-venv python3-pip libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libgbm1
-      xvfb xauth libglx-mesa0 libxrandr2 libxinerama1 libxcursor1 libxi6 libxxf86vm1)
+      xvfb xauth libglx-mesa0 libxrandr2 libxinerama1 libxcursor1 libxi6 libxxf86vm1
+      chromium)
 
 system_packages() {
     local missing=()
