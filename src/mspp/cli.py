@@ -1,5 +1,5 @@
 """The ``mspp`` command: ``render``, ``compare``, ``demo``, ``info``, ``view``
-(:mod:`mspp.viewer`) and ``bench`` (:mod:`mspp.bench.cli`).
+(:mod:`mspp.viewer`), ``serve`` (:mod:`mspp.serve`) and ``bench`` (:mod:`mspp.bench.cli`).
 
 The options every command shares live in :mod:`mspp.options` (declared once, turned into scene
 objects once), so render, compare, demo, view and bench take the same flags with the same
@@ -197,21 +197,16 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_view(args: argparse.Namespace) -> int:
+def _viewer_state(args: argparse.Namespace):
+    """The volume or time series of ``view`` and ``serve`` and its scene, as a
+    :class:`~mspp.viewer.state.ViewerState`, and the frame size."""
     from .viewer.series import load_series
+    from .viewer.state import ViewerState
 
-    script = None
-    if args.script is not None:
-        from .viewer.script import load_script
-
-        script = load_script(args.script)
     frames = load_series(args)
     scene = scene_from_args(args, frames[0])
     window = scene.volume.effective_window
     frames = [scene.volume] + [v.with_window(window) for v in frames[1:]]
-    from .viewer.app import ViewerApp
-    from .viewer.state import ViewerState
-
     state = ViewerState(
         frames=frames,
         tf=scene.tf,
@@ -220,17 +215,52 @@ def cmd_view(args: argparse.Namespace) -> int:
         illumination=scene.illumination,
         settings=scene.settings,
         home=scene.camera,
-        playing=args.play,
+        playing=getattr(args, "play", False),
         meshes=tuple(scene.meshes),
         ground=scene.ground,
     )
-    app = ViewerApp(state, scene.size, screenshot_dir=Path("."), visible=not args.hidden)
+    return state, scene.size
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    script = None
+    if args.script is not None:
+        from .viewer.script import load_script
+
+        script = load_script(args.script)
+    state, size = _viewer_state(args)
+    from .viewer.app import ViewerApp
+
+    app = ViewerApp(state, size, screenshot_dir=Path("."), visible=not args.hidden)
     try:
         app.run(script)
     finally:
         app.release_all()
     for path in app.screenshots_written:
         print(f"wrote {path}")
+    return 0
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    try:
+        from .serve.server import new_token, parse_host, serve
+    except ImportError:
+        raise MsppError('mspp serve needs aiohttp: pip install "mspp[serve]"') from None
+
+    host = parse_host(args.host)
+    if args.token is not None and len(args.token) < 16:
+        raise MsppError("--token must be at least 16 characters (or leave it out for a new one)")
+    token = args.token or new_token()
+    state, size = _viewer_state(args)
+    serve(
+        state,
+        size,
+        host=host,
+        port=args.port,
+        token=token,
+        max_clients=args.max_clients,
+        announce=lambda line: print(line, flush=True),
+    )
     return 0
 
 
@@ -335,6 +365,42 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--hidden", action="store_true", help="do not show the window (scripts)")
     add_scene_arguments(v)
     v.set_defaults(func=cmd_view)
+
+    w = sub.add_parser(
+        "serve",
+        help="serve an interactive view of a volume (or a time series) to a web browser",
+        description="Serve an interactive view to a web browser: frames stream over a"
+        " websocket (JPEG while dragging, PNG when still), the page sends the mouse, keys and"
+        " its controls back. Listens on 127.0.0.1 unless --host says otherwise; the page and"
+        " the socket need the token in the printed URL.",
+    )
+    add_input_arguments(w, series=True)
+    w.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="the address to listen on (default 127.0.0.1, this machine only; 0.0.0.0: every"
+        " interface, for anyone who has the token)",
+    )
+    w.add_argument(
+        "--port",
+        type=positive_int(0, 65535, "--port"),
+        default=8000,
+        help="the TCP port (default 8000; 0: a free one, printed)",
+    )
+    w.add_argument(
+        "--token",
+        default=None,
+        help="the token the page and the socket must carry (default: a new random one,"
+        " printed in the URL); at least 16 characters",
+    )
+    w.add_argument(
+        "--max-clients",
+        type=positive_int(1, 256, "--max-clients"),
+        default=16,
+        help="browser pages connected at once, at most (default 16)",
+    )
+    add_scene_arguments(w)
+    w.set_defaults(func=cmd_serve)
 
     from .bench.cli import add_bench_parser  # the bench builds on this module's helpers
 
