@@ -88,10 +88,9 @@
       shownSeq = header.seq;
     }
     const recent = stats.times.filter((t) => t > now - 1000).length;
-    const kind = header.preview ? `JPEG ${header.width}x${header.height}` : "PNG";
+    const kind = header.preview ? `JPEG ${header.width}x${header.height}, ${recent} fps` : "PNG";
     statusLine.textContent =
-      `${canvas.width}x${canvas.height} ${kind} · ${recent} fps · ` +
-      `render ${header.render_ms.toFixed(0)} ms`;
+      `${canvas.width}x${canvas.height} · ${kind} · render ${header.render_ms.toFixed(0)} ms`;
   }
 
   // -- messages ------------------------------------------------------------------------------
