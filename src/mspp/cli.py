@@ -215,7 +215,7 @@ def cmd_info(args: argparse.Namespace) -> int:
             raise MsppError(f"--histogram {args.histogram} must end in .png")
         _check_writable(Path(args.histogram))
     v = load_from_args(args)
-    print(describe(v, str(args.input), bins=args.bins))
+    print(describe(v, str(args.input), bins=args.bins, brick_size=args.brick_size))
     if args.histogram is not None:
         out = Path(args.histogram)
         histogram_png(v, out)

@@ -94,6 +94,7 @@ class Binding(IntEnum):
     SURFACE_T = 17  # the volume's transmittance at each surface pixel
     LAYERS = 18  # fused MSPP: T_0..T_{n-1}, one texture-array layer per group slice
     PREINT = 19  # the pre-integration integrals (mspp.preintegration)
+    BRICKS = 20  # bricked volumes: each brick's offset into the atlas (mspp.bricks)
 
 
 class ImageBinding(IntEnum):
@@ -118,6 +119,7 @@ SAMPLERS: dict[str, int] = {
     "u_surface_T": Binding.SURFACE_T,
     "u_layers": Binding.LAYERS,
     "u_preint": Binding.PREINT,
+    "u_bricks": Binding.BRICKS,
 }
 """Every sampler a shader may declare, by name, and the unit its source must fix."""
 
@@ -184,6 +186,11 @@ FRAME = UniformBlock(
         ("u_slice_count", "int", "slices N"),
         ("u_group_size", "int", "slices per group n (the last group may be short)"),
         ("u_preintegrate", "int", "1: classify slabs by the pre-integration table (§8)"),
+        ("u_dims", "vec3", "the volume's voxels along x, y, z"),
+        ("u_bricked", "int", "1: u_volume is a brick atlas read through u_bricks (§9)"),
+        ("u_brick", "vec3", "bricked: voxels per brick along x, y, z"),
+        ("u_brick_last", "vec3", "bricked: the last brick's grid index along x, y, z"),
+        ("u_atlas", "vec3", "bricked: the atlas texture's size, voxels"),
     ],
 )
 """The frame's constants (see :func:`mspp.plan.frame_values` for how they are computed)."""

@@ -25,6 +25,7 @@ __all__ = [
     "SliceStack",
     "band_covers",
     "box_corners",
+    "brick_stack",
     "half_angle_direction",
     "half_angle_stack",
     "light_matrix",
@@ -374,6 +375,49 @@ def _stack(
     )
 
 
+def brick_stack(stack: SliceStack, extents, cells: np.ndarray) -> SliceStack:
+    """``stack`` with each slice's polygon cut into one piece per cell of ``cells``
+    (``(K, 2, 3)`` world boxes that partition space, :func:`mspp.bricks.brick_cells`; the
+    pieces in cells not given are dropped): the pieces of slice ``k`` are consecutive, so a run
+    of slices is still one vertex range, and pieces of neighbouring cells share their edges bit
+    for bit (the same box edges, the same arithmetic), so no pixel is drawn twice or missed.
+    The planes and everything else stay those of ``stack`` (ALGORITHMS.md §9)."""
+    ext = np.asarray(extents, dtype=np.float64)
+    cut = _grown(ext, stack.bounds, 0.0)
+    verts, ids = [], []
+    for lo, hi in np.asarray(cells, dtype=np.float64):
+        a, b = np.maximum(lo, cut[0]), np.minimum(hi, cut[1])
+        if np.any(a >= b):
+            continue
+        rows, counts = _polygons(stack.normal, stack.distances, ext, (a, b))
+        if not len(rows):
+            continue
+        verts.append(rows.astype(np.float32).take(_fan(counts), axis=0))
+        per = 3 * np.maximum(counts - 2, 0)
+        ids.append(np.repeat(np.arange(stack.count, dtype=np.int32), per))
+    if verts:
+        v, s = np.concatenate(verts), np.concatenate(ids)
+    else:
+        v, s = np.zeros((0, 3), np.float32), np.zeros(0, np.int32)
+    # triangles stay whole: sort them (not vertices) by slice, cells in order within a slice
+    order = np.argsort(s[::3], kind="stable")
+    tri = (3 * order[:, None] + np.arange(3)[None, :]).ravel()
+    v, s = v[tri], s[tri]
+    per_slice = np.bincount(s, minlength=stack.count)
+    first = np.concatenate([[0], np.cumsum(per_slice)]).astype(np.int64)
+    return SliceStack(
+        stack.normal,
+        stack.distances,
+        stack.spacing,
+        stack.front_to_back,
+        np.ascontiguousarray(v),
+        np.ascontiguousarray(s),
+        first,
+        stack.bounds,
+        stack.margin,
+    )
+
+
 def _grown(extents, bounds, distance: float):
     """``bounds`` (None: the box) grown by ``distance`` on every side."""
     half = 0.5 * np.asarray(extents, dtype=np.float64)
@@ -382,17 +426,23 @@ def _grown(extents, bounds, distance: float):
 
 
 def view_aligned_stack(
-    wv, extents, count: int, box=None, bounds=None, slab: float = 0.0
+    wv, extents, count: int, box=None, bounds=None, slab: float = 0.0, rasters=()
 ) -> SliceStack:
     """``count`` planes perpendicular to ``wv``, back-to-front (ALGORITHMS.md §3), spanning
     the sub-box ``box`` (a crop; None: the whole box), their polygons cut from ``bounds``
-    grown by ``slab`` plane spacings (:func:`slab_reach`; recorded as the margin)."""
+    grown by ``slab`` plane spacings (:func:`slab_reach`; recorded as the margin) and by the
+    largest :func:`raster_margin` of ``rasters`` (as :func:`half_angle_stack`)."""
     wv = np.asarray(wv, dtype=np.float64)
     wv = wv / np.linalg.norm(wv)
     d, dh = slice_distances(wv, extents, count, box)
     margin = slab * dh
     if margin > 0:
         bounds = _grown(extents, bounds, margin)
+    if len(rasters):
+        cut = _grown(extents, bounds, 0.0)
+        grow = max(raster_margin(clip, size, wv, cut) for clip, size in rasters)
+        bounds = _grown(extents, cut, grow)
+        margin += grow
     return _stack(wv, d[::-1].copy(), dh, False, extents, bounds, None, margin)
 
 

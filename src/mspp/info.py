@@ -11,7 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .bricks import choose_layout
 from .errors import InputError, MsppWarning
+from .gpu.specs import Capabilities, TextureSpec
 from .gpu.upload import plan_upload
 from .output import atomic_output
 from .scene import Volume, value_histogram
@@ -57,8 +59,9 @@ def text_histogram(counts: np.ndarray, edges: np.ndarray) -> list[str]:
     return rows
 
 
-def describe(volume: Volume, label: str, bins: int = 16) -> str:
-    """The ``mspp info`` report as text."""
+def describe(volume: Volume, label: str, bins: int = 16, brick_size="auto") -> str:
+    """The ``mspp info`` report as text (``brick_size``: as ``--brick-size``, for the line
+    that says how the volume is bricked on a GPU with llvmpipe's 3-D texture size)."""
     v = volume
     lo, hi = v.value_range
     nx, ny, nz = v.dims
@@ -78,6 +81,7 @@ def describe(volume: Volume, label: str, bins: int = 16) -> str:
         ("value range", f"{lo:g} .. {hi:g}" + (" (constant)" if lo == hi else "")),
         ("NaN / Inf voxels", f"{nan} / {inf}" + (" (masked when rendered)" if nan + inf else "")),
         ("GPU texture", plan.description),
+        ("bricks", _bricking(v, plan, brick_size)),
         (
             "suggested window",
             "{:g},{:g}".format(*v.suggested_window())
@@ -99,6 +103,15 @@ def describe(volume: Volume, label: str, bins: int = 16) -> str:
     lines.append("histogram (log scale)")
     lines.extend(text_histogram(counts, edges))
     return "\n".join(lines)
+
+
+def _bricking(volume: Volume, plan, brick_size) -> str:
+    limit = Capabilities().max_3d_texture_size
+    per = TextureSpec("volume", (1, 1, 1), plan.components, plan.dtype).nbytes
+    layout = choose_layout(volume.dims, per, limit, None, brick_size)
+    if layout is None:
+        return f"none: one texture (within the 3-D texture size {limit})"
+    return layout.describe(per) + f" (3-D texture size {limit})"
 
 
 def histogram_png(volume: Volume, path: Path, bins: int = 128) -> None:

@@ -311,6 +311,7 @@ def add_input_arguments(p: argparse.ArgumentParser, series: bool = False) -> Non
         help="downsample (announced) until every axis has at most N voxels",
     )
     add_setting(g, specs(RenderSettings)["max_volume_mib"], default=None)
+    add_setting(g, specs(RenderSettings)["brick_size"])
 
 
 def load_from_args(args: argparse.Namespace) -> Volume:

@@ -19,11 +19,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .bricks import BrickLayout
 from .geometry import SliceStack
 from .gpu.specs import FramebufferSpec, TextureSpec
 from .mesh import SurfaceSet
 
 __all__ = [
+    "BrickPlan",
     "Command",
     "Frame",
     "FramePlan",
@@ -167,6 +169,8 @@ class VolumeInfo:
         Where planning keeps what it derives from the data and may reuse for the same data
         (the occupancy grid of a transfer function and window); a renderer passes one per data
         array.
+    layout : BrickLayout or None
+        How the volume is bricked (:mod:`mspp.bricks`); None: one texture.
     """
 
     key: object
@@ -179,6 +183,24 @@ class VolumeInfo:
     masked: bool = False
     blocks: tuple[np.ndarray, np.ndarray] | None = None
     cache: dict = field(default_factory=dict, repr=False)
+    layout: BrickLayout | None = None
+
+
+@dataclass(frozen=True)
+class BrickPlan:
+    """A bricked frame's volume (ALGORITHMS.md §9): the layout, the bricks the frame needs
+    resident (flat indices, increasing: what its transfer function does not make empty, and
+    their surroundings within a slab's reach) and the atlas's slots per axis. The executor
+    puts each needed brick into a slot of the ``volume`` texture (the atlas) and writes the
+    ``bricks`` table texture (each brick's offset into it)."""
+
+    layout: BrickLayout
+    needed: np.ndarray
+    slots: tuple[int, int, int]
+
+    @property
+    def capacity(self) -> int:
+        return int(np.prod(self.slots))
 
 
 @dataclass(frozen=True, eq=False)
@@ -249,6 +271,8 @@ class FramePlan:
         The framebuffer holding the final 8-bit sRGB image.
     light_result : str or None
         The texture role holding the final light attenuation (None without shadows).
+    bricks : BrickPlan or None
+        A bricked volume: which bricks go into the atlas (the ``volume`` role).
     """
 
     frame: Frame
@@ -264,6 +288,7 @@ class FramePlan:
     output: str
     light_result: str | None = None
     meta: dict = field(default_factory=dict)
+    bricks: BrickPlan | None = None
 
     @property
     def commands(self) -> list[Command]:
@@ -359,6 +384,7 @@ class PlanBuilder:
         self._chunks: list[np.ndarray] = []
         self.light_result: str | None = None
         self.meta: dict = {}
+        self.bricks: BrickPlan | None = None
 
     # -- resources ---------------------------------------------------------------------------
 
@@ -478,4 +504,5 @@ class PlanBuilder:
             output=output,
             light_result=self.light_result,
             meta=dict(self.meta),
+            bricks=self.bricks,
         )

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .bricks import BrickLayout, atlas_slots, brick_cells, needed_bricks
 from .clipping import ClipRegion
 from .emptyspace import BLOCK, block_min_max, dilate, occupancy, occupied_bounds
 from . import preintegration
@@ -22,6 +23,7 @@ from .errors import InputError
 from .frame import FRAME, Binding, Composite, Occluders
 from .geometry import (
     box_corners,
+    brick_stack,
     check_point_light,
     light_matrix,
     light_texel_size,
@@ -34,7 +36,7 @@ from .gpu.upload import VolumeUpload, plan_upload
 from .mesh import SurfaceSet
 from .methods import get_method
 from .methods.common import clear_eye, declare_eye, resolve, surface_setup
-from .plan import Frame, FramePlan, PlanBuilder, VolumeInfo
+from .plan import BrickPlan, Frame, FramePlan, PlanBuilder, VolumeInfo
 from .settings import AUTO
 from .scene import (
     Camera,
@@ -66,11 +68,12 @@ def volume_info(
     key: object = None,
     need_blocks: bool = True,
     cache: dict | None = None,
+    layout: BrickLayout | None = None,
 ) -> VolumeInfo:
     """The description of ``volume`` that planning needs (``upload`` and ``blocks`` may come
     from a cache: :func:`~mspp.gpu.upload.plan_upload`, :func:`~mspp.emptyspace.block_min_max`;
     computed here otherwise; without ``need_blocks`` none are, and empty-space skipping is
-    off)."""
+    off; ``layout``: how the volume is bricked, :func:`mspp.bricks.choose_layout`)."""
     up = plan_upload(volume) if upload is None else upload
     if blocks is None and need_blocks:
         blocks = block_min_max(volume.data, up.texel_scale)
@@ -88,6 +91,7 @@ def volume_info(
         masked=up.masked,
         blocks=blocks,
         cache={} if cache is None else cache,
+        layout=layout,
     )
 
 
@@ -258,6 +262,30 @@ def mip_lut(lut: np.ndarray) -> np.ndarray:
     return out
 
 
+def _atlas_size(bricks: BrickPlan) -> tuple[int, int, int]:
+    return tuple(int(n * k) for n, k in zip(bricks.slots, bricks.layout.slot, strict=True))
+
+
+def _brick_plan(volume: VolumeInfo, lut, clip: ClipRegion, m, s, reach: float, caps):
+    """The bricks a frame needs resident and the atlas that holds them (ALGORITHMS.md §9).
+
+    Skipping empty space (emission-absorption methods with ``skip_empty``): the bricks within
+    reach of a block that the transfer function (and the clipping) leaves occupied; the reach is
+    a pre-integrated slab's (twice a slab for the first plane) plus a gradient's voxel, so that
+    no sample which may contribute reads a brick that is not resident (a sample elsewhere, fused
+    MSPP's near an occupied block included, reads empty data there and nothing where a brick
+    is not resident: no opacity either way). A maximum intensity projection needs every brick (its
+    largest value may be one the transfer function makes transparent)."""
+    layout = volume.layout
+    occupied = None
+    if s.skip_empty and m.composite != Composite.MIP and volume.blocks is not None:
+        occupied = clip.clip_occupancy(occupancy(*volume.blocks, lut, volume.window), volume.dims)
+    voxel = float(np.min(np.asarray(volume.extents) / np.asarray(volume.dims)))
+    needed = needed_bricks(layout, occupied, 2.0 * reach / voxel + 2.0)
+    slots = atlas_slots(len(needed), layout.slot, caps.max_3d_texture_size)
+    return BrickPlan(layout, needed, slots)
+
+
 def plan_frame(
     volume: VolumeInfo,
     settings: RenderSettings,
@@ -383,6 +411,12 @@ def plan_frame(
     # The slice polygons go through the eye's rasteriser and, shadowed, the light's.
     rasters = [(eye_vp, (w, h))] + ([(light_vp, (light_size,) * 2)] if shadows else [])
     stack = m.slices(wv, wl, extents, slices, bounds, light_pos, planes, rasters, clip.box, slab)
+    bricks = None
+    if volume.layout is not None:
+        bricks = _brick_plan(volume, lut, clip, m, s, reach, caps)
+        if planes is None:  # the slice passes draw each slice's pieces in the needed bricks
+            cells = brick_cells(volume.layout, extents, bricks.needed)
+            stack = brick_stack(stack, extents, cells)
     eye_step, light_step = m.steps(stack, wv, wl)
     d0 = volume.reference_step
     # A point light's light step varies over the box (dh / |dot(wl(x), h)|): the shaders
@@ -480,13 +514,34 @@ def plan_frame(
         "u_slice_count": count,
         "u_group_size": group,
         "u_preintegrate": int(s.preintegrate),
+        "u_dims": dims,
+        "u_bricked": int(bricks is not None),
+        "u_brick": (1.0, 1.0, 1.0) if bricks is None else bricks.layout.brick,
+        "u_brick_last": zero3 if bricks is None else np.asarray(bricks.layout.grid) - 1.0,
+        "u_atlas": (1.0, 1.0, 1.0) if bricks is None else _atlas_size(bricks),
     }
 
     b = PlanBuilder(frame)
     b.meta["surfaces_key"] = surfaces_key
     b.meta["slices"] = slices  # the count asked for or worked out (the stack may hold fewer)
-    b.texture("volume", volume.texture)
+    if bricks is None:
+        b.texture("volume", volume.texture)
+        table = TextureSpec("volume", (1, 1, 1), 4, "f4", target=False)
+        b.texture("bricks", table)
+        b.data["bricks"] = (np.zeros((1, 1, 1, 4), np.float32), "unbricked")
+    else:
+        t = volume.texture
+        b.texture(
+            "volume",
+            TextureSpec(
+                "volume", _atlas_size(bricks), t.components, t.dtype, linear=True, target=False
+            ),
+        )
+        b.texture("bricks", TextureSpec("volume", bricks.layout.grid, 4, "f4", target=False))
+        b.external["bricks"] = volume.key  # written with the atlas, as its slots are filled
+        b.bricks = bricks
     b.external["volume"] = volume.key
+    b.frame_textures.append((Binding.BRICKS, "bricks"))
     b.texture("lut", TextureSpec("texture", (lut.shape[0], 1), 4, "f4", linear=True, target=False))
     b.data["lut"] = (lut, lut.tobytes())
     b.frame_textures += [(Binding.VOLUME, "volume"), (Binding.LUT, "lut")]

@@ -28,8 +28,10 @@ from .errors import InputError
 from .frame import FRAME, IMAGES, SAMPLERS, SHADERS
 from .gpu.context import capabilities, create_context, describe
 from .gpu.executor import Executor, PassTimer
+from .gpu.specs import TextureSpec
 from .gpu.upload import VolumeUpload, plan_upload
 from .mesh import Ground, Mesh, scene_surfaces
+from .bricks import BrickLayout, choose_layout
 from .emptyspace import block_min_max
 from .methods import get_method
 from .plan import FramePlan
@@ -141,6 +143,7 @@ class _VolumeSlot:
         self.volume: Volume | None = None
         self.key: tuple | None = None
         self._upload: VolumeUpload | None = None
+        self._array: np.ndarray | None = None
         self.blocks: tuple[np.ndarray, np.ndarray] | None = None
         self.cache: dict = {}  # planning's, for this data (VolumeInfo.cache)
 
@@ -149,6 +152,7 @@ class _VolumeSlot:
             self.data = volume.data
             self.key = ("volume", next(_TOKENS))
             self._upload = None
+            self._array = None
             self.blocks = None
             self.cache = {}
         self.volume = volume
@@ -157,6 +161,23 @@ class _VolumeSlot:
         if self._upload is None:
             self._upload = plan_upload(self.volume)
         return self._upload
+
+    def layout(self, brick_size, max_3d: int) -> BrickLayout | None:
+        """How the volume is bricked for ``brick_size`` (cached per data and size)."""
+        key = ("layout", brick_size, max_3d)
+        if key not in self.cache:
+            up = self.upload()
+            per = TextureSpec("volume", (1, 1, 1), up.components, up.dtype).nbytes
+            self.cache[key] = choose_layout(self.volume.dims, per, max_3d, None, brick_size)
+        return self.cache[key]
+
+    def array(self) -> np.ndarray:
+        """The texture's content, kept while the volume is held: a bricked volume's bricks
+        are cut from it whenever the atlas needs one."""
+        if self._array is None:
+            up = self.upload()
+            self._array = up.array if up.array is not None else plan_upload(self.volume).array
+        return self._array
 
     def voxels(self) -> np.ndarray:
         """The texture's content, once: afterwards only the format is kept (the converted
@@ -302,17 +323,13 @@ class Renderer:
         return self.caps.max_3d_texture_size
 
     def fit_volume(self, volume: Volume, budget_mib: int | None = None) -> Volume:
-        """``volume``, or its announced downsampling when it exceeds the 3-D texture limit or
-        the memory budget (``RenderSettings.max_volume_mib``). Cached per data array."""
+        """``volume``, or its announced downsampling when it exceeds the memory budget
+        (``RenderSettings.max_volume_mib``). Cached per data array."""
         budget = (budget_mib or self.settings.max_volume_mib) * 2**20
         c = self._fitted
         if c is None or c[0] is not volume.data or c[1] != budget:
-            fitted = fit(
-                volume,
-                self.max_texture_size,
-                budget,
-                reason="the GPU's 3-D texture size or the volume memory budget",
-            )
+            # beyond the 3-D texture size a volume is bricked (mspp.bricks), not downsampled
+            fitted = fit(volume, None, budget, reason="the volume memory budget")
             self._fitted = c = (volume.data, budget, fitted)
         fitted = c[2]
         if fitted.data is volume.data:
@@ -381,6 +398,7 @@ class Renderer:
         skip_empty: bool | None = None,
         preintegrate: bool | None = None,
         max_volume_mib: int | None = None,
+        brick_size: int | str | None = None,
         crop: Sequence[float] | None = None,
         clip_planes: Sequence[Sequence[float]] | None = None,
         meshes: Sequence[Mesh] = (),
@@ -412,6 +430,7 @@ class Renderer:
             skip_empty=skip_empty,
             preintegrate=preintegrate,
             max_volume_mib=max_volume_mib,
+            brick_size=brick_size,
             crop=crop,
             clip_planes=clip_planes,
         )
@@ -432,10 +451,17 @@ class Renderer:
         slot = self._slot
         slot.hold(fitted)
         upload = slot.upload()
-        if s.skip_empty and m.uses_occupancy and slot.blocks is None:
+        layout = slot.layout(s.brick_size, self.max_texture_size)
+        if s.skip_empty and (m.uses_occupancy or layout is not None) and slot.blocks is None:
             slot.blocks = block_min_max(fitted.data, upload.texel_scale)
         info = volume_info(
-            fitted, upload, slot.blocks, key=slot.key, need_blocks=False, cache=slot.cache
+            fitted,
+            upload,
+            slot.blocks,
+            key=slot.key,
+            need_blocks=False,
+            cache=slot.cache,
+            layout=layout,
         )
         surfaces, surfaces_key = self._scene_surfaces(meshes, ground, camera, fitted.extents)
         plan = plan_frame(
@@ -484,14 +510,15 @@ class Renderer:
                 "this plan was made for a volume this renderer does not hold;"
                 " pass it: execute(plan, volume=...)"
             )
-        spec = plan.textures["volume"]
-        if slot.volume.dims != tuple(spec.size):
+        dims = plan.bricks.layout.dims if plan.bricks else tuple(plan.textures["volume"].size)
+        if slot.volume.dims != tuple(dims):
             raise InputError(
-                f"the plan is for a {' x '.join(map(str, spec.size))} volume, got"
+                f"the plan is for a {' x '.join(map(str, dims))} volume, got"
                 f" {' x '.join(map(str, slot.volume.dims))}"
             )
 
-        sources = {"volume": (slot.key, slot.voxels)}
+        content = slot.voxels if plan.bricks is None else slot.array
+        sources = {"volume": (slot.key, content)}
         f = plan.frame
         if self.profile:  # every pass timed on its own
             timer = PassTimer(self.ctx)
@@ -567,7 +594,8 @@ class Renderer:
             Translucency, shadow tint and local shading (default: hard grey shadows, no
             local shading).
         method, slices, quality, slices_per_pass, shadows, background, transparent, light_size, \
-precision, early_termination, skip_empty, preintegrate, max_volume_mib, crop, clip_planes
+precision, early_termination, skip_empty, preintegrate, max_volume_mib, brick_size, crop, \
+clip_planes
             Override the :class:`RenderSettings` fields of the same names (``slices``,
             ``slices_per_pass`` and ``light_size`` also take ``"auto"``, their default: from
             the volume, the method and the image; :attr:`stats` reports what a frame used;

@@ -945,9 +945,14 @@ class RenderSettings:
         with a unit normal, ``-d`` is the plane's signed distance from the box centre).
         What is cropped or clipped away is neither seen nor casts a shadow; opaque meshes and
         the ground are not clipped.
+    brick_size : int or "auto"
+        Upload the volume as bricks of at most this many voxels a side (ALGORITHMS.md §9,
+        :mod:`mspp.bricks`); ``"auto"`` bricks a volume only when it is beyond the driver's
+        3-D texture size. A bricked image equals the unbricked one; bricks the transfer
+        function makes empty are neither drawn nor uploaded.
     max_volume_mib : int
-        GPU memory budget for the volume texture; a larger volume (or one beyond the driver's
-        3-D texture size) is downsampled, with a :class:`~mspp.errors.MsppWarning`.
+        GPU memory budget for the volume texture; a larger volume is downsampled, with a
+        :class:`~mspp.errors.MsppWarning`.
     """
 
     method: str = setting(
@@ -1058,6 +1063,17 @@ class RenderSettings:
         flag="--no-preintegration",
         help="point-sample the transfer function on each slice instead of pre-integrating"
         " it between slices",
+    )
+    brick_size: int | Literal["auto"] = setting(
+        "auto",
+        kind="int",
+        auto=True,
+        lo=4,
+        hi=16384,
+        flag="--brick-size",
+        metavar="B|auto",
+        help="upload the volume as bricks of at most B voxels a side; auto: only a volume"
+        " beyond the GPU's 3-D texture size (default {default})",
     )
     max_volume_mib: int = setting(
         4096,

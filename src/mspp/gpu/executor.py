@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import moderngl
 import numpy as np
 
+from ..bricks import GHOST
 from ..errors import ShaderError
 from .block import UniformBlock
 from .resources import ResourcePool
@@ -140,6 +141,8 @@ class Executor:
         self._recent: deque = deque()
         self.textures: dict = {}  # the last plan's texture objects by role
         self.framebuffers: dict = {}
+        self._atlas: dict | None = None  # a brick atlas's slots (_fill_atlas)
+        self.brick_uploads = 0  # bricks written into an atlas, ever (tests, statistics)
 
     # -- programs ----------------------------------------------------------------------------
 
@@ -263,6 +266,8 @@ class Executor:
         objs = {}
         for role, spec in plan.textures.items():
             obj = objs[role] = pool.texture(role, spec)
+            if plan.bricks is not None and role in ("volume", "bricks"):
+                continue  # filled below, brick by brick
             if role in plan.data:
                 self._upload((role, spec), obj, *plan.data[role])
             elif role in plan.external:
@@ -271,6 +276,10 @@ class Executor:
                 key, content = sources[role]
                 if self._uploaded.get((role, spec), (None, None)) != (obj, key):
                     self._upload((role, spec), obj, content(), key)
+        if plan.bricks is not None:
+            if "volume" not in sources:
+                raise KeyError("the plan needs the content of texture 'volume'")
+            self._fill_atlas(plan, objs["volume"], objs["bricks"], *sources["volume"])
         fbos = {
             name: pool.framebuffer(name, spec, plan.textures)
             for name, spec in plan.framebuffers.items()
@@ -313,6 +322,55 @@ class Executor:
         for key in [k for k in self._vaos if k not in live]:
             self._vaos.pop(key).release()
         return prepared
+
+    def _fill_atlas(self, plan, atlas, table, key, content) -> None:
+        """Put every brick ``plan.bricks`` needs into a slot of ``atlas`` (those already there
+        stay; a slot whose brick this frame does not need is reused, least recently used
+        first) and write ``table``: each brick's offset from voxel to atlas coordinates, w 1
+        where it is resident (mspp/bricks.py, common.glsl)."""
+        bp = plan.bricks
+        layout = bp.layout
+        state = self._atlas
+        if state is None or state["atlas"] is not atlas or state["key"] != (key, layout):
+            state = self._atlas = {"atlas": atlas, "key": (key, layout), "slots": {}, "tick": 0}
+        slots: dict[int, list] = state["slots"]  # brick -> [slot, last frame used]
+        state["tick"] += 1
+        tick = state["tick"]
+        needed = bp.needed.tolist()
+        wanted = set(needed)
+        used = {v[0] for v in slots.values()}
+        free = [i for i in range(bp.capacity) if i not in used]
+        stale = sorted((v[1], b) for b, v in slots.items() if b not in wanted)
+        array = None
+        sx, sy, _ = bp.slots
+        for b in needed:
+            entry = slots.get(b)
+            if entry is None:
+                if free:
+                    slot = free.pop(0)
+                else:
+                    slot = slots.pop(stale.pop(0)[1])[0]
+                if array is None:
+                    array = content()
+                brick = layout.extract(array, b)
+                cell = (slot % sx, (slot // sx) % sy, slot // (sx * sy))
+                at = [c * w for c, w in zip(cell, layout.slot, strict=True)]
+                nz, ny, nx = brick.shape[:3]
+                atlas.write(brick, viewport=(*at, nx, ny, nz), alignment=1)
+                self.brick_uploads += 1
+                entry = slots[b] = [slot, tick]
+            entry[1] = tick
+        gx, gy, gz = layout.grid
+        rows = np.zeros((gz, gy, gx, 4), dtype=np.float32)
+        flat = rows.reshape(-1, 4)
+        for b, (slot, _) in slots.items():
+            if b not in wanted:
+                continue
+            cell = np.array([slot % sx, (slot // sx) % sy, slot // (sx * sy)])
+            origin = np.asarray(layout.origin(b))
+            flat[b, :3] = cell * np.asarray(layout.slot) + GHOST - origin
+            flat[b, 3] = 1.0
+        table.write(rows)
 
     def _upload(self, key_of: tuple, obj, array: np.ndarray, key) -> None:
         if self._uploaded.get(key_of, (None, None)) != (obj, key):

@@ -29,7 +29,7 @@ class ViewAligned(Method):
         box=None,
         slab=0.0,
     ):
-        return view_aligned_stack(wv, extents, count, box, bounds, slab)
+        return view_aligned_stack(wv, extents, count, box, bounds, slab, rasters)
 
     def steps(self, stack, wv, wl):
         return stack.spacing, stack.spacing

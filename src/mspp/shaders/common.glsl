@@ -9,11 +9,30 @@ layout(binding = BINDING_LUT) uniform sampler2D u_lut;  // 256 x 1: linear RGB, 
 // PREINT_SIZE x 1: the running integrals of tau * colour and of tau (mspp.preintegration)
 layout(binding = BINDING_PREINT) uniform sampler2D u_preint;
 
+// Bricked volumes (ALGORITHMS.md §9, mspp/bricks.py): one texel per brick, xyz the offset from
+// a voxel coordinate to the atlas voxel coordinate of its brick's slot, w 1 where the brick is
+// resident (0: the transfer function makes it and its surroundings empty).
+layout(binding = BINDING_BRICKS) uniform sampler3D u_bricks;
+
+// The raw texels at t: of the texture, or of the brick that holds t in the atlas. Clamping to
+// the outermost voxel centres is the unbricked texture's clamp-to-edge, so the brick's one
+// voxel of ghost holds every voxel trilinear filtering reads. A brick that is not resident
+// reads as data without validity (.g = 0), which contributes no opacity (slab_ends).
+vec2 volume_texels(vec3 t) {
+    if (u_bricked == 0) return textureLod(u_volume, t, 0.0).rg;
+    vec3 v = clamp(t * u_dims, vec3(0.5), u_dims - 0.5);
+    vec3 b = min(floor(v / u_brick), u_brick_last);
+    vec4 e = texelFetch(u_bricks, ivec3(b), 0);
+    if (e.w <= 0.0) return vec2(0.0);
+    vec2 r = textureLod(u_volume, (v + e.xyz) / u_atlas, 0.0).rg;
+    return u_masked == 1 ? r : vec2(r.r, 1.0);
+}
+
 // s and the fraction of finite data at t. Masked volumes filter value * validity and validity
 // and divide, so a NaN never mixes into its neighbours' values.
 vec2 sample_sv(vec3 t) {
-    vec2 v = textureLod(u_volume, t, 0.0).rg;
-    float w = u_masked == 1 ? v.g : 1.0;
+    vec2 v = volume_texels(t);
+    float w = u_masked == 1 || u_bricked == 1 ? v.g : 1.0;
     float texel = u_masked == 1 ? v.r / max(w, 1e-6) : v.r;
     return vec2(clamp(texel * u_value_map.x + u_value_map.y, 0.0, 1.0), w);
 }
