@@ -187,3 +187,48 @@ def test_cli_brick_size(tmp_path, capsys):
     assert main([*args, "--brick-size", "5000"]) == 2  # beyond the GPU's 3-D texture size
     err = capsys.readouterr().err
     assert err.count("mspp: error:") == 2 and "brick size 5000 exceeds" in err
+
+
+# -- a memory budget that holds ---------------------------------------------------------------
+
+
+def big_wavy() -> np.ndarray:
+    """128 x 128 x 96 voxels, 1.5 MiB of uint8: more than a 1 MiB budget."""
+    z, y, x = np.mgrid[0:96, 0:128, 0:128].astype(np.float64)
+    a = (np.sin(x / 9.0) + np.cos(y / 11.0) + np.sin(z / 13.0 + x / 17.0) + 3.0) / 6.0
+    a[a < 0.45] = 0.0
+    return (a * 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("method", ["half-angle", "mspp", "view-aligned", "mip"])
+def test_bricks_stream_through_a_budget(make_renderer, method):
+    """With a 1 MiB budget the bricks stream through a pool of fewer slots than the frame
+    needs, within the frame; the resident volume memory stays within the budget and the image
+    equals the unlimited one."""
+    vol = Volume(big_wavy(), window=(0, 255))
+    r = make_renderer((48, 48))
+    kw = dict(tf=TF, method=method, camera=CAMERA)
+    ref = r.render(vol, **kw)
+    before = r.executor.brick_uploads
+    plan = r.plan(vol, max_volume_mib=1, **kw)
+    bp = plan.bricks
+    assert bp is not None, r._fallback
+    assert bp.schedule is not None and bp.capacity < len(bp.needed)
+    img = r.execute(plan)
+    assert r.stats.volume_bytes <= 2**20
+    assert r.executor.brick_uploads - before >= len(bp.needed) > bp.capacity
+    assert int(np.abs(img.astype(int) - ref).max()) <= 1
+
+
+def test_budget_too_small_for_one_pass_downsamples_announced(make_renderer):
+    """Fused MSPP reads a whole group's slab of bricks in one pass: beyond what 1 MiB holds,
+    the volume is downsampled, announced, as without bricks."""
+    from mspp.errors import MsppWarning
+
+    vol = Volume(big_wavy(), window=(0, 255))
+    r = make_renderer((32, 32))
+    with pytest.warns(MsppWarning, match="downsampled"):
+        plan = r.plan(vol, tf=TF, method="mspp-fused", camera=CAMERA, max_volume_mib=1)
+    assert plan.bricks is None
+    r.execute(plan)
+    assert r.stats.volume_bytes <= 2**20

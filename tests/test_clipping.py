@@ -169,6 +169,11 @@ def test_blocks_cut_away_hold_no_kept_sample(pairs, planes):
         assert not keep.any()
 
 
+def _area(stack) -> float:
+    t = stack.vertices.reshape(-1, 3, 3).astype(np.float64)
+    return float(0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum())
+
+
 def test_the_planner_slices_the_crop_box_and_cuts_polygons_from_what_is_kept():
     from mspp.gpu.specs import Capabilities
     from mspp.planner import plan_frame, volume_info
@@ -202,8 +207,8 @@ def test_the_planner_slices_the_crop_box_and_cuts_polygons_from_what_is_kept():
         kept_lo, kept_hi = clipped.frame.stack.bounds
         assert np.all(v >= kept_lo - 1e-6) and np.all(v <= kept_hi + 1e-6)
         assert kept_lo[0] > lo[0] + 0.05  # the plane raised the bounds' x
-        if name != "mspp-fused":  # fewer vertices: fragments cover less
-            assert len(cut.frame.stack.vertices) <= len(full.frame.stack.vertices)
+        if name != "mspp-fused":  # smaller polygons: fragments cover less
+            assert _area(cut.frame.stack) < _area(full.frame.stack)
         values = FRAME.unpack(clipped.uniforms)
         assert values["u_clip_count"] == 1
         assert np.allclose(values["u_crop_lo"], crop[0::2])

@@ -113,7 +113,8 @@ def choose_layout(
 
     ``brick_size``: ``"auto"`` bricks only a volume beyond the 3-D texture limit ``max_3d``
     (bricks as large as the limit allows, ghosts included) or, with ``budget`` (bytes), one
-    whose texture exceeds it (bricks of 128 voxels: the empty ones need no memory); an integer
+    whose texture exceeds it (bricks of up to 128 voxels, small enough for the budget to hold
+    64 of them: the empty ones need no memory, the rest stream through it); an integer
     forces bricks of that many voxels a side (at most ``max_3d - 2 * GHOST``).
     """
     dims = tuple(int(d) for d in dims)
@@ -123,7 +124,17 @@ def choose_layout(
         over_budget = budget is not None and int(np.prod(dims)) * bytes_per_voxel > budget
         if not (over_limit or over_budget):
             return None
-        b = limit if not over_budget else min(128, limit)
+        b = limit
+        if over_budget:  # small enough that the budget holds a few dozen slots at least
+            b = next(
+                (
+                    k
+                    for k in (128, 64, 32, 16)
+                    if (k + 2 * GHOST) ** 3 * bytes_per_voxel * 64 <= budget
+                ),
+                8,
+            )
+            b = min(b, limit)
     else:
         b = int(brick_size)
         if b > limit:
@@ -198,3 +209,100 @@ def brick_cells(layout: BrickLayout, extents, bricks: np.ndarray) -> np.ndarray:
             out[n, 0, k] = -np.inf if ix[k] == 0 else (a / dims[k] - 0.5) * ext[k]
             out[n, 1, k] = np.inf if ix[k] == grid[k] - 1 else (b / dims[k] - 0.5) * ext[k]
     return out
+
+
+class BudgetError(InputError):
+    """The memory budget holds fewer bricks than one pass of the frame reads at once."""
+
+
+VOLUME_KINDS = frozenset({"eye", "light", "light-mrt", "fused-light", "fused-eye"})
+"""The pass kinds whose programs read the volume."""
+
+
+def pool_capacity(layout: BrickLayout, bytes_per_voxel: int, budget: int | None) -> int | None:
+    """How many slots a ``budget`` (bytes) holds; None: no budget."""
+    if budget is None:
+        return None
+    return int(budget // (int(np.prod(layout.slot)) * bytes_per_voxel))
+
+
+def band_bricks(layout: BrickLayout, extents, bricks: np.ndarray, normal, reach: float):
+    """Each brick's extent ``(K, 2)`` along the unit ``normal`` (world), grown by ``reach``:
+    a read within ``reach`` of a point on a plane ``dot(normal, x) = d`` lies in a brick whose
+    extent holds ``d``."""
+    ext = np.asarray(extents, dtype=np.float64)
+    dims = np.asarray(layout.dims, dtype=np.float64)
+    n = np.asarray(normal, dtype=np.float64)
+    out = np.empty((len(bricks), 2))
+    for j, i in enumerate(np.asarray(bricks).tolist()):
+        lo = np.asarray(layout.origin(i), dtype=np.float64)
+        hi = np.minimum(lo + layout.brick, dims)
+        a, b = (lo / dims - 0.5) * ext, (hi / dims - 0.5) * ext
+        centre, half = 0.5 * (a + b) @ n, 0.5 * (b - a) @ np.abs(n)
+        out[j] = centre - half - reach, centre + half + reach
+    return out
+
+
+def stream_schedule(plan, bricks: np.ndarray, bands: np.ndarray, capacity: int):
+    """Split ``plan``'s volume-reading slice passes so that each reads at most ``capacity``
+    bricks (``bands``: :func:`band_bricks` of ``bricks``, grown by what a read reaches beyond
+    the slabs between planes; a continuation draws on without the pass's clear) and say,
+    before each volume-reading row, which bricks it reads: ``(rows, passes, schedule)`` with
+    ``schedule`` a list of ``(row index, brick indices)``. Rows that cannot be split (fused
+    MSPP's group passes, one slice) and read more: :class:`BudgetError`."""
+    from dataclasses import replace
+
+    from .plan import ROW
+
+    d = plan.frame.stack.distances
+    first = plan.frame.stack.first
+    passes = list(plan.passes)
+    clones: dict[int, int] = {}
+
+    step = float(d[1] - d[0]) if len(d) > 1 else 0.0
+
+    def reads(a: int, b: int) -> np.ndarray:
+        # a pre-integrated slab runs from its plane to the next in drawing order (the first
+        # plane's from the one before it too): its reads lie between those planes
+        ends = [float(d[a]), float(d[b - 1]) + step] + ([float(d[0]) - step] if a == 0 else [])
+        lo, hi = min(ends), max(ends)
+        return bricks[(bands[:, 1] >= lo) & (bands[:, 0] <= hi)]
+
+    out, schedule = [], []
+    for row in plan.rows.tolist():
+        t, start, stop, _, _ = row
+        p = plan.passes[t]
+        if p.kind not in VOLUME_KINDS or stop <= start:
+            out.append(row)
+            continue
+        if p.geometry != "slices":
+            need = reads(start, stop)
+            if len(need) > capacity:
+                raise BudgetError(
+                    f"one {p.kind} pass reads {len(need)} bricks; the memory budget holds"
+                    f" {capacity}"
+                )
+            schedule.append((len(out), need))
+            out.append(row)
+            continue
+        a = start
+        while a < stop:
+            b = a + 1
+            if len(reads(a, b)) > capacity:
+                raise BudgetError(
+                    f"slice {a} crosses {len(reads(a, b))} bricks; the memory budget holds"
+                    f" {capacity}"
+                )
+            while b < stop and len(reads(a, b + 1)) <= capacity:
+                b += 1
+            tt = t
+            if a > start:  # a continuation: the pass's clear is done
+                if t not in clones:
+                    clones[t] = len(passes)
+                    passes.append(replace(p, clear=None, clear_depth=None))
+                tt = clones[t]
+            schedule.append((len(out), reads(a, b)))
+            out.append((tt, a, b, int(first[a]), int(first[b] - first[a])))
+            a = b
+    rows = np.array(out, dtype=ROW) if out else np.zeros(0, dtype=ROW)
+    return rows, tuple(passes), schedule

@@ -192,11 +192,15 @@ class BrickPlan:
     resident (flat indices, increasing: what its transfer function does not make empty, and
     their surroundings within a slab's reach) and the atlas's slots per axis. The executor
     puts each needed brick into a slot of the ``volume`` texture (the atlas) and writes the
-    ``bricks`` table texture (each brick's offset into it)."""
+    ``bricks`` table texture (each brick's offset into it). When the memory budget holds fewer
+    slots than bricks are needed, ``schedule`` says before which rows which bricks must be
+    resident: the bricks stream through the atlas within the frame (least recently used
+    slots reused first)."""
 
     layout: BrickLayout
     needed: np.ndarray
     slots: tuple[int, int, int]
+    schedule: tuple | None = None  # streaming: ((row index, brick indices), ...)
 
     @property
     def capacity(self) -> int:

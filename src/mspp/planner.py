@@ -12,10 +12,20 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
-from .bricks import BrickLayout, atlas_slots, brick_cells, needed_bricks
+from .bricks import (
+    BrickLayout,
+    BudgetError,
+    atlas_slots,
+    band_bricks,
+    brick_cells,
+    needed_bricks,
+    pool_capacity,
+    stream_schedule,
+)
 from .clipping import ClipRegion
 from .emptyspace import BLOCK, block_min_max, dilate, occupancy, occupied_bounds
 from . import preintegration
@@ -282,8 +292,35 @@ def _brick_plan(volume: VolumeInfo, lut, clip: ClipRegion, m, s, reach: float, c
         occupied = clip.clip_occupancy(occupancy(*volume.blocks, lut, volume.window), volume.dims)
     voxel = float(np.min(np.asarray(volume.extents) / np.asarray(volume.dims)))
     needed = needed_bricks(layout, occupied, 2.0 * reach / voxel + 2.0)
-    slots = atlas_slots(len(needed), layout.slot, caps.max_3d_texture_size)
-    return BrickPlan(layout, needed, slots)
+    t = volume.texture
+    per = TextureSpec("volume", (1, 1, 1), t.components, t.dtype).nbytes
+    table = TextureSpec("volume", layout.grid, 4, "f4").nbytes
+    capacity = pool_capacity(layout, per, s.max_volume_mib * 2**20 - table)
+    slots = len(needed) if capacity is None else min(len(needed), capacity)
+    if slots < 1 and len(needed):
+        raise BudgetError(
+            f"a brick of {' x '.join(map(str, layout.slot))} voxels exceeds the memory budget"
+            f" of {s.max_volume_mib} MiB"
+        )
+    grid = atlas_slots(slots, layout.slot, caps.max_3d_texture_size)
+    while capacity is not None and math.prod(grid) > capacity:  # the atlas within the budget
+        slots -= 1
+        grid = atlas_slots(slots, layout.slot, caps.max_3d_texture_size)
+    return BrickPlan(layout, needed, grid)
+
+
+def _stream(plan: FramePlan, volume: VolumeInfo) -> None:
+    """Bricks through a pool smaller than the bricks needed: split the slice passes and
+    schedule what each volume-reading row needs resident (mspp.bricks.stream_schedule; a read
+    reaches beyond the slab between two planes by a gradient's voxel, and trilinear filtering
+    by half a voxel more: two voxels' room)."""
+    bp = plan.bricks
+    f = plan.frame
+    voxel = float(np.max(np.asarray(volume.extents) / np.asarray(volume.dims)))
+    bands = band_bricks(bp.layout, f.extent, bp.needed, f.stack.normal, 2.0 * voxel)
+    rows, passes, schedule = stream_schedule(plan, bp.needed, bands, bp.capacity)
+    plan.rows, plan.passes = rows, passes
+    plan.bricks = replace(bp, schedule=tuple(schedule))
 
 
 def plan_frame(
@@ -526,9 +563,8 @@ def plan_frame(
     b.meta["slices"] = slices  # the count asked for or worked out (the stack may hold fewer)
     if bricks is None:
         b.texture("volume", volume.texture)
-        table = TextureSpec("volume", (1, 1, 1), 4, "f4", target=False)
-        b.texture("bricks", table)
-        b.data["bricks"] = (np.zeros((1, 1, 1, 4), np.float32), "unbricked")
+        # u_bricks is not read (u_bricked 0) but a sampler3D must be bound: the volume itself
+        b.frame_textures.append((Binding.BRICKS, "volume"))
     else:
         t = volume.texture
         b.texture(
@@ -540,8 +576,8 @@ def plan_frame(
         b.texture("bricks", TextureSpec("volume", bricks.layout.grid, 4, "f4", target=False))
         b.external["bricks"] = volume.key  # written with the atlas, as its slots are filled
         b.bricks = bricks
+        b.frame_textures.append((Binding.BRICKS, "bricks"))
     b.external["volume"] = volume.key
-    b.frame_textures.append((Binding.BRICKS, "bricks"))
     b.texture("lut", TextureSpec("texture", (lut.shape[0], 1), 4, "f4", linear=True, target=False))
     b.data["lut"] = (lut, lut.tobytes())
     b.frame_textures += [(Binding.VOLUME, "volume"), (Binding.LUT, "lut")]
@@ -562,4 +598,7 @@ def plan_frame(
     clear_eye(b)
     m.emit(b)
     resolve(b)
-    return b.finish(FRAME.pack(values), "output")
+    plan = b.finish(FRAME.pack(values), "output")
+    if bricks is not None and bricks.capacity < len(bricks.needed):
+        _stream(plan, volume)
+    return plan

@@ -31,7 +31,7 @@ from .gpu.executor import Executor, PassTimer
 from .gpu.specs import TextureSpec
 from .gpu.upload import VolumeUpload, plan_upload
 from .mesh import Ground, Mesh, scene_surfaces
-from .bricks import BrickLayout, choose_layout
+from .bricks import BrickLayout, BudgetError, choose_layout
 from .emptyspace import block_min_max
 from .methods import get_method
 from .plan import FramePlan
@@ -83,6 +83,9 @@ class FrameStats:
         CPU time of planning the frame (NumPy; NaN for a plan made elsewhere).
     submit_ms : float
         CPU time of issuing the frame's GL commands (uploads included, read-back not).
+    volume_bytes : int
+        GPU memory of the volume as resident after the frame: its texture, or a bricked
+        volume's atlas and brick table (what ``max_volume_mib`` bounds).
     """
 
     method: str
@@ -100,6 +103,7 @@ class FrameStats:
     breakdown: dict[str, float] | None = None
     plan_ms: float = float("nan")
     submit_ms: float = float("nan")
+    volume_bytes: int = 0
 
     def as_rows(self) -> list[tuple[str, str]]:
         """``(label, value)`` pairs for printing."""
@@ -117,6 +121,7 @@ class FrameStats:
             ("wall time", f"{self.wall_ms:.2f} ms"),
             ("planning", f"{self.plan_ms:.2f} ms"),
             ("buffer memory", f"{self.buffer_bytes / 2**20:.1f} MiB"),
+            ("volume memory", f"{self.volume_bytes / 2**20:.1f} MiB"),
         ]
 
 
@@ -162,13 +167,13 @@ class _VolumeSlot:
             self._upload = plan_upload(self.volume)
         return self._upload
 
-    def layout(self, brick_size, max_3d: int) -> BrickLayout | None:
-        """How the volume is bricked for ``brick_size`` (cached per data and size)."""
-        key = ("layout", brick_size, max_3d)
+    def layout(self, brick_size, max_3d: int, budget: int | None) -> BrickLayout | None:
+        """How the volume is bricked for ``brick_size`` (cached per data, size and budget)."""
+        key = ("layout", brick_size, max_3d, budget)
         if key not in self.cache:
             up = self.upload()
             per = TextureSpec("volume", (1, 1, 1), up.components, up.dtype).nbytes
-            self.cache[key] = choose_layout(self.volume.dims, per, max_3d, None, brick_size)
+            self.cache[key] = choose_layout(self.volume.dims, per, max_3d, budget, brick_size)
         return self.cache[key]
 
     def array(self) -> np.ndarray:
@@ -233,6 +238,7 @@ class Renderer:
         self._output: moderngl.Framebuffer | None = None
         self._last: FramePlan | None = None
         self._wrapped: tuple | None = None  # (array, spacing, Volume) of the last array drawn
+        self._fallback: str | None = None  # why the last bricked plan was downsampled instead
 
     @property
     def keep_frames(self) -> int:
@@ -447,11 +453,26 @@ class Renderer:
         if ground is not None and not isinstance(ground, Ground):
             raise InputError(f"ground must be a mspp.Ground or a bool, got {type(ground).__name__}")
         m = get_method(s.method)
-        fitted = self.fit_volume(volume, s.max_volume_mib)
+        scene = dict(tf=tf, camera=camera, light=light, illumination=illumination)
+        self._fallback = None
+        try:
+            # over the budget, the volume is bricked and streamed through a pool within it
+            plan = self._plan_volume(volume, s, m, meshes, ground, scene, stream=True)
+        except BudgetError as exc:  # one pass reads more bricks than the budget holds
+            self._fallback = str(exc)
+            plan = self._plan_volume(volume, s, m, meshes, ground, scene, stream=False)
+        plan.meta["plan_ms"] = (time.perf_counter() - t0) * 1e3
+        return plan
+
+    def _plan_volume(self, volume, s, m, meshes, ground, scene, stream: bool) -> FramePlan:
+        """:func:`plan_frame` for ``volume`` as is (``stream``: bricked when it exceeds the
+        budget) or fitted to the budget by announced downsampling."""
+        budget = s.max_volume_mib * 2**20
+        fitted = volume if stream else self.fit_volume(volume, s.max_volume_mib)
         slot = self._slot
         slot.hold(fitted)
         upload = slot.upload()
-        layout = slot.layout(s.brick_size, self.max_texture_size)
+        layout = slot.layout(s.brick_size, self.max_texture_size, budget)
         if s.skip_empty and (m.uses_occupancy or layout is not None) and slot.blocks is None:
             slot.blocks = block_min_max(fitted.data, upload.texel_scale)
         info = volume_info(
@@ -463,21 +484,18 @@ class Renderer:
             cache=slot.cache,
             layout=layout,
         )
-        surfaces, surfaces_key = self._scene_surfaces(meshes, ground, camera, fitted.extents)
-        plan = plan_frame(
+        surfaces, surfaces_key = self._scene_surfaces(
+            meshes, ground, scene["camera"], fitted.extents
+        )
+        return plan_frame(
             info,
             s,
             self.size,
             self.caps,
-            tf=tf,
-            camera=camera,
-            light=light,
-            illumination=illumination,
+            **scene,
             surfaces=surfaces,
             surfaces_key=surfaces_key,
         )
-        plan.meta["plan_ms"] = (time.perf_counter() - t0) * 1e3
-        return plan
 
     def execute(
         self, plan: FramePlan, *, volume: Volume | None = None, readback: bool = True
@@ -504,7 +522,9 @@ class Renderer:
             raise InputError("this Renderer was released; create a new one")
         slot = self._slot
         if volume is not None:
-            slot.hold(self.fit_volume(self._volume(volume, None)))
+            v = self._volume(volume, None)
+            want = plan.bricks.layout.dims if plan.bricks else plan.textures["volume"].size
+            slot.hold(v if v.dims == tuple(want) else self.fit_volume(v))
         elif plan.external.get("volume") != slot.key:
             raise InputError(
                 "this plan was made for a volume this renderer does not hold;"
@@ -558,6 +578,7 @@ class Renderer:
             buffer_bytes=sum(s.nbytes for s in plan.textures.values() if s.target),
             plan_ms=plan_ms,
             submit_ms=submit,
+            volume_bytes=self.executor.pool.resident_bytes(("volume", "bricks")),
         )
         return image
 

@@ -143,6 +143,8 @@ class Executor:
         self.framebuffers: dict = {}
         self._atlas: dict | None = None  # a brick atlas's slots (_fill_atlas)
         self.brick_uploads = 0  # bricks written into an atlas, ever (tests, statistics)
+        self.peak_resident_bricks = 0  # the most bricks one fill needed resident, ever
+        self._bricks: tuple | None = None  # this frame's (plan, atlas, table, key, content)
 
     # -- programs ----------------------------------------------------------------------------
 
@@ -279,7 +281,9 @@ class Executor:
         if plan.bricks is not None:
             if "volume" not in sources:
                 raise KeyError("the plan needs the content of texture 'volume'")
-            self._fill_atlas(plan, objs["volume"], objs["bricks"], *sources["volume"])
+            self._bricks = (plan, objs["volume"], objs["bricks"], *sources["volume"])
+            if plan.bricks.schedule is None:
+                self._fill_atlas(plan.bricks.needed)
         fbos = {
             name: pool.framebuffer(name, spec, plan.textures)
             for name, spec in plan.framebuffers.items()
@@ -323,11 +327,12 @@ class Executor:
             self._vaos.pop(key).release()
         return prepared
 
-    def _fill_atlas(self, plan, atlas, table, key, content) -> None:
-        """Put every brick ``plan.bricks`` needs into a slot of ``atlas`` (those already there
-        stay; a slot whose brick this frame does not need is reused, least recently used
-        first) and write ``table``: each brick's offset from voxel to atlas coordinates, w 1
-        where it is resident (mspp/bricks.py, common.glsl)."""
+    def _fill_atlas(self, needed) -> None:
+        """Put the bricks ``needed`` into slots of the frame's atlas (those already there
+        stay; a slot whose brick is not needed now is reused, least recently used first) and
+        write its table: each brick's offset from voxel to atlas coordinates, w 1 where it is
+        resident (mspp/bricks.py, common.glsl)."""
+        plan, atlas, table, key, content = self._bricks
         bp = plan.bricks
         layout = bp.layout
         state = self._atlas
@@ -336,8 +341,11 @@ class Executor:
         slots: dict[int, list] = state["slots"]  # brick -> [slot, last frame used]
         state["tick"] += 1
         tick = state["tick"]
-        needed = bp.needed.tolist()
+        needed = np.asarray(needed).tolist()
         wanted = set(needed)
+        if state.get("wanted") == wanted:
+            return
+        state["wanted"] = wanted
         used = {v[0] for v in slots.values()}
         free = [i for i in range(bp.capacity) if i not in used]
         stale = sorted((v[1], b) for b, v in slots.items() if b not in wanted)
@@ -351,7 +359,9 @@ class Executor:
                 else:
                     slot = slots.pop(stale.pop(0)[1])[0]
                 if array is None:
-                    array = content()
+                    array = state.get("array")
+                    if array is None:
+                        array = state["array"] = content()
                 brick = layout.extract(array, b)
                 cell = (slot % sx, (slot // sx) % sy, slot // (sx * sy))
                 at = [c * w for c, w in zip(cell, layout.slot, strict=True)]
@@ -371,6 +381,8 @@ class Executor:
             flat[b, :3] = cell * np.asarray(layout.slot) + GHOST - origin
             flat[b, 3] = 1.0
         table.write(rows)
+        resident = sum(1 for b in slots if b in wanted)
+        self.peak_resident_bricks = max(self.peak_resident_bricks, resident)
 
     def _upload(self, key_of: tuple, obj, array: np.ndarray, key) -> None:
         if self._uploaded.get(key_of, (None, None)) != (obj, key):
@@ -398,10 +410,13 @@ class Executor:
             bound[unit] = tex
         images: dict[int, object] = {}
         rows = plan.rows[["template", "first", "count"]].tolist()
+        stream = {} if plan.bricks is None else dict(plan.bricks.schedule or ())
         fbo = state = None
         flags = func = eq = None
         barrier = ctx.memory_barrier
-        for t, first, count in rows:
+        for i, (t, first, count) in enumerate(rows):
+            if i in stream:  # bricks stream through the atlas: those this row reads
+                self._fill_atlas(stream[i])
             p = prepared[t]
             if p.clear_only:
                 if p.clear_depth is None:

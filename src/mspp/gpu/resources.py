@@ -146,6 +146,9 @@ class ResourcePool:
 
     # -- accounting --------------------------------------------------------------------------
 
-    def resident_bytes(self) -> int:
-        """Bytes of all the resident render targets (data textures not counted)."""
+    def resident_bytes(self, roles=None) -> int:
+        """Bytes of all the resident render targets (data textures not counted), or of every
+        resident texture of ``roles``."""
+        if roles is not None:
+            return sum(s.nbytes for r, s in self._textures if r in roles)
         return sum(s.nbytes for _, s in self._textures if s.target)
