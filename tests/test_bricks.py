@@ -220,15 +220,30 @@ def test_bricks_stream_through_a_budget(make_renderer, method):
     assert int(np.abs(img.astype(int) - ref).max()) <= 1
 
 
+def test_fused_streams_with_fewer_slices_per_pass(make_renderer):
+    """Fused MSPP reads a whole group's slab of bricks in one pass: where its 16 slices per
+    pass read more bricks than 1 MiB holds, "auto" takes fewer (here the image is the same)."""
+    vol = Volume(big_wavy(), window=(0, 255))
+    r = make_renderer((48, 48))
+    kw = dict(tf=TF, method="mspp-fused", camera=CAMERA)
+    ref = r.render(vol, **kw)
+    plan = r.plan(vol, max_volume_mib=1, **kw)
+    assert plan.bricks is not None and plan.bricks.schedule is not None, r._fallback
+    assert plan.frame.n < 16
+    img = r.execute(plan)
+    assert r.stats.volume_bytes <= 2**20
+    assert int(np.abs(img.astype(int) - ref).max()) <= 1
+
+
 def test_budget_too_small_for_one_pass_downsamples_announced(make_renderer):
-    """Fused MSPP reads a whole group's slab of bricks in one pass: beyond what 1 MiB holds,
+    """Bricks of 16 and a slice count that crosses more of them than 1 MiB holds, at n = 1:
     the volume is downsampled, announced, as without bricks."""
     from mspp.errors import MsppWarning
 
     vol = Volume(big_wavy(), window=(0, 255))
     r = make_renderer((32, 32))
     with pytest.warns(MsppWarning, match="downsampled"):
-        plan = r.plan(vol, tf=TF, method="mspp-fused", camera=CAMERA, max_volume_mib=1)
+        plan = r.plan(vol, tf=TF, method="half-angle", camera=CAMERA, max_volume_mib=1, slices=24)
     assert plan.bricks is None
     r.execute(plan)
     assert r.stats.volume_bytes <= 2**20

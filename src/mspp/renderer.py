@@ -36,6 +36,7 @@ from .emptyspace import block_min_max
 from .methods import get_method
 from .plan import FramePlan
 from .planner import plan_frame, volume_info
+from .settings import AUTO
 from .resample import fit
 from .windows import choose_window
 from .arrays import as_volume
@@ -455,11 +456,23 @@ class Renderer:
         m = get_method(s.method)
         scene = dict(tf=tf, camera=camera, light=light, illumination=illumination)
         self._fallback = None
-        try:
-            # over the budget, the volume is bricked and streamed through a pool within it
-            plan = self._plan_volume(volume, s, m, meshes, ground, scene, stream=True)
-        except BudgetError as exc:  # one pass reads more bricks than the budget holds
-            self._fallback = str(exc)
+        plan = None
+        # over the budget, the volume is bricked and streamed through a pool within it; a
+        # pass that reads more bricks than the pool holds (fused MSPP's group: its slab) takes
+        # fewer slices per pass where the count is "auto", and else the volume is downsampled
+        tries = [s]
+        if s.slices_per_pass == AUTO and m.multi_slice:
+            n = m.default_n(self.caps.max_color_attachments, s.shadows and m.casts_shadows) // 2
+            while n >= 1:
+                tries.append(replace(s, slices_per_pass=n))
+                n //= 2
+        for t in tries:
+            try:
+                plan = self._plan_volume(volume, t, m, meshes, ground, scene, stream=True)
+                break
+            except BudgetError as exc:  # one pass reads more bricks than the budget holds
+                self._fallback = str(exc)
+        if plan is None:
             plan = self._plan_volume(volume, s, m, meshes, ground, scene, stream=False)
         plan.meta["plan_ms"] = (time.perf_counter() - t0) * 1e3
         return plan
