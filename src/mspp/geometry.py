@@ -389,12 +389,19 @@ def brick_stack(stack: SliceStack, extents, cells: np.ndarray) -> SliceStack:
         a, b = np.maximum(lo, cut[0]), np.minimum(hi, cut[1])
         if np.any(a >= b):
             continue
-        rows, counts = _polygons(stack.normal, stack.distances, ext, (a, b))
+        # only the planes that cross the cell (its corners' extent along the normal, with the
+        # edge test's tolerance to spare)
+        centre, half = 0.5 * (a + b) @ stack.normal, 0.5 * (b - a) @ np.abs(stack.normal)
+        tol = 1e-6 * float(np.max(ext))
+        which = np.flatnonzero(np.abs(stack.distances - centre) <= half + tol)
+        if not len(which):
+            continue
+        rows, some = _polygons(stack.normal, stack.distances[which], ext, (a, b))
         if not len(rows):
             continue
-        verts.append(rows.astype(np.float32).take(_fan(counts), axis=0))
-        per = 3 * np.maximum(counts - 2, 0)
-        ids.append(np.repeat(np.arange(stack.count, dtype=np.int32), per))
+        verts.append(rows.astype(np.float32).take(_fan(some), axis=0))
+        per = 3 * np.maximum(some - 2, 0)
+        ids.append(np.repeat(which.astype(np.int32), per))
     if verts:
         v, s = np.concatenate(verts), np.concatenate(ids)
     else:
