@@ -72,6 +72,22 @@ def test_bricked_point_light_surfaces_clipping(make_renderer, method):
     assert int(np.abs(img.astype(int) - ref).max()) <= 1
 
 
+@pytest.mark.parametrize("method", ["half-angle", "mspp-fused", "view-aligned"])
+def test_bricked_point_sampled_and_masked(make_renderer, method):
+    """Without pre-integration, and float data with NaN voxels (the masked two-channel
+    texture): 27 bricks equal one texture."""
+    a = wavy().astype(np.float32) / 255.0
+    a[5:8, 4:9, 10:13] = np.nan
+    vol = Volume(a, window=(0.0, 1.0))
+    r = make_renderer((48, 48))
+    for kw in (dict(preintegrate=False), dict()):
+        ref = r.render(vol, tf=TF, method=method, camera=CAMERA, **kw)
+        plan = r.plan(vol, tf=TF, method=method, camera=CAMERA, brick_size=8, **kw)
+        assert plan.textures["volume"].components == 2
+        img = r.execute(plan)
+        assert int(np.abs(img.astype(int) - ref).max()) <= 1, kw
+
+
 def test_empty_bricks_neither_drawn_nor_uploaded(make_renderer):
     """A blob in one corner of a 32^3 box of zeros, bricks of 8: only the bricks near it are
     resident and drawn, and the image equals the unbricked one."""
@@ -170,7 +186,14 @@ def test_bricked_plan_pickles(make_renderer):
     plan = r.plan(vol, tf=TF, method="mspp", brick_size=8)
     back = pickle.loads(pickle.dumps(plan))
     assert np.array_equal(back.bricks.needed, plan.bricks.needed)
-    assert np.array_equal(r.execute(back), r.execute(plan))
+    img = r.execute(plan)
+    assert np.array_equal(r.execute(back), img)
+    other = make_renderer((32, 32))  # another renderer, given the volume
+    assert np.array_equal(other.execute(back, volume=vol), img)
+    # a frame without bricks afterwards releases the atlas and the table
+    r.render(vol, tf=TF, method="mspp")
+    assert {role for role, _ in r.executor.pool._textures} >= {"volume"}
+    assert "bricks" not in {role for role, _ in r.executor.pool._textures}
 
 
 def test_cli_brick_size(tmp_path, capsys):

@@ -278,7 +278,9 @@ class Executor:
                 key, content = sources[role]
                 if self._uploaded.get((role, spec), (None, None)) != (obj, key):
                     self._upload((role, spec), obj, content(), key)
-        if plan.bricks is not None:
+        if plan.bricks is None:
+            self._atlas = self._bricks = None  # nor the CPU array the last atlas was cut from
+        else:
             if "volume" not in sources:
                 raise KeyError("the plan needs the content of texture 'volume'")
             self._bricks = (plan, objs["volume"], objs["bricks"], *sources["volume"])
@@ -464,5 +466,6 @@ class Executor:
         self.pool.release()
         self._ubo.release()
         self._uploaded = {}
+        self._atlas = self._bricks = None
         self._recent.clear()
         self.textures, self.framebuffers = {}, {}
