@@ -110,11 +110,11 @@ def test_the_setting_reaches_the_frame(make_renderer):
     assert RenderSettings().preintegrate is True
     r = make_renderer((16, 16))
     vol = Volume(np.linspace(0, 1, 8**3, dtype=np.float32).reshape(8, 8, 8))
-    from mspp.frame import FRAME
-
     for on in (True, False):
         plan = r.plan(vol, slices=8, preintegrate=on)
-        assert FRAME.unpack(plan.uniforms)["u_preintegrate"] == int(on)
+        assert plan.frame.preintegrate is on
+        sampling = [p for p in plan.passes if p.kind in ("fused-eye", "fused-light")]
+        assert sampling and all(("PREINT", int(on)) in p.program.defines for p in sampling)
         assert plan.textures["preint"].size == (preintegration.SIZE, 2)
 
 

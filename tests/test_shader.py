@@ -15,7 +15,7 @@ from mspp.gpu.block import UniformBlock
 
 def test_includes_and_defines_expanded():
     src = SHADERS.compose(
-        "eye.frag", SHADOW=2, N_LIGHT=4, COMPOSITE=0, SHADING=1, TINT=1, OCCLUDERS=3, CLIP=1
+        "eye.frag", SHADOW=2, N_LIGHT=4, COMPOSITE=0, SHADING=1, TINT=1, OCCLUDERS=3, CLIP=1, PREINT=1
     )
     assert src.startswith("#version 430 core\n")
     assert "#define N_LIGHT 4" in src and "#define SHADOW 2" in src
@@ -25,7 +25,7 @@ def test_includes_and_defines_expanded():
 
 
 def test_constants_and_block_come_from_python():
-    src = SHADERS.compose("light.frag", N_TARGETS=0, CLIP=0)
+    src = SHADERS.compose("light.frag", N_TARGETS=0, CLIP=0, PREINT=1)
     assert f"#define SHADOW_MULTI {int(Shadow.MULTI)}" in src
     assert f"#define BINDING_T {int(Binding.T)}" in src
     assert f"#define IMAGE_LAYERS {int(ImageBinding.LAYERS)}" in src
@@ -39,12 +39,12 @@ def test_missing_define_fails_loudly():
 
 def test_unknown_define_fails_loudly():
     with pytest.raises(ShaderError, match="does not use define"):
-        SHADERS.compose("light.frag", N_TARGETS=0, CLIP=0, N_LIHGT=3)
+        SHADERS.compose("light.frag", N_TARGETS=0, CLIP=0, PREINT=1, N_LIHGT=3)
 
 
 def test_define_may_not_shadow_a_constant():
     with pytest.raises(ShaderError, match="are constants"):
-        SHADERS.compose("light.frag", N_TARGETS=0, CLIP=0, SHADOW_MULTI=5)
+        SHADERS.compose("light.frag", N_TARGETS=0, CLIP=0, PREINT=1, SHADOW_MULTI=5)
 
 
 def test_missing_file():

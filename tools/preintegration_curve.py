@@ -6,7 +6,7 @@ distance), a TF peak 0.008 of the value range wide (a thin shell), fused MSPP n 
 orbit view azimuth 30, elevation 20. The reference is 1024 point-sampled slices. It prints a
 Markdown table and writes ``DIR/preintegration-psnr.png`` (the curve) and
 ``DIR/preintegration-peak.png`` (64 point-sampled | 64 pre-integrated | 256 point-sampled |
-the reference, shadows on).
+the reference, shadows on) and ``DIR/preintegration-tooth.png`` (:func:`tooth`).
 
 Usage: ``.venv/bin/python tools/preintegration_curve.py [DIR]`` (default ``docs/images``).
 """
@@ -88,6 +88,20 @@ def main(out: Path) -> None:
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(out / "preintegration-psnr.png")
+    tooth(out)
+
+
+def tooth(out: Path) -> None:
+    """``DIR/preintegration-tooth.png``: the tooth at 128 slices, point-sampled | pre-integrated
+    (``mspp render tooth.nrrd --tf ct-bone --no-shadows --slices 128 --size 384x384
+    [--no-preintegration]``)."""
+    import mspp
+
+    vol = mspp.load(ROOT.parent / "shared" / "datasets" / "tooth.nrrd")
+    with Renderer(size=(384, 384)) as r:
+        kw = dict(tf="ct-bone", shadows=False, slices=128)
+        pair = [r.render(vol, preintegrate=p, **kw)[..., :3] for p in (False, True)]
+    Image.fromarray(np.concatenate(pair, axis=1)).save(out / "preintegration-tooth.png")
 
 
 if __name__ == "__main__":

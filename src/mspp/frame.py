@@ -183,7 +183,6 @@ FRAME = UniformBlock(
         ("u_size", "vec2", "image size, pixels"),
         ("u_slice_count", "int", "slices N"),
         ("u_group_size", "int", "slices per group n (the last group may be short)"),
-        ("u_preintegrate", "int", "1: classify slabs by the pre-integration table (§8)"),
     ],
 )
 """The frame's constants (see :func:`mspp.plan.frame_values` for how they are computed)."""

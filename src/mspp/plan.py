@@ -209,6 +209,7 @@ class Frame:
     occluders: int = 0  # mspp.frame.Occluders flags: what blocks the light
     caster_vp: np.ndarray | None = None
     transparent: bool = False  # the resolve leaves the background out (alpha: the opacity)
+    preintegrate: bool = False  # samples classify slabs (the PREINT define, common.glsl)
 
     @property
     def blur(self) -> bool:

@@ -428,6 +428,7 @@ def plan_frame(
         occluders=int(occluders),
         caster_vp=caster_vp,
         transparent=s.transparent,
+        preintegrate=bool(s.preintegrate),
     )
 
     dims = np.asarray(volume.dims, dtype=np.float64)
@@ -479,7 +480,6 @@ def plan_frame(
         "u_size": (float(w), float(h)),
         "u_slice_count": count,
         "u_group_size": group,
-        "u_preintegrate": int(s.preintegrate),
     }
 
     b = PlanBuilder(frame)

@@ -132,6 +132,7 @@ def slice_eye_pass(b: PlanBuilder, shadow: Shadow, light: str | None = None, n: 
         TINT=f.tinted,
         OCCLUDERS=occluders,
         CLIP=int(f.stack.margin > 0),
+        PREINT=int(f.preintegrate),
     )
     target = eye_target(f)
     return b.template(
@@ -161,6 +162,7 @@ def resolve(b: PlanBuilder) -> None:
         "fullscreen.vert",
         "resolve.frag",
         COMPOSITE=f.composite,
+        PREINT=int(f.preintegrate),
         GEOMETRY=int(geometry),
         TRANSPARENT=int(f.transparent),
     )

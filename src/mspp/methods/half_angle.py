@@ -48,6 +48,7 @@ class HalfAngle(HalfAngleSlicing):
             {"SPACE": Space.LIGHT},
             N_TARGETS=0,
             CLIP=int(f.stack.margin > 0),
+            PREINT=int(f.preintegrate),
         )
         light = [b.template(Pass("light", r, prog, "slices", "multiply")) for r in roles]
         rows.column(np.take(light, after))

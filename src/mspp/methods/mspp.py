@@ -67,6 +67,7 @@ class MSPP(HalfAngleSlicing):
             {"SPACE": Space.LIGHT},
             N_TARGETS=n,
             CLIP=int(f.stack.margin > 0),
+            PREINT=int(f.preintegrate),
         )
         mrt = Pass("light-mrt", "light.mrt", prog, "slices", "add", clear=(0.0, 0.0, 0.0, 0.0))
         rows.column(b.template(mrt))

@@ -96,6 +96,7 @@ class MSPPFused(HalfAngleSlicing):
             TINT=f.tinted,
             GEOMETRY=int(geometry),
             OCCLUDERS=f.occluders if f.shadows else 0,
+            PREINT=int(f.preintegrate),
         )
         eye = b.template(
             Pass(
@@ -137,6 +138,7 @@ class MSPPFused(HalfAngleSlicing):
             A_FORMAT=f"r{image_fmt}",
             ESS=int(f.skip_empty),
             BLUR=int(f.blur),
+            PREINT=int(f.preintegrate),
         )
         light = []
         for i, role in enumerate(roles):

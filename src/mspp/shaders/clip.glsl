@@ -60,5 +60,13 @@ bool sample_segment(vec3 t, vec3 step, bool first, out vec3 origin, out vec3 spa
                     out float u0, out float u1) {
     origin = first ? t - step : t;
     span = first ? 2.0 * step : step;
+    u0 = 0.0;
+    u1 = 1.0;
+    // most segments lie inside the box with nothing cropped or clipped: no cuts to find
+    vec3 lo = max(vec3(0.0), u_crop_lo), hi = min(vec3(1.0), u_crop_hi);
+    vec3 end = origin + span;
+    if (u_clip_count == 0 && all(greaterThanEqual(min(origin, end), lo))
+        && all(lessThanEqual(max(origin, end), hi)))
+        return true;
     return kept_segment(origin, span, u0, u1);
 }

@@ -1,12 +1,16 @@
 // Volume sampling, transfer function and opacity correction (ALGORITHMS.md §1-2).
 // Shared by every pass that samples the volume, so all methods do the same arithmetic.
+//! requires: PREINT
+// PREINT 1: samples classify their slabs by the pre-integration table (§8); 0: point samples.
+// A define, not a uniform: llvmpipe runs both sides of a branch on a uniform, so the path not
+// taken would cost a frame as much as the one taken.
 
-// Frame block (mspp.frame.FRAME): u_extent, u_value_map, u_masked, u_preintegrate, u_h,
+// Frame block (mspp.frame.FRAME): u_extent, u_value_map, u_masked, u_h,
 // u_d_step.
 
 layout(binding = BINDING_VOLUME) uniform sampler3D u_volume;  // raw texels, trilinear, clamped
 layout(binding = BINDING_LUT) uniform sampler2D u_lut;  // 256 x 1: linear RGB, alpha0
-// PREINT_SIZE x 1: the running integrals of tau * colour and of tau (mspp.preintegration)
+// PREINT_SIZE x 2: the running integrals of tau * colour and of tau (mspp.preintegration)
 layout(binding = BINDING_PREINT) uniform sampler2D u_preint;
 
 // s and the fraction of finite data at t. Masked volumes filter value * validity and validity
@@ -100,11 +104,11 @@ vec4 slab_ends(vec2 f, vec2 b, float exponent, out float centre) {
 }
 
 vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent, out float centre) {
+#if PREINT == 0
     centre = 0.0;
-    if (u_preintegrate == 0) {
-        vec4 c = classify(t);
-        return vec4(c.rgb, correct_opacity(c.a, exponent));
-    }
+    vec4 c = classify(t);
+    return vec4(c.rgb, correct_opacity(c.a, exponent));
+#else
     vec2 f = sample_sv(t_front);
     vec2 m = sample_sv(0.5 * (t_front + t_back));
     vec2 b = sample_sv(t_back);
@@ -112,10 +116,12 @@ vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent, out float 
     vec4 p = slab_ends(f, m, 0.5 * exponent, c1);
     vec4 q = slab_ends(m, b, 0.5 * exponent, c2);
     float a = 1.0 - (1.0 - p.a) * (1.0 - q.a);
+    centre = 0.5;
     if (a <= 0.0) return vec4(p.rgb, 0.0);
     float wq = (1.0 - p.a) * q.a;
     centre = (p.a * 0.5 * c1 + wq * (0.5 + 0.5 * c2)) / max(p.a + wq, 1e-20);
     return vec4((p.rgb * p.a + q.rgb * wq) / a, a);
+#endif
 }
 
 vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent) {
@@ -131,9 +137,13 @@ vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent) {
 // of T * alpha: this is that factor over alpha (1 without pre-integration, which takes the light
 // of the sample's plane as the paper does; -> 1 as the slab thins, so many slices agree).
 float slab_self_shadow(float alpha, float ratio) {
-    if (u_preintegrate == 0 || alpha <= 0.0) return 1.0;
+#if PREINT == 0
+    return 1.0;
+#else
+    if (alpha <= 0.0) return 1.0;
     float tau_e = -log(1.0 - alpha);
     float tau = tau_e * (1.0 + ratio);
     if (tau < 1e-4) return 1.0 - 0.5 * tau_e * ratio;
     return (1.0 - exp(-tau)) / ((1.0 + ratio) * alpha);
+#endif
 }

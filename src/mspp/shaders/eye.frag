@@ -45,14 +45,14 @@ void main() {
     vec3 step = plane_step(u_orthographic == 1 ? u_view_dir : v_world - u_eye_pos);
     vec3 origin = v_tex, span = step;
     float u0 = 0.0, u1 = 1.0;
-    if (u_preintegrate == 1) {
-        if (!sample_segment(v_tex, step, v_slice == 0, origin, span, u0, u1)) discard;
-    } else {
+#if PREINT == 1
+    if (!sample_segment(v_tex, step, v_slice == 0, origin, span, u0, u1)) discard;
+#else
 #if CLIP == 1
-        if (!inside_box(v_tex)) discard;
+    if (!inside_box(v_tex)) discard;
 #endif
-        if (clipped(v_world)) discard;  // cut away: not seen
-    }
+    if (clipped(v_world)) discard;  // cut away: not seen
+#endif
     vec3 front = origin + u0 * span;
     float e = u_eye_exponent * (u1 - u0) * length(span) / length(step);
     float centre;

@@ -43,8 +43,11 @@ bool plane_slab(vec3 origin, vec3 dir, int k, vec3 dtex, bool first, out vec3 te
     span = dtex;
     u0 = 0.0;
     u1 = 1.0;
-    if (u_preintegrate == 0) return inside_box(tex) && !clipped(world);
+#if PREINT == 0
+    return inside_box(tex) && !clipped(world);
+#else
     return sample_segment(tex, dtex, first, seg, span, u0, u1);
+#endif
 }
 
 // How many consecutive planes from one sample one lookup of the grown grid answers for, on a
@@ -60,7 +63,11 @@ int occupancy_stride(vec3 dtex) {
     if (m <= 0.0) return MAX_SLICES_PER_PASS;
     int s = int(clamp(0.999 / m, 0.0, float(MAX_SLICES_PER_PASS - 1))) + 1;
     // a pre-integrated sample reads one plane further: j .. j+s must stay within the reach
-    return u_preintegrate == 1 ? max(s - 1, 1) : s;
+#if PREINT == 1
+    return max(s - 1, 1);
+#else
+    return s;
+#endif
 #else
     return MAX_SLICES_PER_PASS;
 #endif

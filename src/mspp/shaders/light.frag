@@ -28,14 +28,14 @@ void main() {
     vec3 step = plane_step(light_direction(v_world));
     vec3 origin = v_tex, span = step;
     float u0 = 0.0, u1 = 1.0;
-    if (u_preintegrate == 1) {
-        if (!sample_segment(v_tex, step, v_slice == 0, origin, span, u0, u1)) discard;
-    } else {
+#if PREINT == 1
+    if (!sample_segment(v_tex, step, v_slice == 0, origin, span, u0, u1)) discard;
+#else
 #if CLIP == 1
-        if (!inside_box(v_tex)) discard;
+    if (!inside_box(v_tex)) discard;
 #endif
-        if (clipped(v_world)) discard;
-    }
+    if (clipped(v_world)) discard;
+#endif
     float e = light_exponent_at(v_world) * (u1 - u0) * length(span) / length(step);
     float a = classify_slab(v_tex, origin + u0 * span, origin + u1 * span, e).a;
     if (a <= 0.0) discard;
