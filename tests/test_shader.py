@@ -15,7 +15,15 @@ from mspp.gpu.block import UniformBlock
 
 def test_includes_and_defines_expanded():
     src = SHADERS.compose(
-        "eye.frag", SHADOW=2, N_LIGHT=4, COMPOSITE=0, SHADING=1, TINT=1, OCCLUDERS=3, CLIP=1, PREINT=1
+        "eye.frag",
+        SHADOW=2,
+        N_LIGHT=4,
+        COMPOSITE=0,
+        SHADING=1,
+        TINT=1,
+        OCCLUDERS=3,
+        CLIP=1,
+        PREINT=1,
     )
     assert src.startswith("#version 430 core\n")
     assert "#define N_LIGHT 4" in src and "#define SHADOW 2" in src
