@@ -200,7 +200,8 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
         data, rescale = _pixels(slices, what)
         modality = str(slices[0][1].get("Modality", ""))
     data, spacing, note = to_world_axes(data, axes)
-    meta = {"format": "dicom", "slices": str(len(slices)), "rescale": rescale}
+    meta = {"format": "dicom", "slices": str(len(slices)), "rescale": rescale, "axes": "LPS"}
+    meta["units"] = "mm"  # DICOM's patient coordinates are millimetres
     if modality:
         meta["modality"] = modality + (" (Hounsfield units)" if modality == "CT" else "")
     if note:

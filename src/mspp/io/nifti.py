@@ -48,10 +48,13 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
         codes = "".join(nib.aff2axcodes(affine))
         slope = float(getattr(proxy, "slope", 1.0))  # nibabel moves scl_* onto the proxy
         inter = float(getattr(proxy, "inter", 0.0))
+        unit = img.header.get_xyzt_units()[0]
     if arr.dtype.kind not in "uif":
         raise InputError(f"{what}: voxel type {arr.dtype} is not a scalar number")
     data, spacing, note = to_world_axes(arr.transpose(2, 1, 0), RAS_TO_LPS @ affine[:3, :3])
-    meta = {"format": "nifti", "orientation": f"{codes} in the file, shown as LPS"}
+    meta = {"format": "nifti", "orientation": f"{codes} in the file, shown as LPS", "axes": "LPS"}
+    if unit in ("meter", "mm", "micron"):
+        meta["units"] = {"meter": "m", "micron": "\u00b5m"}.get(unit, unit)
     if note:
         meta["orientation"] += f" ({note})"
     if extra > 1:

@@ -56,6 +56,9 @@ _SPACES = {
     "left-anterior-superior": np.diag([1.0, -1.0, 1.0]),
     "las": np.diag([1.0, -1.0, 1.0]),
 }
+PATIENT_SPACES = ("left-posterior-superior", "lps", *_SPACES)
+"""The ``space`` values that name patient directions: volumes with their directions are shown
+in LPS (``meta["axes"]``)."""
 
 
 def _per_axis(header: dict, key: str, n: int) -> list | None:
@@ -110,6 +113,12 @@ def geometry(header: dict, dims, name: str) -> tuple[np.ndarray | None, tuple, l
             notes,
         )
     return None, spacing, notes
+
+
+def _space_units(header: dict) -> str:
+    """The header's ``space units`` when every axis has the same one (``mm``), else ""."""
+    found = {str(u).strip() for u in header.get("space units", ()) or ()}
+    return found.pop() if len(found) == 1 and "" not in found else ""
 
 
 def _dtype(header: dict, what: str) -> np.dtype:
@@ -179,6 +188,11 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
     meta = {"format": "nrrd", "encoding": str(header.get("encoding"))}
     if header.get("space"):
         meta["space"] = str(header["space"])
+        if axes is not None and meta["space"].lower() in PATIENT_SPACES:
+            meta["axes"] = "LPS"
+    unit = _space_units(header)
+    if unit:
+        meta["units"] = unit
     if note:
         meta["orientation"] = note
     if notes:
