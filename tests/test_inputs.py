@@ -28,7 +28,7 @@ def _widget_screenshot(gl, data, **kw) -> np.ndarray | None:
         import jupyter_rfb  # noqa: F401
     except ImportError:
         return None
-    v = mspp.Viewer(data, size=SIZE, settings=SETTINGS, **kw)
+    v = mspp.Viewer(data, size=SIZE, settings=SETTINGS, overlays=(), **kw)
     try:
         return v.screenshot()
     finally:

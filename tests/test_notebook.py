@@ -23,6 +23,7 @@ def viewer(headsq):
         tf="ct-bone",
         size=(96, 80),
         settings=mspp.RenderSettings(slices=48, light_size=64),
+        overlays=(),  # the tests compare the volume image
     )
     yield v
     v.close()
@@ -130,7 +131,8 @@ def test_display_in_an_executed_notebook(tmp_path, make_renderer):
     cells = [
         "import mspp\n"
         "vol = mspp.load('vol.npy')\n"
-        f"v = mspp.Viewer(vol, tf='viridis', window=(0, 1), size=(64, 48), settings={settings})",
+        f"v = mspp.Viewer(vol, tf='viridis', window=(0, 1), size=(64, 48), settings={settings},"
+        " overlays='none')",
         "display(v)",  # no frame drawn yet
         "v.send_frame(v.get_frame())\nv.display()",  # as jupyter_rfb does once a frame is drawn
         "v.set('azimuth', 120)\ndisplay(v)",

@@ -64,6 +64,7 @@ def diff(a: np.ndarray, b: np.ndarray) -> int:
 
 
 SCENE = ["--tf", "engine", "--slices", "64", "--size", "160x120", "--light-size", "128"]
+SCENE += ["--overlay", "none"]  # the window is compared with the offscreen volume image
 
 
 def test_window_matches_offscreen(xvfb, tmp_path, datasets, make_renderer):
@@ -241,6 +242,7 @@ def test_time_series_steps_frames_in_place(xvfb, tmp_path, make_renderer, rng):
         {"type": "stats", "path": "played.json"},
     ]
     scene = ["--window", "0,1", "--slices", "48", "--size", "80x80", "--light-size", "64"]
+    scene += ["--overlay", "none"]
     p = run_view(xvfb, [folder, *scene], events, tmp_path)
     assert p.returncode == 0, p.stderr
     shots = [np.asarray(Image.open(tmp_path / f"f{k}.png")) for k in range(3)]

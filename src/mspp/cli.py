@@ -27,6 +27,7 @@ from .methods import METHODS
 from .options import (
     Scene,
     add_input_arguments,
+    add_overlay_argument,
     add_scene_arguments,
     add_transparent_argument,
     float_in,
@@ -38,6 +39,7 @@ from .options import (
 from .animate import DEFAULT_FPS, MAX_ELEVATION_SWEEP, MAX_FPS
 from .output import save_image
 from .renderer import Renderer
+from .overlays import OVERLAYS
 from .scene import MAX_SLICES_PER_PASS
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
@@ -87,6 +89,10 @@ def _render_scene(scene: Scene, out: Path, args: argparse.Namespace) -> None:
             _write_turntable(r, scene, out, turntable, args)
             return
         image = r.render(scene.volume, **scene.render_kwargs())
+        if args.overlay:
+            from .overlays import draw
+
+            image = draw(image, scene.volume, scene.tf, scene.camera, args.overlay)
         if getattr(args, "inset_attenuation", False):
             from .figures import inset
 
@@ -122,6 +128,7 @@ def _write_turntable(
             fps=DEFAULT_FPS if args.fps is None else args.fps,
             elevation_sweep=args.elevation_sweep,
             progress=lambda done, total: bar.update(task, completed=done),
+            overlays=args.overlay,
             **kw,
         )
 
@@ -244,6 +251,7 @@ def _viewer_state(args: argparse.Namespace):
         playing=getattr(args, "play", False),
         meshes=tuple(scene.meshes),
         ground=scene.ground,
+        overlays=getattr(args, "overlay", ()),
     )
     return state, scene.size
 
@@ -339,6 +347,7 @@ def build_parser() -> argparse.ArgumentParser:
         " (default 0)",
     )
     add_transparent_argument(r)
+    add_overlay_argument(r)
     add_scene_arguments(r)
     r.set_defaults(func=cmd_render)
 
@@ -382,6 +391,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="draw the final light attenuation buffer as an inset at the bottom left",
     )
     add_transparent_argument(d)
+    add_overlay_argument(d)
     add_scene_arguments(d)
     d.set_defaults(func=cmd_demo)
 
@@ -425,6 +435,7 @@ def build_parser() -> argparse.ArgumentParser:
         " (default: the view's size on screen)",
     )
     add_transparent_argument(v)
+    add_overlay_argument(v, default=",".join(OVERLAYS))
     add_scene_arguments(v)
     v.set_defaults(func=cmd_view)
 

@@ -167,6 +167,31 @@ def add_transparent_argument(p) -> None:
     add_setting(p, specs(RenderSettings)["transparent"])
 
 
+def add_overlay_argument(p, default: str = "none") -> None:
+    """``--overlay colorbar,scale,axes`` (a comma list, or ``none``): the overlays drawn over
+    the image (:mod:`mspp.overlays`); ``default`` the command's (none for ``render``, all in
+    the viewer)."""
+    from .overlays import OVERLAYS
+
+    def parse(text: str) -> tuple[str, ...]:
+        from .overlays import parse_overlays
+
+        try:
+            return parse_overlays(text)
+        except InputError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    p.add_argument(
+        "--overlay",
+        type=parse,
+        default=parse(default),
+        metavar="LIST",
+        help=f"overlays drawn over the image: a comma list of {', '.join(OVERLAYS)} (colour bar"
+        " of the transfer function over the value window, scale bar in the volume's units,"
+        f" orientation marker), or none (default {default})",
+    )
+
+
 # -- options made from the settings' declarations --------------------------------------------
 
 

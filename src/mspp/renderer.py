@@ -212,6 +212,7 @@ class Renderer:
         self._output: moderngl.Framebuffer | None = None
         self._last: FramePlan | None = None
         self._wrapped: tuple | None = None  # (array, spacing, Volume) of the last array drawn
+        self._planned: tuple | None = None  # (windowed Volume, tf, camera) of the last plan
 
     @property
     def keep_frames(self) -> int:
@@ -438,6 +439,7 @@ class Renderer:
             fitted, upload, slot.blocks, key=slot.key, need_blocks=False, cache=slot.cache
         )
         surfaces, surfaces_key = self._scene_surfaces(meshes, ground, camera, fitted.extents)
+        self._planned = (volume, tf, camera)  # what overlays describe (render(overlays=...))
         plan = plan_frame(
             info,
             s,
@@ -539,6 +541,7 @@ class Renderer:
         volume: Volume,
         *,
         readback: bool = True,
+        overlays: Sequence[str] | str = (),
         **kwargs,
     ) -> np.ndarray | None:
         """Render one frame: :meth:`plan`, then :meth:`execute`.
@@ -583,6 +586,9 @@ precision, early_termination, skip_empty, preintegrate, max_volume_mib, crop, cl
         readback : bool
             Read the image back to the CPU (default). ``False`` leaves it only in
             :attr:`framebuffer` (the viewer blits it to its window) and returns ``None``.
+        overlays : sequence of str or str
+            Overlays composited over the image read back (:mod:`mspp.overlays`): any of
+            ``colorbar``, ``scale`` and ``axes``, or a comma list of them; default none.
 
         Returns
         -------
@@ -591,9 +597,14 @@ precision, early_termination, skip_empty, preintegrate, max_volume_mib, crop, cl
             alpha 255, or with ``transparent=True`` the volume's opacity (straight colour).
             :attr:`stats` holds the frame's :class:`FrameStats`.
         """
+        from .overlays import draw, parse_overlays
+
+        overlays = parse_overlays(overlays)
         plan = self.plan(volume, **kwargs)
         image = self.execute(plan, readback=readback)
         self.stats = replace(self.stats, wall_ms=self.stats.wall_ms + plan.meta["plan_ms"])
+        if overlays and image is not None:
+            image = draw(image, *self._planned, overlays)
         return image
 
 

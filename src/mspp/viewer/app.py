@@ -46,6 +46,8 @@ uniform ivec2 origin;  // the view's lower left corner, framebuffer pixels
 out vec4 color;
 void main() { color = texelFetch(image, ivec2(gl_FragCoord.xy) - origin, 0); }
 """
+# The overlay layer (straight alpha, sRGB values) is blended over the view with
+# SRC_ALPHA, ONE_MINUS_SRC_ALPHA into the window's 8-bit sRGB values: mspp.overlays.compose.
 MARGIN_COLOUR = (0.05, 0.05, 0.06)
 """What the window shows around the view (where the view's aspect leaves room)."""
 
@@ -172,6 +174,8 @@ class ViewerApp:
         state.max_targets = self.renderer.max_targets  # the panel's and set's bound on n
         self.blit = self.ctx.program(vertex_shader=BLIT_VS, fragment_shader=BLIT_FS)
         self.blit_vao = self.ctx.vertex_array(self.blit, [])
+        self.overlay_texture: moderngl.Texture | None = None
+        self._overlay_key: tuple | None = None
         self.drag: Drag | None = None
         self.last_key: tuple | None = None
         self.preview = False
@@ -442,6 +446,10 @@ class ViewerApp:
         s = self.state
         image = self.renderer.render(s.volume, size=size, **s.render_kwargs(False, size))
         self.last_key = None  # the renderer's target now holds this image
+        if s.overlays:  # the screenshot shows what the view shows
+            from ..overlays import compose
+
+            image = compose(image, s.overlay_layer(size))
         return image
 
     def _save(self, image: np.ndarray, path: Path) -> None:
@@ -468,7 +476,7 @@ class ViewerApp:
         lay = self.layout
         return {
             "gl_objects": count_gl_objects(self.renderer),
-            "viewer_gl_objects": count_gl_objects(self.blit, self.blit_vao),
+            "viewer_gl_objects": count_gl_objects(self.blit, self.blit_vao, self.overlay_texture),
             "rss_bytes": rss_bytes(),
             "frames_drawn": self.frames_drawn,
             "renders": sum(self.renders.values()),
@@ -539,6 +547,8 @@ class ViewerApp:
         self.blit["image"] = 0
         self.blit["origin"] = (vx, vy)
         self.blit_vao.render(moderngl.TRIANGLES, vertices=3)
+        if s.overlays:
+            self._draw_overlays((w, h))
         self.ctx.viewport = (0, 0, fw, fh)
         req = self.screenshot_request
         if req is not None and not preview and req[1] == "volume":
@@ -563,6 +573,26 @@ class ViewerApp:
             self.screenshot_request = None
         glfw.swap_buffers(self.window)
         self.frames_drawn += 1
+
+    def _draw_overlays(self, size: tuple[int, int]) -> None:
+        """Blend the overlay layer (:mod:`mspp.overlays`) over the view, drawn again only when
+        what it shows changes (:meth:`.state.ViewerState.overlay_key`)."""
+        s = self.state
+        key = s.overlay_key(size)
+        tex = self.overlay_texture
+        if tex is None or tex.size != size:
+            if tex is not None:
+                tex.release()
+            self.overlay_texture = tex = self.ctx.texture(size, 4)
+            self._overlay_key = None
+        if key != self._overlay_key:
+            tex.write(np.ascontiguousarray(s.overlay_layer(size)[::-1]))  # GL rows bottom up
+            self._overlay_key = key
+        self.ctx.enable(moderngl.BLEND)
+        self.ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+        tex.use(0)
+        self.blit_vao.render(moderngl.TRIANGLES, vertices=3)
+        self.ctx.disable(moderngl.BLEND)
 
     def _draw_crop_box(self) -> None:
         """The crop box widget over the view (clipped to it): its edges, and a handle on each
@@ -632,6 +662,8 @@ class ViewerApp:
         self.renderer.release()
         self.blit_vao.release()
         self.blit.release()
+        if self.overlay_texture is not None:
+            self.overlay_texture.release()
         self.ctx.release()
         glfw.destroy_window(self.window)
         glfw.terminate()

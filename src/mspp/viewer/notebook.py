@@ -18,9 +18,11 @@ jupyter_rfb and ipywidgets are imported when the class is first asked for
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import cache
 
 from ..errors import InputError
+from ..overlays import OVERLAYS, compose, parse_overlays
 from ..renderer import Renderer, check_size
 from ..scene import Camera, DirectionalLight, Illumination, RenderSettings, TransferFunction
 from ..arrays import as_volume
@@ -106,6 +108,10 @@ def viewer_class() -> type:
             Frame size ``(W, H)`` in pixels until the browser reports the widget's size.
         settings : RenderSettings, optional
             Method, slices, shadows, ...
+        overlays : sequence of str or str
+            The overlays drawn over the frame (:mod:`mspp.overlays`: ``colorbar``, ``scale``,
+            ``axes``; a comma list, or ``()`` / ``"none"`` for none); default all, as in
+            ``mspp view``. ``set("overlays", ...)`` changes them; screenshots show them.
 
         Examples
         --------
@@ -130,6 +136,7 @@ def viewer_class() -> type:
             illumination: Illumination | None = None,
             size: tuple[int, int] = (512, 512),
             settings: RenderSettings | None = None,
+            overlays: Sequence[str] | str = OVERLAYS,
             **kwargs,
         ):
             # Everything the user gives is checked before the widget exists: a bad argument
@@ -148,6 +155,7 @@ def viewer_class() -> type:
                 illumination=illumination or Illumination(),
                 settings=settings or RenderSettings(),
                 home=camera,
+                overlays=parse_overlays(overlays),
             )
             kwargs.setdefault("css_width", f"{w}px")
             kwargs.setdefault("css_height", f"{h}px")
@@ -165,12 +173,15 @@ def viewer_class() -> type:
         def render_frame(self, preview: bool = False, size=None, transparent: bool = False):
             """Render the current state: ``(H, W, 4)`` uint8 (fewer slices when ``preview``;
             at ``size``, default the widget's; the background left out when
-            ``transparent``)."""
+            ``transparent``), with the state's overlays."""
             s = self.state
             size = self.frame_size if size is None else check_size(size)
             kwargs = s.render_kwargs(preview, size)
             kwargs["transparent"] = transparent
-            return self._renderer().render(s.volume, size=size, **kwargs)
+            image = self._renderer().render(s.volume, size=size, **kwargs)
+            if s.overlays:
+                image = compose(image, s.overlay_layer(size))
+            return image
 
         def _renderer(self) -> Renderer:
             """The renderer (made again after :meth:`close`); the state learns its GPU's
@@ -190,7 +201,7 @@ def viewer_class() -> type:
         def _still_frame(self):
             """The full-quality frame of the current state at the widget's size (rendered
             once per state: the draw hook and the static PNG share it)."""
-            key = (*self.state.render_key(False), self.frame_size)
+            key = (*self.state.render_key(False), self.state.overlay_key(self.frame_size))
             if self._still is None or self._still[0] != key:
                 self._still = (key, self.render_frame(preview=False))
             return self._still[1]

@@ -72,6 +72,13 @@ WINDOW_NAMES = ["auto", "full", *WINDOW_PRESETS]
 CUSTOM = "(custom)"
 """What a preset box shows when the value is none of its presets (edited, or from a file)."""
 
+OVERLAY_LABELS = {
+    "colorbar": "colour bar (value window)",
+    "scale": "scale bar",
+    "axes": "orientation marker",
+}
+"""The overlays' checkboxes (:data:`mspp.overlays.OVERLAYS`)."""
+
 OTHER_LABELS = (
     "window",
     "window preset",
@@ -186,6 +193,8 @@ class Panel:
         self._crop_box_shown = s.show_crop_box
         if imgui.collapsing_header("clipping"):
             self._clipping()
+        if imgui.collapsing_header("overlays"):
+            self._overlays()
         if imgui.collapsing_header("statistics", imgui.TreeNodeFlags_.default_open):
             self._statistics()
         if imgui.button("screenshot (S)"):
@@ -280,6 +289,15 @@ class Panel:
             n = s.camera.view_direction()
             self._set("clip", (*planes, (*(float(x) for x in n), 0.0)))
         imgui.text_disabled("kept: n . p + d >= 0 (box centre 0, largest side 1)")
+
+    def _overlays(self) -> None:
+        """A checkbox for each overlay drawn over the view (:mod:`mspp.overlays`)."""
+        s = self.app.state
+        for name, label in OVERLAY_LABELS.items():
+            changed, on = imgui.checkbox(label, name in s.overlays)
+            if changed:
+                rest = [n for n in s.overlays if n != name]
+                self._set("overlays", [*rest, name] if on else rest)
 
     def _max_slices_per_pass(self, method: str) -> int:
         st = self.app.state.settings

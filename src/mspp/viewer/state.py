@@ -67,6 +67,9 @@ class ViewerState:
     show_crop_box : bool
         The crop box widget: the crop box's edges and a handle on each face, which a left drag
         moves (:mod:`.cropbox`).
+    overlays : tuple of str
+        The overlays drawn over the view (:data:`mspp.overlays.OVERLAYS` names: colour bar,
+        scale bar, orientation marker); ``set overlays`` takes a list or a comma list.
     max_targets : int, optional
         The GPU's colour attachments (:attr:`mspp.Renderer.max_targets`), set by whoever owns
         the renderer; while ``None``, slices per pass are checked by the renderer only.
@@ -89,6 +92,7 @@ class ViewerState:
     panel_collapsed: bool = False
     panel_width: int = PANEL_WIDTH
     show_crop_box: bool = False
+    overlays: tuple[str, ...] = ()
     max_targets: int | None = None
 
     def __post_init__(self) -> None:
@@ -166,6 +170,19 @@ class ViewerState:
             ground=self.ground,
             **settings,
         )
+
+    def overlay_key(self, size: Sequence[int]) -> tuple:
+        """What the overlays of a frame of ``size`` depend on (their layer is drawn again only
+        when this changes)."""
+        v = self.volume
+        return (self.overlays, self.tf, self.camera, self.window, tuple(size), id(v.data))
+
+    def overlay_layer(self, size: Sequence[int]):
+        """The overlays over a frame of ``size`` ``(W, H)``: a straight-alpha RGBA layer
+        (:func:`mspp.overlays.layer`)."""
+        from ..overlays import layer
+
+        return layer(size, self.volume, self.tf, self.camera, self.overlays)
 
     def step_frame(self, delta: int) -> None:
         """Show the frame ``delta`` later (wrapping round)."""
@@ -283,6 +300,12 @@ def _crop_box(state: ViewerState, value) -> None:
     state.show_crop_box = bool(value)
 
 
+def _overlays(state: ViewerState, value) -> None:
+    from ..overlays import parse_overlays
+
+    state.overlays = parse_overlays(value)
+
+
 def _panel(state: ViewerState, value) -> None:
     state.show_panel = bool(value)
 
@@ -305,6 +328,7 @@ SETTERS = {
     "frame": _frame,
     "playing": _playing,
     "crop_box": _crop_box,
+    "overlays": _overlays,
     "panel": _panel,
     "panel_collapsed": _panel_collapsed,
     "panel_width": _panel_width,
