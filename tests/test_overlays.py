@@ -348,3 +348,27 @@ def test_notebook_widget_shows_overlays(headsq, make_renderer):
     want = ov.compose(ref, ov.layer((120, 100), vol, tf, Camera(), ov.OVERLAYS))
     assert np.array_equal(image, want) and np.array_equal(frame, want)
     assert np.array_equal(off, ref)
+
+
+def test_serve_frames_carry_the_overlays(make_renderer):
+    pytest.importorskip("aiohttp")
+    from mspp.scene import DirectionalLight, Illumination, RenderSettings
+    from mspp.serve.session import Session
+    from mspp.viewer.state import ViewerState
+
+    vol = _volume()
+    state = ViewerState(
+        frames=[vol],
+        tf=TF,
+        camera=Camera(),
+        light=DirectionalLight(),
+        illumination=Illumination(),
+        settings=RenderSettings(slices=24, light_size=32),
+        overlays=ov.OVERLAYS,
+    )
+    job = Session(state, (96, 64)).next_job(0.0)
+    assert job.kwargs["overlays"] == ov.OVERLAYS
+    r = make_renderer((96, 64))
+    image = r.render(job.volume, size=job.size, **job.kwargs)
+    plain = r.render(job.volume, size=job.size, **{**job.kwargs, "overlays": ()})
+    assert np.array_equal(image, ov.compose(plain, ov.layer((96, 64), vol, TF, Camera())))

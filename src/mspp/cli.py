@@ -472,6 +472,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=16,
         help="browser pages connected at once, at most (default 16)",
     )
+    add_overlay_argument(w, default=",".join(OVERLAYS))
     add_scene_arguments(w)
     w.set_defaults(func=cmd_serve)
 

@@ -312,7 +312,8 @@ class Session:
         return FrameJob(
             volume=s.volume,
             size=size,  # type: ignore[arg-type]
-            kwargs=s.render_kwargs(preview, self.size),  # the preview's light buffer: the viewer's
+            # the preview's light buffer: the viewer's; the overlays drawn over the frame
+            kwargs={**s.render_kwargs(preview, self.size), "overlays": s.overlays},
             preview=preview,
             version=self.version,
             seq=self.seq,
