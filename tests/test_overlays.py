@@ -209,6 +209,14 @@ def test_compose():
         ov.compose(image, layer[:1])
 
 
+@pytest.mark.parametrize("size", [(1, 1), (8, 8), (16, 12), (3000, 200)])
+def test_any_image_size_and_window(size):
+    vol = Volume(np.zeros((5, 6, 7), np.float32), window=(0.0, 1e30))
+    layer = ov.layer(size, vol, TF, Camera(distance=50.0))
+    assert layer.shape == (size[1], size[0], 4)
+    assert [t[2] for t in ov.colorbar(vol, size).ticks][:2] == ["0", "2e+29"]
+
+
 def test_font_scales_with_the_image():
     assert ov.font_size((512, 512)) == 16 and ov.font_size((1024, 1024)) == 32
     assert ov.font_size((64, 64)) == 9

@@ -319,6 +319,8 @@ class _Canvas:
         self.draw_mask.line(points, fill=255, width=width)
 
     def rect(self, box, colour, outline=None) -> None:
+        if box[2] < box[0] or box[3] < box[1]:  # nothing to fill (a bar under a pixel long)
+            return
         self.draw_rgb.rectangle(box, fill=colour, outline=outline)
         self.draw_mask.rectangle(box, fill=255, outline=255 if outline else None)
 
