@@ -499,6 +499,8 @@ def plan_frame(
         occluders=int(occluders),
         caster_vp=caster_vp,
         transparent=s.transparent,
+        preintegrate=bool(s.preintegrate),
+        bricked=volume.layout is not None,
     )
 
     dims = np.asarray(volume.dims, dtype=np.float64)
@@ -550,9 +552,7 @@ def plan_frame(
         "u_size": (float(w), float(h)),
         "u_slice_count": count,
         "u_group_size": group,
-        "u_preintegrate": int(s.preintegrate),
         "u_dims": dims,
-        "u_bricked": int(bricks is not None),
         "u_brick": (1.0, 1.0, 1.0) if bricks is None else bricks.layout.brick,
         "u_brick_last": zero3 if bricks is None else np.asarray(bricks.layout.grid) - 1.0,
         "u_atlas": (1.0, 1.0, 1.0) if bricks is None else _atlas_size(bricks),
@@ -563,8 +563,6 @@ def plan_frame(
     b.meta["slices"] = slices  # the count asked for or worked out (the stack may hold fewer)
     if bricks is None:
         b.texture("volume", volume.texture)
-        # u_bricks is not read (u_bricked 0) but a sampler3D must be bound: the volume itself
-        b.frame_textures.append((Binding.BRICKS, "volume"))
     else:
         t = volume.texture
         b.texture(

@@ -239,6 +239,7 @@ class Renderer:
         self._output: moderngl.Framebuffer | None = None
         self._last: FramePlan | None = None
         self._wrapped: tuple | None = None  # (array, spacing, Volume) of the last array drawn
+        self._planned: tuple | None = None  # (windowed Volume, tf, camera) of the last plan
         self._fallback: str | None = None  # why the last bricked plan was downsampled instead
 
     @property
@@ -455,6 +456,7 @@ class Renderer:
             raise InputError(f"ground must be a mspp.Ground or a bool, got {type(ground).__name__}")
         m = get_method(s.method)
         scene = dict(tf=tf, camera=camera, light=light, illumination=illumination)
+        self._planned = (volume, tf, camera)  # what overlays describe (render(overlays=...))
         self._fallback = None
         plan = None
         # over the budget, the volume is bricked and streamed through a pool within it; a
@@ -600,6 +602,7 @@ class Renderer:
         volume: Volume,
         *,
         readback: bool = True,
+        overlays: Sequence[str] | str = (),
         **kwargs,
     ) -> np.ndarray | None:
         """Render one frame: :meth:`plan`, then :meth:`execute`.
@@ -645,6 +648,9 @@ clip_planes
         readback : bool
             Read the image back to the CPU (default). ``False`` leaves it only in
             :attr:`framebuffer` (the viewer blits it to its window) and returns ``None``.
+        overlays : sequence of str or str
+            Overlays composited over the image read back (:mod:`mspp.overlays`): any of
+            ``colorbar``, ``scale`` and ``axes``, or a comma list of them; default none.
 
         Returns
         -------
@@ -653,9 +659,14 @@ clip_planes
             alpha 255, or with ``transparent=True`` the volume's opacity (straight colour).
             :attr:`stats` holds the frame's :class:`FrameStats`.
         """
+        from .overlays import draw, parse_overlays
+
+        overlays = parse_overlays(overlays)
         plan = self.plan(volume, **kwargs)
         image = self.execute(plan, readback=readback)
         self.stats = replace(self.stats, wall_ms=self.stats.wall_ms + plan.meta["plan_ms"])
+        if overlays and image is not None:
+            image = draw(image, *self._planned, overlays)
         return image
 
 

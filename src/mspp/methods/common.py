@@ -132,6 +132,8 @@ def slice_eye_pass(b: PlanBuilder, shadow: Shadow, light: str | None = None, n: 
         TINT=f.tinted,
         OCCLUDERS=occluders,
         CLIP=int(f.stack.margin > 0),
+        PREINT=int(f.preintegrate),
+        BRICKED=int(f.bricked),
     )
     target = eye_target(f)
     return b.template(
@@ -161,6 +163,8 @@ def resolve(b: PlanBuilder) -> None:
         "fullscreen.vert",
         "resolve.frag",
         COMPOSITE=f.composite,
+        PREINT=int(f.preintegrate),
+        BRICKED=int(f.bricked),
         GEOMETRY=int(geometry),
         TRANSPARENT=int(f.transparent),
     )

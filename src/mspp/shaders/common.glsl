@@ -1,38 +1,49 @@
 // Volume sampling, transfer function and opacity correction (ALGORITHMS.md §1-2).
 // Shared by every pass that samples the volume, so all methods do the same arithmetic.
+//! requires: PREINT BRICKED
+// PREINT 1: samples classify their slabs by the pre-integration table (§8); 0: point samples.
+// BRICKED 1: u_volume is a brick atlas read through u_bricks (§9, mspp/bricks.py).
+// Defines, not uniforms: llvmpipe runs both sides of a branch on a uniform, so the path not
+// taken would cost a frame as much as the one taken.
 
-// Frame block (mspp.frame.FRAME): u_extent, u_value_map, u_masked, u_preintegrate, u_h,
+// Frame block (mspp.frame.FRAME): u_extent, u_value_map, u_masked, u_h,
 // u_d_step.
 
 layout(binding = BINDING_VOLUME) uniform sampler3D u_volume;  // raw texels, trilinear, clamped
 layout(binding = BINDING_LUT) uniform sampler2D u_lut;  // 256 x 1: linear RGB, alpha0
-// PREINT_SIZE x 1: the running integrals of tau * colour and of tau (mspp.preintegration)
+// PREINT_SIZE x 2: the running integrals of tau * colour and of tau (mspp.preintegration)
 layout(binding = BINDING_PREINT) uniform sampler2D u_preint;
 
-// Bricked volumes (ALGORITHMS.md §9, mspp/bricks.py): one texel per brick, xyz the offset from
-// a voxel coordinate to the atlas voxel coordinate of its brick's slot, w 1 where the brick is
-// resident (0: the transfer function makes it and its surroundings empty).
+#if BRICKED == 1
+// Bricked volumes (mspp/bricks.py): one texel per brick, xyz the offset from a voxel coordinate
+// to the atlas voxel coordinate of its brick's slot, w 1 where the brick is resident (0: the
+// transfer function makes it and its surroundings empty). Frame block: u_dims, u_brick,
+// u_brick_last, u_atlas.
 layout(binding = BINDING_BRICKS) uniform sampler3D u_bricks;
+#endif
 
 // The raw texels at t: of the texture, or of the brick that holds t in the atlas. Clamping to
 // the outermost voxel centres is the unbricked texture's clamp-to-edge, so the brick's one
 // voxel of ghost holds every voxel trilinear filtering reads. A brick that is not resident
 // reads as data without validity (.g = 0), which contributes no opacity (slab_ends).
 vec2 volume_texels(vec3 t) {
-    if (u_bricked == 0) return textureLod(u_volume, t, 0.0).rg;
+#if BRICKED == 0
+    return textureLod(u_volume, t, 0.0).rg;
+#else
     vec3 v = clamp(t * u_dims, vec3(0.5), u_dims - 0.5);
     vec3 b = min(floor(v / u_brick), u_brick_last);
     vec4 e = texelFetch(u_bricks, ivec3(b), 0);
     if (e.w <= 0.0) return vec2(0.0);
     vec2 r = textureLod(u_volume, (v + e.xyz) / u_atlas, 0.0).rg;
     return u_masked == 1 ? r : vec2(r.r, 1.0);
+#endif
 }
 
 // s and the fraction of finite data at t. Masked volumes filter value * validity and validity
 // and divide, so a NaN never mixes into its neighbours' values.
 vec2 sample_sv(vec3 t) {
     vec2 v = volume_texels(t);
-    float w = u_masked == 1 || u_bricked == 1 ? v.g : 1.0;
+    float w = u_masked == 1 || BRICKED == 1 ? v.g : 1.0;
     float texel = u_masked == 1 ? v.r / max(w, 1e-6) : v.r;
     return vec2(clamp(texel * u_value_map.x + u_value_map.y, 0.0, 1.0), w);
 }
@@ -119,11 +130,11 @@ vec4 slab_ends(vec2 f, vec2 b, float exponent, out float centre) {
 }
 
 vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent, out float centre) {
+#if PREINT == 0
     centre = 0.0;
-    if (u_preintegrate == 0) {
-        vec4 c = classify(t);
-        return vec4(c.rgb, correct_opacity(c.a, exponent));
-    }
+    vec4 c = classify(t);
+    return vec4(c.rgb, correct_opacity(c.a, exponent));
+#else
     vec2 f = sample_sv(t_front);
     vec2 m = sample_sv(0.5 * (t_front + t_back));
     vec2 b = sample_sv(t_back);
@@ -131,10 +142,12 @@ vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent, out float 
     vec4 p = slab_ends(f, m, 0.5 * exponent, c1);
     vec4 q = slab_ends(m, b, 0.5 * exponent, c2);
     float a = 1.0 - (1.0 - p.a) * (1.0 - q.a);
+    centre = 0.5;
     if (a <= 0.0) return vec4(p.rgb, 0.0);
     float wq = (1.0 - p.a) * q.a;
     centre = (p.a * 0.5 * c1 + wq * (0.5 + 0.5 * c2)) / max(p.a + wq, 1e-20);
     return vec4((p.rgb * p.a + q.rgb * wq) / a, a);
+#endif
 }
 
 vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent) {
@@ -150,9 +163,13 @@ vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent) {
 // of T * alpha: this is that factor over alpha (1 without pre-integration, which takes the light
 // of the sample's plane as the paper does; -> 1 as the slab thins, so many slices agree).
 float slab_self_shadow(float alpha, float ratio) {
-    if (u_preintegrate == 0 || alpha <= 0.0) return 1.0;
+#if PREINT == 0
+    return 1.0;
+#else
+    if (alpha <= 0.0) return 1.0;
     float tau_e = -log(1.0 - alpha);
     float tau = tau_e * (1.0 + ratio);
     if (tau < 1e-4) return 1.0 - 0.5 * tau_e * ratio;
     return (1.0 - exp(-tau)) / ((1.0 + ratio) * alpha);
+#endif
 }
