@@ -247,10 +247,17 @@ IN_CHUNK = 1 << 20
 OUT_CHUNK = 1 << 21
 """Compressed bytes read, and decompressed bytes produced, at a time by :func:`decode_stream`."""
 
+DECODE_ERRORS = (zlib.error, OSError, EOFError, ValueError, lzma.LZMAError)
+"""What the standard library's decompressors raise on corrupt data."""
+
 
 def _inflate(fh, method: str, what: str) -> Iterator[bytes]:
     """The decompressed bytes of the rest of ``fh``, in pieces of at most :data:`OUT_CHUNK`
-    (gzip: every member, one after the other)."""
+    (gzip: every member, one after the other; ``raw``: the bytes as they are)."""
+    if method == "raw":
+        while piece := fh.read(OUT_CHUNK):
+            yield piece
+        return
     if method in ("zlib", "gzip"):
         wbits = zlib.MAX_WBITS | (16 if method == "gzip" else 0)
         d, data = zlib.decompressobj(wbits), b""
@@ -264,7 +271,9 @@ def _inflate(fh, method: str, what: str) -> Iterator[bytes]:
             if out:
                 yield out
             if d.eof:
-                data = d.unused_data + data
+                # everything after the member (when the member ends exactly at OUT_CHUNK,
+                # unconsumed_tail holds the same bytes again: adding it would repeat them)
+                data = d.unused_data
                 if method != "gzip" or not (data or (data := fh.read(IN_CHUNK))):
                     return
                 d = zlib.decompressobj(wbits)
@@ -278,50 +287,146 @@ def _inflate(fh, method: str, what: str) -> Iterator[bytes]:
             yield out
 
 
-def decode_stream(
-    fh, method: str, dtype: np.dtype, dims, skip: int, options: ReadOptions | None, what: str
+def inflate_block(data, method: str, expected: int) -> Iterator[bytes]:
+    """The decompressed bytes of one compressed block ``data`` (``zlib`` or ``xz``), in pieces
+    of at most :data:`OUT_CHUNK`, never more than ``expected + 1`` bytes in all (so a caller
+    sees a block that expands too far without decoding it)."""
+    d = zlib.decompressobj() if method == "zlib" else lzma.LZMADecompressor()
+    left = expected + 1
+    while left > 0 and not d.eof:
+        out = d.decompress(data, min(OUT_CHUNK, left))
+        data = d.unconsumed_tail if method == "zlib" else b""
+        if not out and (not data if method == "zlib" else d.needs_input):
+            return  # truncated: the caller counts the bytes
+        left -= len(out)
+        yield out
+
+
+def shrink_factor(dims, dtype, options: ReadOptions | None) -> int:
+    """The factor a volume of ``dims`` (x, y, z) and ``dtype`` is block-averaged by while it is
+    read, to fit the ``max_size`` and ``max_bytes`` of ``options`` (1: not at all)."""
+    from ..resample import fit_factor, texture_bytes_per_voxel
+
+    options = options or ReadOptions()
+    per_voxel = texture_bytes_per_voxel(dtype)
+    return fit_factor(dims, per_voxel, options.max_size, options.max_bytes)
+
+
+def check_part(nbytes: int, options: ReadOptions | None, what: str, part: str) -> None:
+    """Refuse to decode ``part`` (one slice, one page, one piece, which a reader can only
+    decode whole) when its ``nbytes`` exceed the memory budget.
+
+    Raises
+    ------
+    InputError
+        Saying how much memory it would take and which option gives it.
+    """
+    budget = (options or ReadOptions()).max_bytes
+    if budget is not None and nbytes > budget:
+        need = -(-nbytes // 2**20)
+        raise InputError(
+            f"{what}: {part} needs {need} MiB to decode, more than the memory budget of"
+            f" {budget / 2**20:g} MiB; give --max-memory {need} or more if the machine has it"
+        )
+
+
+def fill(
+    pieces: Iterator[bytes],
+    dtype: np.dtype,
+    dims,
+    options: ReadOptions | None,
+    what: str,
+    *,
+    skip: int = 0,
+    name: str = "data",
+    convert: Callable[[np.ndarray], np.ndarray] | None = None,
+    out_dtype: np.dtype | None = None,
+    rest: bool = False,
 ) -> tuple[np.ndarray, int]:
-    """Decompress the rest of ``fh`` (``gzip``, ``zlib``, ``bzip2`` or ``xz``) into the volume
-    ``dims`` (x, y, z) of ``dtype``, after ``skip`` decompressed bytes; downsampled while
-    decoding to the ``max_size`` / ``max_bytes`` of ``options`` (:class:`~mspp.resample.Shrinker`)
-    so that memory stays at the result and a few megabytes, whatever the data expands to.
+    """Fill the volume ``dims`` (x, y, z; x fastest) from ``pieces`` of bytes holding values of
+    ``dtype`` (any byte order), after ``skip`` bytes; downsampled while it is filled to the
+    ``max_size`` / ``max_bytes`` of ``options`` (:class:`~mspp.resample.Shrinker`), so memory
+    stays at the result and a few megabytes, whatever the pieces add up to.
+
+    ``convert`` maps each run of values to ``out_dtype`` (a rescale) before it is kept. With
+    ``rest`` the pieces may go on after the volume (a 4-D file's other volumes): they are not
+    read; else more bytes than the dims need are refused.
 
     Returns the array ``[z][y][x]`` and the factor it was shrunk by (1: not at all).
 
     Raises
     ------
     InputError
-        Corrupt data, or data that expands to more or fewer bytes than ``skip`` plus the dims.
+        Corrupt pieces, or pieces adding up to more (unless ``rest``) or fewer bytes than
+        ``skip`` plus the dims need.
     """
-    from ..resample import Shrinker, fit_factor, texture_bytes_per_voxel
+    from ..resample import Shrinker
 
-    options = options or ReadOptions()
     dtype = np.dtype(dtype)
-    per_voxel = texture_bytes_per_voxel(dtype)
-    f = fit_factor(dims, per_voxel, options.max_size, options.max_bytes)
-    sink = Shrinker(dims, dtype, (f, f, f))
+    out_dtype = dtype if out_dtype is None else np.dtype(out_dtype)
+    f = shrink_factor(dims, out_dtype, options)
+    sink = Shrinker(dims, out_dtype, (f, f, f))
     need = math.prod(dims) * dtype.itemsize
-    errors = (zlib.error, OSError, EOFError, ValueError, lzma.LZMAError)
     got, pending = 0, b""
     try:
-        for piece in _inflate(fh, method, what):
+        for piece in pieces:
             if got + len(piece) > skip + need:
-                raise InputError(
-                    f"{what}: {method} data expands to more than the {need} bytes the dims need"
-                )
+                if not rest:
+                    raise InputError(
+                        f"{what}: {name} holds more than the {need} bytes the dims need"
+                    )
+                piece = piece[: skip + need - got]
             start = max(0, skip - got)
             got += len(piece)
-            if start >= len(piece):
-                continue
-            buf = pending + piece[start:] if pending else piece[start:]
-            whole = len(buf) - len(buf) % dtype.itemsize
-            pending = buf[whole:]
-            sink.feed(native(np.frombuffer(buf, dtype=dtype, count=whole // dtype.itemsize)))
-    except errors as exc:
-        raise InputError(f"{what}: corrupt {method} data ({exc})") from None
+            if start < len(piece):
+                buf = pending + piece[start:] if pending else piece[start:]
+                whole = len(buf) - len(buf) % dtype.itemsize
+                pending = buf[whole:]
+                values = native(np.frombuffer(buf, dtype=dtype, count=whole // dtype.itemsize))
+                sink.feed(values if convert is None else convert(values))
+            if rest and got == skip + need:
+                break
+    except InputError:  # a ValueError too
+        raise
+    except DECODE_ERRORS as exc:
+        raise InputError(f"{what}: corrupt {name} ({exc})") from None
     if got < skip + need:
-        raise InputError(f"{what}: {method} data is truncated: {got - skip} of {need} bytes")
+        raise InputError(f"{what}: {name} is truncated: {max(0, got - skip)} of {need} bytes")
     return sink.out, f
+
+
+def decode_stream(
+    fh,
+    method: str,
+    dtype: np.dtype,
+    dims,
+    skip: int,
+    options: ReadOptions | None,
+    what: str,
+    **kw,
+) -> tuple[np.ndarray, int]:
+    """Decompress the rest of ``fh`` (``gzip``, ``zlib``, ``bzip2``, ``xz``, or ``raw``: read
+    as it is) into the volume ``dims`` (x, y, z) of ``dtype`` after ``skip`` decompressed bytes,
+    downsampled while decoding (:func:`fill`, which takes the keywords ``kw``).
+
+    Returns the array ``[z][y][x]`` and the factor it was shrunk by (1: not at all).
+    """
+    name = "data" if method == "raw" else f"{method} data"
+    return fill(_inflate(fh, method, what), dtype, dims, options, what, skip=skip, name=name, **kw)
+
+
+def announce_shrunk(name: str, dims, data: np.ndarray, f: int, options) -> tuple[np.ndarray, str]:
+    """Say that a volume of ``dims`` was downsampled by ``f`` to ``data`` while it was read.
+
+    Returns the factor by which each axis's spacing grows (x, y, z) and ``meta["downsampled"]``.
+    """
+    from ..resample import LOAD_REASON, announce
+
+    new = data.shape[::-1]
+    limits = options or ReadOptions()
+    announce(name, dims, new, f, limits.max_size, limits.max_bytes, LOAD_REASON)
+    grow = np.asarray(dims, dtype=np.float64) / new
+    return grow, f"{' x '.join(map(str, dims))} -> {' x '.join(map(str, new))}, while decoding"
 
 
 def native(a: np.ndarray) -> np.ndarray:

@@ -86,3 +86,29 @@ def to_world_axes(
     if angle > 1e-3:
         notes.append(f"oblique by up to {angle:.1f} deg, shown on the nearest axes")
     return out, spacing, ", ".join(notes)  # type: ignore[return-value]
+
+
+def usable_axes(
+    axes: np.ndarray, dims, name: str, label: str = "directions"
+) -> tuple[np.ndarray | None, tuple[float, float, float], list[str]]:
+    """The axes a header gives (3 x 3, column ``i`` the world step of index axis ``i``) made
+    usable, the spacing along them, and notes for ``mspp info``.
+
+    When every column is finite and non-zero the directions are kept and their lengths go
+    through :func:`~._base.repair_spacing` (a box too thin to draw); else the axes are unknown
+    (``None``: the data is shown as stored) and the spacing is the usable lengths, each unusable
+    one repaired (``label`` names the field in the note). Repairs are announced with one
+    :class:`~mspp.errors.MsppWarning`.
+    """
+    from ._base import repair_spacing
+
+    axes = np.asarray(axes, dtype=np.float64)
+    cols = [axes[:, i] for i in range(3)]
+    lengths = [float(safe_norm(c)) if np.all(np.isfinite(c)) else math.nan for c in cols]
+    spacing, note = repair_spacing(lengths, dims, name)
+    notes = [note] if note else []
+    if not all(math.isfinite(x) and x > 0 for x in lengths):
+        notes = [f"{note}; {label} not usable, axes as stored"]
+        return None, spacing, notes
+    out = np.stack([c / n * x for c, n, x in zip(cols, lengths, spacing, strict=True)], 1)
+    return out, spacing, notes

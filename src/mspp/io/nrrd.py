@@ -17,11 +17,11 @@ import nrrd
 import numpy as np
 
 from ..errors import InputError, MsppWarning
-from ..resample import LOAD_REASON, announce
 from ..scene import Volume
 from ._base import (
     Format,
     ReadOptions,
+    announce_shrunk,
     check_dims,
     check_fits,
     decode_stream,
@@ -31,7 +31,7 @@ from ._base import (
     reading,
     repair_spacing,
 )
-from ._orient import RAS_TO_LPS, safe_norm, to_world_axes
+from ._orient import RAS_TO_LPS, to_world_axes, usable_axes
 
 _TYPES = {
     np.int8: "signed char, int8, int8_t",
@@ -80,19 +80,11 @@ def geometry(header: dict, dims, name: str) -> tuple[np.ndarray | None, tuple, l
     if dirs is not None:
         rows = [np.asarray(r, dtype=float).ravel() for r in dirs]
         if all(r.size == 3 for r in rows):
-            lengths = [float(safe_norm(r)) if np.all(np.isfinite(r)) else math.nan for r in rows]
-            if all(math.isfinite(x) and x > 0 for x in lengths):
-                spacing, note = repair_spacing(lengths, dims, name)
-                frame = _SPACES.get(str(header.get("space", "")).lower(), np.eye(3))
-                axes = np.stack(
-                    [r / n * x for r, n, x in zip(rows, lengths, spacing, strict=True)], 1
-                )
-                if note:
-                    notes.append(note)
-                return frame @ axes, spacing, notes
-            spacing, note = repair_spacing(lengths, dims, name)
-            notes.append(f"{note}; space directions not usable, axes as stored")
-            return None, spacing, notes
+            axes, spacing, notes = usable_axes(np.stack(rows, 1), dims, name, "space directions")
+            if axes is None:
+                return None, spacing, notes
+            frame = _SPACES.get(str(header.get("space", "")).lower(), np.eye(3))
+            return frame @ axes, spacing, notes
     sp = _per_axis(header, "spacings", 3)
     if sp is None:
         return None, (1.0, 1.0, 1.0), notes
@@ -165,14 +157,11 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
         data_path, offset = _data_bytes(header, path, fh, what)
         data, f = _read_data(header, data_path, offset, dtype, dims, need, what, options)
     axes, spacing, notes = geometry(header, dims, path.name)
+    shrunk = ""
     if f > 1:  # downsampled while decoding: the same box, larger voxels
-        grow = np.asarray(dims, dtype=np.float64) / data.shape[::-1]
+        grow, shrunk = announce_shrunk(path.name, dims, data, f, options)
         spacing = tuple(float(x) for x in np.asarray(spacing) * grow)
         axes = None if axes is None else axes * grow[None, :]
-        limits = options or ReadOptions()
-        announce(
-            path.name, dims, data.shape[::-1], f, limits.max_size, limits.max_bytes, LOAD_REASON
-        )
     note = ""
     if axes is not None:
         data, spacing, note = to_world_axes(data, axes)
@@ -183,11 +172,8 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
         meta["orientation"] = note
     if notes:
         meta["spacing"] = "; ".join(notes)
-    if f > 1:
-        meta["downsampled"] = (
-            f"{' x '.join(map(str, dims))} -> {' x '.join(map(str, data.shape[::-1]))},"
-            " while decoding"
-        )
+    if shrunk:
+        meta["downsampled"] = shrunk
     return Volume(data, spacing=spacing, name=path.name, meta=meta)
 
 
