@@ -1,6 +1,11 @@
-"""NIfTI-1/2 reader (nibabel): ``.nii`` (memory-mapped), ``.nii.gz``, and ``.hdr`` + ``.img``
-pairs; orientation and voxel size from the header's affine, ``scl_slope`` / ``scl_inter``
-applied.
+"""NIfTI-1/2 reader: ``.nii`` (memory-mapped), ``.nii.gz``, and ``.hdr`` + ``.img`` pairs;
+orientation and voxel size from the header's affine, ``scl_slope`` / ``scl_inter`` applied.
+
+nibabel parses the header (and its affine). The voxels are read here, as the NRRD reader reads
+them: the size the header declares is checked against the file first, and compressed or
+rescaled data is streamed into the result (:func:`~._base.decode_stream`), downsampled while it
+is read when it exceeds the memory budget, so that no file makes mspp hold more than the volume
+it shows.
 
 NIfTI world coordinates are RAS; mspp shows patient volumes in LPS (:mod:`._orient`), so the
 axes are flipped and transposed onto L, P, S. A 4-D file shows its first volume.
@@ -8,14 +13,70 @@ axes are flipped and transposed onto L, P, S. A 4-D file shows its first volume.
 
 from __future__ import annotations
 
+import logging
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, MsppWarning
 from ..scene import Volume
-from ._base import Format, ReadOptions, check_dims, check_fits, file_size, reading
-from ._orient import RAS_TO_LPS, to_world_axes
+from ._base import (
+    Format,
+    ReadOptions,
+    announce_shrunk,
+    check_dims,
+    check_fits,
+    decode_stream,
+    file_size,
+    native,
+    reading,
+    shrink_factor,
+)
+from ._orient import RAS_TO_LPS, to_world_axes, usable_axes
+
+_MAGIC = {b"\x1f\x8b": "gzip", b"BZh": "bzip2", b"\x28\xb5\x2f\xfd": "zstd"}
+
+
+def _compression(path: Path) -> str:
+    with open(path, "rb") as fh:
+        head = fh.read(4)
+    return next((m for k, m in _MAGIC.items() if head.startswith(k)), "raw")
+
+
+def scaled_dtype(dtype: np.dtype) -> np.dtype:
+    """The type of ``raw * scl_slope + scl_inter``: float32 for 8- and 16-bit voxels and
+    float32 ones (it holds their products with the header's float32 factors as well as the GPU
+    texture does), float64 for wider ones."""
+    narrow = dtype.itemsize <= 2 or dtype == np.float32
+    return np.dtype(np.float32 if narrow else np.float64)
+
+
+class _Notes(logging.Handler):
+    def __init__(self) -> None:
+        super().__init__()
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(record.getMessage())
+
+
+@contextmanager
+def _header_repairs(name: str) -> Iterator[None]:
+    """What nibabel fixes in a header while it reads it (a zero or negative pixdim...): said
+    with one :class:`~mspp.errors.MsppWarning` each, instead of nibabel's own log lines."""
+    from nibabel.imageglobals import logger
+
+    notes, handlers, propagate = _Notes(), logger.handlers, logger.propagate
+    logger.handlers, logger.propagate = [notes], False  # nibabel's own prints to stderr
+    try:
+        yield
+    finally:
+        logger.handlers, logger.propagate = handlers, propagate
+        for m in dict.fromkeys(notes.messages):
+            warnings.warn(f"{name}: header repaired: {m}", MsppWarning, stacklevel=4)
 
 
 def read(path: Path, options: ReadOptions | None = None) -> Volume:
@@ -24,8 +85,9 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
 
     path = Path(path)
     what = f"cannot read NIfTI {path}"
-    with reading(f"NIfTI {path}"):
-        img = nib.load(str(path))
+    with reading(f"NIfTI {path}"), np.errstate(all="ignore"):
+        with _header_repairs(path.name):
+            img = nib.load(str(path))
         if not isinstance(img, (nib.Nifti1Image, nib.Nifti2Image, nib.Nifti1Pair)):
             raise InputError(f"{what}: {type(img).__name__} is not a NIfTI image")
         shape = tuple(int(s) for s in img.header.get_data_shape())
@@ -35,30 +97,76 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
             shape = shape + (1,) * (3 - len(shape))
         dims = check_dims(shape[:3], what)
         extra = int(np.prod(shape[3:])) if len(shape) > 3 else 1
-        dtype = img.header.get_data_dtype()
+        proxy = img.dataobj
+        dtype = np.dtype(proxy.dtype)
+        if dtype.kind not in "uif" or dtype.shape:
+            raise InputError(f"{what}: voxel type {dtype} is not a scalar number")
         need = int(np.prod(dims)) * dtype.itemsize
         data_file = Path(img.file_map["image"].filename or path)
-        compressed = data_file.name.lower().endswith(".gz")
-        offset = int(img.header.get("vox_offset", 0)) if data_file == path else 0
-        check_fits(need, max(0, file_size(data_file) - offset), what, compressed=compressed)
-        proxy = img.dataobj
-        arr = proxy[(slice(None),) * 3 + (0,) * (len(proxy.shape) - 3)] if extra > 1 else proxy
-        arr = np.asanyarray(arr).reshape(dims)
-        affine = np.asarray(img.affine, dtype=np.float64)
-        codes = "".join(nib.aff2axcodes(affine))
+        method = _compression(data_file)
+        if method == "zstd":
+            raise InputError(f"{what}: zstd-compressed NIfTI is not supported; gunzip or gzip it")
+        offset = int(proxy.offset)
+        if method == "raw":
+            check_fits(need, max(0, file_size(data_file) - offset), what)
+        else:  # the offset counts decompressed bytes
+            check_fits(offset + need, file_size(data_file), what, compressed=True)
         slope = float(getattr(proxy, "slope", 1.0))  # nibabel moves scl_* onto the proxy
         inter = float(getattr(proxy, "inter", 0.0))
-    if arr.dtype.kind not in "uif":
-        raise InputError(f"{what}: voxel type {arr.dtype} is not a scalar number")
-    data, spacing, note = to_world_axes(arr.transpose(2, 1, 0), RAS_TO_LPS @ affine[:3, :3])
+        affine = np.asarray(img.affine, dtype=np.float64)
+        codes = (
+            "".join(c or "?" for c in nib.aff2axcodes(affine)) if np.isfinite(affine).all() else "?"
+        )
+        arr, f = _voxels(data_file, method, offset, dtype, dims, (slope, inter), options, what)
     meta = {"format": "nifti", "orientation": f"{codes} in the file, shown as LPS"}
+    with np.errstate(invalid="ignore"):  # an infinite affine entry times 0
+        lps = RAS_TO_LPS @ affine[:3, :3]
+    axes, spacing, notes = usable_axes(lps, dims, path.name, "affine")
+    if f > 1:  # the same box, larger voxels
+        grow, meta["downsampled"] = announce_shrunk(path.name, dims, arr, f, options)
+        spacing = tuple(float(x) for x in np.asarray(spacing) * grow)
+        axes = None if axes is None else axes * grow[None, :]
+    data, note = arr, ""
+    if axes is not None:
+        data, spacing, note = to_world_axes(arr, axes)
     if note:
         meta["orientation"] += f" ({note})"
+    if notes:
+        meta["spacing"] = "; ".join(notes)
     if extra > 1:
         meta["volumes"] = f"first of {extra}"
     if (slope, inter) != (1.0, 0.0):
         meta["rescale"] = f"slope {slope:g}, intercept {inter:g}"
     return Volume(data, spacing=spacing, name=path.name, meta=meta)
+
+
+def _voxels(data_file, method, offset, dtype, dims, scale, options, what) -> tuple:
+    """The first volume ``[z][y][x]`` (NIfTI stores x fastest) and the factor it was shrunk
+    by: memory-mapped when it is stored raw, unscaled and within the budget, else streamed."""
+    slope, inter = scale
+    scaled = (slope, inter) != (1.0, 0.0)
+    out = scaled_dtype(dtype) if scaled else dtype.newbyteorder("=")
+    if method == "raw" and not scaled and shrink_factor(dims, out, options) == 1:
+        data = np.memmap(data_file, dtype=dtype, mode="r", offset=offset, shape=dims[::-1])
+        return native(data), 1
+    convert = None
+    if scaled:
+        a, b = out.type(slope), out.type(inter)
+
+        def convert(v: np.ndarray) -> np.ndarray:
+            v = v.astype(out)
+            v *= a
+            v += b
+            return v
+
+    with open(data_file, "rb") as fh:
+        skip = offset
+        if method == "raw":
+            fh.seek(offset)
+            skip = 0
+        return decode_stream(
+            fh, method, dtype, dims, skip, options, what, convert=convert, out_dtype=out, rest=True
+        )
 
 
 def _sniff(head: bytes) -> bool:
