@@ -66,7 +66,7 @@ def describe(volume: Volume, label: str, bins: int = 16) -> str:
     nan, inf = nonfinite_counts(v)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MsppWarning)  # the plan's description says it all
-        plan = plan_upload(v)
+        plan = plan_upload(v, build=False)
     rows = [
         ("file", label),
         ("format", v.meta.get("format", "?")),

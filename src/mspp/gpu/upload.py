@@ -44,7 +44,33 @@ EXACT_FLOAT_INTS = 2**24
 """float32 holds every integer of magnitude up to 2**24 exactly."""
 
 
-def plan_upload(volume: Volume) -> VolumeUpload:
+SLAB_VALUES = 1 << 20
+"""Voxels converted at a time, so a conversion's temporaries stay a few megabytes."""
+
+
+def _convert(data: np.ndarray, dtype, fn, build: bool, channels: int = 1) -> np.ndarray:
+    """``fn`` applied to ``data`` slab by slab into a new C-contiguous array of ``dtype`` (with
+    ``channels`` > 1, a last axis of that length): no full-size temporary. Without ``build``,
+    an empty array of that type (a plan only)."""
+    shape = data.shape + ((channels,) if channels > 1 else ())
+    if not build:
+        return np.empty((0,) * len(shape), dtype=dtype)
+    out = np.empty(shape, dtype=dtype)
+    step = max(1, SLAB_VALUES // max(1, math.prod(data.shape[1:])))
+    for k in range(0, data.shape[0], step):
+        out[k : k + step] = fn(np.asarray(data[k : k + step]))
+    return out
+
+
+def _nonfinite(data: np.ndarray) -> int:
+    step = max(1, SLAB_VALUES // max(1, math.prod(data.shape[1:])))
+    return sum(
+        int(np.count_nonzero(~np.isfinite(np.asarray(data[k : k + step]))))
+        for k in range(0, data.shape[0], step)
+    )
+
+
+def plan_upload(volume: Volume, build: bool = True) -> VolumeUpload:
     """Choose a texture format that keeps the data's precision.
 
     - uint8 / int8: 8-bit unorm (int8 offset by 128): exact.
@@ -62,6 +88,9 @@ def plan_upload(volume: Volume) -> VolumeUpload:
       the shader's value map stays a normal float32 number.
     - NaN / Inf: masked (two channels: value x validity, validity), never filtered into their
       neighbours, drawn transparent; counted by ``mspp info``.
+
+    Conversions run slab by slab: memory is the array to upload and a few megabytes. With
+    ``build`` false only the plan is made (``mspp info``): its array is empty.
     """
     data = volume.data
     dt = data.dtype.newbyteorder("=") if data.dtype.byteorder not in ("=", "|") else data.dtype
@@ -69,41 +98,47 @@ def plan_upload(volume: Volume) -> VolumeUpload:
     if kind in "ui" and size <= 2:
         bits = 8 * size
         lo, hi = volume.value_range
+        unsigned = np.dtype(f"u{size}")
+        fmt = "f1" if size == 1 else "nu2"
         stretch = int((2**bits - 1) // max(hi - lo, 1))
         if stretch >= 2:  # few levels (a mask, labels): spread them over the format's range
-            unsigned = np.dtype(f"u{size}")
-            arr = ((data.astype(np.int32) - int(lo)) * stretch).astype(unsigned)
-            fmt = "f1" if size == 1 else "nu2"
+            base = int(lo)
+            arr = _convert(data, unsigned, lambda s: (s.astype(np.int32) - base) * stretch, build)
             return VolumeUpload(
                 fmt,
                 float(2**bits - 1) / stretch,
-                np.ascontiguousarray(arr),
+                arr,
                 float(lo),
                 description=f"{bits}-bit unorm (offset {-lo:g}, x{stretch}), exact",
             )
         offset = -(2 ** (bits - 1)) if kind == "i" else 0
-        unsigned = np.dtype(f"u{size}")
-        arr = data.astype(dt, copy=False)
         if offset:
-            arr = (arr.astype(np.int32) - offset).astype(unsigned)
+            arr = _convert(data, unsigned, lambda s: s.astype(np.int32) - offset, build)
+        elif data.dtype == unsigned and data.flags.c_contiguous:
+            arr = data if build else data[:0, :0, :0]
         else:
-            arr = arr.astype(unsigned, copy=False)
-        fmt = "f1" if size == 1 else "nu2"
+            arr = _convert(data, unsigned, lambda s: s, build)
         desc = f"{bits}-bit unorm" + (f" (offset {-offset})" if offset else "") + ", exact"
-        return VolumeUpload(
-            fmt, float(2**bits - 1), np.ascontiguousarray(arr), float(offset), description=desc
-        )
+        return VolumeUpload(fmt, float(2**bits - 1), arr, float(offset), description=desc)
     if kind in "ui":
         lo, hi = volume.value_range
         span = hi - lo
-        shifted = data.astype(np.int64) - int(lo) if kind == "i" or size < 8 else None
-        if shifted is None:  # uint64: subtract in unsigned arithmetic
-            shifted = (data.astype(np.uint64) - np.uint64(lo)).astype(np.int64)
+        if kind == "i" or size < 8:
+            base = int(lo)
+
+            def shifted(s):
+                return s.astype(np.int64) - base
+        else:  # uint64: subtract in unsigned arithmetic
+            ubase = np.uint64(lo)
+
+            def shifted(s):
+                return (s.astype(np.uint64) - ubase).astype(np.int64)
+
         if span < 2**16:
             return VolumeUpload(
                 "nu2",
                 65535.0,
-                np.ascontiguousarray(shifted.astype(np.uint16)),
+                _convert(data, np.uint16, shifted, build),
                 float(lo),
                 description=f"16-bit unorm (offset {-lo:g}), exact",
             )
@@ -117,30 +152,34 @@ def plan_upload(volume: Volume) -> VolumeUpload:
                 stacklevel=3,
             )
         return VolumeUpload(
-            "f4", 1.0, np.ascontiguousarray(shifted.astype(np.float32)), float(lo), description=desc
+            "f4", 1.0, _convert(data, np.float32, shifted, build), float(lo), description=desc
         )
     lo, hi = volume.value_range
     scale = pow2_scale(lo, hi) if volume.has_finite_values else 1.0
-    arr = np.empty(data.shape, dtype=np.float32)
-    step = max(1, (1 << 22) // max(1, data.shape[1] * data.shape[2]))
-    for k in range(0, data.shape[0], step):  # no full-size float64 temporary
-        slab = np.asarray(data[k : k + step])
-        arr[k : k + step] = slab * slab.dtype.type(scale) if scale != 1.0 else slab
+
+    def scaled(s):
+        return s * s.dtype.type(scale) if scale != 1.0 else s
+
     desc = "float32, exact" if size <= 4 else "float32 (from float64, ~7 significant digits)"
     if scale != 1.0:
         head, _, tail = desc.partition(",")
         desc = f"{head} scaled by 2**{math.log2(scale):.0f}" + (f",{tail}" if tail else "")
-    finite = np.isfinite(arr)
-    if not finite.all():
-        valid = finite.astype(np.float32)
-        rg = np.stack([np.where(finite, arr, np.float32(0.0)), valid], axis=-1)
-        n = int(finite.size - np.count_nonzero(finite))
+    n = _nonfinite(data)
+    if n:
+
+        def masked(s):
+            v = scaled(s).astype(np.float32)
+            ok = np.isfinite(v)
+            return np.stack([np.where(ok, v, np.float32(0.0)), ok.astype(np.float32)], -1)
+
         return VolumeUpload(
             "f4",
             1.0 / scale,
-            np.ascontiguousarray(rg),
+            _convert(data, np.float32, masked, build, channels=2),
             components=2,
             masked=True,
             description=f"{desc.split(',')[0]} + validity channel ({n} NaN/Inf voxels masked)",
         )
-    return VolumeUpload("f4", 1.0 / scale, np.ascontiguousarray(arr), description=desc)
+    return VolumeUpload(
+        "f4", 1.0 / scale, _convert(data, np.float32, scaled, build), description=desc
+    )
