@@ -10,6 +10,7 @@ is warned (:class:`~mspp.errors.MsppWarning`) with what was done.
 from __future__ import annotations
 
 import math
+import mmap
 import os
 import warnings
 from dataclasses import replace
@@ -141,9 +142,35 @@ def downsample(volume: Volume, factors: tuple[int, int, int]) -> Volume:
         return volume
     nz, ny, nx = data.shape
     per = max(1, Shrinker.ROWS // (nx * ny))
+    mapped = _file_map(data)
+    # z slabs of a view whose z stride is the largest lie together in the file: their pages
+    # are let go every RELEASE_BYTES; any other view's slab may touch the whole file
+    st = [abs(x) for x in data.strides]
+    every = RELEASE_BYTES if st[0] >= st[1] >= st[2] else 0
+    read = 0
     for k in range(0, nz, per):  # slabs: memory stays at a few rows in float64
         shrink.feed(np.asarray(data[k : k + per], dtype=shrink.dtype).reshape(-1))
+        read += per * ny * nx * data.dtype.itemsize
+        if mapped is not None and read >= every:  # out of this process, still in the cache
+            mapped.madvise(mmap.MADV_DONTNEED)
+            read = 0
     return shrunk(volume, shrink.out)
+
+
+RELEASE_BYTES = 32 * 2**20
+"""Bytes of a memory-mapped file read between letting its pages go (:func:`downsample`)."""
+
+
+def _file_map(a: np.ndarray) -> mmap.mmap | None:
+    """The read-only file mapping under ``a`` (a memory-mapped file's data, or a view of it),
+    whose pages can be dropped once read; ``None`` when there is none."""
+    while a is not None:
+        m = a if isinstance(a, mmap.mmap) else getattr(a, "_mmap", None)
+        if isinstance(m, mmap.mmap):
+            readonly = getattr(a, "mode", "r") == "r" or isinstance(a, mmap.mmap)
+            return m if readonly and hasattr(m, "madvise") and not m.closed else None
+        a = getattr(a, "base", None) if not isinstance(a, memoryview) else a.obj
+    return None
 
 
 def shrunk(volume: Volume, data: np.ndarray, how: str = "") -> Volume:
