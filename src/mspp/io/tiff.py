@@ -1,10 +1,15 @@
 """TIFF reader (tifffile): one multi-page stack (``.tif`` / ``.tiff``, pages are z), or a folder
 of 2-D slices sorted by the numbers in their names. Spacing comes from ImageJ metadata
 (``spacing`` for z, the resolution tags for x and y) where the file has it.
+
+Uncompressed contiguous stacks are memory-mapped; compressed pages and slice files are decoded
+one at a time into the result, downsampled while they are read when the volume exceeds the
+memory budget, so a stack of small compressed pages never needs more than the volume shown.
 """
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
@@ -12,7 +17,20 @@ import numpy as np
 
 from ..errors import InputError
 from ..scene import Volume
-from ._base import MAX_RATIO, Format, ReadOptions, check_dims, file_size, reading
+from ..resample import Shrinker
+from ._base import (
+    MAX_RATIO,
+    Format,
+    ReadOptions,
+    announce_shrunk,
+    check_dims,
+    check_part,
+    file_size,
+    native,
+    reading,
+    repair_spacing,
+    shrink_factor,
+)
 
 EXTENSIONS = (".tif", ".tiff")
 
@@ -29,22 +47,30 @@ def _check_size(tf, need: int, path: Path, what: str) -> None:
 
 
 def _xy_spacing(page, imagej_unit: bool = False) -> tuple[float, float]:
+    """The pixel size from the resolution tags: 1 without a unit (it says nothing about the
+    voxel's shape) or without the tag, NaN for a tag that gives no size (0, 0/0)."""
+    unit = page.tags.get("ResolutionUnit")
+    if not (imagej_unit or (unit is not None and unit.value != 1)):
+        return 1.0, 1.0
     out = []
     for tag in ("XResolution", "YResolution"):
         t = page.tags.get(tag)
-        res = 0.0
-        if t is not None:
-            num, den = t.value
-            res = num / den if den else 0.0
-        out.append(1.0 / res if res > 0 else 1.0)
-    unit = page.tags.get("ResolutionUnit")
-    has_unit = imagej_unit or (unit is not None and unit.value != 1)
-    if not has_unit or not all(np.isfinite(out)):
-        return 1.0, 1.0  # resolution without a unit says nothing about the voxel's shape
+        if t is None:
+            out.append(1.0)
+            continue
+        try:
+            num, den = (float(x) for x in t.value)
+        except (TypeError, ValueError):
+            num, den = math.nan, 1.0
+        res = num / den if den else math.nan
+        out.append(1.0 / res if res > 0 else math.nan)
     return out[0], out[1]
 
 
-def _stack(path: Path, what: str) -> tuple[np.ndarray, tuple[float, float, float]]:
+def _stack(path: Path, what: str, options) -> tuple[np.ndarray, tuple, int, tuple]:
+    """The pages ``[z][y][x]``, the spacing, the factor they were shrunk by while read and
+    the dims in the file: uncompressed contiguous pages are memory-mapped, others decoded one
+    page at a time."""
     import tifffile
 
     with tifffile.TiffFile(path) as tf:
@@ -60,43 +86,67 @@ def _stack(path: Path, what: str) -> tuple[np.ndarray, tuple[float, float, float
             shape = (1, *shape)
         if len(shape) != 3:
             raise InputError(f"{what}: pages of shape {series.shape}; a volume needs 3-D")
-        check_dims(shape[::-1], what)
-        _check_size(tf, int(np.prod(shape)) * np.dtype(series.dtype).itemsize, path, what)
-        data = series.asarray().reshape(shape)
+        dims = check_dims(shape[::-1], what)
+        dtype = np.dtype(series.dtype)
+        _check_size(tf, int(np.prod(shape)) * dtype.itemsize, path, what)
+        data, f = _pages(tf, series, path, dims, dtype, options, what)
         ij = tf.imagej_metadata or {}
         sx, sy = _xy_spacing(tf.pages[0], imagej_unit=bool(ij.get("unit")))
-        sz = 1.0
-        if isinstance(ij.get("spacing"), (int, float)) and ij["spacing"] > 0:
-            sz = float(ij["spacing"])
-    return data, (sx, sy, sz)
+        sz = ij.get("spacing", 1.0)
+        if isinstance(sz, bool) or not isinstance(sz, (int, float)):
+            sz = math.nan
+    return data, (sx, sy, float(sz)), f, dims
 
 
-def _folder(folder: Path, files: list[Path], what: str) -> tuple[np.ndarray, tuple]:
+def _pages(tf, series, path: Path, dims, dtype, options, what) -> tuple[np.ndarray, int]:
+    nx, ny, nz = dims
+    offset = series.dataoffset  # uncompressed and contiguous: map it
+    if offset is not None:
+        stored = np.dtype(tf.byteorder + dtype.char)
+        return native(np.memmap(path, dtype=stored, mode="r", offset=offset, shape=dims[::-1])), 1
+    pages = series.pages
+    if len(pages) != nz:
+        raise InputError(f"{what}: {len(pages)} pages for {nz} planes of {nx} x {ny}")
+    check_part(nx * ny * dtype.itemsize, options, what, f"a page of {nx} x {ny} {dtype}")
+    f = shrink_factor(dims, dtype, options)
+    sink = Shrinker(dims, dtype, (f, f, f))
+    for i, page in enumerate(pages):
+        plane = None if page is None else page.asarray()
+        if plane is None or plane.size != nx * ny:
+            raise InputError(f"{what}: page {i} does not hold {nx} x {ny} pixels")
+        sink.feed(native(plane.reshape(-1)).astype(dtype.newbyteorder("="), copy=False))
+    return sink.out, f
+
+
+def _folder(folder: Path, files: list[Path], what: str, options) -> tuple:
+    """As :func:`_stack`, for a folder of one slice a file."""
     import tifffile
 
     files = sorted(files, key=_natural)
-    first = None
+    sink = first = None
     spacing = (1.0, 1.0)
-    planes = []
-    for f in files:
-        with tifffile.TiffFile(f) as tf:
+    f = 1
+    for name in files:
+        with tifffile.TiffFile(name) as tf:
             page = tf.pages[0]
             shape, dtype = tuple(int(s) for s in page.shape), np.dtype(page.dtype)
             if len(shape) != 2:
-                raise InputError(f"{what}: {f.name} is not a 2-D grey slice (shape {shape})")
+                raise InputError(f"{what}: {name.name} is not a 2-D grey slice (shape {shape})")
             if first is None:
                 first = (shape, dtype)
-                check_dims((shape[1], shape[0], len(files)), what)
+                dims = check_dims((shape[1], shape[0], len(files)), what)
+                check_part(math.prod(shape) * dtype.itemsize, options, what, f"{name.name}")
+                f = shrink_factor(dims, dtype, options)
+                sink = Shrinker(dims, dtype, (f, f, f))
+                spacing = _xy_spacing(page)
             elif (shape, dtype) != first:
                 raise InputError(
-                    f"{what}: {f.name} is {shape[1]} x {shape[0]} {dtype}, the first slice"
+                    f"{what}: {name.name} is {shape[1]} x {shape[0]} {dtype}, the first slice"
                     f" {first[0][1]} x {first[0][0]} {first[1]}"
                 )
-            _check_size(tf, int(np.prod(shape)) * dtype.itemsize, f, what)
-            if not planes:
-                spacing = _xy_spacing(page)
-            planes.append(page.asarray())
-    return np.stack(planes), (*spacing, 1.0)
+            _check_size(tf, int(np.prod(shape)) * dtype.itemsize, name, what)
+            sink.feed(native(page.asarray()).reshape(-1))
+    return sink.out, (*spacing, 1.0), f, dims
 
 
 def tiff_files(folder: Path) -> list[Path]:
@@ -109,7 +159,8 @@ def tiff_files(folder: Path) -> list[Path]:
 
 
 def read(path: Path, options: ReadOptions | None = None) -> Volume:
-    """Read a TIFF stack, or a folder of 2-D TIFF slices, as a :class:`Volume`."""
+    """Read a TIFF stack, or a folder of 2-D TIFF slices, as a :class:`Volume`; downsampled
+    while it is read when it exceeds the memory budget of ``options``."""
     path = Path(path)
     with reading(f"TIFF {path}"):
         if path.is_dir():
@@ -117,12 +168,18 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
             files = tiff_files(path)
             if not files:
                 raise InputError(f"{what}: no .tif/.tiff files")
-            data, spacing = _folder(path, files, what)
+            data, spacing, f, dims = _folder(path, files, what, options)
             meta = {"format": "tiff", "layout": f"{len(files)} slice files"}
         else:
             what = f"cannot read TIFF {path}"
-            data, spacing = _stack(path, what)
+            data, spacing, f, dims = _stack(path, what, options)
             meta = {"format": "tiff", "layout": "multi-page stack"}
+    spacing, note = repair_spacing(spacing, dims, path.name)  # a zero or NaN size, said
+    if note:
+        meta["spacing"] = note
+    if f > 1:  # the same box, larger voxels
+        grow, meta["downsampled"] = announce_shrunk(path.name, dims, data, f, options)
+        spacing = tuple(float(x) for x in np.asarray(spacing) * grow)
     return Volume(data, spacing=spacing, name=path.name, meta=meta)
 
 
