@@ -12,6 +12,7 @@ import bz2
 import json
 import lzma
 import math
+import re
 import stat
 import warnings
 import zlib
@@ -381,7 +382,7 @@ def fill(
             if start < len(piece):
                 buf = pending + piece[start:] if pending else piece[start:]
                 whole = len(buf) - len(buf) % dtype.itemsize
-                pending = buf[whole:]
+                pending = bytes(buf[whole:])
                 values = native(np.frombuffer(buf, dtype=dtype, count=whole // dtype.itemsize))
                 sink.feed(values if convert is None else convert(values))
             if rest and got == skip + need:
@@ -413,6 +414,71 @@ def decode_stream(
     """
     name = "data" if method == "raw" else f"{method} data"
     return fill(_inflate(fh, method, what), dtype, dims, options, what, skip=skip, name=name, **kw)
+
+
+TEXT_CHUNK = 1 << 22
+"""Characters of ASCII data parsed at a time by :func:`text_values`."""
+
+_SPACE = re.compile(r"\s")
+_SPACE_B = re.compile(rb"\s")
+
+
+def text_values(text, dtype, count: int, what: str) -> Iterator[bytes]:
+    """The first ``count`` numbers of ``text`` (``str`` or ``bytes``) as bytes of ``dtype`` in
+    native order, a chunk at a time (for :func:`fill`): never a Python object per value of the
+    whole text.
+
+    Raises
+    ------
+    InputError
+        Fewer than ``count`` numbers, a word that is not a number, or a value that ``dtype``
+        cannot hold (a fraction or an out-of-range value for an integer type, a float beyond
+        float32 for float32): the data would change quietly.
+    """
+    dtype = np.dtype(dtype).newbyteorder("=")
+    space = _SPACE if isinstance(text, str) else _SPACE_B
+    pos, left = 0, count
+    while left > 0 and pos < len(text):
+        end = pos + TEXT_CHUNK
+        m = space.search(text, end) if end < len(text) else None
+        end = m.start() if m else len(text)
+        words = text[pos:end].split()[:left]
+        pos = end
+        if not words:
+            continue
+        try:
+            v = np.array(words, dtype=np.float64)
+        except ValueError:
+            bad = next(w for w in words if not _is_number(w))
+            raise InputError(f"{what}: {bad[:20]!r} is not a number") from None
+        _check_holds(v, dtype, what)
+        left -= v.size
+        yield v.astype(dtype).tobytes()
+    if left > 0:
+        raise InputError(f"{what}: the dims need {count} values but there are {count - left}")
+
+
+def _is_number(word) -> bool:
+    try:
+        float(word)
+    except ValueError:
+        return False
+    return True
+
+
+def _check_holds(v: np.ndarray, dtype: np.dtype, what: str) -> None:
+    """Refuse values that ``dtype`` cannot hold (see :func:`text_values`)."""
+    with np.errstate(invalid="ignore"):
+        if dtype.kind in "ui":
+            info = np.iinfo(dtype)
+            bad = ~np.isfinite(v) | (v != np.round(v)) | (v < info.min) | (v > info.max)
+        elif dtype.itemsize < 8:
+            bad = np.isfinite(v) & (np.abs(v) > np.finfo(dtype).max)
+        else:
+            return
+    if bad.any():
+        x = float(v[np.argmax(bad)])
+        raise InputError(f"{what}: the value {x:g} does not fit the data type {dtype}")
 
 
 def announce_shrunk(name: str, dims, data: np.ndarray, f: int, options) -> tuple[np.ndarray, str]:

@@ -11,8 +11,11 @@ views, onto those axes. Oblique axes go to the nearest world axis, with a note.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
+
+from ..errors import MsppWarning
 
 RAS_TO_LPS = np.diag([-1.0, -1.0, 1.0])
 
@@ -112,3 +115,27 @@ def usable_axes(
         return None, spacing, notes
     out = np.stack([c / n * x for c, n, x in zip(cols, lengths, spacing, strict=True)], 1)
     return out, spacing, notes
+
+
+def signed_spacing(
+    sp, dims, name: str
+) -> tuple[np.ndarray | None, tuple[float, float, float], list[str]]:
+    """Axes from a per-axis spacing that may be negative (its axis runs the other way), the
+    usable spacing and notes for ``mspp info``.
+
+    Unusable values are repaired by :func:`~._base.repair_spacing`; a negative one flips its
+    axis (the axes are then ``diag(spacing)`` with signs, else ``None``: as stored). Each is
+    announced with one :class:`~mspp.errors.MsppWarning`.
+    """
+    from ._base import repair_spacing
+
+    sp = [float(x) for x in sp]
+    spacing, note = repair_spacing([abs(x) for x in sp], dims, name)
+    notes = [note] if note else []
+    if not any(x < 0 for x in sp):
+        return None, spacing, notes
+    flipped = ", ".join("xyz"[i] for i in range(3) if sp[i] < 0)
+    notes.append(f"negative in the file ({', '.join(f'{x:g}' for x in sp)}): {flipped} flipped")
+    warnings.warn(f"{name}: spacing {notes[-1]}", MsppWarning, stacklevel=3)
+    signs = [math.copysign(x, y) for x, y in zip(spacing, sp, strict=True)]
+    return np.diag(signs), spacing, notes

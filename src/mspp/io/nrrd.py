@@ -9,14 +9,12 @@ data is memory-mapped.
 
 from __future__ import annotations
 
-import math
-import warnings
 from pathlib import Path
 
 import nrrd
 import numpy as np
 
-from ..errors import InputError, MsppWarning
+from ..errors import InputError
 from ..scene import Volume
 from ._base import (
     Format,
@@ -29,9 +27,8 @@ from ._base import (
     file_size,
     native,
     reading,
-    repair_spacing,
 )
-from ._orient import RAS_TO_LPS, to_world_axes, usable_axes
+from ._orient import RAS_TO_LPS, signed_spacing, to_world_axes, usable_axes
 
 _TYPES = {
     np.int8: "signed char, int8, int8_t",
@@ -88,20 +85,7 @@ def geometry(header: dict, dims, name: str) -> tuple[np.ndarray | None, tuple, l
     sp = _per_axis(header, "spacings", 3)
     if sp is None:
         return None, (1.0, 1.0, 1.0), notes
-    sp = [float(x) for x in sp]
-    spacing, note = repair_spacing([abs(x) for x in sp], dims, name)
-    if note:
-        notes.append(note)
-    if any(x < 0 for x in sp):
-        flipped = ", ".join("xyz"[i] for i in range(3) if sp[i] < 0)
-        notes.append(f"negative in the file ({', '.join(f'{x:g}' for x in sp)}): {flipped} flipped")
-        warnings.warn(f"{name}: spacing {notes[-1]}", MsppWarning, stacklevel=3)
-        return (
-            np.diag([math.copysign(x, y) for x, y in zip(spacing, sp, strict=True)]),
-            spacing,
-            notes,
-        )
-    return None, spacing, notes
+    return signed_spacing([float(x) for x in sp], dims, name)
 
 
 def _dtype(header: dict, what: str) -> np.dtype:
