@@ -2,15 +2,20 @@
 scalars of every piece, in ``ascii``, ``binary`` (base64) or ``appended`` (raw or base64) form,
 uncompressed or compressed with zlib or lzma, UInt32 or UInt64 block headers, either byte order.
 
-The XML before ``<AppendedData>`` is parsed with ElementTree (documents with a DOCTYPE are
-refused, so no entity can expand); appended bytes are sliced from the file by offset.
+The file is memory-mapped. The XML before ``<AppendedData>`` is parsed with ElementTree
+(documents with a DOCTYPE are refused, so no entity can expand); appended bytes are read from
+the map by offset, raw ones in place. Values are streamed into the result
+(:func:`~._base.fill`): compressed blocks are inflated one at a time, never past the size their
+header declares, and a volume beyond the memory budget is downsampled while it is read.
 """
 
 from __future__ import annotations
 
 import base64
 import binascii
+import mmap
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -20,14 +25,19 @@ from ..scene import Volume
 from ._base import (
     Format,
     ReadOptions,
+    announce_shrunk,
     check_dims,
     check_fits,
-    decompress,
+    check_part,
     exact_size,
+    fill,
+    inflate_block,
     native,
     reading,
+    shrink_factor,
+    text_values,
 )
-from ._orient import to_world_axes
+from ._orient import signed_spacing, to_world_axes
 
 TYPES = {
     "Int8": "i1",
@@ -42,12 +52,27 @@ TYPES = {
     "Float64": "f8",
 }
 _COMPRESSORS = {"vtkZLibDataCompressor": "zlib", "vtkLZMADataCompressor": "xz"}
+B64_CHUNK = 1 << 22
+"""Base64 characters decoded at a time (a multiple of 4)."""
+
+
+def _b64(text, what: str) -> bytes:
+    try:
+        return base64.b64decode(bytes(text), validate=False)
+    except (binascii.Error, ValueError) as exc:
+        raise InputError(f"{what}: bad base64 data ({exc})") from None
+
+
+def _b64_pieces(text, what: str) -> Iterator[bytes]:
+    """The decoded bytes of base64 ``text`` (whitespace already removed), a chunk at a time."""
+    for i in range(0, len(text), B64_CHUNK):
+        yield _b64(text[i : i + B64_CHUNK], what)
 
 
 class _Doc:
     """The parts of a VTKFile that decoding a DataArray needs."""
 
-    def __init__(self, root: ET.Element, appended: bytes | None, encoding: str, what: str):
+    def __init__(self, root: ET.Element, blob, start: int | None, encoding: str, what: str):
         self.what = what
         order = root.get("byte_order", "LittleEndian")
         if order not in ("LittleEndian", "BigEndian"):
@@ -61,74 +86,66 @@ class _Doc:
         if comp and comp not in _COMPRESSORS:
             raise InputError(f"{what}: compressor {comp} is not supported (zlib and lzma are)")
         self.compressor = _COMPRESSORS.get(comp) if comp else None
-        self.appended = appended
+        self.blob, self.start = blob, start  # the file, where appended data starts
         self.appended_base64 = encoding == "base64"
 
     # -- the binary block layout --------------------------------------------------------------
 
-    def _uncompressed(self, blob: bytes, need: int) -> bytes:
+    def _ints(self, blob, n: int) -> list[int]:
         h = self.header.itemsize
-        if len(blob) < h:
-            raise InputError(f"{self.what}: data block is truncated")
-        nbytes = int(np.frombuffer(blob[:h], self.header)[0])
-        exact_size(need, nbytes, self.what)
-        exact_size(need, len(blob) - h, self.what)
-        return blob[h:]
+        if len(blob) < n * h:
+            kind = "compressed data header" if self.compressor else "data block"
+            raise InputError(f"{self.what}: {kind} is truncated")
+        return [int(x) for x in np.frombuffer(blob, self.header, count=n)]
 
-    def _compressed(self, read, need: int) -> bytes:
-        """``read(start, count)`` gives bytes of the (decoded) stream."""
-        h = self.header
-        first = read(0, h.itemsize)
-        if len(first) < h.itemsize:
-            raise InputError(f"{self.what}: compressed data header is truncated")
-        nblocks = int(np.frombuffer(first, h)[0])
+    def _blocks(self, head, body, need: int) -> Iterator[bytes]:
+        """The decompressed bytes of the blocks in ``body`` that ``head`` describes
+        (``[n, block, last, sizes...]``), each inflated no further than its declared size."""
+        (nblocks,) = self._ints(head, 1)
         if nblocks > need + 1:
             raise InputError(f"{self.what}: header claims {nblocks} compressed blocks")
-        blob = read(0, (3 + nblocks) * h.itemsize)
-        if len(blob) < (3 + nblocks) * h.itemsize:
-            raise InputError(f"{self.what}: compressed data header is truncated")
-        head = np.frombuffer(blob, h).astype(object)
-        block, last = int(head[1]), int(head[2])
-        sizes = [int(x) for x in head[3:]]
+        _, block, last, *sizes = self._ints(head, 3 + nblocks)
         total = 0 if nblocks == 0 else block * (nblocks - 1) + (last or block)
         exact_size(need, total, self.what)
-        pos = (3 + nblocks) * h.itemsize
-        parts = []
+        pos = 0
         for i, csize in enumerate(sizes):
             expect = last if i == nblocks - 1 and last else block
-            chunk = read(pos, csize)
+            chunk = body[pos : pos + csize]
             check_fits(expect, len(chunk), self.what, compressed=True)
-            parts.append(decompress(chunk, self.compressor, expect, self.what))
+            got = 0
+            for piece in inflate_block(chunk, self.compressor, expect):
+                got += len(piece)
+                yield piece
+            if got != expect:
+                raise InputError(
+                    f"{self.what}: {self.compressor} block {i} holds {got} bytes, not {expect}"
+                )
             pos += csize
-        return b"".join(parts)
 
-    def _from_base64(self, text: bytes, need: int) -> bytes:
-        text = b"".join(text.split())
-        try:
-            if self.compressor is None:
-                h = self.header.itemsize
-                n = -(-h // 3) * 4
-                if len(text) >= n and text[n - 1 : n] == b"=":  # header encoded on its own
-                    return self._uncompressed(
-                        base64.b64decode(text[:n]) + base64.b64decode(text[n:]), need
-                    )
-                return self._uncompressed(base64.b64decode(text), need)
-            h = self.header.itemsize
-            n0 = -(-h // 3) * 4
-            nblocks = int(np.frombuffer(base64.b64decode(text[:n0])[:h], self.header)[0])
-            if nblocks > need + 1:
-                raise InputError(f"{self.what}: header claims {nblocks} compressed blocks")
-            hlen = (3 + nblocks) * h
-            n = -(-hlen // 3) * 4
-            head = base64.b64decode(text[:n])[:hlen]
-            body = base64.b64decode(text[n:])
-            blob = head + body
-        except (binascii.Error, ValueError) as exc:
-            raise InputError(f"{self.what}: bad base64 data ({exc})") from None
-        return self._compressed(lambda s, c: blob[s : s + c], need)
+    def _from_base64(self, text, need: int) -> tuple[Iterator[bytes], int]:
+        """The bytes of a base64 DataArray (header, then data, encoded together or each on
+        its own) and how many header bytes come first."""
+        text = b"".join(bytes(text).split())
+        h = self.header.itemsize
+        n0 = -(-h // 3) * 4
+        if self.compressor is None:
+            if len(text) >= n0 and text[n0 - 1 : n0] == b"=":  # header encoded on its own
+                (nbytes,) = self._ints(_b64(text[:n0], self.what), 1)
+                exact_size(need, nbytes, self.what)
+                return _b64_pieces(text[n0:], self.what), 0
+            (nbytes,) = self._ints(_b64(text[:n0], self.what), 1)
+            exact_size(need, nbytes, self.what)
+            return _b64_pieces(text, self.what), h
+        (nblocks,) = self._ints(_b64(text[:n0], self.what), 1)
+        if nblocks > need + 1:
+            raise InputError(f"{self.what}: header claims {nblocks} compressed blocks")
+        n = -(-((3 + nblocks) * h) // 3) * 4
+        head = _b64(text[:n], self.what)[: (3 + nblocks) * h]
+        return self._blocks(head, _b64(text[n:], self.what), need), 0
 
-    def data(self, array: ET.Element, count: int) -> np.ndarray:
-        """The values of one DataArray as a flat array of ``count`` elements."""
+    def pieces(self, array: ET.Element, count: int) -> tuple[Iterator[bytes], np.dtype, int]:
+        """The bytes of one DataArray of ``count`` values, their dtype and the header bytes
+        that come first."""
         vtype = array.get("type", "")
         if vtype not in TYPES:
             raise InputError(f"{self.what}: unsupported DataArray type {vtype!r}")
@@ -136,48 +153,51 @@ class _Doc:
         need = count * dt.itemsize
         fmt = array.get("format", "ascii")
         if fmt == "ascii":
-            values = np.array((array.text or "").split(), dtype=np.float64)
-            if values.size != count:
-                raise InputError(
-                    f"{self.what}: the extent needs {count} values but there are {values.size}"
-                )
-            return values.astype(dt.newbyteorder("="))
+            return text_values(array.text or "", dt, count, self.what), dt.newbyteorder("="), 0
         if fmt == "binary":
-            raw = self._from_base64((array.text or "").encode("ascii"), need)
+            pieces, skip = self._from_base64((array.text or "").encode("ascii"), need)
         elif fmt == "appended":
-            raw = self._appended(int(array.get("offset", "0")), need)
+            pieces, skip = self._appended(int(array.get("offset", "0")), need)
         else:
             raise InputError(f"{self.what}: unknown DataArray format {fmt!r}")
-        return native(np.frombuffer(raw, dtype=dt))
+        return pieces, dt, skip
 
-    def _appended(self, offset: int, need: int) -> bytes:
-        if self.appended is None:
+    def _appended(self, offset: int, need: int) -> tuple[Iterator[bytes], int]:
+        if self.start is None:
             raise InputError(f"{self.what}: appended DataArray but no <AppendedData>")
-        if offset < 0 or offset >= len(self.appended):
+        begin = self.start + offset
+        if offset < 0 or begin >= len(self.blob):
             raise InputError(f"{self.what}: appended offset {offset} lies outside the data")
-        data = self.appended[offset:]
         if self.appended_base64:
-            end = data.find(b"<")
-            return self._from_base64(data[: end if end >= 0 else len(data)], need)
+            end = self.blob.find(b"<", begin)
+            return self._from_base64(self.blob[begin : end if end >= 0 else len(self.blob)], need)
+        data = memoryview(self.blob)[begin:]  # in place: no copy of the file
+        h = self.header.itemsize
         if self.compressor is None:
-            h = self.header.itemsize
-            return self._uncompressed(data[: h + need], need)
-        return self._compressed(lambda s, c: data[s : s + c], need)
+            (nbytes,) = self._ints(data, 1)
+            exact_size(need, nbytes, self.what)
+            exact_size(need, min(need, len(data) - h), self.what)
+            return iter([data[h : h + need]]), 0
+        (nblocks,) = self._ints(data, 1)
+        hlen = (3 + min(nblocks, need + 1)) * h
+        return self._blocks(data[:hlen], data[hlen:], need), 0
 
 
-def _split(blob: bytes, what: str) -> tuple[bytes, bytes | None, str]:
-    """The XML text (with ``<AppendedData>`` left out) and the appended bytes after ``_``."""
-    if b"<!DOCTYPE" in blob[:4096] or b"<!ENTITY" in blob[:4096]:
-        raise InputError(f"{what}: documents with a DOCTYPE are not accepted")
+def _split(blob, what: str) -> tuple[bytes, int | None, str]:
+    """The XML text (with ``<AppendedData>`` left out), where the appended bytes start (after
+    the ``_`` marker; ``None`` when there are none) and their encoding."""
     i = blob.find(b"<AppendedData")
+    xml = bytes(blob[: i if i >= 0 else len(blob)])
+    if b"<!DOCTYPE" in xml or b"<!ENTITY" in xml:
+        raise InputError(f"{what}: documents with a DOCTYPE are not accepted")
     if i < 0:
-        return blob, None, "raw"
+        return xml, None, "raw"
     tag_end = blob.find(b">", i)
     start = blob.find(b"_", tag_end)
     if tag_end < 0 or start < 0:
         raise InputError(f"{what}: <AppendedData> without its '_' marker")
-    tag = ET.fromstring(blob[i : tag_end + 1].rstrip(b"/>") + b"/>")
-    return blob[:i] + b"</VTKFile>", blob[start + 1 :], tag.get("encoding", "raw")
+    tag = ET.fromstring(bytes(blob[i : tag_end + 1]).rstrip(b"/>") + b"/>")
+    return xml + b"</VTKFile>", start + 1, tag.get("encoding", "raw")
 
 
 def _ints(text: str | None, n: int, what: str, name: str) -> list[int]:
@@ -190,14 +210,25 @@ def _ints(text: str | None, n: int, what: str, name: str) -> list[int]:
     return v
 
 
-def _floats(text: str | None, n: int, default: list[float]) -> np.ndarray:
+def _floats(text: str | None, n: int, default: float) -> np.ndarray:
+    """``n`` numbers; ``default`` for each when the attribute is absent, NaN for each when it
+    is malformed (then repaired, and said, by :func:`~._orient.signed_spacing`)."""
     if text is None:
-        return np.asarray(default, dtype=float)
+        return np.full(n, default)
     try:
         v = np.array(text.split(), dtype=float)
     except ValueError:
-        return np.asarray(default, dtype=float)
-    return v if v.size == n and np.all(np.isfinite(v)) else np.asarray(default, dtype=float)
+        v = np.empty(0)
+    return v if v.size == n else np.full(n, np.nan)
+
+
+def _map(path: Path):
+    """The file's bytes, memory-mapped (read-only) when it has any."""
+    with open(path, "rb") as fh:
+        try:
+            return mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+        except ValueError:  # an empty file
+            return b""
 
 
 def read(path: Path, options: ReadOptions | None = None) -> Volume:
@@ -205,25 +236,36 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
     path = Path(path)
     what = f"cannot read VTK ImageData {path}"
     with reading(f"VTK ImageData {path}"):
-        xml, appended, encoding = _split(path.read_bytes(), what)
+        blob = _map(path)
+        xml, start, encoding = _split(blob, what)
         root = ET.fromstring(xml)
         if root.tag != "VTKFile" or root.get("type") != "ImageData":
             raise InputError(f"{what}: not a VTKFile of type ImageData")
-        doc = _Doc(root, appended, encoding, what)
+        doc = _Doc(root, blob, start, encoding, what)
         image = root.find("ImageData")
         if image is None:
             raise InputError(f"{what}: no <ImageData> element")
         whole = _ints(image.get("WholeExtent"), 6, what, "WholeExtent")
-        data, cells = _assemble(doc, image, whole, what)
-    spacing = _floats(image.get("Spacing"), 3, [1, 1, 1])
-    direction = _floats(image.get("Direction"), 9, [1, 0, 0, 0, 1, 0, 0, 0, 1]).reshape(3, 3)
-    data, sp, note = to_world_axes(data, direction * np.abs(spacing)[None, :])
+        data, cells, f, dims = _assemble(doc, image, whole, what, options)
     meta = {"format": "vti", "compressor": doc.compressor or "none"}
+    flips, spacing, notes = signed_spacing(_floats(image.get("Spacing"), 3, 1.0), dims, path.name)
+    direction = _floats(image.get("Direction"), 9, np.nan).reshape(3, 3)
+    if not np.all(np.isfinite(direction)) or abs(np.linalg.det(direction)) < 1e-6:
+        if image.get("Direction") is not None:
+            notes.append(f"Direction {image.get('Direction')!r} not usable: axes as stored")
+        direction = np.eye(3)
+    if f > 1:  # the same box, larger voxels
+        grow, meta["downsampled"] = announce_shrunk(path.name, dims, data, f, options)
+        spacing = tuple(float(x) for x in np.asarray(spacing) * grow)
+    signs = np.ones(3) if flips is None else np.sign(np.diag(flips))
+    data, sp, note = to_world_axes(data, direction * (signs * spacing)[None, :])
     if cells:
         meta["values"] = "cell data"
     if note:
         meta["orientation"] = note
-    return Volume(data, spacing=tuple(s or 1.0 for s in sp), name=path.name, meta=meta)
+    if notes:
+        meta["spacing"] = "; ".join(notes)
+    return Volume(data, spacing=sp, name=path.name, meta=meta)
 
 
 def _pick_array(piece: ET.Element) -> tuple[ET.Element | None, bool]:
@@ -240,7 +282,10 @@ def _pick_array(piece: ET.Element) -> tuple[ET.Element | None, bool]:
     return None, False
 
 
-def _assemble(doc: _Doc, image: ET.Element, whole: list[int], what: str):
+def _assemble(doc: _Doc, image: ET.Element, whole: list[int], what: str, options):
+    """The volume ``[z][y][x]``, whether it is cell data, the factor it was shrunk by and its
+    dims in the file. One piece is streamed into the budget; several are put together at full
+    size, which must fit the budget."""
     pieces = image.findall("Piece")
     if not pieces:
         raise InputError(f"{what}: no <Piece> in <ImageData>")
@@ -262,18 +307,35 @@ def _assemble(doc: _Doc, image: ET.Element, whole: list[int], what: str):
     # Pieces tile the whole extent: check that before allocating it.
     if sum(int(np.prod(d)) for *_, d in found) != int(np.prod(wdims)):
         raise InputError(f"{what}: the pieces do not fill WholeExtent {whole}")
+    if len(found) == 1 and found[0][3] == wdims:
+        values, f = _values(doc, found[0][1], wdims, options, what)
+        return values, cells, f, wdims
     out = None
     for ext, array, _, pdims in found:
-        values = doc.data(array, int(np.prod(pdims))).reshape(pdims[::-1])
-        if len(found) == 1 and pdims == wdims:
-            return values, cells
-        if out is None:
-            out = np.zeros(wdims[::-1], dtype=values.dtype)
         o = [ext[2 * k] - whole[2 * k] for k in range(3)]
         if any(v < 0 for v in o) or any(o[k] + pdims[k] > wdims[k] for k in range(3)):
             raise InputError(f"{what}: piece extent {ext} lies outside WholeExtent {whole}")
+        values, _ = _values(doc, array, pdims, None, what)
+        if out is None:
+            nbytes = int(np.prod(wdims)) * values.dtype.itemsize
+            part = f"a volume of {len(found)} pieces ({' x '.join(map(str, wdims))})"
+            check_part(nbytes, options, what, part)
+            out = np.zeros(wdims[::-1], dtype=values.dtype)
         out[o[2] : o[2] + pdims[2], o[1] : o[1] + pdims[1], o[0] : o[0] + pdims[0]] = values
-    return out, cells
+    return out, cells, 1, wdims
+
+
+def _values(doc: _Doc, array: ET.Element, dims, options, what: str):
+    """One DataArray as ``[z][y][x]`` and the factor it was shrunk by; raw appended data
+    stays in the mapped file (a copy only to put it in native byte order)."""
+    count = int(np.prod(dims))
+    pieces, dt, skip = doc.pieces(array, count)
+    if array.get("format") == "appended" and doc.compressor is None and not doc.appended_base64:
+        (block,) = pieces  # in the mapped file: beyond the budget, load() downsamples it
+        values = np.frombuffer(block, dtype=dt, count=count).reshape(dims[::-1])
+        return (native(values) if shrink_factor(dims, dt, options) == 1 else values), 1
+    name = f"{doc.compressor} data" if doc.compressor else "data"
+    return fill(pieces, dt, dims, options, what, skip=skip, name=name)
 
 
 def _sniff(head: bytes) -> bool:
