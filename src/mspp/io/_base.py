@@ -159,47 +159,6 @@ def exact_size(need: int, have: int, what: str) -> None:
         )
 
 
-def decompress(data: bytes, method: str, expected: int, what: str) -> bytes:
-    """Decompress ``data`` (``zlib``, ``gzip``, ``bzip2`` or ``xz``) into exactly ``expected``
-    bytes, never producing more than that (a corrupt or hostile stream cannot blow memory).
-
-    Raises
-    ------
-    InputError
-        Corrupt data, or data that expands to a size other than ``expected``.
-    """
-    if method in ("zlib", "gzip"):
-        d = zlib.decompressobj(zlib.MAX_WBITS | (16 if method == "gzip" else 0))
-        errors: tuple[type[Exception], ...] = (zlib.error,)
-    elif method == "bzip2":
-        d = bz2.BZ2Decompressor()
-        errors = (OSError, ValueError)
-    elif method == "xz":
-        d = lzma.LZMADecompressor()
-        errors = (lzma.LZMAError,)
-    else:  # pragma: no cover - callers pass known names
-        raise InputError(f"{what}: unsupported compression {method!r}")
-    try:
-        if method in ("zlib", "gzip"):
-            out = d.decompress(data, expected + 1)
-            # gzip files may hold several members one after the other
-            while method == "gzip" and d.eof and d.unused_data and len(out) <= expected:
-                rest = d.unused_data
-                d = zlib.decompressobj(zlib.MAX_WBITS | 16)
-                out += d.decompress(rest, expected + 1 - len(out))
-        else:
-            out = d.decompress(data, max_length=expected + 1)
-    except errors as exc:
-        raise InputError(f"{what}: corrupt {method} data ({exc})") from None
-    if len(out) > expected:
-        raise InputError(
-            f"{what}: {method} data expands to more than the {expected} bytes the dims need"
-        )
-    if len(out) < expected:
-        raise InputError(f"{what}: {method} data is truncated: {len(out)} of {expected} bytes")
-    return out
-
-
 MAX_ASPECT = 1e6
 """A box whose longest side is more than this many times its shortest cannot be drawn (the
 thin side falls below float32's resolution of the long one): its spacing is not usable."""
