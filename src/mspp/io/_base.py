@@ -382,10 +382,42 @@ _SPACE = re.compile(r"\s")
 _SPACE_B = re.compile(rb"\s")
 
 
-def text_values(text, dtype, count: int, what: str) -> Iterator[bytes]:
-    """The first ``count`` numbers of ``text`` (``str`` or ``bytes``) as bytes of ``dtype`` in
-    native order, a chunk at a time (for :func:`fill`): never a Python object per value of the
-    whole text.
+def check_text(count: int, have: int, what: str) -> None:
+    """Refuse ASCII data of ``have`` characters that cannot hold ``count`` numbers (each needs
+    a digit and a space), before anything is allocated for them."""
+    if have < 2 * count - 1:
+        raise InputError(f"{what}: the dims need {count} values but the text has {have} characters")
+
+
+def _text_chunks(source, what: str) -> Iterator:
+    """Pieces of ``source`` (``str``, ``bytes`` or a binary file) of about :data:`TEXT_CHUNK`
+    characters, each ending where a word does."""
+    if isinstance(source, (str, bytes)):
+        space = _SPACE if isinstance(source, str) else _SPACE_B
+        pos = 0
+        while pos < len(source):
+            m = space.search(source, pos + TEXT_CHUNK)
+            end = m.start() if m else len(source)
+            yield source[pos:end]
+            pos = end
+        return
+    carry = b""
+    while block := source.read(TEXT_CHUNK):
+        buf = carry + block
+        cut = max(buf.rfind(c) for c in (b" ", b"\n", b"\t", b"\r", b"\f", b"\v"))
+        if len(buf) - cut > TEXT_CHUNK:  # no word is that long: do not gather it
+            raise InputError(f"{what}: a word of over {TEXT_CHUNK} characters is not a number")
+        if cut > 0:
+            yield buf[:cut]
+        carry = buf[max(cut, 0) :]
+    if carry:
+        yield carry
+
+
+def text_values(source, dtype, count: int, what: str) -> Iterator[bytes]:
+    """The first ``count`` numbers of ``source`` (``str``, ``bytes``, or a binary file read from
+    where it stands) as bytes of ``dtype`` in native order, a chunk at a time (for
+    :func:`fill`): never a Python object per value of the whole text, nor the whole file.
 
     Raises
     ------
@@ -395,14 +427,9 @@ def text_values(text, dtype, count: int, what: str) -> Iterator[bytes]:
         float32 for float32): the data would change quietly.
     """
     dtype = np.dtype(dtype).newbyteorder("=")
-    space = _SPACE if isinstance(text, str) else _SPACE_B
-    pos, left = 0, count
-    while left > 0 and pos < len(text):
-        end = pos + TEXT_CHUNK
-        m = space.search(text, end) if end < len(text) else None
-        end = m.start() if m else len(text)
-        words = text[pos:end].split()[:left]
-        pos = end
+    left = count
+    for chunk in _text_chunks(source, what):
+        words = chunk.split()[:left]
         if not words:
             continue
         try:
@@ -413,6 +440,8 @@ def text_values(text, dtype, count: int, what: str) -> Iterator[bytes]:
         _check_holds(v, dtype, what)
         left -= v.size
         yield v.astype(dtype).tobytes()
+        if left == 0:
+            return
     if left > 0:
         raise InputError(f"{what}: the dims need {count} values but there are {count - left}")
 

@@ -29,6 +29,7 @@ from ._base import (
     check_dims,
     check_fits,
     check_part,
+    check_text,
     exact_size,
     fill,
     inflate_block,
@@ -153,6 +154,7 @@ class _Doc:
         need = count * dt.itemsize
         fmt = array.get("format", "ascii")
         if fmt == "ascii":
+            check_text(count, len(array.text or ""), self.what)
             return text_values(array.text or "", dt, count, self.what), dt.newbyteorder("="), 0
         if fmt == "binary":
             pieces, skip = self._from_base64((array.text or "").encode("ascii"), need)

@@ -1,17 +1,38 @@
 """Legacy VTK (``.vtk``) reader for ``DATASET STRUCTURED_POINTS``: ``DIMENSIONS``, ``SPACING``
 (or the old ``ASPECT_RATIO``), ``ORIGIN`` and the ``POINT_DATA`` scalars, ASCII or BINARY (which
 the format defines as big-endian).
+
+The size the header declares is checked against the file before anything is read; BINARY data
+is memory-mapped, ASCII data parsed a chunk at a time; a volume beyond the memory budget is
+downsampled while it is read. A negative spacing flips its axis, an unusable one is repaired;
+both are announced.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 from ..scene import Volume
-from ._base import Format, ReadOptions, check_dims, exact_size, file_size, native, reading
+from ._base import (
+    Format,
+    ReadOptions,
+    announce_shrunk,
+    check_dims,
+    check_text,
+    decode_stream,
+    exact_size,
+    file_size,
+    fill,
+    native,
+    reading,
+    shrink_factor,
+    text_values,
+)
+from ._orient import signed_spacing, to_world_axes
 
 TYPES = {
     "unsigned_char": "u1",
@@ -35,6 +56,8 @@ TYPES = {
 }
 
 MAGIC = b"# vtk DataFile Version"
+LINE_MAX = 4096
+"""The longest header line read (the title line may be 256 characters)."""
 
 
 def _numbers(words: list[bytes], n: int, what: str, key: str, kind=float) -> list:
@@ -48,7 +71,8 @@ def _numbers(words: list[bytes], n: int, what: str, key: str, kind=float) -> lis
 
 
 def read(path: Path, options: ReadOptions | None = None) -> Volume:
-    """Read a legacy ``.vtk`` STRUCTURED_POINTS file as a :class:`Volume`."""
+    """Read a legacy ``.vtk`` STRUCTURED_POINTS file as a :class:`Volume`; downsampled while it
+    is read when it exceeds the memory budget of ``options``."""
     path = Path(path)
     what = f"cannot read legacy VTK {path}"
     with reading(f"legacy VTK {path}"), open(path, "rb") as fh:
@@ -65,9 +89,11 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
         dims = spacing = None
         count = dtype = None
         while True:
-            line = fh.readline()
+            line = fh.readline(LINE_MAX)
             if not line:
                 raise InputError(f"{what}: no POINT_DATA scalars found")
+            if len(line) == LINE_MAX and not line.endswith(b"\n"):
+                raise InputError(f"{what}: a header line longer than {LINE_MAX} bytes")
             words = line.split()
             if not words:
                 continue
@@ -98,25 +124,37 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
         n = int(np.prod(dims))
         if count is not None and count != n:
             raise InputError(f"{what}: POINT_DATA {count} but DIMENSIONS give {n} points")
-        if mode == b"BINARY":
-            exact_size_min = n * dtype.itemsize
-            have = file_size(path) - fh.tell()
-            if have < exact_size_min:
-                exact_size(exact_size_min, have, what)
-            values = native(np.frombuffer(fh.read(exact_size_min), dtype=dtype))
-        else:
-            text = fh.read()
-            values = np.array(text.split()[:n], dtype=np.float64)
-            if values.size != n:
-                raise InputError(f"{what}: the dims need {n} values but there are {values.size}")
-            values = values.astype(dtype.newbyteorder("="))
-    sp = tuple(abs(s) or 1.0 for s in spacing) if spacing else (1.0, 1.0, 1.0)
-    return Volume(
-        values.reshape(dims[::-1]),
-        spacing=sp,
-        name=path.name,
-        meta={"format": "vtk", "encoding": mode.decode().lower()},
-    )
+        data, f = _values(path, fh, mode, dtype, dims, options, what)
+    meta = {"format": "vtk", "encoding": mode.decode().lower()}
+    flips, sp, notes = signed_spacing(spacing or (1.0, 1.0, 1.0), dims, path.name)
+    if f > 1:  # the same box, larger voxels
+        grow, meta["downsampled"] = announce_shrunk(path.name, dims, data, f, options)
+        sp = tuple(float(x) for x in np.asarray(sp) * grow)
+    if flips is not None:
+        data, sp, meta["orientation"] = to_world_axes(data, np.sign(flips) * sp)
+    if notes:
+        meta["spacing"] = "; ".join(notes)
+    return Volume(data, spacing=sp, name=path.name, meta=meta)
+
+
+def _values(path: Path, fh, mode: bytes, dtype, dims, options, what: str):
+    """The scalars ``[z][y][x]`` from where ``fh`` stands and the factor they were shrunk by:
+    BINARY data memory-mapped when it fits the budget, else read a chunk at a time; ASCII
+    parsed a chunk at a time (:func:`~._base.text_values`)."""
+    if mode == b"ASCII":
+        n = math.prod(dims)
+        check_text(n, file_size(path) - fh.tell(), what)
+        pieces = text_values(fh, dtype, n, what)
+        return fill(pieces, dtype.newbyteorder("="), dims, options, what, name="ASCII data")
+    need = math.prod(dims) * dtype.itemsize
+    start = fh.tell()
+    have = file_size(path) - start
+    if have < need:
+        exact_size(need, have, what)
+    if shrink_factor(dims, dtype, options) == 1:
+        data = np.memmap(path, dtype=dtype, mode="r", offset=start, shape=dims[::-1])
+        return native(data), 1
+    return decode_stream(fh, "raw", dtype, dims, 0, options, what, rest=True)
 
 
 FORMAT = Format(
