@@ -9,6 +9,7 @@ else one byte repeated count times; a zero count ends the slice.
 
 from __future__ import annotations
 
+import mmap
 import re
 from pathlib import Path
 
@@ -16,14 +17,17 @@ import numpy as np
 
 from ..errors import InputError
 from ..scene import Volume
-from ._base import Format, ReadOptions, check_dims, reading
+from ..resample import RELEASE_BYTES, Shrinker
+from ._base import Format, ReadOptions, announce_shrunk, check_dims, reading, shrink_factor
+from ._orient import signed_spacing, to_world_axes
 
-_NUMBER = re.compile(rb"\s*([-+0-9.eE]+)")
+_NUMBER = re.compile(rb"\s*([-+0-9.eE]+|[-+]?(?:nan|inf(?:inity)?))", re.IGNORECASE)
 
 
 class _Cursor:
     def __init__(self, blob: bytes, what: str):
         self.blob, self.pos, self.what = blob, 0, what
+        self._released = 0
 
     def number(self, kind=int):
         m = _NUMBER.match(self.blob, self.pos)
@@ -35,6 +39,13 @@ class _Cursor:
             return kind(tok)
         except ValueError:
             raise InputError(f"{self.what}: expected a number, got {tok[:20]!r}") from None
+
+    def release(self) -> None:
+        """Let the mapped pages read so far go every :data:`RELEASE_BYTES` (they stay in the
+        page cache): the encoded slices do not add to the memory the volume takes."""
+        if isinstance(self.blob, mmap.mmap) and self.pos - self._released >= RELEASE_BYTES:
+            self.blob.madvise(mmap.MADV_DONTNEED)
+            self._released = self.pos
 
     def take(self, n: int) -> bytes:
         if n < 0 or self.pos + n > len(self.blob):
@@ -81,15 +92,27 @@ def decode_rle(src: bytes, size: int, what: str) -> np.ndarray:
     return out
 
 
+def _map(path: Path):
+    """The file's bytes, memory-mapped (read-only) when it has any."""
+    with open(path, "rb") as fh:
+        try:
+            return mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+        except ValueError:  # an empty file
+            return b""
+
+
 def read(path: Path, options: ReadOptions | None = None) -> Volume:
-    """Read a ``.slc`` file as a :class:`Volume` (uint8)."""
+    """Read a ``.slc`` file as a :class:`Volume` (uint8): uncompressed slices in place (the
+    file memory-mapped), run-length encoded ones decoded one at a time into the memory budget
+    (downsampled while read when the volume exceeds it)."""
     path = Path(path)
     what = f"cannot read SLC {path}"
+    f = 1
     with reading(f"SLC {path}"):
-        cur = _Cursor(path.read_bytes(), what)
+        cur = _Cursor(_map(path), what)
         if cur.number() != 11111:
             raise InputError(f"{what}: no 11111 magic number")
-        nx, ny, nz = check_dims([cur.number() for _ in range(3)], what)
+        dims = nx, ny, nz = check_dims([cur.number() for _ in range(3)], what)
         bits = cur.number()
         if bits != 8:
             raise InputError(f"{what}: {bits} bits per voxel; SLC volumes have 8")
@@ -101,21 +124,32 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
         cur.expect_x("icon")
         cur.take(3 * iw * ih)
         plane = nx * ny
-        if compression == 0 and nz * plane > len(cur.blob) - cur.pos:
-            raise InputError(f"{what}: the header's dims need {nz * plane} bytes of slices")
-        # a run of 2 bytes expands to 127 at most
-        if compression == 1 and nz * plane * 2 > (len(cur.blob) - cur.pos) * 127:
-            raise InputError(f"{what}: the file is too short for {nz} slices of {nx} x {ny}")
-        out = np.empty((nz, ny, nx), dtype=np.uint8)
-        for z in range(nz):
-            if compression == 1:
+        if compression == 0:
+            if nz * plane > len(cur.blob) - cur.pos:
+                raise InputError(f"{what}: the header's dims need {nz * plane} bytes of slices")
+            out = np.frombuffer(cur.blob, np.uint8, nz * plane, cur.pos).reshape(nz, ny, nx)
+        else:
+            # a run of 2 bytes expands to 127 at most
+            if nz * plane * 2 > (len(cur.blob) - cur.pos) * 127:
+                raise InputError(f"{what}: the file is too short for {nz} slices of {nx} x {ny}")
+            f = shrink_factor(dims, np.uint8, options)
+            sink = Shrinker(dims, np.uint8, (f, f, f))
+            for z in range(nz):
                 size = cur.number()
                 cur.expect_x(f"slice {z}")
-                out[z] = decode_rle(cur.take(size), plane, what).reshape(ny, nx)
-            else:
-                out[z] = np.frombuffer(cur.take(plane), np.uint8).reshape(ny, nx)
-    sp = tuple(abs(s) if np.isfinite(s) and s != 0 else 1.0 for s in spacing)
-    return Volume(out, spacing=sp, name=path.name, meta={"format": "slc"})
+                sink.feed(decode_rle(cur.take(size), plane, what))
+                cur.release()
+            out = sink.out
+    meta = {"format": "slc"}
+    flips, sp, notes = signed_spacing(spacing, dims, path.name)
+    if f > 1:  # the same box, larger voxels
+        grow, meta["downsampled"] = announce_shrunk(path.name, dims, out, f, options)
+        sp = tuple(float(x) for x in np.asarray(sp) * grow)
+    if flips is not None:
+        out, sp, meta["orientation"] = to_world_axes(out, np.sign(flips) * sp)
+    if notes:
+        meta["spacing"] = "; ".join(notes)
+    return Volume(out, spacing=sp, name=path.name, meta=meta)
 
 
 FORMAT = Format(
