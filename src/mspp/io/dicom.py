@@ -19,7 +19,18 @@ import numpy as np
 
 from ..errors import InputError
 from ..scene import Volume
-from ._base import Format, ReadOptions, check_dims, reading
+from ._base import (
+    MAX_RATIO,
+    Format,
+    ReadOptions,
+    announce_shrunk,
+    check_dims,
+    check_part,
+    file_size,
+    reading,
+    repair_spacing,
+    shrink_factor,
+)
 from ._orient import to_world_axes
 
 _SAME = ("Rows", "Columns", "BitsAllocated", "PixelRepresentation", "SamplesPerPixel")
@@ -47,7 +58,9 @@ def dicom_files(folder: Path) -> list[Path]:
     ]
 
 
-def _floats(ds, key: str, n: int, what: str, name: str) -> np.ndarray | None:
+def _floats(ds, key: str, n: int, what: str, name: str, finite=True) -> np.ndarray | None:
+    """The ``n`` numbers of ``key`` (``None`` when absent); with ``finite``, NaN and Inf are
+    malformed too (else they are left for the spacing repair)."""
     v = ds.get(key)
     if v is None:
         return None
@@ -55,7 +68,7 @@ def _floats(ds, key: str, n: int, what: str, name: str) -> np.ndarray | None:
         a = np.array([float(x) for x in v], dtype=np.float64)
     except (TypeError, ValueError):
         raise InputError(f"{what}: {name} has a malformed {key}") from None
-    if a.size != n or not np.all(np.isfinite(a)):
+    if a.size != n or (finite and not np.all(np.isfinite(a))):
         raise InputError(f"{what}: {name} has a malformed {key}")
     return a
 
@@ -94,7 +107,8 @@ def _one_series(headers: list, uid: str | None, what: str) -> list:
 
 
 def _geometry(slices: list, what: str):
-    """Sort by position along the normal; the axes (columns: world step per index axis)."""
+    """Sort by position along the normal; the axes (columns: world step per index axis) and
+    what was repaired in the spacing ("" when nothing was)."""
     f0, d0 = slices[0]
     for key in _SAME:
         vals = {str(ds.get(key)) for _, ds in slices}
@@ -105,14 +119,17 @@ def _geometry(slices: list, what: str):
     if int(d0.get("NumberOfFrames", 1) or 1) > 1:
         raise InputError(f"{what}: multi-frame DICOM files are not supported")
     iop = _floats(d0, "ImageOrientationPatient", 6, what, f0.name)
-    ps = _floats(d0, "PixelSpacing", 2, what, f0.name)
+    ps = _floats(d0, "PixelSpacing", 2, what, f0.name, finite=False)
     for f, ds in slices[1:]:
         for key, ref in (("ImageOrientationPatient", iop), ("PixelSpacing", ps)):
-            v = _floats(ds, key, ref.size if ref is not None else 0, what, f.name)
+            n = ref.size if ref is not None else 0
+            v = _floats(ds, key, n, what, f.name, finite=key != "PixelSpacing")
             if (v is None) != (ref is None) or (v is not None and np.abs(v - ref).max() > 1e-4):
                 raise InputError(f"{what}: {f.name} differs from {f0.name} in {key}")
     row, col = (iop[:3], iop[3:]) if iop is not None else (np.eye(3)[0], np.eye(3)[1])
-    normal = np.cross(row, col)
+    if min(np.linalg.norm(row), np.linalg.norm(col)) < 1e-6:
+        raise InputError(f"{what}: ImageOrientationPatient is degenerate")
+    normal = np.cross(row / np.linalg.norm(row), col / np.linalg.norm(col))
     if np.linalg.norm(normal) < 1e-6:
         raise InputError(f"{what}: ImageOrientationPatient is degenerate")
     normal /= np.linalg.norm(normal)
@@ -139,45 +156,102 @@ def _geometry(slices: list, what: str):
     else:
         dz = float(d0.get("SpacingBetweenSlices", 0) or d0.get("SliceThickness", 0) or 1.0)
     sy, sx = (float(ps[0]), float(ps[1])) if ps is not None else (1.0, 1.0)
-    if not (sx > 0 and sy > 0 and dz > 0):
-        raise InputError(f"{what}: pixel spacing must be positive")
-    axes = np.stack([row * sx, col * sy, normal * dz], axis=1)
-    return slices, axes
+    dims = (int(d0.Columns), int(d0.Rows), len(slices))
+    (sx, sy, dz), note = repair_spacing((sx, sy, dz), dims, f0.name)  # said when it repairs
+    unit = [v / np.linalg.norm(v) for v in (row, col)]
+    axes = np.stack([unit[0] * sx, unit[1] * sy, normal * dz], axis=1)
+    return slices, axes, note
 
 
-def _pixels(slices: list, what: str) -> tuple[np.ndarray, str]:
-    rows, cols = int(slices[0][1].Rows), int(slices[0][1].Columns)
-    check_dims((cols, rows, len(slices)), what)
-    planes, slopes, inters = [], [], []
-    for f, _ in slices:
-        ds = _dcmread(f)
-        try:
-            a = ds.pixel_array
-        except Exception as exc:
-            raise InputError(f"{what}: {f.name}: cannot decode its pixels ({exc})") from None
-        if a.shape != (rows, cols):
-            raise InputError(f"{what}: {f.name} has pixels of shape {a.shape}")
-        planes.append(a)
-        slopes.append(float(ds.get("RescaleSlope", 1) or 1))
-        inters.append(float(ds.get("RescaleIntercept", 0) or 0))
-    raw = np.stack(planes)
-    slopes, inters = np.array(slopes), np.array(inters)
-    if np.all(slopes == 1) and np.all(inters == np.round(inters)):
-        lo = int(raw.min()) + int(inters.min())
-        hi = int(raw.max()) + int(inters.max())
-        small = (np.uint8, np.int8) if raw.dtype.itemsize == 1 else ()
-        dt = next(
+def _decode(f: Path, rows: int, cols: int, what: str) -> np.ndarray:
+    """The pixels of one slice file, checked against the size its header declares."""
+    ds = _dcmread(f)
+    try:
+        a = ds.pixel_array
+    except Exception as exc:
+        raise InputError(f"{what}: {f.name}: cannot decode its pixels ({exc})") from None
+    if a.shape != (rows, cols):
+        raise InputError(f"{what}: {f.name} has pixels of shape {a.shape}")
+    return a
+
+
+def _int_type(lo: int, hi: int, raw: np.dtype) -> np.dtype:
+    """The narrowest integer type for rescaled values in ``lo .. hi`` (8-bit only for 8-bit
+    raw data)."""
+    small = (np.uint8, np.int8) if raw.itemsize == 1 else ()
+    return np.dtype(
+        next(
             t
             for t in (*small, np.int16, np.uint16, np.int32, np.int64)
             if np.iinfo(t).min <= lo and hi <= np.iinfo(t).max
         )
-        out = (raw.astype(np.int64) + inters.astype(np.int64)[:, None, None]).astype(dt)
-    else:
-        out = (raw * slopes[:, None, None] + inters[:, None, None]).astype(np.float32)
+    )
+
+
+def _pixels(slices: list, what: str, options) -> tuple[np.ndarray, str, int]:
+    """The rescaled voxels ``[z][y][x]``, the rescale said for ``mspp info``, and the factor
+    they were shrunk by while read.
+
+    Slices are decoded one at a time. Within the budget they go into one array of the stored
+    type, rescaled in place once the range is known (a second array only when the rescaled
+    values need a wider type); beyond it a first pass finds the range and a second one feeds
+    the rescaled slices into a :class:`~mspp.resample.Shrinker`, so memory stays at the result
+    and one slice. A slice that alone exceeds the budget is refused in one line.
+    """
+    from ..resample import Shrinker
+
+    d0 = slices[0][1]
+    rows, cols, n = int(d0.Rows), int(d0.Columns), len(slices)
+    dims = check_dims((cols, rows, n), what)
+    bits = int(d0.get("BitsAllocated", 16) or 16)
+    raw_t = np.dtype(f"{'i' if int(d0.get('PixelRepresentation', 0) or 0) else 'u'}{-(-bits // 8)}")
+    check_part(rows * cols * raw_t.itemsize, options, what, f"one slice of {cols} x {rows}")
+    for f, _ in slices:  # compressed pixels expand by MAX_RATIO at most
+        if rows * cols * raw_t.itemsize > file_size(f) * MAX_RATIO:
+            raise InputError(
+                f"{what}: {f.name} declares {cols} x {rows} pixels, more than its"
+                f" {file_size(f)} bytes can hold"
+            )
+    slopes = np.array([float(ds.get("RescaleSlope", 1) or 1) for _, ds in slices])
+    inters = np.array([float(ds.get("RescaleIntercept", 0) or 0) for _, ds in slices])
     desc = f"slope {slopes[0]:g}, intercept {inters[0]:g}"
     if len(set(slopes)) > 1 or len(set(inters)) > 1:
         desc = "per slice"
-    return out, desc
+    files = [f for f, _ in slices]
+    as_int = bool(np.all(slopes == 1) and np.all(inters == np.round(inters)))
+    if not as_int:  # float32, rescaled slice by slice
+        shrink = shrink_factor(dims, np.float32, options)
+        sink = Shrinker(dims, np.float32, (shrink,) * 3)
+        for k, f in enumerate(files):
+            a = _decode(f, rows, cols, what)
+            sink.feed((a * slopes[k] + inters[k]).astype(np.float32).reshape(-1))
+        return sink.out, desc, shrink
+    shift = inters.astype(np.int64)
+    shrink = shrink_factor(dims, raw_t, options)
+    raw, lo, hi = None, None, None
+    for k, f in enumerate(files):  # the range; within the budget, the stored values too
+        a = _decode(f, rows, cols, what)
+        if raw is None and shrink == 1:
+            raw = np.empty((n, rows, cols), dtype=a.dtype)
+        if raw is not None:
+            raw[k] = a
+        a_lo, a_hi = int(a.min()) + int(shift[k]), int(a.max()) + int(shift[k])
+        lo, hi = (a_lo, a_hi) if lo is None else (min(lo, a_lo), max(hi, a_hi))
+    dt = _int_type(lo, hi, raw_t)
+    # The stored values and intercepts taken modulo 2**bits of dt: their sums are right, since
+    # the rescaled values fit dt.
+    step = shift.astype(dt)
+    if raw is not None and dt.itemsize == raw.dtype.itemsize:  # in place
+        out = raw.view(dt)
+        for k in range(n):
+            out[k] += step[k]
+        return out, desc, 1
+    sink = Shrinker(dims, dt, (shrink,) * 3)
+    for k, f in enumerate(files):
+        a = (raw[k] if raw is not None else _decode(f, rows, cols, what)).astype(dt)
+        a += step[k]
+        sink.feed(a.reshape(-1))
+    return sink.out, desc, shrink
 
 
 def read(path: Path, options: ReadOptions | None = None) -> Volume:
@@ -196,11 +270,17 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
             uid = str(ds.get("SeriesInstanceUID", "?"))
             files = dicom_files(path.parent)
         slices = _one_series(_headers(files, what), uid, what)
-        slices, axes = _geometry(slices, what)
-        data, rescale = _pixels(slices, what)
+        slices, axes, spacing_note = _geometry(slices, what)
+        data, rescale, f = _pixels(slices, what, options)
         modality = str(slices[0][1].get("Modality", ""))
-    data, spacing, note = to_world_axes(data, axes)
     meta = {"format": "dicom", "slices": str(len(slices)), "rescale": rescale}
+    if spacing_note:
+        meta["spacing"] = spacing_note
+    if f > 1:  # the same box, larger voxels
+        dims = (int(slices[0][1].Columns), int(slices[0][1].Rows), len(slices))
+        grow, meta["downsampled"] = announce_shrunk(path.name, dims, data, f, options)
+        axes = axes * grow[None, :]
+    data, spacing, note = to_world_axes(data, axes)
     if modality:
         meta["modality"] = modality + (" (Hounsfield units)" if modality == "CT" else "")
     if note:
