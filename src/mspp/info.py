@@ -17,6 +17,13 @@ from .output import atomic_output
 from .scene import Volume, value_histogram
 
 BAR = 40
+SLAB_VOXELS = 1 << 20
+"""Voxels looked at a time: the float64 / index temporaries of a slab stay at 8 MiB."""
+
+
+def _slab(data: np.ndarray) -> int:
+    """Slices a slab of at most :data:`SLAB_VOXELS` holds (one at least)."""
+    return max(1, SLAB_VOXELS // max(1, data.shape[1] * data.shape[2]))
 
 
 def nonfinite_counts(volume: Volume) -> tuple[int, int]:
@@ -25,8 +32,9 @@ def nonfinite_counts(volume: Volume) -> tuple[int, int]:
     if data.dtype.kind != "f":
         return 0, 0
     nan = inf = 0
-    for k in range(0, data.shape[0], 16):  # slabs: no full-size temporary
-        slab = np.asarray(data[k : k + 16])
+    step = _slab(data)
+    for k in range(0, data.shape[0], step):  # slabs: no full-size temporary
+        slab = np.asarray(data[k : k + step])
         nan += int(np.count_nonzero(np.isnan(slab)))
         inf += int(np.count_nonzero(np.isinf(slab)))
     return nan, inf
@@ -39,8 +47,9 @@ def histogram(volume: Volume, bins: int) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = volume.effective_window
     counts = np.zeros(bins, dtype=np.int64)
     data = volume.data
-    for k in range(0, data.shape[0], 16):
-        c, edges = value_histogram(np.asarray(data[k : k + 16]), lo, hi, bins)
+    step = _slab(data)
+    for k in range(0, data.shape[0], step):
+        c, edges = value_histogram(np.asarray(data[k : k + step]), lo, hi, bins)
         counts += c
     return counts, edges
 
