@@ -187,3 +187,99 @@ def write_dicom_series(
         ds.save_as(p, enforce_file_format=True)
         paths.append(p)
     return paths
+
+
+# -- hostile files: small files that declare or expand to large volumes of zeros -----------
+
+
+def nifti_gz_bomb(path: Path, n: int, dtype="uint8") -> None:
+    """A ``.nii.gz`` of ``n^3`` zeros: the header, then one gzip member per plane (each plane
+    compressed once and repeated)."""
+    import gzip
+
+    import nibabel as nib
+
+    hdr = nib.Nifti1Header()
+    hdr.set_data_dtype(np.dtype(dtype))
+    hdr.set_data_shape((n, n, n))
+    hdr["vox_offset"] = 352
+    plane = gzip.compress(bytes(n * n * np.dtype(dtype).itemsize), 9)
+    path.write_bytes(gzip.compress(hdr.binaryblock + bytes(4), 9) + plane * n)
+
+
+def tiff_bomb(path: Path, n: int, pages: int | None = None) -> None:
+    """A stack of ``pages`` (default ``n``) zlib-compressed ``n x n`` pages of zeros."""
+    import tifffile
+
+    plane = np.zeros((n, n), np.uint8)
+    with tifffile.TiffWriter(path) as tw:
+        for _ in range(n if pages is None else pages):
+            tw.write(plane, compression="zlib", photometric="minisblack", metadata=None)
+
+
+def vti_bomb(path: Path, n: int, block: int = 1 << 20) -> None:
+    """A VTI of ``n^3`` zeros in zlib-compressed appended blocks (one block compressed once)."""
+    need = n**3
+    nb = -(-need // block)
+    last = need - (nb - 1) * block
+    full, tail = zlib.compress(bytes(block), 9), zlib.compress(bytes(last), 9)
+    sizes = [len(full)] * (nb - 1) + [len(tail)]
+    head = np.array([nb, block, last if last != block else 0, *sizes], "<u8").tobytes()
+    ext = f"0 {n - 1} 0 {n - 1} 0 {n - 1}"
+    path.write_bytes(
+        b'<?xml version="1.0"?>\n<VTKFile type="ImageData" version="1.0"'
+        b' byte_order="LittleEndian" header_type="UInt64" compressor="vtkZLibDataCompressor">\n'
+        + f'<ImageData WholeExtent="{ext}" Origin="0 0 0" Spacing="1 1 1">'
+        f'<Piece Extent="{ext}"><PointData Scalars="v">'
+        f'<DataArray type="UInt8" Name="v" format="appended" offset="0"/>'.encode()
+        + b'</PointData></Piece></ImageData><AppendedData encoding="raw">_'
+        + head
+        + full * (nb - 1)
+        + tail
+        + b"</AppendedData></VTKFile>\n"
+    )
+
+
+def npz_bomb(path: Path, n: int) -> None:
+    """An ``.npz`` whose one member is ``n^3`` deflated zeros."""
+    import zipfile
+
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
+        with zf.open("v.npy", "w", force_zip64=True) as f:
+            header = {"descr": "|u1", "fortran_order": False, "shape": (n, n, n)}
+            np.lib.format.write_array_header_1_0(f, header)
+            plane = bytes(n * n)
+            for _ in range(n):
+                f.write(plane)
+
+
+def slc_bomb(path: Path, n: int) -> None:
+    """A run-length encoded SLC of ``n^3`` zeros (runs of 127)."""
+    runs, rest = divmod(n * n, 127)
+    plane = b"\x7f\x00" * runs + (bytes([rest, 0]) if rest else b"") + b"\x00"
+    head = f"11111\n{n} {n} {n} 8\n1.0 1.0 1.0\n0 0 0 1\n1 1 X".encode() + bytes(3)
+    path.write_bytes(head + (f"{len(plane)} X".encode() + plane) * n)
+
+
+def dicom_rle_series(folder: Path, n: int, size: int) -> list[Path]:
+    """``n`` RLE Lossless CT slices of ``size x size`` int16 zeros (a few bytes a row each)."""
+    import struct
+
+    from pydicom.encaps import encapsulate
+    from pydicom.uid import RLELossless
+
+    runs = size * size // 128  # each segment: runs of 128 zeros, two bytes each
+    segment = b"\x81\x00" * runs
+    frame = struct.pack("<16L", 2, 64, 64 + len(segment), *[0] * 13) + segment * 2
+    paths = write_dicom_series(folder, np.zeros((n, 1, 1), np.int16))
+    import pydicom
+
+    for p in paths:
+        ds = pydicom.dcmread(p)
+        ds.file_meta.TransferSyntaxUID = RLELossless
+        ds.Rows = ds.Columns = size
+        ds.PixelData = encapsulate([frame])
+        ds["PixelData"].VR = "OB"
+        ds["PixelData"].is_undefined_length = True
+        ds.save_as(p, enforce_file_format=True)
+    return paths
