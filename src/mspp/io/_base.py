@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import bz2
 import json
+import logging
 import lzma
 import math
 import re
@@ -262,14 +263,27 @@ def inflate_block(data, method: str, expected: int) -> Iterator[bytes]:
         yield out
 
 
+ACC_BYTES = 16
+"""Bytes a :class:`~mspp.resample.Shrinker` keeps per voxel of one output slice (its float64
+sums and counts)."""
+
+
 def shrink_factor(dims, dtype, options: ReadOptions | None) -> int:
     """The factor a volume of ``dims`` (x, y, z) and ``dtype`` is block-averaged by while it is
-    read, to fit the ``max_size`` and ``max_bytes`` of ``options`` (1: not at all)."""
+    read, to fit the ``max_size`` and ``max_bytes`` of ``options`` (1: not at all). The
+    shrinker's sums for one output slice count against ``max_bytes`` too: for a thin volume
+    (one slice of 30000 x 30000) they are many times the result."""
     from ..resample import fit_factor, texture_bytes_per_voxel
 
     options = options or ReadOptions()
     per_voxel = texture_bytes_per_voxel(dtype)
-    return fit_factor(dims, per_voxel, options.max_size, options.max_bytes)
+    f = fit_factor(dims, per_voxel, options.max_size, options.max_bytes)
+    while f > 1 and options.max_bytes is not None and f <= max(dims):
+        nx, ny, nz = (-(-d // f) for d in dims)
+        if nx * ny * (nz * per_voxel + ACC_BYTES) <= options.max_bytes:
+            break
+        f += 1
+    return f
 
 
 def check_part(nbytes: int, options: ReadOptions | None, what: str, part: str) -> None:
@@ -564,6 +578,32 @@ def file_size(path: Path) -> int:
         return path.stat().st_size
     except OSError as exc:
         raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+
+
+class _Records(logging.Handler):
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(record.getMessage())
+
+
+@contextmanager
+def library_log(logger: str, prefix: str) -> Iterator[None]:
+    """What a parser logs about the file it reads (nibabel fixing a zero pixdim, tifffile an
+    offset out of the file): one :class:`~mspp.errors.MsppWarning` ``"{prefix}: {message}"``
+    each, when the read succeeds, instead of the library's own lines on stderr (when it fails,
+    its error says it all)."""
+    log = logging.getLogger(logger)
+    records, handlers, propagate = _Records(), log.handlers, log.propagate
+    log.handlers, log.propagate = [records], False
+    try:
+        yield
+    finally:
+        log.handlers, log.propagate = handlers, propagate
+    for m in dict.fromkeys(records.messages):
+        warnings.warn(f"{prefix}: {m}", MsppWarning, stacklevel=4)
 
 
 @contextmanager

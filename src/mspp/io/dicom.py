@@ -205,13 +205,13 @@ def _pixels(slices: list, what: str, options) -> tuple[np.ndarray, str, int]:
     dims = check_dims((cols, rows, n), what)
     bits = int(d0.get("BitsAllocated", 16) or 16)
     raw_t = np.dtype(f"{'i' if int(d0.get('PixelRepresentation', 0) or 0) else 'u'}{-(-bits // 8)}")
-    check_part(rows * cols * raw_t.itemsize, options, what, f"one slice of {cols} x {rows}")
     for f, _ in slices:  # compressed pixels expand by MAX_RATIO at most
         if rows * cols * raw_t.itemsize > file_size(f) * MAX_RATIO:
             raise InputError(
                 f"{what}: {f.name} declares {cols} x {rows} pixels, more than its"
                 f" {file_size(f)} bytes can hold"
             )
+    check_part(rows * cols * raw_t.itemsize, options, what, f"one slice of {cols} x {rows}")
     slopes = np.array([float(ds.get("RescaleSlope", 1) or 1) for _, ds in slices])
     inters = np.array([float(ds.get("RescaleIntercept", 0) or 0) for _, ds in slices])
     desc = f"slope {slopes[0]:g}, intercept {inters[0]:g}"

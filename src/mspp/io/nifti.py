@@ -13,15 +13,11 @@ axes are flipped and transposed onto L, P, S. A 4-D file shows its first volume.
 
 from __future__ import annotations
 
-import logging
-import warnings
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, MsppWarning
+from ..errors import InputError
 from ..scene import Volume
 from ._base import (
     Format,
@@ -31,6 +27,7 @@ from ._base import (
     check_fits,
     decode_stream,
     file_size,
+    library_log,
     native,
     reading,
     shrink_factor,
@@ -54,31 +51,6 @@ def scaled_dtype(dtype: np.dtype) -> np.dtype:
     return np.dtype(np.float32 if narrow else np.float64)
 
 
-class _Notes(logging.Handler):
-    def __init__(self) -> None:
-        super().__init__()
-        self.messages: list[str] = []
-
-    def emit(self, record: logging.LogRecord) -> None:
-        self.messages.append(record.getMessage())
-
-
-@contextmanager
-def _header_repairs(name: str) -> Iterator[None]:
-    """What nibabel fixes in a header while it reads it (a zero or negative pixdim...): said
-    with one :class:`~mspp.errors.MsppWarning` each, instead of nibabel's own log lines."""
-    from nibabel.imageglobals import logger
-
-    notes, handlers, propagate = _Notes(), logger.handlers, logger.propagate
-    logger.handlers, logger.propagate = [notes], False  # nibabel's own prints to stderr
-    try:
-        yield
-    finally:
-        logger.handlers, logger.propagate = handlers, propagate
-        for m in dict.fromkeys(notes.messages):
-            warnings.warn(f"{name}: header repaired: {m}", MsppWarning, stacklevel=4)
-
-
 def read(path: Path, options: ReadOptions | None = None) -> Volume:
     """Read a NIfTI file as a :class:`Volume` in LPS axis order."""
     import nibabel as nib
@@ -86,7 +58,7 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
     path = Path(path)
     what = f"cannot read NIfTI {path}"
     with reading(f"NIfTI {path}"), np.errstate(all="ignore"):
-        with _header_repairs(path.name):
+        with library_log("nibabel.global", f"{path.name}: header repaired"):
             img = nib.load(str(path))
         if not isinstance(img, (nib.Nifti1Image, nib.Nifti2Image, nib.Nifti1Pair)):
             raise InputError(f"{what}: {type(img).__name__} is not a NIfTI image")

@@ -26,6 +26,7 @@ from ._base import (
     check_dims,
     check_part,
     file_size,
+    library_log,
     native,
     reading,
     repair_spacing,
@@ -44,6 +45,17 @@ def _check_size(tf, need: int, path: Path, what: str) -> None:
     limit = file_size(path) * (MAX_RATIO if compressed else 1)
     if need > limit:
         raise InputError(f"{what}: the pages claim {need} bytes but the file holds {limit}")
+
+
+def _check_segments(page, size: int, where: str, what: str) -> None:
+    """Refuse a page whose strips or tiles lie beyond the end of the file: tifffile would
+    first allocate the bytes their counts claim."""
+    for offset, count in zip(page.dataoffsets, page.databytecounts, strict=False):
+        if offset < 0 or count < 0 or offset + count > size:
+            raise InputError(
+                f"{what}: {where} has data at bytes {offset}..{offset + count}, beyond the"
+                f" {size}-byte file"
+            )
 
 
 def _xy_spacing(page, imagej_unit: bool = False) -> tuple[float, float]:
@@ -110,7 +122,10 @@ def _pages(tf, series, path: Path, dims, dtype, options, what) -> tuple[np.ndarr
     check_part(nx * ny * dtype.itemsize, options, what, f"a page of {nx} x {ny} {dtype}")
     f = shrink_factor(dims, dtype, options)
     sink = Shrinker(dims, dtype, (f, f, f))
+    size = file_size(path)
     for i, page in enumerate(pages):
+        if page is not None:
+            _check_segments(page, size, f"page {i}", what)
         plane = None if page is None else page.asarray()
         if plane is None or plane.size != nx * ny:
             raise InputError(f"{what}: page {i} does not hold {nx} x {ny} pixels")
@@ -145,6 +160,7 @@ def _folder(folder: Path, files: list[Path], what: str, options) -> tuple:
                     f" {first[0][1]} x {first[0][0]} {first[1]}"
                 )
             _check_size(tf, int(np.prod(shape)) * dtype.itemsize, name, what)
+            _check_segments(page, file_size(name), name.name, what)
             sink.feed(native(page.asarray()).reshape(-1))
     return sink.out, (*spacing, 1.0), f, dims
 
@@ -162,7 +178,7 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
     """Read a TIFF stack, or a folder of 2-D TIFF slices, as a :class:`Volume`; downsampled
     while it is read when it exceeds the memory budget of ``options``."""
     path = Path(path)
-    with reading(f"TIFF {path}"):
+    with reading(f"TIFF {path}"), library_log("tifffile", f"{path.name}: tifffile"):
         if path.is_dir():
             what = f"cannot read TIFF slices in {path}"
             files = tiff_files(path)
