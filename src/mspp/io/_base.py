@@ -428,10 +428,12 @@ def _text_chunks(source, what: str) -> Iterator:
         yield carry
 
 
-def text_values(source, dtype, count: int, what: str) -> Iterator[bytes]:
+def text_values(source, dtype, count: int, what: str, exact: bool = False) -> Iterator[bytes]:
     """The first ``count`` numbers of ``source`` (``str``, ``bytes``, or a binary file read from
     where it stands) as bytes of ``dtype`` in native order, a chunk at a time (for
     :func:`fill`): never a Python object per value of the whole text, nor the whole file.
+
+    With ``exact``, words after the ``count`` numbers are refused too (else they are not read).
 
     Raises
     ------
@@ -443,7 +445,10 @@ def text_values(source, dtype, count: int, what: str) -> Iterator[bytes]:
     dtype = np.dtype(dtype).newbyteorder("=")
     left = count
     for chunk in _text_chunks(source, what):
-        words = chunk.split()[:left]
+        words = chunk.split()
+        if exact and len(words) > left:
+            raise InputError(f"{what}: more values than the {count} the dims need")
+        words = words[:left]
         if not words:
             continue
         try:
@@ -454,7 +459,7 @@ def text_values(source, dtype, count: int, what: str) -> Iterator[bytes]:
         _check_holds(v, dtype, what)
         left -= v.size
         yield v.astype(dtype).tobytes()
-        if left == 0:
+        if left == 0 and not exact:
             return
     if left > 0:
         raise InputError(f"{what}: the dims need {count} values but there are {count - left}")

@@ -22,11 +22,14 @@ from ._base import (
     announce_shrunk,
     check_dims,
     check_fits,
+    check_text,
     decode_stream,
     exact_size,
     file_size,
+    fill,
     native,
     reading,
+    text_values,
 )
 from ._orient import RAS_TO_LPS, signed_spacing, to_world_axes, usable_axes
 
@@ -189,15 +192,11 @@ def _read_data(header, data_path, offset, dtype, dims, need, what, options) -> t
             check_fits(need + byte_skip, size - start, what, compressed=True)
             method = "gzip" if encoding.startswith("gz") else "bzip2"
             return decode_stream(fh, method, dtype, dims, byte_skip, options, what)
-        if encoding in ("ascii", "text", "txt"):
-            text = fh.read().decode("ascii", errors="replace")
-            values = np.array(text.split(), dtype=np.float64)
-            if values.size != need // dtype.itemsize:
-                raise InputError(
-                    f"{what}: the header's dims need {need // dtype.itemsize} values"
-                    f" but there are {values.size}"
-                )
-            return values.astype(dtype.newbyteorder("=")).reshape(shape), 1
+        if encoding in ("ascii", "text", "txt"):  # parsed a chunk at a time, into the budget
+            n = need // dtype.itemsize
+            check_text(n, size - start, what)
+            pieces = text_values(fh, dtype, n, what, exact=True)
+            return fill(pieces, dtype.newbyteorder("="), dims, options, what, name="ASCII data")
         if encoding == "hex":
             raw = bytes.fromhex("".join(fh.read().decode("ascii").split()))
             exact_size(need, len(raw), what)
