@@ -210,12 +210,15 @@ def test_a_tiff_page_beyond_the_budget_is_refused(tmp_path, capsys):
 # -- values the type cannot hold: refused, not wrapped ----------------------------------------
 
 
-@pytest.mark.parametrize("kind", ["vti", "vtk"])
+@pytest.mark.parametrize("kind", ["vti", "vtk", "nrrd"])
 def test_ascii_values_out_of_the_type_are_refused(tmp_path, capsys, kind):
     """300 in unsigned 8-bit ASCII data used to wrap to 44 quietly."""
     a = np.arange(24, dtype=np.uint8).reshape(2, 3, 4)
     p = tmp_path / f"a.{kind}"
-    if kind == "vti":
+    if kind == "nrrd":
+        head = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nencoding: ascii\n\n"
+        p.write_text(head + " ".join(map(str, a.ravel().tolist()[:-1])) + " 300\n")
+    elif kind == "vti":
         write_vti(p, a, "ascii")
         p.write_bytes(p.read_bytes().replace(b" 23<", b" 300<").replace(b" 23\n", b" 300\n"))
     else:
