@@ -10,15 +10,14 @@ import gzip
 import os
 import subprocess
 import sys
-import warnings
 
 import numpy as np
 import pytest
 
 import mspp
-from mspp.cli import main
 from mspp.errors import MsppWarning
 
+from .test_hostile import _mspp, _one_error
 from .volume_writers import (
     dicom_rle_series,
     nifti_gz_bomb,
@@ -39,23 +38,8 @@ pytestmark = pytest.mark.skipif(
 )
 
 
-def _cli(capsys, *argv) -> tuple[int, list[str], str]:
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", RuntimeWarning)
-        code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    assert "Traceback" not in err
-    return code, err.strip().splitlines(), out
-
-
-def _one_error(capsys, *argv) -> str:
-    code, lines, _ = _cli(capsys, *argv)
-    assert code == 2 and len(lines) == 1 and lines[0].startswith("mspp: error:"), lines
-    return lines[0]
-
-
 def _one_warning(capsys, *argv) -> str:
-    code, lines, _ = _cli(capsys, *argv)
+    code, lines, _ = _mspp(capsys, *argv)
     assert code == 0 and len(lines) == 1 and lines[0].startswith("mspp: warning:"), lines
     return lines[0]
 
@@ -71,8 +55,7 @@ if sys.argv[1] == "load":
     print(" x ".join(map(str, v.dims)))
     rc = 0
 else:
-    from mspp.cli import main
-    rc = main(sys.argv[1:])
+        rc = main(sys.argv[1:])
 # VmHWM, this image's peak: ru_maxrss would keep the parent's from before exec
 hwm = next(x for x in open("/proc/self/status") if x.startswith("VmHWM:")).split()[1]
 open(out, "w").write(str(int(hwm) * 1024))
@@ -185,7 +168,7 @@ def test_a_dicom_slice_beyond_the_budget_is_refused_before_decoding(tmp_path, ca
     line = _one_error(capsys, "render", tmp_path / "d", "-o", out, "--max-memory", 16)
     assert "one slice of 4096 x 4096 needs 32 MiB" in line and "--max-memory 32" in line
     assert not out.exists()
-    code, lines, _ = _cli(capsys, "info", tmp_path / "d", "--max-memory", 64)
+    code, lines, _ = _mspp(capsys, "info", tmp_path / "d", "--max-memory", 64)
     assert code == 0 and lines == []
 
 
@@ -312,7 +295,7 @@ def test_unusable_spacings_are_repaired_and_said(tmp_path, capsys, kind):
     messages = [str(r.message) for r in record if issubclass(r.category, MsppWarning)]
     assert any(why in m for m in messages), messages
     assert v.spacing == pytest.approx(spacing) and np.array_equal(v.data, view(a))
-    code, lines, out = _cli(capsys, "info", path)
+    code, lines, out = _mspp(capsys, "info", path)
     assert code == 0 and lines and all(x.startswith("mspp: warning:") for x in lines), lines
     assert why in out
 

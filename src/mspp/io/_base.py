@@ -13,6 +13,7 @@ import json
 import logging
 import lzma
 import math
+import mmap
 import re
 import stat
 import warnings
@@ -575,6 +576,16 @@ def read_json(path: Path, what: str):
         raise InputError(f"cannot read {what} {path}: JSON nested too deeply") from None
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise InputError(f"cannot read {what} {path}: {exc}") from None
+
+
+def map_file(path: Path):
+    """The file's bytes, memory-mapped read-only (``b""`` for an empty file, which cannot
+    be mapped): read in place, never copied whole."""
+    with open(path, "rb") as fh:
+        try:
+            return mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+        except ValueError:
+            return b""
 
 
 def file_size(path: Path) -> int:

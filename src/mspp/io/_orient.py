@@ -139,3 +139,22 @@ def signed_spacing(
     warnings.warn(f"{name}: spacing {notes[-1]}", MsppWarning, stacklevel=3)
     signs = [math.copysign(x, y) for x, y in zip(spacing, sp, strict=True)]
     return np.diag(signs), spacing, notes
+
+
+def spaced_volume(data, sp, dims, f: int, options, name: str, meta: dict):
+    """A :class:`~mspp.scene.Volume` of ``data`` (``[z][y][x]`` as stored, shrunk by ``f``
+    while it was read) with the per-axis spacing ``sp`` a file gives: unusable values repaired
+    and a negative one flipping its axis (:func:`signed_spacing`), the spacing grown by the
+    shrink (announced), and what was done in ``meta``."""
+    from ..scene import Volume
+    from ._base import announce_shrunk
+
+    flips, spacing, notes = signed_spacing(sp, dims, name)
+    if f > 1:  # the same box, larger voxels
+        grow, meta["downsampled"] = announce_shrunk(name, dims, data, f, options)
+        spacing = tuple(float(x) for x in np.asarray(spacing) * grow)
+    if flips is not None:
+        data, spacing, meta["orientation"] = to_world_axes(data, np.sign(flips) * spacing)
+    if notes:
+        meta["spacing"] = "; ".join(notes)
+    return Volume(data, spacing=spacing, name=name, meta=meta)

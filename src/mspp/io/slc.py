@@ -18,8 +18,8 @@ import numpy as np
 from ..errors import InputError
 from ..scene import Volume
 from ..resample import RELEASE_BYTES, Shrinker
-from ._base import Format, ReadOptions, announce_shrunk, check_dims, reading, shrink_factor
-from ._orient import signed_spacing, to_world_axes
+from ._base import Format, ReadOptions, check_dims, map_file, reading, shrink_factor
+from ._orient import spaced_volume
 
 _NUMBER = re.compile(rb"\s*([-+0-9.eE]+|[-+]?(?:nan|inf(?:inity)?))", re.IGNORECASE)
 
@@ -92,15 +92,6 @@ def decode_rle(src: bytes, size: int, what: str) -> np.ndarray:
     return out
 
 
-def _map(path: Path):
-    """The file's bytes, memory-mapped (read-only) when it has any."""
-    with open(path, "rb") as fh:
-        try:
-            return mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
-        except ValueError:  # an empty file
-            return b""
-
-
 def read(path: Path, options: ReadOptions | None = None) -> Volume:
     """Read a ``.slc`` file as a :class:`Volume` (uint8): uncompressed slices in place (the
     file memory-mapped), run-length encoded ones decoded one at a time into the memory budget
@@ -109,7 +100,7 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
     what = f"cannot read SLC {path}"
     f = 1
     with reading(f"SLC {path}"):
-        cur = _Cursor(_map(path), what)
+        cur = _Cursor(map_file(path), what)
         if cur.number() != 11111:
             raise InputError(f"{what}: no 11111 magic number")
         dims = nx, ny, nz = check_dims([cur.number() for _ in range(3)], what)
@@ -140,16 +131,7 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
                 sink.feed(decode_rle(cur.take(size), plane, what))
                 cur.release()
             out = sink.out
-    meta = {"format": "slc"}
-    flips, sp, notes = signed_spacing(spacing, dims, path.name)
-    if f > 1:  # the same box, larger voxels
-        grow, meta["downsampled"] = announce_shrunk(path.name, dims, out, f, options)
-        sp = tuple(float(x) for x in np.asarray(sp) * grow)
-    if flips is not None:
-        out, sp, meta["orientation"] = to_world_axes(out, np.sign(flips) * sp)
-    if notes:
-        meta["spacing"] = "; ".join(notes)
-    return Volume(out, spacing=sp, name=path.name, meta=meta)
+    return spaced_volume(out, spacing, dims, f, options, path.name, {"format": "slc"})
 
 
 FORMAT = Format(

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import base64
 import binascii
-import mmap
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from pathlib import Path
@@ -33,6 +32,7 @@ from ._base import (
     exact_size,
     fill,
     inflate_block,
+    map_file,
     native,
     reading,
     shrink_factor,
@@ -224,21 +224,12 @@ def _floats(text: str | None, n: int, default: float) -> np.ndarray:
     return v if v.size == n else np.full(n, np.nan)
 
 
-def _map(path: Path):
-    """The file's bytes, memory-mapped (read-only) when it has any."""
-    with open(path, "rb") as fh:
-        try:
-            return mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
-        except ValueError:  # an empty file
-            return b""
-
-
 def read(path: Path, options: ReadOptions | None = None) -> Volume:
     """Read a VTK XML ImageData file as a :class:`Volume` (its active point scalars)."""
     path = Path(path)
     what = f"cannot read VTK ImageData {path}"
     with reading(f"VTK ImageData {path}"):
-        blob = _map(path)
+        blob = map_file(path)
         xml, start, encoding = _split(blob, what)
         root = ET.fromstring(xml)
         if root.tag != "VTKFile" or root.get("type") != "ImageData":

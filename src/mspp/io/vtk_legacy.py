@@ -20,7 +20,6 @@ from ..scene import Volume
 from ._base import (
     Format,
     ReadOptions,
-    announce_shrunk,
     check_dims,
     check_text,
     decode_stream,
@@ -32,7 +31,7 @@ from ._base import (
     shrink_factor,
     text_values,
 )
-from ._orient import signed_spacing, to_world_axes
+from ._orient import spaced_volume
 
 TYPES = {
     "unsigned_char": "u1",
@@ -126,15 +125,7 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
             raise InputError(f"{what}: POINT_DATA {count} but DIMENSIONS give {n} points")
         data, f = _values(path, fh, mode, dtype, dims, options, what)
     meta = {"format": "vtk", "encoding": mode.decode().lower()}
-    flips, sp, notes = signed_spacing(spacing or (1.0, 1.0, 1.0), dims, path.name)
-    if f > 1:  # the same box, larger voxels
-        grow, meta["downsampled"] = announce_shrunk(path.name, dims, data, f, options)
-        sp = tuple(float(x) for x in np.asarray(sp) * grow)
-    if flips is not None:
-        data, sp, meta["orientation"] = to_world_axes(data, np.sign(flips) * sp)
-    if notes:
-        meta["spacing"] = "; ".join(notes)
-    return Volume(data, spacing=sp, name=path.name, meta=meta)
+    return spaced_volume(data, spacing or (1, 1, 1), dims, f, options, path.name, meta)
 
 
 def _values(path: Path, fh, mode: bytes, dtype, dims, options, what: str):
