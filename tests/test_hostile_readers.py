@@ -55,7 +55,8 @@ if sys.argv[1] == "load":
     print(" x ".join(map(str, v.dims)))
     rc = 0
 else:
-        rc = main(sys.argv[1:])
+    from mspp.cli import main
+    rc = main(sys.argv[1:])
 # VmHWM, this image's peak: ru_maxrss would keep the parent's from before exec
 hwm = next(x for x in open("/proc/self/status") if x.startswith("VmHWM:")).split()[1]
 open(out, "w").write(str(int(hwm) * 1024))

@@ -272,16 +272,16 @@ sums and counts)."""
 def shrink_factor(dims, dtype, options: ReadOptions | None) -> int:
     """The factor a volume of ``dims`` (x, y, z) and ``dtype`` is block-averaged by while it is
     read, to fit the ``max_size`` and ``max_bytes`` of ``options`` (1: not at all). The
-    shrinker's sums for one output slice count against ``max_bytes`` too: for a thin volume
-    (one slice of 30000 x 30000) they are many times the result."""
+    shrinker's sums for one output slice may take a quarter of ``max_bytes`` at most: for a
+    thin volume (one slice of 30000 x 30000) they would be many times the result."""
     from ..resample import fit_factor, texture_bytes_per_voxel
 
     options = options or ReadOptions()
     per_voxel = texture_bytes_per_voxel(dtype)
     f = fit_factor(dims, per_voxel, options.max_size, options.max_bytes)
     while f > 1 and options.max_bytes is not None and f <= max(dims):
-        nx, ny, nz = (-(-d // f) for d in dims)
-        if nx * ny * (nz * per_voxel + ACC_BYTES) <= options.max_bytes:
+        nx, ny, _ = (-(-d // f) for d in dims)
+        if 4 * ACC_BYTES * nx * ny <= options.max_bytes:
             break
         f += 1
     return f

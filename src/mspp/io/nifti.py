@@ -57,9 +57,14 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
 
     path = Path(path)
     what = f"cannot read NIfTI {path}"
-    with reading(f"NIfTI {path}"), np.errstate(all="ignore"):
-        with library_log("nibabel.global", f"{path.name}: header repaired"):
+    with reading(f"NIfTI {path}"):
+        # nibabel's header checks divide by the zooms a crafted header may make 0 or NaN
+        with (
+            library_log("nibabel.global", f"{path.name}: header repaired"),
+            np.errstate(all="ignore"),
+        ):
             img = nib.load(str(path))
+            affine = np.asarray(img.affine, dtype=np.float64)
         if not isinstance(img, (nib.Nifti1Image, nib.Nifti2Image, nib.Nifti1Pair)):
             raise InputError(f"{what}: {type(img).__name__} is not a NIfTI image")
         shape = tuple(int(s) for s in img.header.get_data_shape())
@@ -85,10 +90,10 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
             check_fits(offset + need, file_size(data_file), what, compressed=True)
         slope = float(getattr(proxy, "slope", 1.0))  # nibabel moves scl_* onto the proxy
         inter = float(getattr(proxy, "inter", 0.0))
-        affine = np.asarray(img.affine, dtype=np.float64)
-        codes = (
-            "".join(c or "?" for c in nib.aff2axcodes(affine)) if np.isfinite(affine).all() else "?"
-        )
+        codes = "?"
+        if np.isfinite(affine).all():
+            with np.errstate(all="ignore"):
+                codes = "".join(c or "?" for c in nib.aff2axcodes(affine))
         arr, f = _voxels(data_file, method, offset, dtype, dims, (slope, inter), options, what)
     meta = {"format": "nifti", "orientation": f"{codes} in the file, shown as LPS"}
     with np.errstate(invalid="ignore"):  # an infinite affine entry times 0
