@@ -10,8 +10,11 @@ from __future__ import annotations
 
 import bz2
 import json
+import logging
 import lzma
 import math
+import mmap
+import re
 import stat
 import warnings
 import zlib
@@ -158,47 +161,6 @@ def exact_size(need: int, have: int, what: str) -> None:
         )
 
 
-def decompress(data: bytes, method: str, expected: int, what: str) -> bytes:
-    """Decompress ``data`` (``zlib``, ``gzip``, ``bzip2`` or ``xz``) into exactly ``expected``
-    bytes, never producing more than that (a corrupt or hostile stream cannot blow memory).
-
-    Raises
-    ------
-    InputError
-        Corrupt data, or data that expands to a size other than ``expected``.
-    """
-    if method in ("zlib", "gzip"):
-        d = zlib.decompressobj(zlib.MAX_WBITS | (16 if method == "gzip" else 0))
-        errors: tuple[type[Exception], ...] = (zlib.error,)
-    elif method == "bzip2":
-        d = bz2.BZ2Decompressor()
-        errors = (OSError, ValueError)
-    elif method == "xz":
-        d = lzma.LZMADecompressor()
-        errors = (lzma.LZMAError,)
-    else:  # pragma: no cover - callers pass known names
-        raise InputError(f"{what}: unsupported compression {method!r}")
-    try:
-        if method in ("zlib", "gzip"):
-            out = d.decompress(data, expected + 1)
-            # gzip files may hold several members one after the other
-            while method == "gzip" and d.eof and d.unused_data and len(out) <= expected:
-                rest = d.unused_data
-                d = zlib.decompressobj(zlib.MAX_WBITS | 16)
-                out += d.decompress(rest, expected + 1 - len(out))
-        else:
-            out = d.decompress(data, max_length=expected + 1)
-    except errors as exc:
-        raise InputError(f"{what}: corrupt {method} data ({exc})") from None
-    if len(out) > expected:
-        raise InputError(
-            f"{what}: {method} data expands to more than the {expected} bytes the dims need"
-        )
-    if len(out) < expected:
-        raise InputError(f"{what}: {method} data is truncated: {len(out)} of {expected} bytes")
-    return out
-
-
 MAX_ASPECT = 1e6
 """A box whose longest side is more than this many times its shortest cannot be drawn (the
 thin side falls below float32's resolution of the long one): its spacing is not usable."""
@@ -247,10 +209,17 @@ IN_CHUNK = 1 << 20
 OUT_CHUNK = 1 << 21
 """Compressed bytes read, and decompressed bytes produced, at a time by :func:`decode_stream`."""
 
+DECODE_ERRORS = (zlib.error, OSError, EOFError, ValueError, lzma.LZMAError)
+"""What the standard library's decompressors raise on corrupt data."""
+
 
 def _inflate(fh, method: str, what: str) -> Iterator[bytes]:
     """The decompressed bytes of the rest of ``fh``, in pieces of at most :data:`OUT_CHUNK`
-    (gzip: every member, one after the other)."""
+    (gzip: every member, one after the other; ``raw``: the bytes as they are)."""
+    if method == "raw":
+        while piece := fh.read(OUT_CHUNK):
+            yield piece
+        return
     if method in ("zlib", "gzip"):
         wbits = zlib.MAX_WBITS | (16 if method == "gzip" else 0)
         d, data = zlib.decompressobj(wbits), b""
@@ -264,7 +233,9 @@ def _inflate(fh, method: str, what: str) -> Iterator[bytes]:
             if out:
                 yield out
             if d.eof:
-                data = d.unused_data + data
+                # everything after the member (when the member ends exactly at OUT_CHUNK,
+                # unconsumed_tail holds the same bytes again: adding it would repeat them)
+                data = d.unused_data
                 if method != "gzip" or not (data or (data := fh.read(IN_CHUNK))):
                     return
                 d = zlib.decompressobj(wbits)
@@ -278,50 +249,258 @@ def _inflate(fh, method: str, what: str) -> Iterator[bytes]:
             yield out
 
 
-def decode_stream(
-    fh, method: str, dtype: np.dtype, dims, skip: int, options: ReadOptions | None, what: str
+def inflate_block(data, method: str, expected: int) -> Iterator[bytes]:
+    """The decompressed bytes of one compressed block ``data`` (``zlib`` or ``xz``), in pieces
+    of at most :data:`OUT_CHUNK`, never more than ``expected + 1`` bytes in all (so a caller
+    sees a block that expands too far without decoding it)."""
+    d = zlib.decompressobj() if method == "zlib" else lzma.LZMADecompressor()
+    left = expected + 1
+    while left > 0 and not d.eof:
+        out = d.decompress(data, min(OUT_CHUNK, left))
+        data = d.unconsumed_tail if method == "zlib" else b""
+        if not out and (not data if method == "zlib" else d.needs_input):
+            return  # truncated: the caller counts the bytes
+        left -= len(out)
+        yield out
+
+
+ACC_BYTES = 16
+"""Bytes a :class:`~mspp.resample.Shrinker` keeps per voxel of one output slice (its float64
+sums and counts)."""
+
+
+def shrink_factor(dims, dtype, options: ReadOptions | None) -> int:
+    """The factor a volume of ``dims`` (x, y, z) and ``dtype`` is block-averaged by while it is
+    read, to fit the ``max_size`` and ``max_bytes`` of ``options`` (1: not at all). The
+    shrinker's sums for one output slice may take a quarter of ``max_bytes`` at most: for a
+    thin volume (one slice of 30000 x 30000) they would be many times the result."""
+    from ..resample import fit_factor, texture_bytes_per_voxel
+
+    options = options or ReadOptions()
+    per_voxel = texture_bytes_per_voxel(dtype)
+    f = fit_factor(dims, per_voxel, options.max_size, options.max_bytes)
+    while f > 1 and options.max_bytes is not None and f <= max(dims):
+        nx, ny, _ = (-(-d // f) for d in dims)
+        if 4 * ACC_BYTES * nx * ny <= options.max_bytes:
+            break
+        f += 1
+    return f
+
+
+def check_part(nbytes: int, options: ReadOptions | None, what: str, part: str) -> None:
+    """Refuse to decode ``part`` (one slice, one page, one piece, which a reader can only
+    decode whole) when its ``nbytes`` exceed the memory budget.
+
+    Raises
+    ------
+    InputError
+        Saying how much memory it would take and which option gives it.
+    """
+    budget = (options or ReadOptions()).max_bytes
+    if budget is not None and nbytes > budget:
+        need = -(-nbytes // 2**20)
+        raise InputError(
+            f"{what}: {part} needs {need} MiB to decode, more than the memory budget of"
+            f" {budget / 2**20:g} MiB; give --max-memory {need} or more if the machine has it"
+        )
+
+
+def fill(
+    pieces: Iterator[bytes],
+    dtype: np.dtype,
+    dims,
+    options: ReadOptions | None,
+    what: str,
+    *,
+    skip: int = 0,
+    name: str = "data",
+    convert: Callable[[np.ndarray], np.ndarray] | None = None,
+    out_dtype: np.dtype | None = None,
+    rest: bool = False,
 ) -> tuple[np.ndarray, int]:
-    """Decompress the rest of ``fh`` (``gzip``, ``zlib``, ``bzip2`` or ``xz``) into the volume
-    ``dims`` (x, y, z) of ``dtype``, after ``skip`` decompressed bytes; downsampled while
-    decoding to the ``max_size`` / ``max_bytes`` of ``options`` (:class:`~mspp.resample.Shrinker`)
-    so that memory stays at the result and a few megabytes, whatever the data expands to.
+    """Fill the volume ``dims`` (x, y, z; x fastest) from ``pieces`` of bytes holding values of
+    ``dtype`` (any byte order), after ``skip`` bytes; downsampled while it is filled to the
+    ``max_size`` / ``max_bytes`` of ``options`` (:class:`~mspp.resample.Shrinker`), so memory
+    stays at the result and a few megabytes, whatever the pieces add up to.
+
+    ``convert`` maps each run of values to ``out_dtype`` (a rescale) before it is kept. With
+    ``rest`` the pieces may go on after the volume (a 4-D file's other volumes): they are not
+    read; else more bytes than the dims need are refused.
 
     Returns the array ``[z][y][x]`` and the factor it was shrunk by (1: not at all).
 
     Raises
     ------
     InputError
-        Corrupt data, or data that expands to more or fewer bytes than ``skip`` plus the dims.
+        Corrupt pieces, or pieces adding up to more (unless ``rest``) or fewer bytes than
+        ``skip`` plus the dims need.
     """
-    from ..resample import Shrinker, fit_factor, texture_bytes_per_voxel
+    from ..resample import Shrinker
 
-    options = options or ReadOptions()
     dtype = np.dtype(dtype)
-    per_voxel = texture_bytes_per_voxel(dtype)
-    f = fit_factor(dims, per_voxel, options.max_size, options.max_bytes)
-    sink = Shrinker(dims, dtype, (f, f, f))
+    out_dtype = dtype if out_dtype is None else np.dtype(out_dtype)
+    f = shrink_factor(dims, out_dtype, options)
+    sink = Shrinker(dims, out_dtype, (f, f, f))
     need = math.prod(dims) * dtype.itemsize
-    errors = (zlib.error, OSError, EOFError, ValueError, lzma.LZMAError)
     got, pending = 0, b""
     try:
-        for piece in _inflate(fh, method, what):
+        for piece in pieces:
             if got + len(piece) > skip + need:
-                raise InputError(
-                    f"{what}: {method} data expands to more than the {need} bytes the dims need"
-                )
+                if not rest:
+                    raise InputError(
+                        f"{what}: {name} holds more than the {need} bytes the dims need"
+                    )
+                piece = piece[: skip + need - got]
             start = max(0, skip - got)
             got += len(piece)
-            if start >= len(piece):
-                continue
-            buf = pending + piece[start:] if pending else piece[start:]
-            whole = len(buf) - len(buf) % dtype.itemsize
-            pending = buf[whole:]
-            sink.feed(native(np.frombuffer(buf, dtype=dtype, count=whole // dtype.itemsize)))
-    except errors as exc:
-        raise InputError(f"{what}: corrupt {method} data ({exc})") from None
+            if start < len(piece):
+                buf = pending + piece[start:] if pending else piece[start:]
+                whole = len(buf) - len(buf) % dtype.itemsize
+                pending = bytes(buf[whole:])
+                values = native(np.frombuffer(buf, dtype=dtype, count=whole // dtype.itemsize))
+                sink.feed(values if convert is None else convert(values))
+            if rest and got == skip + need:
+                break
+    except InputError:  # a ValueError too
+        raise
+    except DECODE_ERRORS as exc:
+        raise InputError(f"{what}: corrupt {name} ({exc})") from None
     if got < skip + need:
-        raise InputError(f"{what}: {method} data is truncated: {got - skip} of {need} bytes")
+        raise InputError(f"{what}: {name} is truncated: {max(0, got - skip)} of {need} bytes")
     return sink.out, f
+
+
+def decode_stream(
+    fh,
+    method: str,
+    dtype: np.dtype,
+    dims,
+    skip: int,
+    options: ReadOptions | None,
+    what: str,
+    **kw,
+) -> tuple[np.ndarray, int]:
+    """Decompress the rest of ``fh`` (``gzip``, ``zlib``, ``bzip2``, ``xz``, or ``raw``: read
+    as it is) into the volume ``dims`` (x, y, z) of ``dtype`` after ``skip`` decompressed bytes,
+    downsampled while decoding (:func:`fill`, which takes the keywords ``kw``).
+
+    Returns the array ``[z][y][x]`` and the factor it was shrunk by (1: not at all).
+    """
+    name = "data" if method == "raw" else f"{method} data"
+    return fill(_inflate(fh, method, what), dtype, dims, options, what, skip=skip, name=name, **kw)
+
+
+TEXT_CHUNK = 1 << 22
+"""Characters of ASCII data parsed at a time by :func:`text_values`."""
+
+_SPACE = re.compile(r"\s")
+_SPACE_B = re.compile(rb"\s")
+
+
+def check_text(count: int, have: int, what: str) -> None:
+    """Refuse ASCII data of ``have`` characters that cannot hold ``count`` numbers (each needs
+    a digit and a space), before anything is allocated for them."""
+    if have < 2 * count - 1:
+        raise InputError(f"{what}: the dims need {count} values but the text has {have} characters")
+
+
+def _text_chunks(source, what: str) -> Iterator:
+    """Pieces of ``source`` (``str``, ``bytes`` or a binary file) of about :data:`TEXT_CHUNK`
+    characters, each ending where a word does."""
+    if isinstance(source, (str, bytes)):
+        space = _SPACE if isinstance(source, str) else _SPACE_B
+        pos = 0
+        while pos < len(source):
+            m = space.search(source, pos + TEXT_CHUNK)
+            end = m.start() if m else len(source)
+            yield source[pos:end]
+            pos = end
+        return
+    carry = b""
+    while block := source.read(TEXT_CHUNK):
+        buf = carry + block
+        cut = max(buf.rfind(c) for c in (b" ", b"\n", b"\t", b"\r", b"\f", b"\v"))
+        if len(buf) - cut > TEXT_CHUNK:  # no word is that long: do not gather it
+            raise InputError(f"{what}: a word of over {TEXT_CHUNK} characters is not a number")
+        if cut > 0:
+            yield buf[:cut]
+        carry = buf[max(cut, 0) :]
+    if carry:
+        yield carry
+
+
+def text_values(source, dtype, count: int, what: str, exact: bool = False) -> Iterator[bytes]:
+    """The first ``count`` numbers of ``source`` (``str``, ``bytes``, or a binary file read from
+    where it stands) as bytes of ``dtype`` in native order, a chunk at a time (for
+    :func:`fill`): never a Python object per value of the whole text, nor the whole file.
+
+    With ``exact``, words after the ``count`` numbers are refused too (else they are not read).
+
+    Raises
+    ------
+    InputError
+        Fewer than ``count`` numbers, a word that is not a number, or a value that ``dtype``
+        cannot hold (a fraction or an out-of-range value for an integer type, a float beyond
+        float32 for float32): the data would change quietly.
+    """
+    dtype = np.dtype(dtype).newbyteorder("=")
+    left = count
+    for chunk in _text_chunks(source, what):
+        words = chunk.split()
+        if exact and len(words) > left:
+            raise InputError(f"{what}: more values than the {count} the dims need")
+        words = words[:left]
+        if not words:
+            continue
+        try:
+            v = np.array(words, dtype=np.float64)
+        except ValueError:
+            bad = next(w for w in words if not _is_number(w))
+            raise InputError(f"{what}: {bad[:20]!r} is not a number") from None
+        _check_holds(v, dtype, what)
+        left -= v.size
+        yield v.astype(dtype).tobytes()
+        if left == 0 and not exact:
+            return
+    if left > 0:
+        raise InputError(f"{what}: the dims need {count} values but there are {count - left}")
+
+
+def _is_number(word) -> bool:
+    try:
+        float(word)
+    except ValueError:
+        return False
+    return True
+
+
+def _check_holds(v: np.ndarray, dtype: np.dtype, what: str) -> None:
+    """Refuse values that ``dtype`` cannot hold (see :func:`text_values`)."""
+    with np.errstate(invalid="ignore"):
+        if dtype.kind in "ui":
+            info = np.iinfo(dtype)
+            bad = ~np.isfinite(v) | (v != np.round(v)) | (v < info.min) | (v > info.max)
+        elif dtype.itemsize < 8:
+            bad = np.isfinite(v) & (np.abs(v) > np.finfo(dtype).max)
+        else:
+            return
+    if bad.any():
+        x = float(v[np.argmax(bad)])
+        raise InputError(f"{what}: the value {x:g} does not fit the data type {dtype}")
+
+
+def announce_shrunk(name: str, dims, data: np.ndarray, f: int, options) -> tuple[np.ndarray, str]:
+    """Say that a volume of ``dims`` was downsampled by ``f`` to ``data`` while it was read.
+
+    Returns the factor by which each axis's spacing grows (x, y, z) and ``meta["downsampled"]``.
+    """
+    from ..resample import LOAD_REASON, announce
+
+    new = data.shape[::-1]
+    limits = options or ReadOptions()
+    announce(name, dims, new, f, limits.max_size, limits.max_bytes, LOAD_REASON)
+    grow = np.asarray(dims, dtype=np.float64) / new
+    return grow, f"{' x '.join(map(str, dims))} -> {' x '.join(map(str, new))}, while decoding"
 
 
 def native(a: np.ndarray) -> np.ndarray:
@@ -399,12 +578,48 @@ def read_json(path: Path, what: str):
         raise InputError(f"cannot read {what} {path}: {exc}") from None
 
 
+def map_file(path: Path):
+    """The file's bytes, memory-mapped read-only (``b""`` for an empty file, which cannot
+    be mapped): read in place, never copied whole."""
+    with open(path, "rb") as fh:
+        try:
+            return mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+        except ValueError:
+            return b""
+
+
 def file_size(path: Path) -> int:
     """Size of ``path`` in bytes (``InputError`` when it cannot be read)."""
     try:
         return path.stat().st_size
     except OSError as exc:
         raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+
+
+class _Records(logging.Handler):
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(record.getMessage())
+
+
+@contextmanager
+def library_log(logger: str, prefix: str) -> Iterator[None]:
+    """What a parser logs about the file it reads (nibabel fixing a zero pixdim, tifffile an
+    offset out of the file): one :class:`~mspp.errors.MsppWarning` ``"{prefix}: {message}"``
+    each, when the read succeeds, instead of the library's own lines on stderr (when it fails,
+    its error says it all)."""
+    log = logging.getLogger(logger)
+    records, handlers, propagate = _Records(), log.handlers, log.propagate
+    log.handlers, log.propagate = [records], False
+    try:
+        yield
+    finally:
+        log.handlers, log.propagate = handlers, propagate
+    for m in dict.fromkeys(records.messages):
+        warnings.warn(f"{prefix}: {m}", MsppWarning, stacklevel=4)
 
 
 @contextmanager

@@ -11,8 +11,11 @@ views, onto those axes. Oblique axes go to the nearest world axis, with a note.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
+
+from ..errors import MsppWarning
 
 RAS_TO_LPS = np.diag([-1.0, -1.0, 1.0])
 
@@ -86,3 +89,72 @@ def to_world_axes(
     if angle > 1e-3:
         notes.append(f"oblique by up to {angle:.1f} deg, shown on the nearest axes")
     return out, spacing, ", ".join(notes)  # type: ignore[return-value]
+
+
+def usable_axes(
+    axes: np.ndarray, dims, name: str, label: str = "directions"
+) -> tuple[np.ndarray | None, tuple[float, float, float], list[str]]:
+    """The axes a header gives (3 x 3, column ``i`` the world step of index axis ``i``) made
+    usable, the spacing along them, and notes for ``mspp info``.
+
+    When every column is finite and non-zero the directions are kept and their lengths go
+    through :func:`~._base.repair_spacing` (a box too thin to draw); else the axes are unknown
+    (``None``: the data is shown as stored) and the spacing is the usable lengths, each unusable
+    one repaired (``label`` names the field in the note). Repairs are announced with one
+    :class:`~mspp.errors.MsppWarning`.
+    """
+    from ._base import repair_spacing
+
+    axes = np.asarray(axes, dtype=np.float64)
+    cols = [axes[:, i] for i in range(3)]
+    lengths = [float(safe_norm(c)) if np.all(np.isfinite(c)) else math.nan for c in cols]
+    spacing, note = repair_spacing(lengths, dims, name)
+    notes = [note] if note else []
+    if not all(math.isfinite(x) and x > 0 for x in lengths):
+        notes = [f"{note}; {label} not usable, axes as stored"]
+        return None, spacing, notes
+    out = np.stack([c / n * x for c, n, x in zip(cols, lengths, spacing, strict=True)], 1)
+    return out, spacing, notes
+
+
+def signed_spacing(
+    sp, dims, name: str
+) -> tuple[np.ndarray | None, tuple[float, float, float], list[str]]:
+    """Axes from a per-axis spacing that may be negative (its axis runs the other way), the
+    usable spacing and notes for ``mspp info``.
+
+    Unusable values are repaired by :func:`~._base.repair_spacing`; a negative one flips its
+    axis (the axes are then ``diag(spacing)`` with signs, else ``None``: as stored). Each is
+    announced with one :class:`~mspp.errors.MsppWarning`.
+    """
+    from ._base import repair_spacing
+
+    sp = [float(x) for x in sp]
+    spacing, note = repair_spacing([abs(x) for x in sp], dims, name)
+    notes = [note] if note else []
+    if not any(x < 0 for x in sp):
+        return None, spacing, notes
+    flipped = ", ".join("xyz"[i] for i in range(3) if sp[i] < 0)
+    notes.append(f"negative in the file ({', '.join(f'{x:g}' for x in sp)}): {flipped} flipped")
+    warnings.warn(f"{name}: spacing {notes[-1]}", MsppWarning, stacklevel=3)
+    signs = [math.copysign(x, y) for x, y in zip(spacing, sp, strict=True)]
+    return np.diag(signs), spacing, notes
+
+
+def spaced_volume(data, sp, dims, f: int, options, name: str, meta: dict):
+    """A :class:`~mspp.scene.Volume` of ``data`` (``[z][y][x]`` as stored, shrunk by ``f``
+    while it was read) with the per-axis spacing ``sp`` a file gives: unusable values repaired
+    and a negative one flipping its axis (:func:`signed_spacing`), the spacing grown by the
+    shrink (announced), and what was done in ``meta``."""
+    from ..scene import Volume
+    from ._base import announce_shrunk
+
+    flips, spacing, notes = signed_spacing(sp, dims, name)
+    if f > 1:  # the same box, larger voxels
+        grow, meta["downsampled"] = announce_shrunk(name, dims, data, f, options)
+        spacing = tuple(float(x) for x in np.asarray(spacing) * grow)
+    if flips is not None:
+        data, spacing, meta["orientation"] = to_world_axes(data, np.sign(flips) * spacing)
+    if notes:
+        meta["spacing"] = "; ".join(notes)
+    return Volume(data, spacing=spacing, name=name, meta=meta)
