@@ -1,26 +1,57 @@
-"""OpenGL context creation (headless EGL) and the capability checks mspp relies on."""
+"""OpenGL context creation (headless EGL) and the capability checks mspp relies on.
+
+The EGL device is the driver's first unless ``MSPP_EGL_DEVICE`` names another (its index in
+the driver's list, ``eglQueryDevicesEXT``): on a machine with several GPUs, each process (a
+Dask worker, ALGORITHMS.md §10) renders on the one it is given.
+"""
 
 from __future__ import annotations
 
+import os
+
 import moderngl
 
-from ..errors import GLError
+from ..errors import GLError, InputError
 from .specs import Capabilities
 
 REQUIRED_GL = 430
+DEVICE_ENV = "MSPP_EGL_DEVICE"
+
+
+def egl_device() -> int | None:
+    """The EGL device index ``MSPP_EGL_DEVICE`` asks for (None: unset or empty, the driver's
+    first).
+
+    Raises
+    ------
+    InputError
+        The variable is not a non-negative integer.
+    """
+    text = os.environ.get(DEVICE_ENV, "").strip()
+    if not text:
+        return None
+    if not text.isdigit():
+        raise InputError(f"{DEVICE_ENV} must be an EGL device index (0, 1, ...), got {text!r}")
+    return int(text)
 
 
 def create_context() -> moderngl.Context:
-    """A standalone (offscreen) OpenGL 4.3+ core context through EGL.
+    """A standalone (offscreen) OpenGL 4.3+ core context through EGL, on the device
+    ``MSPP_EGL_DEVICE`` names (:func:`egl_device`).
 
     Raises
     ------
     GLError
-        When no EGL/OpenGL driver is available; the message says which packages provide one.
+        When no EGL/OpenGL driver is available (the message says which packages provide one)
+        or the device asked for is not there.
     """
+    device = egl_device()
+    chosen = {} if device is None else {"device_index": device}
     try:
-        ctx = moderngl.create_context(standalone=True, backend="egl", require=REQUIRED_GL)
+        ctx = moderngl.create_context(standalone=True, backend="egl", require=REQUIRED_GL, **chosen)
     except Exception as exc:  # moderngl/glcontext raise bare Exceptions
+        if device is not None:  # glcontext: "requested device index 1, but found 1 devices"
+            raise GLError(f"{DEVICE_ENV}={device}: no such EGL device ({exc})") from None
         raise GLError(
             f"cannot create an OpenGL {REQUIRED_GL // 100}.{REQUIRED_GL % 100 // 10} context "
             f"through EGL ({exc}); install Mesa's EGL driver "
