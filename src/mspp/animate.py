@@ -8,7 +8,7 @@ half-written animation.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 
@@ -68,24 +68,37 @@ def write_turntable(
     :meth:`Renderer.render`. A GIF stores frame times in hundredths of a second, so its rate
     is ``100 / round(100 / fps)``.
     """
-    import imageio.v3 as iio
-
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in ANIMATION_SUFFIXES:
-        raise InputError(f"a turntable is written as {' or '.join(ANIMATION_SUFFIXES)}: {path}")
-    if not (math.isfinite(fps) and 0 < fps <= MAX_FPS):
-        raise InputError(f"the frame rate must lie in (0, {MAX_FPS:g}] per second, got {fps!r}")
+    check_animation(path, fps)
     transparent = render_kwargs.get("transparent")
     if renderer.settings.transparent if transparent is None else transparent:
         raise InputError("a turntable (GIF, MP4) has no alpha channel: drop transparent")
     images = []
     for k, cam in enumerate(orbit(camera or Camera(), frames, elevation_sweep)):
-        img = renderer.render(volume, camera=cam, **render_kwargs)
-        images.append(img[..., :3] if suffix == ".mp4" else img)
+        images.append(renderer.render(volume, camera=cam, **render_kwargs))
         if progress is not None:
             progress(k + 1, frames)
-    stack = np.stack(images)
+    save_animation(path, images, fps)
+
+
+def check_animation(path: str | Path, fps: float) -> None:
+    """Raise :class:`InputError` unless ``path`` is a .gif or .mp4 and ``fps`` a frame rate
+    in (0, :data:`MAX_FPS`]."""
+    path = Path(path)
+    if path.suffix.lower() not in ANIMATION_SUFFIXES:
+        raise InputError(f"a turntable is written as {' or '.join(ANIMATION_SUFFIXES)}: {path}")
+    if not (math.isfinite(fps) and 0 < fps <= MAX_FPS):
+        raise InputError(f"the frame rate must lie in (0, {MAX_FPS:g}] per second, got {fps!r}")
+
+
+def save_animation(path: str | Path, images: Sequence[np.ndarray], fps: float) -> None:
+    """Write ``images`` (``(H, W, 4)`` uint8, in order) to ``path`` (.gif or .mp4, written
+    atomically) at ``fps`` frames per second."""
+    import imageio.v3 as iio
+
+    check_animation(path, fps)
+    path = Path(path)
+    suffix = path.suffix.lower()
+    stack = np.stack([img[..., :3] if suffix == ".mp4" else img for img in images])
     with atomic_output(path) as tmp:
         if suffix == ".gif":
             duration = 10 * max(1, round(100 / fps))  # ms, in whole hundredths
