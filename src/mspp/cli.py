@@ -84,6 +84,9 @@ def _print_stats(renderer: Renderer) -> None:
 
 def _render_scene(scene: Scene, out: Path, args: argparse.Namespace) -> None:
     turntable = getattr(args, "turntable", None)
+    if turntable and getattr(args, "dask", None):
+        _dask_turntable(scene, out, turntable, args)
+        return
     with Renderer(size=scene.size, settings=scene.settings) as r:
         if turntable:
             _write_turntable(r, scene, out, turntable, args)
@@ -133,6 +136,31 @@ def _write_turntable(
         )
 
 
+def _dask_turntable(scene: Scene, out: Path, frames: int, args: argparse.Namespace) -> None:
+    """The turntable's frames rendered on Dask workers (:mod:`mspp.distributed`)."""
+    from rich.progress import Progress
+
+    from .animate import check_animation, orbit, save_animation
+    from .distributed import connect, render_frames
+
+    fps = DEFAULT_FPS if args.fps is None else args.fps
+    check_animation(out, fps)
+    kw = scene.render_kwargs()
+    cameras = orbit(kw.pop("camera"), frames, args.elevation_sweep)
+    with connect(args.dask) as client, Progress(transient=True) as bar:
+        task = bar.add_task(f"turntable {out.name} on {args.dask}", total=frames)
+        images = render_frames(
+            client,
+            scene.volume,
+            [{"camera": c} for c in cameras],
+            size=scene.size,
+            settings=scene.settings,
+            shared={**kw, "overlays": args.overlay},
+            progress=lambda done, total: bar.update(task, completed=done),
+        )
+    save_animation(out, images, fps)
+
+
 def _check_transparent_output(path: Path, args: argparse.Namespace) -> None:
     if getattr(args, "transparent", False) and path.suffix.lower() not in ALPHA_SUFFIXES:
         raise MsppError(
@@ -144,7 +172,8 @@ def _check_transparent_output(path: Path, args: argparse.Namespace) -> None:
 def _check_render_output(path: Path, args: argparse.Namespace) -> None:
     turntable = getattr(args, "turntable", None)
     sweep = ("--elevation-sweep", args.elevation_sweep)
-    for flag, given in (("--fps", args.fps is not None), sweep):
+    dask = ("--dask", args.dask is not None)
+    for flag, given in (("--fps", args.fps is not None), sweep, dask):
         if given and not turntable:
             raise MsppError(f"{flag} applies to a turntable: give --turntable K")
     if turntable:
@@ -345,6 +374,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DEG",
         help="turntable: the elevation swings DEG up and down about --elevation, once per turn"
         " (default 0)",
+    )
+    r.add_argument(
+        "--dask",
+        default=None,
+        metavar="local:N|ADDRESS",
+        help="render the turntable's frames on Dask workers: local:N starts N worker processes"
+        " here, ADDRESS is a running scheduler's (tcp://host:8786); pip install"
+        " 'mspp[parallel]'",
     )
     add_transparent_argument(r)
     add_overlay_argument(r)
