@@ -1,4 +1,4 @@
-"""The ``mspp`` command: ``render``, ``compare``, ``demo``, ``info``, ``view``
+"""The ``mspp`` command: ``render``, ``compare``, ``demo``, ``info``, ``series``, ``view``
 (:mod:`mspp.viewer`), ``serve`` (:mod:`mspp.serve`) and ``bench`` (:mod:`mspp.bench.cli`).
 
 The options every command shares live in :mod:`mspp.options` (declared once, turned into scene
@@ -159,6 +159,46 @@ def _dask_turntable(scene: Scene, out: Path, frames: int, args: argparse.Namespa
             progress=lambda done, total: bar.update(task, completed=done),
         )
     save_animation(out, images, fps)
+
+
+def cmd_series(args: argparse.Namespace) -> int:
+    from .animate import check_animation, save_animation
+    from .viewer.series import SeriesStep, series_paths
+
+    out = Path(args.output)
+    fps = DEFAULT_FPS if args.fps is None else args.fps
+    check_animation(out, fps)
+    _check_writable(out)
+    paths = series_paths(args.input)
+    first = load_from_args(argparse.Namespace(**{**vars(args), "input": paths[0]}))
+    scene = scene_from_args(args, first)
+    window = scene.volume.effective_window
+    # every step after the first is read where it is rendered, with the first one's window
+    steps = [SeriesStep.of(p, args, window) for p in paths[1:]]
+    kw = {**scene.render_kwargs(), "overlays": args.overlay}
+    if args.dask:
+        from rich.progress import Progress
+
+        from .distributed import connect, render_frames
+
+        with connect(args.dask) as client, Progress(transient=True) as bar:
+            task = bar.add_task(f"series {out.name} on {args.dask}", total=len(paths))
+            images = render_frames(
+                client,
+                scene.volume,
+                [{}] + [{"volume": step} for step in steps],
+                size=scene.size,
+                settings=scene.settings,
+                shared=kw,
+                progress=lambda done, total: bar.update(task, completed=done),
+            )
+    else:
+        with Renderer(size=scene.size, settings=scene.settings) as r:
+            images = [r.render(scene.volume, **kw)]
+            images += [r.render(step.load(), **kw) for step in steps]
+    save_animation(out, images, fps)
+    print(f"wrote {out} ({len(images)} time steps)")
+    return 0
 
 
 def _check_transparent_output(path: Path, args: argparse.Namespace) -> None:
@@ -333,6 +373,17 @@ def cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_dask_argument(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument(
+        "--dask",
+        default=None,
+        metavar="local:N|ADDRESS",
+        help=f"render {what} on Dask workers (mspp.distributed): local:N starts N worker"
+        " processes here, ADDRESS is a running scheduler's (tcp://host:8786); pip install"
+        " 'mspp[parallel]'",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full ``mspp`` argument parser."""
     parser = _Parser(prog="mspp", description="Volume rendering with MSPP volume shadows.")
@@ -375,14 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="turntable: the elevation swings DEG up and down about --elevation, once per turn"
         " (default 0)",
     )
-    r.add_argument(
-        "--dask",
-        default=None,
-        metavar="local:N|ADDRESS",
-        help="render the turntable's frames on Dask workers: local:N starts N worker processes"
-        " here, ADDRESS is a running scheduler's (tcp://host:8786); pip install"
-        " 'mspp[parallel]'",
-    )
+    _add_dask_argument(r, "the turntable's frames")
     add_transparent_argument(r)
     add_overlay_argument(r)
     add_scene_arguments(r)
@@ -444,6 +488,27 @@ def build_parser() -> argparse.ArgumentParser:
         "--histogram", default=None, metavar="OUT.png", help="also plot the histogram (matplotlib)"
     )
     i.set_defaults(func=cmd_info)
+
+    t = sub.add_parser(
+        "series",
+        help="render a time series to an animation",
+        description="Render every time step of a series (several volume files, or a folder of"
+        " them, sorted by name) from one view, with the first step's value window, into an"
+        " animated GIF or MP4, one frame per step.",
+    )
+    add_input_arguments(t, series=True)
+    t.add_argument("-o", "--output", required=True, metavar="OUT.gif")
+    t.add_argument(
+        "--fps",
+        type=float_in(0.0, MAX_FPS, "--fps", above_lo=True),
+        default=None,
+        metavar="F",
+        help=f"frames (time steps) per second (default {DEFAULT_FPS:g})",
+    )
+    _add_dask_argument(t, "the steps, each worker reading its own from the files,")
+    add_overlay_argument(t)
+    add_scene_arguments(t)
+    t.set_defaults(func=cmd_series)
 
     v = sub.add_parser(
         "view",

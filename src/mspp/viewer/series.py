@@ -1,11 +1,15 @@
 """Reading what ``mspp view`` shows: one volume, several files of a time series, or a folder of
 volume files (sorted by name). Frames must share dims, so each new frame is written into the
 volume texture already on the GPU (:meth:`mspp.gpu.targets.Targets.set_volume`).
+
+:class:`SeriesStep` names one time step to read where it is rendered (a Dask worker reads
+its own step from the files, :mod:`mspp.distributed`).
 """
 
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import InputError
@@ -52,3 +56,37 @@ def load_series(args: argparse.Namespace) -> list[Volume]:
             )
         frames.append(v)
     return frames
+
+
+INPUT_OPTIONS = (
+    "format",
+    "dims",
+    "dtype",
+    "endian",
+    "header_bytes",
+    "spacing",
+    "max_size",
+    "max_memory",
+)
+"""The fields of :func:`mspp.options.add_input_arguments` that reading a file depends on."""
+
+
+@dataclass(frozen=True)
+class SeriesStep:
+    """One time step as a file to read (small and picklable): read with the input options,
+    then given the series' window, as :func:`load_series` and ``mspp view`` give it."""
+
+    path: str
+    options: tuple[tuple[str, object], ...]
+    window: tuple[float, float]
+
+    @classmethod
+    def of(cls, path: str, args: argparse.Namespace, window) -> SeriesStep:
+        opts = tuple((k, getattr(args, k, None)) for k in INPUT_OPTIONS)
+        return cls(str(path), opts, tuple(float(x) for x in window))
+
+    def load(self) -> Volume:
+        from ..options import load_from_args
+
+        args = argparse.Namespace(**dict(self.options), input=self.path)
+        return load_from_args(args).with_window(self.window)
