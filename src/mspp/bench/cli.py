@@ -76,6 +76,11 @@ SETTINGS = {k: dataclasses.replace(v, auto=False) for k, v in specs(RenderSettin
 OVERHEAD = {"size": (8, 8), "light_size": 8, "frames": 32, "warmup": 4}
 """Defaults of ``--table overhead`` (slice counts: the table's, 512)."""
 
+PARALLEL = {"size": (256, 256), "light_size": 256, "frames": 64, "warmup": 2}
+"""Defaults of ``--table parallel``: a 64-frame orbit at 256x256."""
+
+PARALLEL_QUICK = {"size": (64, 64), "light_size": 64, "frames": 8, "warmup": 1}
+
 OVERHEAD_QUICK = {"size": (8, 8), "light_size": 8, "slices": (40,), "frames": 2, "warmup": 1}
 """``--table overhead --quick``: 40 slices, so that the last group of every multi-slice case is
 a partial one."""
@@ -122,13 +127,22 @@ def add_bench_parser(sub) -> None:
     c.add_argument(
         "--table",
         nargs="+",
-        choices=("1", "2", "fused", "overhead"),
+        choices=("1", "2", "fused", "overhead", "parallel"),
         help="the paper's Table 1 (no shadows: view-aligned, half-angle, MSPP 4/8/16 at 16..512"
         " slices) and/or Table 2 (shadows: half-angle, MSPP 2..6 at 32..512 slices); fused:"
         " fused MSPP n = 8/16/32 against them, the best unshadowed cases and fused n = 16"
         " with a half-side light buffer (128..512); overhead (on its own): the CPU cost per"
         " pass of every method at 8x8 and 512 slices against a raw moderngl floor, with"
-        f" llvmpipe rasterising in the calling thread ({LP_ENV}=0)",
+        f" llvmpipe rasterising in the calling thread ({LP_ENV}=0); parallel (on its own):"
+        " frames per second of a 64-frame orbit at 256x256, serial and on --workers local"
+        " Dask worker processes (pip install 'mspp[parallel]')",
+    )
+    c.add_argument(
+        "--workers",
+        nargs="+",
+        type=positive_int(1, 64, "--workers"),
+        metavar="N",
+        help="--table parallel: the counts of local Dask workers to time (default 1 2)",
     )
     c.add_argument(
         "--gallium-noop",
@@ -334,6 +348,10 @@ def _provenance(args: argparse.Namespace, r: Renderer) -> dict[str, str]:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     """Run ``mspp bench``; returns the exit status."""
+    if args.table and "parallel" in args.table:
+        return _cmd_parallel(args)
+    if args.workers:
+        raise MsppError("--workers goes with --table parallel only")
     tables = _tables(args)
     if tables[0].key == "overhead":
         return _cmd_overhead(args, tables[0])
@@ -437,6 +455,58 @@ def _cmd_overhead(args: argparse.Namespace, table: Table) -> int:
     write_overhead_markdown(md, result)
     write_overhead_csv(csv_path, result)
     _print_overhead(result)
+    print(f"wrote {md}, {csv_path}")
+    return 0
+
+
+def _cmd_parallel(args: argparse.Namespace) -> int:
+    """``--table parallel``: see :mod:`mspp.bench.parallel`."""
+    from .parallel import cpu_line, run_parallel, write_parallel_csv, write_parallel_markdown
+
+    if len(set(args.table)) > 1:
+        raise MsppError("--table parallel runs on its own (its own image size and frames)")
+    given = {
+        "--peers": args.peers,
+        "--breakdown": args.breakdown,
+        "--gallium-noop": args.gallium_noop,
+        "--slices": args.slices,
+        "--methods": args.methods,
+        "--slices-per-pass": args.slices_per_pass,
+        "--shadows": args.shadows,
+    }
+    for flag, value in given.items():
+        if value:
+            raise MsppError(f"--table parallel takes no {flag}")
+    opts = _options(args, PARALLEL_QUICK if args.quick else PARALLEL)
+    workers = list(dict.fromkeys(args.workers or (1, 2)))
+    name = _name(args, []) if args.name else ("quick-parallel" if args.quick else "parallel")
+    out = _out(args)
+    loaded = _scenes(args)
+    if len(loaded) > 1:
+        raise MsppError("--table parallel times one dataset: give one --datasets FILE")
+    scene, info = loaded[0]
+    out.mkdir(parents=True, exist_ok=True)
+    with _advancing(not args.no_progress, opts.frames * (1 + len(workers))) as advance:
+        runs = run_parallel(scene, opts, workers, advance)
+    with Renderer(size=(8, 8)) as r:
+        header = _provenance(args, r)
+    md, csv_path = (out / f"{name}{ext}" for ext in (".md", ".csv"))
+    write_parallel_markdown(md, runs, header, info.name, opts)
+    write_parallel_csv(csv_path, runs)
+    from rich.console import Console
+    from rich.table import Table as RichTable
+
+    rt = RichTable(
+        title=f"{info.name}, {opts.frames} frames at {opts.size[0]}x{opts.size[1]}",
+        caption=cpu_line(),
+    )
+    for col in ("run", "s", "frames/s", "speed-up"):
+        rt.add_column(col, justify="left" if col == "run" else "right")
+    for run in runs:
+        rt.add_row(
+            run.label, f"{run.seconds:.2f}", f"{run.fps:.2f}", f"{run.fps / runs[0].fps:.2f}x"
+        )
+    Console().print(rt)
     print(f"wrote {md}, {csv_path}")
     return 0
 
