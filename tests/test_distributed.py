@@ -58,6 +58,10 @@ def client():
         yield c
 
 
+def _renderer_ids(dask_worker) -> list[int]:
+    return sorted(map(id, dask_worker.plugins["mspp-renderer"]._renderers.values()))
+
+
 def _pids(client) -> dict[str, int]:
     return client.run(os.getpid)
 
@@ -83,9 +87,16 @@ def test_batch_equals_the_serial_frames(client, make_renderer):
     # the orbit's frames differ from one another (the batch is not one image repeated; MSPP
     # and half-angle give one image, by design)
     assert len({img.tobytes() for img in images[:6]}) == 6
-    # both worker processes rendered (each holds its own renderer)
-    who = client.run(lambda dask_worker: len(dask_worker.plugins["mspp-renderer"]._renderers))
-    assert sorted(who.values()) == [1, 1]
+    # both worker processes rendered, each with its one renderer
+    renderers = client.run(_renderer_ids)
+    assert [len(ids) for ids in renderers.values()] == [1, 1]
+    # the same volume again at once (a second scatter of it once raced the first's release):
+    # the workers keep their renderers from batch to batch
+    again = render_frames(
+        client, _volume(), frames[:3], size=SIZE, settings=SETTINGS, shared=SHARED
+    )
+    assert all(np.array_equal(a, b) for a, b in zip(again, serial, strict=False))
+    assert client.run(_renderer_ids) == renderers
 
 
 def test_a_killed_worker_loses_no_frame(client, make_renderer):
@@ -123,6 +134,24 @@ def test_the_cli_turntable_on_dask_equals_the_serial_one(client, tmp_path, gl):
     address = client.scheduler.address
     assert main(["render", str(src), "-o", str(remote), *common, "--dask", address]) == 0
     assert serial.read_bytes() == local.read_bytes() == remote.read_bytes()
+
+
+def test_a_time_series_on_dask_equals_the_serial_one(client, tmp_path, gl):
+    from PIL import Image
+
+    folder = tmp_path / "steps"
+    folder.mkdir()
+    base = _volume().data
+    for k in range(4):  # a blob that grows: every step differs, the first sets the window
+        np.save(folder / f"t{k:02d}.npy", base * (1.0 + 0.3 * k))
+    common = ["--size", "32x24", "--slices", "16", "--light-size", "32", "--fps", "4"]
+    serial, remote = tmp_path / "serial.gif", tmp_path / "remote.gif"
+    assert main(["series", str(folder), "-o", str(serial), *common]) == 0
+    address = client.scheduler.address
+    assert main(["series", str(folder), "-o", str(remote), *common, "--dask", address]) == 0
+    assert serial.read_bytes() == remote.read_bytes()
+    with Image.open(serial) as im:
+        assert im.n_frames == 4
 
 
 def test_an_unreachable_scheduler_is_one_error_line(tmp_path, capsys):
@@ -172,3 +201,20 @@ def test_egl_device_from_the_environment(monkeypatch):
         monkeypatch.setenv(DEVICE_ENV, bad)
         with pytest.raises(mspp.InputError, match=f"{DEVICE_ENV} must be an EGL device index"):
             create_context()
+
+
+def test_bench_table_parallel_quick(tmp_path, gl):
+    src = tmp_path / "blob.npy"
+    np.save(src, _volume().data)
+    out = tmp_path / "bench"
+    argv = ["bench", "--table", "parallel", "--quick", "--workers", "2", "--no-progress"]
+    assert main([*argv, "-o", str(out), "--datasets", str(src)]) == 0
+    md = (out / "quick-parallel.md").read_text()
+    assert "| serial, in this process | 8 |" in md and "| Dask, 2 workers | 8 |" in md
+    assert "bit for bit" in md
+    rows = (out / "quick-parallel.csv").read_text().splitlines()
+    assert rows[0].startswith("workers,frames,seconds,fps") and len(rows) == 3
+    with pytest.raises(SystemExit):
+        main(["bench", "--table", "parallel", "--workers", "0"])
+    assert main(["bench", "--table", "parallel", "--peers", "vtk"]) == 2
+    assert main(["bench", "--workers", "2", "--quick"]) == 2

@@ -69,9 +69,13 @@ class RendererPlugin(WorkerPlugin):
         return r
 
 
+def _has_plugin(dask_worker) -> bool:
+    return PLUGIN_NAME in dask_worker.plugins
+
+
 def _render_frame(
     index: int,
-    volume: Volume,
+    volume: Volume | None,
     shared: dict,
     frame: dict,
     size: tuple[int, int],
@@ -80,12 +84,14 @@ def _render_frame(
     """One frame on the worker that runs it (a Dask task)."""
     plugin = get_worker().plugins[PLUGIN_NAME]
     r = plugin.renderer(size, settings)
-    return index, r.render(volume, **{**shared, **frame})
+    kw = {**shared, **frame}
+    source = kw.pop("volume", None)
+    return index, r.render(volume if source is None else source.load(), **kw)
 
 
 def render_frames(
     client: Client,
-    volume: Volume,
+    volume: Volume | None,
     frames: Sequence[dict],
     *,
     size: Sequence[int] = (512, 512),
@@ -100,11 +106,14 @@ def render_frames(
     client : distributed.Client
         From :func:`connect`, or any client whose workers have mspp installed (one thread per
         worker is best: each rendering thread holds its own GL context).
-    volume : Volume
-        Scattered to every worker once.
+    volume : Volume or None
+        Scattered to every worker once (None: every frame brings its own).
     frames : sequence of dict
         Per frame, the keywords of :meth:`Renderer.render` that differ between frames
-        (``camera``, ``light``, ``tf``, ``method``...): small and picklable.
+        (``camera``, ``light``, ``tf``, ``method``...): small and picklable. A ``volume``
+        entry is an object whose ``load()`` gives that frame's volume, called on the worker
+        (a time step read from the files by the worker itself,
+        :class:`mspp.viewer.series.SeriesStep`) instead of ``volume``.
     size, settings
         The image size and the renderer's default settings, as ``Renderer(size, settings=)``
         would have in a serial run.
@@ -122,8 +131,14 @@ def render_frames(
     """
     size = check_size(size)
     settings = settings or RenderSettings()
-    client.register_plugin(RendererPlugin(), name=PLUGIN_NAME)
-    volume_f, shared_f = client.scatter([volume, dict(shared or {})], broadcast=True)
+    # once per cluster: registering again would replace every worker's plugin, and with it
+    # the renderer (context, shaders, textures) the last batch left there
+    held = client.run(_has_plugin).values()
+    if not held or not all(held):
+        client.register_plugin(RendererPlugin(), name=PLUGIN_NAME)
+    # hash=False: keys of their own, so a batch right after one with the same volume does
+    # not race the release of the last batch's (same-named) copies
+    volume_f, shared_f = client.scatter([volume, dict(shared or {})], broadcast=True, hash=False)
     futures = [
         client.submit(_render_frame, k, volume_f, shared_f, dict(f), size, settings, pure=False)
         for k, f in enumerate(frames)
