@@ -85,7 +85,10 @@ def check_animation(path: str | Path, fps: float) -> None:
     in (0, :data:`MAX_FPS`]."""
     path = Path(path)
     if path.suffix.lower() not in ANIMATION_SUFFIXES:
-        raise InputError(f"a turntable is written as {' or '.join(ANIMATION_SUFFIXES)}: {path}")
+        raise InputError(
+            f"an animation (turntable, series) is written as"
+            f" {' or '.join(ANIMATION_SUFFIXES)}: {path}"
+        )
     if not (math.isfinite(fps) and 0 < fps <= MAX_FPS):
         raise InputError(f"the frame rate must lie in (0, {MAX_FPS:g}] per second, got {fps!r}")
 
