@@ -408,7 +408,7 @@ def add_image_arguments(g) -> None:
         type=parse_size,
         default=(512, 512),
         metavar="WxH",
-        help="image size (default 512x512)",
+        help="image size; in view and serve the view's size (default 512x512)",
     )
     add_settings(g, RenderSettings, ("light_size", "precision", "background"))
 
