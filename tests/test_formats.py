@@ -61,7 +61,8 @@ def test_shared_nrrds_checksums(datasets, name, sha):
 
 
 def test_every_format_is_registered_once():
-    assert set(FORMATS) == {"nrrd", "nifti", "dicom", "tiff", "raw", "numpy", "vti", "vtk", "slc"}
+    names = {"nrrd", "nifti", "dicom", "tiff", "raw", "numpy", "vti", "vtk", "slc", "zarr"}
+    assert set(FORMATS) == names
     for ext in (".nrrd", ".nhdr", ".nii", ".nii.gz", ".dcm", ".tif", ".raw", ".npy", ".vti"):
         assert ext in READERS
 

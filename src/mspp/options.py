@@ -304,7 +304,8 @@ def add_input_arguments(p: argparse.ArgumentParser, series: bool = False) -> Non
         "input",
         metavar="INPUT",
         nargs="+" if series else None,
-        help="volume file or folder (NRRD, NIfTI, DICOM folder, TIFF, raw, NumPy, VTK, SLC)"
+        help="volume file or folder (NRRD, NIfTI, DICOM folder, TIFF, raw, NumPy, VTK, SLC, zarr"
+        " / OME-Zarr store or its URL)"
         + ("; several, or a folder of volume files, play as a time series" if series else ""),
     )
     g = p.add_argument_group("input")
@@ -337,6 +338,19 @@ def add_input_arguments(p: argparse.ArgumentParser, series: bool = False) -> Non
     )
     add_setting(g, specs(RenderSettings)["max_volume_mib"], default=None)
     add_setting(g, specs(RenderSettings)["brick_size"])
+    g.add_argument(
+        "--level",
+        type=positive_int(0, 1 << 10, "--level"),
+        default=None,
+        metavar="N",
+        help="OME-Zarr: the multiscales level to read (default 0, the full resolution)",
+    )
+    g.add_argument(
+        "--missing-chunks",
+        choices=("error", "fill"),
+        default="error",
+        help="zarr: refuse a store lacking chunks (default) or read them as its fill value",
+    )
 
 
 def load_from_args(args: argparse.Namespace) -> Volume:
@@ -359,6 +373,8 @@ def load_from_args(args: argparse.Namespace) -> Volume:
         format=args.format,
         max_size=args.max_size,
         max_bytes=machine_budget() if mib is None else mib * 2**20,
+        level=getattr(args, "level", None),
+        missing_chunks=getattr(args, "missing_chunks", "error"),
     )
 
 

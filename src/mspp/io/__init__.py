@@ -15,7 +15,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..scene import Volume
-from . import dicom, nifti, npy, nrrd, raw, slc, tiff, vti, vtk_legacy
+from . import dicom, nifti, npy, nrrd, raw, slc, tiff, vti, vtk_legacy, zarrstore
 from ._base import DTYPES, SNIFF_BYTES, Format, ReadOptions, check_regular
 
 FORMATS: dict[str, Format] = {
@@ -30,6 +30,7 @@ FORMATS: dict[str, Format] = {
         vti.FORMAT,
         vtk_legacy.FORMAT,
         slc.FORMAT,
+        zarrstore.FORMAT,
     )
 }
 """Every format by name, in the order the README lists them."""
@@ -75,12 +76,15 @@ def detect(path: str | Path, options: ReadOptions | None = None) -> Format:
     path = Path(path)
     check_regular(path, "input", folder=True)
     if path.is_dir():
+        if zarrstore.is_store(path):
+            return FORMATS["zarr"]
         if dicom.dicom_files(path):
             return FORMATS["dicom"]
         if tiff.tiff_files(path):
             return FORMATS["tiff"]
         raise InputError(
-            f"no volume found in directory {path}: expected DICOM slices or 2-D TIFF slices"
+            f"no volume found in directory {path}: expected a zarr store, DICOM slices or 2-D"
+            " TIFF slices"
         )
     if options is not None and options.has_layout:
         return FORMATS["raw"]
@@ -107,13 +111,16 @@ def load(
     format: str | None = None,
     max_size: int | None = None,
     max_bytes: int | None = None,
+    level: int | None = None,
+    missing_chunks: str = "error",
 ) -> Volume:
     """Read a volume file or folder.
 
     Parameters
     ----------
     path : str or pathlib.Path
-        A file of any format in :data:`FORMATS`, or a folder of DICOM or TIFF slices.
+        A file of any format in :data:`FORMATS`, a folder of DICOM or TIFF slices, a zarr
+        store (folder) or a URL of one (``file://``, ``http(s)://``... through fsspec).
     options : ReadOptions, optional
         Raw layout (dims, dtype, endian, header bytes) and a spacing that overrides the file's.
     format : str, optional
@@ -121,6 +128,10 @@ def load(
     max_size, max_bytes : int, optional
         Downsample (announced with a :class:`~mspp.errors.MsppWarning`) until every axis has at
         most ``max_size`` voxels and the GPU texture at most ``max_bytes`` bytes.
+    level : int, optional
+        OME-Zarr: the multiscales level (default 0, full resolution).
+    missing_chunks : {"error", "fill"}
+        Zarr: refuse a store lacking chunks, or read them as its fill value.
 
     Returns
     -------
@@ -132,10 +143,20 @@ def load(
     InputError
         Missing file, unknown format, or data that cannot be read.
     """
-    from ..resample import LOAD_REASON, fit
-
+    if missing_chunks not in ("error", "fill"):
+        raise InputError(f"missing_chunks must be 'error' or 'fill', got {missing_chunks!r}")
+    options = replace(
+        options or ReadOptions(),
+        max_size=max_size,
+        max_bytes=max_bytes,
+        level=level,
+        missing_chunks=missing_chunks,
+    )
+    if zarrstore.is_url(path):
+        if format not in (None, "zarr"):
+            raise InputError(f"a URL is read as a zarr store, not {format}: {path}")
+        return _finish(zarrstore.read(str(path), options), zarrstore.FORMAT, options)
     path = Path(path)
-    options = replace(options or ReadOptions(), max_size=max_size, max_bytes=max_bytes)
     if format is not None:
         if format not in FORMATS:
             raise InputError(f"unknown format {format!r}; choose one of {', '.join(FORMATS)}")
@@ -145,7 +166,15 @@ def load(
         fmt = detect(path, options)
     if path.is_dir() and not fmt.folder:
         raise InputError(f"input is a directory, not a {fmt.name} file: {path}")
-    volume = fmt.read(path, options)
+    if level is not None and fmt.name != "zarr":
+        raise InputError(f"level is for OME-Zarr stores, not {fmt.name}: {path}")
+    return _finish(fmt.read(path, options), fmt, options)
+
+
+def _finish(volume: Volume, fmt: Format, options: ReadOptions) -> Volume:
+    from ..resample import LOAD_REASON, fit
+
+    max_size, max_bytes = options.max_size, options.max_bytes
     if options.spacing is not None and fmt.name != "raw":
         meta = {**volume.meta, "spacing": f"given (the file says {_fmt(volume.spacing)})"}
         volume = replace(volume, spacing=tuple(options.spacing), meta=meta)

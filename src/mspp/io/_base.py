@@ -67,6 +67,11 @@ class ReadOptions:
         The limits :func:`mspp.io.load` fits the volume into; a reader that decodes a stream
         (:func:`decode_stream`) downsamples while it decodes, so a small file that expands to
         a huge volume never needs the huge volume's memory.
+    level : int, optional
+        OME-Zarr: the multiscales level to read (default 0, the full resolution).
+    missing_chunks : {"error", "fill"}
+        Zarr: refuse a store that lacks chunks (default), or read them as the fill value (a
+        writer that leaves empty chunks out).
     """
 
     dims: tuple[int, int, int] | None = None
@@ -76,6 +81,8 @@ class ReadOptions:
     spacing: tuple[float, float, float] | None = None
     max_size: int | None = None
     max_bytes: int | None = None
+    level: int | None = None
+    missing_chunks: str = "error"
 
     @property
     def has_layout(self) -> bool:
