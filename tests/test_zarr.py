@@ -10,6 +10,7 @@ import http.server
 import socket
 import threading
 import tracemalloc
+import warnings
 
 import numpy as np
 import pytest
@@ -107,15 +108,23 @@ class _Quiet(http.server.SimpleHTTPRequestHandler):
         pass
 
 
-@pytest.fixture
-def http_root(tmp_path):
-    """A local HTTP server on 127.0.0.1 serving ``tmp_path``; stopped after the test."""
-    handler = functools.partial(_Quiet, directory=str(tmp_path))
+class _NoListing(_Quiet):
+    """Like most web servers and object stores seen over HTTP: no folder listings."""
+
+    def list_directory(self, path):
+        self.send_error(404)
+
+
+@pytest.fixture(params=[_Quiet, _NoListing], ids=["listing", "no listing"])
+def http_root(tmp_path, request):
+    """A local HTTP server on 127.0.0.1 serving ``tmp_path`` (its URL, and whether it lists
+    folders); stopped after the test."""
+    handler = functools.partial(request.param, directory=str(tmp_path))
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
     try:
-        yield f"http://127.0.0.1:{server.server_address[1]}"
+        yield f"http://127.0.0.1:{server.server_address[1]}", request.param is _Quiet
     finally:
         server.shutdown()
         server.server_close()
@@ -127,9 +136,48 @@ def test_http_store(tmp_path, http_root, volume, fmt):
     pytest.importorskip("fsspec")
     pytest.importorskip("aiohttp")
     _ome(tmp_path / "o.zarr", volume, fmt)
-    v = mspp.load(f"{http_root}/o.zarr")
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        v = mspp.load(f"{http_root[0]}/o.zarr")
     np.testing.assert_array_equal(v.data, volume)
     assert v.spacing == (0.25, 0.5, 2.0)
+    told = [str(w.message) for w in said]
+    assert told == ([] if http_root[1] else [told[0]]), told
+    assert http_root[1] or "the server lists no chunks" in told[0]
+
+
+def test_http_missing_chunk_refused_where_the_server_lists(tmp_path, volume):
+    _array(tmp_path / "m.zarr", volume, 3)
+    (tmp_path / "m.zarr" / "c" / "1" / "0" / "0").unlink()
+    server = http.server.ThreadingHTTPServer(
+        ("127.0.0.1", 0), functools.partial(_Quiet, directory=str(tmp_path))
+    )
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        url = f"http://127.0.0.1:{server.server_address[1]}/m.zarr"
+        with pytest.raises(mspp.InputError, match="1 of 18 chunks are missing"):
+            mspp.load(url)
+    finally:
+        server.shutdown()
+        server.server_close()
+        thread.join()
+
+
+def test_progress_bar_on_stderr_for_slow_reads(tmp_path, volume, monkeypatch, capsys):
+    from mspp.io import zarrstore
+
+    _array(tmp_path / "a.zarr", volume, 2, chunks=(2, 30, 40))
+    monkeypatch.setattr(zarrstore, "SLAB_BYTES", 1)  # one chunk of z at a time: 10 slabs
+    clock = iter(range(0, 1000, 2))  # every look at the clock 2 s later
+    monkeypatch.setattr(zarrstore.time, "monotonic", lambda: next(clock))
+    monkeypatch.setenv("FORCE_COLOR", "1")  # rich draws as on a terminal
+    mspp.load(tmp_path / "a.zarr")
+    err = capsys.readouterr()
+    assert "reading a.zarr" in err.err and "reading" not in err.out
+    monkeypatch.delenv("FORCE_COLOR")
+    mspp.load(tmp_path / "a.zarr")  # captured stderr is no terminal: no bar
+    assert capsys.readouterr().err == ""
 
 
 def test_cli_info_and_render_zarr(tmp_path, volume, capsys):

@@ -16,12 +16,13 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, MsppWarning
 from ..scene import Volume
 from ._base import (
     Format,
@@ -179,12 +180,19 @@ def _spatial(axes: list[dict], shape, what: str) -> tuple[list[int], dict]:
     return order, fixed
 
 
-def _check_chunks(arr, what: str) -> None:
+def _check_chunks(arr, what: str, remote: bool) -> None:
     try:
         have, need = arr.nchunks_initialized, arr.nchunks
     except (NotImplementedError, TypeError, AttributeError, OSError):
-        return  # a store that cannot list (some HTTP servers): not checked
-    if have < need:
+        have, need = 0, arr.nchunks  # a store that cannot list its keys
+    if have == 0 and remote:  # most HTTP servers list no folders: nothing to count
+        warnings.warn(
+            f"{what}: the server lists no chunks, so missing chunks cannot be told from empty"
+            " ones (they read as the fill value)",
+            MsppWarning,
+            stacklevel=3,
+        )
+    elif have < need:
         raise InputError(
             f"{what}: {need - have} of {need} chunks are missing (zarr would read them as the"
             f" fill value {arr.fill_value}); give --missing-chunks fill if the writer left"
@@ -277,7 +285,7 @@ def read(path, options: ReadOptions | None = None) -> Volume:
             raise InputError(f"{what} holds {arr.dtype}, not scalar numbers")
         meta["zarr"] = f"v{arr.metadata.zarr_format}, chunks {arr.chunks}"
         if options.missing_chunks != "fill":
-            _check_chunks(arr, what)
+            _check_chunks(arr, what, is_url(source) and not source.startswith("file://"))
         shape = [arr.shape[i] for i in order]  # z, y, x
         dims = check_dims(shape[::-1], f"cannot read {what}")
 
