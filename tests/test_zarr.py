@@ -180,11 +180,18 @@ def test_progress_bar_on_stderr_for_slow_reads(tmp_path, volume, monkeypatch, ca
     assert capsys.readouterr().err == ""
 
 
-def test_cli_info_and_render_zarr(tmp_path, volume, capsys):
+def test_cli_info_and_render_zarr(tmp_path, volume, capsys, gl):
+    from mspp.viewer.series import series_paths
+
     _ome(tmp_path / "o.zarr", volume, 3)
     assert main(["info", str(tmp_path / "o.zarr"), "--level", "1"]) == 0
     out = capsys.readouterr().out
     assert "ome-zarr" in out and "micrometer" in out
+    png = tmp_path / "o.png"
+    argv = ["render", str(tmp_path / "o.zarr"), "-o", str(png), "--size", "64x64", "--slices", "32"]
+    assert main(argv) == 0, capsys.readouterr().err
+    assert png.stat().st_size > 0
+    assert series_paths([str(tmp_path / "o.zarr")]) == [str(tmp_path / "o.zarr")]  # mspp view
 
 
 def test_dask_and_xarray_arrays(volume):
