@@ -40,7 +40,7 @@ INSTALL = "pip install 'mspp[zarr]'"
 
 SLAB_BYTES = 64 * 2**20
 """Bytes of input read at a time at most (whole chunks along z, at least one chunk's height;
-within a budget, a 32nd of it in float64 values)."""
+within a budget, a quarter of it)."""
 
 
 def is_url(path) -> bool:
@@ -240,6 +240,9 @@ def _read(
     f = shrink_factor(dims, dtype, options)
     sink = Shrinker(dims, dtype, (f, f, f)) if f > 1 else None
     out = np.empty(dims[::-1], dtype=dtype) if sink is None else None
+    # the shrinker converts what it is fed to float64: fed in pieces, a 32nd of the budget
+    budget = options.max_bytes or SLAB_BYTES
+    piece = max(dims[0], min(Shrinker.ROWS, budget // 32))
     bar = _Bar(label, nz)
     try:
         for z0 in range(0, nz, step):
@@ -248,7 +251,9 @@ def _read(
             if sink is None:
                 out[z0:z1] = part
             else:
-                sink.feed(np.ascontiguousarray(part).reshape(-1))
+                flat = np.ascontiguousarray(part).reshape(-1)
+                for i in range(0, flat.size, piece):
+                    sink.feed(flat[i : i + piece])
             bar(z1)
     finally:
         bar.close()
@@ -299,9 +304,9 @@ def read(path, options: ReadOptions | None = None) -> Volume:
 
         zchunk = arr.chunks[order[0]]
         plane = max(1, dims[0] * dims[1] * dtype.itemsize)
-        slab_bytes = SLAB_BYTES
-        if options.max_bytes is not None:  # the shrinker's float64 copy of a slab: 8 / voxel
-            slab_bytes = min(slab_bytes, options.max_bytes // 32 * dtype.itemsize)
+        slab_bytes = (
+            SLAB_BYTES if options.max_bytes is None else min(SLAB_BYTES, options.max_bytes // 4)
+        )
         step = max(zchunk, slab_bytes // plane // zchunk * zchunk)
         data, f = _read(slab, dims, dtype, step, options, f"reading {label}")
     units = {axes[i].get("unit") for i in order} - {None}
