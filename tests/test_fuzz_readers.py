@@ -523,3 +523,73 @@ def test_tiff_tags(data):
     with tempfile.TemporaryDirectory() as d:
         (Path(d) / "x.tif").write_bytes(_tiff(tags, strip, v["pages"]))
         _check_budget(Path(d) / "x.tif")
+
+
+ZARR = {
+    "shape": st.sampled_from(
+        [
+            [40, 30, 20],
+            [0, 4, 4],
+            [1, 1, 1],
+            [4096, 4096, 4096],
+            [-1, 4, 4],
+            [4, 4],
+            [1, 1, 4, 4, 4],
+        ]
+    ),
+    "chunks": st.sampled_from([[16, 16, 16], [0, 4, 4], [1, 1, 1], [2**31 - 1] * 3, [4, 4]]),
+    "dtype": st.sampled_from(["|u1", "<u2", "<f4", "<f8", "|b1", "<c8", "|S3", "<M8[s]", "x"]),
+    "fill_value": st.sampled_from([0, None, "NaN", "Infinity", 1e308, "x", 300]),
+    "compressor": st.sampled_from([None, {"id": "zlib", "level": 1}, {"id": "nope"}]),
+    "order": st.sampled_from(["C", "F", "X"]),
+    "chunk_bytes": st.sampled_from([0, 1, 16 * 16 * 16, 1 << 18]),
+    "multiscales": st.sampled_from(
+        [None, [], [{}], [{"axes": ["z"], "datasets": [{"path": "9"}]}]]
+    ),
+}
+
+
+@HEADERS
+@given(data=st.data())
+def test_zarr_metadata_fields(data):
+    """A zarr v2 store's ``.zarray`` (and an OME ``multiscales`` in ``.zattrs``) with fields
+    drawn from valid, extreme and nonsense values: a Volume within the budget or one
+    MsppError, memory bounded, whatever the metadata declares."""
+    import json
+
+    pytest.importorskip("zarr")
+    base = {"shape": [40, 30, 20], "chunks": [16, 16, 16], "dtype": "|u1", "fill_value": 0}
+    base |= {"compressor": {"id": "zlib", "level": 1}, "order": "C", "chunk_bytes": 4096}
+    base |= {"multiscales": None}
+    v = _fields(data, base, ZARR)
+    meta = {k: v[k] for k in ("shape", "chunks", "dtype", "fill_value", "compressor", "order")}
+    meta |= {"zarr_format": 2, "filters": None}
+    body = bytes(v["chunk_bytes"])
+    if v["compressor"] and v["compressor"].get("id") == "zlib":
+        body = zlib.compress(body)
+    with tempfile.TemporaryDirectory() as d:
+        store = Path(d) / "x.zarr"
+        store.mkdir()
+        (store / ".zarray").write_text(json.dumps(meta))
+        if v["multiscales"] is not None:
+            (store / ".zattrs").write_text(json.dumps({"multiscales": v["multiscales"]}))
+        for name in ("0.0.0", "1.0.0", "0.1.0", "2.1.1"):
+            (store / name).write_bytes(body)
+        _check_budget(store)
+
+
+def test_zarr_with_too_many_chunks_is_refused_at_once(tmp_path):
+    """Counting 4096^3 chunks of one voxel took minutes (zarr lists what it would read): more
+    than MAX_CHUNKS is one error, before any is counted."""
+    import json
+
+    pytest.importorskip("zarr")
+    from mspp.io.zarrstore import MAX_CHUNKS
+
+    store = tmp_path / "x.zarr"
+    store.mkdir()
+    meta = {"shape": [4096] * 3, "chunks": [1] * 3, "dtype": "|u1", "fill_value": 0}
+    meta |= {"compressor": None, "order": "C", "zarr_format": 2, "filters": None}
+    (store / ".zarray").write_text(json.dumps(meta))
+    with pytest.raises(MsppError, match=f"at most {MAX_CHUNKS}"):
+        mspp.load(store)

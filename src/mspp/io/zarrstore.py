@@ -180,7 +180,16 @@ def _spatial(axes: list[dict], shape, what: str) -> tuple[list[int], dict]:
     return order, fixed
 
 
+MAX_CHUNKS = 1 << 21
+"""More chunks than this are refused: counting (or reading) them would take minutes."""
+
+
 def _check_chunks(arr, what: str, remote: bool) -> None:
+    if arr.nchunks > MAX_CHUNKS:
+        raise InputError(
+            f"{what}: {arr.nchunks} chunks of {arr.chunks} voxels (at most {MAX_CHUNKS} are"
+            " read); rechunk the array into larger chunks"
+        )
     try:
         have, need = arr.nchunks_initialized, arr.nchunks
     except (NotImplementedError, TypeError, AttributeError, OSError):
