@@ -432,6 +432,21 @@ def _grown(extents, bounds, distance: float):
     return (np.asarray(cut[0]) - distance, np.asarray(cut[1]) + distance)
 
 
+def _polygon_bounds(normal, extents, bounds, reach: float, rasters):
+    """The box the slice polygons are cut from and how far it is grown: ``bounds`` (None: the
+    box) grown by ``reach`` (pre-integrated slabs, :func:`slab_reach`), then by the largest
+    :func:`raster_margin` of ``rasters``; unchanged (and margin 0) when neither applies."""
+    margin = reach
+    if margin > 0:
+        bounds = _grown(extents, bounds, margin)
+    if len(rasters):
+        cut = _grown(extents, bounds, 0.0)
+        grow = max(raster_margin(clip, size, normal, cut) for clip, size in rasters)
+        bounds = _grown(extents, cut, grow)
+        margin += grow
+    return bounds, margin
+
+
 def view_aligned_stack(
     wv, extents, count: int, box=None, bounds=None, slab: float = 0.0, rasters=()
 ) -> SliceStack:
@@ -442,14 +457,7 @@ def view_aligned_stack(
     wv = np.asarray(wv, dtype=np.float64)
     wv = wv / np.linalg.norm(wv)
     d, dh = slice_distances(wv, extents, count, box)
-    margin = slab * dh
-    if margin > 0:
-        bounds = _grown(extents, bounds, margin)
-    if len(rasters):
-        cut = _grown(extents, bounds, 0.0)
-        grow = max(raster_margin(clip, size, wv, cut) for clip, size in rasters)
-        bounds = _grown(extents, cut, grow)
-        margin += grow
+    bounds, margin = _polygon_bounds(wv, extents, bounds, slab * dh, rasters)
     return _stack(wv, d[::-1].copy(), dh, False, extents, bounds, None, margin)
 
 
@@ -553,14 +561,7 @@ def half_angle_stack(
     else:
         h, front_to_back = point_light_direction(wv, light_position, extents)
     d, dh = slice_distances(h, extents, count, box)
-    margin = slab * dh
-    if margin > 0:
-        bounds = _grown(extents, bounds, margin)
-    if len(rasters):
-        cut = _grown(extents, bounds, 0.0)
-        grow = max(raster_margin(clip, size, h, cut) for clip, size in rasters)
-        bounds = _grown(extents, cut, grow)
-        margin += grow
+    bounds, margin = _polygon_bounds(h, extents, bounds, slab * dh, rasters)
     return _stack(h, d, dh, front_to_back, extents, bounds, planes, margin)
 
 
