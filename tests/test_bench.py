@@ -334,12 +334,34 @@ def test_overhead_table_on_the_noop_driver(tmp_path, datasets):
     """--gallium-noop: Mesa's no-op driver validates and draws nothing; the table says so."""
     out = tmp_path / "r"
     argv = ["bench", "--table", "overhead", "--quick", "--no-progress", "--gallium-noop"]
-    argv += ["-o", str(out), "--datasets", str(datasets / "engine.nrrd")]
+    argv += ["-o", str(out), "--datasets", str(datasets / "engine.nrrd"), "--no-preintegration"]
     done = run_mspp(argv, env_drop=(LP_ENV, "GALLIUM_NOOP"))
     assert done.returncode == 0, done.stderr
     rows = read_csv(out / "quick-tableoverhead.csv", OVERHEAD_COLUMNS)
     assert {r["gl"].split(" /")[0] for r in rows} == {"NOOP"}
-    assert "GL renderer: NOOP" in (out / "quick-tableoverhead.md").read_text()
+    text = (out / "quick-tableoverhead.md").read_text()
+    assert "GL renderer: NOOP" in text
+    assert "float32 buffers, point-sampled slices (the paper's)" in text
+
+
+@pytest.mark.parametrize("preintegrate", [True, False])
+def test_bench_frames_sample_as_the_options_say(make_renderer, datasets, preintegrate):
+    """--no-preintegration (the paper's point-sampled slices) reaches every timed frame."""
+    from mspp.bench.runner import BenchScene, RunOptions, render_case
+
+    vol = mspp.load(datasets / "engine.nrrd")
+    scene = BenchScene(
+        "Engine",
+        vol,
+        mspp.TransferFunction.preset("engine"),
+        mspp.Camera(),
+        mspp.DirectionalLight(),
+    )
+    opts = RunOptions(size=(16, 16), light_size=16, preintegrate=preintegrate)
+    r = make_renderer(size=(16, 16))
+    for case in OVERHEAD_TABLE.cases:
+        render_case(r, scene, case, 24, scene.camera, opts)
+        assert r._last.frame.preintegrate is preintegrate, case.label
 
 
 def test_overhead_refused_where_llvmpipe_already_has_threads(

@@ -18,6 +18,8 @@ from pathlib import Path
 from .. import __version__
 from ..options import (
     add_image_arguments,
+    add_settings,
+    settings_from_args,
     add_view_arguments,
     positive_int,
     setting_type,
@@ -217,7 +219,10 @@ def add_bench_parser(sub) -> None:
         " kind: eye, light, light-mrt, attenuation, fused-light, fused-eye, resolve)",
     )
     o.add_argument("--no-progress", action="store_true", help="no progress bar")
-    add_image_arguments(b.add_argument_group("rendering"))
+    g = b.add_argument_group("rendering")
+    add_image_arguments(g)
+    # the paper's slices are point-sampled: --no-preintegration times that
+    add_settings(g, RenderSettings, ("preintegrate",))
     add_view_arguments(b.add_argument_group("scene"))
     b.set_defaults(func=cmd_bench, size=None, light_size=None)
 
@@ -318,6 +323,7 @@ def _options(args: argparse.Namespace, mode: dict) -> RunOptions:
         warmup=mode["warmup"] if args.warmup is None else args.warmup,
         precision=args.precision,
         background=args.background,
+        preintegrate=settings_from_args(RenderSettings, args).get("preintegrate", True),
     )
 
 

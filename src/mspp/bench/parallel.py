@@ -60,7 +60,10 @@ def run_parallel(
     from ..distributed import connect, render_frames
 
     settings = RenderSettings(
-        light_size=opts.light_size, precision=opts.precision, background=opts.background
+        light_size=opts.light_size,
+        precision=opts.precision,
+        background=opts.background,
+        preintegrate=opts.preintegrate,
     )
     shared = {"tf": scene.tf, "light": scene.light}
     frames = [{"camera": c} for c in orbit(scene.camera, opts.frames)]

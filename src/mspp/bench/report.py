@@ -204,6 +204,11 @@ def _legend(table: Table) -> str:
     return "; ".join(f"{c.label}: {c.description}" for c in table.cases) + "."
 
 
+def sampling(o: RunOptions) -> str:
+    """How the slices sample the transfer function, as a report's header says it."""
+    return "pre-integrated slabs" if o.preintegrate else "point-sampled slices (the paper's)"
+
+
 def _header(result: BenchResult) -> list[str]:
     o = result.options
     lines = [
@@ -213,7 +218,7 @@ def _header(result: BenchResult) -> list[str]:
         f"- date: {result.date}",
         f"- renderer: {result.gl}",
         f"- mspp {result.version}; image {o.size[0]}x{o.size[1]}, light buffer"
-        f" {o.light_size}x{o.light_size}, {o.precision} buffers",
+        f" {o.light_size}x{o.light_size}, {o.precision} buffers, {sampling(o)}",
         f"- {o.frames} timed frames per case over an orbit of azimuths (360/{o.frames} degrees"
         f" apart) after {o.warmup} warm-up frame(s) per case; cases interleaved frame by frame",
         "- GPU time: a timer query (GL_TIME_ELAPSED) around the frame's passes; wall time: the"
@@ -629,7 +634,8 @@ def write_overhead_markdown(path: Path, result: OverheadResult) -> None:
         f"- GL renderer: {result.gl}",
         f"- {result.threading.describe()}",
         f"- mspp {result.version}; image {o.size[0]}x{o.size[1]}, light buffer"
-        f" {o.light_size}x{o.light_size}, {o.precision} buffers; shadowed methods with shadows"
+        f" {o.light_size}x{o.light_size}, {o.precision} buffers, {sampling(o)}; shadowed"
+        " methods with shadows"
         " on, view-aligned without",
         f"- {o.frames} timed rounds after {o.warmup} warm-up round(s); a round is one frame of"
         f" every case (the round's view of the orbit, views 360/{o.frames} degrees apart) and"

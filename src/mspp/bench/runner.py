@@ -61,6 +61,9 @@ class RunOptions:
         Eye and light buffer format.
     background : tuple of float
         sRGB background.
+    preintegrate : bool
+        Pre-integrated slabs (the default) or point-sampled slices, as the paper's
+        (``--no-preintegration``).
     """
 
     size: tuple[int, int] = (512, 512)
@@ -69,6 +72,7 @@ class RunOptions:
     warmup: int = 2
     precision: str = "float32"
     background: tuple[float, float, float] = (0.1, 0.1, 0.1)
+    preintegrate: bool = True
 
 
 @dataclass(frozen=True)
@@ -198,6 +202,7 @@ def render_case(
         light_size=max(opts.light_size // case.light_divisor, 1),
         precision=opts.precision,
         background=opts.background,
+        preintegrate=opts.preintegrate,
     )
 
 
