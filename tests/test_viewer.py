@@ -329,6 +329,36 @@ def test_orbit_zoom_pan_arithmetic():
     assert np.dot(moved, right) < 0 and np.allclose(np.cross(moved, right), 0, atol=1e-12)
 
 
+@pytest.mark.parametrize(
+    ("button", "mods", "moves"),
+    [
+        ("left", (), "orbit"),
+        ("left", ("shift",), "light"),
+        ("left", ("ctrl",), "light"),
+        ("left", ("Control",), "light"),  # jupyter_rfb's spelling
+        ("left", ("Shift", "Alt"), "light"),
+        ("left", ("alt",), "orbit"),
+        ("right", (), "pan"),
+        ("middle", ("shift",), "pan"),
+    ],
+)
+def test_one_drag_mapping_for_window_notebook_and_page(button, mods, moves):
+    """controls.drag: what the window, the notebook widget and mspp serve all do with a drag."""
+    from types import SimpleNamespace
+
+    vol = SimpleNamespace(extents=np.array([1.0, 0.5, 0.25]))
+    cam, light = Camera(azimuth=30, elevation=20), DirectionalLight()
+    state = SimpleNamespace(camera=cam, light=light, volume=vol)
+    controls.drag(state, button, frozenset(mods), 12.0, -3.0, 200)
+    want = {
+        "orbit": (controls.orbit(cam, 12.0, -3.0), light),
+        "light": (cam, controls.move_light(light, cam, 12.0, -3.0)),
+        "pan": (controls.pan(cam, 12.0, -3.0, vol.extents, 200), light),
+    }[moves]
+    assert (state.camera, state.light) == want
+    assert state.camera != cam or state.light != light
+
+
 def test_light_drag_keeps_space_and_turns():
     cam = Camera(azimuth=10, elevation=5)
     # along the view direction, so perpendicular to the camera's up axis in either space

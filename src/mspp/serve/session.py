@@ -259,13 +259,7 @@ class Session:
     def _drag(self, d: _Drag, dx: float, dy: float) -> None:
         """The window viewer's mapping: left orbits, shift / ctrl + left moves the light,
         right or middle pans."""
-        s = self.state
-        if d.button == "left" and d.mods:
-            s.light = controls.move_light(s.light, s.camera, dx, dy)
-        elif d.button == "left":
-            s.camera = controls.orbit(s.camera, dx, dy)
-        else:
-            s.camera = controls.pan(s.camera, dx, dy, s.volume.extents, self.size[1])
+        controls.drag(self.state, d.button, d.mods, dx, dy, self.size[1])
 
     def _set(self, name, value) -> None:
         if name not in CONTROLS:

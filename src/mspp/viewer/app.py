@@ -346,12 +346,8 @@ class ViewerApp:
         if d.face is not None:
             crop, camera, extents, size = self._crop_view()
             set_value(s, "crop", cropbox.drag_face(crop, d.face, dx, dy, camera, extents, size))
-        elif d.button == "left" and ("shift" in d.mods or "ctrl" in d.mods):
-            s.light = controls.move_light(s.light, s.camera, dx, dy)
-        elif d.button == "left":
-            s.camera = controls.orbit(s.camera, dx, dy)
         else:
-            s.camera = controls.pan(s.camera, dx, dy, s.volume.extents, self.layout.view[3])
+            controls.drag(s, d.button, d.mods, dx, dy, self.layout.view[3])
 
     def release(self, button: str) -> None:
         """End the drag of ``button``."""

@@ -1,7 +1,7 @@
 """Mouse interaction as pure functions on the scene dataclasses: orbit, zoom, pan, light drag.
 
-Shared by the window (:mod:`.app`) and the notebook widget (:mod:`.notebook`); no GL, no GUI,
-so the tests check the arithmetic directly.
+Shared by the window (:mod:`.app`), the notebook widget (:mod:`.notebook`) and the browser
+page (:mod:`mspp.serve`); no GL, no GUI, so the tests check the arithmetic directly.
 """
 
 from __future__ import annotations
@@ -17,6 +17,8 @@ ORBIT_DEG_PER_PIXEL = 0.4
 LIGHT_DEG_PER_PIXEL = 0.4
 ZOOM_PER_STEP = 0.9
 MAX_ELEVATION = 89.0
+LIGHT_MODIFIERS = frozenset({"shift", "ctrl", "control", "meta"})
+"""Held with the left button, any of these moves the light instead of the camera."""
 
 
 def orbit(camera: Camera, dx: float, dy: float) -> Camera:
@@ -72,3 +74,16 @@ def move_light(light: Light, camera: Camera, dx: float, dy: float) -> Light:
     if light.space == "view":
         d = camera.basis() @ d
     return replace(light, direction=tuple(float(x) for x in d))
+
+
+def drag(state, button: str, mods, dx: float, dy: float, height: int) -> None:
+    """Apply a drag of ``(dx, dy)`` pixels to a viewer ``state`` (its ``camera``, ``light``
+    and ``volume``): the left button orbits, with shift or ctrl (:data:`LIGHT_MODIFIERS`,
+    case aside) it moves the light, the right or middle button pans in a view ``height``
+    pixels high. The one mapping of the window, the notebook widget and the browser page."""
+    if button == "left" and any(m.lower() in LIGHT_MODIFIERS for m in mods):
+        state.light = move_light(state.light, state.camera, dx, dy)
+    elif button == "left":
+        state.camera = orbit(state.camera, dx, dy)
+    else:
+        state.camera = pan(state.camera, dx, dy, state.volume.extents, height)

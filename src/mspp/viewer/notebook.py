@@ -258,13 +258,7 @@ def viewer_class() -> type:
                 x, y = float(event["x"]), float(event["y"])
                 dx, dy = x - x0, y - y0
                 self._drag = (button, mods, x, y)
-                if button == "left" and "shift" in mods:
-                    s.light = controls.move_light(s.light, s.camera, dx, dy)
-                elif button == "left":
-                    s.camera = controls.orbit(s.camera, dx, dy)
-                else:
-                    extents = s.volume.extents
-                    s.camera = controls.pan(s.camera, dx, dy, extents, self.frame_size[1])
+                controls.drag(s, button, mods, dx, dy, self.frame_size[1])
             elif kind == "pointer_up":
                 self._drag = None
             elif kind == "wheel":
