@@ -70,20 +70,44 @@ def _check_output(path: Path) -> None:
     _check_writable(path)
 
 
-def _print_stats(renderer: Renderer) -> None:
+def _print_stats(renderer: Renderer, extra: Sequence[tuple[str, str]] = ()) -> None:
     from rich.console import Console
     from rich.table import Table
 
     table = Table(
         title=f"frame statistics, warm frame ({renderer.gl_description})", show_header=False
     )
-    for label, value in renderer.stats.as_rows():
+    for label, value in [*renderer.stats.as_rows(), *extra]:
         table.add_row(label, value)
     Console().print(table)
 
 
+def _mpi_render(scene: Scene, out: Path, args: argparse.Namespace) -> None:
+    """``--mpi``: this rank's share of the frame (mspp.mpi); rank 0 writes the image. Only
+    rank 0 reports a mistake (every rank meets the same one), the others exit 2 quietly."""
+    from .mpi import SortLastRenderer, world
+
+    comm = world()
+    try:
+        with SortLastRenderer(comm, size=scene.size, settings=scene.settings) as r:
+            image = r.render(scene.volume, **scene.render_kwargs())
+            if image is not None:
+                save_image(image, out)
+            if args.stats:  # a warm frame, as without --mpi
+                r.render(scene.volume, **scene.render_kwargs())
+                if comm.rank == 0:
+                    _print_stats(r.renderer, r.mpi_stats.as_rows())
+    except MsppError:
+        if comm.rank == 0:
+            raise
+        raise SystemExit(2) from None
+
+
 def _render_scene(scene: Scene, out: Path, args: argparse.Namespace) -> None:
     turntable = getattr(args, "turntable", None)
+    if getattr(args, "mpi", False):
+        _mpi_render(scene, out, args)
+        return
     if turntable and getattr(args, "dask", None):
         _dask_turntable(scene, out, turntable, args)
         return
@@ -216,6 +240,21 @@ def _check_render_output(path: Path, args: argparse.Namespace) -> None:
     for flag, given in (("--fps", args.fps is not None), sweep, dask):
         if given and not turntable:
             raise MsppError(f"{flag} applies to a turntable: give --turntable K")
+    if args.mpi:
+        from .mpi import world
+
+        given = [
+            f
+            for f, on in (
+                ("--turntable", turntable),
+                ("--overlay", args.overlay),
+                ("--inset-attenuation", args.inset_attenuation),
+            )
+            if on
+        ]
+        if given:
+            raise MsppError(f"--mpi renders the volume alone; leave out {given[0]}")
+        world()  # refuses a process no MPI launcher started, before any work
     if turntable:
         from .animate import ANIMATION_SUFFIXES
 
@@ -234,8 +273,15 @@ def cmd_render(args: argparse.Namespace) -> int:
     _check_render_output(out, args)
     volume = load_from_args(args)
     _render_scene(scene_from_args(args, volume), out, args)
-    print(f"wrote {out}")
+    if not args.mpi or _mpi_rank() == 0:  # under MPI, rank 0 wrote it
+        print(f"wrote {out}")
     return 0
+
+
+def _mpi_rank() -> int:
+    from .mpi import world
+
+    return int(world().rank)
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -427,6 +473,13 @@ def build_parser() -> argparse.ArgumentParser:
         " (default 0)",
     )
     _add_dask_argument(r, "the turntable's frames")
+    r.add_argument(
+        "--mpi",
+        action="store_true",
+        help="sort-last rendering on MPI (mspp.mpi): run as 'mpiexec -n N mspp render ..."
+        " --mpi', each rank drawing a slab of the volume's bricks, rank 0 writing the image;"
+        " pip install 'mspp[mpi]'",
+    )
     add_transparent_argument(r)
     add_overlay_argument(r)
     add_scene_arguments(r)

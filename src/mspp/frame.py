@@ -189,6 +189,13 @@ FRAME = UniformBlock(
         ("u_brick", "vec3", "bricked (BRICKED): voxels per brick along x, y, z"),
         ("u_brick_last", "vec3", "bricked: the last brick's grid index along x, y, z"),
         ("u_atlas", "vec3", "bricked: the atlas texture's size, voxels"),
+        (
+            "u_own",
+            "vec2",
+            "sort-last (mspp.mpi): the samples this rank draws, [x, y) along u_own_axis,"
+            " texture coordinates",
+        ),
+        ("u_own_axis", "int", "sort-last: the axis the volume is cut along between ranks"),
     ],
 )
 """The frame's constants (see :func:`mspp.plan.frame_values` for how they are computed)."""

@@ -272,11 +272,15 @@ def mip_lut(lut: np.ndarray) -> np.ndarray:
     return out
 
 
+ALL_SAMPLES = {"u_own": (-1e30, 1e30), "u_own_axis": 0}
+"""The frame block's sort-last share (clip.glsl, ``owned``) of a single-process frame."""
+
+
 def _atlas_size(bricks: BrickPlan) -> tuple[int, int, int]:
     return tuple(int(n * k) for n, k in zip(bricks.slots, bricks.layout.slot, strict=True))
 
 
-def _brick_plan(volume: VolumeInfo, lut, clip: ClipRegion, m, s, reach: float, caps):
+def _brick_plan(volume: VolumeInfo, lut, clip: ClipRegion, m, s, reach: float, caps, share=None):
     """The bricks a frame needs resident and the atlas that holds them (ALGORITHMS.md §9).
 
     Skipping empty space (emission-absorption methods with ``skip_empty``): the bricks within
@@ -285,13 +289,16 @@ def _brick_plan(volume: VolumeInfo, lut, clip: ClipRegion, m, s, reach: float, c
     no sample which may contribute reads a brick that is not resident (a sample elsewhere, fused
     MSPP's near an occupied block included, reads empty data there and nothing where a brick
     is not resident: no opacity either way). A maximum intensity projection needs every brick (its
-    largest value may be one the transfer function makes transparent)."""
+    largest value may be one the transfer function makes transparent). A sort-last ``share``
+    (:class:`mspp.mpi.Share`) keeps only the rank's bricks and their neighbours."""
     layout = volume.layout
     occupied = None
     if s.skip_empty and m.composite != Composite.MIP and volume.blocks is not None:
         occupied = clip.clip_occupancy(occupancy(*volume.blocks, lut, volume.window), volume.dims)
     voxel = float(np.min(np.asarray(volume.extents) / np.asarray(volume.dims)))
     needed = needed_bricks(layout, occupied, 2.0 * reach / voxel + 2.0)
+    if share is not None:
+        needed = share.resident(layout, needed, 2.0 * reach / voxel + 2.0)
     t = volume.texture
     per = TextureSpec("volume", (1, 1, 1), t.components, t.dtype).nbytes
     table = TextureSpec("volume", layout.grid, 4, "f4").nbytes
@@ -335,6 +342,7 @@ def plan_frame(
     illumination: Illumination | None = None,
     surfaces: SurfaceSet | None = None,
     surfaces_key: object = None,
+    share=None,
 ) -> FramePlan:
     """Plan one frame (no GL).
 
@@ -354,6 +362,10 @@ def plan_frame(
     surfaces : SurfaceSet, optional
         The frame's opaque surfaces (:func:`mspp.mesh.scene_surfaces`), with a key that
         identifies them (an executor uploads them again only when it changes).
+    share : mspp.mpi.Share, optional
+        Sort-last rendering (ALGORITHMS.md §10): the frame is the global one (slices, groups,
+        matrices), drawn over this rank's box of bricks only: its bricks and their neighbours
+        resident, its box the crop every sample is tested against (clip.glsl).
     """
     s = settings
     camera = camera or _DEFAULTS[0]
@@ -450,7 +462,7 @@ def plan_frame(
     stack = m.slices(wv, wl, extents, slices, bounds, light_pos, planes, rasters, clip.box, slab)
     bricks = None
     if volume.layout is not None:
-        bricks = _brick_plan(volume, lut, clip, m, s, reach, caps)
+        bricks = _brick_plan(volume, lut, clip, m, s, reach, caps, share)
         if planes is None:  # the slice passes draw each slice's pieces in the needed bricks
             cells = brick_cells(volume.layout, extents, bricks.needed)
             stack = brick_stack(stack, extents, cells)
@@ -556,6 +568,7 @@ def plan_frame(
         "u_brick": (1.0, 1.0, 1.0) if bricks is None else bricks.layout.brick,
         "u_brick_last": zero3 if bricks is None else np.asarray(bricks.layout.grid) - 1.0,
         "u_atlas": (1.0, 1.0, 1.0) if bricks is None else _atlas_size(bricks),
+        **(ALL_SAMPLES if share is None else share.frame_values(volume.layout)),
     }
 
     b = PlanBuilder(frame)

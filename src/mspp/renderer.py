@@ -231,6 +231,10 @@ class Renderer:
         self.executor = Executor(self.ctx, SHADERS, SAMPLERS, IMAGES, FRAME)
         self.stats: FrameStats | None = None
         self.profile = False  # time each pass (FrameStats.breakdown) instead of the frame
+        # sort-last rendering (mspp.mpi): this rank's share of the bricks, planned with, and
+        # the hook the executor calls between passes (None: the whole volume, no hook)
+        self.share = None
+        self.frame_hook = None
         self._query = self.ctx.query(time=True)
         self._fitted: tuple[np.ndarray, int, Volume] | None = None
         self._surfaces: tuple | None = None  # (key, meshes, SurfaceSet): reused while unchanged
@@ -510,6 +514,7 @@ class Renderer:
             **scene,
             surfaces=surfaces,
             surfaces_key=surfaces_key,
+            share=self.share,
         )
 
     def execute(
@@ -558,14 +563,14 @@ class Renderer:
         if self.profile:  # every pass timed on its own
             timer = PassTimer(self.ctx)
             self.ctx.finish()
-            fbo = self.executor.execute(plan, sources, timer)
+            fbo = self.executor.execute(plan, sources, timer, self.frame_hook)
             timer.close()
             submit = (time.perf_counter() - t0) * 1e3
             breakdown = timer.times
             gpu_ms = sum(breakdown.values())
         else:
             with self._query:
-                fbo = self.executor.execute(plan, sources)
+                fbo = self.executor.execute(plan, sources, hook=self.frame_hook)
             submit = (time.perf_counter() - t0) * 1e3
             breakdown = None
             gpu_ms = self._gpu_ms()

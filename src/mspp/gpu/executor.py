@@ -396,10 +396,13 @@ class Executor:
         plan,
         sources: Mapping[str, tuple] | None = None,
         timer: Callable[[str], None] | None = None,
+        hook=None,
     ) -> moderngl.Framebuffer:
         """Replay ``plan``; ``sources`` gives the content of its external textures
         (:meth:`prepare`). Returns the output framebuffer. ``timer`` is called with the
-        pass kind before every pass (:class:`PassTimer`)."""
+        pass kind before every pass (:class:`PassTimer`). ``hook`` (sort-last rendering,
+        :class:`mspp.mpi.FrameSync`) is called as ``hook(i, self)`` before each row ``i`` of
+        ``hook.rows``: it may read and write the frame's textures (:attr:`textures`)."""
         prepared = self.prepare(plan, sources or {})
         ctx = self.ctx
         self._ubo.write(plan.uniforms)
@@ -413,12 +416,17 @@ class Executor:
         images: dict[int, object] = {}
         rows = plan.rows[["template", "first", "count"]].tolist()
         stream = {} if plan.bricks is None else dict(plan.bricks.schedule or ())
+        stops = stream if hook is None else {**stream, **dict.fromkeys(hook.rows)}
         fbo = state = None
         flags = func = eq = None
         barrier = ctx.memory_barrier
         for i, (t, first, count) in enumerate(rows):
-            if i in stream:  # bricks stream through the atlas: those this row reads
-                self._fill_atlas(stream[i])
+            if i in stops:
+                if i in stream:  # bricks stream through the atlas: those this row reads
+                    self._fill_atlas(stream[i])
+                if hook is not None and i in hook.rows:
+                    hook(i, self)
+                    fbo = None  # the hook may have bound another framebuffer
             p = prepared[t]
             if p.clear_only:
                 if p.clear_depth is None:

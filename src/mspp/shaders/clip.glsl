@@ -6,6 +6,15 @@
 // no sample leaves when nothing is cropped), u_clip_count, u_clip[i] = (unit n, d) (world:
 // kept where dot(n, x) + d >= 0).
 
+// Sort-last rendering (mspp.mpi; frame block: u_own, u_own_axis): whether the sample whose
+// plane point is t (texture coordinates) is this rank's. The ranks' slabs are half-open, so
+// each plane point is one rank's; its slab is not cut at the slab's face (a neighbour's
+// bricks are resident where it reaches). One process owns every sample.
+bool owned(vec3 t) {
+    float x = t[u_own_axis];
+    return x >= u_own.x && x < u_own.y;
+}
+
 bool clipped(vec3 world) {
     vec3 t = world / u_extent + 0.5;
     if (any(lessThan(t, u_crop_lo)) || any(greaterThan(t, u_crop_hi))) return true;

@@ -25,7 +25,7 @@ bool plane_point(vec3 origin, vec3 dir, int k, out vec3 tex, out vec3 world) {
     float t = (d - dot(u_h, origin)) / dot(u_h, dir);
     world = origin + t * dir;
     tex = world / u_extent + 0.5;
-    return inside_box(tex) && !clipped(world);
+    return inside_box(tex) && !clipped(world) && owned(tex);
 }
 
 // The sample of plane k and, pre-integrated, the part `origin + u * span`, u in [u0, u1], of
@@ -44,9 +44,9 @@ bool plane_slab(vec3 origin, vec3 dir, int k, vec3 dtex, bool first, out vec3 te
     u0 = 0.0;
     u1 = 1.0;
 #if PREINT == 0
-    return inside_box(tex) && !clipped(world);
+    return inside_box(tex) && !clipped(world) && owned(tex);
 #else
-    return sample_segment(tex, dtex, first, seg, span, u0, u1);
+    return owned(tex) && sample_segment(tex, dtex, first, seg, span, u0, u1);
 #endif
 }
 

@@ -28,6 +28,7 @@ void main() {
     vec3 step = plane_step(light_direction(v_world));
     vec3 origin = v_tex, span = step;
     float u0 = 0.0, u1 = 1.0;
+    if (!owned(v_tex)) discard;  // another rank's (sort-last, mspp.mpi)
 #if PREINT == 1
     if (!sample_segment(v_tex, step, v_slice == 0, origin, span, u0, u1)) discard;
 #else

@@ -1,0 +1,222 @@
+"""Sort-last rendering on MPI (ALGORITHMS.md §10, mspp.mpi): 2 and 4 ranks (started here under
+MPICH's ``mpiexec``, oversubscribed on llvmpipe) give the single-process image within 2/255
+for half-angle, MSPP and fused MSPP, an occluder in the first ranks' bricks shadowing a
+receiver in the last ranks'; the traffic is what the plan says; the CLI's ``--mpi`` writes the
+serial image; ``--mpi`` without a launcher, and more ranks than bricks along the cut axis, are
+one error line each."""
+
+from __future__ import annotations
+
+import itertools
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mspp.bricks import BrickLayout
+from mspp.cli import main
+from mspp.errors import InputError
+from mspp.mpi import (
+    LAUNCHER_VARIABLES,
+    Share,
+    composite_front_to_back,
+    sync_points,
+    visibility_order,
+)
+from mspp.scene import Camera
+
+sys.path.insert(0, str(Path(__file__).parent))
+import mpi_case
+
+CASE = Path(__file__).with_name("mpi_case.py")
+BIN = Path(sys.executable).parent
+METHODS = ["half-angle", "mspp", "mspp-fused"]
+
+
+def _env() -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in LAUNCHER_VARIABLES}
+    # local processes only (no ssh), whichever MPI's mpiexec this is: MPICH's Hydra reads
+    # HYDRA_LAUNCHER; Open MPI wants its root and oversubscription permissions
+    env.update(
+        HYDRA_LAUNCHER="fork",
+        OMPI_ALLOW_RUN_AS_ROOT="1",
+        OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+        OMPI_MCA_rmaps_base_oversubscribe="1",
+        LP_NUM_THREADS="1",  # several llvmpipe processes on few cores
+    )
+    return env
+
+
+def mpiexec(ranks: int, *args, timeout: float = 240) -> subprocess.CompletedProcess:
+    pytest.importorskip("mpi4py")
+    exe = BIN / "mpiexec"
+    if not exe.exists():
+        pytest.skip("no mpiexec beside this Python (pip install 'mspp[mpi]')")
+    cmd = [str(exe), "-n", str(ranks), *map(str, args)]
+    return subprocess.run(
+        cmd, capture_output=True, text=True, timeout=timeout, env=_env(), cwd=BIN.parent
+    )
+
+
+# -- NumPy only --------------------------------------------------------------------------------
+
+
+def test_share_cuts_the_longest_axis_into_whole_bricks():
+    layout = BrickLayout((40, 64, 24), (8, 8, 8))  # 5 x 8 x 3 bricks: cut along y
+    assert Share.axis(layout) == 1
+    runs = [Share(r, 3).bricks(layout) for r in range(3)]
+    assert runs == [(0, 3), (3, 6), (6, 8)]
+    spans = [Share(r, 3).interval(layout) for r in range(3)]
+    assert spans[0][0] == 0.0 and spans[-1][1] == 1.0
+    assert all(a[1] == b[0] for a, b in itertools.pairwise(spans))
+    own = [Share(r, 3).frame_values(layout) for r in range(3)]
+    assert own[0]["u_own"] == (-1e30, 3 / 8) and own[2]["u_own"] == (6 / 8, 1e30)
+    assert {o["u_own_axis"] for o in own} == {1}
+    # resident: the slab and the bricks within reach (2 voxels: one brick each side)
+    res = Share(1, 3).resident(layout, np.arange(layout.count), 2.0)
+    ys = {layout.index(int(i))[1] for i in res}
+    assert ys == set(range(2, 7))
+
+
+def test_share_refuses_a_rank_without_a_brick():
+    layout = BrickLayout((32, 32, 32), (16, 16, 16))
+    with pytest.raises(InputError, match="3 MPI ranks, but the volume has 2 bricks"):
+        Share(0, 3).bricks(layout)
+
+
+def test_visibility_order():
+    spans = [(0.0, 0.25), (0.25, 0.5), (0.5, 0.75), (0.75, 1.0)]
+    ext = np.ones(3)
+    # orthographic along -x (azimuth 90: the eye on +x looks towards -x): from the top slab
+    cam = Camera(azimuth=90.0, elevation=0.0, projection="orthographic")
+    order = visibility_order(spans, 0, cam, ext)
+    expect = [3, 2, 1, 0] if cam.view_direction()[0] < 0 else [0, 1, 2, 3]
+    assert order == expect
+    # perspective with the eye inside slab 1 (x = -0.2): slab 1 first, each side outwards
+    eye = Camera(target=(-0.2, 0.0, 0.0), distance=0.05, azimuth=0.0, elevation=89.0)
+    order = visibility_order(spans, 0, eye, ext)
+    assert order[0] == 1
+    assert order.index(2) < order.index(3)
+
+
+def test_composite_front_to_back():
+    rng = np.random.default_rng(1)
+    a = rng.uniform(0, 1, (3, 4, 5, 4)).astype(np.float32)
+    a[..., :3] *= a[..., 3:]  # premultiplied
+    out = composite_front_to_back(a, [2, 0, 1])
+    ref = a[2].copy()
+    for k in (0, 1):
+        ref = ref + (1 - ref[..., 3:]) * a[k]
+    np.testing.assert_allclose(out, ref, rtol=1e-6)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_sync_points(make_renderer, method):
+    """One reduction per group, after its light pass, and the composite before the resolve."""
+    r = make_renderer(mpi_case.SIZE)
+    plan = r.plan(mpi_case.scene(), method=method, **mpi_case.KW)
+    points = [(i, a[0]) for i, acts in sync_points(plan).items() for a in acts]
+    kinds = [c.kind for c in plan.commands]
+    assert [i for i, a in points if a == "composite"] == [kinds.index("resolve")]
+    assert points[-1][1] == "composite"  # after the last group's reduction
+    light = {"half-angle": "light", "mspp": "light-mrt", "mspp-fused": "fused-light"}[method]
+    assert [i for i, a in points if a != "composite"] == [
+        i + 1 for i, k in enumerate(kinds) if k == light
+    ]
+    assert len(points) - 1 == len(plan.frame.groups)
+
+
+def test_single_process_plan_unchanged(make_renderer):
+    """A frame not under MPI: the executor gets no hook, the frame block owns every sample."""
+    r = make_renderer(mpi_case.SIZE)
+    assert r.share is None and r.frame_hook is None
+    plan = r.plan(mpi_case.scene(), method="mspp", **mpi_case.KW)
+    assert plan.bricks is None
+
+
+# -- the CLI without a launcher ----------------------------------------------------------------
+
+
+def test_mpi_flag_without_launcher(tmp_path, capsys, monkeypatch):
+    for v in LAUNCHER_VARIABLES:
+        monkeypatch.delenv(v, raising=False)
+    src = tmp_path / "v.npy"
+    np.save(src, np.zeros((8, 8, 8), np.float32))
+    out = tmp_path / "out.png"
+    assert main(["render", str(src), "-o", str(out), "--mpi"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert err[0].startswith("mspp: error: --mpi needs an MPI launcher: run mpiexec -n N")
+    assert not out.exists()
+
+
+# -- under mpiexec -----------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def serial():
+    from mspp import Renderer
+
+    with Renderer(size=mpi_case.SIZE) as r:
+        images = {m: r.render(mpi_case.scene(), method=m, **mpi_case.KW) for m in METHODS}
+        unlit = r.render(mpi_case.scene(), method="half-angle", shadows=False, **mpi_case.KW)
+        plans = {m: r.plan(mpi_case.scene(), method=m, **mpi_case.KW) for m in METHODS}
+    return images, unlit, plans
+
+
+@pytest.mark.parametrize("ranks", [2, 4])
+def test_sort_last_equals_single_process(tmp_path, serial, ranks):
+    images, unlit, plans = serial
+    # the receiver (rank R-1's slab) is in the occluder's (rank 0's) shadow: a darkening the
+    # sort-last frame must reproduce
+    assert np.abs(images["half-angle"].astype(int) - unlit).max() > 60
+    out = tmp_path / "mpi.npz"
+    run = mpiexec(ranks, sys.executable, CASE, out, *METHODS)
+    assert run.returncode == 0, run.stderr[-3000:]
+    got = np.load(out)
+    for m in METHODS:
+        diff = int(np.abs(got[m].astype(int) - images[m]).max())
+        assert diff <= 2, (ranks, m, diff)
+        # traffic: one allreduce per group of its layers (fused MSPP: and A), one eye partial
+        f = plans[m].frame
+        texels = f.light_size**2
+        counts = f.groups[:, 1] - f.groups[:, 0]
+        layers = {"half-angle": counts, "mspp": counts, "mspp-fused": counts + 1}[m]
+        w, h = f.size
+        expect = (len(f.groups), 4 * texels * int(layers.sum()), 16 * w * h)
+        assert tuple(got[f"{m}.traffic"]) == expect, m
+
+
+def test_cli_mpi_render(tmp_path):
+    src = tmp_path / "v.npy"
+    np.save(src, mpi_case.scene().data)
+    flags = ["--size", "48x48", "--window", "0,1", "--azimuth", "30", "--elevation", "20"]
+    flags += ["--light-dir", "1,0.2,0.1", "--light-space", "world", "--method", "mspp"]
+    ref = tmp_path / "serial.png"
+    assert main(["render", str(src), "-o", str(ref), *flags]) == 0
+    out = tmp_path / "mpi.png"
+    run = mpiexec(2, BIN / "mspp", "render", src, "-o", out, *flags, "--mpi", "--stats")
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert run.stdout.count(f"wrote {out}") == 1
+    assert "time in allreduce" in run.stdout and "allreduces per frame" in run.stdout
+    from PIL import Image
+
+    a = np.asarray(Image.open(out)).astype(int)
+    b = np.asarray(Image.open(ref)).astype(int)
+    assert a.shape == b.shape and np.abs(a - b).max() <= 2
+
+
+def test_cli_mpi_more_ranks_than_bricks(tmp_path):
+    src = tmp_path / "v.npy"
+    np.save(src, mpi_case.scene().data)
+    out = tmp_path / "mpi.png"
+    run = mpiexec(3, BIN / "mspp", "render", src, "-o", out, "--brick-size", "16", "--mpi")
+    assert run.returncode == 2, (run.stdout, run.stderr)
+    err = [line for line in run.stderr.splitlines() if line.startswith("mspp: error:")]
+    assert len(err) == 1, run.stderr
+    assert "3 MPI ranks, but the volume has 2 bricks" in err[0]
+    assert "Traceback" not in run.stderr
+    assert not out.exists()
