@@ -208,10 +208,14 @@ def test_bench_table_parallel_quick(tmp_path, gl):
     np.save(src, _volume().data)
     out = tmp_path / "bench"
     argv = ["bench", "--table", "parallel", "--quick", "--workers", "2", "--no-progress"]
+    argv += ["--ranks", "2"]  # and one sort-last frame on 2 MPI ranks (mspp.bench.mpi)
     assert main([*argv, "-o", str(out), "--datasets", str(src)]) == 0
     md = (out / "quick-parallel.md").read_text()
     assert "| serial, in this process | 8 |" in md and "| Dask, 2 workers | 8 |" in md
     assert "bit for bit" in md
+    assert "| mspp-fused | one process |" in md and "| mspp-fused | 2 ranks |" in md
+    mpi_rows = (out / "quick-parallel-mpi.csv").read_text().splitlines()
+    assert mpi_rows[0].startswith("method,ranks,frames,frame_ms") and len(mpi_rows) == 3
     rows = (out / "quick-parallel.csv").read_text().splitlines()
     assert rows[0].startswith("workers,frames,seconds,fps") and len(rows) == 3
     with pytest.raises(SystemExit):

@@ -81,6 +81,11 @@ PARALLEL = {"size": (256, 256), "light_size": 256, "frames": 64, "warmup": 2}
 
 PARALLEL_QUICK = {"size": (64, 64), "light_size": 64, "frames": 8, "warmup": 1}
 
+MPI_FRAMES = 4
+"""``--table parallel``: timed sort-last frames per method and count of ranks (at most)."""
+MPI_METHODS = ("half-angle", "mspp", "mspp-fused")
+MPI_METHODS_QUICK = ("mspp-fused",)
+
 OVERHEAD_QUICK = {"size": (8, 8), "light_size": 8, "slices": (40,), "frames": 2, "warmup": 1}
 """``--table overhead --quick``: 40 slices, so that the last group of every multi-slice case is
 a partial one."""
@@ -143,6 +148,15 @@ def add_bench_parser(sub) -> None:
         type=positive_int(1, 64, "--workers"),
         metavar="N",
         help="--table parallel: the counts of local Dask workers to time (default 1 2)",
+    )
+    c.add_argument(
+        "--ranks",
+        nargs="+",
+        type=positive_int(1, 64, "--ranks"),
+        metavar="R",
+        help="--table parallel: the counts of MPI ranks to time one sort-last frame on"
+        " (mspp.mpi; default 1 2 4, --quick 1 2; needs mpi4py and mpiexec: pip install"
+        " 'mspp[mpi]')",
     )
     c.add_argument(
         "--gallium-noop",
@@ -350,7 +364,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     """Run ``mspp bench``; returns the exit status."""
     if args.table and "parallel" in args.table:
         return _cmd_parallel(args)
-    if args.workers:
+    if args.workers or args.ranks:
         raise MsppError("--workers goes with --table parallel only")
     tables = _tables(args)
     if tables[0].key == "overhead":
@@ -461,6 +475,7 @@ def _cmd_overhead(args: argparse.Namespace, table: Table) -> int:
 
 def _cmd_parallel(args: argparse.Namespace) -> int:
     """``--table parallel``: see :mod:`mspp.bench.parallel`."""
+    from .mpi import mpi_markdown, run_mpi, write_mpi_csv
     from .parallel import cpu_line, run_parallel, write_parallel_csv, write_parallel_markdown
 
     if len(set(args.table)) > 1:
@@ -486,13 +501,22 @@ def _cmd_parallel(args: argparse.Namespace) -> int:
         raise MsppError("--table parallel times one dataset: give one --datasets FILE")
     scene, info = loaded[0]
     out.mkdir(parents=True, exist_ok=True)
-    with _advancing(not args.no_progress, opts.frames * (1 + len(workers))) as advance:
+    ranks = list(dict.fromkeys(args.ranks or ((1, 2) if args.quick else (1, 2, 4))))
+    methods = MPI_METHODS_QUICK if args.quick else MPI_METHODS
+    mpi_opts = dataclasses.replace(opts, frames=min(opts.frames, MPI_FRAMES), warmup=1)
+    total = opts.frames * (1 + len(workers)) + len(methods) + len(ranks)
+    with _advancing(not args.no_progress, total) as advance:
         runs = run_parallel(scene, opts, workers, advance)
+        mpi_runs = run_mpi(scene, mpi_opts, ranks, methods, advance)
     with Renderer(size=(8, 8)) as r:
         header = _provenance(args, r)
     md, csv_path = (out / f"{name}{ext}" for ext in (".md", ".csv"))
     write_parallel_markdown(md, runs, header, info.name, opts)
     write_parallel_csv(csv_path, runs)
+    with md.open("a") as f:
+        f.write("\n".join(mpi_markdown(mpi_runs, mpi_opts)) + "\n")
+    mpi_csv = out / f"{name}-mpi.csv"
+    write_mpi_csv(mpi_csv, mpi_runs)
     from rich.console import Console
     from rich.table import Table as RichTable
 
@@ -507,7 +531,17 @@ def _cmd_parallel(args: argparse.Namespace) -> int:
             run.label, f"{run.seconds:.2f}", f"{run.fps:.2f}", f"{run.fps / runs[0].fps:.2f}x"
         )
     Console().print(rt)
-    print(f"wrote {md}, {csv_path}")
+    mt = RichTable(title=f"one sort-last frame at {opts.size[0]}x{opts.size[1]}, ms on rank 0")
+    for col in ("method", "run", "frame", "allreduce", "read-back", "composite", "MiB/rank"):
+        mt.add_column(col, justify="left" if col in ("method", "run") else "right")
+    for run in mpi_runs:
+        parts = [f"{run.frame_ms:.1f}"]
+        if run.ranks:
+            parts += [f"{run.allreduce_ms:.1f}", f"{run.readback_ms:.1f}"]
+            parts += [f"{run.composite_ms:.1f}", f"{run.allreduce_bytes / 2**20:.2f}"]
+        mt.add_row(run.method, run.label, *parts)
+    Console().print(mt)
+    print(f"wrote {md}, {csv_path}, {mpi_csv}")
     return 0
 
 
