@@ -191,10 +191,12 @@ def test_sort_last_equals_single_process(tmp_path, serial, ranks):
 
 
 def test_cli_mpi_render(tmp_path):
+    """The scene turned to lie along z, 16 x 16 x 32 voxels: cut along z, the light along +z."""
     src = tmp_path / "v.npy"
-    np.save(src, mpi_case.scene().data)
+    a = mpi_case.scene().data.transpose(2, 1, 0)[:, 8:24, 8:24]  # [z][y][x]
+    np.save(src, np.ascontiguousarray(a))
     flags = ["--size", "48x48", "--window", "0,1", "--azimuth", "30", "--elevation", "20"]
-    flags += ["--light-dir", "1,0.2,0.1", "--light-space", "world", "--method", "mspp"]
+    flags += ["--light-dir", "0.1,0.2,1", "--light-space", "world", "--method", "mspp"]
     ref = tmp_path / "serial.png"
     assert main(["render", str(src), "-o", str(ref), *flags]) == 0
     out = tmp_path / "mpi.png"
@@ -207,6 +209,9 @@ def test_cli_mpi_render(tmp_path):
     a = np.asarray(Image.open(out)).astype(int)
     b = np.asarray(Image.open(ref)).astype(int)
     assert a.shape == b.shape and np.abs(a - b).max() <= 2
+    unlit = tmp_path / "unlit.png"
+    assert main(["render", str(src), "-o", str(unlit), *flags, "--no-shadows"]) == 0
+    assert np.abs(np.asarray(Image.open(unlit)).astype(int) - b).max() > 60  # a shadow
 
 
 def test_cli_mpi_more_ranks_than_bricks(tmp_path):

@@ -235,15 +235,18 @@ class MPIStats:
     ``allreduce_bytes`` is what this rank contributed to its ``allreduces`` (each rank
     contributes as much; an MPI ring allreduce moves about twice that per rank), and
     ``composite_bytes`` its eye partial sent to rank 0 (which receives ``R - 1`` of them).
-    Times are wall clock on this rank, in ms: ``allreduce_ms`` inside ``MPI.Allreduce`` (the
-    wait for the slowest rank's light pass included), ``readback_ms`` reading and writing
-    the layers and the arithmetic around the reduction, ``composite_ms`` the gather, the
-    composite and its upload."""
+    Times are wall clock on this rank, in ms: ``wait_ms`` waiting at each reduction for this
+    rank's passes since the last one to finish (``glFinish``: rendering that a deferred
+    renderer does then, not overhead), ``allreduce_ms`` inside ``MPI.Allreduce`` (the wait
+    for the slowest rank included), ``readback_ms`` reading and writing the layers and the
+    arithmetic around the reduction, ``composite_ms`` the gather, the composite and its
+    upload."""
 
     ranks: int
     allreduces: int = 0
     allreduce_bytes: int = 0
     allreduce_ms: float = 0.0
+    wait_ms: float = 0.0
     readback_ms: float = 0.0
     composite_bytes: int = 0
     composite_ms: float = 0.0
@@ -257,6 +260,7 @@ class MPIStats:
             ("allreduces per frame", str(self.allreduces)),
             ("allreduce traffic per rank", f"{self.allreduce_bytes / mib:.2f} MiB"),
             ("time in allreduce", f"{self.allreduce_ms:.1f} ms"),
+            ("waiting for the passes", f"{self.wait_ms:.1f} ms"),
             ("layer read-back and write", f"{self.readback_ms:.1f} ms"),
             ("composite traffic per rank", f"{self.composite_bytes / mib:.2f} MiB"),
             ("time in compositing", f"{self.composite_ms:.1f} ms"),
@@ -309,6 +313,9 @@ class FrameSync:
         return prev
 
     def __call__(self, i: int, executor) -> None:
+        t0 = time.perf_counter()
+        executor.ctx.finish()
+        self.stats.wait_ms += _since(t0)
         for action in self.rows[i]:
             self._act(action, executor.textures)
 
@@ -474,7 +481,8 @@ class SortLastRenderer:
         camera = kwargs.get("camera") or Camera()
         order = visibility_order(intervals, share.axis(layout), camera, plan.frame.extent)
         stats = MPIStats(self.ranks, bricks=share.bricks(layout), resident=len(plan.bricks.needed))
-        r.frame_hook = FrameSync(self.comm, plan, order, stats)
+        # one rank has nothing to reduce or composite: its frame is the bricked one
+        r.frame_hook = FrameSync(self.comm, plan, order, stats) if self.ranks > 1 else None
         try:
             image = r.execute(plan)
         finally:

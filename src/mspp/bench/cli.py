@@ -532,14 +532,13 @@ def _cmd_parallel(args: argparse.Namespace) -> int:
         )
     Console().print(rt)
     mt = RichTable(title=f"one sort-last frame at {opts.size[0]}x{opts.size[1]}, ms on rank 0")
-    for col in ("method", "run", "frame", "allreduce", "read-back", "composite", "MiB/rank"):
+    for col in ("method", "run", "frame", "wait", "allreduce", "read-back", "composite"):
         mt.add_column(col, justify="left" if col in ("method", "run") else "right")
     for run in mpi_runs:
-        parts = [f"{run.frame_ms:.1f}"]
-        if run.ranks:
-            parts += [f"{run.allreduce_ms:.1f}", f"{run.readback_ms:.1f}"]
-            parts += [f"{run.composite_ms:.1f}", f"{run.allreduce_bytes / 2**20:.2f}"]
-        mt.add_row(run.method, run.label, *parts)
+        parts = [run.frame_ms]
+        if run.ranks > 1:
+            parts += [run.wait_ms, run.allreduce_ms, run.readback_ms, run.composite_ms]
+        mt.add_row(run.method, run.label, *(f"{v:.1f}" for v in parts))
     Console().print(mt)
     print(f"wrote {md}, {csv_path}, {mpi_csv}")
     return 0

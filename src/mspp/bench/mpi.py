@@ -35,6 +35,7 @@ from .runner import BenchScene, RunOptions
 __all__ = ["MPIRun", "mpi_markdown", "run_mpi", "write_mpi_csv"]
 
 TOLERANCE = 2
+TIMES = ("wait_ms", "allreduce_ms", "readback_ms", "composite_ms")
 """Largest difference (of 255) of a sort-last image from the single-process one."""
 
 
@@ -48,6 +49,7 @@ class MPIRun:
     frames: int
     frame_ms: float
     allreduce_ms: float = 0.0
+    wait_ms: float = 0.0
     readback_ms: float = 0.0
     composite_ms: float = 0.0
     allreduces: int = 0
@@ -141,15 +143,14 @@ def _child(job: Path, out: Path) -> None:
         for m in methods:
             for _ in range(max(opts.warmup, 1)):
                 r.render(scene.volume, method=m, **kw)
-            totals = {"frame_ms": 0.0, "allreduce_ms": 0.0, "readback_ms": 0.0}
-            totals["composite_ms"] = 0.0
+            totals = dict.fromkeys(("frame_ms", *TIMES), 0.0)
             for _ in range(opts.frames):
                 comm.Barrier()
                 t0 = time.perf_counter()
                 image = r.render(scene.volume, method=m, **kw)
                 totals["frame_ms"] += (time.perf_counter() - t0) * 1e3
                 s = r.mpi_stats
-                for k in ("allreduce_ms", "readback_ms", "composite_ms"):
+                for k in TIMES:
                     totals[k] += getattr(s, k)
             s = r.mpi_stats
             results[m] = {
@@ -181,15 +182,16 @@ def mpi_markdown(runs: list[MPIRun], opts: RunOptions) -> list[str]:
         f" {TOLERANCE}/255 of the one-process image (checked; largest difference in the last"
         " column).",
         "",
-        "| Method | Run | Frame ms | Allreduce ms | Read-back ms | Composite ms | Allreduces"
-        " | Allreduce MiB | Composite MiB | Diff |",
-        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| Method | Run | Frame ms | Pass wait ms | Allreduce ms | Read-back ms | Composite ms"
+        " | Allreduces | Allreduce MiB | Composite MiB | Diff |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for r in runs:
         extra = (
-            ("", "", "", "", "", "", "")
-            if r.ranks == 0
+            ("", "", "", "", "", "", "", "")
+            if r.ranks <= 1
             else (
+                f"{r.wait_ms:.1f}",
                 f"{r.allreduce_ms:.1f}",
                 f"{r.readback_ms:.1f}",
                 f"{r.composite_ms:.1f}",
