@@ -435,6 +435,37 @@ class SortLastRenderer:
     def release(self) -> None:
         self.renderer.release()
 
+    def _plan(self, volume, share: Share, kwargs: dict):
+        """This rank's plan, once every rank has planned the same frame: a mistake on any
+        rank is raised on all (none is left waiting in a collective), and ranks whose plans
+        differ (a budget that made one rank's volume downsampled) are an error."""
+        r = self.renderer
+        r.share = share
+        plan, error = None, None
+        try:
+            plan = r.plan(volume, **kwargs)
+        except InputError as exc:
+            error = str(exc)
+        finally:
+            r.share = None
+        if plan is not None:
+            f = plan.frame
+            layout = plan.bricks.layout
+            key = (layout.dims, layout.brick, f.stack.count, f.n, len(f.groups), f.light_size)
+        else:
+            key = None
+        states = self.comm.allgather((error, key))
+        errors = [e for e, _ in states if e is not None]
+        if errors:
+            raise InputError(errors[0])
+        if len({k for _, k in states}) > 1:
+            raise InputError(
+                "the MPI ranks planned different frames (a rank's bricks exceed the memory"
+                " budget, so its volume was downsampled); raise the budget (--max-memory) or"
+                " run more ranks"
+            )
+        return plan
+
     def render(self, volume, **kwargs) -> np.ndarray | None:
         """Render one frame on every rank (call it on all of them, with the same arguments).
 
@@ -468,11 +499,7 @@ class SortLastRenderer:
         if brick == AUTO:
             brick = brick_size_for(volume.dims, self.ranks, r.max_texture_size)
         share = Share(self.rank, self.ranks)
-        r.share = share
-        try:
-            plan = r.plan(volume, **{**kwargs, "brick_size": brick})
-        finally:
-            r.share = None
+        plan = self._plan(volume, share, {**kwargs, "brick_size": brick})
         if plan.frame.blur:
             raise InputError("--mpi does not support translucency yet; use --translucency 0")
         _global_rects(self.comm, plan)
