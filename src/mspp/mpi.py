@@ -273,9 +273,9 @@ def _read(tex, shape) -> np.ndarray:
     return np.frombuffer(tex.read(), dtype=dtype).reshape(shape).astype(np.float32)
 
 
-def _write(tex, array: np.ndarray) -> None:
+def _write(tex, array: np.ndarray, viewport=None) -> None:
     dtype = np.float16 if tex.dtype == "f2" else np.float32
-    tex.write(np.ascontiguousarray(array, dtype=dtype).tobytes())
+    tex.write(np.ascontiguousarray(array, dtype=dtype).tobytes(), viewport=viewport)
 
 
 @dataclass
@@ -347,8 +347,7 @@ class FrameSync:
             buf = _ratio(np.concatenate([all_layers[:m], _read(a_tex, ls)[None]]), prev)
             self._allreduce(buf)
             buf *= prev
-            all_layers[:m] = buf[:m]
-            _write(layers, all_layers)
+            _write(layers, buf[:m], viewport=(0, 0, 0, *ls, m))  # the group's layers only
             prev[...] = buf[m]
             _write(a_tex, prev)
         self.stats.readback_ms += _since(t0) - self._reduce_ms

@@ -188,8 +188,8 @@ def mpi_markdown(runs: list[MPIRun], opts: RunOptions) -> list[str]:
     ]
     for r in runs:
         extra = (
-            ("", "", "", "", "", "", "", "")
-            if r.ranks <= 1
+            ("",) * 7
+            if r.ranks <= 1  # one process, or one rank: nothing reduced or composited
             else (
                 f"{r.wait_ms:.1f}",
                 f"{r.allreduce_ms:.1f}",
@@ -198,9 +198,8 @@ def mpi_markdown(runs: list[MPIRun], opts: RunOptions) -> list[str]:
                 str(r.allreduces),
                 f"{r.allreduce_bytes / mib:.2f}",
                 f"{r.composite_bytes / mib:.2f}",
-                f"{r.max_diff}/255",
             )
-        )
+        ) + ("" if r.ranks == 0 else f"{r.max_diff}/255",)
         lines.append(f"| {r.method} | {r.label} | {r.frame_ms:.1f} | " + " | ".join(extra) + " |")
     return lines
 
