@@ -157,10 +157,10 @@ def test_mpi_flag_without_launcher(tmp_path, capsys, monkeypatch):
 
 
 @pytest.fixture(scope="module")
-def serial():
+def serial(ctx):
     from mspp import Renderer
 
-    with Renderer(size=mpi_case.SIZE) as r:
+    with Renderer(size=mpi_case.SIZE, ctx=ctx) as r:
         images = {m: r.render(mpi_case.scene(), method=m, **mpi_case.KW) for m in METHODS}
         unlit = r.render(mpi_case.scene(), method="half-angle", shadows=False, **mpi_case.KW)
         plans = {m: r.plan(mpi_case.scene(), method=m, **mpi_case.KW) for m in METHODS}
@@ -190,8 +190,10 @@ def test_sort_last_equals_single_process(tmp_path, serial, ranks):
         assert tuple(got[f"{m}.traffic"]) == expect, m
 
 
-def test_cli_mpi_render(tmp_path):
-    """The scene turned to lie along z, 16 x 16 x 32 voxels: cut along z, the light along +z."""
+def test_cli_mpi_render(tmp_path, gl):
+    """The scene turned to lie along z, 16 x 16 x 32 voxels: cut along z, the light along +z.
+    (The in-process CLI makes and releases its own contexts: the tests' is made current
+    again.)"""
     src = tmp_path / "v.npy"
     a = mpi_case.scene().data.transpose(2, 1, 0)[:, 8:24, 8:24]  # [z][y][x]
     np.save(src, np.ascontiguousarray(a))
@@ -199,6 +201,7 @@ def test_cli_mpi_render(tmp_path):
     flags += ["--light-dir", "0.1,0.2,1", "--light-space", "world", "--method", "mspp"]
     ref = tmp_path / "serial.png"
     assert main(["render", str(src), "-o", str(ref), *flags]) == 0
+    gl.__enter__()
     out = tmp_path / "mpi.png"
     run = mpiexec(2, BIN / "mspp", "render", src, "-o", out, *flags, "--mpi", "--stats")
     assert run.returncode == 0, run.stderr[-3000:]
@@ -211,6 +214,7 @@ def test_cli_mpi_render(tmp_path):
     assert a.shape == b.shape and np.abs(a - b).max() <= 2
     unlit = tmp_path / "unlit.png"
     assert main(["render", str(src), "-o", str(unlit), *flags, "--no-shadows"]) == 0
+    gl.__enter__()
     assert np.abs(np.asarray(Image.open(unlit)).astype(int) - b).max() > 60  # a shadow
 
 
@@ -225,3 +229,31 @@ def test_cli_mpi_more_ranks_than_bricks(tmp_path):
     assert "3 MPI ranks, but the volume has 2 bricks" in err[0]
     assert "Traceback" not in run.stderr
     assert not out.exists()
+
+
+class _Comm:
+    """Rank 0 of 2, whose peer's planning outcome is ``peer`` (what ``allgather`` returns)."""
+
+    rank, size = 0, 2
+
+    def __init__(self, peer):
+        self.peer = peer
+
+    def allgather(self, mine):
+        return [mine, self.peer if self.peer != "same" else mine]
+
+
+def test_ranks_agree_on_the_plan(gl):
+    """A mistake on another rank is raised here too, and so is a plan that differs."""
+    from mspp.mpi import SortLastRenderer
+
+    vol = mpi_case.scene()
+    with SortLastRenderer(_Comm(("boom: the other rank failed", None)), size=(8, 8), ctx=gl) as r:
+        with pytest.raises(InputError, match="boom: the other rank failed"):
+            r._plan(vol, Share(0, 2), dict(brick_size=16, **mpi_case.KW))
+    with SortLastRenderer(_Comm((None, ("another", "plan"))), size=(8, 8), ctx=gl) as r:
+        with pytest.raises(InputError, match="the MPI ranks planned different frames"):
+            r._plan(vol, Share(0, 2), dict(brick_size=16, **mpi_case.KW))
+    with SortLastRenderer(_Comm("same"), size=(8, 8), ctx=gl) as r:
+        plan = r._plan(vol, Share(0, 2), dict(brick_size=16, **mpi_case.KW))
+        assert plan.bricks.layout.grid == (2, 2, 2) and r.renderer.share is None

@@ -388,8 +388,9 @@ class SortLastRenderer:
     comm : mpi4py.MPI.Comm, optional
         The ranks that render (default: :func:`world`, which refuses a process no MPI
         launcher started).
-    size, settings
-        As :class:`~mspp.renderer.Renderer`'s, the same on every rank.
+    size, settings, ctx
+        As :class:`~mspp.renderer.Renderer`'s (the same size and settings on every rank;
+        ``ctx``: a context of the caller's, else the renderer makes its own).
 
     Examples
     --------
@@ -407,9 +408,10 @@ class SortLastRenderer:
         *,
         size: Sequence[int] = (512, 512),
         settings: RenderSettings | None = None,
+        ctx=None,
     ):
         self.comm = world() if comm is None else comm
-        self.renderer = Renderer(size=size, settings=settings)
+        self.renderer = Renderer(size=size, settings=settings, ctx=ctx)
         self.mpi_stats: MPIStats | None = None
 
     @property
