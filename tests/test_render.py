@@ -148,6 +148,31 @@ FLOOR_TF = TransferFunction(
 )
 
 
+def block_shadow_regions() -> tuple[np.ndarray, np.ndarray]:
+    """The 64 x 64 top view of :func:`_floor_and_block` lit along (1, 0, -1): the pixels of
+    the block's shadow's core on the floor and of the floor that no shadow reaches (both
+    outside the block, grown by a margin)."""
+    # pixel centres in world units; row 0 is +y
+    c = (np.arange(64) + 0.5) / 64 - 0.5
+    x = c[None, :].repeat(64, 0)
+    y = c[::-1, None].repeat(64, 1)
+    v = 1 / 64  # voxel size
+    # A floor sample at height z_f (voxels 4..8 face the light) is shadowed when its ray towards
+    # the light, -wl = (-1, 0, 1), crosses the block (z 16..28): when x - (z_b - z_f) * v lies
+    # in the block's x range for some z_b. Fully shadowed for every z_f: x in
+    # [x0 + 12 v, x1 + 20 v]; fully lit for every z_f: x < x0 + 8 v or x > x1 + 24 v.
+    x0, x1, y0, y1 = 24 * v - 0.5, 40 * v - 0.5, 24 * v - 0.5, 40 * v - 0.5
+    m = 2.5 * v  # margin for trilinear ramps and slice spacing
+    in_block = (np.abs(x) < x1 + m) & (np.abs(y) < y1 + m)
+    shadow_core = (
+        ~in_block & (x > x0 + 12 * v + m) & (x < x1 + 20 * v - m) & (y > y0 + m) & (y < y1 - m)
+    )
+    outside = ~in_block & (
+        (x < x0 + 8 * v - m) | (x > x1 + 24 * v + m) | (y < y0 - m) | (y > y1 + m)
+    )
+    return shadow_core, outside
+
+
 @pytest.mark.parametrize("method,n", SHADOWED)
 def test_block_shadow_exactly_where_projected(make_renderer, method, n):
     ka = 0.3
@@ -168,24 +193,7 @@ def test_block_shadow_exactly_where_projected(make_renderer, method, n):
     floor_only = r.render(_floor_and_block(False), **kw)[..., :3].astype(int)
     floor_unlit = r.render(_floor_and_block(False), **{**kw, "shadows": False})[..., :3]
 
-    # pixel centres in world units; row 0 is +y
-    c = (np.arange(64) + 0.5) / 64 - 0.5
-    x = c[None, :].repeat(64, 0)
-    y = c[::-1, None].repeat(64, 1)
-    v = 1 / 64  # voxel size
-    # A floor sample at height z_f (voxels 4..8 face the light) is shadowed when its ray towards
-    # the light, -wl = (-1, 0, 1), crosses the block (z 16..28): when x - (z_b - z_f) * v lies
-    # in the block's x range for some z_b. Fully shadowed for every z_f: x in
-    # [x0 + 12 v, x1 + 20 v]; fully lit for every z_f: x < x0 + 8 v or x > x1 + 24 v.
-    x0, x1, y0, y1 = 24 * v - 0.5, 40 * v - 0.5, 24 * v - 0.5, 40 * v - 0.5
-    m = 2.5 * v  # margin for trilinear ramps and slice spacing
-    in_block = (np.abs(x) < x1 + m) & (np.abs(y) < y1 + m)
-    shadow_core = (
-        ~in_block & (x > x0 + 12 * v + m) & (x < x1 + 20 * v - m) & (y > y0 + m) & (y < y1 - m)
-    )
-    outside = ~in_block & (
-        (x < x0 + 8 * v - m) | (x > x1 + 24 * v + m) | (y < y0 - m) | (y > y1 + m)
-    )
+    shadow_core, outside = block_shadow_regions()
     assert shadow_core.sum() > 100 and outside.sum() > 2000
 
     # nowhere else: outside the block and its shadow the floor is as without the block

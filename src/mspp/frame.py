@@ -44,6 +44,7 @@ class Shadow(IntEnum):
     NONE = 0
     SINGLE = 1
     MULTI = 2
+    VOLUME = 3  # the light volume (mspp.lightvolume): T at the sample's point, trilinear
 
 
 class SurfaceRead(IntEnum):
@@ -53,6 +54,7 @@ class SurfaceRead(IntEnum):
     SINGLE = 1
     MULTI = 2
     FUSED = 3
+    VOLUME = 4  # the light volume, at every surface pixel in one pass
 
 
 class Composite(IntEnum):
@@ -95,6 +97,7 @@ class Binding(IntEnum):
     LAYERS = 18  # fused MSPP: T_0..T_{n-1}, one texture-array layer per group slice
     PREINT = 19  # the pre-integration integrals (mspp.preintegration)
     BRICKS = 20  # bricked volumes: each brick's offset into the atlas (mspp.bricks)
+    LIGHT_VOLUME = 21  # the light volume's transmittance (mspp.lightvolume)
 
 
 class ImageBinding(IntEnum):
@@ -103,6 +106,7 @@ class ImageBinding(IntEnum):
     EYE = 0
     A = 1
     LAYERS = 2
+    LIGHT_VOLUME = 3  # the light volume, written by its build's light passes
 
 
 SAMPLERS: dict[str, int] = {
@@ -120,6 +124,7 @@ SAMPLERS: dict[str, int] = {
     "u_layers": Binding.LAYERS,
     "u_preint": Binding.PREINT,
     "u_bricks": Binding.BRICKS,
+    "u_light_volume": Binding.LIGHT_VOLUME,
 }
 """Every sampler a shader may declare, by name, and the unit its source must fix."""
 
@@ -127,6 +132,7 @@ IMAGES: dict[str, int] = {
     "u_eye_img": ImageBinding.EYE,
     "u_A": ImageBinding.A,
     "u_T_layers": ImageBinding.LAYERS,
+    "u_light_volume_img": ImageBinding.LIGHT_VOLUME,
 }
 """Every image a shader may declare, by name, and its unit."""
 
@@ -189,6 +195,10 @@ FRAME = UniformBlock(
         ("u_brick", "vec3", "bricked (BRICKED): voxels per brick along x, y, z"),
         ("u_brick_last", "vec3", "bricked: the last brick's grid index along x, y, z"),
         ("u_atlas", "vec3", "bricked: the atlas texture's size, voxels"),
+        ("u_lv_vp", "mat4", "world -> light-volume clip (its layers' x, y)"),
+        ("u_lv_plane", "vec3", "light volume: layer texture coordinate = dot(u_lv_plane, x)"),
+        ("u_lv_offset", "float", "... + u_lv_offset"),
+        ("u_lv_at_plane", "int", "1: eye samples read the light volume on their slice plane"),
     ],
 )
 """The frame's constants (see :func:`mspp.plan.frame_values` for how they are computed)."""

@@ -403,7 +403,8 @@ def add_clip_arguments(g) -> None:
 
 def add_method_arguments(g) -> None:
     """``--method``, ``--slices``, ``--quality``, ``--slices-per-pass``, ``--no-shadows``,
-    ``--early-termination``, ``--no-empty-skip`` and ``--no-preintegration``."""
+    ``--early-termination``, ``--no-empty-skip``, ``--no-preintegration``, ``--light-volume``
+    and ``--light-volume-divisor``."""
     names = (
         "method",
         "slices",
@@ -413,6 +414,8 @@ def add_method_arguments(g) -> None:
         "early_termination",
         "skip_empty",
         "preintegrate",
+        "light_volume",
+        "light_volume_divisor",
     )
     add_settings(g, RenderSettings, names)
 

@@ -237,6 +237,7 @@ class Frame:
     transparent: bool = False  # the resolve leaves the background out (alpha: the opacity)
     preintegrate: bool = False  # samples classify slabs (the PREINT define, common.glsl)
     bricked: bool = False  # the volume is a brick atlas (the BRICKED define, common.glsl)
+    light_volume: bool = False  # eye samples read the light volume (mspp.lightvolume)
 
     @property
     def blur(self) -> bool:
@@ -279,6 +280,10 @@ class FramePlan:
         The texture role holding the final light attenuation (None without shadows).
     bricks : BrickPlan or None
         A bricked volume: which bricks go into the atlas (the ``volume`` role).
+    derived : dict of str to (object, FramePlan)
+        Texture roles whose content another plan computes, with the key of that content: the
+        executor runs that plan first when the texture does not hold the key (the light
+        volume, :mod:`mspp.lightvolume`).
     """
 
     frame: Frame
@@ -295,6 +300,7 @@ class FramePlan:
     light_result: str | None = None
     meta: dict = field(default_factory=dict)
     bricks: BrickPlan | None = None
+    derived: dict = field(default_factory=dict)
 
     @property
     def commands(self) -> list[Command]:
@@ -391,6 +397,7 @@ class PlanBuilder:
         self.light_result: str | None = None
         self.meta: dict = {}
         self.bricks: BrickPlan | None = None
+        self.derived: dict = {}
 
     # -- resources ---------------------------------------------------------------------------
 
@@ -511,4 +518,5 @@ class PlanBuilder:
             light_result=self.light_result,
             meta=dict(self.meta),
             bricks=self.bricks,
+            derived=dict(self.derived),
         )

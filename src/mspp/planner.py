@@ -45,7 +45,9 @@ from .gpu.specs import Capabilities, TextureSpec
 from .gpu.upload import VolumeUpload, plan_upload
 from .mesh import SurfaceSet
 from .methods import get_method
-from .methods.common import clear_eye, declare_eye, resolve, surface_setup
+from .lightvolume import ROLE as LIGHT_VOLUME
+from .lightvolume import plan_light_volume
+from .methods.common import clear_eye, declare_eye, light_volume_surfaces, resolve, surface_setup
 from .plan import BrickPlan, Frame, FramePlan, PlanBuilder, VolumeInfo
 from .settings import AUTO
 from .scene import (
@@ -323,6 +325,26 @@ def _stream(plan: FramePlan, volume: VolumeInfo) -> None:
     plan.bricks = replace(bp, schedule=tuple(schedule))
 
 
+def declare_tables(b: PlanBuilder, volume: VolumeInfo, lut: np.ndarray, occ_grid) -> None:
+    """The frame's data textures besides the volume, bound for the whole frame: the transfer
+    function, its pre-integration integrals and, for empty-space skipping, the grown block
+    grid ``occ_grid`` (None: none)."""
+    b.texture("lut", TextureSpec("texture", (lut.shape[0], 1), 4, "f4", linear=True, target=False))
+    b.data["lut"] = (lut, lut.tobytes())
+    b.frame_textures += [(Binding.VOLUME, "volume"), (Binding.LUT, "lut")]
+    # the pre-integration integrals: step-independent, rebuilt (and uploaded) with the TF
+    integrals = preintegration.texture(lut)
+    spec = TextureSpec("texture", (preintegration.SIZE, 2), 4, "f4", linear=True, target=False)
+    b.texture("preint", spec)
+    b.data["preint"] = (integrals, ("preint", lut.tobytes()))
+    b.frame_textures.append((Binding.PREINT, "preint"))
+    if occ_grid is not None:
+        nz, ny, nx = occ_grid.shape
+        b.texture("occupancy", TextureSpec("volume", (nx, ny, nz), 1, "f1", target=False))
+        b.data["occupancy"] = (occ_grid, (volume.key, volume.window, lut[:, 3].tobytes()))
+        b.frame_textures.append((Binding.OCCUPANCY, "occupancy"))
+
+
 def plan_frame(
     volume: VolumeInfo,
     settings: RenderSettings,
@@ -361,7 +383,14 @@ def plan_frame(
     illum = illumination or _DEFAULTS[2]
     w, h = (int(x) for x in size)
     m = get_method(s.method)
-    shadows = s.shadows and m.casts_shadows
+    # the light volume replaces the method's light passes (mspp.lightvolume)
+    light_volume = bool(s.light_volume and s.shadows and m.composite == Composite.EA)
+    if light_volume and volume.layout is not None:
+        raise InputError(
+            "the light volume does not take a bricked volume; leave --light-volume out or"
+            " use a volume within the texture size and budget"
+        )
+    shadows = s.shadows and m.casts_shadows and not light_volume
     n = s.slices_per_pass
     if n == AUTO:
         n = m.default_n(caps.max_color_attachments, shadows)
@@ -461,7 +490,7 @@ def plan_frame(
     light_exponent = (stack.spacing if light_pos is not None else light_step) / d0
     caster_vp, caster_texel = None, 0.0
     occluders = Occluders.NONE
-    if surfaces is not None and shadows:
+    if surfaces is not None and (shadows or light_volume):
         if surfaces.caster_count:
             caster_vp, caster_texel = _caster_projection(
                 light_vp, wl, light_pos, extents, surfaces, light_size
@@ -495,12 +524,13 @@ def plan_frame(
         early_termination=s.early_termination,
         point_light=light_pos is not None,
         surfaces=surfaces,
-        surface_shadows=surfaces is not None and shadows,
+        surface_shadows=surfaces is not None and shadows,  # per group (the light volume: once)
         occluders=int(occluders),
         caster_vp=caster_vp,
         transparent=s.transparent,
         preintegrate=bool(s.preintegrate),
         bricked=volume.layout is not None,
+        light_volume=light_volume,
     )
 
     dims = np.asarray(volume.dims, dtype=np.float64)
@@ -556,7 +586,30 @@ def plan_frame(
         "u_brick": (1.0, 1.0, 1.0) if bricks is None else bricks.layout.brick,
         "u_brick_last": zero3 if bricks is None else np.asarray(bricks.layout.grid) - 1.0,
         "u_atlas": (1.0, 1.0, 1.0) if bricks is None else _atlas_size(bricks),
+        "u_lv_vp": np.eye(4),
+        "u_lv_plane": (0.0, 0.0, 0.0),
+        "u_lv_offset": 0.0,
+        # half-angle slicing: read on the sample's plane, as half-angle's buffer holds it
+        "u_lv_at_plane": int(m.casts_shadows),
     }
+    lvol = None
+    if light_volume:
+        build_occupancy = occ_grid
+        if build_occupancy is None and s.skip_empty and volume.blocks is not None:
+            build_occupancy = _occupancy(volume, lut, clip)[1]
+        lvol = plan_light_volume(
+            volume,
+            s,
+            caps,
+            values,
+            wl=wl,
+            light_pos=light_pos,
+            lut=lut,
+            illumination=illum,
+            clip=clip,
+            occupancy=build_occupancy,
+        )
+        values.update(lvol.values)
 
     b = PlanBuilder(frame)
     b.meta["surfaces_key"] = surfaces_key
@@ -576,25 +629,17 @@ def plan_frame(
         b.bricks = bricks
         b.frame_textures.append((Binding.BRICKS, "bricks"))
     b.external["volume"] = volume.key
-    b.texture("lut", TextureSpec("texture", (lut.shape[0], 1), 4, "f4", linear=True, target=False))
-    b.data["lut"] = (lut, lut.tobytes())
-    b.frame_textures += [(Binding.VOLUME, "volume"), (Binding.LUT, "lut")]
-    # the pre-integration integrals: step-independent, rebuilt (and uploaded) with the TF
-    integrals = preintegration.texture(lut)
-    spec = TextureSpec("texture", (preintegration.SIZE, 2), 4, "f4", linear=True, target=False)
-    b.texture("preint", spec)
-    b.data["preint"] = (integrals, ("preint", lut.tobytes()))
-    b.frame_textures.append((Binding.PREINT, "preint"))
-    if occ_grid is not None:
-        nz, ny, nx = occ_grid.shape
-        b.texture("occupancy", TextureSpec("volume", (nx, ny, nz), 1, "f1", target=False))
-        b.data["occupancy"] = (occ_grid, (volume.key, volume.window, lut[:, 3].tobytes()))
-        b.frame_textures.append((Binding.OCCUPANCY, "occupancy"))
+    declare_tables(b, volume, lut, occ_grid)
     b.vertex_data("slices", stack.interleaved(), SLICE_ATTRIBUTES)
     declare_eye(b)
+    if lvol is not None:  # built before the frame when it does not hold its key
+        b.texture(LIGHT_VOLUME, lvol.spec)
+        b.derived[LIGHT_VOLUME] = (lvol.key, lvol.build)
+        b.meta["light_volume"] = lvol
     surface_setup(b)
     clear_eye(b)
     m.emit(b)
+    light_volume_surfaces(b)
     resolve(b)
     plan = b.finish(FRAME.pack(values), "output")
     if bricks is not None and bricks.capacity < len(bricks.needed):

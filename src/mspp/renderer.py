@@ -87,6 +87,13 @@ class FrameStats:
     volume_bytes : int
         GPU memory of the volume as resident after the frame: its texture, or a bricked
         volume's atlas and brick table (what ``max_volume_mib`` bounds).
+    light_volume_bytes : int
+        GPU memory of the light volume the frame read (:mod:`mspp.lightvolume`; also in
+        ``buffer_bytes``), 0 without.
+    light_volume_built : bool
+        Whether the frame (re)built the light volume before its eye passes.
+    light_volume_ms : float
+        The time of that build (ended by ``glFinish``; NaN when none ran).
     """
 
     method: str
@@ -105,6 +112,9 @@ class FrameStats:
     plan_ms: float = float("nan")
     submit_ms: float = float("nan")
     volume_bytes: int = 0
+    light_volume_bytes: int = 0
+    light_volume_built: bool = False
+    light_volume_ms: float = float("nan")
 
     def as_rows(self) -> list[tuple[str, str]]:
         """``(label, value)`` pairs for printing."""
@@ -123,7 +133,14 @@ class FrameStats:
             ("planning", f"{self.plan_ms:.2f} ms"),
             ("buffer memory", f"{self.buffer_bytes / 2**20:.1f} MiB"),
             ("volume memory", f"{self.volume_bytes / 2**20:.1f} MiB"),
+            *self._light_volume_rows(),
         ]
+
+    def _light_volume_rows(self) -> list[tuple[str, str]]:
+        if not self.light_volume_bytes:
+            return []
+        built = f"built, {self.light_volume_ms:.2f} ms" if self.light_volume_built else "reused"
+        return [("light volume", f"{self.light_volume_bytes / 2**20:.1f} MiB, {built}")]
 
 
 def check_size(size: Sequence[int]) -> tuple[int, int]:
@@ -397,6 +414,8 @@ class Renderer:
         quality: float | None = None,
         slices_per_pass: int | str | None = None,
         shadows: bool | None = None,
+        light_volume: bool | None = None,
+        light_volume_divisor: int | None = None,
         size: Sequence[int] | None = None,
         background: Sequence[float] | None = None,
         transparent: bool | None = None,
@@ -430,6 +449,8 @@ class Renderer:
             quality=quality,
             slices_per_pass=slices_per_pass,
             shadows=shadows,
+            light_volume=light_volume,
+            light_volume_divisor=light_volume_divisor,
             background=background,
             transparent=transparent,
             light_size=light_size,
@@ -488,7 +509,8 @@ class Renderer:
         slot.hold(fitted)
         upload = slot.upload()
         layout = slot.layout(s.brick_size, self.max_texture_size, budget)
-        if s.skip_empty and (m.uses_occupancy or layout is not None) and slot.blocks is None:
+        blocks_used = m.uses_occupancy or layout is not None or s.light_volume
+        if s.skip_empty and blocks_used and slot.blocks is None:
             slot.blocks = block_min_max(fitted.data, upload.texel_scale)
         info = volume_info(
             fitted,
@@ -577,11 +599,12 @@ class Renderer:
             data = fbo.read(components=4, alignment=1)
             image = np.frombuffer(data, dtype=np.uint8).reshape(h, w, 4)[::-1].copy()
         plan_ms = plan.meta.get("plan_ms", float("nan"))
+        lv = plan.meta.get("light_volume")
         self.stats = FrameStats(
             method=f.method,
             slices=plan.meta.get("slices", f.stack.count),
             slices_per_pass=f.n,
-            shadows=f.shadows,
+            shadows=f.shadows or f.light_volume,
             size=f.size,
             light_size=f.light_size,
             passes=plan.pass_count,
@@ -594,6 +617,9 @@ class Renderer:
             plan_ms=plan_ms,
             submit_ms=submit,
             volume_bytes=self.executor.pool.resident_bytes(("volume", "bricks")),
+            light_volume_bytes=lv.nbytes if lv is not None else 0,
+            light_volume_built=self.executor.built,
+            light_volume_ms=self.executor.last_build_ms if self.executor.built else float("nan"),
         )
         return image
 
@@ -630,9 +656,9 @@ class Renderer:
         illumination : Illumination, optional
             Translucency, shadow tint and local shading (default: hard grey shadows, no
             local shading).
-        method, slices, quality, slices_per_pass, shadows, background, transparent, light_size, \
-precision, early_termination, skip_empty, preintegrate, max_volume_mib, brick_size, crop, \
-clip_planes
+        method, slices, quality, slices_per_pass, shadows, light_volume, light_volume_divisor, \
+background, transparent, light_size, precision, early_termination, skip_empty, preintegrate, \
+max_volume_mib, brick_size, crop, clip_planes
             Override the :class:`RenderSettings` fields of the same names (``slices``,
             ``slices_per_pass`` and ``light_size`` also take ``"auto"``, their default: from
             the volume, the method and the image; :attr:`stats` reports what a frame used;

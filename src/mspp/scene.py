@@ -910,6 +910,15 @@ class RenderSettings:
         for ``mspp``).
     shadows : bool
         Volume shadows on or off (methods without shadows ignore it).
+    light_volume : bool
+        With shadows: every method that composites eye samples (view-aligned, half-angle,
+        mspp, mspp-fused) reads the transmittance from a 3-D light volume (trilinear) that
+        fused MSPP light passes build along the light (:mod:`mspp.lightvolume`); it is rebuilt
+        only when its key (light, transfer function, window, clipping, volume, resolution,
+        precision, translucency) changes, so camera moves cost eye passes only.
+    light_volume_divisor : int
+        The light volume's resolution: the volume's voxels per axis over this (grown until
+        the light volume fits half of ``max_volume_mib``).
     light_size : int or "auto"
         Light and attenuation buffer resolution ``R`` (``R x R``); ``"auto"`` (the default):
         the image's larger side within [128, 1024] (:meth:`light_size_for`).
@@ -996,6 +1005,24 @@ class RenderSettings:
         " 4 for mspp (default {default})",
     )
     shadows: bool = setting(True, flag="--no-shadows", help="turn volume shadows off")
+    light_volume: bool = setting(
+        False,
+        label="light volume",
+        flag="--light-volume",
+        help="read the shadow from a 3-D light volume built by MSPP light passes along the"
+        " light, rebuilt only when the light, the transfer function, the window, the clipping"
+        " or the volume changes (camera moves reuse it)",
+    )
+    light_volume_divisor: int = setting(
+        2,
+        lo=1,
+        hi=16,
+        label="light volume divisor",
+        flag="--light-volume-divisor",
+        metavar="D",
+        help="the light volume's resolution: the volume's voxels per axis over D, {lo}..{hi}"
+        " (default {default}; grown until it fits half the --max-memory budget)",
+    )
     light_size: int | Literal["auto"] = setting(
         "auto",
         kind="int",

@@ -48,6 +48,7 @@ BLEND = {
 _SAMPLER_TYPES = {0x8B5D, 0x8B5E, 0x8B5F, 0x8B60, 0x8DC0, 0x8DC1, 0x8B62, 0x8DC4}
 _IMAGE_TYPES = range(0x904C, 0x906D)
 _IMAGE_2D_ARRAY = 0x9053
+_IMAGE_3D = 0x904E
 _PAD = {"1i": "4x", "2f": "8x", "3f": "12x", "4f": "16x"}
 
 
@@ -145,6 +146,9 @@ class Executor:
         self.brick_uploads = 0  # bricks written into an atlas, ever (tests, statistics)
         self.peak_resident_bricks = 0  # the most bricks one fill needed resident, ever
         self._bricks: tuple | None = None  # this frame's (plan, atlas, table, key, content)
+        self.derived_builds = 0  # plans run to compute a derived texture, ever (tests)
+        self.last_build_ms = 0.0  # the last such run's time, ms (ended by glFinish)
+        self.built = False  # whether the last execute ran one
 
     # -- programs ----------------------------------------------------------------------------
 
@@ -190,9 +194,9 @@ class Executor:
             unit = table[name]
             got = member.value
             got = got[0] if isinstance(got, tuple | list) else got
-            # moderngl 5.13 reads (and writes) an image2DArray uniform as another type: its
-            # value is garbage there, the layout binding in the source is what holds
-            if member.gl_type != _IMAGE_2D_ARRAY and got != unit:
+            # moderngl 5.13 reads (and writes) an image2DArray or image3D uniform as another
+            # type: its value is garbage there, the layout binding in the source is what holds
+            if member.gl_type not in (_IMAGE_2D_ARRAY, _IMAGE_3D) and got != unit:
                 raise ShaderError(f"{ref}: {what} {name} is bound to {got}, not {unit}")
             for j in range(member.array_length):
                 out[unit + j] = name
@@ -399,8 +403,24 @@ class Executor:
     ) -> moderngl.Framebuffer:
         """Replay ``plan``; ``sources`` gives the content of its external textures
         (:meth:`prepare`). Returns the output framebuffer. ``timer`` is called with the
-        pass kind before every pass (:class:`PassTimer`)."""
-        prepared = self.prepare(plan, sources or {})
+        pass kind before every pass (:class:`PassTimer`).
+
+        A texture of :attr:`~mspp.plan.FramePlan.derived` that does not hold its key is
+        computed first, by running the plan that builds it."""
+        sources = sources or {}
+        self.built = False
+        for role, (key, build) in plan.derived.items():
+            spec = plan.textures[role]
+            obj = self.pool.find(role, spec)
+            if obj is None or self._uploaded.get((role, spec), (None, None)) != (obj, key):
+                t0 = time.perf_counter()
+                self.execute(build, sources, timer)
+                self.ctx.finish()
+                self.last_build_ms = (time.perf_counter() - t0) * 1e3
+                self._uploaded[role, spec] = (self.pool.get(role, spec), key)
+                self.derived_builds += 1
+                self.built = True
+        prepared = self.prepare(plan, sources)
         ctx = self.ctx
         self._ubo.write(plan.uniforms)
         self._ubo.bind_to_uniform_block(self.block.binding)

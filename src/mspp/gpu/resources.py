@@ -69,6 +69,10 @@ class ResourcePool:
             obj.repeat_z = False
         return obj
 
+    def find(self, role: str, spec: TextureSpec):
+        """The resident object of ``role`` as ``spec``, or None."""
+        return self._textures.get((role, spec))
+
     def get(self, role: str, spec: TextureSpec):
         """The resident object of ``role`` as ``spec`` (KeyError when there is none)."""
         return self._textures[role, spec]

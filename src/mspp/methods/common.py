@@ -36,6 +36,7 @@ import numpy as np
 from ..frame import Binding, Composite, Occluders, Shadow, Space, SurfaceRead
 from ..geometry import band_covers
 from ..gpu.specs import TextureSpec
+from ..lightvolume import ROLE as LIGHT_VOLUME
 from ..plan import Frame, Pass, PlanBuilder, Program
 
 COVER_ATTRIBUTES = (("in_ndc", "2f"), ("in_group", "1i"))
@@ -105,9 +106,16 @@ def eye_target(f: Frame) -> str:
     return "eye" if f.surfaces is None else "eye+depth"
 
 
+def unshadowed(f: Frame) -> Shadow:
+    """Where an eye pass without the method's own light passes reads the light: the light
+    volume (:mod:`mspp.lightvolume`) when the frame has one, else nowhere."""
+    return Shadow.VOLUME if f.light_volume else Shadow.NONE
+
+
 def slice_eye_pass(b: PlanBuilder, shadow: Shadow, light: str | None = None, n: int = 1) -> int:
     """The template of an eye pass drawing slices (§3-5): ``shadow`` says where the light is
-    read (``light``: the role of ``T`` or ``A``; ``n``: MSPP's group size)."""
+    read (``light``: the role of ``T`` or ``A``; ``n``: MSPP's group size; ``Shadow.VOLUME``:
+    the light volume)."""
     f = b.frame
     if f.composite == Composite.MIP:
         blend = "max"
@@ -115,8 +123,10 @@ def slice_eye_pass(b: PlanBuilder, shadow: Shadow, light: str | None = None, n: 
         blend = "under" if f.stack.front_to_back else "over"
     textures = []
     occluders = f.occluders if shadow != Shadow.NONE else 0
-    if shadow != Shadow.NONE:
+    if shadow in (Shadow.SINGLE, Shadow.MULTI):
         textures.append((Binding.T, light))
+    elif shadow == Shadow.VOLUME:
+        textures.append((Binding.LIGHT_VOLUME, LIGHT_VOLUME))
     if shadow == Shadow.MULTI:
         textures += [(Binding.L0 + j, f"light.L{j}") for j in range(n)]
     if occluders & Occluders.MESHES:
@@ -284,6 +294,21 @@ def surface_covers(b: PlanBuilder) -> list[tuple[int, int]] | None:
     )
     b.vertex_data("bands", cover_records(verts, ranges), COVER_ATTRIBUTES)
     return ranges
+
+
+def light_volume_surfaces(b: PlanBuilder) -> None:
+    """With the light volume and opaque surfaces: one pass storing the light volume's
+    transmittance at every surface pixel (the light passes that would serve them by groups
+    are not in the frame)."""
+    f = b.frame
+    if f.surfaces is None or not f.light_volume:
+        return
+    prog = Program.of(
+        "fullscreen.vert", "surface_shadow.frag", MODE=int(SurfaceRead.VOLUME), N_LIGHT=1
+    )
+    textures = ((Binding.DEPTH, "surfaces.depth"), (Binding.LIGHT_VOLUME, LIGHT_VOLUME))
+    t = b.template(Pass("surface", "surfaces.T", prog, "fullscreen", textures=textures))
+    b.add(t, 0, 0, 0, 3)
 
 
 def cover_columns(covers, groups: int) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,14 @@ import numpy as np
 from ..frame import Binding, Shadow, Space, SurfaceRead
 from ..plan import Pass, PlanBuilder, Program
 from .base import HalfAngleSlicing
-from .common import AttenuationPair, cover_columns, slice_eye_pass, surface_covers, surface_pass
+from .common import (
+    AttenuationPair,
+    cover_columns,
+    slice_eye_pass,
+    surface_covers,
+    surface_pass,
+    unshadowed,
+)
 
 
 class HalfAngle(HalfAngleSlicing):
@@ -24,8 +31,8 @@ class HalfAngle(HalfAngleSlicing):
         f = b.frame
         k = np.arange(f.stack.count)
         rows = b.groups(k, k + 1)
-        if not f.shadows:
-            rows.column(slice_eye_pass(b, Shadow.NONE)).emit()
+        if not f.shadows:  # or the light volume's shadows: eye passes only
+            rows.column(slice_eye_pass(b, unshadowed(f))).emit()
             return
         pair = AttenuationPair(b)  # cleared to full transmittance
         roles = pair.roles

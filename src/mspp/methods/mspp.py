@@ -29,6 +29,7 @@ from .common import (
     light_regions,
     rect_records,
     slice_eye_pass,
+    unshadowed,
     surface_covers,
     surface_pass,
 )
@@ -50,8 +51,8 @@ class MSPP(HalfAngleSlicing):
         f = b.frame
         n, g = f.n, np.arange(len(f.groups))
         rows = b.groups(f.groups[:, 0], f.groups[:, 1])
-        if not f.shadows:
-            rows.column(slice_eye_pass(b, Shadow.NONE)).emit()
+        if not f.shadows:  # or the light volume's shadows: eye passes only
+            rows.column(slice_eye_pass(b, unshadowed(f))).emit()
             return
         pair = AttenuationPair(b)  # cleared to full transmittance
         roles = pair.roles

@@ -23,9 +23,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..frame import Binding, ImageBinding, Occluders, SurfaceRead
+from ..frame import Binding, ImageBinding, Occluders, Shadow, SurfaceRead
 from ..geometry import slab_hulls
 from ..gpu.specs import TextureSpec
+from ..lightvolume import ROLE as LIGHT_VOLUME
 from ..plan import Pass, PlanBuilder, Program
 from ..scene import MAX_SLICES_PER_PASS
 from .base import HalfAngleSlicing
@@ -76,10 +77,13 @@ class MSPPFused(HalfAngleSlicing):
         image_fmt = "32f" if f.precision == "float32" else "16f"
         eye_images = ((ImageBinding.EYE, "eye", "rw"),)
         eye_textures = []
+        lit = f.shadows or f.light_volume
         if f.shadows:
             eye_textures.append((Binding.LAYERS, "light.layers"))
-            if f.occluders & Occluders.MESHES:
-                eye_textures.append((Binding.CASTER, "caster"))
+        elif f.light_volume:
+            eye_textures.append((Binding.LIGHT_VOLUME, LIGHT_VOLUME))
+        if lit and f.occluders & Occluders.MESHES:
+            eye_textures.append((Binding.CASTER, "caster"))
         geometry = f.surfaces is not None
         if geometry:
             eye_textures.append((Binding.DEPTH, "surfaces.depth"))
@@ -87,7 +91,7 @@ class MSPPFused(HalfAngleSlicing):
         eye_prog = Program.of(
             "hull.vert",
             "fused_eye.frag",
-            SHADOW=int(f.shadows),
+            SHADOW=int(Shadow.VOLUME) if f.light_volume else int(f.shadows),
             FTB=int(ftb),
             ERT=int(ftb and f.early_termination < 1.0),
             EYE_FORMAT=f"rgba{image_fmt}",
@@ -95,7 +99,7 @@ class MSPPFused(HalfAngleSlicing):
             SHADING=f.shading,
             TINT=f.tinted,
             GEOMETRY=int(geometry),
-            OCCLUDERS=f.occluders if f.shadows else 0,
+            OCCLUDERS=f.occluders if lit else 0,
             PREINT=int(f.preintegrate),
             BRICKED=int(f.bricked),
         )
@@ -141,6 +145,7 @@ class MSPPFused(HalfAngleSlicing):
             BLUR=int(f.blur),
             PREINT=int(f.preintegrate),
             BRICKED=int(f.bricked),
+            VOLUME_OUT=0,
         )
         light = []
         for i, role in enumerate(roles):

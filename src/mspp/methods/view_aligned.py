@@ -1,15 +1,16 @@
 """View-aligned slicing without shadows (ALGORITHMS.md §3), and its maximum intensity variant.
 
-All slices go in one draw call, back-to-front with "over" blending.
+All slices go in one draw call, back-to-front with "over" blending; with the light volume
+(:mod:`mspp.lightvolume`) each sample reads its shadow from it.
 """
 
 from __future__ import annotations
 
-from ..frame import Composite, Shadow
+from ..frame import Composite
 from ..geometry import view_aligned_stack
 from ..plan import PlanBuilder
 from .base import Method
-from .common import slice_eye_pass
+from .common import slice_eye_pass, unshadowed
 
 
 class ViewAligned(Method):
@@ -38,7 +39,7 @@ class ViewAligned(Method):
         return max(count, 1)  # one group: every slice in one draw call
 
     def emit(self, b: PlanBuilder) -> None:
-        b.add(slice_eye_pass(b, Shadow.NONE), 0, b.frame.stack.count)
+        b.add(slice_eye_pass(b, unshadowed(b.frame)), 0, b.frame.stack.count)
 
 
 class MaximumIntensity(ViewAligned):

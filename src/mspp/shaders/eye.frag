@@ -6,6 +6,7 @@
 // SHADOW_NONE: T = 1; SHADOW_SINGLE: one light buffer T (half-angle, §4);
 // SHADOW_MULTI: attenuation A and the N_LIGHT per-slice light buffers L_j of the group (MSPP,
 //               §5); groups start at multiples of N_LIGHT, so slice k is slot k % N_LIGHT.
+// SHADOW_VOLUME: the light volume (light_volume.glsl), built before the frame, at the sample.
 // COMPOSITE_EA: emission-absorption; COMPOSITE_MIP: maximum intensity projection.
 // Opaque surfaces hide the slices behind them by the depth test (the pass binds their depth);
 // with OCCLUDERS a sample behind a mesh or the ground from the light gets T = 0.
@@ -21,11 +22,14 @@ in vec3 v_world;
 in vec3 v_light_clip;
 flat in int v_slice;
 
-#if SHADOW != SHADOW_NONE
+#if SHADOW == SHADOW_SINGLE || SHADOW == SHADOW_MULTI
 layout(binding = BINDING_T) uniform sampler2D u_T;  // SHADOW_SINGLE: T; SHADOW_MULTI: A
 #endif
 #if SHADOW == SHADOW_MULTI
 layout(binding = BINDING_L0) uniform sampler2D u_L[N_LIGHT];
+#endif
+#if SHADOW == SHADOW_VOLUME
+#include "light_volume_sample.glsl"
 #endif
 
 out vec4 frag;
@@ -63,9 +67,14 @@ void main() {
 #if SHADOW != SHADOW_NONE
     // the light that crossed this plane, on the light ray through the slab's extinction
     vec3 lit = (origin + (u0 + centre * (u1 - u0)) * span - 0.5) * u_extent;
+#endif
+#if SHADOW == SHADOW_SINGLE || SHADOW == SHADOW_MULTI
     vec2 luv = light_uv((u_light_vp * vec4(lit, 1.0)).xyw);
 #endif
-#if SHADOW == SHADOW_SINGLE
+#if SHADOW == SHADOW_VOLUME
+    T = light_volume_sample(lit, dot(u_h, v_world), a, light_exponent_at(lit) / u_eye_exponent);
+    T *= occluder_visibility(lit, 1.5);
+#elif SHADOW == SHADOW_SINGLE
     T = bilinear(textureGather(u_T, luv), bilinear_weights(u_T, luv));
 #elif SHADOW == SHADOW_MULTI
     int i = v_slice % N_LIGHT;
@@ -75,7 +84,7 @@ void main() {
     }
     T = bilinear(g, bilinear_weights(u_T, luv));
 #endif
-#if SHADOW != SHADOW_NONE
+#if SHADOW == SHADOW_SINGLE || SHADOW == SHADOW_MULTI
     T *= occluder_visibility(lit, 1.5);
     T *= slab_self_shadow(a, light_exponent_at(lit) / u_eye_exponent);
 #endif

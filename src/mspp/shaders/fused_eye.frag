@@ -3,7 +3,8 @@
 // folds it into the eye buffer once (image load/store: one fragment per pixel per pass).
 //! requires: SHADOW FTB ERT EYE_FORMAT GEOMETRY
 // GEOMETRY 1: the walk stops at the opaque surfaces' depth (samples at or behind it are hidden).
-// SHADOW 0: T = 1. FTB 1: front-to-back "under" (early ray termination possible), 0: "over".
+// SHADOW 0: T = 1; 1: the group's layers T_j; SHADOW_VOLUME: the light volume built before the
+// frame (light_volume.glsl), at each sample. FTB 1: front-to-back "under" (early ray termination possible), 0: "over".
 
 #include "fused_common.glsl"
 #include "shade.glsl"
@@ -14,6 +15,8 @@
 #if SHADOW == 1
 // layer j: T_j, the transmittance before group slice j
 layout(binding = BINDING_LAYERS) uniform sampler2DArray u_layers;
+#elif SHADOW == SHADOW_VOLUME
+#include "light_volume_sample.glsl"
 #endif
 layout(EYE_FORMAT, binding = IMAGE_EYE) uniform image2D u_eye_img;
 #if GEOMETRY == 1
@@ -84,14 +87,19 @@ void main() {
         float a = c.a;
         if (a <= 0.0) continue;
         float T = 1.0;
-#if SHADOW == 1
+#if SHADOW != 0
         // the light that crossed this plane, on the light ray through the slab's extinction
         vec3 lit = (seg + (u0 + centre * (u1 - u0)) * span - 0.5) * u_extent;
+        float ratio = light_exponent_at(lit) / u_eye_exponent;
+#if SHADOW == SHADOW_VOLUME
+        T = light_volume_sample(lit, plane_offset(first + slice), a, ratio);
+#else
         vec4 l = u_light_vp * vec4(lit, 1.0);
         vec2 luv = l.xy / l.w * 0.5 + 0.5;
         T = textureLod(u_layers, vec3(luv, float(slice)), 0.0).r;
+        T *= slab_self_shadow(a, ratio);
+#endif
         T *= occluder_visibility(lit, 1.5);
-        T *= slab_self_shadow(a, light_exponent_at(lit) / u_eye_exponent);
 #endif
         vec3 col = shade(c.rgb, T, front, (front - 0.5) * u_extent) * a;
 #if FTB == 1

@@ -1,7 +1,9 @@
 // Fused MSPP light pass (ALGORITHMS.md §7): one fragment per light texel walks the light ray
 // through the group's planes and writes the transmittance before each slice, T_0..T_{n-1},
 // one layer of a texture array per slice, and folds the group into the attenuation A in place.
-//! requires: A_FORMAT BLUR
+//! requires: A_FORMAT BLUR VOLUME_OUT
+// VOLUME_OUT 1 (the light volume's build, mspp/lightvolume.py): T_j goes into layer first + j of
+// the 3-D light volume instead of layer j of the group's array.
 // BLUR 1 (translucency): the group starts from the blurred attenuation, read from u_T, and
 // writes A into the other buffer (bound as u_A); 0: A is read and written in place.
 
@@ -13,8 +15,14 @@
 // Frame block: u_inv_light_vp, u_light_size, u_ert (early termination: stop attenuating once
 // trans <= 1 - u_ert).
 layout(A_FORMAT, binding = IMAGE_A) uniform image2D u_A;  // read and written by this texel only
+#if VOLUME_OUT == 1
+layout(A_FORMAT, binding = IMAGE_LIGHT_VOLUME) uniform writeonly image3D u_light_volume_img;
+#define STORE_T(j, t) imageStore(u_light_volume_img, ivec3(texel, first + (j)), vec4(t))
+#else
 // layer j: T_j, the transmittance before group slice j
 layout(A_FORMAT, binding = IMAGE_LAYERS) uniform writeonly image2DArray u_T_layers;
+#define STORE_T(j, t) imageStore(u_T_layers, ivec3(texel, j), vec4(t))
+#endif
 
 flat in int v_group;
 
@@ -50,7 +58,7 @@ void main() {
         float u0, u1;
         bool hit = false;
         for (; j < count; ++j) {
-            imageStore(u_T_layers, ivec3(texel, j), vec4(trans));
+            STORE_T(j, trans);
             if (!plane_slab(origin, dir, first + j, dtex, first + j == 0, tex, world, seg, span,
                             u0, u1))
                 continue;
@@ -68,6 +76,6 @@ void main() {
         trans *= 1.0 - classify_slab(tex, seg + u0 * span, seg + u1 * span, e).a;
         ++j;
     }
-    for (; j < count; ++j) imageStore(u_T_layers, ivec3(texel, j), vec4(trans));
+    for (; j < count; ++j) STORE_T(j, trans);
     imageStore(u_A, texel, vec4(trans));
 }

@@ -13,6 +13,8 @@
 //         after it. The fused light pass writes u_layers only over the group's slab inside the
 //         (occupied) box (and a margin); the rest holds -1, cleared before the pass: there the
 //         group attenuated nothing and the texel's T is A's.
+// MODE SURFACE_VOLUME: the light volume (light_volume.glsl) at the surface point, every surface
+//         pixel in one pass (group 0).
 // The group (v_group, from the cover's vertices) serves the surface points whose offset along
 // u_h lies in (d[first], d[first + count]], open below for the first group and above for the
 // last; its planes and that band come from the same plane_offset(), so they agree.
@@ -23,7 +25,11 @@
 #include "groups.glsl"
 
 layout(binding = BINDING_DEPTH) uniform sampler2D u_depth;  // the geometry pass's depth
+#if MODE == SURFACE_VOLUME
+#include "light_volume.glsl"
+#else
 layout(binding = BINDING_T) uniform sampler2D u_T;
+#endif
 #if MODE == SURFACE_MULTI
 layout(binding = BINDING_L0) uniform sampler2D u_L[N_LIGHT];
 #elif MODE == SURFACE_FUSED
@@ -41,6 +47,9 @@ void main() {
     vec2 ndc = gl_FragCoord.xy / u_size * 2.0 - 1.0;
     vec4 w = u_inv_eye_vp * vec4(ndc, z * 2.0 - 1.0, 1.0);
     vec3 world = w.xyz / w.w;
+#if MODE == SURFACE_VOLUME
+    frag = vec4(light_volume_T(world));
+#else
     float d = dot(u_h, world);
     bool lo_open = first == 0, hi_open = first + count >= u_slice_count;
     if ((!lo_open && d <= plane_offset(first)) || (!hi_open && d > plane_offset(first + count)))
@@ -71,4 +80,5 @@ void main() {
 #endif
     }
     frag = vec4(T);
+#endif
 }

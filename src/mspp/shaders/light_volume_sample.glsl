@@ -1,0 +1,19 @@
+// How eye samples read the light volume (light_volume.glsl) with their slab's own shadow
+// (common.glsl, slab_self_shadow): eye.frag and fused_eye.frag.
+
+#include "common.glsl"
+#include "light_volume.glsl"
+
+// Where an eye sample at `world` on the slice plane dot(u_h, x) = d reads the light volume, and
+// the factor of its slab's own shadow. Half-angle slicing (u_lv_at_plane 1): on the light ray
+// through `world`, where it crosses the sample's plane, which is where half-angle's light buffer
+// holds the light the sample reads there (the light through the slabs before the plane; the
+// slab's own shadow is slab_self_shadow's, as in the other shadowed passes: the same image).
+// View-aligned slices (0), which the light may run along: at `world` itself, the light reaching
+// the slab's extinction, which already holds the slab's own shadow up to there (factor 1).
+float light_volume_sample(vec3 world, float d, float alpha, float ratio) {
+    if (u_lv_at_plane == 0) return light_volume_T(world);
+    vec3 l = light_direction(world);
+    vec3 p = world - l * ((dot(u_h, world) - d) / dot(u_h, l));
+    return light_volume_T(p) * slab_self_shadow(alpha, ratio);
+}
