@@ -4,6 +4,8 @@ command's one-line errors. No test looks at a time."""
 
 from __future__ import annotations
 
+import csv
+
 import importlib
 import json
 import math
@@ -147,6 +149,8 @@ BAD = [
     (["--table", "overhead", "1"], "--table overhead runs on its own"),
     (["--table", "overhead", "--peers", "vtk"], "--table overhead takes no --peers"),
     (["--gallium-noop"], "--gallium-noop goes with --table overhead only"),
+    (["--table", "orbit", "1"], "--table orbit runs on its own"),
+    (["--table", "orbit", "--slices", "16", "32"], "--table orbit takes one --slices count"),
 ]
 
 
@@ -411,3 +415,23 @@ def test_vispy_peer_draws_where_mspp_draws(tmp_path, datasets):
     assert iou > 90
     with Image.open(out / "quick-table1-vispy-block.png") as im:
         assert im.format == "PNG"
+
+
+def test_orbit_table_quick(tmp_path, gl, datasets, capsys):
+    out = tmp_path / "r"
+    argv = ["bench", "--table", "orbit", "--quick", "--no-progress", "-o", str(out)]
+    assert main([*argv, "--datasets", str(datasets / "engine.nrrd")]) == 0
+    md = (out / "quick-orbit.md").read_text()
+    # the light volume is built before the orbit and never again during it
+    assert "rebuilt during the orbit: 0 times" in md
+    assert "(a) / (b) = " in md and "(c) / ((a) + build / 4) = " in md
+    rows = list(csv.reader((out / "quick-orbit.csv").read_text().splitlines()))
+    assert [r[0] for r in rows[1:]] == [
+        "(a) fused MSPP n = 16, light volume",
+        "(b) fused MSPP n = 16, no shadows",
+        "(c) fused MSPP n = 16, shadows",
+        "(d) half-angle, shadows",
+        "build",
+    ]
+    assert rows[-1][-1] == "3"  # three timed builds
+    assert "light volume build" in capsys.readouterr().out

@@ -81,6 +81,11 @@ PARALLEL = {"size": (256, 256), "light_size": 256, "frames": 64, "warmup": 2}
 
 PARALLEL_QUICK = {"size": (64, 64), "light_size": 64, "frames": 8, "warmup": 1}
 
+ORBIT = {"size": (512, 512), "light_size": 512, "slices": 512, "frames": 36, "warmup": 1}
+"""Defaults of ``--table orbit``: 36 frames at 512x512, 512 slices."""
+
+ORBIT_QUICK = {"size": (64, 64), "light_size": 64, "slices": 32, "frames": 4, "warmup": 1}
+
 OVERHEAD_QUICK = {"size": (8, 8), "light_size": 8, "slices": (40,), "frames": 2, "warmup": 1}
 """``--table overhead --quick``: 40 slices, so that the last group of every multi-slice case is
 a partial one."""
@@ -127,7 +132,7 @@ def add_bench_parser(sub) -> None:
     c.add_argument(
         "--table",
         nargs="+",
-        choices=("1", "2", "fused", "overhead", "parallel"),
+        choices=("1", "2", "fused", "overhead", "parallel", "orbit"),
         help="the paper's Table 1 (no shadows: view-aligned, half-angle, MSPP 4/8/16 at 16..512"
         " slices) and/or Table 2 (shadows: half-angle, MSPP 2..6 at 32..512 slices); fused:"
         " fused MSPP n = 8/16/32 against them, the best unshadowed cases and fused n = 16"
@@ -135,7 +140,10 @@ def add_bench_parser(sub) -> None:
         " pass of every method at 8x8 and 512 slices against a raw moderngl floor, with"
         f" llvmpipe rasterising in the calling thread ({LP_ENV}=0); parallel (on its own):"
         " frames per second of a 64-frame orbit at 256x256, serial and on --workers local"
-        " Dask worker processes (pip install 'mspp[parallel]')",
+        " Dask worker processes (pip install 'mspp[parallel]'); orbit (on its own): a 36-frame"
+        " orbit at 512x512 with the light fixed in world space, fused MSPP reading the light"
+        " volume against fused MSPP without and with shadows and half-angle, and the light"
+        " volume's build",
     )
     c.add_argument(
         "--workers",
@@ -348,6 +356,8 @@ def _provenance(args: argparse.Namespace, r: Renderer) -> dict[str, str]:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     """Run ``mspp bench``; returns the exit status."""
+    if args.table and "orbit" in args.table:
+        return _cmd_orbit(args)
     if args.table and "parallel" in args.table:
         return _cmd_parallel(args)
     if args.workers:
@@ -459,32 +469,42 @@ def _cmd_overhead(args: argparse.Namespace, table: Table) -> int:
     return 0
 
 
-def _cmd_parallel(args: argparse.Namespace) -> int:
-    """``--table parallel``: see :mod:`mspp.bench.parallel`."""
-    from .parallel import cpu_line, run_parallel, write_parallel_csv, write_parallel_markdown
-
+def _alone(args: argparse.Namespace, table: str, why: str, **more) -> None:
+    """A table that runs on its own (``why``: what it sets itself) and takes none of the
+    case options (nor ``more``: ``slices=args.slices`` ...)."""
     if len(set(args.table)) > 1:
-        raise MsppError("--table parallel runs on its own (its own image size and frames)")
+        raise MsppError(f"--table {table} runs on its own ({why})")
     given = {
         "--peers": args.peers,
         "--breakdown": args.breakdown,
         "--gallium-noop": args.gallium_noop,
-        "--slices": args.slices,
+        **{f"--{k}": v for k, v in more.items()},
         "--methods": args.methods,
         "--slices-per-pass": args.slices_per_pass,
         "--shadows": args.shadows,
     }
     for flag, value in given.items():
         if value:
-            raise MsppError(f"--table parallel takes no {flag}")
+            raise MsppError(f"--table {table} takes no {flag}")
+
+
+def _one_scene(args: argparse.Namespace, table: str) -> tuple[BenchScene, SceneInfo]:
+    loaded = _scenes(args)
+    if len(loaded) > 1:
+        raise MsppError(f"--table {table} times one dataset: give one --datasets FILE")
+    return loaded[0]
+
+
+def _cmd_parallel(args: argparse.Namespace) -> int:
+    """``--table parallel``: see :mod:`mspp.bench.parallel`."""
+    from .parallel import cpu_line, run_parallel, write_parallel_csv, write_parallel_markdown
+
+    _alone(args, "parallel", "its own image size and frames", slices=args.slices)
     opts = _options(args, PARALLEL_QUICK if args.quick else PARALLEL)
     workers = list(dict.fromkeys(args.workers or (1, 2)))
     name = _name(args, []) if args.name else ("quick-parallel" if args.quick else "parallel")
     out = _out(args)
-    loaded = _scenes(args)
-    if len(loaded) > 1:
-        raise MsppError("--table parallel times one dataset: give one --datasets FILE")
-    scene, info = loaded[0]
+    scene, info = _one_scene(args, "parallel")
     out.mkdir(parents=True, exist_ok=True)
     with _advancing(not args.no_progress, opts.frames * (1 + len(workers))) as advance:
         runs = run_parallel(scene, opts, workers, advance)
@@ -506,6 +526,54 @@ def _cmd_parallel(args: argparse.Namespace) -> int:
         rt.add_row(
             run.label, f"{run.seconds:.2f}", f"{run.fps:.2f}", f"{run.fps / runs[0].fps:.2f}x"
         )
+    Console().print(rt)
+    print(f"wrote {md}, {csv_path}")
+    return 0
+
+
+def _cmd_orbit(args: argparse.Namespace) -> int:
+    """``--table orbit``: see :mod:`mspp.bench.orbit_table`."""
+    from .orbit_table import (
+        ORBIT_CASES,
+        cpu_line,
+        orbit_rows,
+        run_orbit,
+        write_orbit_csv,
+        write_orbit_markdown,
+    )
+
+    _alone(args, "orbit", "its own cases and frames", workers=args.workers)
+    mode = ORBIT_QUICK if args.quick else ORBIT
+    if args.slices and len(args.slices) > 1:
+        raise MsppError("--table orbit takes one --slices count")
+    slices = args.slices[0] if args.slices else mode["slices"]
+    opts = _options(args, mode)
+    name = _name(args, []) if args.name else ("quick-orbit" if args.quick else "orbit")
+    out = _out(args)
+    scene, info = _one_scene(args, "orbit")
+    out.mkdir(parents=True, exist_ok=True)
+    total = 7 + opts.frames * len(ORBIT_CASES)
+    with Renderer(size=opts.size) as r:
+        header = _provenance(args, r)
+        with _advancing(not args.no_progress, total) as advance:
+            result = run_orbit(r, scene, opts, slices, advance)
+    md, csv_path = (out / f"{name}{ext}" for ext in (".md", ".csv"))
+    write_orbit_markdown(md, result, header, info.name, opts)
+    write_orbit_csv(csv_path, result)
+    from rich.console import Console
+    from rich.table import Table as RichTable
+
+    nx, ny, nz = result.light_volume
+    rt = RichTable(
+        title=f"{info.name}, {opts.frames}-frame orbit at {opts.size[0]}x{opts.size[1]},"
+        f" {slices} slices; light volume {nx} x {ny} x {nz}",
+        caption=f"(a)/(b) {result.overhead:.2f} (target <= 1.3); (c)/((a) + build/"
+        f"{opts.frames}) {result.speedup:.2f} (target >= 2); {cpu_line()}",
+    )
+    for col in ("case", "ms per frame", "against (b)"):
+        rt.add_column(col, justify="left" if col == "case" else "right")
+    for row in orbit_rows(result):
+        rt.add_row(*row)
     Console().print(rt)
     print(f"wrote {md}, {csv_path}")
     return 0
