@@ -9,6 +9,7 @@ import pytest
 
 import mspp
 from mspp import Camera, DirectionalLight, Illumination, PointLight
+from mspp.figures import psnr
 from mspp.lightvolume import ROLE
 from mspp.methods import METHODS
 from mspp.scene import srgb_to_linear
@@ -25,12 +26,6 @@ from .test_render import (
 
 EYE_METHODS = [m.name for m in METHODS.values() if m.composite == 0]
 """Every method that composites eye samples: each reads the light volume."""
-
-
-def psnr(a: np.ndarray, b: np.ndarray) -> float:
-    d = a[..., :3].astype(np.float64) - b[..., :3]
-    mse = float(np.mean(d**2))
-    return float("inf") if mse == 0 else 10 * np.log10(255.0**2 / mse)
 
 
 @pytest.mark.parametrize("method", EYE_METHODS)
@@ -176,3 +171,27 @@ def test_ground_shadow_from_the_light_volume(make_renderer):
     ref = r.render(vol, method="half-angle", **kw)
     img = r.render(vol, method="mspp-fused", light_volume=True, **kw)
     assert psnr(img, ref) >= 38.0
+
+
+def test_cli_light_volume_stats_and_refusals(tmp_path, capsys):
+    from mspp.cli import main
+
+    src = tmp_path / "v.npy"
+    np.save(src, np.asarray(_synthetic().data))
+    out = tmp_path / "lv.png"
+    common = ["--size", "48x48", "--slices", "48", "--light-space", "world"]
+    assert main(["render", str(src), "-o", str(out), "--light-volume", "--stats", *common]) == 0
+    assert out.is_file()
+    assert "light volume" in capsys.readouterr().out
+    # a bricked volume: one line, exit 2, no output written
+    bad = tmp_path / "bricked.png"
+    argv = ["render", str(src), "-o", str(bad), "--light-volume", "--brick-size", "16", *common]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("mspp: error:") and "bricked" in err[0]
+    assert not bad.exists()
+    argv = ["render", str(src), "-o", str(bad), "--light-volume-divisor", "0", *common]
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2 and not bad.exists()
+    assert "--light-volume-divisor must be an integer in [1, 16]" in capsys.readouterr().err

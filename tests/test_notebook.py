@@ -83,7 +83,11 @@ def test_drag_orbits_and_the_next_frame_differs(viewer):
 
 
 def test_controls_change_the_scene(viewer):
-    method, shadows, translucency = viewer.controls.children
+    method, shadows, light_volume, translucency = viewer.controls.children
+    light_volume.value = True
+    viewer.screenshot()
+    assert viewer.state.settings.light_volume and viewer.renderer.stats.light_volume_bytes > 0
+    light_volume.value = False
     method.value = "half-angle"
     shadows.value = False
     translucency.value = 0.5
@@ -95,6 +99,7 @@ def test_controls_change_the_scene(viewer):
     )
     viewer.screenshot()
     assert viewer.renderer.stats.method == "half-angle" and not viewer.renderer.stats.shadows
+    assert viewer.renderer.stats.light_volume_bytes == 0
 
 
 def test_import_mspp_stays_light():

@@ -9,6 +9,8 @@ be started.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import json
 import os
 import subprocess
@@ -401,3 +403,29 @@ def test_state_setters_validate(headsq):
     assert st.preview_slices() == "auto"  # the default: the planner's count at quality / 4
     set_value(st, "slices", 256)
     assert st.preview_slices() == 256 // 4
+
+
+def test_light_volume_while_the_light_is_fixed_to_the_volume(headsq):
+    st = headsq_state(headsq)
+    assert not st.settings.light_volume  # the light follows the camera: every move rebuilds
+    set_value(st, "light_space", "world")
+    assert st.settings.light_volume
+    world = replace(headsq_state(headsq), light=DirectionalLight(space="world"))
+    assert world.settings.light_volume  # made with the light fixed to the volume
+    set_value(world, "light_volume", False)  # the panel's checkbox
+    assert not world.settings.light_volume
+    set_value(world, "light_volume", True)
+
+    def divisor(preview: bool) -> int:
+        return world.render_kwargs(preview)["light_volume_divisor"]
+
+    assert divisor(False) == 2
+    # an orbit keeps the full light volume in its preview frames
+    world.camera = Camera(azimuth=40)
+    assert divisor(True) == 2
+    # a light drag or a transfer function edit builds a coarse one until the next still frame
+    set_value(world, "light_direction", (0.2, -1.0, -0.5))
+    assert divisor(True) == 4 and divisor(True) == 4
+    assert divisor(False) == 2 and divisor(True) == 2
+    set_value(world, "tf", "ct-soft")
+    assert divisor(True) == 4

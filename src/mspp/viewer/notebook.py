@@ -2,10 +2,10 @@
 
 Frames are rendered offscreen through EGL by :class:`mspp.Renderer` and sent to the browser
 as images; pointer drags orbit (shift: move the light, right button: pan), the wheel zooms,
-a few ipywidgets (:data:`CONTROLS`: method, shadows, translucency) change the scene, each made
-from its setting's declaration (:mod:`mspp.settings`: a dropdown for a choice, a checkbox for a
-bool, a slider for a number, a colour picker for a colour). The state is the window viewer's
-:class:`.state.ViewerState` and the mouse arithmetic its :mod:`.controls`.
+a few ipywidgets (:data:`CONTROLS`: method, shadows, light volume, translucency) change the
+scene, each made from its setting's declaration (:mod:`mspp.settings`: a dropdown for a choice,
+a checkbox for a bool, a slider for a number, a colour picker for a colour). The state is the
+window viewer's :class:`.state.ViewerState` and the mouse arithmetic its :mod:`.controls`.
 
 ``display(viewer)`` gives the live widget and, beside it in the same output, the current frame
 as a PNG (``image/png``), which a saved notebook keeps: nbconvert, GitHub and a notebook
@@ -33,7 +33,7 @@ from .state import DECLARED, ViewerState, get_value, set_value
 
 BUTTON_NAMES = {1: "left", 2: "right", 3: "middle"}
 
-CONTROLS = ("method", "shadows", "translucency")
+CONTROLS = ("method", "shadows", "light_volume", "translucency")
 """The declared settings the widget's controls change, in order (their ``set`` names)."""
 
 

@@ -73,6 +73,13 @@ class ViewerState:
     max_targets : int, optional
         The GPU's colour attachments (:attr:`mspp.Renderer.max_targets`), set by whoever owns
         the renderer; while ``None``, slices per pass are checked by the renderer only.
+
+    The light volume (``settings.light_volume``, :mod:`mspp.lightvolume`) is on while the light
+    is fixed to the volume (``light_space`` world: at the start, and whenever the light space
+    is set), so an orbit costs eye passes only; the panel's checkbox turns it off or on. While
+    the light, the transfer function, the window or the clipping changes, preview frames build
+    a light volume of half the resolution (twice the divisor), and the next full-quality frame
+    the full one; a camera move alone keeps the full one.
     """
 
     frames: list[Volume]
@@ -94,8 +101,11 @@ class ViewerState:
     show_crop_box: bool = False
     overlays: tuple[str, ...] = ()
     max_targets: int | None = None
+    _light_still: tuple | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        if getattr(self.light, "space", "view") == "world" and not self.settings.light_volume:
+            self.settings = replace(self.settings, light_volume=True)
         if not self.frames:
             raise InputError("the viewer needs at least one volume")
         dims = self.frames[0].dims
@@ -161,6 +171,12 @@ class ViewerState:
             # a quarter of the light buffer too: the light passes are half the frame's cost
             # (Engine, 512x512, 64 slices on llvmpipe: 147 ms at 512^2, 64 ms at 128^2)
             settings["light_size"] = max(64, s.light_size_for(size) // 4)
+        light = self._light_key()
+        if not preview:
+            self._light_still = light
+        elif s.light_volume and light != self._light_still:  # progressive: a coarser one
+            hi = int(specs(RenderSettings)["light_volume_divisor"].hi)
+            settings["light_volume_divisor"] = min(hi, 2 * s.light_volume_divisor)
         return dict(
             tf=self.tf,
             camera=self.camera,
@@ -169,6 +185,24 @@ class ViewerState:
             meshes=self.meshes,
             ground=self.ground,
             **settings,
+        )
+
+    def _light_key(self) -> tuple:
+        """What the light volume depends on in the state (a light fixed to the camera: the
+        camera too)."""
+        s = self.settings
+        camera = self.camera if getattr(self.light, "space", "view") == "view" else None
+        return (
+            self.frame,
+            self.window,
+            self.tf,
+            self.light,
+            camera,
+            self.illumination.translucency,
+            s.crop,
+            s.clip_planes,
+            s.light_volume_divisor,
+            s.precision,
         )
 
     def overlay_key(self, size: Sequence[int]) -> tuple:
@@ -351,3 +385,6 @@ def set_value(state: ViewerState, name: str, value: object | Sequence[float]) ->
         setter(state, value)
     except (TypeError, ValueError) as exc:
         raise InputError(f"bad value for {name}: {value!r} ({exc})") from None
+    if name == "light_space":  # the light volume while the light is fixed to the volume
+        world = getattr(state.light, "space", "view") == "world"
+        state.settings = replace(state.settings, light_volume=world)
