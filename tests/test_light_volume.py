@@ -52,9 +52,9 @@ def test_block_shadow_falls_where_half_angle_s_does(make_renderer, method):
     assert (floor_only[core] - with_block[core]).min() >= 40
     # and the image is half-angle's within the light volume's resolution: a voxel here, against
     # half-angle's light buffer of a quarter voxel; the floor and the block's top are sharp
-    # surfaces that the light crosses within a layer (measured 31.4 dB view-aligned, 33.7 the
-    # others; the datasets' 46 dB and more: test_engine_equals_half_angle_within_psnr)
-    assert psnr(with_block, half_angle) >= 30.0
+    # surfaces that the light crosses within a layer (measured 33.6 dB view-aligned, 38.1-38.2
+    # the others; Engine 50 dB: test_engine_equals_half_angle_within_psnr)
+    assert psnr(with_block, half_angle) >= 32.0
 
 
 @pytest.mark.parametrize("method", ["half-angle", "mspp", "mspp-fused"])

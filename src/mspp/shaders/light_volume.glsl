@@ -21,14 +21,6 @@ float light_volume_T(vec3 world) {
     if (c.w <= 0.0) return 1.0;
     vec2 uv = c.xy / c.w * 0.5 + 0.5;
     if (any(lessThan(uv, vec2(0.0))) || any(greaterThan(uv, vec2(1.0)))) return 1.0;
-    // bilinear in the two layers around the point, geometric between them: along a ray the
-    // transmittance falls exponentially (exactly so through a uniform medium), so a dense
-    // surface between two layers is not lit as if the light fell linearly
-    float layers = float(textureSize(u_light_volume, 0).z);
-    float z = clamp((dot(u_lv_plane, world) + u_lv_offset) * layers - 0.5, 0.0, layers - 1.0);
-    float k = min(floor(z), layers - 2.0), f = z - k;
-    float a = textureLod(u_light_volume, vec3(uv, (k + 0.5) / layers), 0.0).r;
-    float b = textureLod(u_light_volume, vec3(uv, (k + 1.5) / layers), 0.0).r;
-    if (a <= 0.0 || b <= 0.0) return mix(a, b, f);
-    return a * exp2(f * log2(b / a));
+    vec3 t = vec3(uv, dot(u_lv_plane, world) + u_lv_offset);
+    return textureLod(u_light_volume, t, 0.0).r;
 }
