@@ -141,7 +141,7 @@ def test_memory_counted_and_released_when_the_mode_is_left(make_renderer):
     # raster target besides it
     assert r.stats.buffer_bytes == 40 * 30 * (16 + 4 + 1) + held
     # 24 voxels per axis over 2: 12 layers, the light plane's side over 2 texels across
-    nx, ny, nz = r.executor.pool.find(ROLE, r._last.textures[ROLE]).size
+    nx, ny, nz = r.stats.light_volume_shape
     assert nx == ny and nz >= 12 and held == nx * ny * nz * 4
     r.render(vol, **kw)
     assert r.executor.pool.resident_bytes((ROLE,)) == 0

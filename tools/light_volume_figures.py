@@ -47,7 +47,7 @@ def main() -> None:
             for d in DIVISORS:
                 lv = dict(light_volume=True, light_volume_divisor=d)
                 img = r.render(vol, method="mspp-fused", **kw, **lv)
-                shape = "x".join(map(str, r._last.textures["light.volume"].size))
+                shape = "x".join(map(str, r.stats.light_volume_shape))
                 mib = r.stats.light_volume_bytes / 2**20
                 va = r.render(vol, method="view-aligned", **kw, **lv)
                 cells.append(f"{psnr(img, ref):.1f} / {psnr(va, ref):.1f} ({shape}, {mib:.1f} MiB)")

@@ -94,6 +94,8 @@ class FrameStats:
         Whether the frame (re)built the light volume before its eye passes.
     light_volume_ms : float
         The time of that build (ended by ``glFinish``; NaN when none ran).
+    light_volume_shape : tuple of int
+        The light volume's texels across, across and layers (``()`` without).
     """
 
     method: str
@@ -115,6 +117,7 @@ class FrameStats:
     light_volume_bytes: int = 0
     light_volume_built: bool = False
     light_volume_ms: float = float("nan")
+    light_volume_shape: tuple[int, ...] = ()
 
     def as_rows(self) -> list[tuple[str, str]]:
         """``(label, value)`` pairs for printing."""
@@ -140,7 +143,9 @@ class FrameStats:
         if not self.light_volume_bytes:
             return []
         built = f"built, {self.light_volume_ms:.2f} ms" if self.light_volume_built else "reused"
-        return [("light volume", f"{self.light_volume_bytes / 2**20:.1f} MiB, {built}")]
+        shape = " x ".join(map(str, self.light_volume_shape))
+        mib = self.light_volume_bytes / 2**20
+        return [("light volume", f"{shape}, {mib:.1f} MiB, {built}")]
 
 
 def check_size(size: Sequence[int]) -> tuple[int, int]:
@@ -620,6 +625,7 @@ class Renderer:
             light_volume_bytes=lv.nbytes if lv is not None else 0,
             light_volume_built=self.executor.built,
             light_volume_ms=self.executor.last_build_ms if self.executor.built else float("nan"),
+            light_volume_shape=tuple(lv.spec.size) if lv is not None else (),
         )
         return image
 

@@ -92,7 +92,7 @@ def run_orbit(
             builds.append(r.stats.light_volume_ms)
         if advance:
             advance(f"light volume build {i + 1}")
-    shape = tuple(r._last.textures["light.volume"].size)
+    shape = r.stats.light_volume_shape
     nbytes = r.stats.light_volume_bytes
     cameras = orbit(scene.camera, opts.frames)
     times: dict[str, list[float]] = {k: [] for k, _, _ in ORBIT_CASES}
