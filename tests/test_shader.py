@@ -25,6 +25,7 @@ def test_includes_and_defines_expanded():
         CLIP=1,
         PREINT=1,
         BRICKED=0,
+        LV_POINT=0,
     )
     assert src.startswith("#version 430 core\n")
     assert "#define N_LIGHT 4" in src and "#define SHADOW 2" in src

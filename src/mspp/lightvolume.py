@@ -43,7 +43,7 @@ import numpy as np
 from .geometry import SliceStack, box_corners, light_matrix, light_texel_size, point_light_matrix
 from .gpu.specs import TextureSpec
 
-__all__ = ["LightVolume", "light_volume_shape", "plan_light_volume"]
+__all__ = ["LightVolume", "eye_map", "light_volume_shape", "plan_light_volume"]
 
 ROLE = "light.volume"
 """The texture role of the light volume in the frame plans that read and build it."""
@@ -69,6 +69,32 @@ class LightVolume:
     @property
     def nbytes(self) -> int:
         return self.spec.nbytes
+
+
+def eye_map(lv: LightVolume, normal: np.ndarray, wl: np.ndarray, at_plane: bool):
+    """For a directional light, where an eye sample at ``x`` on the slice plane
+    ``dot(normal, x) = d`` reads the light volume (``light_volume_sample.glsl``), as one affine
+    map: the light ray's crossing with the plane, ``x - wl (dot(normal, x) - d) / dot(normal,
+    wl)`` (``at_plane``; else ``x`` itself), then its texture coordinate, both affine. Returns
+    the 4 x 4 matrix of ``(x, 1)`` and the vector that multiplies ``d`` (``u_lv_map``,
+    ``u_lv_d``): a dozen multiply-adds per sample instead of the projection's."""
+    vp = lv.values["u_lv_vp"]
+    k = np.zeros((3, 4))
+    k[:2, :3] = 0.5 * vp[:2, :3]  # orthographic: w = 1
+    k[:2, 3] = 0.5 * vp[:2, 3] + 0.5
+    k[2, :3] = lv.values["u_lv_plane"]
+    k[2, 3] = lv.values["u_lv_offset"]
+    m = np.eye(4)
+    d = np.zeros(3)
+    if at_plane:
+        wl = np.asarray(wl, dtype=np.float64)
+        c = float(np.dot(normal, wl))
+        m[:3, :3] = k[:, :3] @ (np.eye(3) - np.outer(wl, normal) / c)
+        d = k[:, :3] @ wl / c
+    else:
+        m[:3, :3] = k[:, :3]
+    m[:3, 3] = k[:, 3]
+    return m, d
 
 
 def _projection(wl, light_pos, points, extents) -> tuple[np.ndarray, np.ndarray]:

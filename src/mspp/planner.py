@@ -46,7 +46,7 @@ from .gpu.upload import VolumeUpload, plan_upload
 from .mesh import SurfaceSet
 from .methods import get_method
 from .lightvolume import ROLE as LIGHT_VOLUME
-from .lightvolume import plan_light_volume
+from .lightvolume import eye_map, plan_light_volume
 from .methods.common import clear_eye, declare_eye, light_volume_surfaces, resolve, surface_setup
 from .plan import BrickPlan, Frame, FramePlan, PlanBuilder, VolumeInfo
 from .settings import AUTO
@@ -589,6 +589,8 @@ def plan_frame(
         "u_lv_vp": np.eye(4),
         "u_lv_plane": (0.0, 0.0, 0.0),
         "u_lv_offset": 0.0,
+        "u_lv_map": np.eye(4),
+        "u_lv_d": (0.0, 0.0, 0.0),
         # half-angle slicing: read on the sample's plane, as half-angle's buffer holds it
         "u_lv_at_plane": int(m.casts_shadows),
     }
@@ -610,6 +612,10 @@ def plan_frame(
             occupancy=build_occupancy,
         )
         values.update(lvol.values)
+        if light_pos is None:
+            values["u_lv_map"], values["u_lv_d"] = eye_map(
+                lvol, stack.normal, wl, bool(values["u_lv_at_plane"])
+            )
 
     b = PlanBuilder(frame)
     b.meta["surfaces_key"] = surfaces_key

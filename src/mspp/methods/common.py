@@ -136,6 +136,7 @@ def slice_eye_pass(b: PlanBuilder, shadow: Shadow, light: str | None = None, n: 
         "eye.frag",
         {"SPACE": Space.EYE},
         SHADOW=int(shadow),
+        LV_POINT=int(shadow == Shadow.VOLUME and f.point_light),
         N_LIGHT=n if shadow == Shadow.MULTI else 1,
         COMPOSITE=f.composite,
         SHADING=f.shading if f.composite == Composite.EA else 0,

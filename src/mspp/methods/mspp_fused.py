@@ -92,6 +92,7 @@ class MSPPFused(HalfAngleSlicing):
             "hull.vert",
             "fused_eye.frag",
             SHADOW=int(Shadow.VOLUME) if f.light_volume else int(f.shadows),
+            LV_POINT=int(f.light_volume and f.point_light),
             FTB=int(ftb),
             ERT=int(ftb and f.early_termination < 1.0),
             EYE_FORMAT=f"rgba{image_fmt}",

@@ -1,5 +1,11 @@
 // How eye samples read the light volume (light_volume.glsl) with their slab's own shadow
 // (common.glsl, slab_self_shadow): eye.frag and fused_eye.frag.
+//! requires: LV_POINT
+// LV_POINT 0 (a directional light): the read point's texture coordinate is affine in the sample
+// (u_lv_map, u_lv_d; mspp.lightvolume.eye_map); 1: projected per sample. A define, not a
+// uniform: llvmpipe runs both sides of a branch on a uniform, and the projection costs an
+// eye pass a third of its time (Engine, 512x512: the eye pass 1.67x the unshadowed one
+// projected, 1.22x by the map).
 
 #include "common.glsl"
 #include "light_volume.glsl"
@@ -12,8 +18,14 @@
 // View-aligned slices (0), which the light may run along: at `world` itself, the light reaching
 // the slab's extinction, which already holds the slab's own shadow up to there (factor 1).
 float light_volume_sample(vec3 world, float d, float alpha, float ratio) {
+#if LV_POINT == 0
+    vec3 t = (u_lv_map * vec4(world, 1.0)).xyz + u_lv_d * d;
+    float T = textureLod(u_light_volume, t, 0.0).r;
+    return u_lv_at_plane == 1 ? T * slab_self_shadow(alpha, ratio) : T;
+#else
     if (u_lv_at_plane == 0) return light_volume_T(world);
     vec3 l = light_direction(world);
     vec3 p = world - l * ((dot(u_h, world) - d) / dot(u_h, l));
     return light_volume_T(p) * slab_self_shadow(alpha, ratio);
+#endif
 }
