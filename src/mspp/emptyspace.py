@@ -14,35 +14,54 @@ from .scene import span_map
 BLOCK = 8  # voxels per block edge
 
 
-def block_min_max(data: np.ndarray, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """Per-block min and max over ``BLOCK``-voxel blocks grown by one voxel on each side (the
-    reach of trilinear filtering), as float64 arrays ``[bz][by][bx]``.
+def block_min_max(
+    data: np.ndarray, scale: float = 1.0, block: int = BLOCK
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-block min and max over ``block``-voxel blocks grown by one voxel on each side (the
+    reach of trilinear filtering) and clamped to the volume, as float64 arrays ``[bz][by][bx]``.
 
     Float data is reduced in float32, as its texture holds it: values divided by ``scale``
     (the upload's ``texel_scale``, a power of two for float64 beyond float32's range), the
-    results multiplied back."""
+    results multiplied back; NaN and Inf count as 0 (the masked texture's value channel).
+
+    The reduction is separable (a box's min is the min over z of the min over y of the min over
+    x), taken z first: contiguous planes, then rows, then the small remainder, so it reads the
+    volume about once (Engine, 256 x 256 x 128 uint8: 2.5 ms; the GPU's version is
+    :func:`mspp.gpu.occupancy.gpu_block_min_max`)."""
     if data.dtype.kind == "f":
         with np.errstate(over="ignore"):  # finite values fit once scaled; Inf is zeroed
             d = (data / scale if scale != 1.0 else data).astype(np.float32)
         d = np.where(np.isfinite(d), d, np.float32(0))
     else:
-        d = data
-    pad = [(1, (-s) % BLOCK + 1) for s in d.shape]
-    lo = np.pad(d, pad, mode="edge")
-    shape = [(s + BLOCK - 1) // BLOCK for s in d.shape]
-    # grow by one voxel: min/max over a sliding 3-voxel window, then reduce per block
-    mn, mx = lo, lo
-    for axis in range(3):
-        a = np.moveaxis(mn, axis, 0)
-        b = np.moveaxis(mx, axis, 0)
-        mn = np.moveaxis(np.minimum(np.minimum(a[:-2], a[1:-1]), a[2:]), 0, axis)
-        mx = np.moveaxis(np.maximum(np.maximum(b[:-2], b[1:-1]), b[2:]), 0, axis)
-    bz, by, bx = shape
-    mn = mn.reshape(bz, BLOCK, by, BLOCK, bx, BLOCK).min(axis=(1, 3, 5)).astype(np.float64)
-    mx = mx.reshape(bz, BLOCK, by, BLOCK, bx, BLOCK).max(axis=(1, 3, 5)).astype(np.float64)
-    if data.dtype.kind == "f" and scale != 1.0:
-        mn, mx = mn * scale, mx * scale
-    return mn, mx
+        d = np.asarray(data)
+    out = []
+    for op in (np.minimum, np.maximum):
+        r = d
+        for axis in (0, 1, 2):
+            r = _grown_reduce(r, axis, op, block)
+        r = r.astype(np.float64)
+        if data.dtype.kind == "f" and scale != 1.0:
+            r = r * scale
+        out.append(r)
+    return out[0], out[1]
+
+
+def _grown_reduce(a: np.ndarray, axis: int, op: np.ufunc, block: int) -> np.ndarray:
+    """``op`` (minimum or maximum) of ``a`` over blocks of ``block`` along ``axis``, each grown
+    by the voxel on either side that exists."""
+    a = np.moveaxis(a, axis, 0)
+    n = a.shape[0]
+    full, count = n // block, -(-n // block)
+    parts = []
+    if full:
+        parts.append(op.reduce(a[: full * block].reshape(full, block, *a.shape[1:]), axis=1))
+    if full < count:  # the short last block
+        parts.append(op.reduce(a[full * block :], axis=0)[None])
+    r = parts[0] if len(parts) == 1 else np.concatenate(parts)
+    if count > 1:  # the ghosts: the last voxel of the block below, the first of the one above
+        r[1:] = op(r[1:], a[block - 1 : block * (count - 1) : block])
+        r[:-1] = op(r[:-1], a[block : block * (count - 1) + 1 : block])
+    return np.moveaxis(r, 0, axis)
 
 
 def occupancy(bmin: np.ndarray, bmax: np.ndarray, lut: np.ndarray, window) -> np.ndarray:

@@ -28,6 +28,7 @@ from .errors import InputError
 from .frame import FRAME, IMAGES, SAMPLERS, SHADERS
 from .gpu.context import capabilities, create_context, describe
 from .gpu.executor import Executor, PassTimer
+from .gpu.occupancy import BlockReducer, gpu_exact
 from .gpu.specs import TextureSpec
 from .gpu.upload import VolumeUpload, plan_upload
 from .mesh import Ground, Mesh, scene_surfaces
@@ -241,6 +242,25 @@ class Renderer:
         self._wrapped: tuple | None = None  # (array, spacing, Volume) of the last array drawn
         self._planned: tuple | None = None  # (windowed Volume, tf, camera) of the last plan
         self._fallback: str | None = None  # why the last bricked plan was downsampled instead
+        self._reducer: BlockReducer | None = None
+        self.occupancy = "auto"
+
+    @property
+    def occupancy(self) -> str:
+        """Where a new volume's empty-space blocks (per-block min / max) are computed:
+        ``"gpu"``, by a compute pass over the volume texture as uploaded
+        (:mod:`mspp.gpu.occupancy`); ``"numpy"``, by :func:`mspp.emptyspace.block_min_max`;
+        ``"auto"`` (the default), the GPU on a hardware driver and NumPy on a software one
+        (llvmpipe, softpipe), where the compute pass would run on the same CPU cores, slower
+        than NumPy's contiguous reduction. Either gives the same grid (tested), hence the
+        same image. A bricked volume, and integers that float32 rounds, always take NumPy's."""
+        return self._occupancy
+
+    @occupancy.setter
+    def occupancy(self, value: str) -> None:
+        if value not in ("auto", "gpu", "numpy"):
+            raise InputError(f"occupancy must be 'auto', 'gpu' or 'numpy', got {value!r}")
+        self._occupancy = value
 
     @property
     def keep_frames(self) -> int:
@@ -287,6 +307,9 @@ class Renderer:
         if self.ctx is None:
             return
         self.executor.release()
+        if self._reducer is not None:
+            self._reducer.release()
+            self._reducer = None
         self._output = None
         if self._owns_ctx:
             self.ctx.release()
@@ -412,7 +435,9 @@ class Renderer:
         meshes: Sequence[Mesh] = (),
         ground: Ground | bool | None = None,
     ) -> FramePlan:
-        """Plan one frame (NumPy only; no GL call). Keywords as :meth:`render`.
+        """Plan one frame (NumPy only; no GL call, except that with :attr:`occupancy` on the
+        GPU a new volume is uploaded and its empty-space blocks reduced). Keywords as
+        :meth:`render`.
 
         The plan can be inspected (:attr:`~mspp.plan.FramePlan.commands`), pickled, and
         replayed with :meth:`execute`, here (the volume is remembered) or on another renderer
@@ -488,8 +513,6 @@ class Renderer:
         slot.hold(fitted)
         upload = slot.upload()
         layout = slot.layout(s.brick_size, self.max_texture_size, budget)
-        if s.skip_empty and (m.uses_occupancy or layout is not None) and slot.blocks is None:
-            slot.blocks = block_min_max(fitted.data, upload.texel_scale)
         info = volume_info(
             fitted,
             upload,
@@ -499,6 +522,9 @@ class Renderer:
             cache=slot.cache,
             layout=layout,
         )
+        if s.skip_empty and (m.uses_occupancy or layout is not None) and slot.blocks is None:
+            slot.blocks = self._blocks(fitted, upload, info)
+            info = replace(info, blocks=slot.blocks)
         surfaces, surfaces_key = self._scene_surfaces(
             meshes, ground, scene["camera"], fitted.extents
         )
@@ -511,6 +537,26 @@ class Renderer:
             surfaces=surfaces,
             surfaces_key=surfaces_key,
         )
+
+    def _gpu_blocks(self) -> bool:
+        if self._occupancy == "auto":
+            software = ("llvmpipe", "softpipe", "swrast")
+            return not any(name in self.caps.renderer.lower() for name in software)
+        return self._occupancy == "gpu"
+
+    def _blocks(self, volume: Volume, upload: VolumeUpload, info) -> tuple:
+        """The per-block min / max of the volume held (:attr:`occupancy` says where): on the
+        GPU, the volume texture is filled here (the frame then finds it resident) and
+        reduced by a compute pass."""
+        if info.layout is not None or not self._gpu_blocks():
+            return block_min_max(volume.data, upload.texel_scale)
+        if not gpu_exact(upload, volume):
+            return block_min_max(volume.data, upload.texel_scale)
+        slot = self._slot
+        texture = self.executor.external_texture("volume", info.texture, slot.key, slot.voxels)
+        if self._reducer is None:
+            self._reducer = BlockReducer(self.ctx, SHADERS)
+        return self._reducer.min_max(texture, volume.dims, upload)
 
     def execute(
         self, plan: FramePlan, *, volume: Volume | None = None, readback: bool = True

@@ -386,6 +386,16 @@ class Executor:
         resident = sum(1 for b in slots if b in wanted)
         self.peak_resident_bricks = max(self.peak_resident_bricks, resident)
 
+    def external_texture(self, role: str, spec, key, content: Callable[[], np.ndarray]):
+        """The pool's texture of ``role`` as ``spec``, holding the content named ``key`` (filled
+        from ``content()`` unless it already holds it): a frame that then declares it finds it
+        resident and does not upload it again (the renderer computes a new volume's
+        empty-space blocks from it before planning, :mod:`mspp.gpu.occupancy`)."""
+        obj = self.pool.texture(role, spec)
+        if self._uploaded.get((role, spec), (None, None)) != (obj, key):
+            self._upload((role, spec), obj, content(), key)
+        return obj
+
     def _upload(self, key_of: tuple, obj, array: np.ndarray, key) -> None:
         if self._uploaded.get(key_of, (None, None)) != (obj, key):
             obj.write(np.ascontiguousarray(array))
