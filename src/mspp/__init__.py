@@ -4,6 +4,7 @@ The public API::
 
     import mspp
     vol = mspp.load("engine.nrrd")                  # or mspp.Volume(array, spacing=...)
+    steps = mspp.load_series("run.nii.gz")          # 4-D file, folder, glob, 4-D array: lazy
     img = mspp.render(array, spacing=(1, 1, 2))     # NumPy, dask, xarray (coords: spacing)
     img = mspp.render(vol, tf="engine", method="mspp", slices_per_pass=4)   # (H, W, 4) uint8
     tf = mspp.load_tf("bone.json")                  # mspp's JSON or ParaView's colour map
@@ -24,6 +25,7 @@ from .mesh import Ground, Mesh
 from .methods import METHODS
 from .plan import FramePlan
 from .renderer import FrameStats, Renderer, render
+from .series import Series, load_series
 from .scene import (
     Camera,
     DirectionalLight,
@@ -65,11 +67,13 @@ __all__ = [
     "ReadOptions",
     "RenderSettings",
     "Renderer",
+    "Series",
     "TransferFunction",
     "Volume",
     "as_volume",
     "default_volume",
     "load",
+    "load_series",
     "load_tf",
     "render",
     "save_tf",

@@ -8,7 +8,8 @@ half-written animation.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
@@ -93,32 +94,39 @@ def check_animation(path: str | Path, fps: float) -> None:
         raise InputError(f"the frame rate must lie in (0, {MAX_FPS:g}] per second, got {fps!r}")
 
 
-def save_animation(path: str | Path, images: Sequence[np.ndarray], fps: float) -> None:
+def save_animation(path: str | Path, images: Iterable[np.ndarray], fps: float) -> None:
     """Write ``images`` (``(H, W, 4)`` uint8, in order) to ``path`` (.gif or .mp4, written
     atomically) at ``fps`` frames per second."""
+    with animation_writer(path, fps) as add:
+        for img in images:
+            add(img)
+
+
+@contextmanager
+def animation_writer(path: str | Path, fps: float) -> Iterator[Callable[[np.ndarray], None]]:
+    """Yield ``add(image)``, which appends a frame (``(H, W, 4)`` uint8) to the animation
+    ``path`` (.gif or .mp4) at ``fps``. MP4 frames go to the encoder as they come (a long
+    series holds one frame); a GIF's are kept until the end, as its writer needs them all. The
+    file is written atomically: an error leaves none."""
+    import imageio.v2 as iio2
     import imageio.v3 as iio
 
     check_animation(path, fps)
     path = Path(path)
-    suffix = path.suffix.lower()
-    stack = np.stack([img[..., :3] if suffix == ".mp4" else img for img in images])
     with atomic_output(path) as tmp:
-        if suffix == ".gif":
+        if path.suffix.lower() == ".gif":
+            frames: list[np.ndarray] = []
+            yield frames.append
             duration = 10 * max(1, round(100 / fps))  # ms, in whole hundredths
-            iio.imwrite(tmp, stack, extension=".gif", duration=duration, loop=0)
-        else:
-            h, w = stack.shape[1:3]
-            if h % 2 or w % 2:  # yuv420p needs even sides
-                stack = stack[:, : h - h % 2, : w - w % 2]
-            _write_mp4(tmp, stack, fps)
+            iio.imwrite(tmp, np.stack(frames), extension=".gif", duration=duration, loop=0)
+            return
+        # H.264 through the ffmpeg binary that imageio-ffmpeg ships
+        with iio2.get_writer(
+            tmp, format="FFMPEG", fps=fps, codec="libx264", quality=8, macro_block_size=1
+        ) as w:
 
+            def add(img: np.ndarray) -> None:
+                h, w_ = img.shape[:2]  # yuv420p needs even sides
+                w.append_data(np.ascontiguousarray(img[: h - h % 2, : w_ - w_ % 2, :3]))
 
-def _write_mp4(path: str, stack: np.ndarray, fps: float) -> None:
-    """H.264 through the ffmpeg binary that imageio-ffmpeg ships."""
-    import imageio.v2 as iio2
-
-    with iio2.get_writer(
-        path, format="FFMPEG", fps=fps, codec="libx264", quality=8, macro_block_size=1
-    ) as w:
-        for frame in stack:
-            w.append_data(frame)
+            yield add

@@ -32,6 +32,7 @@ from .options import (
     add_transparent_argument,
     float_in,
     load_from_args,
+    read_arguments,
     parse_size,
     positive_int,
     scene_from_args,
@@ -162,42 +163,56 @@ def _dask_turntable(scene: Scene, out: Path, frames: int, args: argparse.Namespa
 
 
 def cmd_series(args: argparse.Namespace) -> int:
-    from .animate import check_animation, save_animation
-    from .viewer.series import SeriesStep, series_paths
+    """``mspp series INPUT...``: ``mspp render INPUT --series`` for one input, and for several
+    files the series they make."""
+    from .series import load_series
 
-    out = Path(args.output)
+    options, read = read_arguments(args)
+    source = args.input[0] if len(args.input) == 1 else args.input
+    return _write_series(load_series(source, options, **read), Path(args.output), args)
+
+
+def _write_series(series, out: Path, args: argparse.Namespace) -> int:
+    """Every step of ``series`` from one view, with the first step's window, into the
+    animation ``out``: read, rendered and encoded one step at a time (an MP4 holds one
+    frame), or on Dask workers that each read their own steps."""
+    from rich.progress import Progress
+
+    from .animate import animation_writer, check_animation
+
     fps = DEFAULT_FPS if args.fps is None else args.fps
     check_animation(out, fps)
     _check_writable(out)
-    paths = series_paths(args.input)
-    first = load_from_args(argparse.Namespace(**{**vars(args), "input": paths[0]}))
-    scene = scene_from_args(args, first)
-    window = scene.volume.effective_window
-    # every step after the first is read where it is rendered, with the first one's window
-    steps = [SeriesStep.of(p, args, window) for p in paths[1:]]
+    scene = scene_from_args(args, series[0])
+    series = series.with_window(scene.volume.effective_window)
     kw = {**scene.render_kwargs(), "overlays": args.overlay}
-    if args.dask:
-        from rich.progress import Progress
+    count = len(series)
+    with Progress(transient=True) as bar, animation_writer(out, fps) as add:
+        task = bar.add_task(f"series {out.name}" + (f" on {args.dask}" if args.dask else ""))
+        bar.update(task, total=count)
+        if args.dask:
+            from .distributed import connect, render_frames
 
-        from .distributed import connect, render_frames
-
-        with connect(args.dask) as client, Progress(transient=True) as bar:
-            task = bar.add_task(f"series {out.name} on {args.dask}", total=len(paths))
-            images = render_frames(
-                client,
-                scene.volume,
-                [{}] + [{"volume": step} for step in steps],
-                size=scene.size,
-                settings=scene.settings,
-                shared=kw,
-                progress=lambda done, total: bar.update(task, completed=done),
-            )
-    else:
-        with Renderer(size=scene.size, settings=scene.settings) as r:
-            images = [r.render(scene.volume, **kw)]
-            images += [r.render(step.load(), **kw) for step in steps]
-    save_animation(out, images, fps)
-    print(f"wrote {out} ({len(images)} time steps)")
+            steps = [{"volume": series.step_ref(k)} for k in range(1, count)]
+            with connect(args.dask) as client:
+                images = render_frames(
+                    client,
+                    scene.volume,
+                    [{}, *steps],
+                    size=scene.size,
+                    settings=scene.settings,
+                    shared=kw,
+                    progress=lambda done, total: bar.update(task, completed=done),
+                )
+            for image in images:
+                add(image)
+        else:
+            with Renderer(size=scene.size, settings=scene.settings) as r:
+                add(r.render(scene.volume, **kw))
+                for k in range(1, count):
+                    add(r.render(series[k], **kw))
+                    bar.update(task, completed=k + 1)
+    print(f"wrote {out} ({count} time steps)")
     return 0
 
 
@@ -215,7 +230,7 @@ def _check_render_output(path: Path, args: argparse.Namespace) -> None:
     dask = ("--dask", args.dask is not None)
     for flag, given in (("--fps", args.fps is not None), sweep, dask):
         if given and not turntable:
-            raise MsppError(f"{flag} applies to a turntable: give --turntable K")
+            raise MsppError(f"{flag} applies to a turntable (or --series): give --turntable K")
     if turntable:
         from .animate import ANIMATION_SUFFIXES
 
@@ -231,6 +246,17 @@ def _check_render_output(path: Path, args: argparse.Namespace) -> None:
 
 def cmd_render(args: argparse.Namespace) -> int:
     out = Path(args.output)
+    if args.series:
+        from .series import load_series
+
+        if args.turntable:
+            raise MsppError("--series and --turntable: give one (a series is one view)")
+        if args.elevation_sweep:
+            raise MsppError("--elevation-sweep applies to a turntable: give --turntable K")
+        if args.transparent:
+            raise MsppError("--transparent needs PNG or TIFF images; a series has no alpha")
+        options, read = read_arguments(args)
+        return _write_series(load_series(args.input, options, **read), out, args)
     _check_render_output(out, args)
     volume = load_from_args(args)
     _render_scene(scene_from_args(args, volume), out, args)
@@ -290,7 +316,15 @@ def cmd_info(args: argparse.Namespace) -> int:
         if Path(args.histogram).suffix.lower() != ".png":
             raise MsppError(f"--histogram {args.histogram} must end in .png")
         _check_writable(Path(args.histogram))
-    v = load_from_args(args)
+    from dataclasses import replace
+
+    from .series import load_series
+
+    options, read = read_arguments(args)
+    series = load_series(args.input, options, **read)
+    v = series[0]
+    if len(series) > 1:  # a 4-D file, a t axis, a folder or glob of volumes: its first step
+        v = replace(v, meta={**v.meta, "time steps": f"{series.describe()} (step 0 below)"})
     print(describe(v, str(args.input), bins=args.bins, brick_size=args.brick_size))
     if args.histogram is not None:
         out = Path(args.histogram)
@@ -404,6 +438,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="draw the final light attenuation buffer as an inset at the bottom left",
     )
     r.add_argument(
+        "--series",
+        action="store_true",
+        help="INPUT is a time series (a 4-D NIfTI, an OME-Zarr with a t axis, a folder or a"
+        " quoted glob of volume files): every step from one view, with the first step's"
+        " window, written as OUT.gif or OUT.mp4 (--fps steps per second, --dask)",
+    )
+    r.add_argument(
         "--turntable",
         type=positive_int(1, 3600, "--turntable"),
         default=None,
@@ -415,8 +456,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=float_in(0.0, MAX_FPS, "--fps", above_lo=True),
         default=None,
         metavar="F",
-        help=f"turntable frames per second (default {DEFAULT_FPS:g}; a GIF keeps hundredths"
-        " of a second per frame)",
+        help=f"turntable frames (or --series steps) per second (default {DEFAULT_FPS:g}; a"
+        " GIF keeps hundredths of a second per frame)",
     )
     r.add_argument(
         "--elevation-sweep",
@@ -426,7 +467,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="turntable: the elevation swings DEG up and down about --elevation, once per turn"
         " (default 0)",
     )
-    _add_dask_argument(r, "the turntable's frames")
+    _add_dask_argument(
+        r, "the turntable's frames (--series: the steps, each worker reading its own)"
+    )
     add_transparent_argument(r)
     add_overlay_argument(r)
     add_scene_arguments(r)

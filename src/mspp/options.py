@@ -359,6 +359,13 @@ def load_from_args(args: argparse.Namespace) -> Volume:
     Without ``--max-memory`` the budget is :func:`~mspp.resample.machine_budget`: the
     renderer's default, at most half the machine's memory; a volume that decodes to more is
     downsampled while it is read where the reader streams (compressed NRRD)."""
+    options, read = read_arguments(args)
+    return load(args.input, options, **read)
+
+
+def read_arguments(args: argparse.Namespace) -> tuple[ReadOptions, dict]:
+    """The input options as :func:`mspp.load`'s ``options`` and keywords (the CLI's budget,
+    :func:`load_from_args`); :func:`mspp.load_series` takes the same."""
     options = ReadOptions(
         dims=args.dims,
         dtype=args.dtype,
@@ -367,9 +374,7 @@ def load_from_args(args: argparse.Namespace) -> Volume:
         spacing=args.spacing,
     )
     mib = args.max_memory
-    return load(
-        args.input,
-        options,
+    return options, dict(
         format=args.format,
         max_size=args.max_size,
         max_bytes=machine_budget() if mib is None else mib * 2**20,

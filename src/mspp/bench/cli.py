@@ -81,6 +81,11 @@ PARALLEL = {"size": (256, 256), "light_size": 256, "frames": 64, "warmup": 2}
 
 PARALLEL_QUICK = {"size": (64, 64), "light_size": 64, "frames": 8, "warmup": 1}
 
+SERIES = {"size": (256, 256), "light_size": 256, "frames": 8, "warmup": 1, "side": 512}
+"""Defaults of ``--table series``: 256x256, fused n = 16 at 256 slices, a 512^3 synthetic."""
+
+SERIES_QUICK = {"size": (64, 64), "light_size": 64, "frames": 2, "warmup": 1, "side": 40}
+
 OVERHEAD_QUICK = {"size": (8, 8), "light_size": 8, "slices": (40,), "frames": 2, "warmup": 1}
 """``--table overhead --quick``: 40 slices, so that the last group of every multi-slice case is
 a partial one."""
@@ -127,7 +132,7 @@ def add_bench_parser(sub) -> None:
     c.add_argument(
         "--table",
         nargs="+",
-        choices=("1", "2", "fused", "overhead", "parallel"),
+        choices=("1", "2", "fused", "overhead", "parallel", "series"),
         help="the paper's Table 1 (no shadows: view-aligned, half-angle, MSPP 4/8/16 at 16..512"
         " slices) and/or Table 2 (shadows: half-angle, MSPP 2..6 at 32..512 slices); fused:"
         " fused MSPP n = 8/16/32 against them, the best unshadowed cases and fused n = 16"
@@ -135,7 +140,10 @@ def add_bench_parser(sub) -> None:
         " pass of every method at 8x8 and 512 slices against a raw moderngl floor, with"
         f" llvmpipe rasterising in the calling thread ({LP_ENV}=0); parallel (on its own):"
         " frames per second of a 64-frame orbit at 256x256, serial and on --workers local"
-        " Dask worker processes (pip install 'mspp[parallel]')",
+        " Dask worker processes (pip install 'mspp[parallel]'); series (on its own): a"
+        " frame of the same volume against a frame of a new time step and a step's raw"
+        " upload, for Engine rolled along x and a 512^3 synthetic series (fused n = 16, 256"
+        " slices, 256x256)",
     )
     c.add_argument(
         "--workers",
@@ -350,6 +358,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     """Run ``mspp bench``; returns the exit status."""
     if args.table and "parallel" in args.table:
         return _cmd_parallel(args)
+    if args.table and "series" in args.table:
+        return _cmd_series(args)
     if args.workers:
         raise MsppError("--workers goes with --table parallel only")
     tables = _tables(args)
@@ -459,12 +469,10 @@ def _cmd_overhead(args: argparse.Namespace, table: Table) -> int:
     return 0
 
 
-def _cmd_parallel(args: argparse.Namespace) -> int:
-    """``--table parallel``: see :mod:`mspp.bench.parallel`."""
-    from .parallel import cpu_line, run_parallel, write_parallel_csv, write_parallel_markdown
-
+def _only(args: argparse.Namespace, table: str, allowed: tuple[str, ...] = ()) -> None:
+    """Refuse the options ``--table TABLE`` (which runs on its own) does not take."""
     if len(set(args.table)) > 1:
-        raise MsppError("--table parallel runs on its own (its own image size and frames)")
+        raise MsppError(f"--table {table} runs on its own (its own image size and frames)")
     given = {
         "--peers": args.peers,
         "--breakdown": args.breakdown,
@@ -473,19 +481,65 @@ def _cmd_parallel(args: argparse.Namespace) -> int:
         "--methods": args.methods,
         "--slices-per-pass": args.slices_per_pass,
         "--shadows": args.shadows,
+        "--workers": args.workers if table != "parallel" else None,
     }
     for flag, value in given.items():
-        if value:
-            raise MsppError(f"--table parallel takes no {flag}")
-    opts = _options(args, PARALLEL_QUICK if args.quick else PARALLEL)
-    workers = list(dict.fromkeys(args.workers or (1, 2)))
-    name = _name(args, []) if args.name else ("quick-parallel" if args.quick else "parallel")
+        if value and flag not in allowed:
+            raise MsppError(f"--table {table} takes no {flag}")
+
+
+def _one_scene(args: argparse.Namespace, table: str) -> tuple:
+    """``(name, out, scene, info)`` of a table that times one dataset (``--table parallel``,
+    ``series``); the output folder made."""
+    quick = "quick-" if args.quick else ""
+    name = _name(args, []) if args.name else f"{quick}{table}"
     out = _out(args)
     loaded = _scenes(args)
     if len(loaded) > 1:
-        raise MsppError("--table parallel times one dataset: give one --datasets FILE")
+        raise MsppError(f"--table {table} times one dataset: give one --datasets FILE")
     scene, info = loaded[0]
     out.mkdir(parents=True, exist_ok=True)
+    return name, out, scene, info
+
+
+def _cmd_series(args: argparse.Namespace) -> int:
+    """``--table series``: see :mod:`mspp.bench.series`."""
+    from .parallel import cpu_line
+    from .series import engine_series, run_series, series_markdown, synthetic_series
+    from .series import write_series_csv
+
+    _only(args, "series", ("--slices", "--slices-per-pass"))
+    mode = SERIES_QUICK if args.quick else SERIES
+    opts = _options(args, mode)
+    slices = args.slices[0] if args.slices else (32 if args.quick else 256)
+    n = args.slices_per_pass[0] if args.slices_per_pass else 16
+    name, out, scene, info = _one_scene(args, "series")
+    runs = []
+    side = mode["side"]
+    with _advancing(not args.no_progress, 4 * opts.frames) as advance:
+        runs.append(run_series(info.name, engine_series(scene), scene, opts, slices, n, advance))
+        synthetic = synthetic_series(side)
+        runs.append(run_series(f"synthetic {side}^3", synthetic, scene, opts, slices, n, advance))
+        del synthetic
+    with Renderer(size=(8, 8)) as r:
+        header = _provenance(args, r)
+    md, csv_path = (out / f"{name}{ext}" for ext in (".md", ".csv"))
+    text = series_markdown(runs, header, opts, cpu_line(), slices, n)
+    md.write_text(text)
+    write_series_csv(csv_path, runs)
+    print(text)
+    print(f"wrote {md}, {csv_path}")
+    return 0
+
+
+def _cmd_parallel(args: argparse.Namespace) -> int:
+    """``--table parallel``: see :mod:`mspp.bench.parallel`."""
+    from .parallel import cpu_line, run_parallel, write_parallel_csv, write_parallel_markdown
+
+    _only(args, "parallel")
+    opts = _options(args, PARALLEL_QUICK if args.quick else PARALLEL)
+    workers = list(dict.fromkeys(args.workers or (1, 2)))
+    name, out, scene, info = _one_scene(args, "parallel")
     with _advancing(not args.no_progress, opts.frames * (1 + len(workers))) as advance:
         runs = run_parallel(scene, opts, workers, advance)
     with Renderer(size=(8, 8)) as r:

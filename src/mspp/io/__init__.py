@@ -183,8 +183,23 @@ def _finish(volume: Volume, fmt: Format, options: ReadOptions) -> Volume:
     return volume
 
 
+def finish_step(volume: Volume, format_name: str, options: ReadOptions) -> Volume:
+    """A time series' step as :func:`load` finishes a volume (the spacing given, the
+    announced downsampling); ``options`` holds load's keywords (:mod:`mspp.series`)."""
+    return _finish(volume, FORMATS[format_name], options)
+
+
 def _fmt(v) -> str:
     return ", ".join(f"{x:g}" for x in v)
 
 
-__all__ = ["DTYPES", "FORMATS", "READERS", "Format", "ReadOptions", "detect", "load"]
+__all__ = [
+    "DTYPES",
+    "FORMATS",
+    "READERS",
+    "Format",
+    "ReadOptions",
+    "detect",
+    "finish_step",
+    "load",
+]

@@ -8,7 +8,9 @@ is read when it exceeds the memory budget, so that no file makes mspp hold more 
 it shows.
 
 NIfTI world coordinates are RAS; mspp shows patient volumes in LPS (:mod:`._orient`), so the
-axes are flipped and transposed onto L, P, S. A 4-D file shows its first volume.
+axes are flipped and transposed onto L, P, S. A 4-D file is a time series: :func:`read` gives
+its first volume, :func:`read_step` any one of them (``mspp.load_series``), :func:`time_steps`
+their count and the time between them (``pixdim[4]`` in the header's time unit).
 """
 
 from __future__ import annotations
@@ -51,11 +53,36 @@ def scaled_dtype(dtype: np.dtype) -> np.dtype:
     return np.dtype(np.float32 if narrow else np.float64)
 
 
+_TIME_UNITS = {
+    "sec": "s",
+    "msec": "ms",
+    "usec": "\u00b5s",
+    "hz": "Hz",
+    "ppm": "ppm",
+    "rads": "rad/s",
+}
+
+
 def read(path: Path, options: ReadOptions | None = None) -> Volume:
-    """Read a NIfTI file as a :class:`Volume` in LPS axis order."""
+    """Read a NIfTI file as a :class:`Volume` in LPS axis order (a 4-D file: its first
+    volume)."""
+    return read_step(path, 0, options)
+
+
+def time_steps(path: Path) -> tuple[int, float | None, str | None]:
+    """``(count, step, unit)``: the volumes of a 4-D file (1 for a 3-D one) and the time
+    between them from ``pixdim[4]`` (None where the header gives none)."""
+    h = _header(Path(path))
+    zooms = h["img"].header.get_zooms()
+    step = float(zooms[3]) if len(zooms) > 3 and np.isfinite(zooms[3]) and zooms[3] > 0 else None
+    unit = h["img"].header.get_xyzt_units()[1]
+    return h["extra"], step, _TIME_UNITS.get(unit) if step is not None else None
+
+
+def _header(path: Path) -> dict:
+    """What every volume of the file shares: the header, its affine and where the voxels are."""
     import nibabel as nib
 
-    path = Path(path)
     what = f"cannot read NIfTI {path}"
     with reading(f"NIfTI {path}"):
         # nibabel's header checks divide by the zooms a crafted header may make 0 or NaN
@@ -88,6 +115,35 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
             check_fits(need, max(0, file_size(data_file) - offset), what)
         else:  # the offset counts decompressed bytes
             check_fits(offset + need, file_size(data_file), what, compressed=True)
+    return dict(
+        img=img,
+        affine=affine,
+        dims=dims,
+        extra=extra,
+        dtype=dtype,
+        need=need,
+        what=what,
+        data_file=data_file,
+        method=method,
+        offset=offset,
+        proxy=proxy,
+    )
+
+
+def read_step(path: Path, step: int, options: ReadOptions | None = None) -> Volume:
+    """Volume ``step`` (0-based) of a NIfTI file, as :func:`read` reads the first."""
+    import nibabel as nib
+
+    path = Path(path)
+    h = _header(path)
+    img, affine, dims, extra, what = h["img"], h["affine"], h["dims"], h["extra"], h["what"]
+    if not 0 <= step < extra:
+        raise InputError(f"{what}: no volume {step}; the file holds {extra}")
+    dtype, data_file, method, proxy = h["dtype"], h["data_file"], h["method"], h["proxy"]
+    offset = h["offset"] + step * h["need"]
+    with reading(f"NIfTI {path}"):
+        if step and method == "raw":  # the later volumes must be there too
+            check_fits(h["need"], max(0, file_size(data_file) - offset), what)
         slope = float(getattr(proxy, "slope", 1.0))  # nibabel moves scl_* onto the proxy
         inter = float(getattr(proxy, "inter", 0.0))
         unit = img.header.get_xyzt_units()[0]
@@ -114,7 +170,7 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
     if notes:
         meta["spacing"] = "; ".join(notes)
     if extra > 1:
-        meta["volumes"] = f"first of {extra}"
+        meta["volumes"] = f"{'first' if step == 0 else f'number {step + 1}'} of {extra}"
     if (slope, inter) != (1.0, 0.0):
         meta["rescale"] = f"slope {slope:g}, intercept {inter:g}"
     return Volume(data, spacing=spacing, name=path.name, meta=meta)

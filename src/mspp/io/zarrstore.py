@@ -159,8 +159,13 @@ def _ome(group, source: str, level: int | None, meta: dict):
     return arr, axes, scale
 
 
-def _spatial(axes: list[dict], shape, what: str) -> tuple[list[int], dict]:
-    """Array axes of z, y, x and the index fixed for every other axis (which has size 1)."""
+def _is_time(axis: dict) -> bool:
+    return axis.get("type") == "time" or str(axis.get("name", "")).lower() == "t"
+
+
+def _spatial(axes: list[dict], shape, what: str, step: int | None = None) -> tuple[list[int], dict]:
+    """Array axes of z, y, x and the index fixed for every other axis: ``step`` on a time
+    axis (``mspp.load_series``), 0 on one of size 1."""
     names = [a["name"].lower() for a in axes]
     if {"x", "y", "z"} <= set(names):
         order = [names.index(n) for n in "zyx"]
@@ -171,10 +176,15 @@ def _spatial(axes: list[dict], shape, what: str) -> tuple[list[int], dict]:
     fixed = {}
     for i, n in enumerate(shape):
         if i not in order:
+            if step is not None and _is_time(axes[i]):
+                if not 0 <= step < n:
+                    raise InputError(f"{what}: no time step {step}; the t axis has {n}")
+                fixed[i] = step
+                continue
             if n != 1:
                 raise InputError(
-                    f"{what}: axis {names[i]!r} has {n} entries; only one is read (a time"
-                    " series or channels are not)"
+                    f"{what}: axis {names[i]!r} has {n} entries; only one is read"
+                    + (" (a time series: mspp.load_series, --series)" if _is_time(axes[i]) else "")
                 )
             fixed[i] = 0
     return order, fixed
@@ -269,8 +279,25 @@ def _read(
     return (out if sink is None else sink.out), f
 
 
-def read(path, options: ReadOptions | None = None) -> Volume:
-    """Read a zarr array or an OME-Zarr image (a folder or a URL) as ``[z][y][x]``."""
+def time_steps(path, options: ReadOptions | None = None) -> tuple[int, float | None, str | None]:
+    """``(count, step, unit)`` of an OME-Zarr image's t axis (1, None, None without one): the
+    steps and the time between them from the level's ``scale``."""
+    options = options or ReadOptions()
+    source = str(path)
+    with reading(f"zarr store {source}"):
+        node = _open(source)
+        if hasattr(node, "shape"):
+            return 1, None, None
+        arr, axes, scale = _ome(node, source, options.level, {})
+    for i, axis in enumerate(axes):
+        if _is_time(axis) and arr.shape[i] > 1:
+            return int(arr.shape[i]), float(scale[i]), axis.get("unit")
+    return 1, None, None
+
+
+def read(path, options: ReadOptions | None = None, step: int | None = None) -> Volume:
+    """Read a zarr array or an OME-Zarr image (a folder or a URL) as ``[z][y][x]``; ``step``:
+    that index of its t axis (only that step's chunks are read)."""
     options = options or ReadOptions()
     source = str(path)
     label = source.rstrip("/").rsplit("/", 1)[-1] or source
@@ -291,7 +318,7 @@ def read(path, options: ReadOptions | None = None) -> Volume:
         else:
             arr, axes, scale = _ome(node, source, options.level, meta)
         what = f"zarr store {source}"
-        order, fixed = _spatial(axes, arr.shape, what)
+        order, fixed = _spatial(axes, arr.shape, what, step)
         dtype = np.dtype(arr.dtype)
         if dtype.kind == "b":
             dtype = np.dtype(np.uint8)

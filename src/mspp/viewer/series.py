@@ -14,9 +14,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..scene import Volume
-
-# Files a folder of a time series is made of (a DICOM or TIFF folder is one volume instead).
-SERIES_SUFFIXES = (".nrrd", ".nhdr", ".nii", ".nii.gz", ".npy", ".npz", ".vti", ".vtk", ".slc")
+from ..series import SERIES_SUFFIXES
 
 
 def series_paths(inputs: list[str]) -> list[str]:

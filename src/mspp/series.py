@@ -1,0 +1,405 @@
+"""Time series: a lazy sequence of volumes of one shape and type, read one step at a time.
+
+:func:`load_series` takes a 4-D NIfTI file (all its volumes, the time step from the header), an
+OME-Zarr image with a t axis (one step's chunks read at a time), a folder, a glob or a list of
+volume files (sorted by the numbers in their names), or a 4-D NumPy / dask / xarray array whose
+first dimension (an xarray's ``t`` or ``time``) is time. The :class:`Series` it returns has a
+length, indexing and iteration; a step is read when it is asked for and only the last one read
+is kept, so a long series takes the memory of one step. Every step must have the first one's
+dims and dtype, and numbered files must not skip a number: otherwise :class:`InputError`.
+"""
+
+from __future__ import annotations
+
+import glob as globbing
+import math
+import re
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .arrays import _coordinate_step, _is_dataarray, as_volume
+from .errors import InputError
+from .scene import Volume
+
+__all__ = ["Series", "StepRef", "load_series", "series_files"]
+
+SERIES_SUFFIXES = (".nrrd", ".nhdr", ".nii", ".nii.gz", ".npy", ".npz", ".vti", ".vtk", ".slc")
+"""Files a folder or glob of a time series is made of (a DICOM or TIFF folder is one volume)."""
+
+_NUMBER = re.compile(r"(\d+)")
+
+
+class Series(Sequence):
+    """A time series of volumes, read lazily: ``len(s)``, ``s[k]``, ``for v in s``.
+
+    Parameters
+    ----------
+    count : int
+        Steps.
+    read : callable
+        ``read(k)`` returns step ``k`` as a :class:`~mspp.scene.Volume`.
+    name : str
+        For messages and ``mspp info``.
+    time_step : float, optional
+        Time between steps (None: not known).
+    time_unit : str, optional
+        Its unit (``s``, ``ms``, ...).
+    labels : sequence of str, optional
+        What each step is (its file), for messages.
+    """
+
+    def __init__(
+        self,
+        count: int,
+        read: Callable[[int], Volume],
+        *,
+        name: str = "series",
+        time_step: float | None = None,
+        time_unit: str | None = None,
+        labels: Sequence[str] | None = None,
+        refs: Callable[[int], tuple[str, int]] | None = None,
+    ) -> None:
+        if count < 1:
+            raise InputError(f"{name}: a time series needs at least one step")
+        self._count = count
+        self._read = read
+        self.name = name
+        self.time_step = time_step
+        self.time_unit = time_unit
+        self.labels = list(labels) if labels is not None else None
+        self._refs = refs  # k -> (source, index in it): where step k is read from
+        self._read_args: tuple = (None, {})  # (ReadOptions, load's keywords) of a file series
+        self.window: tuple[float, float] | None = None  # given to every step when set
+        self._first: Volume | None = None
+        self._last: tuple[int, Volume] | None = None
+
+    def __len__(self) -> int:
+        return self._count
+
+    def _label(self, k: int) -> str:
+        return self.labels[k] if self.labels else f"step {k} of {self.name}"
+
+    @property
+    def first(self) -> Volume:
+        """Step 0 (kept: its dims and dtype are what every step must have)."""
+        if self._first is None:
+            self._first = self._read(0)
+        return self._first
+
+    @property
+    def dims(self) -> tuple[int, int, int]:
+        return self.first.dims
+
+    @property
+    def dtype(self) -> np.dtype:
+        return self.first.data.dtype
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[i] for i in range(*k.indices(self._count))]
+        try:
+            k = int(k)
+        except (TypeError, ValueError):
+            raise TypeError(f"series indices must be integers, got {type(k).__name__}") from None
+        if k < 0:
+            k += self._count
+        if not 0 <= k < self._count:
+            raise IndexError(f"step {k} out of range: the series has {self._count}")
+        if self._last is not None and self._last[0] == k:
+            return self._last[1]
+        v = self.first if k == 0 else self._read(k)
+        if k:
+            self._check(k, v)
+        if self.window is not None and v.window != self.window:
+            v = v.with_window(self.window)
+        self._last = (k, v)
+        return v
+
+    def _check(self, k: int, v: Volume) -> None:
+        f = self.first
+        if v.dims != f.dims or v.data.dtype != f.data.dtype:
+            raise InputError(
+                f"time series steps must share dims and type: {self._label(0)} is"
+                f" {'x'.join(map(str, f.dims))} {f.data.dtype}, {self._label(k)} is"
+                f" {'x'.join(map(str, v.dims))} {v.data.dtype}"
+            )
+
+    def __iter__(self) -> Iterator[Volume]:
+        for k in range(self._count):
+            yield self[k]
+
+    def step_ref(self, k: int) -> StepRef:
+        """Step ``k`` as a small picklable :class:`StepRef`, read where it is loaded (a Dask
+        worker reads its own step); only a series of files has them."""
+        if self._refs is None:
+            raise InputError(f"{self.name}: only a series read from files can be sent by step")
+        source, index = self._refs(k)
+        options, read = self._read_args
+        return StepRef(source, index, options, tuple(sorted(read.items())), self.window)
+
+    def with_window(self, window) -> Series:
+        """This series with ``window`` (two numbers, or a name Volume.with_window takes,
+        resolved on step 0) given to every step (a player keeps one window)."""
+        w = self.first.with_window(window).window if window is not None else None
+        out = Series(
+            self._count,
+            self._read,
+            name=self.name,
+            time_step=self.time_step,
+            time_unit=self.time_unit,
+            labels=self.labels,
+            refs=self._refs,
+        )
+        out._first, out.window, out._read_args = self._first, w, self._read_args
+        return out
+
+    def describe(self) -> str:
+        """``N steps, every T unit`` (or ``time step not given``)."""
+        text = f"{self._count} step{'s' * (self._count != 1)}"
+        if self.time_step is not None:
+            unit = f" {self.time_unit}" if self.time_unit else ""
+            return f"{text}, every {self.time_step:g}{unit}"
+        return f"{text}, time step not given"
+
+
+@dataclass(frozen=True)
+class StepRef:
+    """One step of a file series by where it is (small and picklable): ``load()`` reads it
+    with the series' read options and gives it the series' window."""
+
+    source: str
+    index: int
+    options: object
+    read: tuple
+    window: tuple[float, float] | None
+
+    def load(self) -> Volume:
+        v = load_series(self.source, self.options, **dict(self.read))[self.index]
+        return v if self.window is None else v.with_window(self.window)
+
+
+def _numbers(name: str) -> list[int]:
+    return [int(x) for x in _NUMBER.findall(name)]
+
+
+def series_files(paths: Sequence[str | Path]) -> list[str]:
+    """``paths`` sorted by the numbers in their names (then by name), refusing a numbering
+    that skips a step: names that differ only in one number must count up by one stride."""
+    files = sorted((str(p) for p in paths), key=lambda p: (_numbers(Path(p).name), p))
+    names = [Path(p).name for p in files]
+    parts = [_NUMBER.split(n) for n in names]
+    if len(files) > 2 and len({len(p) for p in parts}) == 1:
+        varying = [i for i in range(len(parts[0])) if len({p[i] for p in parts}) > 1]
+        if len(varying) == 1 and varying[0] % 2 == 1:  # one number field differs
+            idx = [int(p[varying[0]]) for p in parts]
+            gaps = np.diff(idx)
+            stride = int(gaps.min()) if gaps.size else 1
+            if stride > 0 and gaps.max() != stride:
+                k = int(np.argmax(gaps != stride))
+                raise InputError(
+                    f"time series: a step is missing between {names[k]} and {names[k + 1]}"
+                    f" (the numbers go up by {stride})"
+                )
+    return files
+
+
+def _expand(source: str) -> list[str] | None:
+    """The files of a folder or glob of volumes, None when ``source`` is neither (a file, a
+    DICOM / TIFF folder or a zarr store: one source)."""
+    if any(c in source for c in "*?["):
+        found = [p for p in globbing.glob(source) if Path(p).is_file()]
+        if not found:
+            raise InputError(f"no files match {source}")
+        return found
+    path = Path(source)
+    if path.is_dir():
+        from .io import zarrstore
+
+        if zarrstore.is_store(path):
+            return None
+        files = [
+            str(p)
+            for p in path.iterdir()
+            if p.is_file() and p.name.lower().endswith(SERIES_SUFFIXES)
+        ]
+        return files or None
+    return None
+
+
+def _from_array(data, spacing, time_step) -> Series:
+    if _is_dataarray(data):
+        dims = [str(d) for d in data.dims]
+        tdim = next((d for d in dims if d.lower() in ("t", "time")), dims[0])
+        if data.ndim != 4:
+            raise InputError(f"a time series array must be 4-D (t, z, y, x), got dims {dims}")
+        data = data.transpose(tdim, *[d for d in dims if d != tdim])
+        if time_step is None:
+            step = _coordinate_step(data, tdim) if tdim in data.coords else None
+            time_step = abs(step) if step is not None else None
+        count = data.shape[0]
+
+        def read(k: int) -> Volume:
+            return as_volume(data.isel({tdim: k}), spacing, name=f"step {k}")
+
+        return Series(count, read, name=str(data.name or "array"), time_step=time_step)
+    shape = getattr(data, "shape", None)
+    if shape is None:
+        data = np.asarray(data)
+        shape = data.shape
+    if len(shape) != 4:
+        raise InputError(f"a time series array must be 4-D [t][z][y][x], got shape {shape}")
+
+    def read_step(k: int) -> Volume:
+        return as_volume(np.asarray(data[k]), spacing, name=f"step {k}")
+
+    return Series(int(shape[0]), read_step, name="array", time_step=time_step)
+
+
+def load_series(
+    source,
+    options=None,
+    *,
+    spacing: Sequence[float] | None = None,
+    time_step: float | None = None,
+    time_unit: str | None = None,
+    **read,
+) -> Series:
+    """A time series from files or an array, read lazily (see the module's description).
+
+    Parameters
+    ----------
+    source : str, Path, sequence of them, array or sequence of Volumes / arrays
+        A 4-D NIfTI file, an OME-Zarr image with a t axis, a folder or glob of volume files, a
+        list of files, a 4-D array ``[t][z][y][x]`` (NumPy, dask: one step computed at a
+        time; xarray: the ``t`` / ``time`` dim, its coordinate giving the time step), or a
+        list of volumes. A single 3-D volume is a series of one step.
+    options : ReadOptions, optional
+        As :func:`mspp.load`, for every file.
+    spacing : (sx, sy, sz), optional
+        Arrays: the voxel size (files: ``options.spacing``).
+    time_step, time_unit : optional
+        The time between steps, replacing what the file says.
+    **read
+        :func:`mspp.load`'s keywords (``format``, ``max_size``, ``max_bytes``, ``level``,
+        ``missing_chunks``), for every file.
+
+    Raises
+    ------
+    InputError
+        No such file, no step, steps of different dims or dtype (raised when the step is
+        read), a numbering with a step missing.
+    """
+    from . import io
+
+    if isinstance(source, Series):
+        return source
+    if isinstance(source, str | Path) and not io.zarrstore.is_url(source):
+        files = _expand(str(source))
+        if files is not None:
+            return _file_series(series_files(files), options, read, time_step, time_unit)
+        return _single(str(source), options, read, time_step, time_unit)
+    if isinstance(source, str):  # a URL: a zarr store
+        return _single(source, options, read, time_step, time_unit)
+    if isinstance(source, list | tuple):
+        if source and all(isinstance(s, str | Path) for s in source):
+            if len(source) == 1:
+                return load_series(source[0], options, time_step=time_step, **read)
+            # files given one by one keep their order (a folder's or a glob's are sorted)
+            return _file_series(list(map(str, source)), options, read, time_step, time_unit)
+        items = list(source)
+        if not items:
+            raise InputError("a time series needs at least one step")
+        return Series(
+            len(items),
+            lambda k: as_volume(items[k], spacing, name=f"step {k}"),
+            name="volumes",
+            time_step=time_step,
+            time_unit=time_unit,
+        )
+    if isinstance(source, Volume):
+        return Series(1, lambda k: source, name=source.name, time_step=time_step)
+    if not _is_dataarray(source) and len(getattr(source, "shape", ())) == 3:
+        return Series(1, lambda k: as_volume(source, spacing), name="array", time_step=time_step)
+    out = _from_array(source, spacing, time_step)
+    out.time_unit = time_unit
+    return out
+
+
+def _file_series(files, options, read, time_step, time_unit) -> Series:
+    from .io import load
+
+    for f in files:
+        if not Path(f).exists():
+            raise InputError(f"time series step {f} does not exist")
+    out = Series(
+        len(files),
+        lambda k: load(files[k], options, **read),
+        name=f"{Path(files[0]).parent.name or '.'}/ ({len(files)} files)",
+        time_step=time_step,
+        time_unit=time_unit,
+        labels=files,
+        refs=lambda k: (files[k], 0),
+    )
+    out._read_args = (options, read)
+    return out
+
+
+def _single(source: str, options, read, time_step, time_unit) -> Series:
+    """One file or store: a 4-D NIfTI or an OME-Zarr with a t axis is a series of its
+    volumes, anything else a series of one step."""
+    from .io import detect, finish_step, load, nifti, zarrstore
+
+    opts = _options(options, read)
+    url = zarrstore.is_url(source)
+    fmt = "zarr" if url else (read.get("format") or detect(Path(source), opts).name)
+    name = source.rstrip("/").rsplit("/", 1)[-1]
+    if fmt == "nifti":
+        count, step, unit = nifti.time_steps(Path(source))
+
+        def read_step(k: int) -> Volume:
+            v = nifti.read_step(Path(source), k, opts)
+            return finish_step(v, "nifti", opts)
+
+    elif fmt == "zarr":
+        count, step, unit = zarrstore.time_steps(source, opts)
+
+        def read_step(k: int) -> Volume:
+            v = zarrstore.read(source, opts, step=k if count > 1 else None)
+            return finish_step(v, "zarr", opts)
+
+    else:
+        count, step, unit = 1, None, None
+
+        def read_step(k: int) -> Volume:
+            return load(source, options, **read)
+
+    if time_step is not None:
+        step, unit = time_step, time_unit
+    if step is not None and not (math.isfinite(step) and step > 0):
+        step = None
+    out = Series(
+        count, read_step, name=name, time_step=step, time_unit=unit, refs=lambda k: (source, k)
+    )
+    out._read_args = (options, read)
+    return out
+
+
+def _options(options, read):
+    """``options`` with :func:`mspp.load`'s keywords in it, as load puts them."""
+    from dataclasses import replace
+
+    from .io import ReadOptions
+
+    missing = read.get("missing_chunks", "error")
+    if missing not in ("error", "fill"):
+        raise InputError(f"missing_chunks must be 'error' or 'fill', got {missing!r}")
+    return replace(
+        options or ReadOptions(),
+        max_size=read.get("max_size"),
+        max_bytes=read.get("max_bytes"),
+        level=read.get("level"),
+        missing_chunks=missing,
+    )

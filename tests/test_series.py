@@ -1,0 +1,215 @@
+"""Time series (mspp.series): 4-D NIfTI, 4-D arrays (NumPy, dask, xarray), OME-Zarr with a t
+axis and folders / globs of files give the right step count, order, values and time step; a
+renderer given a new step each frame draws what a fresh renderer draws of that step; memory
+stays flat over a long series; ``mspp render --series`` / ``mspp series`` / ``mspp info``, and
+bad series (mixed dims or dtypes, a missing step) are one ``mspp: error:`` line, exit 2."""
+
+from __future__ import annotations
+
+import gc
+import tracemalloc
+
+import numpy as np
+import pytest
+
+import mspp
+from mspp.cli import main
+from mspp.series import Series, load_series
+
+
+@pytest.fixture
+def steps(rng) -> np.ndarray:
+    """Four steps [t][z][y][x] of a blob moving along x over a faint floor (int16)."""
+    z, y, x = np.mgrid[0:10, 12:0:-1, 0:14]
+    out = []
+    for t in range(4):
+        d2 = (x - 3 - 2.5 * t) ** 2 + (y - 6) ** 2 + (z - 5) ** 2
+        out.append((900 * np.exp(-d2 / 8.0)).astype(np.int16) + (y < 2) * 200)
+    return np.stack(out).astype(np.int16)
+
+
+def _nifti(path, steps, dt=2.5):
+    nib = pytest.importorskip("nibabel")
+    # NIfTI stores x fastest: [x][y][z][t]; an identity affine is RAS, read back as LPS
+    img = nib.Nifti1Image(np.ascontiguousarray(steps.transpose(3, 2, 1, 0)), np.eye(4))
+    img.header.set_xyzt_units("mm", "sec")
+    img.header["pixdim"][4] = dt
+    nib.save(img, str(path))
+    return path
+
+
+@pytest.mark.parametrize("name", ["run.nii", "run.nii.gz"])
+def test_4d_nifti_steps_in_order_with_the_time_step(tmp_path, steps, name):
+    s = load_series(_nifti(tmp_path / name, steps))
+    assert len(s) == 4 and s.time_step == 2.5 and s.time_unit == "s"
+    assert s.describe() == "4 steps, every 2.5 s"
+    lps = steps[:, :, ::-1, ::-1]  # RAS -> LPS flips x and y
+    for k, v in enumerate(s):
+        assert v.dims == (14, 12, 10) and np.array_equal(v.data, lps[k])
+    assert np.array_equal(s[-1].data, lps[3])
+    assert np.array_equal(mspp.load(tmp_path / name).data, lps[0])  # load: the first volume
+    assert [v.meta["volumes"] for v in s[1:3]] == ["number 2 of 4", "number 3 of 4"]
+    with pytest.raises(IndexError):
+        s[4]
+
+
+def test_arrays_dask_and_xarray(steps):
+    s = load_series(steps, spacing=(1, 1, 2), time_step=0.5)
+    assert len(s) == 4 and s.time_step == 0.5
+    assert all(np.array_equal(v.data, steps[k]) for k, v in enumerate(s))
+    assert s[2].spacing == (1.0, 1.0, 2.0)
+    da = pytest.importorskip("dask.array")
+    s = load_series(da.from_array(steps, chunks=(1, 5, 12, 14)))
+    assert len(s) == 4 and np.array_equal(s[3].data, steps[3])
+    xr = pytest.importorskip("xarray")
+    arr = xr.DataArray(
+        steps.transpose(1, 2, 3, 0),  # time last: it is found by its name
+        dims=("z", "y", "x", "time"),
+        coords={"time": [0.0, 0.2, 0.4, 0.6], "x": np.arange(14) * 0.5},
+    )
+    s = load_series(arr)
+    assert len(s) == 4 and s.time_step == pytest.approx(0.2)
+    assert np.array_equal(s[1].data, steps[1]) and s[1].spacing == (0.5, 1.0, 1.0)
+    assert len(load_series(steps[0])) == 1  # a 3-D array: one step
+    with pytest.raises(mspp.InputError, match="4-D"):
+        load_series(np.zeros((2, 3, 4, 5, 6)))
+
+
+def test_ome_zarr_t_axis_read_one_step_at_a_time(tmp_path, steps):
+    zarr = pytest.importorskip("zarr")
+    g = zarr.open_group(tmp_path / "t.zarr", mode="w", zarr_format=2)
+    g.create_array("0", shape=steps.shape, chunks=(1, 5, 6, 7), dtype=steps.dtype)[:] = steps
+    axes = [{"name": "t", "type": "time", "unit": "second"}] + [
+        {"name": n, "type": "space", "unit": "micrometer"} for n in "zyx"
+    ]
+    scale = [{"type": "scale", "scale": [3.0, 2.0, 1.0, 1.0]}]
+    g.attrs["multiscales"] = [
+        {
+            "version": "0.4",
+            "axes": axes,
+            "datasets": [{"path": "0", "coordinateTransformations": scale}],
+        }
+    ]
+    s = load_series(tmp_path / "t.zarr")
+    assert len(s) == 4 and s.time_step == 3.0 and s.time_unit == "second"
+    assert all(np.array_equal(v.data, steps[k]) for k, v in enumerate(s))
+    assert s[0].spacing == (1.0, 1.0, 2.0)
+    with pytest.raises(mspp.InputError, match="load_series"):
+        mspp.load(tmp_path / "t.zarr")  # a single volume: the t axis is refused, saying why
+
+
+def _files(folder, steps, names=None):
+    folder.mkdir(exist_ok=True)
+    names = names or [f"step_{k:03d}.npy" for k in range(len(steps))]
+    for name, a in zip(names, steps, strict=True):
+        np.save(folder / name, a)
+    return folder
+
+
+def test_folder_and_glob_sorted_by_number(tmp_path, steps):
+    names = [f"s{k}.npy" for k in (8, 9, 10, 11)]  # by number, not by name (s10 < s8)
+    folder = _files(tmp_path / "run", steps, names)
+    for source in (folder, str(folder / "s*.npy")):
+        s = load_series(source)
+        assert len(s) == 4 and s.labels[0].endswith("s8.npy")
+        assert all(np.array_equal(v.data, steps[k]) for k, v in enumerate(s))
+    files = [str(folder / n) for n in reversed(names)]  # given one by one: their order
+    assert np.array_equal(load_series(files)[0].data, steps[3])
+
+
+def test_new_step_images_equal_a_fresh_renderer(make_renderer, steps):
+    s = load_series(steps).with_window((0, 1100))
+    kw = dict(tf="ct-bone", method="mspp-fused", slices=48, slices_per_pass=8)
+    player = make_renderer((40, 40))
+    played = [player.render(v, **kw) for v in s]
+    again = player.render(s[1], **kw)
+    for k, image in enumerate(played):
+        fresh = make_renderer((40, 40)).render(s[k], **kw)
+        assert np.array_equal(image, fresh), k
+    assert np.array_equal(again, played[1])
+    assert not np.array_equal(played[0], played[3])  # the steps differ
+
+
+def test_memory_flat_over_200_steps(make_renderer):
+    """200 steps of a 32^3 series, read lazily: neither the series nor the renderer keeps
+    them (Python allocations after 200 steps within 2 steps' bytes of those after 50, where
+    keeping them would take 150 steps' bytes; one volume texture on the GPU)."""
+    base = np.random.default_rng(5).integers(0, 255, (32, 32, 32), dtype=np.uint8)
+
+    def read(k):  # a new array per step, as a reader makes one
+        return mspp.Volume(np.roll(base, k, axis=2), window=(0, 255), name=f"step {k}")
+
+    series = Series(200, read, name="rolled")
+    r = make_renderer((16, 16))
+    kw = dict(tf="grayscale", slices=16, slices_per_pass=8)
+    tracemalloc.start()
+    try:
+        for k, v in enumerate(series):
+            r.render(v, **kw)
+            if k == 49:
+                gc.collect()
+                early = tracemalloc.get_traced_memory()[0]
+        gc.collect()
+        late = tracemalloc.get_traced_memory()[0]
+    finally:
+        tracemalloc.stop()
+    assert late - early < 2 * base.nbytes
+    assert r.stats.volume_bytes == base.nbytes
+
+
+def _err(capsys, argv, match):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("mspp: error:") and match in err[0], err
+
+
+def test_cli_render_series_info_and_alias(tmp_path, steps, capsys, gl):
+    imageio = pytest.importorskip("imageio.v3")
+    nii = _nifti(tmp_path / "run.nii.gz", steps)
+    out = tmp_path / "run.gif"
+    common = ["--size", "32x32", "--slices", "24", "--window", "0,1100"]
+    assert main(["render", str(nii), "--series", "-o", str(out), "--fps", "5", *common]) == 0
+    frames = imageio.imread(out, index=None)
+    assert frames.shape[0] == 4
+    folder = _files(tmp_path / "files", steps[:, :, ::-1, ::-1])  # the same steps as files
+    alias = tmp_path / "alias.gif"
+    assert main(["series", str(folder), "-o", str(alias), "--fps", "5", *common]) == 0
+    assert np.array_equal(imageio.imread(alias, index=None), frames)
+    capsys.readouterr()
+    assert main(["info", str(nii)]) == 0
+    assert "4 steps, every 2.5 s" in capsys.readouterr().out
+    assert main(["info", str(folder)]) == 0
+    assert "4 steps, time step not given" in capsys.readouterr().out
+
+
+def test_bad_series_one_error_line(tmp_path, steps, capsys, gl):
+    common = ["--size", "16x16", "--slices", "16"]
+    mixed = _files(tmp_path / "mixed", [steps[0], steps[1][:, :, :7], steps[2]])
+    out = tmp_path / "o.gif"
+    _err(capsys, ["render", str(mixed), "--series", "-o", str(out), *common], "share dims")
+    assert not out.exists()
+    typed = _files(tmp_path / "typed", [steps[0], steps[1].astype(np.float32)])
+    _err(capsys, ["series", str(typed), "-o", str(out), *common], "share dims and type")
+    gap = _files(tmp_path / "gap", steps[:3], ["t_000.npy", "t_001.npy", "t_003.npy"])
+    _err(capsys, ["render", str(gap), "--series", "-o", str(out), *common], "step is missing")
+    _err(capsys, ["render", str(tmp_path / "none*.npy"), "--series", "-o", str(out)], "no files")
+    _err(capsys, ["render", str(gap), "--series", "--turntable", "4", "-o", str(out)], "--series")
+    assert not out.exists() and not list(tmp_path.glob(".mspp-*"))
+
+
+def test_bench_series_quick(tmp_path, datasets, capsys):
+    """``mspp bench --table series --quick``: both series timed, the table and CSV written
+    (no time asserted)."""
+    import csv
+
+    engine = str(datasets / "engine.nrrd")
+    argv = ["bench", "--table", "series", "--quick", "--datasets", engine, "-o", str(tmp_path)]
+    assert main(argv) == 0
+    rows = list(csv.DictReader((tmp_path / "quick-series.csv").open()))
+    assert [r["series"] for r in rows] == ["Engine", "synthetic 40^3"]
+    assert rows[0]["dims"] == "256x256x128"
+    assert all(float(r[k]) > 0 for r in rows for k in ("same_ms", "new_ms", "upload_ms"))
+    text = (tmp_path / "quick-series.md").read_text()
+    assert "| Engine | 256x256x128 |" in text
+    assert main(["bench", "--table", "series", "--workers", "2"]) == 2
+    assert "takes no --workers" in capsys.readouterr().err
