@@ -186,10 +186,10 @@ def test_bad_series_one_error_line(tmp_path, steps, capsys, gl):
     common = ["--size", "16x16", "--slices", "16"]
     mixed = _files(tmp_path / "mixed", [steps[0], steps[1][:, :, :7], steps[2]])
     out = tmp_path / "o.gif"
-    _err(capsys, ["render", str(mixed), "--series", "-o", str(out), *common], "share dims")
+    _err(capsys, ["render", str(mixed), "--series", "-o", str(out), *common], "same dims")
     assert not out.exists()
     typed = _files(tmp_path / "typed", [steps[0], steps[1].astype(np.float32)])
-    _err(capsys, ["series", str(typed), "-o", str(out), *common], "share dims and type")
+    _err(capsys, ["series", str(typed), "-o", str(out), *common], "same dims and type")
     gap = _files(tmp_path / "gap", steps[:3], ["t_000.npy", "t_001.npy", "t_003.npy"])
     _err(capsys, ["render", str(gap), "--series", "-o", str(out), *common], "step is missing")
     _err(capsys, ["render", str(tmp_path / "none*.npy"), "--series", "-o", str(out)], "no files")
@@ -213,3 +213,53 @@ def test_bench_series_quick(tmp_path, datasets, capsys):
     assert "| Engine | 256x256x128 |" in text
     assert main(["bench", "--table", "series", "--workers", "2"]) == 2
     assert "takes no --workers" in capsys.readouterr().err
+
+
+def test_playback_rate_quality_and_steps_per_second():
+    from mspp.viewer.series import Playback
+
+    pb = Playback(rate=10.0)
+    assert pb.due(0.0) and pb.steps_per_second() is None and not pb.behind
+    pb.stepped(0.0)
+    assert not pb.due(0.05) and pb.due(0.1)
+    for k in range(1, 5):
+        pb.stepped(0.1 * k)
+    assert pb.steps_per_second() == pytest.approx(10.0)
+    pb.rendered(150.0, preview=False)  # a full-quality frame slower than a step: behind
+    assert pb.behind
+    pb.rendered(10.0, preview=True)  # a preview's time says nothing of the full quality
+    assert pb.behind
+    pb.rate = 5.0  # slower: 200 ms a step, the full quality keeps up
+    assert not pb.behind
+    pb.stop()
+    assert pb.steps_per_second() is None and pb.due(0.0)
+    with pytest.raises(mspp.InputError, match="play rate"):
+        Playback(rate=0)
+
+
+def test_notebook_widget_plays_a_series(steps, make_renderer):
+    """``mspp.Viewer`` of a 4-D array: step 0 until played; play() advances on the first draw
+    (a step is due) and not on the next (at 0.5 steps/s the next is 2 s later), and each frame
+    is the offscreen render of the step shown."""
+    pytest.importorskip("jupyter_rfb", reason="the notebook extra: pip install 'mspp[notebook]'")
+    settings = mspp.RenderSettings(slices=24, light_size=32)
+    v = mspp.Viewer(
+        steps, tf="ct-bone", window=(0, 1100), size=(40, 40), settings=settings, overlays=()
+    )
+    try:
+        r = make_renderer((40, 40), settings=settings)
+
+        def ref(k):
+            return r.render(mspp.Volume(steps[k], window=(0, 1100)), tf="ct-bone")
+
+        assert len(v.state.frames) == 4 and np.array_equal(v.get_frame(), ref(0))
+        v.play(0.5)
+        assert np.array_equal(v.get_frame(), ref(1)) and v.state.frame == 1
+        assert np.array_equal(v.get_frame(), ref(1)) and v.state.frame == 1
+        v.pause()
+        v.set("frame", 3)
+        assert np.array_equal(v.get_frame(), ref(3)) and v.steps_per_second is None
+        with pytest.raises(mspp.InputError, match="play rate"):
+            v.play(500)
+    finally:
+        v.close()

@@ -236,8 +236,10 @@ def test_time_series_steps_frames_in_place(xvfb, tmp_path, make_renderer, rng):
         {"type": "screenshot", "path": "f2.png"},
         {"type": "stats", "path": "stats.json"},
         {"type": "set", "name": "frame", "value": 0},
+        {"type": "set", "name": "play_rate", "value": 30},
         {"type": "set", "name": "playing", "value": True},
         {"type": "wait", "frames": 3},
+        {"type": "stats", "path": "playing.json"},
         {"type": "set", "name": "playing", "value": False},
         {"type": "stats", "path": "played.json"},
     ]
@@ -255,8 +257,11 @@ def test_time_series_steps_frames_in_place(xvfb, tmp_path, make_renderer, rng):
     assert stats["frame"] == 2
     # the frames written into one volume texture (and the default method's occupancy grid)
     assert stats["gl_objects"]["Texture3D"] == 1 + METHODS[RenderSettings().method].uses_occupancy
-    # set playing (1 step), 3 waits (3 steps), set paused: 4 steps from frame 0 of 3
-    assert json.loads((tmp_path / "played.json").read_text())["frame"] == 4 % 3
+    # set playing (1 step), 3 waits (3 steps), stats (1), set paused: 5 steps from frame 0 of
+    # 3; while playing the rate chosen and the steps per second measured are told
+    assert json.loads((tmp_path / "played.json").read_text())["frame"] == 5 % 3
+    play = json.loads((tmp_path / "playing.json").read_text())["play"]
+    assert play["rate"] == 30 and play["steps_per_second"] > 0
 
 
 @pytest.mark.parametrize(

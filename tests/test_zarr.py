@@ -181,8 +181,6 @@ def test_progress_bar_on_stderr_for_slow_reads(tmp_path, volume, monkeypatch, ca
 
 
 def test_cli_info_and_render_zarr(tmp_path, volume, capsys, gl):
-    from mspp.viewer.series import series_paths
-
     _ome(tmp_path / "o.zarr", volume, 3)
     assert main(["info", str(tmp_path / "o.zarr"), "--level", "1"]) == 0
     out = capsys.readouterr().out
@@ -191,7 +189,7 @@ def test_cli_info_and_render_zarr(tmp_path, volume, capsys, gl):
     argv = ["render", str(tmp_path / "o.zarr"), "-o", str(png), "--size", "64x64", "--slices", "32"]
     assert main(argv) == 0, capsys.readouterr().err
     assert png.stat().st_size > 0
-    assert series_paths([str(tmp_path / "o.zarr")]) == [str(tmp_path / "o.zarr")]  # mspp view
+    assert len(mspp.load_series(tmp_path / "o.zarr")) == 1  # mspp view: one volume
 
 
 def test_dask_and_xarray_arrays(volume):

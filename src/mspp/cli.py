@@ -208,9 +208,8 @@ def _write_series(series, out: Path, args: argparse.Namespace) -> int:
                 add(image)
         else:
             with Renderer(size=scene.size, settings=scene.settings) as r:
-                add(r.render(scene.volume, **kw))
-                for k in range(1, count):
-                    add(r.render(series[k], **kw))
+                for k, step in enumerate(series):  # step k+1 is read while k renders
+                    add(r.render(scene.volume if k == 0 else step, **kw))
                     bar.update(task, completed=k + 1)
     print(f"wrote {out} ({count} time steps)")
     return 0
@@ -336,13 +335,16 @@ def cmd_info(args: argparse.Namespace) -> int:
 def _viewer_state(args: argparse.Namespace):
     """The volume or time series of ``view`` and ``serve`` and its scene, as a
     :class:`~mspp.viewer.state.ViewerState`, and the frame size."""
-    from .viewer.series import load_series
+    from .series import load_series
     from .viewer.state import ViewerState
 
-    frames = load_series(args)
-    scene = scene_from_args(args, frames[0])
-    window = scene.volume.effective_window
-    frames = [scene.volume] + [v.with_window(window) for v in frames[1:]]
+    options, read = read_arguments(args)
+    source = args.input[0] if len(args.input) == 1 else args.input
+    series = load_series(source, options, **read)  # read a step at a time as it plays
+    if len(args.input) > 1:  # files named one by one are checked before a window opens
+        series.check_steps()
+    scene = scene_from_args(args, series[0])
+    frames = series.with_window(scene.volume.effective_window)
     state = ViewerState(
         frames=frames,
         tf=scene.tf,

@@ -113,7 +113,7 @@ def render_frames(
         (``camera``, ``light``, ``tf``, ``method``...): small and picklable. A ``volume``
         entry is an object whose ``load()`` gives that frame's volume, called on the worker
         (a time step read from the files by the worker itself,
-        :class:`mspp.viewer.series.SeriesStep`) instead of ``volume``.
+        :class:`mspp.series.StepRef`) instead of ``volume``.
     size, settings
         The image size and the renderer's default settings, as ``Renderer(size, settings=)``
         would have in a serial run.

@@ -7,6 +7,8 @@ first dimension (an xarray's ``t`` or ``time``) is time. The :class:`Series` it 
 length, indexing and iteration; a step is read when it is asked for and only the last one read
 is kept, so a long series takes the memory of one step. Every step must have the first one's
 dims and dtype, and numbered files must not skip a number: otherwise :class:`InputError`.
+Iterating reads each next step in a background thread while the caller draws the one before
+(:meth:`Series.prefetch`).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import glob as globbing
 import math
 import re
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -75,6 +78,8 @@ class Series(Sequence):
         self.window: tuple[float, float] | None = None  # given to every step when set
         self._first: Volume | None = None
         self._last: tuple[int, Volume] | None = None
+        self._ahead: tuple[int, Future] | None = None  # the step read in the background
+        self._pool: ThreadPoolExecutor | None = None
 
     def __len__(self) -> int:
         return self._count
@@ -110,7 +115,11 @@ class Series(Sequence):
             raise IndexError(f"step {k} out of range: the series has {self._count}")
         if self._last is not None and self._last[0] == k:
             return self._last[1]
-        v = self.first if k == 0 else self._read(k)
+        ahead, self._ahead = self._ahead, None
+        if ahead is not None and ahead[0] == k:
+            v = ahead[1].result()  # read while the step before was drawn
+        else:
+            v = self.first if k == 0 else self._read(k)
         if k:
             self._check(k, v)
         if self.window is not None and v.window != self.window:
@@ -118,18 +127,50 @@ class Series(Sequence):
         self._last = (k, v)
         return v
 
+    def check_steps(self) -> None:
+        """Read every step once (one at a time: memory of one step), raising
+        :class:`InputError` at the first whose dims or dtype differ from step 0's."""
+        for k in range(1, self._count):
+            self._check(k, self._read(k))
+
+    def prefetch(self, k: int) -> None:
+        """Start reading step ``k`` (wrapping round) in a background thread, so that reading
+        it overlaps drawing the one before; ``self[k]`` then takes it (an error reading it is
+        raised there). At most one step is read ahead: memory holds two steps at most."""
+        k %= self._count
+        if k == 0 or (self._ahead is not None and self._ahead[0] == k):
+            return  # step 0 is kept
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(1, thread_name_prefix="mspp-series")
+        self._ahead = (k, self._pool.submit(self._read, k))
+
+    def close(self) -> None:
+        """Stop the background reader (a step being read is finished first)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+        self._ahead = None
+
     def _check(self, k: int, v: Volume) -> None:
         f = self.first
         if v.dims != f.dims or v.data.dtype != f.data.dtype:
             raise InputError(
-                f"time series steps must share dims and type: {self._label(0)} is"
+                f"time series steps must have the same dims and type: {self._label(0)} is"
                 f" {'x'.join(map(str, f.dims))} {f.data.dtype}, {self._label(k)} is"
                 f" {'x'.join(map(str, v.dims))} {v.data.dtype}"
             )
 
     def __iter__(self) -> Iterator[Volume]:
-        for k in range(self._count):
-            yield self[k]
+        """The steps in order, each next one read in the background while the caller uses
+        the one before (:meth:`prefetch`)."""
+        try:
+            for k in range(self._count):
+                v = self[k]
+                if k + 1 < self._count:
+                    self.prefetch(k + 1)
+                yield v
+        finally:
+            self.close()
 
     def step_ref(self, k: int) -> StepRef:
         """Step ``k`` as a small picklable :class:`StepRef`, read where it is loaded (a Dask

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+from ..series import Series
 from ..colormaps import BUILTIN
 from ..errors import InputError, MsppError
 from ..scene import PRESETS, TransferFunction, Volume
@@ -122,7 +123,10 @@ class Session:
     """
 
     def __init__(self, state: ViewerState, size: tuple[int, int]):
-        self.state = replace(state, frames=list(state.frames))
+        frames = state.frames
+        # a lazy series: the session's own reader of the same steps (each reads what it shows)
+        frames = frames.with_window(frames.window) if isinstance(frames, Series) else list(frames)
+        self.state = replace(state, frames=frames)
         self.size = (int(size[0]), int(size[1]))
         # a transfer function from a file the server was started with stays choosable by name
         self.tfs: dict[str, TransferFunction | None] = dict.fromkeys(TF_NAMES)

@@ -28,6 +28,7 @@ from ..gpu.context import REQUIRED_GL, check_context
 from ..renderer import Renderer
 from . import controls, cropbox
 from .layout import Layout, default_window, layout
+from .series import Playback
 from .state import ViewerState, set_value
 
 # imgui_bundle first: it points pyglfw at the libglfw it ships, so both share one library.
@@ -189,8 +190,7 @@ class ViewerApp:
         }
         self.history_ms: deque[float] = deque(maxlen=HISTORY)  # both kinds, in order
         self.gpu_ms: deque[float] = deque(maxlen=HISTORY)
-        self._t_play = time.perf_counter()
-        self.play_fps = 10.0
+        self.playback = Playback(state.play_rate)
         self.screenshot_request: tuple[Path, str, tuple[int, int] | None] | None = None
         self.screenshots_written: list[Path] = []
         self.message = ""
@@ -487,6 +487,11 @@ class ViewerApp:
                 "panel": None if lay.panel is None else list(lay.panel),
             },
             "frame": self.state.frame,
+            "play": {
+                "rate": self.state.play_rate,
+                "steps_per_second": self.playback.steps_per_second(),
+                "behind": self.playback.behind,
+            },
             "crop": list(self.state.settings.crop),
             "clip_planes": [list(p) for p in self.state.settings.clip_planes],
             "camera": {
@@ -519,8 +524,11 @@ class ViewerApp:
             return
         self.layout = self._layout()
         vx, vy, w, h = self._gl_rect(self.layout.view)
-        # a drag in the view, or of the panel's edge (the view's size follows it): preview
+        # a drag in the view, or of the panel's edge (the view's size follows it): preview;
+        # so is a playing series whose full-quality frames cannot keep up with its rate
+        playing = s.playing and len(s.frames) > 1
         preview = (self.drag is not None and self.drag.moved) or self.panel.resizing
+        preview = preview or (playing and self.playback.behind)
         self.preview = preview
         key = (*s.render_key(preview), (w, h))
         if key != self.last_key:
@@ -534,6 +542,7 @@ class ViewerApp:
             if sum(self.renders.values()):  # the first frame compiles and uploads: not a rate
                 self.render_ms[kind].append(ms)
                 self.history_ms.append(ms)
+                self.playback.rendered(ms, preview)
             self.renders[kind] += 1
             self.last_key = key
             if np.isfinite(self.renderer.stats.gpu_ms):
@@ -620,12 +629,17 @@ class ViewerApp:
 
     def _advance_playback(self, scripted: bool) -> None:
         s = self.state
+        pb = self.playback
         if not s.playing or len(s.frames) < 2:
+            pb.stop()
             return
+        pb.rate = s.play_rate
         now = time.perf_counter()
-        if scripted or now - self._t_play >= 1.0 / self.play_fps:
+        if scripted or pb.due(now):
             s.step_frame(1)
-            self._t_play = now
+            pb.stepped(now)
+            if hasattr(s.frames, "prefetch"):  # a lazy series: read the next step meanwhile
+                s.frames.prefetch(s.frame + 1)
 
     def run(self, script: list | None = None) -> None:
         """The main loop, until the window closes (or the script ends)."""

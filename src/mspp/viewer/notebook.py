@@ -18,6 +18,7 @@ jupyter_rfb and ipywidgets are imported when the class is first asked for
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from functools import cache
 
@@ -29,6 +30,7 @@ from ..arrays import as_volume
 from ..windows import choose_window
 from . import controls
 from ..settings import Setting
+from .series import Playback
 from .state import DECLARED, ViewerState, get_value, set_value
 
 BUTTON_NAMES = {1: "left", 2: "right", 3: "middle"}
@@ -78,6 +80,16 @@ def _hex_colour(text: str) -> tuple[float, float, float]:
     return tuple(int(text[k : k + 2], 16) / 255 for k in (1, 3, 5))  # type: ignore[return-value]
 
 
+def _frames(volume, spacing):
+    """The widget's frames: ``[volume]`` (:func:`mspp.arrays.as_volume`), or a time series
+    (a :class:`mspp.series.Series`, or a 4-D array: :func:`mspp.load_series`)."""
+    from ..series import Series, load_series
+
+    if isinstance(volume, Series) or len(getattr(volume, "shape", ())) == 4:
+        return load_series(volume, spacing=spacing)
+    return [as_volume(volume, spacing)]
+
+
 @cache
 def viewer_class() -> type:
     """The widget class (built on first use so that ``import mspp`` needs no jupyter_rfb)."""
@@ -93,8 +105,11 @@ def viewer_class() -> type:
 
         Parameters
         ----------
-        volume : Volume, numpy.ndarray, dask array or xarray.DataArray
-            The data, as :func:`mspp.render` takes it (:func:`mspp.arrays.as_volume`).
+        volume : Volume, numpy.ndarray, dask array, xarray.DataArray or Series
+            The data, as :func:`mspp.render` takes it (:func:`mspp.arrays.as_volume`), or a
+            time series: a :class:`mspp.series.Series` (:func:`mspp.load_series`) or a 4-D
+            array, read a step at a time; :meth:`play` plays it, ``set("frame", k)`` shows
+            step ``k``.
         tf : TransferFunction or str, optional
             Transfer function, preset or matplotlib colour-map name (default ``grayscale``).
         window : (lo, hi) or str, optional
@@ -145,10 +160,12 @@ def viewer_class() -> type:
             if isinstance(tf, str) or tf is None:
                 tf = TransferFunction.preset(tf or "grayscale")
             camera = camera or Camera()
-            volume = as_volume(volume, spacing)
+            frames = _frames(volume, spacing)  # a volume, or a time series read lazily
+            volume = frames[0]
             volume = volume.with_window(choose_window(volume, window, tf))
+            frames = [volume] if len(frames) == 1 else frames.with_window(volume.window)
             state = ViewerState(
-                frames=[volume],
+                frames=frames,
                 tf=tf,
                 camera=camera,
                 light=light or DirectionalLight(),
@@ -166,6 +183,7 @@ def viewer_class() -> type:
             self._drag: tuple[str, frozenset[str], float, float] | None = None
             self._controls = None
             self._still: tuple[tuple, object] | None = None  # (render key, image)
+            self.playback = Playback()
             self._renderer()  # the GPU's colour attachments bound the slices per pass
 
         # -- rendering ---------------------------------------------------------------------
@@ -193,17 +211,50 @@ def viewer_class() -> type:
             return self.renderer
 
         def get_frame(self):
-            """jupyter_rfb's draw hook: preview quality while a drag goes on."""
-            if self._drag is not None:
+            """jupyter_rfb's draw hook: preview quality while a drag goes on, or while a
+            playing series' full-quality frames cannot keep up with its rate; a playing series
+            advances when its next step is due and asks for the next draw."""
+            s, pb = self.state, self.playback
+            playing = s.playing and len(s.frames) > 1
+            if playing:
+                pb.rate = s.play_rate
+                now = time.perf_counter()
+                if pb.due(now):
+                    s.step_frame(1)
+                    pb.stepped(now)
+                    if hasattr(s.frames, "prefetch"):  # read the next step meanwhile
+                        s.frames.prefetch(s.frame + 1)
+                self.request_draw()  # the frontend asks again once this frame is shown
+            else:
+                pb.stop()
+            if self._drag is not None or (playing and pb.behind):
                 return self.render_frame(preview=True)
             return self._still_frame()
+
+        def play(self, rate: float | None = None) -> None:
+            """Play the time series at ``rate`` steps per second (default: the last rate,
+            first 10); :attr:`steps_per_second` says how fast it goes."""
+            if rate is not None:
+                self.set("play_rate", rate)
+            self.set("playing", True)
+
+        def pause(self) -> None:
+            """Stop playing (the step shown stays)."""
+            self.set("playing", False)
+
+        @property
+        def steps_per_second(self) -> float | None:
+            """The steps shown per second while playing (None before two)."""
+            return self.playback.steps_per_second()
 
         def _still_frame(self):
             """The full-quality frame of the current state at the widget's size (rendered
             once per state: the draw hook and the static PNG share it)."""
             key = (*self.state.render_key(False), self.state.overlay_key(self.frame_size))
             if self._still is None or self._still[0] != key:
+                t0 = time.perf_counter()
                 self._still = (key, self.render_frame(preview=False))
+                self.playback.rendered((time.perf_counter() - t0) * 1e3, preview=False)
             return self._still[1]
 
         def screenshot(self, size=None, transparent: bool | None = None):

@@ -366,6 +366,15 @@ class Panel:
         changed, v = imgui.slider_int("frame", s.frame, 0, len(s.frames) - 1)
         if changed:
             self._set("frame", v)
+        changed, v = imgui.slider_float("steps/s", s.play_rate, 0.5, 60.0, "%.1f")
+        if changed:
+            self._set("play_rate", v)
+        pb = self.app.playback
+        rate = pb.steps_per_second()
+        if s.playing and rate is not None:
+            imgui.text(
+                f"playing {rate:.1f} steps/s" + (", interaction quality" if pb.behind else "")
+            )
         imgui.text(s.volume.name)
 
     def _statistics(self) -> None:

@@ -1,90 +1,73 @@
-"""Reading what ``mspp view`` shows: one volume, several files of a time series, or a folder of
-volume files (sorted by name). Frames must share dims, so each new frame is written into the
-volume texture already on the GPU (:meth:`mspp.gpu.targets.Targets.set_volume`).
-
-:class:`SeriesStep` names one time step to read where it is rendered (a Dask worker reads
-its own step from the files, :mod:`mspp.distributed`).
+"""Playing a time series in ``mspp view`` (and the rate the notebook widget would share):
+:class:`Playback` decides when the next step is due, drops to interaction quality while
+full-quality frames cannot keep up, and measures the steps per second. What is played is a
+:class:`mspp.series.Series` (:func:`mspp.load_series`), read a step at a time; every step is
+written into the volume texture already on the GPU (same dims and type).
 """
 
 from __future__ import annotations
 
-import argparse
-from dataclasses import dataclass
-from pathlib import Path
+from collections import deque
 
 from ..errors import InputError
-from ..scene import Volume
-from ..series import SERIES_SUFFIXES
+
+MAX_PLAY_RATE = 120.0
 
 
-def series_paths(inputs: list[str]) -> list[str]:
-    """The files of the series: the inputs themselves, or the volume files of one folder.
+class Playback:
+    """When a playing series advances, at what quality, and how fast it really goes (the
+    viewer and the notebook widget share it; no GL, no clock of its own: times are given).
 
-    A single folder that holds no files with :data:`SERIES_SUFFIXES` is one volume (a DICOM
-    series or a TIFF stack) and is returned as it is.
-    """
-    if len(inputs) == 1 and Path(inputs[0]).is_dir():
-        folder = Path(inputs[0])
-        files = sorted(
-            str(p)
-            for p in folder.iterdir()
-            if p.is_file() and p.name.lower().endswith(SERIES_SUFFIXES)
+    A step is due ``1 / rate`` seconds after the last. While full-quality frames take longer
+    than that, :attr:`behind` is set and the player draws interaction-quality frames
+    (:meth:`mspp.viewer.state.ViewerState.render_kwargs` with ``preview``); a paused series
+    is drawn at full quality again. :meth:`steps_per_second` is the rate measured over the
+    last steps."""
+
+    WINDOW = 16  # steps the measured rate is taken over
+
+    def __init__(self, rate: float = 10.0) -> None:
+        self.rate = check_rate(rate)
+        self._steps: deque[float] = deque(maxlen=self.WINDOW)
+        self._last: float | None = None
+        self.still_ms: float | None = None  # the last full-quality frame's time
+
+    @property
+    def behind(self) -> bool:
+        """Full-quality frames cannot keep up with the rate."""
+        return self.still_ms is not None and self.still_ms > 1000.0 / self.rate
+
+    def due(self, now: float) -> bool:
+        """Whether the next step is due at time ``now`` (seconds)."""
+        return self._last is None or now - self._last >= 1.0 / self.rate
+
+    def stepped(self, now: float) -> None:
+        """A step was shown at ``now``."""
+        self._last = now
+        self._steps.append(now)
+
+    def rendered(self, ms: float, preview: bool) -> None:
+        """A frame took ``ms`` (full quality unless ``preview``)."""
+        if not preview:
+            self.still_ms = ms
+
+    def stop(self) -> None:
+        """Playing stopped: the measured rate starts again."""
+        self._steps.clear()
+        self._last = None
+
+    def steps_per_second(self) -> float | None:
+        """Steps shown per second over the last :data:`WINDOW` steps (None before two)."""
+        if len(self._steps) < 2 or self._steps[-1] <= self._steps[0]:
+            return None
+        return (len(self._steps) - 1) / (self._steps[-1] - self._steps[0])
+
+
+def check_rate(rate) -> float:
+    """A play rate in steps per second, in (0, :data:`MAX_PLAY_RATE`]."""
+    r = float(rate)
+    if not 0.0 < r <= MAX_PLAY_RATE:
+        raise InputError(
+            f"play rate must be in (0, {MAX_PLAY_RATE:g}] steps per second, got {rate!r}"
         )
-        return files or inputs
-    return list(inputs)
-
-
-def load_series(args: argparse.Namespace) -> list[Volume]:
-    """Read every frame with the shared input options (:func:`mspp.options.load_from_args`).
-
-    Raises
-    ------
-    MsppError
-        A frame cannot be read, or frames differ in dims.
-    """
-    from ..options import load_from_args
-
-    frames: list[Volume] = []
-    for path in series_paths(args.input):
-        v = load_from_args(argparse.Namespace(**{**vars(args), "input": path}))
-        if frames and v.dims != frames[0].dims:
-            raise InputError(
-                f"time series frames must have the same dims: {series_paths(args.input)[0]} is"
-                f" {'x'.join(map(str, frames[0].dims))}, {path} is {'x'.join(map(str, v.dims))}"
-            )
-        frames.append(v)
-    return frames
-
-
-INPUT_OPTIONS = (
-    "format",
-    "dims",
-    "dtype",
-    "endian",
-    "header_bytes",
-    "spacing",
-    "max_size",
-    "max_memory",
-)
-"""The fields of :func:`mspp.options.add_input_arguments` that reading a file depends on."""
-
-
-@dataclass(frozen=True)
-class SeriesStep:
-    """One time step as a file to read (small and picklable): read with the input options,
-    then given the series' window, as :func:`load_series` and ``mspp view`` give it."""
-
-    path: str
-    options: tuple[tuple[str, object], ...]
-    window: tuple[float, float]
-
-    @classmethod
-    def of(cls, path: str, args: argparse.Namespace, window) -> SeriesStep:
-        opts = tuple((k, getattr(args, k, None)) for k in INPUT_OPTIONS)
-        return cls(str(path), opts, tuple(float(x) for x in window))
-
-    def load(self) -> Volume:
-        from ..options import load_from_args
-
-        args = argparse.Namespace(**dict(self.options), input=self.path)
-        return load_from_args(args).with_window(self.window)
+    return r

@@ -28,6 +28,7 @@ from ..scene import (
     Volume,
 )
 from ..options import transfer_function
+from ..series import Series
 from ..settings import AUTO, Setting, specs
 from ..windows import WINDOW_PRESETS, resolve_window
 from .layout import PANEL_MAX, PANEL_MIN, PANEL_WIDTH
@@ -41,8 +42,9 @@ class ViewerState:
 
     Attributes
     ----------
-    frames : list of Volume
-        The volume, or the frames of a time series (same dims), each with the value window.
+    frames : list of Volume or Series
+        The volume, or the frames of a time series (same dims), each with the value window; a
+        :class:`mspp.series.Series` is read a step at a time (a long series in flat memory).
     tf, camera, light, illumination, settings
         The scene, as :meth:`mspp.Renderer.render` takes it.
     home : Camera
@@ -53,6 +55,8 @@ class ViewerState:
         The time-series frame shown.
     playing : bool
         Whether the time series advances.
+    play_rate : float
+        Steps per second it plays at (``set play_rate``; :class:`~.series.Playback`).
     preview_divisor : int
         Progressive quality: while the user drags, ``settings.slices // preview_divisor``
         slices (at least 16; for ``"auto"`` slices, the quality over ``preview_divisor``) and
@@ -75,7 +79,7 @@ class ViewerState:
         the renderer; while ``None``, slices per pass are checked by the renderer only.
     """
 
-    frames: list[Volume]
+    frames: Sequence[Volume]
     tf: TransferFunction
     camera: Camera
     light: Light
@@ -86,6 +90,7 @@ class ViewerState:
     ground: Ground | None = None
     frame: int = 0
     playing: bool = False
+    play_rate: float = 10.0
     preview_divisor: int = 4
     show_panel: bool = True
     show_help: bool = False
@@ -99,7 +104,7 @@ class ViewerState:
         if not self.frames:
             raise InputError("the viewer needs at least one volume")
         dims = self.frames[0].dims
-        for v in self.frames[1:]:
+        for v in self.frames[1:] if isinstance(self.frames, list) else ():  # a Series: on read
             if v.dims != dims:
                 raise InputError(
                     f"time series frames must have the same dims: {self.frames[0].name} is"
@@ -198,7 +203,10 @@ def _window(state: ViewerState, value) -> None:
     if isinstance(spec, str) and spec not in ("auto", "full", *WINDOW_PRESETS):
         raise InputError(f"window must be LO,HI, auto, full or a preset, got {spec!r}")
     window = resolve_window(spec, state.frames[0])
-    state.frames = [v.with_window(window) for v in state.frames]
+    if isinstance(state.frames, Series):
+        state.frames = state.frames.with_window(window)
+    else:
+        state.frames = [v.with_window(window) for v in state.frames]
 
 
 def _tf(state: ViewerState, value) -> None:
@@ -296,6 +304,12 @@ def _playing(state: ViewerState, value) -> None:
     state.playing = bool(value)
 
 
+def _play_rate(state: ViewerState, value) -> None:
+    from .series import check_rate
+
+    state.play_rate = check_rate(value)
+
+
 def _crop_box(state: ViewerState, value) -> None:
     state.show_crop_box = bool(value)
 
@@ -327,6 +341,7 @@ SETTERS = {
     "tf": _tf,
     "frame": _frame,
     "playing": _playing,
+    "play_rate": _play_rate,
     "crop_box": _crop_box,
     "overlays": _overlays,
     "panel": _panel,
