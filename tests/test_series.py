@@ -117,10 +117,12 @@ def test_folder_and_glob_sorted_by_number(tmp_path, steps):
     assert np.array_equal(load_series(files)[0].data, steps[3])
 
 
-def test_new_step_images_equal_a_fresh_renderer(make_renderer, steps):
+@pytest.mark.parametrize("occupancy", ["numpy", "gpu"])
+def test_new_step_images_equal_a_fresh_renderer(make_renderer, steps, occupancy):
     s = load_series(steps).with_window((0, 1100))
     kw = dict(tf="ct-bone", method="mspp-fused", slices=48, slices_per_pass=8)
     player = make_renderer((40, 40))
+    player.occupancy = occupancy  # the player's blocks on the GPU, the fresh ones' in NumPy
     played = [player.render(v, **kw) for v in s]
     again = player.render(s[1], **kw)
     for k, image in enumerate(played):

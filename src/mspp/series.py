@@ -398,10 +398,11 @@ def _single(source: str, options, read, time_step, time_unit) -> Series:
     fmt = "zarr" if url else (read.get("format") or detect(Path(source), opts).name)
     name = source.rstrip("/").rsplit("/", 1)[-1]
     if fmt == "nifti":
-        count, step, unit = nifti.time_steps(Path(source))
+        header = nifti.open_header(Path(source))
+        count, step, unit = nifti.time_steps(Path(source), header)
 
         def read_step(k: int) -> Volume:
-            v = nifti.read_step(Path(source), k, opts)
+            v = nifti.read_step(Path(source), k, opts, header)
             return finish_step(v, "nifti", opts)
 
     elif fmt == "zarr":

@@ -69,10 +69,16 @@ def read(path: Path, options: ReadOptions | None = None) -> Volume:
     return read_step(path, 0, options)
 
 
-def time_steps(path: Path) -> tuple[int, float | None, str | None]:
+def open_header(path: Path) -> dict:
+    """The file's header, once (what :func:`time_steps` and :func:`read_step` take, so that a
+    series reads it, and nibabel repairs and reports it, once)."""
+    return _header(Path(path))
+
+
+def time_steps(path: Path, header: dict | None = None) -> tuple[int, float | None, str | None]:
     """``(count, step, unit)``: the volumes of a 4-D file (1 for a 3-D one) and the time
     between them from ``pixdim[4]`` (None where the header gives none)."""
-    h = _header(Path(path))
+    h = _header(Path(path)) if header is None else header
     zooms = h["img"].header.get_zooms()
     step = float(zooms[3]) if len(zooms) > 3 and np.isfinite(zooms[3]) and zooms[3] > 0 else None
     unit = h["img"].header.get_xyzt_units()[1]
@@ -130,12 +136,15 @@ def _header(path: Path) -> dict:
     )
 
 
-def read_step(path: Path, step: int, options: ReadOptions | None = None) -> Volume:
-    """Volume ``step`` (0-based) of a NIfTI file, as :func:`read` reads the first."""
+def read_step(
+    path: Path, step: int, options: ReadOptions | None = None, header: dict | None = None
+) -> Volume:
+    """Volume ``step`` (0-based) of a NIfTI file, as :func:`read` reads the first
+    (``header``: :func:`open_header`'s, else read here)."""
     import nibabel as nib
 
     path = Path(path)
-    h = _header(path)
+    h = _header(path) if header is None else header
     img, affine, dims, extra, what = h["img"], h["affine"], h["dims"], h["extra"], h["what"]
     if not 0 <= step < extra:
         raise InputError(f"{what}: no volume {step}; the file holds {extra}")
