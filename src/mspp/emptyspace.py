@@ -25,19 +25,27 @@ def block_min_max(
     results multiplied back; NaN and Inf count as 0 (the masked texture's value channel).
 
     The reduction is separable (a box's min is the min over z of the min over y of the min over
-    x), taken z first: contiguous planes, then rows, then the small remainder, so it reads the
-    volume about once (Engine, 256 x 256 x 128 uint8: 2.5 ms; the GPU's version is
-    :func:`mspp.gpu.occupancy.gpu_block_min_max`)."""
+    x), taken z first, a block's slab of planes at a time for the min and the max together
+    (the slab is read from memory once), then rows, then the small remainder (Engine,
+    256 x 256 x 128 uint8: 2.5 ms; the GPU's version is
+    :meth:`mspp.gpu.occupancy.BlockReducer.min_max`)."""
     if data.dtype.kind == "f":
         with np.errstate(over="ignore"):  # finite values fit once scaled; Inf is zeroed
             d = (data / scale if scale != 1.0 else data).astype(np.float32)
         d = np.where(np.isfinite(d), d, np.float32(0))
     else:
         d = np.asarray(data)
+    n = d.shape[0]
+    count = -(-n // block)
+    lo = np.empty((count, *d.shape[1:]), dtype=d.dtype)
+    hi = np.empty_like(lo)
+    for b in range(count):  # z: each block's planes grown by one on either side
+        slab = d[max(b * block - 1, 0) : min(b * block + block + 1, n)]
+        np.minimum.reduce(slab, axis=0, out=lo[b])
+        np.maximum.reduce(slab, axis=0, out=hi[b])
     out = []
-    for op in (np.minimum, np.maximum):
-        r = d
-        for axis in (0, 1, 2):
+    for op, r in ((np.minimum, lo), (np.maximum, hi)):
+        for axis in (1, 2):
             r = _grown_reduce(r, axis, op, block)
         r = r.astype(np.float64)
         if data.dtype.kind == "f" and scale != 1.0:

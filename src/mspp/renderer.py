@@ -511,6 +511,11 @@ class Renderer:
         fitted = volume if stream else self.fit_volume(volume, s.max_volume_mib)
         slot = self._slot
         slot.hold(fitted)
+        wants_blocks = s.skip_empty and m.uses_occupancy and slot.blocks is None
+        if wants_blocks and fitted._range is None and fitted.data.dtype.kind in "ui":
+            if not self._gpu_blocks():  # a new integer volume: its grid gives its range too
+                slot.blocks = block_min_max(fitted.data)  # (integers: no texel scale)
+                fitted._range = (float(slot.blocks[0].min()), float(slot.blocks[1].max()))
         upload = slot.upload()
         layout = slot.layout(s.brick_size, self.max_texture_size, budget)
         info = volume_info(
