@@ -93,6 +93,11 @@ ORBIT = {"size": (512, 512), "light_size": 512, "slices": 512, "frames": 36, "wa
 
 ORBIT_QUICK = {"size": (64, 64), "light_size": 64, "slices": 32, "frames": 4, "warmup": 1}
 
+SERIES = {"size": (256, 256), "light_size": 256, "frames": 8, "warmup": 1, "side": 512}
+"""Defaults of ``--table series``: 256x256, fused n = 16 at 256 slices, a 512^3 synthetic."""
+
+SERIES_QUICK = {"size": (64, 64), "light_size": 64, "frames": 2, "warmup": 1, "side": 40}
+
 OVERHEAD_QUICK = {"size": (8, 8), "light_size": 8, "slices": (40,), "frames": 2, "warmup": 1}
 """``--table overhead --quick``: 40 slices, so that the last group of every multi-slice case is
 a partial one."""
@@ -139,7 +144,7 @@ def add_bench_parser(sub) -> None:
     c.add_argument(
         "--table",
         nargs="+",
-        choices=("1", "2", "fused", "overhead", "parallel", "orbit"),
+        choices=("1", "2", "fused", "overhead", "parallel", "orbit", "series"),
         help="the paper's Table 1 (no shadows: view-aligned, half-angle, MSPP 4/8/16 at 16..512"
         " slices) and/or Table 2 (shadows: half-angle, MSPP 2..6 at 32..512 slices); fused:"
         " fused MSPP n = 8/16/32 against them, the best unshadowed cases and fused n = 16"
@@ -150,7 +155,10 @@ def add_bench_parser(sub) -> None:
         " Dask worker processes (pip install 'mspp[parallel]'); orbit (on its own): a 36-frame"
         " orbit at 512x512 with the light fixed in world space, fused MSPP reading the light"
         " volume against fused MSPP without and with shadows and half-angle, and the light"
-        " volume's build",
+        " volume's build; series (on its own): a"
+        " frame of the same volume against a frame of a new time step and a step's raw"
+        " upload, for Engine rolled along x and a 512^3 synthetic series (fused n = 16, 256"
+        " slices, 256x256)",
     )
     c.add_argument(
         "--workers",
@@ -380,6 +388,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return _cmd_orbit(args)
     if args.table and "parallel" in args.table:
         return _cmd_parallel(args)
+    if args.table and "series" in args.table:
+        return _cmd_series(args)
     if args.workers or args.ranks:
         raise MsppError("--workers goes with --table parallel only")
     tables = _tables(args)
@@ -489,9 +499,11 @@ def _cmd_overhead(args: argparse.Namespace, table: Table) -> int:
     return 0
 
 
-def _alone(args: argparse.Namespace, table: str, why: str, **more) -> None:
+def _alone(
+    args: argparse.Namespace, table: str, why: str, allowed: tuple[str, ...] = (), **more
+) -> None:
     """A table that runs on its own (``why``: what it sets itself) and takes none of the
-    case options (nor ``more``: ``slices=args.slices`` ...)."""
+    case options but ``allowed`` (nor ``more``: ``slices=args.slices`` ...)."""
     if len(set(args.table)) > 1:
         raise MsppError(f"--table {table} runs on its own ({why})")
     given = {
@@ -502,9 +514,11 @@ def _alone(args: argparse.Namespace, table: str, why: str, **more) -> None:
         "--methods": args.methods,
         "--slices-per-pass": args.slices_per_pass,
         "--shadows": args.shadows,
+        "--workers": args.workers if table != "parallel" else None,
+        "--ranks": args.ranks if table != "parallel" else None,
     }
     for flag, value in given.items():
-        if value:
+        if value and flag not in allowed:
             raise MsppError(f"--table {table} takes no {flag}")
 
 
@@ -513,6 +527,39 @@ def _one_scene(args: argparse.Namespace, table: str) -> tuple[BenchScene, SceneI
     if len(loaded) > 1:
         raise MsppError(f"--table {table} times one dataset: give one --datasets FILE")
     return loaded[0]
+
+
+def _cmd_series(args: argparse.Namespace) -> int:
+    """``--table series``: see :mod:`mspp.bench.series`."""
+    from .parallel import cpu_line
+    from .series import engine_series, run_series, series_markdown, synthetic_series
+    from .series import write_series_csv
+
+    _alone(args, "series", "its own image size and frames", ("--slices-per-pass",))
+    mode = SERIES_QUICK if args.quick else SERIES
+    opts = _options(args, mode)
+    slices = args.slices[0] if args.slices else (32 if args.quick else 256)
+    n = args.slices_per_pass[0] if args.slices_per_pass else 16
+    name = _name(args, []) if args.name else ("quick-series" if args.quick else "series")
+    out = _out(args)
+    scene, info = _one_scene(args, "series")
+    out.mkdir(parents=True, exist_ok=True)
+    runs = []
+    side = mode["side"]
+    with _advancing(not args.no_progress, 4 * opts.frames) as advance:
+        runs.append(run_series(info.name, engine_series(scene), scene, opts, slices, n, advance))
+        synthetic = synthetic_series(side)
+        runs.append(run_series(f"synthetic {side}^3", synthetic, scene, opts, slices, n, advance))
+        del synthetic
+    with Renderer(size=(8, 8)) as r:
+        header = _provenance(args, r)
+    md, csv_path = (out / f"{name}{ext}" for ext in (".md", ".csv"))
+    text = series_markdown(runs, header, opts, cpu_line(), slices, n)
+    md.write_text(text)
+    write_series_csv(csv_path, runs)
+    print(text)
+    print(f"wrote {md}, {csv_path}")
+    return 0
 
 
 def _cmd_parallel(args: argparse.Namespace) -> int:
