@@ -165,12 +165,13 @@ def test_http_missing_chunk_refused_where_the_server_lists(tmp_path, volume):
 
 
 def test_progress_bar_on_stderr_for_slow_reads(tmp_path, volume, monkeypatch, capsys):
+    from mspp import progress
     from mspp.io import zarrstore
 
     _array(tmp_path / "a.zarr", volume, 2, chunks=(2, 30, 40))
     monkeypatch.setattr(zarrstore, "SLAB_BYTES", 1)  # one chunk of z at a time: 10 slabs
     clock = iter(range(0, 1000, 2))  # every look at the clock 2 s later
-    monkeypatch.setattr(zarrstore.time, "monotonic", lambda: next(clock))
+    monkeypatch.setattr(progress.time, "monotonic", lambda: next(clock))
     monkeypatch.setenv("FORCE_COLOR", "1")  # rich draws as on a terminal
     mspp.load(tmp_path / "a.zarr")
     err = capsys.readouterr()

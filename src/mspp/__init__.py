@@ -4,6 +4,8 @@ The public API::
 
     import mspp
     vol = mspp.load("engine.nrrd")                  # or mspp.Volume(array, spacing=...)
+    big = mspp.load("big.zarr", lazy=True)          # or mspp.lazy_volume(zarr/dask/xarray):
+                                                    # bricks read from their chunks when drawn
     img = mspp.render(array, spacing=(1, 1, 2))     # NumPy, dask, xarray (coords: spacing)
     img = mspp.render(vol, tf="engine", method="mspp", slices_per_pass=4)   # (H, W, 4) uint8
     tf = mspp.load_tf("bone.json")                  # mspp's JSON or ParaView's colour map
@@ -20,6 +22,7 @@ from .arrays import as_volume
 from .data import default_volume
 from .errors import GLError, InputError, MsppError, MsppWarning
 from .io import ReadOptions, load
+from .lazy import lazy_volume
 from .mesh import Ground, Mesh
 from .methods import METHODS
 from .plan import FramePlan
@@ -69,6 +72,7 @@ __all__ = [
     "Volume",
     "as_volume",
     "default_volume",
+    "lazy_volume",
     "load",
     "load_tf",
     "render",

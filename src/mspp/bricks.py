@@ -107,7 +107,7 @@ class BrickLayout:
 
 
 def choose_layout(
-    dims, bytes_per_voxel: int, max_3d: int, budget: int | None, brick_size
+    dims, bytes_per_voxel: int, max_3d: int, budget: int | None, brick_size, lazy: bool = False
 ) -> BrickLayout | None:
     """How a volume of ``dims`` is bricked, or None when it is one texture.
 
@@ -115,22 +115,24 @@ def choose_layout(
     (bricks as large as the limit allows, ghosts included) or, with ``budget`` (bytes), one
     whose texture exceeds it (bricks of up to 128 voxels, small enough for the budget to hold
     64 of them: the empty ones need no memory, the rest stream through it); an integer
-    forces bricks of that many voxels a side (at most ``max_3d - 2 * GHOST``).
+    forces bricks of that many voxels a side (at most ``max_3d - 2 * GHOST``). A ``lazy``
+    volume (:mod:`mspp.lazy`, read brick by brick) is bricked always, "auto" as over the
+    budget.
     """
     dims = tuple(int(d) for d in dims)
     limit = max_3d - 2 * GHOST
     if brick_size == "auto":
         over_limit = max(dims) > max_3d
         over_budget = budget is not None and int(np.prod(dims)) * bytes_per_voxel > budget
-        if not (over_limit or over_budget):
+        if not (over_limit or over_budget or lazy):
             return None
         b = limit
-        if over_budget:  # small enough that the budget holds a few dozen slots at least
+        if over_budget or lazy:  # small enough that the budget holds a few dozen slots at least
             b = next(
                 (
                     k
                     for k in (128, 64, 32, 16)
-                    if (k + 2 * GHOST) ** 3 * bytes_per_voxel * 64 <= budget
+                    if budget is None or (k + 2 * GHOST) ** 3 * bytes_per_voxel * 64 <= budget
                 ),
                 8,
             )

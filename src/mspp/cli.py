@@ -291,7 +291,8 @@ def cmd_info(args: argparse.Namespace) -> int:
             raise MsppError(f"--histogram {args.histogram} must end in .png")
         _check_writable(Path(args.histogram))
     v = load_from_args(args)
-    print(describe(v, str(args.input), bins=args.bins, brick_size=args.brick_size))
+    kw = dict(bins=args.bins, brick_size=args.brick_size, budget_mib=args.max_memory)
+    print(describe(v, str(args.input), **kw))
     if args.histogram is not None:
         out = Path(args.histogram)
         histogram_png(v, out)

@@ -20,7 +20,10 @@ def block_min_max(data: np.ndarray, scale: float = 1.0) -> tuple[np.ndarray, np.
 
     Float data is reduced in float32, as its texture holds it: values divided by ``scale``
     (the upload's ``texel_scale``, a power of two for float64 beyond float32's range), the
-    results multiplied back."""
+    results multiplied back. A lazy array (:class:`mspp.lazy.LazyArray`) answers from its one
+    pass over the data."""
+    if hasattr(data, "block_min_max"):
+        return data.block_min_max(scale)
     if data.dtype.kind == "f":
         with np.errstate(over="ignore"):  # finite values fit once scaled; Inf is zeroed
             d = (data / scale if scale != 1.0 else data).astype(np.float32)

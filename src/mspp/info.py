@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .bricks import choose_layout
+from .bricks import choose_layout, pool_capacity
 from .errors import InputError, MsppWarning
 from .gpu.specs import Capabilities, TextureSpec
 from .gpu.upload import plan_upload
@@ -33,6 +33,8 @@ def nonfinite_counts(volume: Volume) -> tuple[int, int]:
     data = volume.data
     if data.dtype.kind != "f":
         return 0, 0
+    if hasattr(data, "stats"):  # a lazy array: from its one pass
+        return data.stats().nan, data.stats().inf
     nan = inf = 0
     step = _slab(data)
     for k in range(0, data.shape[0], step):  # slabs: no full-size temporary
@@ -68,9 +70,13 @@ def text_histogram(counts: np.ndarray, edges: np.ndarray) -> list[str]:
     return rows
 
 
-def describe(volume: Volume, label: str, bins: int = 16, brick_size="auto") -> str:
+def describe(
+    volume: Volume, label: str, bins: int = 16, brick_size="auto", budget_mib: int | None = None
+) -> str:
     """The ``mspp info`` report as text (``brick_size``: as ``--brick-size``, for the line
-    that says how the volume is bricked on a GPU with llvmpipe's 3-D texture size)."""
+    that says how the volume is bricked on a GPU with llvmpipe's 3-D texture size;
+    ``budget_mib``: as ``--max-memory``, the renderer's default when None, for the brick
+    slots resident under it)."""
     v = volume
     lo, hi = v.value_range
     nx, ny, nz = v.dims
@@ -90,7 +96,7 @@ def describe(volume: Volume, label: str, bins: int = 16, brick_size="auto") -> s
         ("value range", f"{lo:g} .. {hi:g}" + (" (constant)" if lo == hi else "")),
         ("NaN / Inf voxels", f"{nan} / {inf}" + (" (masked when rendered)" if nan + inf else "")),
         ("GPU texture", plan.description),
-        ("bricks", _bricking(v, plan, brick_size)),
+        ("bricks", _bricking(v, plan, brick_size, budget_mib)),
         (
             "suggested window",
             "{:g},{:g}".format(*v.suggested_window())
@@ -114,13 +120,30 @@ def describe(volume: Volume, label: str, bins: int = 16, brick_size="auto") -> s
     return "\n".join(lines)
 
 
-def _bricking(volume: Volume, plan, brick_size) -> str:
+def _bricking(volume: Volume, plan, brick_size, budget_mib: int | None = None) -> str:
+    """How the renderer bricks the volume: the layout :func:`choose_layout` gives for the
+    budget (a lazy volume always bricked), and the slots the budget holds (as the planner's
+    pool: the budget less the brick table)."""
+    from .lazy import is_lazy
+    from .scene import RenderSettings
+
     limit = Capabilities().max_3d_texture_size
     per = TextureSpec("volume", (1, 1, 1), plan.components, plan.dtype).nbytes
-    layout = choose_layout(volume.dims, per, limit, None, brick_size)
+    mib = RenderSettings.max_volume_mib if budget_mib is None else budget_mib
+    budget = mib * 2**20
+    lazy = is_lazy(volume.data)
+    layout = choose_layout(volume.dims, per, limit, budget, brick_size, lazy=lazy)
     if layout is None:
-        return f"none: one texture (within the 3-D texture size {limit})"
-    return layout.describe(per) + f" (3-D texture size {limit})"
+        return f"none: one texture (within the 3-D texture size {limit} and {mib} MiB)"
+    table = TextureSpec("volume", layout.grid, 4, "f4").nbytes
+    slots = pool_capacity(layout, per, budget - table)
+    pool = (
+        f"the {mib} MiB budget holds all"
+        if slots >= layout.count
+        else f"the {mib} MiB budget holds {slots} resident (the rest stream through them)"
+    )
+    read = "; each read from its chunks when drawn" if lazy else ""
+    return f"{layout.describe(per)}; {pool}{read} (3-D texture size {limit})"
 
 
 def histogram_png(volume: Volume, path: Path, bins: int = 128) -> None:

@@ -351,6 +351,13 @@ def add_input_arguments(p: argparse.ArgumentParser, series: bool = False) -> Non
         default="error",
         help="zarr: refuse a store lacking chunks (default) or read them as its fill value",
     )
+    g.add_argument(
+        "--lazy",
+        action="store_true",
+        help="zarr: read only the metadata first; each brick is read from the chunks under it"
+        " when a frame draws it, and --max-memory bounds the GPU's brick pool (bricks stream"
+        " through it) instead of downsampling",
+    )
 
 
 def load_from_args(args: argparse.Namespace) -> Volume:
@@ -375,6 +382,7 @@ def load_from_args(args: argparse.Namespace) -> Volume:
         max_bytes=machine_budget() if mib is None else mib * 2**20,
         level=getattr(args, "level", None),
         missing_chunks=getattr(args, "missing_chunks", "error"),
+        lazy=getattr(args, "lazy", False),
     )
 
 

@@ -33,6 +33,7 @@ from .gpu.upload import VolumeUpload, plan_upload
 from .mesh import Ground, Mesh, scene_surfaces
 from .bricks import BrickLayout, BudgetError, choose_layout
 from .emptyspace import block_min_max
+from .lazy import LazyBricks, is_lazy
 from .methods import get_method
 from .plan import FramePlan
 from .planner import plan_frame, volume_info
@@ -174,7 +175,9 @@ class _VolumeSlot:
         if key not in self.cache:
             up = self.upload()
             per = TextureSpec("volume", (1, 1, 1), up.components, up.dtype).nbytes
-            self.cache[key] = choose_layout(self.volume.dims, per, max_3d, budget, brick_size)
+            self.cache[key] = choose_layout(
+                self.volume.dims, per, max_3d, budget, brick_size, lazy=is_lazy(self.volume.data)
+            )
         return self.cache[key]
 
     def array(self) -> np.ndarray:
@@ -182,7 +185,12 @@ class _VolumeSlot:
         are cut from it whenever the atlas needs one."""
         if self._array is None:
             up = self.upload()
-            self._array = up.array if up.array is not None else plan_upload(self.volume).array
+            if is_lazy(self.volume.data):  # read and converted brick by brick
+                self._array = LazyBricks(self.volume.data, up.convert, up.components)
+            elif up.array is not None:
+                self._array = up.array
+            else:
+                self._array = plan_upload(self.volume).array
         return self._array
 
     def voxels(self) -> np.ndarray:

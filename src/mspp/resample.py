@@ -145,7 +145,7 @@ def downsample(volume: Volume, factors: tuple[int, int, int]) -> Volume:
     mapped = _file_map(data)
     # z slabs of a view whose z stride is the largest lie together in the file: their pages
     # are let go every RELEASE_BYTES; any other view's slab may touch the whole file
-    st = [abs(x) for x in data.strides]
+    st = [abs(x) for x in getattr(data, "strides", (0, 0, 0))]  # a lazy array: read by slabs
     every = RELEASE_BYTES if st[0] >= st[1] >= st[2] else 0
     read = 0
     for k in range(0, nz, per):  # slabs: memory stays at a few rows in float64
@@ -262,7 +262,11 @@ def fit(
     """
     dims = volume.dims
     per_voxel = texture_bytes_per_voxel(volume.data.dtype)
-    if volume.data.dtype.kind == "f" and not np.isfinite(volume.data).all():
+    data = volume.data
+    stats = getattr(data, "stats", None)  # a lazy array: its one pass counted them
+    if data.dtype.kind == "f" and (
+        stats().nan + stats().inf > 0 if stats else not np.isfinite(data).all()
+    ):
         per_voxel = 8  # masked: value and validity (plan_upload)
     try:
         f = fit_factor(dims, per_voxel, max_size, max_bytes)

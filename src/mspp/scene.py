@@ -76,6 +76,9 @@ def _pieces(data: np.ndarray):
 
 def finite_range(data: np.ndarray) -> tuple[float, float]:
     """``(min, max)`` of the finite values of ``data``; ``(nan, nan)`` when there are none."""
+    stats = getattr(data, "stats", None)  # a lazy array: from its one pass
+    if stats is not None:
+        return stats().range
     lo, hi = math.inf, -math.inf
     for piece in _pieces(data):
         if piece.size:
@@ -150,9 +153,11 @@ class Volume:
 
     Parameters
     ----------
-    data : numpy.ndarray
+    data : numpy.ndarray or mspp.lazy.LazyArray
         Three-dimensional array indexed ``[z][y][x]`` (x varies fastest), of a real number
-        type or bool (a mask: viewed as 0 / 1 uint8).
+        type or bool (a mask: viewed as 0 / 1 uint8); or a lazy view of a zarr, dask or
+        xarray array (:func:`mspp.lazy.lazy_volume`), read brick by brick where frames need
+        it.
     spacing : tuple of float
         Voxel size ``(sx, sy, sz)``, all positive. Shapes the box (ALGORITHMS.md §1).
     window : tuple of float or str, optional
@@ -177,7 +182,9 @@ class Volume:
 
     def __post_init__(self) -> None:
         data = self.data
-        if not isinstance(data, np.ndarray):
+        from .lazy import is_lazy
+
+        if not isinstance(data, np.ndarray) and not is_lazy(data):
             data = np.asarray(data)
         if data.dtype == np.bool_:
             data = data.view(np.uint8)  # a mask: 0 / 1, no copy
@@ -363,7 +370,7 @@ class Volume:
     def normalized(self) -> np.ndarray:
         """The data mapped through the window onto ``s`` in [0, 1] (float32), NaN as 0."""
         lo, hi = self.effective_window
-        s = (self.data.astype(np.float32) - np.float32(lo)) / np.float32(hi - lo)
+        s = (np.asarray(self.data, dtype=np.float32) - np.float32(lo)) / np.float32(hi - lo)
         return np.nan_to_num(np.clip(s, 0.0, 1.0), nan=0.0)
 
 

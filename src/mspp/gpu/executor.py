@@ -26,6 +26,7 @@ import moderngl
 import numpy as np
 
 from ..bricks import GHOST
+from ..progress import Bar
 from ..errors import ShaderError
 from .block import UniformBlock
 from .resources import ResourcePool
@@ -353,6 +354,8 @@ class Executor:
         stale = sorted((v[1], b) for b, v in slots.items() if b not in wanted)
         array = None
         sx, sy, _ = bp.slots
+        bar = Bar("uploading bricks", sum(1 for b in needed if b not in slots))
+        done = 0
         for b in needed:
             entry = slots.get(b)
             if entry is None:
@@ -370,8 +373,11 @@ class Executor:
                 nz, ny, nx = brick.shape[:3]
                 atlas.write(brick, viewport=(*at, nx, ny, nz), alignment=1)
                 self.brick_uploads += 1
+                done += 1
+                bar(done)
                 entry = slots[b] = [slot, tick]
             entry[1] = tick
+        bar.close()
         gx, gy, gz = layout.grid
         rows = np.zeros((gz, gy, gx, 4), dtype=np.float32)
         flat = rows.reshape(-1, 4)

@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import MsppWarning
+from ..lazy import is_lazy
 from ..scene import Volume, pow2_scale
 
 
@@ -34,6 +36,9 @@ class VolumeUpload:
     components: int = 1
     masked: bool = False
     description: str = ""  # for mspp info: format and whether it is exact
+    convert: Callable[[np.ndarray], np.ndarray] | None = field(
+        default=None, compare=False, repr=False
+    )  # a block of data to texels (a lazy volume's bricks)
 
     @property
     def bytes_per_voxel(self) -> int:
@@ -48,21 +53,29 @@ SLAB_VALUES = 1 << 20
 """Voxels converted at a time, so a conversion's temporaries stay a few megabytes."""
 
 
-def _convert(data: np.ndarray, dtype, fn, build: bool, channels: int = 1) -> np.ndarray:
+def _convert(data: np.ndarray, dtype, fn, build: bool, channels: int = 1):
     """``fn`` applied to ``data`` slab by slab into a new C-contiguous array of ``dtype`` (with
     ``channels`` > 1, a last axis of that length): no full-size temporary. Without ``build``,
-    an empty array of that type (a plan only)."""
-    shape = data.shape + ((channels,) if channels > 1 else ())
+    an empty array of that type (a plan only). Returns the array and the conversion itself
+    (for a lazy volume's bricks: :attr:`VolumeUpload.convert`)."""
+
+    def convert(block) -> np.ndarray:
+        shape = block.shape + ((channels,) if channels > 1 else ())
+        out = np.empty(shape, dtype=dtype)
+        step = max(1, SLAB_VALUES // max(1, math.prod(block.shape[1:])))
+        for k in range(0, block.shape[0], step):
+            out[k : k + step] = fn(np.asarray(block[k : k + step]))
+        return out
+
     if not build:
-        return np.empty((0,) * len(shape), dtype=dtype)
-    out = np.empty(shape, dtype=dtype)
-    step = max(1, SLAB_VALUES // max(1, math.prod(data.shape[1:])))
-    for k in range(0, data.shape[0], step):
-        out[k : k + step] = fn(np.asarray(data[k : k + step]))
-    return out
+        return np.empty((0,) * (data.ndim + (channels > 1)), dtype=dtype), convert
+    return convert(data), convert
 
 
 def _nonfinite(data: np.ndarray) -> int:
+    stats = getattr(data, "stats", None)  # a lazy array: from its one pass
+    if stats is not None:
+        return stats().nan + stats().inf
     step = max(1, SLAB_VALUES // max(1, math.prod(data.shape[1:])))
     return sum(
         int(np.count_nonzero(~np.isfinite(np.asarray(data[k : k + step]))))
@@ -93,6 +106,7 @@ def plan_upload(volume: Volume, build: bool = True) -> VolumeUpload:
     ``build`` false only the plan is made (``mspp info``): its array is empty.
     """
     data = volume.data
+    build = build and not is_lazy(data)  # a lazy volume's bricks are converted one by one
     dt = data.dtype.newbyteorder("=") if data.dtype.byteorder not in ("=", "|") else data.dtype
     kind, size = dt.kind, dt.itemsize
     if kind in "ui" and size <= 2:
@@ -103,23 +117,30 @@ def plan_upload(volume: Volume, build: bool = True) -> VolumeUpload:
         stretch = int((2**bits - 1) // max(hi - lo, 1))
         if stretch >= 2:  # few levels (a mask, labels): spread them over the format's range
             base = int(lo)
-            arr = _convert(data, unsigned, lambda s: (s.astype(np.int32) - base) * stretch, build)
+            arr, conv = _convert(
+                data, unsigned, lambda s: (s.astype(np.int32) - base) * stretch, build
+            )
             return VolumeUpload(
                 fmt,
                 float(2**bits - 1) / stretch,
                 arr,
                 float(lo),
                 description=f"{bits}-bit unorm (offset {-lo:g}, x{stretch}), exact",
+                convert=conv,
             )
         offset = -(2 ** (bits - 1)) if kind == "i" else 0
         if offset:
-            arr = _convert(data, unsigned, lambda s: s.astype(np.int32) - offset, build)
-        elif data.dtype == unsigned and data.flags.c_contiguous:
-            arr = data if build else data[:0, :0, :0]
+            arr, conv = _convert(data, unsigned, lambda s: s.astype(np.int32) - offset, build)
         else:
-            arr = _convert(data, unsigned, lambda s: s, build)
+            direct = isinstance(data, np.ndarray) and data.flags.c_contiguous
+            same = direct and data.dtype == unsigned
+            arr, conv = _convert(data, unsigned, lambda s: s, build and not same)
+            if same:
+                arr = data if build else data[:0, :0, :0]
         desc = f"{bits}-bit unorm" + (f" (offset {-offset})" if offset else "") + ", exact"
-        return VolumeUpload(fmt, float(2**bits - 1), arr, float(offset), description=desc)
+        return VolumeUpload(
+            fmt, float(2**bits - 1), arr, float(offset), description=desc, convert=conv
+        )
     if kind in "ui":
         lo, hi = volume.value_range
         span = hi - lo
@@ -135,12 +156,14 @@ def plan_upload(volume: Volume, build: bool = True) -> VolumeUpload:
                 return (s.astype(np.uint64) - ubase).astype(np.int64)
 
         if span < 2**16:
+            arr, conv = _convert(data, np.uint16, shifted, build)
             return VolumeUpload(
                 "nu2",
                 65535.0,
-                _convert(data, np.uint16, shifted, build),
+                arr,
                 float(lo),
                 description=f"16-bit unorm (offset {-lo:g}), exact",
+                convert=conv,
             )
         desc = f"float32 (offset {-lo:g}), exact"
         if span > EXACT_FLOAT_INTS:
@@ -151,9 +174,8 @@ def plan_upload(volume: Volume, build: bool = True) -> VolumeUpload:
                 MsppWarning,
                 stacklevel=3,
             )
-        return VolumeUpload(
-            "f4", 1.0, _convert(data, np.float32, shifted, build), float(lo), description=desc
-        )
+        arr, conv = _convert(data, np.float32, shifted, build)
+        return VolumeUpload("f4", 1.0, arr, float(lo), description=desc, convert=conv)
     lo, hi = volume.value_range
     scale = pow2_scale(lo, hi) if volume.has_finite_values else 1.0
 
@@ -172,14 +194,15 @@ def plan_upload(volume: Volume, build: bool = True) -> VolumeUpload:
             ok = np.isfinite(v)
             return np.stack([np.where(ok, v, np.float32(0.0)), ok.astype(np.float32)], -1)
 
+        arr, conv = _convert(data, np.float32, masked, build, channels=2)
         return VolumeUpload(
             "f4",
             1.0 / scale,
-            _convert(data, np.float32, masked, build, channels=2),
+            arr,
             components=2,
             masked=True,
             description=f"{desc.split(',')[0]} + validity channel ({n} NaN/Inf voxels masked)",
+            convert=conv,
         )
-    return VolumeUpload(
-        "f4", 1.0 / scale, _convert(data, np.float32, scaled, build), description=desc
-    )
+    arr, conv = _convert(data, np.float32, scaled, build)
+    return VolumeUpload("f4", 1.0 / scale, arr, description=desc, convert=conv)

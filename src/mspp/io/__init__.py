@@ -113,6 +113,7 @@ def load(
     max_bytes: int | None = None,
     level: int | None = None,
     missing_chunks: str = "error",
+    lazy: bool = False,
 ) -> Volume:
     """Read a volume file or folder.
 
@@ -132,6 +133,10 @@ def load(
         OME-Zarr: the multiscales level (default 0, full resolution).
     missing_chunks : {"error", "fill"}
         Zarr: refuse a store lacking chunks, or read them as its fill value.
+    lazy : bool
+        Zarr: read only the metadata; the Volume holds a :class:`~mspp.lazy.LazyArray` whose
+        bricks the renderer reads from the chunks under them when a frame needs them (no
+        downsampling to ``max_bytes``: the renderer streams bricks within its budget).
 
     Returns
     -------
@@ -151,6 +156,7 @@ def load(
         max_bytes=max_bytes,
         level=level,
         missing_chunks=missing_chunks,
+        lazy=bool(lazy),
     )
     if zarrstore.is_url(path):
         if format not in (None, "zarr"):
@@ -168,6 +174,8 @@ def load(
         raise InputError(f"input is a directory, not a {fmt.name} file: {path}")
     if level is not None and fmt.name != "zarr":
         raise InputError(f"level is for OME-Zarr stores, not {fmt.name}: {path}")
+    if lazy and fmt.name != "zarr":
+        raise InputError(f"lazy reading is for zarr stores, not {fmt.name}: {path}")
     return _finish(fmt.read(path, options), fmt, options)
 
 
@@ -178,6 +186,8 @@ def _finish(volume: Volume, fmt: Format, options: ReadOptions) -> Volume:
     if options.spacing is not None and fmt.name != "raw":
         meta = {**volume.meta, "spacing": f"given (the file says {_fmt(volume.spacing)})"}
         volume = replace(volume, spacing=tuple(options.spacing), meta=meta)
+    if options.lazy:  # its bricks stream through the renderer's pool within the budget
+        max_bytes = None
     if max_size is not None or max_bytes is not None:
         volume = fit(volume, max_size, max_bytes, reason=LOAD_REASON)
     return volume

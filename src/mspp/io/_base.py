@@ -72,6 +72,10 @@ class ReadOptions:
     missing_chunks : {"error", "fill"}
         Zarr: refuse a store that lacks chunks (default), or read them as the fill value (a
         writer that leaves empty chunks out).
+    lazy : bool
+        Zarr: read nothing but the metadata now; the volume holds a
+        :class:`~mspp.lazy.LazyArray` whose bricks are read from their chunks when drawn
+        (``max_bytes`` then bounds the renderer's brick pool, not the read).
     """
 
     dims: tuple[int, int, int] | None = None
@@ -83,6 +87,7 @@ class ReadOptions:
     max_bytes: int | None = None
     level: int | None = None
     missing_chunks: str = "error"
+    lazy: bool = False
 
     @property
     def has_layout(self) -> bool:

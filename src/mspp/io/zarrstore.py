@@ -14,8 +14,6 @@ axes' units go into ``meta["units"]``; other axes (t, c) must have size 1.
 
 from __future__ import annotations
 
-import math
-import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -23,6 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, MsppWarning
+from ..lazy import LazyArray
+from ..progress import Bar
 from ..scene import Volume
 from ._base import (
     Format,
@@ -209,35 +209,6 @@ def _check_chunks(arr, what: str, remote: bool) -> None:
         )
 
 
-class _Bar:
-    """A rich progress bar on stderr, shown once a read has taken a second (and only where
-    stderr is a terminal, or rich is forced to think so)."""
-
-    def __init__(self, label: str, total: int) -> None:
-        self.label, self.total, self.start = label, total, time.monotonic()
-        self.bar = self.task = None
-
-    def __call__(self, done: int) -> None:
-        if self.bar is None:
-            if time.monotonic() - self.start < 1.0:
-                return
-            from rich.console import Console
-            from rich.progress import Progress
-
-            console = Console(stderr=True)
-            if not console.is_terminal:
-                self.start = math.inf
-                return
-            self.bar = Progress(console=console, transient=True)
-            self.bar.start()
-            self.task = self.bar.add_task(self.label, total=self.total)
-        self.bar.update(self.task, completed=done)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.stop()
-
-
 def _read(
     slab: Callable[[int, int], np.ndarray], dims, dtype, step: int, options, label: str
 ) -> tuple[np.ndarray, int]:
@@ -252,7 +223,7 @@ def _read(
     # the shrinker converts what it is fed to float64: fed in pieces, a 32nd of the budget
     budget = options.max_bytes or SLAB_BYTES
     piece = max(dims[0], min(Shrinker.ROWS, budget // 32))
-    bar = _Bar(label, nz)
+    bar = Bar(label, nz)
     try:
         for z0 in range(0, nz, step):
             z1 = min(nz, z0 + step)
@@ -317,7 +288,11 @@ def read(path, options: ReadOptions | None = None) -> Volume:
             SLAB_BYTES if options.max_bytes is None else min(SLAB_BYTES, options.max_bytes // 4)
         )
         step = max(zchunk, slab_bytes // plane // zchunk * zchunk)
-        data, f = _read(slab, dims, dtype, step, options, f"reading {label}")
+        if options.lazy:  # nothing read now: bricks from their chunks when drawn
+            data, f = LazyArray(arr, axes=order, fixed=fixed, label=label), 1
+            meta["read"] = "lazily: each brick from the chunks under it, when drawn"
+        else:
+            data, f = _read(slab, dims, dtype, step, options, f"reading {label}")
     units = {axes[i].get("unit") for i in order} - {None}
     if units:
         meta["units"] = (
