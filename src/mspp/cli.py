@@ -300,6 +300,23 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_pyramid(args: argparse.Namespace) -> int:
+    from .io.zarrstore import is_url
+    from .pyramid import default_output, write_pyramid
+
+    if args.output is not None:
+        out = Path(args.output)
+    elif is_url(args.input):
+        raise MsppError(f"give -o OUT.zarr for the pyramid of {args.input}")
+    else:
+        out = default_output(args.input)
+    v = load_from_args(args)
+    dims = write_pyramid(v, out, args.levels)
+    shapes = ", ".join(" x ".join(map(str, d)) for d in dims)
+    print(f"wrote {out} ({len(dims)} levels: {shapes})")
+    return 0
+
+
 def _viewer_state(args: argparse.Namespace):
     """The volume or time series of ``view`` and ``serve`` and its scene, as a
     :class:`~mspp.viewer.state.ViewerState`, and the frame size."""
@@ -310,7 +327,15 @@ def _viewer_state(args: argparse.Namespace):
     scene = scene_from_args(args, frames[0])
     window = scene.volume.effective_window
     frames = [scene.volume] + [v.with_window(window) for v in frames[1:]]
+    previews = []
+    if len(frames) == 1 and len(args.input) == 1:  # a pyramid's coarse level, where one is
+        from .pyramid import load_preview
+
+        preview = load_preview(args)
+        if preview is not None:
+            previews = [preview.with_window(window)]
     state = ViewerState(
+        previews=previews,
         frames=frames,
         tf=scene.tf,
         camera=scene.camera,
@@ -489,6 +514,24 @@ def build_parser() -> argparse.ArgumentParser:
         "--histogram", default=None, metavar="OUT.png", help="also plot the histogram (matplotlib)"
     )
     i.set_defaults(func=cmd_info)
+
+    y = sub.add_parser(
+        "pyramid",
+        help="write a multiscale pyramid (OME-Zarr) of a volume beside it",
+        description="Block averages of the volume over 2, 4, 8... voxels, with the volume"
+        " itself as level 0, as an OME-Zarr multiscale store (default INPUT.pyramid.zarr"
+        " beside the input): mspp view draws its interaction frames from a coarse level.",
+    )
+    add_input_arguments(y)
+    y.add_argument("-o", "--output", default=None, metavar="OUT.zarr", help="the store to write")
+    y.add_argument(
+        "--levels",
+        type=positive_int(1, 32, "--levels"),
+        default=None,
+        metavar="N",
+        help="levels, the full resolution included (default: until an axis of at most 64)",
+    )
+    y.set_defaults(func=cmd_pyramid)
 
     t = sub.add_parser(
         "series",

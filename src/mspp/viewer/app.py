@@ -171,6 +171,8 @@ class ViewerApp:
         check_context(self.ctx)
         self.renderer = Renderer(self.view_size, ctx=self.ctx, settings=state.settings)
         self.renderer.keep_frames = 2  # preview and still frames keep their own light buffers
+        self.active = self.renderer  # the one whose framebuffer the view shows
+        self.preview_renderer: Renderer | None = None  # a coarse pyramid level's (previews)
         state.max_targets = self.renderer.max_targets  # the panel's and set's bound on n
         self.blit = self.ctx.program(vertex_shader=BLIT_VS, fragment_shader=BLIT_FS)
         self.blit_vao = self.ctx.vertex_array(self.blit, [])
@@ -444,7 +446,10 @@ class ViewerApp:
         """The still frame at ``size`` rendered offscreen (RGBA: transparent when the
         settings say so); the view is rendered again on the next frame."""
         s = self.state
-        image = self.renderer.render(s.volume, size=size, **s.render_kwargs(False, size))
+        image = self.renderer.render(
+            s.frame_volume(False), size=size, **s.render_kwargs(False, size)
+        )
+        self.active = self.renderer
         self.last_key = None  # the renderer's target now holds this image
         if s.overlays:  # the screenshot shows what the view shows
             from ..overlays import compose
@@ -481,6 +486,7 @@ class ViewerApp:
             "frames_drawn": self.frames_drawn,
             "renders": sum(self.renders.values()),
             "rendered": dict(self.renders),
+            "levels_drawn": dict(self.state.levels_drawn),
             "layout": {
                 "window": list(lay.window),
                 "view": list(lay.view),
@@ -527,7 +533,8 @@ class ViewerApp:
             t0 = time.perf_counter()
             kwargs = s.render_kwargs(preview, (w, h))
             kwargs["transparent"] = False  # the window shows the opaque image
-            self.renderer.render(s.volume, size=(w, h), readback=False, **kwargs)
+            r = self.active = self._frame_renderer(preview)
+            r.render(s.frame_volume(preview), size=(w, h), readback=False, **kwargs)
             self.ctx.finish()  # the frame's cost, not its submission's
             ms = (time.perf_counter() - t0) * 1e3
             kind = "interaction" if preview else "still"
@@ -536,14 +543,14 @@ class ViewerApp:
                 self.history_ms.append(ms)
             self.renders[kind] += 1
             self.last_key = key
-            if np.isfinite(self.renderer.stats.gpu_ms):
-                self.gpu_ms.append(self.renderer.stats.gpu_ms)
+            if np.isfinite(r.stats.gpu_ms):
+                self.gpu_ms.append(r.stats.gpu_ms)
         self.ctx.screen.use()
         self.ctx.viewport = (0, 0, fw, fh)
         self.ctx.clear(*MARGIN_COLOUR)
         self.ctx.viewport = (vx, vy, w, h)
         self.ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST)
-        self.renderer.framebuffer.color_attachments[0].use(0)
+        self.active.framebuffer.color_attachments[0].use(0)
         self.blit["image"] = 0
         self.blit["origin"] = (vx, vy)
         self.blit_vao.render(moderngl.TRIANGLES, vertices=3)
@@ -647,6 +654,18 @@ class ViewerApp:
                 break
             self.frame()
 
+    def _frame_renderer(self, preview: bool) -> Renderer:
+        """The renderer of a frame: a coarse pyramid level's interaction frames have their
+        own on the same context (its volume stays resident beside the full one's, so neither
+        is uploaded again when the drag starts or ends)."""
+        if not (preview and self.state.previews):
+            return self.renderer
+        if self.preview_renderer is None:
+            self.preview_renderer = Renderer(
+                self.view_size, ctx=self.ctx, settings=self.state.settings
+            )
+        return self.preview_renderer
+
     def _idle(self) -> bool:
         """Nothing to animate: wait for events instead of spinning (the panel still redraws
         at 20 Hz, and the full-quality frame after a drag is drawn on the next wake-up)."""
@@ -659,6 +678,8 @@ class ViewerApp:
         imgui.backends.opengl3_shutdown()
         imgui.backends.glfw_shutdown()
         imgui.destroy_context()
+        if self.preview_renderer is not None:
+            self.preview_renderer.release()
         self.renderer.release()
         self.blit_vao.release()
         self.blit.release()

@@ -112,6 +112,10 @@ def viewer_class() -> type:
             The overlays drawn over the frame (:mod:`mspp.overlays`: ``colorbar``, ``scale``,
             ``axes``; a comma list, or ``()`` / ``"none"`` for none); default all, as in
             ``mspp view``. ``set("overlays", ...)`` changes them; screenshots show them.
+        preview : Volume or array, optional
+            A coarse level of the same volume (an OME-Zarr level, ``mspp.load(store,
+            level=k)``): frames drawn while a drag goes on come from it, still frames from
+            ``volume`` (:meth:`mspp.viewer.state.ViewerState.frame_volume`).
 
         Examples
         --------
@@ -122,6 +126,7 @@ def viewer_class() -> type:
         """
 
         renderer: Renderer | None = None  # before __init__ runs: close() may see it
+        preview_renderer: Renderer | None = None  # a coarse pyramid level's frames
         _ready = False  # jupyter_rfb's __init__ has run (the widget exists)
 
         def __init__(
@@ -137,6 +142,7 @@ def viewer_class() -> type:
             size: tuple[int, int] = (512, 512),
             settings: RenderSettings | None = None,
             overlays: Sequence[str] | str = OVERLAYS,
+            preview=None,
             **kwargs,
         ):
             # Everything the user gives is checked before the widget exists: a bad argument
@@ -147,7 +153,11 @@ def viewer_class() -> type:
             camera = camera or Camera()
             volume = as_volume(volume, spacing)
             volume = volume.with_window(choose_window(volume, window, tf))
+            previews = []
+            if preview is not None:  # a coarse level: the same box, the full volume's window
+                previews = [as_volume(preview).with_window(volume.effective_window)]
             state = ViewerState(
+                previews=previews,
                 frames=[volume],
                 tf=tf,
                 camera=camera,
@@ -178,7 +188,12 @@ def viewer_class() -> type:
             size = self.frame_size if size is None else check_size(size)
             kwargs = s.render_kwargs(preview, size)
             kwargs["transparent"] = transparent
-            image = self._renderer().render(s.volume, size=size, **kwargs)
+            renderer = self._renderer()
+            if preview and s.previews:  # its own renderer: both volumes stay resident
+                if self.preview_renderer is None:
+                    self.preview_renderer = Renderer(size, ctx=renderer.ctx, settings=s.settings)
+                renderer = self.preview_renderer
+            image = renderer.render(s.frame_volume(preview), size=size, **kwargs)
             if s.overlays:
                 image = compose(image, s.overlay_layer(size))
             return image
@@ -303,6 +318,9 @@ def viewer_class() -> type:
 
         def close(self, *args, **kwargs) -> None:
             """Close the widget and free the renderer's GL resources."""
+            if self.preview_renderer is not None:
+                self.preview_renderer.release()
+                self.preview_renderer = None
             if self.renderer is not None:
                 self.renderer.release()
                 self.renderer = None

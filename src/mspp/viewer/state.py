@@ -73,6 +73,12 @@ class ViewerState:
     max_targets : int, optional
         The GPU's colour attachments (:attr:`mspp.Renderer.max_targets`), set by whoever owns
         the renderer; while ``None``, slices per pass are checked by the renderer only.
+    previews : list of Volume
+        A coarse level of a multiscale pyramid of each frame (:mod:`mspp.pyramid`), or none:
+        interaction frames draw from it, still frames from :attr:`frames`
+        (:meth:`frame_volume`).
+    levels_drawn : dict of str to int
+        Frames drawn from the ``coarse`` level and from the ``full`` resolution.
     """
 
     frames: list[Volume]
@@ -94,6 +100,8 @@ class ViewerState:
     show_crop_box: bool = False
     overlays: tuple[str, ...] = ()
     max_targets: int | None = None
+    previews: list[Volume] = field(default_factory=list)
+    levels_drawn: dict[str, int] = field(default_factory=lambda: {"coarse": 0, "full": 0})
 
     def __post_init__(self) -> None:
         if not self.frames:
@@ -110,6 +118,20 @@ class ViewerState:
     def volume(self) -> Volume:
         """The frame shown."""
         return self.frames[self.frame]
+
+    def frame_volume(self, preview: bool) -> Volume:
+        """The volume a frame draws: an interaction (``preview``) frame the coarse level of
+        the frame shown where there is one (with the full volume's window), else the frame
+        shown at full resolution; counted in :attr:`levels_drawn`."""
+        if preview and self.previews:
+            i = self.frame % len(self.previews)
+            v = self.previews[i]
+            if v.window != self.window:
+                v = self.previews[i] = v.with_window(self.window)
+            self.levels_drawn["coarse"] += 1
+            return v
+        self.levels_drawn["full"] += 1
+        return self.volume
 
     @property
     def window(self) -> tuple[float, float]:
