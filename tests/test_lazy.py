@@ -212,3 +212,28 @@ def test_bad_store_with_lazy_one_error_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("mspp: error:") and "chunks are missing" in err[0]
     assert not out.exists()
+
+
+def test_cli_lazy_streams_within_max_memory(tmp_path, capsys, gl):
+    """``--lazy --max-memory 1``: a 1.5 MiB store's bricks stream through a pool within 1 MiB
+    (the resident atlas and table, ``--stats``' volume memory), the image equal to the
+    unlimited render's; without ``--lazy`` the same budget downsamples, announced."""
+    import imageio.v3 as iio
+
+    a = _blob((96, 128, 128), (0.5, 0.5, 0.5), radius=0.45)
+    _store(tmp_path / "s.zarr", a, (32, 32, 32))
+    common = ["--size", "64x64", "--slices", "32", "--method", "half-angle", "--tf", "ct-bone"]
+    common += ["--window", "0,255", "--stats"]
+    store = str(tmp_path / "s.zarr")
+    full, small = tmp_path / "full.png", tmp_path / "small.png"
+    assert main(["render", store, "--lazy", "-o", str(full), *common]) == 0
+    capsys.readouterr()
+    argv = ["render", store, "--lazy", "--max-memory", "1", "--brick-size", "16"]
+    assert main([*argv, "-o", str(small), *common]) == 0
+    cap = capsys.readouterr()
+    assert "downsampled" not in cap.err
+    row = next(line for line in cap.out.splitlines() if "volume memory" in line)
+    assert float(row.split("│")[2].split()[0]) <= 1.0
+    assert np.abs(iio.imread(full).astype(int) - iio.imread(small)).max() <= 1
+    assert main(["render", store, "--max-memory", "1", "-o", str(small), *common]) == 0
+    assert "downsampled by 2" in capsys.readouterr().err
