@@ -411,3 +411,22 @@ def test_vispy_peer_draws_where_mspp_draws(tmp_path, datasets):
     assert iou > 90
     with Image.open(out / "quick-table1-vispy-block.png") as im:
         assert im.format == "PNG"
+
+
+def test_big_table_quick(tmp_path, gl, capsys):
+    """``--table big --quick``: a 128^3 store written on the fly, every case rendered, lazy
+    bricked (streamed within 1 MiB, some bricks skipped) and downsampled; no timing checked."""
+    out = tmp_path / "results"
+    assert main(["bench", "--table", "big", "--quick", "--no-progress", "-o", str(out)]) == 0
+    assert f"wrote {out / 'quick-big.md'}" in capsys.readouterr().out
+    rows = [r for r in (out / "quick-big.md").read_text().splitlines() if r.startswith("| 128")]
+    assert len(rows) == 6
+    lazy = [r.split(" | ") for r in rows if "bricked (lazy)" in r]
+    small = [r.split(" | ") for r in rows if "downsampled" in r]
+    assert len(lazy) == len(small) == 3
+    for r in lazy:
+        drawn, skipped = (int(x) for x in r[5].split(" (")[0].split(" / "))
+        assert drawn > 0 and skipped > 0 and "streamed" in r[5]
+        assert float(r[4].split()[0]) <= 1.0  # MiB resident: within the budget
+    assert all(r[3] == "64 x 64 x 64" and r[5] == "one texture" for r in small)
+    assert list(tmp_path.glob("results/mspp-big-*")) == []  # the store is removed

@@ -148,6 +148,11 @@ def downsample(volume: Volume, factors: tuple[int, int, int]) -> Volume:
     st = [abs(x) for x in getattr(data, "strides", (0, 0, 0))]  # a lazy array: read by slabs
     every = RELEASE_BYTES if st[0] >= st[1] >= st[2] else 0
     read = 0
+    if hasattr(data, "slabs"):  # a lazy array: whole chunks along z at a time
+        for _, _, slab in data.slabs():
+            for k in range(0, slab.shape[0], per):
+                shrink.feed(np.asarray(slab[k : k + per], dtype=shrink.dtype).reshape(-1))
+        return shrunk(volume, shrink.out)
     for k in range(0, nz, per):  # slabs: memory stays at a few rows in float64
         shrink.feed(np.asarray(data[k : k + per], dtype=shrink.dtype).reshape(-1))
         read += per * ny * nx * data.dtype.itemsize

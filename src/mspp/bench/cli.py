@@ -18,6 +18,7 @@ from pathlib import Path
 from .. import __version__
 from ..options import (
     add_image_arguments,
+    add_setting,
     add_view_arguments,
     positive_int,
     setting_type,
@@ -127,7 +128,7 @@ def add_bench_parser(sub) -> None:
     c.add_argument(
         "--table",
         nargs="+",
-        choices=("1", "2", "fused", "overhead", "parallel"),
+        choices=("1", "2", "fused", "overhead", "parallel", "big"),
         help="the paper's Table 1 (no shadows: view-aligned, half-angle, MSPP 4/8/16 at 16..512"
         " slices) and/or Table 2 (shadows: half-angle, MSPP 2..6 at 32..512 slices); fused:"
         " fused MSPP n = 8/16/32 against them, the best unshadowed cases and fused n = 16"
@@ -135,7 +136,24 @@ def add_bench_parser(sub) -> None:
         " pass of every method at 8x8 and 512 slices against a raw moderngl floor, with"
         f" llvmpipe rasterising in the calling thread ({LP_ENV}=0); parallel (on its own):"
         " frames per second of a 64-frame orbit at 256x256, serial and on --workers local"
-        " Dask worker processes (pip install 'mspp[parallel]')",
+        " Dask worker processes (pip install 'mspp[parallel]'); big (on its own): synthetic"
+        " 1024^3 and 2048x1024x1024 uint8 volumes from zarr stores written on the fly,"
+        " lazy and bricked within --max-memory against the downsampled path (half-angle,"
+        " MSPP, fused; 256x256, 256 slices, 2 frames)",
+    )
+    c.add_argument(
+        "--big-dims",
+        nargs="+",
+        type=_dims,
+        metavar="XxYxZ",
+        help="--table big: the volumes (default 1024x1024x1024 2048x1024x1024)",
+    )
+    add_setting(  # the render setting's flag, with the table's default
+        c,
+        specs(RenderSettings)["max_volume_mib"],
+        default=None,
+        help="--table big: the volume memory budget the bricks stream within and the"
+        " downsampled path fits (default 512 MiB)",
     )
     c.add_argument(
         "--workers",
@@ -350,6 +368,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
     """Run ``mspp bench``; returns the exit status."""
     if args.table and "parallel" in args.table:
         return _cmd_parallel(args)
+    if args.table and "big" in args.table:
+        return _cmd_big(args)
+    if args.big_dims or args.max_memory:
+        raise MsppError("--big-dims and --max-memory go with --table big only")
     if args.workers:
         raise MsppError("--workers goes with --table parallel only")
     tables = _tables(args)
@@ -456,6 +478,78 @@ def _cmd_overhead(args: argparse.Namespace, table: Table) -> int:
     write_overhead_csv(csv_path, result)
     _print_overhead(result)
     print(f"wrote {md}, {csv_path}")
+    return 0
+
+
+BIG = {
+    "dims": ((1024, 1024, 1024), (2048, 1024, 1024)),
+    "size": (256, 256),
+    "slices": 256,
+    "budget": 512,
+}
+"""Defaults of ``--table big`` (2 frames a case)."""
+
+BIG_QUICK = {"dims": ((128, 128, 128),), "size": (64, 64), "slices": 32, "budget": 1}
+
+
+def _dims(text: str) -> tuple[int, int, int]:
+    try:
+        dims = tuple(int(x) for x in text.lower().split("x"))
+    except ValueError:
+        dims = ()
+    if len(dims) != 3 or not all(1 <= d <= 1 << 16 for d in dims):
+        raise argparse.ArgumentTypeError(f"expected XxYxZ (1..65536 each), got {text!r}")
+    return dims
+
+
+def _cmd_big(args: argparse.Namespace) -> int:
+    """``--table big``: see :mod:`mspp.bench.big`."""
+    from .big import rows, run_big, write_big_markdown
+
+    if len(set(args.table)) > 1:
+        raise MsppError("--table big runs on its own (its own volumes and image size)")
+    for flag, value in {
+        "--peers": args.peers,
+        "--breakdown": args.breakdown,
+        "--workers": args.workers,
+        "--gallium-noop": args.gallium_noop,
+        "--slices-per-pass": args.slices_per_pass,
+        "--shadows": args.shadows,
+        "--datasets": args.datasets,
+    }.items():
+        if value:
+            raise MsppError(f"--table big takes no {flag}")
+    if args.slices and len(args.slices) > 1:
+        raise MsppError("--table big takes one --slices count")
+    mode = BIG_QUICK if args.quick else BIG
+    methods = args.methods or ("half-angle", "mspp", "mspp-fused")
+    opts = {
+        "size": args.size or mode["size"],
+        "slices": args.slices[0] if args.slices else mode["slices"],
+        "frames": args.frames or 2,
+        "budget": args.max_memory or mode["budget"],
+    }
+    dims = args.big_dims or mode["dims"]
+    out = _out(args)
+    name = _name(args, []) if args.name else ("quick-big" if args.quick else "big")
+    out.mkdir(parents=True, exist_ok=True)
+    with _advancing(not args.no_progress, len(dims) * len(methods) * 2) as advance:
+        runs = run_big(
+            dims,
+            size=opts["size"],
+            slices=opts["slices"],
+            frames=opts["frames"],
+            budget_mib=opts["budget"],
+            methods=methods,
+            workdir=out,
+            advance=lambda: advance("big"),
+        )
+    with Renderer(size=(8, 8)) as r:
+        header = _provenance(args, r)
+    md = out / f"{name}.md"
+    write_big_markdown(md, runs, header, opts)
+    print("\n".join(rows(runs)))
+    print(f"wrote {md}")
     return 0
 
 

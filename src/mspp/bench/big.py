@@ -1,0 +1,218 @@
+"""``mspp bench --table big``: volumes beyond the budget, bricked and read lazily from a zarr
+store against the downsampled path (README *Lazy volumes*, *Bricks*; ALGORITHMS.md §9).
+
+A synthetic uint8 volume (balls of a smooth profile in an empty box, a few percent of it
+occupied: most bricks are empty for the transfer function) is written to a zarr store in a
+temporary folder, slab by slab, then rendered two ways at the same view:
+
+- lazy and bricked: :func:`mspp.lazy_volume` over the store, bricks of 128 streamed through a
+  pool within the budget; the statistics pass (value range, block min / max) is timed apart;
+- downsampled (the baseline, what the CLI does without ``--lazy``): the store read slab by slab
+  and block-averaged to the budget (:func:`mspp.resample.fit`), one texture.
+
+Per case: the GPU memory the volume holds resident after the frame (the texture, or the atlas
+and brick table, from the pool's allocations), bricks drawn and skipped, the first frame's
+time less a later frame's (reading and uploading the volume or its bricks) and the later
+frames' mean time. Nothing here is a test: the quick mode (a 256^3 volume) is run by the tests
+as a smoke test, its numbers unchecked.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import MsppError, MsppWarning
+from ..scene import TransferFunction, Volume
+
+__all__ = ["BigRun", "run_big", "synthetic_store", "write_big_markdown"]
+
+METHODS = ("half-angle", "mspp", "mspp-fused")
+TF = TransferFunction(
+    ((0, 1, 0.9, 0.8), (1, 1, 0.6, 0.3)), ((0, 0), (0.25, 0), (1, 0.5)), name="big"
+)
+"""Zero opacity below a quarter of the range: the empty box and the balls' rims are skipped."""
+
+BALLS = (
+    (0.3, 0.3, 0.3, 0.14),
+    (0.7, 0.35, 0.6, 0.12),
+    (0.4, 0.7, 0.7, 0.1),
+    (0.65, 0.7, 0.25, 0.11),
+)
+"""Balls ``(x, y, z, radius)`` in the box's unit coordinates."""
+
+
+def synthetic_store(path: Path, dims: Sequence[int], chunk: int = 64):
+    """A zarr array ``dims`` (x, y, z) of uint8 balls at ``path``, written slab by slab."""
+    import zarr
+
+    nx, ny, nz = (int(d) for d in dims)
+    arr = zarr.create_array(
+        str(path),
+        shape=(nz, ny, nx),
+        chunks=(chunk,) * 3,
+        dtype="u1",
+        config={"write_empty_chunks": True},
+    )
+    y = ((np.arange(ny, dtype=np.float32) + 0.5) / ny)[:, None]
+    x = ((np.arange(nx, dtype=np.float32) + 0.5) / nx)[None, :]
+    for z0 in range(0, nz, chunk):
+        z1 = min(nz, z0 + chunk)
+        slab = np.zeros((z1 - z0, ny, nx), np.uint8)
+        for k in range(z0, z1):
+            z = (k + 0.5) / nz
+            plane = np.zeros((ny, nx), np.float32)
+            for bx, by, bz, r in BALLS:
+                if abs(z - bz) >= r:
+                    continue
+                d2 = (x - bx) ** 2 + (y - by) ** 2 + (z - bz) ** 2
+                np.maximum(plane, 1 - d2 / r**2, out=plane)
+            slab[k - z0] = np.clip(plane * 250, 0, 250).astype(np.uint8)
+        arr[z0:z1] = slab
+    return arr
+
+
+@dataclass(frozen=True)
+class BigRun:
+    """One case: a method on the lazy bricked volume or on the downsampled one."""
+
+    dims: tuple[int, int, int]
+    path: str  # "bricked (lazy)" or "downsampled"
+    method: str
+    rendered_dims: tuple[int, int, int]
+    resident_mib: float
+    bricks_drawn: int
+    bricks_skipped: int
+    slots: int
+    streamed: bool  # the pool held fewer slots than the bricks drawn: refilled within frames
+    read_s: float  # the statistics pass, or the downsampling read
+    upload_ms: float  # first frame less a later one
+    frame_ms: float  # the later frames' mean
+
+
+def _frames(r, volume, kw, frames: int) -> tuple[float, float]:
+    times = []
+    for _ in range(frames):
+        t0 = time.perf_counter()
+        r.render(volume, **kw)
+        times.append((time.perf_counter() - t0) * 1e3)
+    later = float(np.mean(times[1:])) if len(times) > 1 else float("nan")
+    return times[0] - later, later
+
+
+def run_big(
+    sizes: Sequence[tuple[int, int, int]],
+    *,
+    size: tuple[int, int] = (256, 256),
+    slices: int = 256,
+    frames: int = 2,
+    budget_mib: int = 512,
+    methods: Sequence[str] = METHODS,
+    workdir: Path | None = None,
+    advance: Callable[[], None] | None = None,
+) -> list[BigRun]:
+    """Every case of the table (see the module); ``advance`` is called after each case."""
+    from ..lazy import lazy_volume
+    from ..renderer import Renderer
+    from ..resample import fit
+
+    try:
+        import zarr  # noqa: F401
+    except ImportError:
+        raise MsppError("--table big needs zarr: pip install 'mspp[zarr]'") from None
+    runs = []
+    kw = dict(tf=TF, window=(0, 255), slices=slices, max_volume_mib=budget_mib, light_size=size[0])
+    with tempfile.TemporaryDirectory(dir=workdir, prefix="mspp-big-") as tmp:
+        for dims in sizes:
+            store = synthetic_store(Path(tmp) / f"{'x'.join(map(str, dims))}.zarr", dims)
+            lazy = lazy_volume(store, name="synthetic")
+            t0 = time.perf_counter()
+            lazy.data.stats()
+            lazy_read = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", MsppWarning)  # the table says it
+                small = fit(lazy, None, budget_mib * 2**20, reason="the budget")
+            if small is lazy:  # within the budget: the eager path reads it whole
+                small = Volume(np.asarray(lazy.data), name="synthetic")
+            small_read = time.perf_counter() - t0
+            for method in methods:
+                for path, volume, read in (
+                    ("bricked (lazy)", lazy, lazy_read),
+                    ("downsampled", small, small_read),
+                ):
+                    with Renderer(size=size) as r:
+                        upload, frame = _frames(r, volume, dict(kw, method=method), frames)
+                        bp = r._last.bricks
+                        st = r.stats
+                        drawn = 0 if bp is None else len(bp.needed)
+                        count = 0 if bp is None else bp.layout.count
+                        runs.append(
+                            BigRun(
+                                dims=tuple(dims),
+                                path=path,
+                                method=method,
+                                rendered_dims=volume.dims,
+                                resident_mib=st.volume_bytes / 2**20,
+                                bricks_drawn=drawn,
+                                bricks_skipped=count - drawn,
+                                slots=0 if bp is None else math.prod(bp.slots),
+                                streamed=bp is not None and bp.schedule is not None,
+                                read_s=read,
+                                upload_ms=upload,
+                                frame_ms=frame,
+                            )
+                        )
+                    if advance is not None:
+                        advance()
+            del lazy, small, store
+    return runs
+
+
+HEAD = (
+    "| volume | path | method | rendered | GPU volume memory | bricks drawn / skipped"
+    " (slots) | read s | upload ms | frame ms |"
+)
+
+
+def rows(runs: Sequence[BigRun]) -> list[str]:
+    out = [HEAD, "|" + "---|" * HEAD.count(" | ") + "---|"]
+    for run in runs:
+        bricks = (
+            "one texture"
+            if run.path == "downsampled"
+            else f"{run.bricks_drawn} / {run.bricks_skipped} ({run.slots} slots"
+            + (", streamed)" if run.streamed else ")")
+        )
+        out.append(
+            f"| {' x '.join(map(str, run.dims))} | {run.path} | {run.method}"
+            f" | {' x '.join(map(str, run.rendered_dims))} | {run.resident_mib:.1f} MiB"
+            f" | {bricks} | {run.read_s:.1f} | {run.upload_ms:.0f} | {run.frame_ms:.0f} |"
+        )
+    return out
+
+
+def write_big_markdown(path: Path, runs: Sequence[BigRun], header: dict, opts: dict) -> None:
+    """The table as Markdown, with the command, date and GL renderer it came from."""
+    lines = [
+        f"# mspp bench --table big ({header['date']})",
+        "",
+        f"`{header['command']}`; {header['gl']}; mspp {header['version']}.",
+        "",
+        f"{opts['size'][0]}x{opts['size'][1]} image, {opts['slices']} slices,"
+        f" {opts['frames']} frames per case, budget {opts['budget']} MiB. read s: the lazy"
+        " volume's statistics pass, or the downsampling read; upload ms: the first frame less"
+        " the next (reading and uploading the bricks or the texture); frame ms: the frames"
+        " after the first.",
+        "",
+        *rows(runs),
+        "",
+    ]
+    path.write_text("\n".join(lines))
