@@ -52,8 +52,11 @@ def histogram(volume: Volume, bins: int) -> tuple[np.ndarray, np.ndarray]:
     counts = np.zeros(bins, dtype=np.int64)
     data = volume.data
     step = _slab(data)
-    for k in range(0, data.shape[0], step):
-        c, edges = value_histogram(np.asarray(data[k : k + step]), lo, hi, bins)
+    # a lazy array: read in whole chunks along z, looked at a few planes at a time
+    slabs = (s for _, _, s in data.slabs()) if hasattr(data, "slabs") else (data,)
+    pieces = (np.asarray(s[k : k + step]) for s in slabs for k in range(0, s.shape[0], step))
+    for piece in pieces:
+        c, edges = value_histogram(piece, lo, hi, bins)
         counts += c
     return counts, edges
 

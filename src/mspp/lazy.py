@@ -36,6 +36,10 @@ SLAB_BYTES = 64 * 2**20
 """Bytes of input the statistics pass reads at a time at most (whole chunks along z, at least
 one chunk's height)."""
 
+PIECE_BYTES = 4 * 2**20
+"""Bytes of a slab the block min / max look at together (their padded copies and sliding
+minima are a few times that)."""
+
 CACHE_BYTES = 128 * 2**20
 """Decoded chunks a :class:`LazyArray` keeps for brick reads (a brick's ghost voxels lie in
 its neighbours' chunks, which the next bricks read again)."""
@@ -254,8 +258,8 @@ class LazyArray:
                 drop.append(k)
         step = sample_step(self.size)
         full = lo == [0, 0, 0] and hi == list(self.shape)
-        if self._stats is not None and full and steps == [step] * 3:
-            return self._stats.sample.copy()
+        if full and steps == [step] * 3:  # the auto window's sample: from the one pass
+            return self.stats().sample.copy()
         out = self.read(lo, hi, cached=False)
         if steps != [1, 1, 1]:
             out = out[:: steps[0], :: steps[1], :: steps[2]]
@@ -319,7 +323,10 @@ class LazyArray:
             if finite.size:
                 lo, hi = min(lo, float(finite.min())), max(hi, float(finite.max()))
             samples.append(slab[(-z0) % step :: step, ::step, ::step])
-            pmin, pmax = _plane_blocks(vals, BLOCK)
+            per = max(1, PIECE_BYTES // max(1, vals[0].nbytes))  # temporaries of a few MiB
+            parts = [_plane_blocks(vals[k : k + per], BLOCK) for k in range(0, len(vals), per)]
+            pmin = np.concatenate([p[0] for p in parts])
+            pmax = np.concatenate([p[1] for p in parts])
             z = np.arange(z0, z1)
             rows = z // BLOCK
             for sel, r in (

@@ -12,9 +12,10 @@ temporary folder, slab by slab, then rendered two ways at the same view:
 
 Per case: the GPU memory the volume holds resident after the frame (the texture, or the atlas
 and brick table, from the pool's allocations), bricks drawn and skipped, the first frame's
-time less a later frame's (reading and uploading the volume or its bricks) and the later
-frames' mean time. Nothing here is a test: the quick mode (a 256^3 volume) is run by the tests
-as a smoke test, its numbers unchecked.
+time less a later frame's (reading and uploading the volume or its bricks; the programs are
+compiled before, on a small volume of the same kind) and the later frames' mean time. Nothing
+here is a test: the quick mode (a 128^3 volume within 1 MiB) is run by the tests as a smoke
+test, its numbers unchecked.
 """
 
 from __future__ import annotations
@@ -98,6 +99,14 @@ class BigRun:
 
 
 def _frames(r, volume, kw, frames: int) -> tuple[float, float]:
+    """The first frame's time less the mean of the later ones', and that mean (ms), after a
+    frame of a small volume of the same kind, which compiles the programs (a bricked
+    volume's define its own)."""
+    from ..lazy import LazyArray, is_lazy
+
+    tiny = np.zeros((16, 16, 16), np.uint8)
+    tiny[4:12, 4:12, 4:12] = 200
+    r.render(Volume(LazyArray(tiny)) if is_lazy(volume.data) else Volume(tiny), **kw)
     times = []
     for _ in range(frames):
         t0 = time.perf_counter()
