@@ -237,3 +237,20 @@ def test_cli_lazy_streams_within_max_memory(tmp_path, capsys, gl):
     assert np.abs(iio.imread(full).astype(int) - iio.imread(small)).max() <= 1
     assert main(["render", store, "--max-memory", "1", "-o", str(small), *common]) == 0
     assert "downsampled by 2" in capsys.readouterr().err
+
+
+def test_every_bad_store_refused_with_lazy_too(tmp_path, capsys):
+    """The bad stores of test_zarr (missing chunks, inconsistent multiscales, a refusing URL)
+    with ``--lazy``: one ``mspp: error:`` line, exit 2, nothing written."""
+    from .test_zarr import BAD, _bad
+
+    a = np.ones((20, 30, 40), np.uint16)
+    for case in BAD:
+        sub = tmp_path / case.replace(" ", "-")
+        sub.mkdir()
+        path, extra, message = _bad(sub, a, case)
+        out = sub / "o.png"
+        assert main(["render", str(path), "--lazy", *extra, "-o", str(out)]) == 2, case
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("mspp: error:") and message in err[0], err
+        assert not out.exists()
