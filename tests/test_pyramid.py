@@ -145,3 +145,26 @@ def test_mspp_view_drags_on_the_coarse_level(xvfb, tmp_path, rng):
     stats = json.loads((tmp_path / "stats.json").read_text())
     assert stats["levels_drawn"]["coarse"] == stats["rendered"]["interaction"] >= 3
     assert stats["levels_drawn"]["full"] == stats["rendered"]["still"] >= 2
+
+
+def test_a_preview_of_another_box_is_refused(gl):
+    full = mspp.Volume(np.zeros((16, 16, 16), np.uint8))
+    with pytest.raises(mspp.InputError, match="is not a level of"):
+        _state(full, mspp.Volume(np.zeros((8, 8, 4), np.uint8)))
+    pytest.importorskip("jupyter_rfb")
+    with pytest.raises(mspp.InputError, match="is not a level of"):
+        mspp.Viewer(full, preview=np.zeros((4, 8, 8), np.uint8))
+
+
+def test_lazy_array_pickles_without_its_chunk_cache(tmp_path, rng):
+    import pickle
+
+    from mspp.lazy import LazyArray
+
+    a = rng.integers(0, 9, (8, 8, 8)).astype(np.uint8)
+    lz = LazyArray(a, chunks=(4, 4, 4))
+    lz.read((0, 0, 0), (8, 8, 8))
+    assert lz._cached > 0
+    back = pickle.loads(pickle.dumps(lz))
+    assert back._cached == 0 and not back._cache
+    np.testing.assert_array_equal(back.read((1, 2, 3), (7, 8, 8)), a[1:7, 2:8, 3:8])

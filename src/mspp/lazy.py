@@ -133,6 +133,12 @@ class LazyArray:
 
     ndim = 3
 
+    def __getstate__(self) -> dict:
+        """Pickled (sent to another process) without the chunk cache."""
+        state = dict(self.__dict__)
+        state["_cache"], state["_cached"] = OrderedDict(), 0
+        return state
+
     @property
     def size(self) -> int:
         return math.prod(self.shape)

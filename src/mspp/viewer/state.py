@@ -107,6 +107,14 @@ class ViewerState:
         if not self.frames:
             raise InputError("the viewer needs at least one volume")
         dims = self.frames[0].dims
+        for p in self.previews:  # a coarse level of the same box (within a voxel of it)
+            ext, want = p.extents, self.frames[0].extents
+            if abs(ext - want).max() > 1.0 / min(p.dims) + 1e-6:
+                raise InputError(
+                    f"the preview {p.name} ({'x'.join(map(str, p.dims))}, box"
+                    f" {', '.join(f'{e:.3f}' for e in ext)}) is not a level of"
+                    f" {self.frames[0].name} (box {', '.join(f'{e:.3f}' for e in want)})"
+                )
         for v in self.frames[1:]:
             if v.dims != dims:
                 raise InputError(
