@@ -12,8 +12,9 @@ temporary folder, slab by slab, then rendered two ways at the same view:
 
 Per case: the GPU memory the volume holds resident after the frame (the texture, or the atlas
 and brick table, from the pool's allocations), bricks drawn and skipped, the first frame's
-time less a later frame's (reading and uploading the volume or its bricks; the programs are
-compiled before, on a small volume of the same kind) and the later frames' mean time. Nothing
+time spent reading, converting and uploading the texture or the bricks (measured by the
+executor), the first frame's time (the programs are compiled before, on a small volume of the
+same kind) and the later frames' mean time. Nothing
 here is a test: the quick mode (a 128^3 volume within 1 MiB) is run by the tests as a smoke
 test, its numbers unchecked.
 """
@@ -94,26 +95,31 @@ class BigRun:
     slots: int
     streamed: bool  # the pool held fewer slots than the bricks drawn: refilled within frames
     read_s: float  # the statistics pass, or the downsampling read
-    upload_ms: float  # first frame less a later one
+    upload_ms: float  # the first frame's reading, converting and writing of volume content
+    first_ms: float  # the first frame
     frame_ms: float  # the later frames' mean
 
 
-def _frames(r, volume, kw, frames: int) -> tuple[float, float]:
-    """The first frame's time less the mean of the later ones', and that mean (ms), after a
-    frame of a small volume of the same kind, which compiles the programs (a bricked
-    volume's define its own)."""
+def _frames(r, volume, kw, frames: int) -> tuple[float, float, float]:
+    """The time the first frame spent making the volume resident (the executor's
+    ``upload_seconds``: reading and converting the texture or the bricks, writing them), the
+    first frame's time and the later frames' mean (ms), after a frame of a small volume of
+    the same kind, which compiles the programs (a bricked volume's define its own)."""
     from ..lazy import LazyArray, is_lazy
 
     tiny = np.zeros((16, 16, 16), np.uint8)
     tiny[4:12, 4:12, 4:12] = 200
     r.render(Volume(LazyArray(tiny)) if is_lazy(volume.data) else Volume(tiny), **kw)
     times = []
-    for _ in range(frames):
+    before = r.executor.upload_seconds
+    for i in range(frames):
         t0 = time.perf_counter()
         r.render(volume, **kw)
         times.append((time.perf_counter() - t0) * 1e3)
+        if i == 0:
+            upload = (r.executor.upload_seconds - before) * 1e3
     later = float(np.mean(times[1:])) if len(times) > 1 else float("nan")
-    return times[0] - later, later
+    return upload, times[0], later
 
 
 def run_big(
@@ -158,7 +164,7 @@ def run_big(
                     ("downsampled", small, small_read),
                 ):
                     with Renderer(size=size) as r:
-                        upload, frame = _frames(r, volume, dict(kw, method=method), frames)
+                        upload, first, frame = _frames(r, volume, dict(kw, method=method), frames)
                         bp = r._last.bricks
                         st = r.stats
                         drawn = 0 if bp is None else len(bp.needed)
@@ -176,6 +182,7 @@ def run_big(
                                 streamed=bp is not None and bp.schedule is not None,
                                 read_s=read,
                                 upload_ms=upload,
+                                first_ms=first,
                                 frame_ms=frame,
                             )
                         )
@@ -187,7 +194,7 @@ def run_big(
 
 HEAD = (
     "| volume | path | method | rendered | GPU volume memory | bricks drawn / skipped"
-    " (slots) | read s | upload ms | frame ms |"
+    " (slots) | read s | upload ms | first frame ms | frame ms |"
 )
 
 
@@ -203,7 +210,8 @@ def rows(runs: Sequence[BigRun]) -> list[str]:
         out.append(
             f"| {' x '.join(map(str, run.dims))} | {run.path} | {run.method}"
             f" | {' x '.join(map(str, run.rendered_dims))} | {run.resident_mib:.1f} MiB"
-            f" | {bricks} | {run.read_s:.1f} | {run.upload_ms:.0f} | {run.frame_ms:.0f} |"
+            f" | {bricks} | {run.read_s:.1f} | {run.upload_ms:.0f} | {run.first_ms:.0f}"
+            f" | {run.frame_ms:.0f} |"
         )
     return out
 
@@ -217,9 +225,10 @@ def write_big_markdown(path: Path, runs: Sequence[BigRun], header: dict, opts: d
         "",
         f"{opts['size'][0]}x{opts['size'][1]} image, {opts['slices']} slices,"
         f" {opts['frames']} frames per case, budget {opts['budget']} MiB. read s: the lazy"
-        " volume's statistics pass, or the downsampling read; upload ms: the first frame less"
-        " the next (reading and uploading the bricks or the texture); frame ms: the frames"
-        " after the first.",
+        " volume's statistics pass, or the downsampling read; upload ms: what the first frame"
+        " spent reading, converting and writing the texture or the bricks (the executor's"
+        " upload_seconds); first frame ms: that frame (the programs were compiled before, on"
+        " a small volume of the same kind); frame ms: the mean of the frames after it.",
         "",
         *rows(runs),
         "",

@@ -139,7 +139,7 @@ def add_bench_parser(sub) -> None:
         " Dask worker processes (pip install 'mspp[parallel]'); big (on its own): synthetic"
         " 1024^3 and 2048x1024x1024 uint8 volumes from zarr stores written on the fly,"
         " lazy and bricked within --max-memory against the downsampled path (half-angle,"
-        " MSPP, fused; 256x256, 256 slices, 2 frames)",
+        " MSPP, fused; 256x256, 256 slices, 3 frames)",
     )
     c.add_argument(
         "--big-dims",
@@ -487,7 +487,7 @@ BIG = {
     "slices": 256,
     "budget": 512,
 }
-"""Defaults of ``--table big`` (2 frames a case)."""
+"""Defaults of ``--table big`` (3 frames a case)."""
 
 BIG_QUICK = {"dims": ((128, 128, 128),), "size": (64, 64), "slices": 32, "budget": 1}
 
@@ -526,7 +526,7 @@ def _cmd_big(args: argparse.Namespace) -> int:
     opts = {
         "size": args.size or mode["size"],
         "slices": args.slices[0] if args.slices else mode["slices"],
-        "frames": args.frames or 2,
+        "frames": args.frames or 3,
         "budget": args.max_memory or mode["budget"],
     }
     dims = args.big_dims or mode["dims"]

@@ -144,6 +144,8 @@ class Executor:
         self.framebuffers: dict = {}
         self._atlas: dict | None = None  # a brick atlas's slots (_fill_atlas)
         self.brick_uploads = 0  # bricks written into an atlas, ever (tests, statistics)
+        self.upload_seconds = 0.0  # spent making volume content resident, ever: reading or
+        # converting it (a lazy volume's bricks from their chunks) and writing the textures
         self.peak_resident_bricks = 0  # the most bricks one fill needed resident, ever
         self._bricks: tuple | None = None  # this frame's (plan, atlas, table, key, content)
 
@@ -278,7 +280,9 @@ class Executor:
                     raise KeyError(f"the plan needs the content of texture {role!r}")
                 key, content = sources[role]
                 if self._uploaded.get((role, spec), (None, None)) != (obj, key):
+                    t0 = time.perf_counter()
                     self._upload((role, spec), obj, content(), key)
+                    self.upload_seconds += time.perf_counter() - t0
         if plan.bricks is None:
             self._atlas = self._bricks = None  # nor the CPU array the last atlas was cut from
         else:
@@ -359,6 +363,7 @@ class Executor:
         for b in needed:
             entry = slots.get(b)
             if entry is None:
+                t0 = time.perf_counter()
                 if free:
                     slot = free.pop(0)
                 else:
@@ -373,6 +378,7 @@ class Executor:
                 nz, ny, nx = brick.shape[:3]
                 atlas.write(brick, viewport=(*at, nx, ny, nz), alignment=1)
                 self.brick_uploads += 1
+                self.upload_seconds += time.perf_counter() - t0
                 done += 1
                 bar(done)
                 entry = slots[b] = [slot, tick]
