@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import tempfile
 import time
+import tracemalloc
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -95,12 +96,25 @@ class BigRun:
     slots: int
     streamed: bool  # the pool held fewer slots than the bricks drawn: refilled within frames
     read_s: float  # the statistics pass, or the downsampling read
+    read_mib: float  # the host memory that read allocated at its peak (tracemalloc)
+    frame_mib: float  # the first frame's host allocations at their peak (brick reads)
     upload_ms: float  # the first frame's reading, converting and writing of volume content
     first_ms: float  # the first frame
     frame_ms: float  # the later frames' mean
 
 
-def _frames(r, volume, kw, frames: int) -> tuple[float, float, float]:
+def _traced(fn):
+    """``fn()``'s result and the peak of what it allocated (MiB; NumPy's arrays are traced)."""
+    tracemalloc.start()
+    try:
+        out = fn()
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    return out, peak / 2**20
+
+
+def _frames(r, volume, kw, frames: int) -> tuple[float, float, float, float]:
     """The time the first frame spent making the volume resident (the executor's
     ``upload_seconds``: reading and converting the texture or the bricks, writing them), the
     first frame's time and the later frames' mean (ms), after a frame of a small volume of
@@ -110,16 +124,17 @@ def _frames(r, volume, kw, frames: int) -> tuple[float, float, float]:
     tiny = np.zeros((16, 16, 16), np.uint8)
     tiny[4:12, 4:12, 4:12] = 200
     r.render(Volume(LazyArray(tiny)) if is_lazy(volume.data) else Volume(tiny), **kw)
-    times = []
     before = r.executor.upload_seconds
-    for i in range(frames):
+    t0 = time.perf_counter()
+    _, mib = _traced(lambda: r.render(volume, **kw))
+    times = [(time.perf_counter() - t0) * 1e3]
+    upload = (r.executor.upload_seconds - before) * 1e3
+    for _ in range(frames - 1):
         t0 = time.perf_counter()
         r.render(volume, **kw)
         times.append((time.perf_counter() - t0) * 1e3)
-        if i == 0:
-            upload = (r.executor.upload_seconds - before) * 1e3
     later = float(np.mean(times[1:])) if len(times) > 1 else float("nan")
-    return upload, times[0], later
+    return upload, times[0], later, mib
 
 
 def run_big(
@@ -149,22 +164,28 @@ def run_big(
             store = synthetic_store(Path(tmp) / f"{'x'.join(map(str, dims))}.zarr", dims)
             lazy = lazy_volume(store, name="synthetic")
             t0 = time.perf_counter()
-            lazy.data.stats()
+            _, lazy_mib = _traced(lazy.data.stats)
             lazy_read = time.perf_counter() - t0
+
+            def shrink(lazy=lazy):
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", MsppWarning)  # the table says it
+                    small = fit(lazy, None, budget_mib * 2**20, reason="the budget")
+                if small is lazy:  # within the budget: the eager path reads it whole
+                    small = Volume(np.asarray(lazy.data), name="synthetic")
+                return small
+
             t0 = time.perf_counter()
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", MsppWarning)  # the table says it
-                small = fit(lazy, None, budget_mib * 2**20, reason="the budget")
-            if small is lazy:  # within the budget: the eager path reads it whole
-                small = Volume(np.asarray(lazy.data), name="synthetic")
+            small, small_mib = _traced(shrink)
             small_read = time.perf_counter() - t0
             for method in methods:
-                for path, volume, read in (
-                    ("bricked (lazy)", lazy, lazy_read),
-                    ("downsampled", small, small_read),
+                for path, volume, read, read_mib in (
+                    ("bricked (lazy)", lazy, lazy_read, lazy_mib),
+                    ("downsampled", small, small_read, small_mib),
                 ):
                     with Renderer(size=size) as r:
-                        upload, first, frame = _frames(r, volume, dict(kw, method=method), frames)
+                        case = dict(kw, method=method)
+                        upload, first, frame, frame_mib = _frames(r, volume, case, frames)
                         bp = r._last.bricks
                         st = r.stats
                         drawn = 0 if bp is None else len(bp.needed)
@@ -181,6 +202,8 @@ def run_big(
                                 slots=0 if bp is None else math.prod(bp.slots),
                                 streamed=bp is not None and bp.schedule is not None,
                                 read_s=read,
+                                read_mib=read_mib,
+                                frame_mib=frame_mib,
                                 upload_ms=upload,
                                 first_ms=first,
                                 frame_ms=frame,
@@ -194,7 +217,7 @@ def run_big(
 
 HEAD = (
     "| volume | path | method | rendered | GPU volume memory | bricks drawn / skipped"
-    " (slots) | read s | upload ms | first frame ms | frame ms |"
+    " (slots) | read s | host MiB read / frame | upload ms | first frame ms | frame ms |"
 )
 
 
@@ -210,7 +233,8 @@ def rows(runs: Sequence[BigRun]) -> list[str]:
         out.append(
             f"| {' x '.join(map(str, run.dims))} | {run.path} | {run.method}"
             f" | {' x '.join(map(str, run.rendered_dims))} | {run.resident_mib:.1f} MiB"
-            f" | {bricks} | {run.read_s:.1f} | {run.upload_ms:.0f} | {run.first_ms:.0f}"
+            f" | {bricks} | {run.read_s:.1f} | {run.read_mib:.0f} / {run.frame_mib:.0f}"
+            f" | {run.upload_ms:.0f} | {run.first_ms:.0f}"
             f" | {run.frame_ms:.0f} |"
         )
     return out
@@ -225,7 +249,9 @@ def write_big_markdown(path: Path, runs: Sequence[BigRun], header: dict, opts: d
         "",
         f"{opts['size'][0]}x{opts['size'][1]} image, {opts['slices']} slices,"
         f" {opts['frames']} frames per case, budget {opts['budget']} MiB. read s: the lazy"
-        " volume's statistics pass, or the downsampling read; upload ms: what the first frame"
+        " volume's statistics pass, or the downsampling read; host MiB: the peak of what that"
+        " read and the first frame allocated (tracemalloc: NumPy's arrays, not the GL"
+        " driver's texture memory); upload ms: what the first frame"
         " spent reading, converting and writing the texture or the bricks (the executor's"
         " upload_seconds); first frame ms: that frame (the programs were compiled before, on"
         " a small volume of the same kind); frame ms: the mean of the frames after it.",
