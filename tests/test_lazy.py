@@ -254,3 +254,29 @@ def test_every_bad_store_refused_with_lazy_too(tmp_path, capsys):
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("mspp: error:") and message in err[0], err
         assert not out.exists()
+
+
+def test_statistics_pass_memory_is_one_slab(tmp_path, monkeypatch):
+    """The one pass holds a slab (and its few-MiB pieces) at a time, not the volume: a 24 MiB
+    store read in slabs of 1 MiB allocates under 8 MiB at its peak (tracemalloc), the block
+    min / max still those of the whole array."""
+    import tracemalloc
+
+    from mspp import lazy
+
+    a = np.zeros((96, 512, 512), np.uint8)
+    a[20:70, 50:200, 30:420] = 180
+    z, _ = _store(tmp_path / "m.zarr", a, (4, 128, 128))
+    monkeypatch.setattr(lazy, "SLAB_BYTES", 2**20)
+    monkeypatch.setattr(lazy, "PIECE_BYTES", 2**18)
+    monkeypatch.setattr(lazy, "SAMPLE_VOXELS", 1e5)  # the auto window's sample: 400 kB
+    lz = LazyArray(z, cache_bytes=2**20)
+    tracemalloc.start()
+    try:
+        lz.stats()
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 8 * 2**20, peak / 2**20
+    for got, want in zip(lz.block_min_max(), block_min_max(a), strict=True):
+        np.testing.assert_array_equal(got, want)

@@ -278,9 +278,11 @@ class LazyArray:
 
     # -- one pass over everything ----------------------------------------------------------
 
-    def slabs(self, max_bytes: int = SLAB_BYTES):
+    def slabs(self, max_bytes: int | None = None):
         """``(z0, z1, slab)``: the array in z slabs of whole chunks (at least one chunk's
-        height, at most ``max_bytes`` otherwise), each read once past the cache."""
+        height, at most ``max_bytes`` otherwise, default :data:`SLAB_BYTES`), each read once
+        past the cache."""
+        max_bytes = SLAB_BYTES if max_bytes is None else max_bytes
         nz = self.shape[0]
         plane = max(1, self.shape[1] * self.shape[2] * self.dtype.itemsize)
         e = self.edges[0]
@@ -328,7 +330,7 @@ class LazyArray:
                 finite = vals = slab
             if finite.size:
                 lo, hi = min(lo, float(finite.min())), max(hi, float(finite.max()))
-            samples.append(slab[(-z0) % step :: step, ::step, ::step])
+            samples.append(slab[(-z0) % step :: step, ::step, ::step].copy())  # not a view
             per = max(1, PIECE_BYTES // max(1, vals[0].nbytes))  # temporaries of a few MiB
             parts = [_plane_blocks(vals[k : k + per], BLOCK) for k in range(0, len(vals), per)]
             pmin = np.concatenate([p[0] for p in parts])
