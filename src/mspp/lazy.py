@@ -193,12 +193,47 @@ class LazyArray:
         lo = [int(self.edges[k][idx[k]]) for k in range(3)]
         hi = [int(self.edges[k][idx[k] + 1]) for k in range(3)]
         part = self._source_read(lo, hi)
+        self._keep(idx, part)
+        return part
+
+    def _keep(self, idx, part: np.ndarray) -> None:
+        """Cache chunk ``idx``, dropping the least recently used beyond the cache's bytes."""
         self._cache[idx] = part
         self._cached += part.nbytes
         while self._cached > self.cache_bytes and len(self._cache) > 1:
             _, old = self._cache.popitem(last=False)
             self._cached -= old.nbytes
-        return part
+
+    def _prefetch(self, ranges) -> None:
+        """Read the chunks of ``ranges`` (chunk indices per axis) that the cache lacks in one
+        call where they form a box (a brick's first read, or its row's next: indexing a zarr
+        array costs milliseconds a call), each chunk still read once."""
+        missing = [
+            (iz, iy, ix)
+            for iz in ranges[0]
+            for iy in ranges[1]
+            for ix in ranges[2]
+            if (iz, iy, ix) not in self._cache
+        ]
+        if len(missing) < 2:
+            return
+        lo = [min(m[k] for m in missing) for k in range(3)]
+        hi = [max(m[k] for m in missing) + 1 for k in range(3)]
+        if math.prod(b - a for a, b in zip(lo, hi, strict=True)) != len(missing):
+            return  # not a box: chunk by chunk
+        plo = [int(self.edges[k][lo[k]]) for k in range(3)]
+        phi = [int(self.edges[k][hi[k]]) for k in range(3)]
+        box = self._source_read(plo, phi)
+        for idx in missing:
+            part = box[
+                tuple(
+                    slice(
+                        int(self.edges[k][idx[k]]) - plo[k], int(self.edges[k][idx[k] + 1]) - plo[k]
+                    )
+                    for k in range(3)
+                )
+            ]
+            self._keep(idx, part.copy())
 
     def read(self, lo: Sequence[int], hi: Sequence[int], cached: bool = True) -> np.ndarray:
         """Voxels ``lo .. hi`` (z, y, x; half-open) as a new ``[z][y][x]`` array: assembled
@@ -220,6 +255,7 @@ class LazyArray:
                 )
                 for k in range(3)
             ]
+            self._prefetch(ranges)
             for iz in ranges[0]:
                 for iy in ranges[1]:
                     for ix in ranges[2]:
