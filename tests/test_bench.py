@@ -457,3 +457,22 @@ def test_orbit_table_quick(tmp_path, gl, datasets, capsys):
     ]
     assert rows[-1][-1] == "3"  # three timed builds
     assert "light volume build" in capsys.readouterr().out
+
+
+def test_big_table_quick(tmp_path, gl, capsys):
+    """``--table big --quick``: a 128^3 store written on the fly, every case rendered, lazy
+    bricked (streamed within 1 MiB, some bricks skipped) and downsampled; no timing checked."""
+    out = tmp_path / "results"
+    assert main(["bench", "--table", "big", "--quick", "--no-progress", "-o", str(out)]) == 0
+    assert f"wrote {out / 'quick-big.md'}" in capsys.readouterr().out
+    rows = [r for r in (out / "quick-big.md").read_text().splitlines() if r.startswith("| 128")]
+    assert len(rows) == 6
+    lazy = [r.split(" | ") for r in rows if "bricked (lazy)" in r]
+    small = [r.split(" | ") for r in rows if "downsampled" in r]
+    assert len(lazy) == len(small) == 3
+    for r in lazy:
+        drawn, skipped = (int(x) for x in r[5].split(" (")[0].split(" / "))
+        assert drawn > 0 and skipped > 0 and "streamed" in r[5]
+        assert float(r[4].split()[0]) <= 1.0  # MiB resident: within the budget
+    assert all(r[3] == "64 x 64 x 64" and r[5] == "one texture" for r in small)
+    assert list(tmp_path.glob("results/mspp-big-*")) == []  # the store is removed

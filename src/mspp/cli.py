@@ -372,11 +372,29 @@ def cmd_info(args: argparse.Namespace) -> int:
     v = series[0]
     if len(series) > 1:  # a 4-D file, a t axis, a folder or glob of volumes: its first step
         v = replace(v, meta={**v.meta, "time steps": f"{series.describe()} (step 0 below)"})
-    print(describe(v, str(args.input), bins=args.bins, brick_size=args.brick_size))
+    kw = dict(bins=args.bins, brick_size=args.brick_size, budget_mib=args.max_memory)
+    print(describe(v, str(args.input), **kw))
     if args.histogram is not None:
         out = Path(args.histogram)
         histogram_png(v, out)
         print(f"wrote {out}")
+    return 0
+
+
+def cmd_pyramid(args: argparse.Namespace) -> int:
+    from .io.zarrstore import is_url
+    from .pyramid import default_output, write_pyramid
+
+    if args.output is not None:
+        out = Path(args.output)
+    elif is_url(args.input):
+        raise MsppError(f"give -o OUT.zarr for the pyramid of {args.input}")
+    else:
+        out = default_output(args.input)
+    v = load_from_args(args)
+    dims = write_pyramid(v, out, args.levels)
+    shapes = ", ".join(" x ".join(map(str, d)) for d in dims)
+    print(f"wrote {out} ({len(dims)} levels: {shapes})")
     return 0
 
 
@@ -392,8 +410,17 @@ def _viewer_state(args: argparse.Namespace):
     if len(args.input) > 1:  # files named one by one are checked before a window opens
         series.check_steps()
     scene = scene_from_args(args, series[0])
-    frames = series.with_window(scene.volume.effective_window)
+    window = scene.volume.effective_window
+    frames = series.with_window(window)
+    previews = []
+    if len(series) == 1 and len(args.input) == 1:  # a pyramid's coarse level, where one is
+        from .pyramid import load_preview
+
+        preview = load_preview(args)
+        if preview is not None:
+            previews = [preview.with_window(window)]
     state = ViewerState(
+        previews=previews,
         frames=frames,
         tf=scene.tf,
         camera=scene.camera,
@@ -588,6 +615,24 @@ def build_parser() -> argparse.ArgumentParser:
         "--histogram", default=None, metavar="OUT.png", help="also plot the histogram (matplotlib)"
     )
     i.set_defaults(func=cmd_info)
+
+    y = sub.add_parser(
+        "pyramid",
+        help="write a multiscale pyramid (OME-Zarr) of a volume beside it",
+        description="Block averages of the volume over 2, 4, 8... voxels, with the volume"
+        " itself as level 0, as an OME-Zarr multiscale store (default INPUT.pyramid.zarr"
+        " beside the input): mspp view draws its interaction frames from a coarse level.",
+    )
+    add_input_arguments(y)
+    y.add_argument("-o", "--output", default=None, metavar="OUT.zarr", help="the store to write")
+    y.add_argument(
+        "--levels",
+        type=positive_int(1, 32, "--levels"),
+        default=None,
+        metavar="N",
+        help="levels, the full resolution included (default: until an axis of at most 64)",
+    )
+    y.set_defaults(func=cmd_pyramid)
 
     t = sub.add_parser(
         "series",

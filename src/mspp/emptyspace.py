@@ -28,7 +28,10 @@ def block_min_max(
     x), taken z first, a block's slab of planes at a time for the min and the max together
     (the slab is read from memory once), then rows, then the small remainder (Engine,
     256 x 256 x 128 uint8: 2.5 ms; the GPU's version is
-    :meth:`mspp.gpu.occupancy.BlockReducer.min_max`)."""
+    :meth:`mspp.gpu.occupancy.BlockReducer.min_max`). A lazy array
+    (:class:`mspp.lazy.LazyArray`) answers from its one pass over the data."""
+    if hasattr(data, "block_min_max"):
+        return data.block_min_max(scale)
     if data.dtype.kind == "f":
         with np.errstate(over="ignore"):  # finite values fit once scaled; Inf is zeroed
             d = (data / scale if scale != 1.0 else data).astype(np.float32)

@@ -77,6 +77,12 @@ class ViewerState:
     max_targets : int, optional
         The GPU's colour attachments (:attr:`mspp.Renderer.max_targets`), set by whoever owns
         the renderer; while ``None``, slices per pass are checked by the renderer only.
+    previews : list of Volume
+        A coarse level of a multiscale pyramid of each frame (:mod:`mspp.pyramid`), or none:
+        interaction frames draw from it, still frames from :attr:`frames`
+        (:meth:`frame_volume`).
+    levels_drawn : dict of str to int
+        Frames drawn from the ``coarse`` level and from the ``full`` resolution.
 
     The light volume (``settings.light_volume``, :mod:`mspp.lightvolume`) is on while the light
     is fixed to the volume (``light_space`` world: at the start, and whenever the light space
@@ -106,6 +112,8 @@ class ViewerState:
     show_crop_box: bool = False
     overlays: tuple[str, ...] = ()
     max_targets: int | None = None
+    previews: list[Volume] = field(default_factory=list)
+    levels_drawn: dict[str, int] = field(default_factory=lambda: {"coarse": 0, "full": 0})
     _light_still: tuple | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -114,6 +122,14 @@ class ViewerState:
         if not self.frames:
             raise InputError("the viewer needs at least one volume")
         dims = self.frames[0].dims
+        for p in self.previews:  # a coarse level of the same box (within a voxel of it)
+            ext, want = p.extents, self.frames[0].extents
+            if abs(ext - want).max() > 1.0 / min(p.dims) + 1e-6:
+                raise InputError(
+                    f"the preview {p.name} ({'x'.join(map(str, p.dims))}, box"
+                    f" {', '.join(f'{e:.3f}' for e in ext)}) is not a level of"
+                    f" {self.frames[0].name} (box {', '.join(f'{e:.3f}' for e in want)})"
+                )
         for v in self.frames[1:] if isinstance(self.frames, list) else ():  # a Series: on read
             if v.dims != dims:
                 raise InputError(
@@ -125,6 +141,20 @@ class ViewerState:
     def volume(self) -> Volume:
         """The frame shown."""
         return self.frames[self.frame]
+
+    def frame_volume(self, preview: bool) -> Volume:
+        """The volume a frame draws: an interaction (``preview``) frame the coarse level of
+        the frame shown where there is one (with the full volume's window), else the frame
+        shown at full resolution; counted in :attr:`levels_drawn`."""
+        if preview and self.previews:
+            i = self.frame % len(self.previews)
+            v = self.previews[i]
+            if v.window != self.window:
+                v = self.previews[i] = v.with_window(self.window)
+            self.levels_drawn["coarse"] += 1
+            return v
+        self.levels_drawn["full"] += 1
+        return self.volume
 
     @property
     def window(self) -> tuple[float, float]:
