@@ -231,6 +231,19 @@ def test_cli_mpi_more_ranks_than_bricks(tmp_path):
     assert not out.exists()
 
 
+def test_cli_mpi_refuses_a_light_volume(tmp_path):
+    """The light volume's build passes are not reduced across ranks: one line, exit 2."""
+    src = tmp_path / "v.npy"
+    np.save(src, mpi_case.scene().data)
+    out = tmp_path / "mpi.png"
+    run = mpiexec(2, BIN / "mspp", "render", src, "-o", out, "--light-volume", "--mpi")
+    assert run.returncode == 2, (run.stdout, run.stderr)
+    err = [line for line in run.stderr.splitlines() if line.startswith("mspp: error:")]
+    assert err == ["mspp: error: --mpi does not build a light volume yet; leave out --light-volume"]
+    assert "Traceback" not in run.stderr
+    assert not out.exists()
+
+
 class _Comm:
     """Rank 0 of 2, whose peer's planning outcome is ``peer`` (what ``allgather`` returns)."""
 

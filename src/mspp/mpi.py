@@ -471,7 +471,7 @@ class SortLastRenderer:
         """Render one frame on every rank (call it on all of them, with the same arguments).
 
         Keywords as :meth:`Renderer.render` (``brick_size="auto"``: the longest axis in as
-        many bricks as there are ranks); no meshes, ground or translucency.
+        many bricks as there are ranks); no meshes, ground, translucency or light volume.
 
         Returns
         -------
@@ -482,16 +482,23 @@ class SortLastRenderer:
         Raises
         ------
         InputError
-            A method other than :data:`METHODS`, meshes, a ground, translucency, or more
-            ranks than bricks along the volume's longest axis (the same on every rank).
+            A method other than :data:`METHODS`, meshes, a ground, translucency, a light
+            volume, or more ranks than bricks along the volume's longest axis (the same on
+            every rank).
         """
         r = self.renderer
         volume = (
             volume if hasattr(volume, "dims") else as_volume(volume, kwargs.pop("spacing", None))
         )
         s = r.resolve_settings(
-            **{k: kwargs[k] for k in ("method", "brick_size") if kwargs.get(k) is not None}
+            **{
+                k: kwargs[k]
+                for k in ("method", "brick_size", "light_volume")
+                if kwargs.get(k) is not None
+            }
         )
+        if s.light_volume:  # its build passes are not reduced across the ranks
+            raise InputError("--mpi does not build a light volume yet; leave out --light-volume")
         if s.method not in METHODS:
             raise InputError(f"--mpi renders the methods {', '.join(METHODS)}, not {s.method}")
         if kwargs.get("meshes") or kwargs.get("ground"):
