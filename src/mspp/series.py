@@ -409,7 +409,9 @@ def _single(source: str, options, read, time_step, time_unit) -> Series:
         count, step, unit = zarrstore.time_steps(source, opts)
 
         def read_step(k: int) -> Volume:
-            v = zarrstore.read(source, opts, step=k if count > 1 else None)
+            if count == 1:  # one volume, as load() reads it (lazy=True included)
+                return load(source, options, **read)
+            v = zarrstore.read(source, opts, step=k)
             return finish_step(v, "zarr", opts)
 
     else:
