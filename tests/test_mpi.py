@@ -244,6 +244,39 @@ def test_cli_mpi_refuses_a_light_volume(tmp_path):
     assert not out.exists()
 
 
+def test_cli_mpi_input_error_said_once(tmp_path):
+    """A mistake every rank meets before rendering (here: no such file) is one line, rank 0's."""
+    out = tmp_path / "mpi.png"
+    run = mpiexec(2, BIN / "mspp", "render", tmp_path / "missing.nrrd", "-o", out, "--mpi")
+    assert run.returncode == 2, (run.stdout, run.stderr)
+    err = [line for line in run.stderr.splitlines() if "mspp: error:" in line]
+    assert len(err) == 1 and err[0].startswith("mspp: error:"), run.stderr
+    assert "missing.nrrd" in err[0] and "Traceback" not in run.stderr
+    assert not out.exists()
+
+
+def test_cli_mpi_lazy_store(tmp_path, gl):
+    """--lazy --mpi on a zarr store: each rank reads the bricks it keeps from their chunks;
+    the image equals the single-process one."""
+    zarr = pytest.importorskip("zarr")
+    a = (mpi_case.scene().data * 200).astype(np.uint8)
+    store = tmp_path / "v.zarr"
+    z = zarr.open_array(str(store), mode="w", shape=a.shape, chunks=(8, 8, 8), dtype="u1")
+    z[:] = a
+    flags = ["--size", "48x48", "--window", "0,200", "--light-dir", "1,0.2,0.1"]
+    flags += ["--light-space", "world", "--missing-chunks", "fill", "--method", "mspp"]
+    ref = tmp_path / "serial.png"
+    assert main(["render", str(store), "-o", str(ref), *flags]) == 0
+    gl.__enter__()
+    out = tmp_path / "mpi.png"
+    run = mpiexec(2, BIN / "mspp", "render", store, "-o", out, *flags, "--lazy", "--mpi")
+    assert run.returncode == 0, run.stderr[-3000:]
+    from PIL import Image
+
+    diff = np.asarray(Image.open(out)).astype(int) - np.asarray(Image.open(ref)).astype(int)
+    assert np.abs(diff).max() <= 2
+
+
 class _Comm:
     """Rank 0 of 2, whose peer's planning outcome is ``peer`` (what ``allgather`` returns)."""
 

@@ -759,6 +759,16 @@ def join_negative_lists(argv: Sequence[str]) -> list[str]:
     return out
 
 
+def _other_rank(args: argparse.Namespace) -> bool:
+    """Whether this is an MPI rank other than 0 of an ``--mpi`` run."""
+    if not getattr(args, "mpi", False):
+        return False
+    try:
+        return _mpi_rank() != 0
+    except MsppError:  # no launcher, no mpi4py: a single process, which reports it
+        return False
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status (2 for user errors)."""
     parser = build_parser()
@@ -771,7 +781,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             warnings.showwarning = _show_warning
             return args.func(args)
     except MsppError as exc:
-        print(f"mspp: error: {exc}", file=sys.stderr)
+        if not _other_rank(args):  # under --mpi every rank meets the mistake: rank 0 says it
+            print(f"mspp: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("mspp: interrupted", file=sys.stderr)
