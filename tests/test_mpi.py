@@ -190,6 +190,23 @@ def test_sort_last_equals_single_process(tmp_path, serial, ranks):
         assert tuple(got[f"{m}.traffic"]) == expect, m
 
 
+def _mpi_against_serial(tmp_path, gl, src, flags, *more):
+    """``mspp render SRC FLAGS`` in this process and on 2 ranks with ``--mpi MORE``: the two
+    images within 2/255. Returns the run, the MPI image's path and the serial image."""
+    from PIL import Image
+
+    ref = tmp_path / "serial.png"
+    assert main(["render", str(src), "-o", str(ref), *flags]) == 0
+    gl.__enter__()
+    out = tmp_path / "mpi.png"
+    run = mpiexec(2, BIN / "mspp", "render", src, "-o", out, *flags, "--mpi", *more)
+    assert run.returncode == 0, run.stderr[-3000:]
+    a = np.asarray(Image.open(out)).astype(int)
+    b = np.asarray(Image.open(ref)).astype(int)
+    assert a.shape == b.shape and np.abs(a - b).max() <= 2
+    return run, out, b
+
+
 def test_cli_mpi_render(tmp_path, gl):
     """The scene turned to lie along z, 16 x 16 x 32 voxels: cut along z, the light along +z.
     (The in-process CLI makes and releases its own contexts: the tests' is made current
@@ -199,22 +216,14 @@ def test_cli_mpi_render(tmp_path, gl):
     np.save(src, np.ascontiguousarray(a))
     flags = ["--size", "48x48", "--window", "0,1", "--azimuth", "30", "--elevation", "20"]
     flags += ["--light-dir", "0.1,0.2,1", "--light-space", "world", "--method", "mspp"]
-    ref = tmp_path / "serial.png"
-    assert main(["render", str(src), "-o", str(ref), *flags]) == 0
-    gl.__enter__()
-    out = tmp_path / "mpi.png"
-    run = mpiexec(2, BIN / "mspp", "render", src, "-o", out, *flags, "--mpi", "--stats")
-    assert run.returncode == 0, run.stderr[-3000:]
+    run, out, b = _mpi_against_serial(tmp_path, gl, src, flags, "--stats")
     assert run.stdout.count(f"wrote {out}") == 1
     assert "time in allreduce" in run.stdout and "allreduces per frame" in run.stdout
-    from PIL import Image
-
-    a = np.asarray(Image.open(out)).astype(int)
-    b = np.asarray(Image.open(ref)).astype(int)
-    assert a.shape == b.shape and np.abs(a - b).max() <= 2
     unlit = tmp_path / "unlit.png"
     assert main(["render", str(src), "-o", str(unlit), *flags, "--no-shadows"]) == 0
     gl.__enter__()
+    from PIL import Image
+
     assert np.abs(np.asarray(Image.open(unlit)).astype(int) - b).max() > 60  # a shadow
 
 
@@ -265,16 +274,7 @@ def test_cli_mpi_lazy_store(tmp_path, gl):
     z[:] = a
     flags = ["--size", "48x48", "--window", "0,200", "--light-dir", "1,0.2,0.1"]
     flags += ["--light-space", "world", "--missing-chunks", "fill", "--method", "mspp"]
-    ref = tmp_path / "serial.png"
-    assert main(["render", str(store), "-o", str(ref), *flags]) == 0
-    gl.__enter__()
-    out = tmp_path / "mpi.png"
-    run = mpiexec(2, BIN / "mspp", "render", store, "-o", out, *flags, "--lazy", "--mpi")
-    assert run.returncode == 0, run.stderr[-3000:]
-    from PIL import Image
-
-    diff = np.asarray(Image.open(out)).astype(int) - np.asarray(Image.open(ref)).astype(int)
-    assert np.abs(diff).max() <= 2
+    _mpi_against_serial(tmp_path, gl, store, flags, "--lazy")
 
 
 class _Comm:
