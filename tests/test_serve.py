@@ -29,6 +29,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from mspp.renderer import Renderer
 from mspp.scene import Camera, DirectionalLight, Illumination, RenderSettings, TransferFunction
 from mspp.arrays import as_volume
 from mspp.serve import server as srv
@@ -79,6 +80,45 @@ def test_drag_previews_then_still(session):
     still = session.next_job(0.0)
     assert not still.preview and still.size == (200, 100) and still.seq == 12
     assert still.kwargs["camera"] == job.kwargs["camera"]
+
+
+def test_drag_previews_draw_the_coarse_level_on_their_own_renderer(gl):
+    """With a pyramid level (``mspp serve`` of a store that has one), a drag's previews draw
+    it, on a renderer of their own on the render thread's context; stills the full volume."""
+    from mspp.serve.worker import RenderWorker
+
+    full = np.zeros((16, 16, 16), np.float32)
+    full[4:12, 4:12, 4:12] = 1.0
+    coarse = full.reshape(8, 2, 8, 2, 8, 2).mean(axis=(1, 3, 5))
+    state = ViewerState(
+        frames=[as_volume(full)],
+        previews=[as_volume(coarse, spacing=(2.0, 2.0, 2.0))],
+        tf=TransferFunction.preset("ct-bone"),
+        camera=Camera(),
+        light=DirectionalLight(),
+        illumination=Illumination(),
+        settings=RenderSettings(slices=16, light_size=32),
+    )
+    session = Session(state, (40, 40))
+    still = session.next_job(0.0)
+    session.handle({"type": "pointer_down", "x": 10, "y": 10, "button": 0, "seq": 1}, 0.0)
+    session.handle({"type": "pointer_move", "x": 30, "y": 10, "seq": 2}, 0.0)
+    drag = session.next_job(0.0)
+    assert (still.coarse, drag.coarse) == (False, True)
+    assert still.volume.dims == (16, 16, 16) and drag.volume.dims == (8, 8, 8)
+    assert state.levels_drawn == {"coarse": 1, "full": 1}
+    worker = RenderWorker((40, 40), state.settings)
+    try:
+        images = [worker.render_now(job) for job in (still, drag, still)]
+        assert worker.coarse_renderer is not None
+        assert worker.renderer.stats.slices == 16  # the full volume stayed on its renderer
+        with Renderer(size=drag.size, ctx=gl, settings=state.settings) as r:
+            ref = r.render(drag.volume, **drag.kwargs)
+        np.testing.assert_array_equal(images[1], ref)
+        np.testing.assert_array_equal(images[0], images[2])
+    finally:
+        worker.close()
+    gl.__enter__()
 
 
 def test_wheel_settles_into_a_still_frame(session):

@@ -74,6 +74,10 @@ class FrameJob:
         Keywords of :meth:`mspp.Renderer.render` besides volume and size.
     preview : bool
         A frame drawn while the user interacts: JPEG, reduced.
+    coarse : bool
+        ``volume`` is a coarse pyramid level's (a preview of a volume that has one,
+        :meth:`~mspp.viewer.state.ViewerState.frame_volume`): the render thread draws it on a
+        renderer of its own, so neither level is uploaded again when a drag starts or ends.
     version, seq : int
         The session's state version and the last input message number (the page's ``seq``)
         the frame shows; the page measures latency from that message.
@@ -85,6 +89,7 @@ class FrameJob:
     preview: bool
     version: int
     seq: int
+    coarse: bool = False
 
     @property
     def format(self) -> str:
@@ -308,7 +313,8 @@ class Session:
         if preview:
             size = tuple(max(1, round(x * INTERACTIVE_RATIO)) for x in self.size)
         return FrameJob(
-            volume=s.volume,
+            volume=s.frame_volume(preview),
+            coarse=preview and bool(s.previews),
             size=size,  # type: ignore[arg-type]
             # the preview's light buffer: the viewer's; the overlays drawn over the frame
             kwargs={**s.render_kwargs(preview, self.size), "overlays": s.overlays},

@@ -70,10 +70,11 @@ class RenderWorker:
             self._thread.shutdown()
             raise
         self.frames = 0
+        self.coarse_renderer: Renderer | None = None  # made on the render thread when needed
 
     @staticmethod
-    def _create(size, settings) -> Renderer:
-        r = Renderer(size, settings=settings)
+    def _create(size, settings, ctx=None) -> Renderer:
+        r = Renderer(size, settings=settings, ctx=ctx)
         # preview and still frames of a few sizes alternate: each keeps its own buffers
         r.keep_frames = 4
         return r
@@ -89,7 +90,12 @@ class RenderWorker:
 
     def _render(self, job: FrameJob) -> tuple[np.ndarray, float]:
         t0 = time.perf_counter()
-        image = self.renderer.render(job.volume, size=job.size, **job.kwargs)
+        r = self.renderer
+        if job.coarse:  # a pyramid level's previews: their own renderer on the same context
+            if self.coarse_renderer is None:
+                self.coarse_renderer = self._create(job.size, r.settings, ctx=r.ctx)
+            r = self.coarse_renderer
+        image = r.render(job.volume, size=job.size, **job.kwargs)
         self.frames += 1
         return image, (time.perf_counter() - t0) * 1e3
 
@@ -105,10 +111,15 @@ class RenderWorker:
         wait_ms = max(0.0, (t1 - t0) * 1e3 - render_ms)
         return Frame(data, mime, wait_ms, render_ms, (t2 - t1) * 1e3)
 
+    def _release(self) -> None:
+        if self.coarse_renderer is not None:
+            self.coarse_renderer.release()
+        self.renderer.release()
+
     def close(self) -> None:
         """Release the renderer's GL objects and its context on the render thread, then end
         the thread."""
         try:
-            self._thread.submit(self.renderer.release).result()
+            self._thread.submit(self._release).result()
         finally:
             self._thread.shutdown()
