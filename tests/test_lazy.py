@@ -179,9 +179,13 @@ def test_load_lazy_ome_zarr_and_the_cli(tmp_path, capsys, gl):
     v1 = mspp.load(tmp_path / "o.zarr", lazy=True, level=1, missing_chunks="fill")
     assert v1.dims == (20, 16, 10) and v1.spacing == (0.5, 1.0, 4.0)
     np.testing.assert_array_equal(np.asarray(v1.data), a[::2, ::2, ::2])
-    np.save(tmp_path / "x.npy", a)
-    with pytest.raises(mspp.InputError, match="lazy reading is for zarr"):
-        mspp.load(tmp_path / "x.npy", lazy=True)
+    np.save(tmp_path / "x.npy", a)  # memory-mapped: read in place, in blocks
+    v2 = mspp.load(tmp_path / "x.npy", lazy=True)
+    assert isinstance(v2.data, LazyArray) and v2.dims == a.shape[::-1]
+    np.testing.assert_array_equal(np.asarray(v2.data[:, 3:9, :]), a[:, 3:9, :])
+    np.savez_compressed(tmp_path / "x.npz", a)
+    with pytest.raises(mspp.InputError, match="lazy reading is for zarr stores and files"):
+        mspp.load(tmp_path / "x.npz", lazy=True)
 
     store = str(tmp_path / "o.zarr")
     common = ["--missing-chunks", "fill", "--size", "48x48", "--slices", "24", "--tf", "ct-bone"]
@@ -280,3 +284,24 @@ def test_statistics_pass_memory_is_one_slab(tmp_path, monkeypatch):
     assert peak < 8 * 2**20, peak / 2**20
     for got, want in zip(lz.block_min_max(), block_min_max(a), strict=True):
         np.testing.assert_array_equal(got, want)
+
+
+def test_files_read_in_place_render_as_their_eager_read(tmp_path, make_renderer):
+    """--lazy for an uncompressed NRRD (memory-mapped): bricks read from the file where they
+    lie, the image equal to the eager read's; a gzip NRRD is refused in one line."""
+    nrrd = pytest.importorskip("nrrd")
+    a = _blob((24, 28, 32), (0.5, 0.4, 0.6), radius=0.35)
+    nrrd.write(str(tmp_path / "raw.nrrd"), a.transpose(2, 1, 0).copy(), {"encoding": "raw"})
+    nrrd.write(str(tmp_path / "gz.nrrd"), a.transpose(2, 1, 0).copy(), {"encoding": "gzip"})
+    lazy = mspp.load(tmp_path / "raw.nrrd", lazy=True)
+    assert isinstance(lazy.data, LazyArray) and "lazily" in lazy.meta["read"]
+    eager = mspp.load(tmp_path / "raw.nrrd")
+    r = make_renderer(size=(48, 48))
+    for method in METHODS:
+        kw = dict(tf=TF, method=method, slices=24, brick_size=16)
+        assert np.abs(r.render(lazy, **kw).astype(int) - r.render(eager, **kw)).max() <= 1
+    with pytest.raises(mspp.InputError, match="this nrrd file is not"):
+        mspp.load(tmp_path / "gz.nrrd", lazy=True)
+    out = tmp_path / "out.png"
+    status = main(["render", str(tmp_path / "gz.nrrd"), "--lazy", "-o", str(out)])
+    assert status == 2 and not out.exists()

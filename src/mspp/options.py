@@ -354,8 +354,9 @@ def add_input_arguments(p: argparse.ArgumentParser, series: bool = False) -> Non
     g.add_argument(
         "--lazy",
         action="store_true",
-        help="zarr: read only the metadata first; each brick is read from the chunks under it"
-        " when a frame draws it, and --max-memory bounds the GPU's brick pool (bricks stream"
+        help="zarr (or an uncompressed NRRD, NIfTI, NPY, raw or TIFF file, mapped in place):"
+        " read only the metadata first; each brick is read from the chunks under it when a"
+        " frame draws it, and --max-memory bounds the GPU's brick pool (bricks stream"
         " through it) instead of downsampling",
     )
 

@@ -136,7 +136,9 @@ def load(
     lazy : bool
         Zarr: read only the metadata; the Volume holds a :class:`~mspp.lazy.LazyArray` whose
         bricks the renderer reads from the chunks under them when a frame needs them (no
-        downsampling to ``max_bytes``: the renderer streams bricks within its budget).
+        downsampling to ``max_bytes``: the renderer streams bricks within its budget). A file
+        whose voxels the reader maps in place (uncompressed NRRD, NIfTI, NPY, raw, TIFF) is
+        read the same way, in blocks of :data:`LAZY_CHUNK` voxels; any other is refused.
 
     Returns
     -------
@@ -175,8 +177,51 @@ def load(
     if level is not None and fmt.name != "zarr":
         raise InputError(f"level is for OME-Zarr stores, not {fmt.name}: {path}")
     if lazy and fmt.name != "zarr":
-        raise InputError(f"lazy reading is for zarr stores, not {fmt.name}: {path}")
+        return _finish(_read_in_place(path, fmt, options), fmt, options)
     return _finish(fmt.read(path, options), fmt, options)
+
+
+LAZY_CHUNK = 64
+"""The chunk side (voxels) a lazily read file is read by: a brick's reads touch the pages of
+these blocks only."""
+
+
+def _read_in_place(path: Path, fmt: Format, options: ReadOptions) -> Volume:
+    """``lazy=True`` for a file: its voxels memory-mapped where the reader maps them (raw NRRD,
+    uncompressed NIfTI, NPY, raw, TIFF, legacy VTK: the data read in place), as a lazy volume
+    whose bricks are read from the file where they lie, when drawn."""
+    import warnings
+
+    from ..lazy import LazyArray
+
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        volume = fmt.read(path, options)
+    if not _file_backed(volume.data):
+        raise InputError(
+            f"lazy reading is for zarr stores and files whose voxels can be read in place"
+            f" (uncompressed NRRD, NIfTI, NPY, raw, TIFF); this {fmt.name} file is not: {path};"
+            f" leave out --lazy, or write it as an OME-Zarr store (mspp pyramid {path})"
+        )
+    for w in said:
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    data = LazyArray(volume.data, chunks=(LAZY_CHUNK,) * 3, label=volume.name)
+    meta = {**volume.meta, "read": "lazily: each brick from the file where it lies, when drawn"}
+    return replace(volume, data=data, meta=meta)
+
+
+def _file_backed(array) -> bool:
+    """Whether ``array`` is (a view of) a memory-mapped file."""
+    import mmap
+
+    import numpy as np
+
+    seen = 0
+    while array is not None and seen < 16:
+        if isinstance(array, np.memmap | mmap.mmap):
+            return True
+        array, seen = getattr(array, "base", None), seen + 1
+    return False
 
 
 def _finish(volume: Volume, fmt: Format, options: ReadOptions) -> Volume:
