@@ -132,6 +132,19 @@ def test_new_step_images_equal_a_fresh_renderer(make_renderer, steps, occupancy)
     assert not np.array_equal(played[0], played[3])  # the steps differ
 
 
+def test_steps_read_ahead_carry_their_empty_space_blocks(steps):
+    """The background reader computes an integer step's blocks and range while the step
+    before is drawn; they are what the renderer would compute."""
+    from mspp.emptyspace import block_min_max
+
+    ahead = [(k, v) for k, v in enumerate(load_series(steps)) if v._blocks is not None]
+    assert [k for k, _ in ahead] == [1, 2, 3]  # step 0 is read before any other
+    for k, v in ahead:
+        lo, hi = block_min_max(steps[k])
+        assert np.array_equal(v._blocks[0], lo) and np.array_equal(v._blocks[1], hi)
+        assert v.value_range == (float(steps[k].min()), float(steps[k].max()))
+
+
 def test_memory_flat_over_200_steps(make_renderer):
     """200 steps of a 32^3 series, read lazily: neither the series nor the renderer keeps
     them (Python allocations after 200 steps within 2 steps' bytes of those after 50, where

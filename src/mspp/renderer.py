@@ -550,7 +550,9 @@ class Renderer:
         slot = self._slot
         slot.hold(fitted)
         wants_blocks = s.skip_empty and m.uses_occupancy and slot.blocks is None
-        if wants_blocks and fitted._range is None and fitted.data.dtype.kind in "ui":
+        if wants_blocks and fitted._blocks is not None:  # computed ahead (a series' reader)
+            slot.blocks = fitted._blocks
+        elif wants_blocks and fitted._range is None and fitted.data.dtype.kind in "ui":
             if not self._gpu_blocks():  # a new integer volume: its grid gives its range too
                 slot.blocks = block_min_max(fitted.data)  # (integers: no texel scale)
                 fitted._range = (float(slot.blocks[0].min()), float(slot.blocks[1].max()))

@@ -179,6 +179,9 @@ class Volume:
     meta: dict[str, str] = field(default_factory=dict)
     _range: tuple[float, float] | None = field(default=None, init=False, repr=False)
     _auto: tuple[float, float] | None = field(default=None, init=False, repr=False)
+    _blocks: tuple | None = field(default=None, init=False, repr=False)
+    """Integer data's empty-space blocks (:func:`mspp.emptyspace.block_min_max`), when they were
+    computed ahead of the frame (a time series' background reader)."""
 
     def __post_init__(self) -> None:
         data = self.data
@@ -362,7 +365,7 @@ class Volume:
         """A copy sharing the data (and what was computed from it: value range, auto window)
         with another value window (as the ``window`` parameter takes it; None: ``auto``)."""
         out = replace(self, window=None)
-        out._range, out._auto = self._range, self._auto
+        out._range, out._auto, out._blocks = self._range, self._auto, self._blocks
         if window is not None:
             out.window = out._resolve_window(window)
         return out

@@ -142,7 +142,19 @@ class Series(Sequence):
             return  # step 0 is kept
         if self._pool is None:
             self._pool = ThreadPoolExecutor(1, thread_name_prefix="mspp-series")
-        self._ahead = (k, self._pool.submit(self._read, k))
+        self._ahead = (k, self._pool.submit(self._read_ahead, k))
+
+    def _read_ahead(self, k: int) -> Volume:
+        """Step ``k`` as the background reader gives it: read, and for integer data in memory
+        its empty-space blocks and value range computed too, so that drawing it costs little
+        more than its upload (the renderer takes them, :attr:`Volume._blocks`)."""
+        v = self._read(k)
+        if isinstance(v.data, np.ndarray) and v.data.dtype.kind in "ui" and v._range is None:
+            from .emptyspace import block_min_max
+
+            v._blocks = block_min_max(v.data)
+            v._range = (float(v._blocks[0].min()), float(v._blocks[1].max()))
+        return v
 
     def close(self) -> None:
         """Stop the background reader (a step being read is finished first)."""

@@ -4,7 +4,11 @@ Two series: Engine rolled along x (every step differs in every block) and a synt
 (512^3 by default) whose blob moves from step to step. For each, one run measures, at one view:
 
 - a frame of the same volume again (its texture and empty-space blocks reused),
-- a frame of a new step each frame (its upload and blocks included, as a player renders),
+- a frame of a new step each frame (its upload and blocks included, as a renderer given new
+  volumes renders),
+- a frame of a new step each frame as a player draws a series (:func:`mspp.load_series`
+  iterated): the background reader takes step k+1 and its empty-space blocks while step k is
+  drawn, so the frame pays the upload,
 - the raw upload of a step's bytes into a 3-D texture (``Texture3D.write``, finished),
 - the step's empty-space blocks with NumPy (:func:`mspp.emptyspace.block_min_max`) and with
   the GPU compute pass (:mod:`mspp.gpu.occupancy`).
@@ -45,6 +49,7 @@ class SeriesRun:
     dims: tuple[int, int, int]
     same_ms: float
     new_ms: float
+    played_ms: float
     upload_ms: float
     blocks_numpy_ms: float
     blocks_gpu_ms: float
@@ -54,6 +59,11 @@ class SeriesRun:
     def added(self) -> float:
         """What a new step adds to the frame, as a fraction of the frame's own time."""
         return self.new_ms / self.same_ms - 1.0
+
+    @property
+    def played_added(self) -> float:
+        """The same for a series played (its steps and blocks read ahead)."""
+        return self.played_ms / self.same_ms - 1.0
 
 
 def engine_series(scene: BenchScene, steps: int = STEPS) -> list[Volume]:
@@ -131,6 +141,15 @@ def run_series(
             same_ms += _mean(lambda _, v=v: r.render(v, **kw), 1)
             step(f"{name}: new step, same again")
         same_ms, new_ms = same_ms / opts.frames, new_ms / opts.frames
+        # played: one series of the steps cycled, each frame's step read ahead (its first is
+        # not, and is not timed)
+        from ..series import load_series
+
+        cycled = [steps[i % len(steps)].data for i in range(1, opts.frames + 2)]
+        played = iter(load_series(cycled, spacing=steps[0].spacing).with_window(_window(steps)))
+        r.render(next(played), **kw)
+        played_ms = _mean(lambda _: r.render(next(played), **kw), opts.frames)
+        step(f"{name}: played")
         up = plan_upload(steps[1])
         tex = r.ctx.texture3d(steps[1].dims, up.components, dtype=up.dtype, alignment=1)
         array = np.ascontiguousarray(up.array)
@@ -147,7 +166,14 @@ def run_series(
         reducer.release()
         tex.release()
         where = "gpu" if r._gpu_blocks() else "numpy"
-    return SeriesRun(name, steps[0].dims, same_ms, new_ms, upload_ms, numpy_ms, gpu_ms, where)
+    return SeriesRun(
+        name, steps[0].dims, same_ms, new_ms, played_ms, upload_ms, numpy_ms, gpu_ms, where
+    )
+
+
+def _window(steps: list[Volume]) -> tuple[float, float]:
+    """The series' window: its first step's."""
+    return steps[0].effective_window
 
 
 def series_markdown(
@@ -162,19 +188,22 @@ def series_markdown(
         f" buffer {opts.light_size}; means of {opts.frames} frames, one view",
         f"- machine: {cpu}",
         "- new step: each frame another step (its upload and empty-space blocks included);"
+        " played: the same from a series iterated, which reads each step and its blocks in"
+        " the background while the one before is drawn;"
         " same: that step drawn again right after (its texture and blocks reused);"
         " upload: `Texture3D.write` of a step's bytes, finished;"
         " blocks: the step's per-block min / max with NumPy and with the GPU compute pass"
         " (the renderer took the one in the last column)",
         "",
-        "| Series | Dims | Same (ms) | New step (ms) | Added | Upload (ms) | Blocks NumPy (ms)"
-        " | Blocks GPU (ms) | Renderer's blocks |",
-        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+        "| Series | Dims | Same (ms) | New step (ms) | Added | Played (ms) | Added |"
+        " Upload (ms) | Blocks NumPy (ms) | Blocks GPU (ms) | Renderer's blocks |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
     ]
     for run in runs:
         lines.append(
             f"| {run.name} | {'x'.join(map(str, run.dims))} | {run.same_ms:.1f}"
-            f" | {run.new_ms:.1f} | {100 * run.added:+.0f}% | {run.upload_ms:.1f}"
+            f" | {run.new_ms:.1f} | {100 * run.added:+.0f}% | {run.played_ms:.1f}"
+            f" | {100 * run.played_added:+.0f}% | {run.upload_ms:.1f}"
             f" | {run.blocks_numpy_ms:.1f} | {run.blocks_gpu_ms:.1f} | {run.occupancy} |"
         )
     return "\n".join(lines) + "\n"
@@ -190,6 +219,8 @@ def write_series_csv(path: Path, runs: list[SeriesRun]) -> None:
                 "same_ms",
                 "new_ms",
                 "added",
+                "played_ms",
+                "played_added",
                 "upload_ms",
                 "blocks_numpy_ms",
                 "blocks_gpu_ms",
@@ -204,6 +235,8 @@ def write_series_csv(path: Path, runs: list[SeriesRun]) -> None:
                     f"{run.same_ms:.3f}",
                     f"{run.new_ms:.3f}",
                     f"{run.added:.4f}",
+                    f"{run.played_ms:.3f}",
+                    f"{run.played_added:.4f}",
                     f"{run.upload_ms:.3f}",
                     f"{run.blocks_numpy_ms:.3f}",
                     f"{run.blocks_gpu_ms:.3f}",
