@@ -124,6 +124,37 @@ def test_a_killed_worker_loses_no_frame(client, make_renderer):
     assert killed[0] not in after and len(after) == 2
 
 
+def test_a_cancelled_frame_is_submitted_again(client, make_renderer, monkeypatch):
+    """A frame the scheduler cancels (as it does when a dead worker held data the frame
+    needed) is scattered and submitted again; the batch still equals the serial one."""
+    frames = [{"camera": c} for c in orbit(mspp.Camera(elevation=10), 8)]
+    cancelled, submitted = [], []
+    submit = client.submit
+
+    def counted(*args, **kwargs):
+        submitted.append(args[1])  # the frame number
+        return submit(*args, **kwargs)
+
+    monkeypatch.setattr(client, "submit", counted)
+
+    def cancel_one(done, total):
+        if cancelled:
+            return
+        keys = [k for ks in client.processing().values() for k in ks]
+        if keys:
+            f = distributed.Future(keys[-1], client)  # the last queued: not yet started
+            client.cancel([f])
+            cancelled.append(keys[-1])
+
+    images = render_frames(
+        client, _volume(), frames, size=SIZE, settings=SETTINGS, shared=SHARED, progress=cancel_one
+    )
+    assert cancelled  # a frame was cancelled while the batch ran, and submitted again
+    assert len(submitted) == len(frames) + 1 and sorted(set(submitted)) == list(range(8))
+    for k, (a, b) in enumerate(zip(images, _serial(make_renderer, frames), strict=True)):
+        assert np.array_equal(a, b), f"frame {k} differs from the serial frame"
+
+
 def test_the_cli_turntable_on_dask_equals_the_serial_one(client, tmp_path, gl):
     src = tmp_path / "vol.npy"
     np.save(src, _volume().data)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import re
 import threading
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import CancelledError
 from contextlib import contextmanager
 
 import numpy as np
@@ -37,6 +38,9 @@ __all__ = ["CONNECT_TIMEOUT", "PLUGIN_NAME", "RendererPlugin", "connect", "rende
 
 PLUGIN_NAME = "mspp-renderer"
 CONNECT_TIMEOUT = 5.0
+RESUBMITS = 3
+"""How often a frame the scheduler cancelled (its worker died holding data it needed) is
+submitted again, with the volume scattered again, before the batch fails."""
 """Seconds :func:`connect` waits for a scheduler before giving up."""
 MAX_LOCAL_WORKERS = 256
 _LOCAL = re.compile(r"^local:(\d+)$")
@@ -136,21 +140,43 @@ def render_frames(
     held = client.run(_has_plugin).values()
     if not held or not all(held):
         client.register_plugin(RendererPlugin(), name=PLUGIN_NAME)
-    # hash=False: keys of their own, so a batch right after one with the same volume does
-    # not race the release of the last batch's (same-named) copies
-    volume_f, shared_f = client.scatter([volume, dict(shared or {})], broadcast=True, hash=False)
-    futures = [
-        client.submit(_render_frame, k, volume_f, shared_f, dict(f), size, settings, pure=False)
-        for k, f in enumerate(frames)
-    ]
-    images: list[np.ndarray | None] = [None] * len(futures)
+    frames = list(frames)
+
+    def scatter():
+        # hash=False: keys of their own, so a batch right after one with the same volume
+        # does not race the release of the last batch's (same-named) copies
+        return client.scatter([volume, dict(shared or {})], broadcast=True, hash=False)
+
+    def submit(k: int, refs):
+        f = dict(frames[k])
+        return client.submit(_render_frame, k, *refs, f, size, settings, pure=False)
+
+    refs = scatter()
+    pending = {submit(k, refs): k for k in range(len(frames))}
+    tries = [0] * len(frames)
+    images: list[np.ndarray | None] = [None] * len(frames)
+    done = 0
+    queue = as_completed(list(pending), with_results=True)
     try:
-        for done, (_, (k, image)) in enumerate(as_completed(futures, with_results=True), 1):
-            images[k] = image
+        for future, result in queue:
+            k = pending.pop(future)
+            if isinstance(result, CancelledError):
+                # the scheduler dropped the frame with a dead worker's data (its copy of
+                # the scattered volume): scatter again and resubmit, a few times at most
+                tries[k] += 1
+                if tries[k] > RESUBMITS:
+                    raise MsppError(f"frame {k} was lost on the Dask cluster {tries[k]} times")
+                refs = scatter()
+                again = submit(k, refs)
+                pending[again] = k
+                queue.add(again)
+                continue
+            images[k] = result[1]
+            done += 1
             if progress is not None:
-                progress(done, len(futures))
+                progress(done, len(frames))
     finally:
-        client.cancel(futures)  # an interrupted batch leaves nothing queued
+        client.cancel(list(pending))  # an interrupted batch leaves nothing queued
     return images
 
 
