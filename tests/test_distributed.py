@@ -155,6 +155,28 @@ def test_a_cancelled_frame_is_submitted_again(client, make_renderer, monkeypatch
         assert np.array_equal(a, b), f"frame {k} differs from the serial frame"
 
 
+def test_frames_stream_in_order_with_few_in_flight(client, make_renderer):
+    """iter_frames gives the frames in order with at most ``ahead`` submitted beyond the next
+    one; closing it early cancels what is queued."""
+    from mspp.distributed import iter_frames
+
+    frames = [{"camera": c} for c in orbit(mspp.Camera(elevation=-15), 6)]
+    in_flight = []
+    kw = dict(size=SIZE, settings=SETTINGS, shared=SHARED, ahead=2)
+    done = lambda d, t: in_flight.append(sum(len(v) for v in client.processing().values()))  # noqa: E731
+    images = list(iter_frames(client, _volume(), frames, progress=done, **kw))
+    assert max(in_flight) <= 3
+    for k, (a, b) in enumerate(zip(images, _serial(make_renderer, frames), strict=True)):
+        assert np.array_equal(a, b), f"frame {k} differs from the serial frame"
+    gen = iter_frames(client, _volume(), frames, **kw)
+    assert np.array_equal(next(gen), images[0])
+    gen.close()  # the rest cancelled
+    deadline = time.time() + 10
+    while any(client.processing().values()) and time.time() < deadline:
+        time.sleep(0.05)
+    assert not any(client.processing().values())
+
+
 def test_the_cli_turntable_on_dask_equals_the_serial_one(client, tmp_path, gl):
     src = tmp_path / "vol.npy"
     np.save(src, _volume().data)

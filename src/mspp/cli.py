@@ -166,7 +166,7 @@ def _dask_turntable(scene: Scene, out: Path, frames: int, args: argparse.Namespa
     from rich.progress import Progress
 
     from .animate import check_animation, orbit, save_animation
-    from .distributed import connect, render_frames
+    from .distributed import connect, iter_frames
 
     fps = DEFAULT_FPS if args.fps is None else args.fps
     check_animation(out, fps)
@@ -174,7 +174,7 @@ def _dask_turntable(scene: Scene, out: Path, frames: int, args: argparse.Namespa
     cameras = orbit(kw.pop("camera"), frames, args.elevation_sweep)
     with connect(args.dask) as client, Progress(transient=True) as bar:
         task = bar.add_task(f"turntable {out.name} on {args.dask}", total=frames)
-        images = render_frames(
+        images = iter_frames(
             client,
             scene.volume,
             [{"camera": c} for c in cameras],
@@ -183,7 +183,7 @@ def _dask_turntable(scene: Scene, out: Path, frames: int, args: argparse.Namespa
             shared={**kw, "overlays": args.overlay},
             progress=lambda done, total: bar.update(task, completed=done),
         )
-    save_animation(out, images, fps)
+        save_animation(out, images, fps)  # encoded in order as they come
 
 
 def cmd_series(args: argparse.Namespace) -> int:
@@ -215,11 +215,11 @@ def _write_series(series, out: Path, args: argparse.Namespace) -> int:
         task = bar.add_task(f"series {out.name}" + (f" on {args.dask}" if args.dask else ""))
         bar.update(task, total=count)
         if args.dask:
-            from .distributed import connect, render_frames
+            from .distributed import connect, iter_frames
 
             steps = [{"volume": series.step_ref(k)} for k in range(1, count)]
             with connect(args.dask) as client:
-                images = render_frames(
+                images = iter_frames(
                     client,
                     scene.volume,
                     [{}, *steps],
@@ -228,8 +228,8 @@ def _write_series(series, out: Path, args: argparse.Namespace) -> int:
                     shared=kw,
                     progress=lambda done, total: bar.update(task, completed=done),
                 )
-            for image in images:
-                add(image)
+                for image in images:  # encoded in order as they come: a few held at once
+                    add(image)
         else:
             with Renderer(size=scene.size, settings=scene.settings) as r:
                 for k, step in enumerate(series):  # step k+1 is read while k renders

@@ -34,14 +34,21 @@ except ImportError:  # the parallel extra is not installed: connect() says how t
     Client = LocalCluster = as_completed = get_worker = None
     WorkerPlugin = object
 
-__all__ = ["CONNECT_TIMEOUT", "PLUGIN_NAME", "RendererPlugin", "connect", "render_frames"]
+__all__ = [
+    "CONNECT_TIMEOUT",
+    "PLUGIN_NAME",
+    "RendererPlugin",
+    "connect",
+    "iter_frames",
+    "render_frames",
+]
 
 PLUGIN_NAME = "mspp-renderer"
 CONNECT_TIMEOUT = 5.0
+"""Seconds :func:`connect` waits for a scheduler before giving up."""
 RESUBMITS = 3
 """How often a frame the scheduler cancelled (its worker died holding data it needed) is
 submitted again, with the volume scattered again, before the batch fails."""
-"""Seconds :func:`connect` waits for a scheduler before giving up."""
 MAX_LOCAL_WORKERS = 256
 _LOCAL = re.compile(r"^local:(\d+)$")
 
@@ -133,6 +140,29 @@ def render_frames(
         ``(H, W, 4)`` uint8 per frame, in the order of ``frames``: bit for bit what
         ``Renderer(size, settings=settings).render(volume, **shared, **frame)`` gives.
     """
+    return list(
+        iter_frames(
+            client, volume, frames, size=size, settings=settings, shared=shared, progress=progress
+        )
+    )
+
+
+def iter_frames(
+    client: Client,
+    volume: Volume | None,
+    frames: Sequence[dict],
+    *,
+    size: Sequence[int] = (512, 512),
+    settings: RenderSettings | None = None,
+    shared: dict | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    ahead: int | None = None,
+) -> Iterator[np.ndarray]:
+    """:func:`render_frames` as a generator: the images in the frames' order as soon as each
+    and those before it are back, with at most ``ahead`` frames submitted beyond the next one
+    to give (default: four per worker, at least 8), so that a long batch (a time series
+    written to an MP4) holds a bounded number of images, not all of them. Closing the
+    generator cancels what is still queued."""
     size = check_size(size)
     settings = settings or RenderSettings()
     # once per cluster: registering again would replace every worker's plugin, and with it
@@ -141,24 +171,32 @@ def render_frames(
     if not held or not all(held):
         client.register_plugin(RendererPlugin(), name=PLUGIN_NAME)
     frames = list(frames)
+    if ahead is None:
+        ahead = max(8, 4 * len(client.scheduler_info().get("workers", ())))
 
     def scatter():
         # hash=False: keys of their own, so a batch right after one with the same volume
         # does not race the release of the last batch's (same-named) copies
         return client.scatter([volume, dict(shared or {})], broadcast=True, hash=False)
 
-    def submit(k: int, refs):
-        f = dict(frames[k])
-        return client.submit(_render_frame, k, *refs, f, size, settings, pure=False)
-
     refs = scatter()
-    pending = {submit(k, refs): k for k in range(len(frames))}
+    pending: dict = {}  # future -> frame number
+    queue = as_completed([], with_results=True)
+
+    def submit(k: int) -> None:
+        f = client.submit(_render_frame, k, *refs, dict(frames[k]), size, settings, pure=False)
+        pending[f] = k
+        queue.add(f)
+
     tries = [0] * len(frames)
-    images: list[np.ndarray | None] = [None] * len(frames)
-    done = 0
-    queue = as_completed(list(pending), with_results=True)
+    ready: dict[int, np.ndarray] = {}
+    given = submitted = done = 0
     try:
-        for future, result in queue:
+        while given < len(frames):
+            while submitted < len(frames) and submitted < given + ahead:
+                submit(submitted)
+                submitted += 1
+            future, result = next(queue)
             k = pending.pop(future)
             if isinstance(result, CancelledError):
                 # the scheduler dropped the frame with a dead worker's data (its copy of
@@ -167,17 +205,17 @@ def render_frames(
                 if tries[k] > RESUBMITS:
                     raise MsppError(f"frame {k} was lost on the Dask cluster {tries[k]} times")
                 refs = scatter()
-                again = submit(k, refs)
-                pending[again] = k
-                queue.add(again)
+                submit(k)
                 continue
-            images[k] = result[1]
+            ready[k] = result[1]
             done += 1
             if progress is not None:
                 progress(done, len(frames))
+            while given in ready:
+                yield ready.pop(given)
+                given += 1
     finally:
         client.cancel(list(pending))  # an interrupted batch leaves nothing queued
-    return images
 
 
 @contextmanager
