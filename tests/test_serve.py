@@ -154,7 +154,13 @@ def test_set_controls(session):
     assert reply["values"]["shadows"] is False
     reply = session.handle({"type": "set", "name": "light_direction", "value": [0, 1, 0]}, 0)
     assert reply["values"]["light_direction"] == [0, 1, 0]
-    assert [c["name"] for c in session.describe()["controls"]] == list(CONTROLS)
+    assert reply["values"]["light_volume"] is False  # the light follows the view (the default)
+    reply = session.handle({"type": "set", "name": "light_volume", "value": True}, 0)
+    assert reply["values"]["light_volume"] is True and session.state.settings.light_volume
+    assert session.next_job(0.0).kwargs["light_volume"] is True
+    controls = session.describe()["controls"]
+    assert [c["name"] for c in controls] == list(CONTROLS)
+    assert next(c for c in controls if c["name"] == "light_volume")["kind"] == "bool"
 
 
 @pytest.mark.parametrize(

@@ -40,6 +40,7 @@ MAX_COORD = 1e6
 CONTROLS = (
     "method",
     "shadows",
+    "light_volume",
     "tf",
     "window",
     "light_direction",
