@@ -280,6 +280,7 @@ def plan_light_volume(
         BLUR=int(frame.blur),
         PREINT=int(frame.preintegrate),
         BRICKED=0,
+        SORT_LAST=0,  # (refused under mspp.mpi)
         VOLUME_OUT=1,
     )
     passes = []

@@ -237,6 +237,7 @@ class Frame:
     transparent: bool = False  # the resolve leaves the background out (alpha: the opacity)
     preintegrate: bool = False  # samples classify slabs (the PREINT define, common.glsl)
     bricked: bool = False  # the volume is a brick atlas (the BRICKED define, common.glsl)
+    sort_last: bool = False  # a rank's share of a sort-last frame (SORT_LAST, clip.glsl)
     light_volume: bool = False  # eye samples read the light volume (mspp.lightvolume)
 
     @property

@@ -542,6 +542,7 @@ def plan_frame(
         transparent=s.transparent,
         preintegrate=bool(s.preintegrate),
         bricked=volume.layout is not None,
+        sort_last=share is not None,
         light_volume=light_volume,
     )
 

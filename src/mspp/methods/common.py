@@ -145,6 +145,7 @@ def slice_eye_pass(b: PlanBuilder, shadow: Shadow, light: str | None = None, n: 
         CLIP=int(f.stack.margin > 0),
         PREINT=int(f.preintegrate),
         BRICKED=int(f.bricked),
+        SORT_LAST=int(f.sort_last),
     )
     target = eye_target(f)
     return b.template(

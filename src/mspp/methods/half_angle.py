@@ -57,6 +57,7 @@ class HalfAngle(HalfAngleSlicing):
             CLIP=int(f.stack.margin > 0),
             PREINT=int(f.preintegrate),
             BRICKED=int(f.bricked),
+            SORT_LAST=int(f.sort_last),
         )
         light = [b.template(Pass("light", r, prog, "slices", "multiply")) for r in roles]
         rows.column(np.take(light, after))

@@ -70,6 +70,7 @@ class MSPP(HalfAngleSlicing):
             CLIP=int(f.stack.margin > 0),
             PREINT=int(f.preintegrate),
             BRICKED=int(f.bricked),
+            SORT_LAST=int(f.sort_last),
         )
         mrt = Pass("light-mrt", "light.mrt", prog, "slices", "add", clear=(0.0, 0.0, 0.0, 0.0))
         rows.column(b.template(mrt))

@@ -103,6 +103,7 @@ class MSPPFused(HalfAngleSlicing):
             OCCLUDERS=f.occluders if lit else 0,
             PREINT=int(f.preintegrate),
             BRICKED=int(f.bricked),
+            SORT_LAST=int(f.sort_last),
         )
         eye = b.template(
             Pass(
@@ -146,6 +147,7 @@ class MSPPFused(HalfAngleSlicing):
             BLUR=int(f.blur),
             PREINT=int(f.preintegrate),
             BRICKED=int(f.bricked),
+            SORT_LAST=int(f.sort_last),
             VOLUME_OUT=0,
         )
         light = []

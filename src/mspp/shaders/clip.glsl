@@ -1,3 +1,4 @@
+//! requires: SORT_LAST
 // Cropping and clip planes (RenderSettings.crop, clip_planes; mspp/clipping.py). Every volume
 // sample of every method, eye and light alike, asks clipped() and a sample cut away is skipped:
 // neither seen nor attenuating the light, so it casts no shadow.
@@ -9,10 +10,15 @@
 // Sort-last rendering (mspp.mpi; frame block: u_own, u_own_axis): whether the sample whose
 // plane point is t (texture coordinates) is this rank's. The ranks' slabs are half-open, so
 // each plane point is one rank's; its slab is not cut at the slab's face (a neighbour's
-// bricks are resident where it reaches). One process owns every sample.
+// bricks are resident where it reaches). One process (SORT_LAST 0) owns every sample: the
+// test is compiled out of its shaders.
 bool owned(vec3 t) {
+#if SORT_LAST
     float x = t[u_own_axis];
     return x >= u_own.x && x < u_own.y;
+#else
+    return true;
+#endif
 }
 
 bool clipped(vec3 world) {
