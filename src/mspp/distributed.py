@@ -101,14 +101,7 @@ def _render_frame(
 
 
 def render_frames(
-    client: Client,
-    volume: Volume | None,
-    frames: Sequence[dict],
-    *,
-    size: Sequence[int] = (512, 512),
-    settings: RenderSettings | None = None,
-    shared: dict | None = None,
-    progress: Callable[[int, int], None] | None = None,
+    client: Client, volume: Volume | None, frames: Sequence[dict], **kwargs
 ) -> list[np.ndarray]:
     """Render ``frames`` on the workers of ``client``, in parallel; the images in order.
 
@@ -133,6 +126,8 @@ def render_frames(
         frame's own keywords override them.
     progress : callable, optional
         ``progress(done, total)`` after each frame comes back (in the order they finish).
+    ahead : int, optional
+        Frames submitted beyond the next one to give back (:func:`iter_frames`).
 
     Returns
     -------
@@ -140,11 +135,7 @@ def render_frames(
         ``(H, W, 4)`` uint8 per frame, in the order of ``frames``: bit for bit what
         ``Renderer(size, settings=settings).render(volume, **shared, **frame)`` gives.
     """
-    return list(
-        iter_frames(
-            client, volume, frames, size=size, settings=settings, shared=shared, progress=progress
-        )
-    )
+    return list(iter_frames(client, volume, frames, **kwargs))
 
 
 def iter_frames(
