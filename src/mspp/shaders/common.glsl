@@ -103,11 +103,14 @@ float premoment(float s) {
 // integral table (mspp.preintegration: mean extinction (I(sb) - I(sf)) / (sb - sf), opacity
 // 1 - exp(-exponent * mean), extinction-weighted mean colour; a slab whose ends differ by less
 // than PREINT_EPSILON is sampled at its mean scalar); `centre` is the fraction of the slab where
-// its extinction lies (mspp.preintegration.centroid), where the eye samples look up their light.
+// its extinction lies (mspp.preintegration.centroid), where the eye samples look up their light:
+// with `moment`, from each half's extinction-weighted mean scalar (the moment table, two more
+// reads a half); without, each half's extinction taken at its middle and the halves weighted by
+// their opacities (no reads: what the light volume's eye samples take, docs/illumination.md).
 // Without: the transfer function at t (on the plane), opacity-corrected, centre 0. Masked data
 // scale the extinction by the slab's mean fraction of finite data; an end without any takes the
 // other end's value.
-vec4 slab_ends(vec2 f, vec2 b, float exponent, out float centre) {
+vec4 slab_ends(vec2 f, vec2 b, float exponent, bool moment, out float centre) {
     if (b.y <= 0.0) b.x = f.x;
     if (f.y <= 0.0) f.x = b.x;
     float ds = b.x - f.x;
@@ -122,6 +125,8 @@ vec4 slab_ends(vec2 f, vec2 b, float exponent, out float centre) {
         tau = d.a / ds;
         if (abs(d.a) > 1e-7) {
             rgb = d.rgb / d.a;
+        }
+        if (moment && abs(d.a) > 1e-7) {
             float mean_s = (premoment(b.x) - premoment(f.x)) / d.a;
             centre = clamp((mean_s - f.x) / ds, 0.0, 1.0);
         }
@@ -129,7 +134,8 @@ vec4 slab_ends(vec2 f, vec2 b, float exponent, out float centre) {
     return vec4(rgb, 1.0 - exp(-exponent * tau * 0.5 * (f.y + b.y)));
 }
 
-vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent, out float centre) {
+vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent, bool moment,
+                   out float centre) {
 #if PREINT == 0
     centre = 0.0;
     vec4 c = classify(t);
@@ -139,8 +145,8 @@ vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent, out float 
     vec2 m = sample_sv(0.5 * (t_front + t_back));
     vec2 b = sample_sv(t_back);
     float c1, c2;
-    vec4 p = slab_ends(f, m, 0.5 * exponent, c1);
-    vec4 q = slab_ends(m, b, 0.5 * exponent, c2);
+    vec4 p = slab_ends(f, m, 0.5 * exponent, moment, c1);
+    vec4 q = slab_ends(m, b, 0.5 * exponent, moment, c2);
     float a = 1.0 - (1.0 - p.a) * (1.0 - q.a);
     centre = 0.5;
     if (a <= 0.0) return vec4(p.rgb, 0.0);
@@ -150,9 +156,13 @@ vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent, out float 
 #endif
 }
 
+vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent, out float centre) {
+    return classify_slab(t, t_front, t_back, exponent, true, centre);
+}
+
 vec4 classify_slab(vec3 t, vec3 t_front, vec3 t_back, float exponent) {
     float centre;
-    return classify_slab(t, t_front, t_back, exponent, centre);
+    return classify_slab(t, t_front, t_back, exponent, false, centre);
 }
 
 // With pre-integration and shadows, the light at a slab's plane lights its whole slab, while

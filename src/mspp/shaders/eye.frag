@@ -61,7 +61,7 @@ void main() {
     vec3 front = origin + u0 * span;
     float e = u_eye_exponent * (u1 - u0) * length(span) / length(step);
     float centre;
-    vec4 c = classify_slab(v_tex, front, origin + u1 * span, e, centre);
+    vec4 c = classify_slab(v_tex, front, origin + u1 * span, e, SHADOW != SHADOW_VOLUME, centre);
     float a = c.a;
     if (a <= 0.0) discard;  // blend-neutral: skip the shadow reads
     float T = 1.0;
@@ -73,7 +73,7 @@ void main() {
     vec2 luv = light_uv((u_light_vp * vec4(lit, 1.0)).xyw);
 #endif
 #if SHADOW == SHADOW_VOLUME
-    T = light_volume_sample(lit, dot(u_h, v_world), a, light_exponent_at(lit) / u_eye_exponent);
+    T = light_volume_sample(lit, dot(u_h, v_world), a);
     T *= occluder_visibility(lit, 1.5);
 #elif SHADOW == SHADOW_SINGLE
     T = bilinear(textureGather(u_T, luv), bilinear_weights(u_T, luv));

@@ -83,21 +83,20 @@ void main() {
         vec3 front = seg + u0 * span;
         float e = u_eye_exponent * (u1 - u0) * length(span) / length(dtex);
         float centre;
-        vec4 c = classify_slab(tex, front, seg + u1 * span, e, centre);
+        vec4 c = classify_slab(tex, front, seg + u1 * span, e, SHADOW != SHADOW_VOLUME, centre);
         float a = c.a;
         if (a <= 0.0) continue;
         float T = 1.0;
 #if SHADOW != 0
         // the light that crossed this plane, on the light ray through the slab's extinction
         vec3 lit = (seg + (u0 + centre * (u1 - u0)) * span - 0.5) * u_extent;
-        float ratio = light_exponent_at(lit) / u_eye_exponent;
 #if SHADOW == SHADOW_VOLUME
-        T = light_volume_sample(lit, plane_offset(first + slice), a, ratio);
+        T = light_volume_sample(lit, plane_offset(first + slice), a);
 #else
         vec4 l = u_light_vp * vec4(lit, 1.0);
         vec2 luv = l.xy / l.w * 0.5 + 0.5;
         T = textureLod(u_layers, vec3(luv, float(slice)), 0.0).r;
-        T *= slab_self_shadow(a, ratio);
+        T *= slab_self_shadow(a, light_exponent_at(lit) / u_eye_exponent);
 #endif
         T *= occluder_visibility(lit, 1.5);
 #endif

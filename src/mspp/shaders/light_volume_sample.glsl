@@ -17,15 +17,17 @@
 // slab's own shadow is slab_self_shadow's, as in the other shadowed passes: the same image).
 // View-aligned slices (0), which the light may run along: at `world` itself, the light reaching
 // the slab's extinction, which already holds the slab's own shadow up to there (factor 1).
-float light_volume_sample(vec3 world, float d, float alpha, float ratio) {
+float light_volume_sample(vec3 world, float d, float alpha) {
 #if LV_POINT == 0
     vec3 t = (u_lv_map * vec4(world, 1.0)).xyz + u_lv_d * d;
     float T = textureLod(u_light_volume, t, 0.0).r;
+    // the light step is the same everywhere (light_exponent_at without its point-light side)
+    float ratio = u_light_exponent / u_eye_exponent;
     return u_lv_at_plane == 1 ? T * slab_self_shadow(alpha, ratio) : T;
 #else
     if (u_lv_at_plane == 0) return light_volume_T(world);
     vec3 l = light_direction(world);
     vec3 p = world - l * ((dot(u_h, world) - d) / dot(u_h, l));
-    return light_volume_T(p) * slab_self_shadow(alpha, ratio);
+    return light_volume_T(p) * slab_self_shadow(alpha, light_exponent_at(world) / u_eye_exponent);
 #endif
 }
