@@ -52,8 +52,8 @@ def test_block_shadow_falls_where_half_angle_s_does(make_renderer, method):
     assert (floor_only[core] - with_block[core]).min() >= 40
     # and the image is half-angle's within the light volume's resolution: a voxel here, against
     # half-angle's light buffer of a quarter voxel; the floor and the block's top are sharp
-    # surfaces that the light crosses within a layer (measured 33.6 dB view-aligned, 38.1-38.2
-    # the others; Engine 50 dB: test_engine_equals_half_angle_within_psnr)
+    # surfaces that the light crosses within a layer (measured 33.5 dB view-aligned, 38.3
+    # the others; Engine 47 dB: test_engine_equals_half_angle_within_psnr)
     assert psnr(with_block, half_angle) >= 32.0
 
 
@@ -173,6 +173,68 @@ def test_ground_shadow_from_the_light_volume(make_renderer):
     assert psnr(img, ref) >= 38.0
 
 
+@pytest.mark.parametrize("method", ["half-angle", "mspp-fused", "view-aligned"])
+@pytest.mark.parametrize(
+    "light",
+    [
+        DirectionalLight((0.4, -0.8, -0.5), space="world"),
+        PointLight((1.5, 1.2, 1.0), space="world"),
+    ],
+    ids=["directional", "point"],
+)
+def test_bricked_light_volume_equals_unbricked(make_renderer, method, light):
+    """ALGORITHMS.md §9: the build's light walks and the eye passes read the same brick atlas;
+    8 and 27 bricks give one texture's image within 1/255 (each layout builds its own)."""
+    from .test_bricks import CAMERA, TF, wavy
+
+    vol = mspp.Volume(wavy(), window=(0, 255))
+    r = make_renderer((48, 48))
+    kw = dict(tf=TF, method=method, camera=CAMERA, light=light, light_volume=True)
+    ref = r.render(vol, **kw)
+    for size, count in ((12, 8), (8, 27)):
+        plan = r.plan(vol, brick_size=size, **kw)
+        assert plan.bricks is not None and plan.bricks.layout.count == count
+        assert plan.meta["light_volume"].build.bricks is not None
+        img = r.execute(plan)
+        assert r.stats.light_volume_built
+        assert int(np.abs(img.astype(int) - ref).max()) <= 1, (size, method)
+
+
+def test_light_volume_beyond_the_budget_downsamples_announced(make_renderer):
+    """The build reads all the bricks it needs at once: where the budget holds fewer (the
+    eye passes alone would stream them), the volume is downsampled, announced."""
+    from mspp.errors import MsppWarning
+
+    from .test_bricks import CAMERA, TF, big_wavy
+
+    vol = mspp.Volume(big_wavy(), window=(0, 255))
+    r = make_renderer((32, 32))
+    kw = dict(tf=TF, method="mspp-fused", camera=CAMERA, max_volume_mib=1, light_volume=True)
+    with pytest.warns(MsppWarning, match="downsampled"):
+        plan = r.plan(vol, **kw)
+    assert plan.bricks is None and "light volume" in r._fallback
+    r.execute(plan)
+    assert r.stats.light_volume_built and r.stats.volume_bytes <= 2**20
+
+
+def test_lazy_light_volume_equals_eager(tmp_path, make_renderer):
+    """A lazy volume (always bricked) reads its light volume from the bricks cut from its
+    chunks: the eager volume's image within 1/255."""
+    from mspp.lazy import lazy_volume
+
+    from .test_lazy import TF, _blob, _store
+
+    a = _blob((48, 48, 48), (0.4, 0.5, 0.45), radius=0.3)
+    z, _ = _store(tmp_path / "b.zarr", a, (16, 16, 16))
+    kw = dict(tf=TF, window=(0, 255), slices=72, light_volume=True)
+    kw["light"] = DirectionalLight((0.3, -0.6, -0.7), space="world")
+    r = make_renderer((48, 48))
+    want = r.render(mspp.Volume(a), **kw)
+    got = r.render(lazy_volume(z), brick_size=16, **kw)
+    assert r.stats.light_volume_built
+    assert np.abs(got.astype(int) - want).max() <= 1
+
+
 def test_cli_light_volume_stats_and_refusals(tmp_path, capsys):
     from mspp.cli import main
 
@@ -183,13 +245,12 @@ def test_cli_light_volume_stats_and_refusals(tmp_path, capsys):
     assert main(["render", str(src), "-o", str(out), "--light-volume", "--stats", *common]) == 0
     assert out.is_file()
     assert "light volume" in capsys.readouterr().out
-    # a bricked volume: one line, exit 2, no output written
-    bad = tmp_path / "bricked.png"
-    argv = ["render", str(src), "-o", str(bad), "--light-volume", "--brick-size", "16", *common]
-    assert main(argv) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("mspp: error:") and "bricked" in err[0]
-    assert not bad.exists()
+    # a bricked volume takes it too
+    bricked = tmp_path / "bricked.png"
+    argv = ["render", str(src), "-o", str(bricked), "--light-volume", "--brick-size", "16"]
+    assert main([*argv, "--stats", *common]) == 0
+    assert bricked.is_file() and "light volume" in capsys.readouterr().out
+    bad = tmp_path / "bad.png"
     argv = ["render", str(src), "-o", str(bad), "--light-volume-divisor", "0", *common]
     with pytest.raises(SystemExit) as exc:
         main(argv)

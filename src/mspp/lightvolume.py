@@ -43,7 +43,14 @@ import numpy as np
 from .geometry import SliceStack, box_corners, light_matrix, light_texel_size, point_light_matrix
 from .gpu.specs import TextureSpec
 
-__all__ = ["LightVolume", "eye_map", "light_volume_shape", "plan_light_volume"]
+__all__ = [
+    "Layers",
+    "LightVolume",
+    "eye_map",
+    "light_volume_layers",
+    "light_volume_shape",
+    "plan_light_volume",
+]
 
 ROLE = "light.volume"
 """The texture role of the light volume in the frame plans that read and build it."""
@@ -139,28 +146,32 @@ def light_volume_shape(
         d += 1
 
 
-def plan_light_volume(
-    volume,
-    settings,
-    caps,
-    values: dict,
-    *,
-    wl: np.ndarray,
-    light_pos: np.ndarray | None,
-    lut: np.ndarray,
-    illumination,
-    clip,
-    occupancy: np.ndarray | None,
-):
-    """The light volume of a frame: its shape, key and build plan (the build cached in the
-    volume's cache per key, so an orbit plans it once). ``values`` are the eye frame's
-    constants, which the build takes with its own planes, projection and sizes in place;
-    ``occupancy``: the grown block grid of the transfer function (empty-space skipping)."""
-    from .frame import FRAME, Binding, ImageBinding
-    from .methods.common import AttenuationPair
-    from .plan import Frame, Pass, PlanBuilder, Program
-    from .planner import _blur_radius, declare_tables
+@dataclass(frozen=True, eq=False)
+class Layers:
+    """Where a light volume's layers lie: the light projection ``vp``, the planes' unit
+    ``normal``, the texels ``across``, the ``layers`` from ``d_min`` every ``step`` along the
+    normal (world units), and the ``divisor`` the resolution took."""
 
+    vp: np.ndarray
+    normal: np.ndarray
+    across: int
+    layers: int
+    divisor: int
+    d_min: float
+    step: float
+
+    def reach(self, extents, wl, light_pos) -> float:
+        """How far (world units) a pre-integrated light slab of the build reaches from its
+        plane (:func:`mspp.geometry.slab_reach` of the light's rays, times the step): the
+        bricks a bricked build reads lie within it of an occupied block."""
+        from .geometry import slab_reach
+
+        return self.step * slab_reach(self.normal, extents, light_position=light_pos, light=wl)
+
+
+def light_volume_layers(volume, settings, caps, wl, light_pos, clip) -> Layers:
+    """The layers of ``volume``'s light volume for the light ``wl`` (``light_pos``: a point
+    light's position) within the crop of ``clip`` (:func:`light_volume_shape`)."""
     s = settings
     extents = np.asarray(volume.extents, dtype=np.float64)
     points = box_corners(extents) if clip.box is None else _corners(*clip.box)
@@ -179,7 +190,40 @@ def plan_light_volume(
     )
     proj = points @ normal
     d_min, d_max = float(proj.min()), float(proj.max())
-    step = (d_max - d_min) / (layers - 1)
+    return Layers(vp, normal, across, layers, divisor, d_min, (d_max - d_min) / (layers - 1))
+
+
+def plan_light_volume(
+    volume,
+    settings,
+    values: dict,
+    geometry: Layers,
+    *,
+    wl: np.ndarray,
+    light_pos: np.ndarray | None,
+    lut: np.ndarray,
+    illumination,
+    clip,
+    occupancy: np.ndarray | None,
+    bricks=None,
+):
+    """The light volume of a frame: its shape, key and build plan (the build cached in the
+    volume's cache per key, so an orbit plans it once). ``values`` are the eye frame's
+    constants, which the build takes with its own planes, projection and sizes in place;
+    ``geometry``: :func:`light_volume_layers`; ``occupancy``: the grown block grid of the
+    transfer function (empty-space skipping); ``bricks``: a bricked volume's
+    :class:`~mspp.plan.BrickPlan`, the eye frame's (the build reads the same atlas, so every
+    brick it reads must be resident at once: no streaming schedule)."""
+    from .frame import FRAME, Binding, ImageBinding
+    from .methods.common import AttenuationPair
+    from .plan import Frame, Pass, PlanBuilder, Program
+    from .planner import _blur_radius, declare_tables, declare_volume
+
+    s = settings
+    extents = np.asarray(volume.extents, dtype=np.float64)
+    g = geometry
+    vp, normal, across, layers, divisor = g.vp, g.normal, g.across, g.layers, g.divisor
+    d_min, step = g.d_min, g.step
     distances = d_min + step * np.arange(layers)
     fmt = "f4" if s.precision == "float32" else "f2"
     spec = TextureSpec("volume", (across, across, layers), 1, fmt, linear=True)
@@ -205,6 +249,9 @@ def plan_light_volume(
         bool(s.preintegrate),
         skip,
         s.early_termination,
+        # the content does not depend on which bricks are resident (the build's own plan,
+        # cached with the key, reads those it was planned with), only on how the volume is held
+        None if bricks is None else bricks.layout,
     )
     eye_values = {"u_lv_vp": vp, "u_lv_plane": plane, "u_lv_offset": offset}
     cached = volume.cache.get(key)
@@ -242,6 +289,7 @@ def plan_light_volume(
         early_termination=s.early_termination,
         point_light=light_pos is not None,
         preintegrate=bool(s.preintegrate),
+        bricked=bricks is not None,
     )
     build_values = {
         **values,
@@ -263,8 +311,7 @@ def plan_light_volume(
     }
 
     b = PlanBuilder(frame)
-    b.texture("volume", volume.texture)
-    b.external["volume"] = volume.key
+    declare_volume(b, volume, bricks)
     declare_tables(b, volume, lut, occupancy)
     b.texture(ROLE, spec)
     b.texture("raster.light", TextureSpec("renderbuffer", (across, across), 1, "f1"))
@@ -279,7 +326,7 @@ def plan_light_volume(
         ESS=int(skip),
         BLUR=int(frame.blur),
         PREINT=int(frame.preintegrate),
-        BRICKED=0,
+        BRICKED=int(frame.bricked),
         SORT_LAST=0,  # (refused under mspp.mpi)
         VOLUME_OUT=1,
     )

@@ -46,7 +46,7 @@ from .gpu.upload import VolumeUpload, plan_upload
 from .mesh import SurfaceSet
 from .methods import get_method
 from .lightvolume import ROLE as LIGHT_VOLUME
-from .lightvolume import eye_map, plan_light_volume
+from .lightvolume import eye_map, light_volume_layers, plan_light_volume
 from .methods.common import clear_eye, declare_eye, light_volume_surfaces, resolve, surface_setup
 from .plan import BrickPlan, Frame, FramePlan, PlanBuilder, VolumeInfo
 from .settings import AUTO
@@ -332,6 +332,26 @@ def _stream(plan: FramePlan, volume: VolumeInfo) -> None:
     plan.bricks = replace(bp, schedule=tuple(schedule))
 
 
+def declare_volume(b: PlanBuilder, volume: VolumeInfo, bricks: BrickPlan | None) -> None:
+    """The frame's volume texture: the volume as one texture, or (``bricks``) the atlas of
+    its bricks and the table of where each lies in it (ALGORITHMS.md §9)."""
+    if bricks is None:
+        b.texture("volume", volume.texture)
+    else:
+        t = volume.texture
+        b.texture(
+            "volume",
+            TextureSpec(
+                "volume", _atlas_size(bricks), t.components, t.dtype, linear=True, target=False
+            ),
+        )
+        b.texture("bricks", TextureSpec("volume", bricks.layout.grid, 4, "f4", target=False))
+        b.external["bricks"] = volume.key  # written with the atlas, as its slots are filled
+        b.bricks = bricks
+        b.frame_textures.append((Binding.BRICKS, "bricks"))
+    b.external["volume"] = volume.key
+
+
 def declare_tables(b: PlanBuilder, volume: VolumeInfo, lut: np.ndarray, occ_grid) -> None:
     """The frame's data textures besides the volume, bound for the whole frame: the transfer
     function, its pre-integration integrals and, for empty-space skipping, the grown block
@@ -397,11 +417,6 @@ def plan_frame(
     m = get_method(s.method)
     # the light volume replaces the method's light passes (mspp.lightvolume)
     light_volume = bool(s.light_volume and s.shadows and m.composite == Composite.EA)
-    if light_volume and volume.layout is not None:
-        raise InputError(
-            "the light volume does not take a bricked volume; leave --light-volume out or"
-            " use a volume within the texture size and budget"
-        )
     shadows = s.shadows and m.casts_shadows and not light_volume
     n = s.slices_per_pass
     if n == AUTO:
@@ -489,9 +504,19 @@ def plan_frame(
     # The slice polygons go through the eye's rasteriser and, shadowed, the light's.
     rasters = [(eye_vp, (w, h))] + ([(light_vp, (light_size,) * 2)] if shadows else [])
     stack = m.slices(wv, wl, extents, slices, bounds, light_pos, planes, rasters, clip.box, slab)
+    layers = None
+    if light_volume:
+        layers = light_volume_layers(volume, s, caps, wl, light_pos, clip)
     bricks = None
     if volume.layout is not None:
-        bricks = _brick_plan(volume, lut, clip, m, s, reach, caps, share)
+        # the light volume's build reads the same atlas: the bricks within its slabs' reach too
+        lv_reach = 0.0 if layers is None else layers.reach(extents, wl, light_pos)
+        bricks = _brick_plan(volume, lut, clip, m, s, max(reach, lv_reach), caps, share)
+        if layers is not None and bricks.capacity < len(bricks.needed):
+            raise BudgetError(
+                f"the light volume's build reads {len(bricks.needed)} bricks at once and the"
+                f" budget holds {bricks.capacity}"
+            )
         if planes is None:  # the slice passes draw each slice's pieces in the needed bricks
             cells = brick_cells(volume.layout, extents, bricks.needed)
             stack = brick_stack(stack, extents, cells)
@@ -616,14 +641,15 @@ def plan_frame(
         lvol = plan_light_volume(
             volume,
             s,
-            caps,
             values,
+            layers,
             wl=wl,
             light_pos=light_pos,
             lut=lut,
             illumination=illum,
             clip=clip,
             occupancy=build_occupancy,
+            bricks=bricks,
         )
         values.update(lvol.values)
         if light_pos is None:
@@ -634,21 +660,7 @@ def plan_frame(
     b = PlanBuilder(frame)
     b.meta["surfaces_key"] = surfaces_key
     b.meta["slices"] = slices  # the count asked for or worked out (the stack may hold fewer)
-    if bricks is None:
-        b.texture("volume", volume.texture)
-    else:
-        t = volume.texture
-        b.texture(
-            "volume",
-            TextureSpec(
-                "volume", _atlas_size(bricks), t.components, t.dtype, linear=True, target=False
-            ),
-        )
-        b.texture("bricks", TextureSpec("volume", bricks.layout.grid, 4, "f4", target=False))
-        b.external["bricks"] = volume.key  # written with the atlas, as its slots are filled
-        b.bricks = bricks
-        b.frame_textures.append((Binding.BRICKS, "bricks"))
-    b.external["volume"] = volume.key
+    declare_volume(b, volume, bricks)
     declare_tables(b, volume, lut, occ_grid)
     b.vertex_data("slices", stack.interleaved(), SLICE_ATTRIBUTES)
     declare_eye(b)
