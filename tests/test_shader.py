@@ -27,6 +27,7 @@ def test_includes_and_defines_expanded():
         BRICKED=0,
         SORT_LAST=0,
         LV_POINT=0,
+        LV_AT_PLANE=1,
     )
     assert src.startswith("#version 430 core\n")
     assert "#define N_LIGHT 4" in src and "#define SHADOW 2" in src

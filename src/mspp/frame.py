@@ -205,7 +205,6 @@ FRAME = UniformBlock(
         ("u_lv_vp", "mat4", "world -> light-volume clip (its layers' x, y)"),
         ("u_lv_plane", "vec3", "light volume: layer texture coordinate = dot(u_lv_plane, x)"),
         ("u_lv_offset", "float", "... + u_lv_offset"),
-        ("u_lv_at_plane", "int", "1: eye samples read the light volume on their slice plane"),
         ("u_lv_map", "mat4", "directional: (x, 1) -> light volume texture coordinate of the"),
         ("u_lv_d", "vec3", "... light ray's crossing with plane d: + u_lv_d * d"),
     ],

@@ -630,8 +630,6 @@ def plan_frame(
         "u_lv_offset": 0.0,
         "u_lv_map": np.eye(4),
         "u_lv_d": (0.0, 0.0, 0.0),
-        # half-angle slicing: read on the sample's plane, as half-angle's buffer holds it
-        "u_lv_at_plane": int(m.casts_shadows),
     }
     lvol = None
     if light_volume:
@@ -653,9 +651,8 @@ def plan_frame(
         )
         values.update(lvol.values)
         if light_pos is None:
-            values["u_lv_map"], values["u_lv_d"] = eye_map(
-                lvol, stack.normal, wl, bool(values["u_lv_at_plane"])
-            )
+            # half-angle slicing: read on the sample's plane, as half-angle's buffer holds it
+            values["u_lv_map"], values["u_lv_d"] = eye_map(lvol, stack.normal, wl, m.casts_shadows)
 
     b = PlanBuilder(frame)
     b.meta["surfaces_key"] = surfaces_key

@@ -116,6 +116,8 @@ def slice_eye_pass(b: PlanBuilder, shadow: Shadow, light: str | None = None, n: 
     """The template of an eye pass drawing slices (§3-5): ``shadow`` says where the light is
     read (``light``: the role of ``T`` or ``A``; ``n``: MSPP's group size; ``Shadow.VOLUME``:
     the light volume)."""
+    from . import get_method  # (the registry imports this module)
+
     f = b.frame
     if f.composite == Composite.MIP:
         blend = "max"
@@ -137,6 +139,8 @@ def slice_eye_pass(b: PlanBuilder, shadow: Shadow, light: str | None = None, n: 
         {"SPACE": Space.EYE},
         SHADOW=int(shadow),
         LV_POINT=int(shadow == Shadow.VOLUME and f.point_light),
+        # half-angle slicing reads the light volume on the sample's plane (light_volume_sample)
+        LV_AT_PLANE=int(get_method(f.method).casts_shadows),
         N_LIGHT=n if shadow == Shadow.MULTI else 1,
         COMPOSITE=f.composite,
         SHADING=f.shading if f.composite == Composite.EA else 0,

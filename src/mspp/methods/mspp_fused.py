@@ -93,6 +93,7 @@ class MSPPFused(HalfAngleSlicing):
             "fused_eye.frag",
             SHADOW=int(Shadow.VOLUME) if f.light_volume else int(f.shadows),
             LV_POINT=int(f.light_volume and f.point_light),
+            LV_AT_PLANE=1,  # half-angle slicing: on the sample's plane (light_volume_sample)
             FTB=int(ftb),
             ERT=int(ftb and f.early_termination < 1.0),
             EYE_FORMAT=f"rgba{image_fmt}",

@@ -5,7 +5,7 @@
 // light's perpendicular to its central ray), each layer a grid over the light's rays, texel
 // (i, j) the ray through light-clip texel centre (i, j), as a light buffer's.
 // Frame block: u_lv_vp (world -> the layers' light clip), u_lv_plane and u_lv_offset (world
-// -> layer texture coordinate, affine), u_lv_at_plane; u_h (the frame's slice normal).
+// -> layer texture coordinate, affine), u_h (the frame's slice normal).
 
 #include "light.glsl"
 
