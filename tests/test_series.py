@@ -132,6 +132,50 @@ def test_new_step_images_equal_a_fresh_renderer(make_renderer, steps, occupancy)
     assert not np.array_equal(played[0], played[3])  # the steps differ
 
 
+@pytest.mark.parametrize("kind", ["int16", "uint8", "float32 with NaN"])
+def test_played_steps_drawn_from_staged_textures_equal_a_fresh_renderer(make_renderer, steps, kind):
+    """Played with a renderer, each next step is written into a spare texture by the
+    series' reader thread (mspp.gpu.staging) and drawn from it: the images are a fresh
+    renderer's."""
+    data = {
+        "int16": steps,
+        "uint8": (steps // 5).astype(np.uint8),
+        "float32 with NaN": steps.astype(np.float32),
+    }[kind]
+    if kind.endswith("NaN"):
+        data[:, 0, 0, 0] = np.nan  # a masked (two-channel) texture
+    window = (0, 1100) if kind != "uint8" else (0, 220)
+    s = load_series(data).with_window(window)
+    kw = dict(tf="ct-bone", method="mspp-fused", slices=48, slices_per_pass=8)
+    player = make_renderer((40, 40))
+    stager = player.stager()
+    assert stager is not None  # an EGL context shares
+    played = [player.render(v, **kw) for v in s.playing(player)]
+    assert stager.taken_steps == len(data) - 1  # all but step 0, read before any other
+    for k, image in enumerate(played):
+        fresh = make_renderer((40, 40)).render(s[k], **kw)
+        assert np.array_equal(image, fresh), k
+    assert not np.array_equal(played[0], played[3])  # the steps differ
+    assert stager.wants_spare is False and stager._spare is None  # released after playback
+    assert player.stats.volume_bytes == data[0].nbytes * (2 if kind.endswith("NaN") else 1)
+
+
+def test_playback_stopped_early_then_played_again(make_renderer, steps):
+    """A player that stops mid-series (the reader waiting for a spare) ends at once, and the
+    renderer plays again from its staged textures."""
+    s = load_series(steps).with_window((0, 1100))
+    kw = dict(tf="ct-bone", slices=24, slices_per_pass=8)
+    r = make_renderer((24, 24))
+    for k, v in enumerate(s.playing(r)):
+        r.render(v, **kw)
+        if k == 1:
+            break
+    images = [r.render(v, **kw) for v in s.playing(r)]
+    fresh = make_renderer((24, 24))
+    assert all(np.array_equal(a, fresh.render(s[k], **kw)) for k, a in enumerate(images))
+    assert r.stager().taken_steps >= 3
+
+
 def test_steps_read_ahead_carry_their_empty_space_blocks(steps):
     """The background reader computes an integer step's blocks and range while the step
     before is drawn; they are what the renderer would compute."""

@@ -232,7 +232,7 @@ def _write_series(series, out: Path, args: argparse.Namespace) -> int:
                     add(image)
         else:
             with Renderer(size=scene.size, settings=scene.settings) as r:
-                for k, step in enumerate(series):  # step k+1 is read while k renders
+                for k, step in enumerate(series.playing(r)):  # step k+1 read, uploaded
                     add(r.render(scene.volume if k == 0 else step, **kw))
                     bar.update(task, completed=k + 1)
     print(f"wrote {out} ({count} time steps)")

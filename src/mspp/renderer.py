@@ -24,12 +24,13 @@ from dataclasses import dataclass, replace
 import moderngl
 import numpy as np
 
-from .errors import InputError
+from .errors import GLError, InputError
 from .frame import FRAME, IMAGES, SAMPLERS, SHADERS
 from .gpu.context import capabilities, create_context, describe
 from .gpu.executor import Executor, PassTimer
 from .gpu.occupancy import BlockReducer, gpu_exact
 from .gpu.specs import TextureSpec
+from .gpu.staging import TextureStager
 from .gpu.upload import VolumeUpload, plan_upload
 from .mesh import Ground, Mesh, scene_surfaces
 from .bricks import BrickLayout, BudgetError, choose_layout
@@ -277,6 +278,7 @@ class Renderer:
         self._planned: tuple | None = None  # (windowed Volume, tf, camera) of the last plan
         self._fallback: str | None = None  # why the last bricked plan was downsampled instead
         self._reducer: BlockReducer | None = None
+        self._stager: TextureStager | None = None  # None: not made yet; False: cannot be
         self.occupancy = "auto"
 
     @property
@@ -340,6 +342,9 @@ class Renderer:
         """Free all GL resources (and the context, when this renderer created it)."""
         if self.ctx is None:
             return
+        if self._stager:
+            self._stager.close()
+        self._stager = None
         self.executor.release()
         if self._reducer is not None:
             self._reducer.release()
@@ -549,6 +554,9 @@ class Renderer:
         fitted = volume if stream else self.fit_volume(volume, s.max_volume_mib)
         slot = self._slot
         slot.hold(fitted)
+        staged = self._stager.take(fitted.data) if self._stager else None
+        if staged is not None and slot._upload is None:  # written by the series' reader
+            slot._upload = staged.upload
         wants_blocks = s.skip_empty and m.uses_occupancy and slot.blocks is None
         if wants_blocks and fitted._blocks is not None:  # computed ahead (a series' reader)
             slot.blocks = fitted._blocks
@@ -567,6 +575,7 @@ class Renderer:
             cache=slot.cache,
             layout=layout,
         )
+        self._swap_staged(staged, info, fitted is volume)
         blocks_used = m.uses_occupancy or layout is not None or s.light_volume
         if s.skip_empty and blocks_used and slot.blocks is None:
             slot.blocks = self._blocks(fitted, upload, info)
@@ -584,6 +593,37 @@ class Renderer:
             surfaces_key=surfaces_key,
             share=self.share,
         )
+
+    def stager(self) -> TextureStager | None:
+        """The writer of a time series' next step into a spare volume texture from the
+        series' reader thread (:meth:`mspp.series.Series.playing`, :mod:`mspp.gpu.staging`),
+        made once; None where the context is not EGL's (a window's), which cannot share."""
+        if self._stager is None:
+            try:
+                self._stager = TextureStager(self.ctx)
+            except GLError:
+                self._stager = False
+        return self._stager or None
+
+    def _swap_staged(self, staged, info, whole: bool) -> None:
+        """Draw with the texture a series' reader filled (``staged``: the volume just held),
+        the one drawn with before becoming the reader's next spare; or, as playback starts,
+        give the reader its first spare. Only for a volume drawn whole in one texture."""
+        stager = self._stager
+        if not stager:
+            return
+        whole = whole and info.layout is None and not is_lazy(self._slot.volume.data)
+        slot = self._slot
+        if staged is not None and (not whole or staged.spec != info.texture):
+            stager.offer(staged.texture, staged.spec)  # not this frame's format: a spare again
+            staged = None
+        if staged is not None:
+            old = self.executor.adopt("volume", info.texture, slot.key, staged.texture)
+            if old is not None:
+                self.ctx.finish()  # the frames drawn with it are done before it is written
+                stager.offer(old, info.texture)
+        elif whole and stager.wants_spare:
+            stager.offer(self.executor.pool.create(info.texture), info.texture)
 
     def _gpu_blocks(self) -> bool:
         if self._occupancy == "auto":

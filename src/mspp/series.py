@@ -133,27 +133,33 @@ class Series(Sequence):
         for k in range(1, self._count):
             self._check(k, self._read(k))
 
-    def prefetch(self, k: int) -> None:
+    def prefetch(self, k: int, stage: Callable[[Volume], object] | None = None) -> None:
         """Start reading step ``k`` (wrapping round) in a background thread, so that reading
         it overlaps drawing the one before; ``self[k]`` then takes it (an error reading it is
-        raised there). At most one step is read ahead: memory holds two steps at most."""
+        raised there). At most one step is read ahead: memory holds two steps at most.
+        ``stage(volume)``, when given, is then called on that thread too (a renderer's
+        :meth:`~mspp.gpu.staging.TextureStager.stage`: the step written into a spare
+        texture while the one before is drawn)."""
         k %= self._count
         if k == 0 or (self._ahead is not None and self._ahead[0] == k):
             return  # step 0 is kept
         if self._pool is None:
             self._pool = ThreadPoolExecutor(1, thread_name_prefix="mspp-series")
-        self._ahead = (k, self._pool.submit(self._read_ahead, k))
+        self._ahead = (k, self._pool.submit(self._read_ahead, k, stage))
 
-    def _read_ahead(self, k: int) -> Volume:
+    def _read_ahead(self, k: int, stage=None) -> Volume:
         """Step ``k`` as the background reader gives it: read, and for integer data in memory
         its empty-space blocks and value range computed too, so that drawing it costs little
-        more than its upload (the renderer takes them, :attr:`Volume._blocks`)."""
+        more than its upload (the renderer takes them, :attr:`Volume._blocks`); then
+        ``stage(step)`` when given."""
         v = self._read(k)
         if isinstance(v.data, np.ndarray) and v.data.dtype.kind in "ui" and v._range is None:
             from .emptyspace import block_min_max
 
             v._blocks = block_min_max(v.data)
             v._range = (float(v._blocks[0].min()), float(v._blocks[1].max()))
+        if stage is not None:
+            stage(v if self.window is None else v.with_window(self.window))
         return v
 
     def close(self) -> None:
@@ -175,14 +181,30 @@ class Series(Sequence):
     def __iter__(self) -> Iterator[Volume]:
         """The steps in order, each next one read in the background while the caller uses
         the one before (:meth:`prefetch`)."""
+        return self.playing(None)
+
+    def playing(self, renderer=None) -> Iterator[Volume]:
+        """The steps in order as :meth:`__iter__` gives them, for drawing with ``renderer``
+        (a :class:`~mspp.renderer.Renderer`): the background reader also writes each next
+        step into a spare texture of it (:meth:`~mspp.renderer.Renderer.stager`), which the
+        renderer then draws with instead of uploading the step itself. Without a renderer,
+        or one whose context cannot share (a window's), the same as iterating."""
+        stager = renderer.stager() if renderer is not None else None
+        stage = stager.stage if stager is not None else None
+        if stager is not None:
+            stager.start()
         try:
             for k in range(self._count):
                 v = self[k]
                 if k + 1 < self._count:
-                    self.prefetch(k + 1)
+                    self.prefetch(k + 1, stage)
                 yield v
         finally:
+            if stager is not None:
+                stager.stop()  # a step waiting for a spare gives up
             self.close()
+            if stager is not None:
+                stager.release()  # the spare: memory stays one texture after playback
 
     def step_ref(self, k: int) -> StepRef:
         """Step ``k`` as a small picklable :class:`StepRef`, read where it is loaded (a Dask

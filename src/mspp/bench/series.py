@@ -7,8 +7,9 @@ Two series: Engine rolled along x (every step differs in every block) and a synt
 - a frame of a new step each frame (its upload and blocks included, as a renderer given new
   volumes renders),
 - a frame of a new step each frame as a player draws a series (:func:`mspp.load_series`
-  iterated): the background reader takes step k+1 and its empty-space blocks while step k is
-  drawn, so the frame pays the upload,
+  iterated with the renderer, :meth:`~mspp.series.Series.playing`): the background reader
+  takes step k+1, its empty-space blocks, and writes it into a spare texture
+  (:mod:`mspp.gpu.staging`) while step k is drawn,
 - the raw upload of a step's bytes into a 3-D texture (``Texture3D.write``, finished),
 - the step's empty-space blocks with NumPy (:func:`mspp.emptyspace.block_min_max`) and with
   the GPU compute pass (:mod:`mspp.gpu.occupancy`).
@@ -146,9 +147,11 @@ def run_series(
         from ..series import load_series
 
         cycled = [steps[i % len(steps)].data for i in range(1, opts.frames + 2)]
-        played = iter(load_series(cycled, spacing=steps[0].spacing).with_window(_window(steps)))
+        series = load_series(cycled, spacing=steps[0].spacing).with_window(_window(steps))
+        played = series.playing(r)
         r.render(next(played), **kw)
         played_ms = _mean(lambda _: r.render(next(played), **kw), opts.frames)
+        played.close()
         step(f"{name}: played")
         up = plan_upload(steps[1])
         tex = r.ctx.texture3d(steps[1].dims, up.components, dtype=up.dtype, alignment=1)
@@ -188,8 +191,8 @@ def series_markdown(
         f" buffer {opts.light_size}; means of {opts.frames} frames, one view",
         f"- machine: {cpu}",
         "- new step: each frame another step (its upload and empty-space blocks included);"
-        " played: the same from a series iterated, which reads each step and its blocks in"
-        " the background while the one before is drawn;"
+        " played: the same from a series played with the renderer, which reads each step,"
+        " its blocks and its texture upload in the background while the one before is drawn;"
         " same: that step drawn again right after (its texture and blocks reused);"
         " upload: `Texture3D.write` of a step's bytes, finished;"
         " blocks: the step's per-block min / max with NumPy and with the GPU compute pass"

@@ -412,6 +412,14 @@ class Executor:
             self._upload((role, spec), obj, content(), key)
         return obj
 
+    def adopt(self, role: str, spec, key, obj):
+        """Make ``obj``, a texture as ``spec`` filled elsewhere (:mod:`.staging`), the pool's
+        texture of ``role``, holding the content named ``key``; returns the one it replaces
+        (now the caller's) or None."""
+        old = self.pool.swap(role, spec, obj)
+        self._uploaded[role, spec] = (obj, key)
+        return old if old is not obj else None
+
     def _upload(self, key_of: tuple, obj, array: np.ndarray, key) -> None:
         if self._uploaded.get(key_of, (None, None)) != (obj, key):
             obj.write(np.ascontiguousarray(array))

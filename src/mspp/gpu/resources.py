@@ -69,6 +69,18 @@ class ResourcePool:
             obj.repeat_z = False
         return obj
 
+    def create(self, spec: TextureSpec):
+        """A texture as ``spec`` that the pool does not hold (the caller releases it, or
+        gives it to the pool: :meth:`swap`)."""
+        return self._create(spec)
+
+    def swap(self, role: str, spec: TextureSpec, obj):
+        """Hold ``obj`` as the texture of ``role`` as ``spec``; returns the one it held
+        (now the caller's, unreleased) or None."""
+        old = self._textures.get((role, spec))
+        self._textures[role, spec] = obj
+        return old
+
     def find(self, role: str, spec: TextureSpec):
         """The resident object of ``role`` as ``spec``, or None."""
         return self._textures.get((role, spec))

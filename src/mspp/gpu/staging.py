@@ -1,0 +1,253 @@
+"""A time series' next step written into a spare 3-D texture by a background thread (issue 18).
+
+While the renderer draws step k on its own thread, the series' reader (:meth:`mspp.series.
+Series.playing`) writes step k+1 into a second volume texture through an EGL context shared
+with the renderer's, and finishes it there (``glFinish``); the renderer then takes that texture
+in place of its own (:meth:`TextureStager.take`) and hands the one it drew with back as the
+next spare. The GL calls here go through :mod:`ctypes`, which lets go of Python's lock for the
+length of each call: moderngl keeps it through its own, so its ``Texture3D.write`` in a second
+thread would wait for the renderer instead of overlapping it.
+
+glcontext's ``share`` mode needs a current surface, which a standalone (surfaceless) context
+has not, so the shared context is made here with EGL directly: the renderer's display and
+config (``eglQueryContext``'s ``EGL_CONFIG_ID``), the renderer's context as the one to share
+with, made current surfaceless (``EGL_KHR_surfaceless_context``, as glcontext makes its own)
+for the length of each write, in whichever thread writes.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import threading
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..errors import GLError
+from ..scene import Volume
+from .specs import TextureSpec
+from .upload import VolumeUpload, plan_upload
+
+__all__ = ["TextureStager"]
+
+_P, _I, _U = ctypes.c_void_p, ctypes.c_int, ctypes.c_uint
+_EGL_NONE = 0x3038
+_EGL_CONFIG_ID = 0x3028
+_EGL_OPENGL_API = 0x30A2
+_CONTEXT_ATTRIBS = (0x3098, 4, 0x30FB, 3, 0x30FD, 1)  # major 4, minor 3, core profile
+_GL_TEXTURE_3D = 0x806F
+_GL_UNPACK_ALIGNMENT = 0x0CF5
+_FORMATS = {1: 0x1903, 2: 0x8227}  # GL_RED, GL_RG
+_TYPES = {"f1": 0x1401, "nu2": 0x1403, "f4": 0x1406}  # unsigned byte, unsigned short, float
+_EGL_FUNCTIONS = {
+    "eglGetCurrentDisplay": (_P, []),
+    "eglGetCurrentContext": (_P, []),
+    "eglQueryContext": (_U, [_P, _P, _I, ctypes.POINTER(_I)]),
+    "eglChooseConfig": (_U, [_P, ctypes.POINTER(_I), ctypes.POINTER(_P), _I, ctypes.POINTER(_I)]),
+    "eglCreateContext": (_P, [_P, _P, _P, ctypes.POINTER(_I)]),
+    "eglDestroyContext": (_U, [_P, _P]),
+    "eglMakeCurrent": (_U, [_P, _P, _P, _P]),
+    "eglBindAPI": (_U, [_U]),
+    "eglGetError": (_I, []),
+    "eglGetProcAddress": (_P, [ctypes.c_char_p]),
+}
+_GL_FUNCTIONS = {
+    "glBindTexture": (None, [_U, _U]),
+    "glPixelStorei": (None, [_U, _I]),
+    "glTexSubImage3D": (None, [_U, _I, _I, _I, _I, _I, _I, _I, _U, _U, _P]),
+    "glFinish": (None, []),
+    "glGetError": (_U, []),
+}
+
+
+def _load_egl():
+    name = ctypes.util.find_library("EGL") or "libEGL.so.1"
+    try:
+        lib = ctypes.CDLL(name)
+    except OSError as exc:
+        raise GLError(f"cannot load EGL ({exc})") from None
+    for fn, (res, args) in _EGL_FUNCTIONS.items():
+        f = getattr(lib, fn)
+        f.restype, f.argtypes = res, args
+    return lib
+
+
+@dataclass
+class _Staged:
+    data: np.ndarray  # the step's array (the volume the renderer is then given holds it)
+    upload: VolumeUpload  # its texture format and value map (array dropped)
+    texture: object  # the spare texture, now holding the step
+    spec: TextureSpec  # what the renderer made it as
+
+
+class TextureStager:
+    """A spare volume texture and an EGL context shared with ``ctx``'s that writes into it.
+
+    Made on the renderer's thread (``ctx`` current); :meth:`stage` runs on one other thread at
+    a time, :meth:`offer`, :meth:`take`, :meth:`stop` and :meth:`release` on the renderer's.
+
+    Raises
+    ------
+    GLError
+        ``ctx`` is not current through EGL (a window's context), or EGL refuses a shared one.
+    """
+
+    def __init__(self, ctx) -> None:
+        self.ctx = ctx
+        egl = self._egl = _load_egl()
+        self._display = egl.eglGetCurrentDisplay()
+        share = egl.eglGetCurrentContext()
+        if not self._display or not share:
+            raise GLError("staging uploads needs the renderer's context current through EGL")
+        config_id, config, found = _I(), _P(), _I()
+        attribs = (_I * 3)(_EGL_CONFIG_ID, 0, _EGL_NONE)
+        if egl.eglQueryContext(self._display, share, _EGL_CONFIG_ID, ctypes.byref(config_id)):
+            attribs[1] = config_id.value
+        ok = egl.eglChooseConfig(self._display, attribs, ctypes.byref(config), 1, found)
+        if not ok or found.value < 1:
+            raise GLError(f"eglChooseConfig failed (0x{egl.eglGetError():x})")
+        egl.eglBindAPI(_EGL_OPENGL_API)
+        cattribs = (_I * 7)(*_CONTEXT_ATTRIBS, _EGL_NONE)
+        self._context = egl.eglCreateContext(self._display, config, share, cattribs)
+        if not self._context:
+            raise GLError(f"cannot create a shared EGL context (0x{egl.eglGetError():x})")
+        self._gl = {}
+        for fn, (res, args) in _GL_FUNCTIONS.items():
+            address = egl.eglGetProcAddress(fn.encode())
+            if not address:
+                raise GLError(f"{fn} not found through eglGetProcAddress")
+            self._gl[fn] = ctypes.CFUNCTYPE(res, *args)(address)  # lets go of the GIL
+        self._lock = threading.Lock()
+        self._writing = threading.Lock()  # held while the shared context is current
+        self._free = threading.Condition(self._lock)
+        self._spare: tuple[object, TextureSpec] | None = None
+        self._staged: _Staged | None = None
+        self._stopped = False
+        self.active = False  # between start() and stop(): the renderer offers spares
+        self.staged_steps = 0  # steps written here (tests, the benchmark)
+        self.taken_steps = 0  # steps the renderer drew from a staged texture
+
+    # -- the renderer's thread -------------------------------------------------------------
+
+    def start(self) -> None:
+        """Playback begins: the renderer offers a spare texture at its next frame."""
+        with self._lock:
+            self._stopped, self.active = False, True
+
+    @property
+    def wants_spare(self) -> bool:
+        return self.active and self._spare is None and self._staged is None
+
+    def offer(self, texture, spec: TextureSpec) -> None:
+        """``texture`` (of ``spec``, no longer drawn with: the caller has finished its frames)
+        is the spare the next :meth:`stage` writes into."""
+        with self._free:
+            self._spare = (texture, spec)
+            self._free.notify_all()
+
+    def take(self, data: np.ndarray) -> _Staged | None:
+        """The staged texture when it holds ``data`` (it is then the caller's), else None (a
+        texture staged with other data becomes the spare again)."""
+        with self._free:
+            staged, self._staged = self._staged, None
+            if staged is None:
+                return None
+            if staged.data is data:
+                self.taken_steps += 1
+                return staged
+            self._spare = (staged.texture, staged.spec)
+            self._free.notify_all()
+            return None
+
+    def stop(self) -> None:
+        """Playback ends: a :meth:`stage` waiting for a spare gives up."""
+        with self._free:
+            self._stopped, self.active = True, False
+            self._free.notify_all()
+
+    def release(self) -> None:
+        """Release the textures held here (after :meth:`stop`, the writer finished)."""
+        with self._lock:
+            held = [s[0] for s in (self._spare,) if s] + [s.texture for s in (self._staged,) if s]
+            self._spare = self._staged = None
+        for texture in held:
+            texture.release()
+
+    def close(self) -> None:
+        """:meth:`release`, and destroy the shared context."""
+        self.stop()
+        self.release()
+        with self._writing:
+            if self._context:
+                self._egl.eglDestroyContext(self._display, self._context)
+                self._context = None
+
+    # -- the writer's thread ---------------------------------------------------------------
+
+    def stage(self, volume: Volume) -> bool:
+        """Write ``volume`` into the spare texture (waiting for the renderer to offer one) and
+        finish it; False when it cannot be staged (not an in-memory array of the spare's size
+        and format, or playback stopped)."""
+        data = volume.data
+        if not isinstance(data, np.ndarray) or data.ndim != 3 or self._context is None:
+            return False
+        upload = plan_upload(volume)  # NumPy: lets go of the GIL in its loops
+        if upload.dtype not in _TYPES or upload.components not in _FORMATS:
+            return False
+        array = np.ascontiguousarray(upload.array)
+        with self._free:
+            while self._spare is None and not self._stopped:
+                self._free.wait(0.5)
+            if self._stopped or self._spare is None:
+                return False
+            texture, spec = self._spare
+            if spec.size != tuple(reversed(data.shape)) or (spec.components, spec.dtype) != (
+                upload.components,
+                upload.dtype,
+            ):
+                return False  # another volume than the one drawn: left to the renderer
+            self._spare = None
+        try:
+            with self._writing:
+                if self._context is None:
+                    return False  # closed meanwhile
+                self._write(texture.glo, array, upload)
+        except GLError:
+            with self._free:
+                self._spare = (texture, spec)
+            raise
+        with self._free:
+            self._staged = _Staged(data, replace(upload, array=None), texture, spec)
+            self.staged_steps += 1
+        return True
+
+    def _write(self, name: int, array: np.ndarray, upload: VolumeUpload) -> None:
+        egl, gl = self._egl, self._gl
+        egl.eglBindAPI(_EGL_OPENGL_API)  # per thread
+        if not egl.eglMakeCurrent(self._display, None, None, self._context):
+            raise GLError(f"eglMakeCurrent failed (0x{egl.eglGetError():x})")
+        try:
+            depth, height, width = array.shape[:3]
+            gl["glBindTexture"](_GL_TEXTURE_3D, name)
+            gl["glPixelStorei"](_GL_UNPACK_ALIGNMENT, 1)
+            gl["glTexSubImage3D"](
+                _GL_TEXTURE_3D,
+                0,
+                0,
+                0,
+                0,
+                width,
+                height,
+                depth,
+                _FORMATS[upload.components],
+                _TYPES[upload.dtype],
+                array.ctypes.data,
+            )
+            gl["glBindTexture"](_GL_TEXTURE_3D, 0)
+            gl["glFinish"]()  # complete before the renderer's context binds it
+            error = gl["glGetError"]()
+        finally:
+            egl.eglMakeCurrent(self._display, None, None, None)
+        if error:
+            raise GLError(f"writing a staged volume texture failed (GL error 0x{error:x})")
