@@ -216,6 +216,89 @@ def test_memory_flat_over_200_steps(make_renderer):
     assert r.stats.volume_bytes == base.nbytes
 
 
+def _dicom_phases(folder, steps, by: str, dt: float = 40.0, rng=None):
+    """``steps`` written as DICOM phases told apart ``by`` a phase key (one series) or as one
+    series a phase (``by="series"``), each with its trigger time; written last phase first."""
+    from pydicom.uid import generate_uid
+
+    from .volume_writers import write_dicom_series
+
+    uid = generate_uid()
+    for t in reversed(range(len(steps))):
+        extra = {"TriggerTime": t * dt, "AcquisitionTime": f"1200{10 + t:02d}.0"}
+        if by == "series":
+            extra["SeriesNumber"] = t + 1
+        elif by != "TriggerTime":
+            extra[by] = t + 1
+        write_dicom_series(
+            folder,
+            steps[t],
+            intercept=-1024,
+            series_uid=generate_uid() if by == "series" else uid,
+            rng=rng,
+            prefix=f"ph{(7 * t) % 5}{t}_",  # names that do not sort in phase order
+            extra=extra,
+        )
+    return folder
+
+
+@pytest.mark.parametrize(
+    "by", ["TemporalPositionIdentifier", "TriggerTime", "AcquisitionNumber", "series"]
+)
+def test_dicom_phases_are_time_steps(tmp_path, steps, by, rng):
+    """A DICOM folder of four temporal phases: four steps in phase order, each the phase's
+    voxels, the time step from the trigger times (ms); mspp.load reads the first phase."""
+    pytest.importorskip("pydicom")
+    folder = _dicom_phases(tmp_path / "cine", steps, by, rng=rng)
+    s = load_series(folder)
+    assert len(s) == 4 and s.dims == (14, 12, 10)
+    assert (s.time_step, s.time_unit) == (pytest.approx(40.0), "ms")
+    for k, v in enumerate(s):
+        assert np.array_equal(v.data, steps[k]), k
+        assert v.meta["phase"].startswith(f"{k + 1} of 4")
+    if by == "series":  # several series: mspp.load refuses them, saying what reads them
+        with pytest.raises(mspp.InputError, match=r"mixes 4 DICOM series.*--series"):
+            mspp.load(folder)
+    else:  # one series: mspp.load reads its first phase
+        first = mspp.load(folder)
+        assert np.array_equal(first.data, steps[0]) and first.meta["phases"].startswith("4")
+
+
+def test_dicom_phases_time_from_acquisition_times(tmp_path, steps, rng):
+    """Without trigger times the acquisition times (s) give the time step."""
+    pytest.importorskip("pydicom")
+    folder = _dicom_phases(tmp_path / "run", steps, "TemporalPositionIdentifier", rng=rng)
+    import pydicom
+
+    for f in folder.iterdir():
+        ds = pydicom.dcmread(f)
+        del ds.TriggerTime
+        ds.save_as(f)
+    s = load_series(folder)
+    assert len(s) == 4 and (s.time_step, s.time_unit) == (pytest.approx(1.0), "s")
+
+
+def test_cli_dicom_phases_info_render_and_uneven_phases(tmp_path, steps, capsys, gl, rng):
+    pytest.importorskip("pydicom")
+    imageio = pytest.importorskip("imageio.v3")
+    folder = _dicom_phases(tmp_path / "cine", steps, "TemporalPositionIdentifier", rng=rng)
+    assert main(["info", str(folder)]) == 0
+    assert "4 steps, every 40 ms" in capsys.readouterr().out
+    out = tmp_path / "cine.gif"
+    argv = ["render", str(folder), "--series", "-o", str(out), "--size", "24x24"]
+    assert main([*argv, "--slices", "16", "--window", "0,1100"]) == 0
+    assert len(imageio.imread(out, index=None)) == 4
+    capsys.readouterr()
+    # a phase with a slice fewer: one error line, exit 2
+    bad = _dicom_phases(tmp_path / "bad", steps, "TemporalPositionIdentifier", rng=rng)
+    import pydicom
+
+    last = [f for f in bad.iterdir() if pydicom.dcmread(f).TemporalPositionIdentifier == 3]
+    last[0].unlink()
+    for command in (["info", str(bad)], ["render", str(bad), "--series", "-o", str(out)]):
+        _err(capsys, command, "phases (by TemporalPositionIdentifier) have different slice")
+
+
 def _err(capsys, argv, match):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()

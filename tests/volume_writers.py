@@ -144,9 +144,11 @@ def write_dicom_series(
     series_uid: str | None = None,
     rng: np.random.Generator | None = None,
     prefix: str = "img",
+    extra: dict | None = None,
 ) -> list[Path]:
     """One CT slice file per z, stored as ``(value - intercept) / slope`` int16, file names in
-    a shuffled order so that only the positions tell the order."""
+    a shuffled order so that only the positions tell the order; ``extra`` (DICOM keywords to
+    values) is set in every slice (a temporal phase's TriggerTime, ...)."""
     from pydicom.dataset import Dataset, FileMetaDataset
     from pydicom.uid import CTImageStorage, ExplicitVRLittleEndian, generate_uid
 
@@ -183,6 +185,8 @@ def write_dicom_series(
         ds.RescaleIntercept = intercept
         stored = np.rint((a[k].astype(np.float64) - intercept) / slope).astype("<i2")
         ds.PixelData = stored.tobytes()
+        for key, value in (extra or {}).items():
+            setattr(ds, key, value)
         p = folder / f"{prefix}{names[k]:03d}.dcm"
         ds.save_as(p, enforce_file_format=True)
         paths.append(p)

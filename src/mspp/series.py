@@ -1,7 +1,8 @@
 """Time series: a lazy sequence of volumes of one shape and type, read one step at a time.
 
 :func:`load_series` takes a 4-D NIfTI file (all its volumes, the time step from the header), an
-OME-Zarr image with a t axis (one step's chunks read at a time), a folder, a glob or a list of
+OME-Zarr image with a t axis (one step's chunks read at a time), a DICOM folder of several
+temporal phases (:func:`mspp.io.dicom.phases`: one step a phase), a folder, a glob or a list of
 volume files (sorted by the numbers in their names), or a 4-D NumPy / dask / xarray array whose
 first dimension (an xarray's ``t`` or ``time``) is time. The :class:`Series` it returns has a
 length, indexing and iteration; a step is read when it is asked for and only the last one read
@@ -425,7 +426,7 @@ def _file_series(files, options, read, time_step, time_unit) -> Series:
 def _single(source: str, options, read, time_step, time_unit) -> Series:
     """One file or store: a 4-D NIfTI or an OME-Zarr with a t axis is a series of its
     volumes, anything else a series of one step."""
-    from .io import detect, finish_step, load, nifti, zarrstore
+    from .io import detect, dicom, finish_step, load, nifti, zarrstore
 
     opts = _options(options, read)
     url = zarrstore.is_url(source)
@@ -447,6 +448,15 @@ def _single(source: str, options, read, time_step, time_unit) -> Series:
                 return load(source, options, **read)
             v = zarrstore.read(source, opts, step=k)
             return finish_step(v, "zarr", opts)
+
+    elif fmt == "dicom":  # temporal phases: one step each
+        phases = dicom.phases(Path(source))
+        count, step, unit = len(phases.groups), phases.time_step, phases.time_unit
+
+        def read_step(k: int) -> Volume:
+            if count == 1:  # one phase, as load() reads it
+                return load(source, options, **read)
+            return finish_step(dicom.read_phase(Path(source), phases, k, opts), "dicom", opts)
 
     else:
         count, step, unit = 1, None, None

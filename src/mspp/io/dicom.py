@@ -7,12 +7,19 @@ stands for its series), sorted by position along the slice normal.
   at one position, or slices that differ in size, orientation or pixel spacing are refused, and
   so is a folder holding more than one series.
 - Patient coordinates are LPS, mspp's frame for patient volumes (:mod:`._orient`).
+- Several temporal phases (a cardiac cycle, a perfusion run): slices that repeat a position
+  are told apart by the first of TemporalPositionIdentifier, TriggerTime, AcquisitionNumber
+  that varies, and a folder of series alike in size and slice count is one phase per series
+  (ordered by trigger, acquisition time, series number). :func:`phases` gives them to
+  :func:`mspp.load_series` (one step a phase, the time step from the trigger or acquisition
+  times); :func:`read` reads the first phase. Phases of different slice counts are refused.
 """
 
 from __future__ import annotations
 
 import io
 from collections import defaultdict
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +41,7 @@ from ._base import (
 from ._orient import to_world_axes
 
 _SAME = ("Rows", "Columns", "BitsAllocated", "PixelRepresentation", "SamplesPerPixel")
+_PHASE_KEYS = ("TemporalPositionIdentifier", "TriggerTime", "AcquisitionNumber")
 
 
 def is_dicom(path: Path) -> bool:
@@ -99,11 +107,147 @@ def _one_series(headers: list, uid: str | None, what: str) -> list:
         return series[uid]
     if len(series) > 1:
         parts = ", ".join(f"{k[-12:]} ({len(v)} files)" for k, v in series.items())
+        alike = len({len(v) for v in series.values()}) == 1
         raise InputError(
             f"{what}: the folder mixes {len(series)} DICOM series ({parts});"
             " give a folder with one series, or one of its files"
+            + ("; as the phases of a time series: --series, mspp.load_series" * alike)
         )
     return next(iter(series.values()))
+
+
+@dataclass(frozen=True)
+class Phases:
+    """The temporal phases of a DICOM folder: each phase's slices (file, header), what told
+    them apart, and the time between them (None: not given, or uneven)."""
+
+    groups: list
+    key: str | None
+    time_step: float | None
+    time_unit: str | None
+
+
+def _number(v) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def _split(slices: list, what: str) -> tuple[list, str | None]:
+    """``slices`` as phases where positions repeat: grouped by the first of
+    :data:`_PHASE_KEYS` that varies, in its order; one phase where none repeat."""
+    pos = [ds.get("ImagePositionPatient") for _, ds in slices]
+    if any(p is None for p in pos):
+        return [slices], None
+    if len({tuple(round(_number(x), 3) for x in p) for p in pos}) == len(slices):
+        return [slices], None
+    for key in _PHASE_KEYS:
+        values = [ds.get(key) for _, ds in slices]
+        if any(v is None or v == "" for v in values) or len({str(v) for v in values}) < 2:
+            continue
+        groups = defaultdict(list)
+        for item, v in zip(slices, values, strict=True):
+            groups[str(v)].append(item)
+        order = sorted(groups, key=lambda v: (_number(v), v))
+        counts = [len(groups[v]) for v in order]
+        if len(set(counts)) > 1:
+            listed = ", ".join(f"{v}: {n}" for v, n in zip(order, counts, strict=True))
+            raise InputError(
+                f"{what}: its {len(order)} phases (by {key}) have different slice counts"
+                f" ({listed}); is a slice missing?"
+            )
+        return [groups[v] for v in order], key
+    return [slices], None  # repeated positions and nothing to tell them apart: refused later
+
+
+def _seconds(tm) -> float:
+    """A DICOM TM (``HHMMSS.FFFFFF``) as seconds since midnight (NaN when malformed)."""
+    text = str(tm or "").strip().replace(":", "")
+    try:
+        h, m = int(text[0:2]), int(text[2:4] or 0)
+        return h * 3600 + m * 60 + float(text[4:] or 0)
+    except ValueError:
+        return float("nan")
+
+
+def _time_step(groups: list) -> tuple[float | None, str | None]:
+    """The time between phases from their first slices' TriggerTime (ms), else the header's
+    TemporalResolution (ms), else AcquisitionTime (s); None where uneven or not given."""
+    if len(groups) < 2:
+        return None, None
+    firsts = [g[0][1] for g in groups]
+    for key, unit, conv in (("TriggerTime", "ms", _number), ("AcquisitionTime", "s", _seconds)):
+        t = np.array([conv(ds.get(key)) for ds in firsts])
+        if np.all(np.isfinite(t)):
+            d = np.diff(t)
+            if d.min() > 0 and d.max() - d.min() <= 0.01 * d.mean() + 1e-6:
+                return float(d.mean()), unit
+            return None, None
+        if key == "TriggerTime":
+            res = _number(firsts[0].get("TemporalResolution"))
+            if np.isfinite(res) and res > 0:
+                return res, "ms"
+    return None, None
+
+
+def _as_phases(series: dict, what: str) -> list:
+    """Several series as phases, one a series, when they are alike (size and slice count);
+    otherwise the folder mixes series (:func:`_one_series` says so)."""
+    items = list(series.values())
+    alike = {(len(v), str(v[0][1].get("Rows")), str(v[0][1].get("Columns"))) for v in items}
+    if len(alike) > 1:
+        _one_series([x for v in items for x in v], None, what)  # raises: mixed series
+
+    def when(v):
+        ds = v[0][1]
+        return (
+            _number(ds.get("TriggerTime")),
+            _seconds(ds.get("AcquisitionTime")),
+            _number(ds.get("SeriesNumber")),
+        )
+
+    return sorted(items, key=lambda v: tuple(0.0 if np.isnan(x) else x for x in when(v)))
+
+
+def _folder(path: Path, what: str) -> tuple[list, str | None]:
+    """The DICOM files of ``path`` (a folder, or a file standing for its series) and that
+    series' UID (None for a folder)."""
+    if path.is_dir():
+        files = dicom_files(path)
+        if not files:
+            raise InputError(f"{what}: no DICOM files in the folder")
+        return files, None
+    ((_, ds),) = _headers([path], what)
+    return dicom_files(path.parent), str(ds.get("SeriesInstanceUID", "?"))
+
+
+def phases(path: Path) -> Phases:
+    """The temporal phases of the DICOM series at ``path`` (one when it has none), for
+    :func:`mspp.load_series`; headers only are read."""
+    path = Path(path)
+    what = f"cannot read DICOM series {path}"
+    with reading(f"DICOM series {path}"):
+        files, uid = _folder(path, what)
+        headers = _headers(files, what)
+        series = defaultdict(list)
+        for f, ds in headers:
+            series[str(ds.get("SeriesInstanceUID", "?"))].append((f, ds))
+        if uid is not None or len(series) == 1:
+            groups, key = _split(_one_series(headers, uid, what), what)
+        else:
+            groups, key = _as_phases(series, what), "SeriesInstanceUID"
+    return Phases(groups, key, *_time_step(groups))
+
+
+def read_phase(path: Path, ph: Phases, k: int, options: ReadOptions | None = None) -> Volume:
+    """Phase ``k`` of :func:`phases` as a :class:`Volume` (as :func:`read` reads one)."""
+    path = Path(path)
+    what = f"cannot read DICOM series {path} (phase {k + 1} of {len(ph.groups)})"
+    v = _volume(path, ph.groups[k], options, what)
+    if len(ph.groups) > 1:
+        v.meta["phase"] = f"{k + 1} of {len(ph.groups)} (by {ph.key})"
+    return v
 
 
 def _geometry(slices: list, what: str):
@@ -256,20 +400,23 @@ def _pixels(slices: list, what: str, options) -> tuple[np.ndarray, str, int]:
 
 def read(path: Path, options: ReadOptions | None = None) -> Volume:
     """Read a DICOM series (a folder, or one file standing for its series) as a
-    :class:`Volume` in LPS axis order."""
+    :class:`Volume` in LPS axis order; of several temporal phases, the first."""
     path = Path(path)
     what = f"cannot read DICOM series {path}"
     with reading(f"DICOM series {path}"):
-        uid = None
-        if path.is_dir():
-            files = dicom_files(path)
-            if not files:
-                raise InputError(f"{what}: no DICOM files in the folder")
-        else:
-            ((_, ds),) = _headers([path], what)
-            uid = str(ds.get("SeriesInstanceUID", "?"))
-            files = dicom_files(path.parent)
-        slices = _one_series(_headers(files, what), uid, what)
+        files, uid = _folder(path, what)
+        groups, key = _split(_one_series(_headers(files, what), uid, what), what)
+    v = _volume(path, groups[0], options, what)
+    if len(groups) > 1:
+        v.meta["phases"] = (
+            f"{len(groups)} (by {key}); the first read (mspp.load_series, --series: all)"
+        )
+    return v
+
+
+def _volume(path: Path, slices: list, options, what: str) -> Volume:
+    """One phase's slices (file, header) as a :class:`Volume` in LPS axis order."""
+    with reading(f"DICOM series {path}"):
         slices, axes, spacing_note = _geometry(slices, what)
         data, rescale, f = _pixels(slices, what, options)
         modality = str(slices[0][1].get("Modality", ""))
