@@ -150,6 +150,7 @@ def test_played_steps_drawn_from_staged_textures_equal_a_fresh_renderer(make_ren
     player = make_renderer((40, 40))
     stager = player.stager()
     assert stager is not None  # an EGL context shares
+    assert player.executor.flush is not None  # and flushes outside Python's lock
     played = [player.render(v, **kw) for v in s.playing(player)]
     assert stager.taken_steps == len(data) - 1  # all but step 0, read before any other
     for k, image in enumerate(played):

@@ -27,6 +27,7 @@ import numpy as np
 from .errors import GLError, InputError
 from .frame import FRAME, IMAGES, SAMPLERS, SHADERS
 from .gpu.context import capabilities, create_context, describe
+from .gpu.egl import flusher
 from .gpu.executor import Executor, PassTimer
 from .gpu.occupancy import BlockReducer, gpu_exact
 from .gpu.specs import TextureSpec
@@ -261,6 +262,7 @@ class Renderer:
         self.ctx = create_context() if ctx is None else ctx
         self.caps = capabilities(self.ctx)
         self.executor = Executor(self.ctx, SHADERS, SAMPLERS, IMAGES, FRAME)
+        self.executor.flush = flusher()  # llvmpipe's rasterising without Python's lock
         self.stats: FrameStats | None = None
         self.profile = False  # time each pass (FrameStats.breakdown) instead of the frame
         # sort-last rendering (mspp.mpi): this rank's share of the bricks, planned with, and

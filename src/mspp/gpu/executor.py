@@ -152,6 +152,9 @@ class Executor:
         self.derived_builds = 0  # plans run to compute a derived texture, ever (tests)
         self.last_build_ms = 0.0  # the last such run's time, ms (ended by glFinish)
         self.built = False  # whether the last execute ran one
+        # called at each change of render target and at the frame's end (the renderer's
+        # glFlush without Python's lock, mspp.gpu.egl.flusher; None: not called)
+        self.flush: Callable[[], None] | None = None
 
     # -- programs ----------------------------------------------------------------------------
 
@@ -470,6 +473,7 @@ class Executor:
         fbo = state = None
         flags = func = eq = None
         barrier = ctx.memory_barrier
+        flush = self.flush
         for i, (t, first, count) in enumerate(rows):
             if i in stops:
                 if i in stream:  # bricks stream through the atlas: those this row reads
@@ -487,6 +491,8 @@ class Executor:
             if timer is not None:
                 timer(p.kind)
             if p.fbo is not fbo:
+                if fbo is not None and flush is not None:
+                    flush()  # the last target's draws rasterised outside Python's lock
                 fbo = p.fbo
                 fbo.use()
             if p.state is not state:
@@ -512,6 +518,8 @@ class Executor:
                 p.vao.render(moderngl.TRIANGLES, vertices=count, first=first)
             if p.barrier:
                 barrier()
+        if flush is not None:
+            flush()
         return self.framebuffers[plan.output]
 
     def release(self) -> None:

@@ -18,7 +18,6 @@ for the length of each write, in whichever thread writes.
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 import threading
 from dataclasses import dataclass, replace
 
@@ -26,12 +25,12 @@ import numpy as np
 
 from ..errors import GLError
 from ..scene import Volume
+from .egl import INT, PTR, UINT, gl_function, library
 from .specs import TextureSpec
 from .upload import VolumeUpload, plan_upload
 
 __all__ = ["TextureStager"]
 
-_P, _I, _U = ctypes.c_void_p, ctypes.c_int, ctypes.c_uint
 _EGL_NONE = 0x3038
 _EGL_CONFIG_ID = 0x3028
 _EGL_OPENGL_API = 0x30A2
@@ -40,37 +39,13 @@ _GL_TEXTURE_3D = 0x806F
 _GL_UNPACK_ALIGNMENT = 0x0CF5
 _FORMATS = {1: 0x1903, 2: 0x8227}  # GL_RED, GL_RG
 _TYPES = {"f1": 0x1401, "nu2": 0x1403, "f4": 0x1406}  # unsigned byte, unsigned short, float
-_EGL_FUNCTIONS = {
-    "eglGetCurrentDisplay": (_P, []),
-    "eglGetCurrentContext": (_P, []),
-    "eglQueryContext": (_U, [_P, _P, _I, ctypes.POINTER(_I)]),
-    "eglChooseConfig": (_U, [_P, ctypes.POINTER(_I), ctypes.POINTER(_P), _I, ctypes.POINTER(_I)]),
-    "eglCreateContext": (_P, [_P, _P, _P, ctypes.POINTER(_I)]),
-    "eglDestroyContext": (_U, [_P, _P]),
-    "eglMakeCurrent": (_U, [_P, _P, _P, _P]),
-    "eglBindAPI": (_U, [_U]),
-    "eglGetError": (_I, []),
-    "eglGetProcAddress": (_P, [ctypes.c_char_p]),
-}
 _GL_FUNCTIONS = {
-    "glBindTexture": (None, [_U, _U]),
-    "glPixelStorei": (None, [_U, _I]),
-    "glTexSubImage3D": (None, [_U, _I, _I, _I, _I, _I, _I, _I, _U, _U, _P]),
+    "glBindTexture": (None, [UINT, UINT]),
+    "glPixelStorei": (None, [UINT, INT]),
+    "glTexSubImage3D": (None, [UINT, INT, INT, INT, INT, INT, INT, INT, UINT, UINT, PTR]),
     "glFinish": (None, []),
-    "glGetError": (_U, []),
+    "glGetError": (UINT, []),
 }
-
-
-def _load_egl():
-    name = ctypes.util.find_library("EGL") or "libEGL.so.1"
-    try:
-        lib = ctypes.CDLL(name)
-    except OSError as exc:
-        raise GLError(f"cannot load EGL ({exc})") from None
-    for fn, (res, args) in _EGL_FUNCTIONS.items():
-        f = getattr(lib, fn)
-        f.restype, f.argtypes = res, args
-    return lib
 
 
 @dataclass
@@ -95,29 +70,24 @@ class TextureStager:
 
     def __init__(self, ctx) -> None:
         self.ctx = ctx
-        egl = self._egl = _load_egl()
+        egl = self._egl = library()
         self._display = egl.eglGetCurrentDisplay()
         share = egl.eglGetCurrentContext()
         if not self._display or not share:
             raise GLError("staging uploads needs the renderer's context current through EGL")
-        config_id, config, found = _I(), _P(), _I()
-        attribs = (_I * 3)(_EGL_CONFIG_ID, 0, _EGL_NONE)
+        config_id, config, found = INT(), PTR(), INT()
+        attribs = (INT * 3)(_EGL_CONFIG_ID, 0, _EGL_NONE)
         if egl.eglQueryContext(self._display, share, _EGL_CONFIG_ID, ctypes.byref(config_id)):
             attribs[1] = config_id.value
         ok = egl.eglChooseConfig(self._display, attribs, ctypes.byref(config), 1, found)
         if not ok or found.value < 1:
             raise GLError(f"eglChooseConfig failed (0x{egl.eglGetError():x})")
         egl.eglBindAPI(_EGL_OPENGL_API)
-        cattribs = (_I * 7)(*_CONTEXT_ATTRIBS, _EGL_NONE)
+        cattribs = (INT * 7)(*_CONTEXT_ATTRIBS, _EGL_NONE)
         self._context = egl.eglCreateContext(self._display, config, share, cattribs)
         if not self._context:
             raise GLError(f"cannot create a shared EGL context (0x{egl.eglGetError():x})")
-        self._gl = {}
-        for fn, (res, args) in _GL_FUNCTIONS.items():
-            address = egl.eglGetProcAddress(fn.encode())
-            if not address:
-                raise GLError(f"{fn} not found through eglGetProcAddress")
-            self._gl[fn] = ctypes.CFUNCTYPE(res, *args)(address)  # lets go of the GIL
+        self._gl = {fn: gl_function(fn, res, *args) for fn, (res, args) in _GL_FUNCTIONS.items()}
         self._lock = threading.Lock()
         self._writing = threading.Lock()  # held while the shared context is current
         self._free = threading.Condition(self._lock)
