@@ -51,6 +51,7 @@ class SeriesRun:
     same_ms: float
     new_ms: float
     played_ms: float
+    played_main_ms: float  # CPU time of the frame's own thread per played frame
     upload_ms: float
     blocks_numpy_ms: float
     blocks_gpu_ms: float
@@ -150,7 +151,9 @@ def run_series(
         series = load_series(cycled, spacing=steps[0].spacing).with_window(_window(steps))
         played = series.playing(r)
         r.render(next(played), **kw)
+        cpu = time.thread_time()  # the frame's thread: what the reader thread took off it
         played_ms = _mean(lambda _: r.render(next(played), **kw), opts.frames)
+        played_main_ms = (time.thread_time() - cpu) / opts.frames * 1e3
         played.close()
         step(f"{name}: played")
         up = plan_upload(steps[1])
@@ -170,7 +173,16 @@ def run_series(
         tex.release()
         where = "gpu" if r._gpu_blocks() else "numpy"
     return SeriesRun(
-        name, steps[0].dims, same_ms, new_ms, played_ms, upload_ms, numpy_ms, gpu_ms, where
+        name,
+        steps[0].dims,
+        same_ms,
+        new_ms,
+        played_ms,
+        played_main_ms,
+        upload_ms,
+        numpy_ms,
+        gpu_ms,
+        where,
     )
 
 
@@ -192,21 +204,23 @@ def series_markdown(
         f"- machine: {cpu}",
         "- new step: each frame another step (its upload and empty-space blocks included);"
         " played: the same from a series played with the renderer, which reads each step,"
-        " its blocks and its texture upload in the background while the one before is drawn;"
+        " its blocks and its texture upload in the background while the one before is drawn"
+        " (main CPU: the CPU time of the frame's own thread per played frame);"
         " same: that step drawn again right after (its texture and blocks reused);"
         " upload: `Texture3D.write` of a step's bytes, finished;"
         " blocks: the step's per-block min / max with NumPy and with the GPU compute pass"
         " (the renderer took the one in the last column)",
         "",
         "| Series | Dims | Same (ms) | New step (ms) | Added | Played (ms) | Added |"
-        " Upload (ms) | Blocks NumPy (ms) | Blocks GPU (ms) | Renderer's blocks |",
-        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+        " Played, main CPU (ms) | Upload (ms) | Blocks NumPy (ms) | Blocks GPU (ms) |"
+        " Renderer's blocks |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
     ]
     for run in runs:
         lines.append(
             f"| {run.name} | {'x'.join(map(str, run.dims))} | {run.same_ms:.1f}"
             f" | {run.new_ms:.1f} | {100 * run.added:+.0f}% | {run.played_ms:.1f}"
-            f" | {100 * run.played_added:+.0f}% | {run.upload_ms:.1f}"
+            f" | {100 * run.played_added:+.0f}% | {run.played_main_ms:.1f} | {run.upload_ms:.1f}"
             f" | {run.blocks_numpy_ms:.1f} | {run.blocks_gpu_ms:.1f} | {run.occupancy} |"
         )
     return "\n".join(lines) + "\n"
@@ -224,6 +238,7 @@ def write_series_csv(path: Path, runs: list[SeriesRun]) -> None:
                 "added",
                 "played_ms",
                 "played_added",
+                "played_main_cpu_ms",
                 "upload_ms",
                 "blocks_numpy_ms",
                 "blocks_gpu_ms",
@@ -240,6 +255,7 @@ def write_series_csv(path: Path, runs: list[SeriesRun]) -> None:
                     f"{run.added:.4f}",
                     f"{run.played_ms:.3f}",
                     f"{run.played_added:.4f}",
+                    f"{run.played_main_ms:.3f}",
                     f"{run.upload_ms:.3f}",
                     f"{run.blocks_numpy_ms:.3f}",
                     f"{run.blocks_gpu_ms:.3f}",
