@@ -51,7 +51,8 @@ class SeriesRun:
     same_ms: float
     new_ms: float
     played_ms: float
-    played_main_ms: float  # CPU time of the frame's own thread per played frame
+    same_main_ms: float  # CPU time of the frame's own thread per same-volume frame
+    played_main_ms: float  # the same per played frame
     upload_ms: float
     blocks_numpy_ms: float
     blocks_gpu_ms: float
@@ -66,6 +67,12 @@ class SeriesRun:
     def played_added(self) -> float:
         """The same for a series played (its steps and blocks read ahead)."""
         return self.played_ms / self.same_ms - 1.0
+
+    @property
+    def played_main_added(self) -> float:
+        """What a played step adds to the CPU time of the frame's own thread (the wall-clock
+        figure where the reader thread has a core of its own)."""
+        return self.played_main_ms / self.same_main_ms - 1.0
 
 
 def engine_series(scene: BenchScene, steps: int = STEPS) -> list[Volume]:
@@ -136,13 +143,16 @@ def run_series(
             v = steps[i % len(steps)]
             return Volume(v.data, v.spacing, v.window, v.name)
 
-        same_ms = new_ms = 0.0
+        same_ms = new_ms = same_cpu = 0.0
         for i in range(opts.frames):  # each step drawn new, then again: the same volume
             v = fresh(i + 1)
             new_ms += _mean(lambda _, v=v: r.render(v, **kw), 1)
+            cpu = time.thread_time()
             same_ms += _mean(lambda _, v=v: r.render(v, **kw), 1)
+            same_cpu += time.thread_time() - cpu
             step(f"{name}: new step, same again")
         same_ms, new_ms = same_ms / opts.frames, new_ms / opts.frames
+        same_main_ms = same_cpu / opts.frames * 1e3
         # played: one series of the steps cycled, each frame's step read ahead (its first is
         # not, and is not timed)
         from ..series import load_series
@@ -178,6 +188,7 @@ def run_series(
         same_ms,
         new_ms,
         played_ms,
+        same_main_ms,
         played_main_ms,
         upload_ms,
         numpy_ms,
@@ -205,22 +216,25 @@ def series_markdown(
         "- new step: each frame another step (its upload and empty-space blocks included);"
         " played: the same from a series played with the renderer, which reads each step,"
         " its blocks and its texture upload in the background while the one before is drawn"
-        " (main CPU: the CPU time of the frame's own thread per played frame);"
+        " (main CPU: the CPU time of the frame's own thread per frame, same and played,"
+        " and what a played step adds to it);"
         " same: that step drawn again right after (its texture and blocks reused);"
         " upload: `Texture3D.write` of a step's bytes, finished;"
         " blocks: the step's per-block min / max with NumPy and with the GPU compute pass"
         " (the renderer took the one in the last column)",
         "",
         "| Series | Dims | Same (ms) | New step (ms) | Added | Played (ms) | Added |"
-        " Played, main CPU (ms) | Upload (ms) | Blocks NumPy (ms) | Blocks GPU (ms) |"
-        " Renderer's blocks |",
-        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+        " Main CPU, same / played (ms) | CPU added | Upload (ms) | Blocks NumPy (ms) |"
+        " Blocks GPU (ms) | Renderer's blocks |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
     ]
     for run in runs:
         lines.append(
             f"| {run.name} | {'x'.join(map(str, run.dims))} | {run.same_ms:.1f}"
             f" | {run.new_ms:.1f} | {100 * run.added:+.0f}% | {run.played_ms:.1f}"
-            f" | {100 * run.played_added:+.0f}% | {run.played_main_ms:.1f} | {run.upload_ms:.1f}"
+            f" | {100 * run.played_added:+.0f}%"
+            f" | {run.same_main_ms:.1f} / {run.played_main_ms:.1f}"
+            f" | {100 * run.played_main_added:+.0f}% | {run.upload_ms:.1f}"
             f" | {run.blocks_numpy_ms:.1f} | {run.blocks_gpu_ms:.1f} | {run.occupancy} |"
         )
     return "\n".join(lines) + "\n"
@@ -238,6 +252,7 @@ def write_series_csv(path: Path, runs: list[SeriesRun]) -> None:
                 "added",
                 "played_ms",
                 "played_added",
+                "same_main_cpu_ms",
                 "played_main_cpu_ms",
                 "upload_ms",
                 "blocks_numpy_ms",
@@ -255,6 +270,7 @@ def write_series_csv(path: Path, runs: list[SeriesRun]) -> None:
                     f"{run.added:.4f}",
                     f"{run.played_ms:.3f}",
                     f"{run.played_added:.4f}",
+                    f"{run.same_main_ms:.3f}",
                     f"{run.played_main_ms:.3f}",
                     f"{run.upload_ms:.3f}",
                     f"{run.blocks_numpy_ms:.3f}",
