@@ -177,6 +177,26 @@ def test_playback_stopped_early_then_played_again(make_renderer, steps):
     assert r.stager().taken_steps >= 3
 
 
+def test_played_bricked_or_undrawn_steps_do_not_wait_for_a_spare(make_renderer, steps, monkeypatch):
+    """A bricked volume is not staged (the reader is told at once, images still a fresh
+    renderer's); a player that stops drawing holds the reader at most TextureStager.WAIT."""
+    import time
+
+    from mspp.gpu.staging import TextureStager
+
+    s = load_series(steps).with_window((0, 1100))
+    kw = dict(tf="ct-bone", slices=24, slices_per_pass=8, brick_size=8)
+    r = make_renderer((24, 24))
+    images = [r.render(v, **kw) for v in s.playing(r)]
+    assert r.stager().taken_steps == 0
+    fresh = make_renderer((24, 24))
+    assert all(np.array_equal(a, fresh.render(s[k], **kw)) for k, a in enumerate(images))
+    monkeypatch.setattr(TextureStager, "WAIT", 0.2)
+    t0 = time.perf_counter()
+    assert len(list(s.playing(make_renderer((24, 24))))) == 4  # nothing drawn: no spare
+    assert time.perf_counter() - t0 < 3 * 0.2 + 5
+
+
 def test_steps_read_ahead_carry_their_empty_space_blocks(steps):
     """The background reader computes an integer step's blocks and range while the step
     before is drawn; they are what the renderer would compute."""

@@ -556,9 +556,9 @@ class Renderer:
         fitted = volume if stream else self.fit_volume(volume, s.max_volume_mib)
         slot = self._slot
         slot.hold(fitted)
-        staged = self._stager.take(fitted.data) if self._stager else None
+        staged = self._stager.upload_for(fitted.data) if self._stager else None
         if staged is not None and slot._upload is None:  # written by the series' reader
-            slot._upload = staged.upload
+            slot._upload = staged
         wants_blocks = s.skip_empty and m.uses_occupancy and slot.blocks is None
         if wants_blocks and fitted._blocks is not None:  # computed ahead (a series' reader)
             slot.blocks = fitted._blocks
@@ -577,7 +577,7 @@ class Renderer:
             cache=slot.cache,
             layout=layout,
         )
-        self._swap_staged(staged, info, fitted is volume)
+        self._swap_staged(info, fitted is volume)
         blocks_used = m.uses_occupancy or layout is not None or s.light_volume
         if s.skip_empty and blocks_used and slot.blocks is None:
             slot.blocks = self._blocks(fitted, upload, info)
@@ -607,15 +607,19 @@ class Renderer:
                 self._stager = False
         return self._stager or None
 
-    def _swap_staged(self, staged, info, whole: bool) -> None:
-        """Draw with the texture a series' reader filled (``staged``: the volume just held),
-        the one drawn with before becoming the reader's next spare; or, as playback starts,
-        give the reader its first spare. Only for a volume drawn whole in one texture."""
+    def _swap_staged(self, info, whole: bool) -> None:
+        """Draw with the texture a series' reader filled with the volume just held, the one
+        drawn with before becoming the reader's next spare; or, as playback starts, give the
+        reader its first spare. Only for a volume drawn whole in one texture (else the reader
+        is told not to wait for a spare)."""
         stager = self._stager
         if not stager:
             return
-        whole = whole and info.layout is None and not is_lazy(self._slot.volume.data)
         slot = self._slot
+        staged = stager.take(slot.data)
+        whole = whole and info.layout is None and not is_lazy(slot.volume.data)
+        if not whole:
+            stager.decline()
         if staged is not None and (not whole or staged.spec != info.texture):
             stager.offer(staged.texture, staged.spec)  # not this frame's format: a spare again
             staged = None

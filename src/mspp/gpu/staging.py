@@ -68,6 +68,10 @@ class TextureStager:
         ``ctx`` is not current through EGL (a window's context), or EGL refuses a shared one.
     """
 
+    WAIT = 2.0
+    """Seconds :meth:`stage` waits for a spare (a player that stops drawing does not hold
+    the reader for longer)."""
+
     def __init__(self, ctx) -> None:
         self.ctx = ctx
         egl = self._egl = library()
@@ -93,7 +97,7 @@ class TextureStager:
         self._free = threading.Condition(self._lock)
         self._spare: tuple[object, TextureSpec] | None = None
         self._staged: _Staged | None = None
-        self._stopped = False
+        self._stopped = self._declined = False
         self.active = False  # between start() and stop(): the renderer offers spares
         self.staged_steps = 0  # steps written here (tests, the benchmark)
         self.taken_steps = 0  # steps the renderer drew from a staged texture
@@ -103,11 +107,25 @@ class TextureStager:
     def start(self) -> None:
         """Playback begins: the renderer offers a spare texture at its next frame."""
         with self._lock:
-            self._stopped, self.active = False, True
+            self._stopped, self._declined, self.active = False, False, True
 
     @property
     def wants_spare(self) -> bool:
         return self.active and self._spare is None and self._staged is None
+
+    def decline(self) -> None:
+        """The volume drawn is not one texture (bricked, downsampled, lazy): :meth:`stage`
+        gives up instead of waiting for a spare, until the next :meth:`start`."""
+        with self._free:
+            self._declined = True
+            self._free.notify_all()
+
+    def upload_for(self, data: np.ndarray) -> VolumeUpload | None:
+        """The format of the texture staged with ``data`` (None: none is), before
+        :meth:`take`."""
+        with self._lock:
+            staged = self._staged
+            return staged.upload if staged is not None and staged.data is data else None
 
     def offer(self, texture, spec: TextureSpec) -> None:
         """``texture`` (of ``spec``, no longer drawn with: the caller has finished its frames)
@@ -156,9 +174,10 @@ class TextureStager:
     # -- the writer's thread ---------------------------------------------------------------
 
     def stage(self, volume: Volume) -> bool:
-        """Write ``volume`` into the spare texture (waiting for the renderer to offer one) and
-        finish it; False when it cannot be staged (not an in-memory array of the spare's size
-        and format, or playback stopped)."""
+        """Write ``volume`` into the spare texture (waiting for the renderer to offer one, at
+        most :attr:`WAIT` seconds) and finish it; False when it is not (not an in-memory array
+        of the spare's size and format, playback stopped or declined, no spare in time: the
+        renderer then uploads the step itself)."""
         data = volume.data
         if not isinstance(data, np.ndarray) or data.ndim != 3 or self._context is None:
             return False
@@ -167,9 +186,10 @@ class TextureStager:
             return False
         array = np.ascontiguousarray(upload.array)
         with self._free:
-            while self._spare is None and not self._stopped:
-                self._free.wait(0.5)
-            if self._stopped or self._spare is None:
+            self._free.wait_for(
+                lambda: self._spare is not None or self._stopped or self._declined, self.WAIT
+            )
+            if self._stopped or self._declined or self._spare is None:
                 return False
             texture, spec = self._spare
             if spec.size != tuple(reversed(data.shape)) or (spec.components, spec.dtype) != (
