@@ -180,6 +180,33 @@ def test_played_steps_drawn_from_staged_textures_equal_a_fresh_renderer(
     assert player.stats.volume_bytes == data[0].nbytes * (2 if kind.endswith("NaN") else 1)
 
 
+def test_played_steps_occupancy_planned_by_the_reader(
+    make_renderer, own_renderer, steps, monkeypatch
+):
+    """The reader thread also classifies a step's blocks for the last frame's transfer
+    function (the frame finds them in its cache): after the first two steps the frame's
+    thread computes none, and the images are still a fresh renderer's."""
+    import threading
+
+    import mspp.planner as planner
+
+    where = []
+    occupancy = planner.occupancy
+
+    def counted(*args):
+        where.append(threading.current_thread() is threading.main_thread())
+        return occupancy(*args)
+
+    monkeypatch.setattr(planner, "occupancy", counted)
+    s = load_series(np.concatenate([steps, steps[::-1]])).with_window((0, 1100))
+    kw = dict(tf="ct-bone", method="mspp-fused", slices=32, slices_per_pass=8)
+    r = own_renderer((32, 32))
+    images = [r.render(v, **kw) for v in s.playing(r)]
+    assert sum(where) <= 2 and len(where) >= len(s)  # step 0 and perhaps step 1 on the main
+    fresh = make_renderer((32, 32))
+    assert all(np.array_equal(a, fresh.render(s[k], **kw)) for k, a in enumerate(images))
+
+
 def test_playback_stopped_early_then_played_again(make_renderer, own_renderer, steps):
     """A player that stops mid-series (the reader waiting for a spare) ends at once, and the
     renderer plays again from its staged textures."""

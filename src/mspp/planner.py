@@ -124,6 +124,24 @@ def _occupancy(volume: VolumeInfo, lut: np.ndarray, clip: ClipRegion):
     return hit
 
 
+def occupancy_inputs(tf, settings, extents) -> tuple[np.ndarray, ClipRegion]:
+    """The lookup table (MIP's for a MIP method) and the clip region that a frame classifies
+    its blocks with."""
+    lut = np.ascontiguousarray(tf.lut(), dtype=np.float32)
+    if get_method(settings.method).composite == Composite.MIP:
+        lut = mip_lut(lut)
+    return lut, ClipRegion(settings.crop, settings.clip_planes, extents)
+
+
+def warm_occupancy(volume: VolumeInfo, tf, settings) -> None:
+    """Put into ``volume.cache`` the occupied blocks a frame with ``tf`` and ``settings`` looks
+    up (a series' next step, by its reader thread while the step before is drawn: the
+    frame then finds them)."""
+    m = get_method(settings.method)
+    if volume.blocks is not None and settings.skip_empty and m.uses_occupancy:
+        _occupancy(volume, *occupancy_inputs(tf, settings, volume.extents))
+
+
 def _aabb(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """The 8 corners of the box ``[lo, hi]``."""
     bits = (np.arange(8)[:, None] >> np.arange(3)[None, :]) & 1
@@ -426,13 +444,9 @@ def plan_frame(
     if slices == AUTO:
         normal = m.normal(wv, wl, extents, light_pos)
         slices = auto_slices(normal, extents, volume.dims, s.quality)
-    lut = np.ascontiguousarray(tf.lut(), dtype=np.float32)
-    if m.composite == Composite.MIP:
-        lut = mip_lut(lut)
-
     # the crop and the clip planes: the slices span the crop box, their polygons are cut from
     # what is kept (clipping.py); every sample is tested (clip.glsl)
-    clip = ClipRegion(s.crop, s.clip_planes, extents)
+    lut, clip = occupancy_inputs(tf, s, extents)
     skip_empty = s.skip_empty and m.uses_occupancy and volume.blocks is not None
     occupied = occ_grid = None
     if skip_empty:

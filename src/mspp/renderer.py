@@ -39,7 +39,7 @@ from .emptyspace import block_min_max
 from .lazy import LazyBricks, is_lazy
 from .methods import get_method
 from .plan import FramePlan
-from .planner import plan_frame, volume_info
+from .planner import plan_frame, volume_info, warm_occupancy
 from .settings import AUTO
 from .resample import fit
 from .windows import choose_window
@@ -281,6 +281,7 @@ class Renderer:
         self._fallback: str | None = None  # why the last bricked plan was downsampled instead
         self._reducer: BlockReducer | None = None
         self._stager: TextureStager | None = None  # None: not made yet; False: cannot be
+        self._scene_settings: tuple | None = None  # (tf, settings) of the last plan
         self.occupancy = "auto"
 
     @property
@@ -525,6 +526,7 @@ class Renderer:
         if ground is not None and not isinstance(ground, Ground):
             raise InputError(f"ground must be a mspp.Ground or a bool, got {type(ground).__name__}")
         m = get_method(s.method)
+        self._scene_settings = (tf, s)  # what a series' next step is planned ahead for
         scene = dict(tf=tf, camera=camera, light=light, illumination=illumination)
         self._planned = (volume, tf, camera)  # what overlays describe (render(overlays=...))
         self._fallback = None
@@ -556,9 +558,10 @@ class Renderer:
         fitted = volume if stream else self.fit_volume(volume, s.max_volume_mib)
         slot = self._slot
         slot.hold(fitted)
-        staged = self._stager.upload_for(fitted.data) if self._stager else None
+        staged = self._stager.staged_for(fitted.data) if self._stager else None
         if staged is not None and slot._upload is None:  # written by the series' reader
-            slot._upload = staged
+            slot._upload = staged.upload
+            slot.cache.update(staged.cache)  # and what it planned ahead
         wants_blocks = s.skip_empty and m.uses_occupancy and slot.blocks is None
         if wants_blocks and fitted._blocks is not None:  # computed ahead (a series' reader)
             slot.blocks = fitted._blocks
@@ -605,7 +608,19 @@ class Renderer:
                 self._stager = TextureStager(self.ctx)
             except GLError:
                 self._stager = False
+            else:
+                self._stager.prepare = self._plan_ahead
         return self._stager or None
+
+    def _plan_ahead(self, volume: Volume, upload: VolumeUpload) -> dict:
+        """Planning's cache for a series' next step, computed on the reader's thread (NumPy
+        only): its occupied blocks for the last frame's transfer function and settings."""
+        if self._scene_settings is None or volume._blocks is None:
+            return {}
+        tf, s = self._scene_settings
+        info = volume_info(volume, upload, volume._blocks, need_blocks=False, cache={})
+        warm_occupancy(info, tf, s)
+        return info.cache
 
     def _swap_staged(self, info, whole: bool) -> None:
         """Draw with the texture a series' reader filled with the volume just held, the one

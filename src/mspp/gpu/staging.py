@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import ctypes
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -54,6 +55,7 @@ class _Staged:
     upload: VolumeUpload  # its texture format and value map (array dropped)
     texture: object  # the spare texture, now holding the step
     spec: TextureSpec  # what the renderer made it as
+    cache: dict  # planning's, computed ahead for the step (VolumeInfo.cache)
 
 
 class TextureStager:
@@ -99,6 +101,8 @@ class TextureStager:
         self._staged: _Staged | None = None
         self._stopped = self._declined = False
         self.active = False  # between start() and stop(): the renderer offers spares
+        # prepare(volume, upload) -> planning's cache for the step, on the writer's thread
+        self.prepare: Callable[[Volume, VolumeUpload], dict] | None = None
         self.staged_steps = 0  # steps written here (tests, the benchmark)
         self.taken_steps = 0  # steps the renderer drew from a staged texture
 
@@ -120,12 +124,11 @@ class TextureStager:
             self._declined = True
             self._free.notify_all()
 
-    def upload_for(self, data: np.ndarray) -> VolumeUpload | None:
-        """The format of the texture staged with ``data`` (None: none is), before
-        :meth:`take`."""
+    def staged_for(self, data: np.ndarray) -> _Staged | None:
+        """What was staged with ``data`` (None: nothing is), before :meth:`take`."""
         with self._lock:
             staged = self._staged
-            return staged.upload if staged is not None and staged.data is data else None
+            return staged if staged is not None and staged.data is data else None
 
     def offer(self, texture, spec: TextureSpec) -> None:
         """``texture`` (of ``spec``, no longer drawn with: the caller has finished its frames)
@@ -185,6 +188,7 @@ class TextureStager:
         if upload.dtype not in _TYPES or upload.components not in _FORMATS:
             return False
         array = np.ascontiguousarray(upload.array)
+        cache = self.prepare(volume, upload) if self.prepare is not None else {}
         with self._free:
             self._free.wait_for(
                 lambda: self._spare is not None or self._stopped or self._declined, self.WAIT
@@ -208,7 +212,7 @@ class TextureStager:
                 self._spare = (texture, spec)
             raise
         with self._free:
-            self._staged = _Staged(data, replace(upload, array=None), texture, spec)
+            self._staged = _Staged(data, replace(upload, array=None), texture, spec, cache)
             self.staged_steps += 1
         return True
 
