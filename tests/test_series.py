@@ -117,6 +117,23 @@ def test_folder_and_glob_sorted_by_number(tmp_path, steps):
     assert np.array_equal(load_series(files)[0].data, steps[3])
 
 
+@pytest.fixture
+def own_renderer(gl):
+    """Factory for renderers that make their own context, current once made (as ``mspp
+    render --series`` makes one): the context a series' reader shares. The session's context
+    need not be the current one after other tests made and released theirs. Released before
+    make_renderer's (asked for after it), whose objects then live in the last one made."""
+    made: list[mspp.Renderer] = []
+
+    def make(size) -> mspp.Renderer:
+        made.append(mspp.Renderer(size=size))
+        return made[-1]
+
+    yield make
+    for r in reversed(made):
+        r.release()
+
+
 @pytest.mark.parametrize("occupancy", ["numpy", "gpu"])
 def test_new_step_images_equal_a_fresh_renderer(make_renderer, steps, occupancy):
     s = load_series(steps).with_window((0, 1100))
@@ -130,6 +147,98 @@ def test_new_step_images_equal_a_fresh_renderer(make_renderer, steps, occupancy)
         assert np.array_equal(image, fresh), k
     assert np.array_equal(again, played[1])
     assert not np.array_equal(played[0], played[3])  # the steps differ
+
+
+@pytest.mark.parametrize("kind", ["int16", "uint8", "float32 with NaN"])
+def test_played_steps_drawn_from_staged_textures_equal_a_fresh_renderer(
+    make_renderer, own_renderer, steps, kind
+):
+    """Played with a renderer, each next step is written into a spare texture by the
+    series' reader thread (mspp.gpu.staging) and drawn from it: the images are a fresh
+    renderer's."""
+    data = {
+        "int16": steps,
+        "uint8": (steps // 5).astype(np.uint8),
+        "float32 with NaN": steps.astype(np.float32),
+    }[kind]
+    if kind.endswith("NaN"):
+        data[:, 0, 0, 0] = np.nan  # a masked (two-channel) texture
+    window = (0, 1100) if kind != "uint8" else (0, 220)
+    s = load_series(data).with_window(window)
+    kw = dict(tf="ct-bone", method="mspp-fused", slices=48, slices_per_pass=8)
+    player = own_renderer((40, 40))
+    stager = player.stager()
+    assert stager is not None  # an EGL context shares
+    assert player.executor.flush is not None  # and flushes outside Python's lock
+    played = [player.render(v, **kw) for v in s.playing(player)]
+    assert stager.taken_steps == len(data) - 1  # all but step 0, read before any other
+    for k, image in enumerate(played):
+        fresh = make_renderer((40, 40)).render(s[k], **kw)
+        assert np.array_equal(image, fresh), k
+    assert not np.array_equal(played[0], played[3])  # the steps differ
+    assert stager.wants_spare is False and stager._spare is None  # released after playback
+    assert player.stats.volume_bytes == data[0].nbytes * (2 if kind.endswith("NaN") else 1)
+
+
+def test_played_steps_occupancy_planned_by_the_reader(
+    make_renderer, own_renderer, steps, monkeypatch
+):
+    """The reader thread also classifies a step's blocks for the last frame's transfer
+    function (the frame finds them in its cache): after the first two steps the frame's
+    thread computes none, and the images are still a fresh renderer's."""
+    import threading
+
+    import mspp.planner as planner
+
+    where = []
+    occupancy = planner.occupancy
+
+    def counted(*args):
+        where.append(threading.current_thread() is threading.main_thread())
+        return occupancy(*args)
+
+    monkeypatch.setattr(planner, "occupancy", counted)
+    s = load_series(np.concatenate([steps, steps[::-1]])).with_window((0, 1100))
+    kw = dict(tf="ct-bone", method="mspp-fused", slices=32, slices_per_pass=8)
+    r = own_renderer((32, 32))
+    images = [r.render(v, **kw) for v in s.playing(r)]
+    assert sum(where) <= 2 and len(where) >= len(s)  # step 0 and perhaps step 1 on the main
+    fresh = make_renderer((32, 32))
+    assert all(np.array_equal(a, fresh.render(s[k], **kw)) for k, a in enumerate(images))
+
+
+def test_playback_stopped_early_then_played_again(make_renderer, own_renderer, steps):
+    """A player that stops mid-series (the reader waiting for a spare) ends at once, and the
+    renderer plays again from its staged textures."""
+    s = load_series(steps).with_window((0, 1100))
+    kw = dict(tf="ct-bone", slices=24, slices_per_pass=8)
+    r = own_renderer((24, 24))
+    for k, v in enumerate(s.playing(r)):
+        r.render(v, **kw)
+        if k == 1:
+            break
+    images = [r.render(v, **kw) for v in s.playing(r)]
+    fresh = make_renderer((24, 24))
+    assert all(np.array_equal(a, fresh.render(s[k], **kw)) for k, a in enumerate(images))
+    assert r.stager().taken_steps >= 3
+
+
+def test_played_bricked_or_undrawn_steps_do_not_wait_for_a_spare(
+    make_renderer, own_renderer, steps, monkeypatch
+):
+    """A bricked volume is not staged (the reader is told at once, images still a fresh
+    renderer's); a player that stops drawing holds the reader at most TextureStager.WAIT."""
+    from mspp.gpu.staging import TextureStager
+
+    s = load_series(steps).with_window((0, 1100))
+    kw = dict(tf="ct-bone", slices=24, slices_per_pass=8, brick_size=8)
+    r = own_renderer((24, 24))
+    images = [r.render(v, **kw) for v in s.playing(r)]
+    assert r.stager().taken_steps == 0
+    fresh = make_renderer((24, 24))
+    assert all(np.array_equal(a, fresh.render(s[k], **kw)) for k, a in enumerate(images))
+    monkeypatch.setattr(TextureStager, "WAIT", 0.2)
+    assert len(list(s.playing(r))) == 4  # nothing drawn: no spare, each step's wait bounded
 
 
 def test_steps_read_ahead_carry_their_empty_space_blocks(steps):
@@ -170,6 +279,89 @@ def test_memory_flat_over_200_steps(make_renderer):
         tracemalloc.stop()
     assert late - early < 2 * base.nbytes
     assert r.stats.volume_bytes == base.nbytes
+
+
+def _dicom_phases(folder, steps, by: str, dt: float = 40.0, rng=None):
+    """``steps`` written as DICOM phases told apart ``by`` a phase key (one series) or as one
+    series a phase (``by="series"``), each with its trigger time; written last phase first."""
+    from pydicom.uid import generate_uid
+
+    from .volume_writers import write_dicom_series
+
+    uid = generate_uid()
+    for t in reversed(range(len(steps))):
+        extra = {"TriggerTime": t * dt, "AcquisitionTime": f"1200{10 + t:02d}.0"}
+        if by == "series":
+            extra["SeriesNumber"] = t + 1
+        elif by != "TriggerTime":
+            extra[by] = t + 1
+        write_dicom_series(
+            folder,
+            steps[t],
+            intercept=-1024,
+            series_uid=generate_uid() if by == "series" else uid,
+            rng=rng,
+            prefix=f"ph{(7 * t) % 5}{t}_",  # names that do not sort in phase order
+            extra=extra,
+        )
+    return folder
+
+
+@pytest.mark.parametrize(
+    "by", ["TemporalPositionIdentifier", "TriggerTime", "AcquisitionNumber", "series"]
+)
+def test_dicom_phases_are_time_steps(tmp_path, steps, by, rng):
+    """A DICOM folder of four temporal phases: four steps in phase order, each the phase's
+    voxels, the time step from the trigger times (ms); mspp.load reads the first phase."""
+    pytest.importorskip("pydicom")
+    folder = _dicom_phases(tmp_path / "cine", steps, by, rng=rng)
+    s = load_series(folder)
+    assert len(s) == 4 and s.dims == (14, 12, 10)
+    assert (s.time_step, s.time_unit) == (pytest.approx(40.0), "ms")
+    for k, v in enumerate(s):
+        assert np.array_equal(v.data, steps[k]), k
+        assert v.meta["phase"].startswith(f"{k + 1} of 4")
+    if by == "series":  # several series: mspp.load refuses them, saying what reads them
+        with pytest.raises(mspp.InputError, match=r"mixes 4 DICOM series.*--series"):
+            mspp.load(folder)
+    else:  # one series: mspp.load reads its first phase
+        first = mspp.load(folder)
+        assert np.array_equal(first.data, steps[0]) and first.meta["phases"].startswith("4")
+
+
+def test_dicom_phases_time_from_acquisition_times(tmp_path, steps, rng):
+    """Without trigger times the acquisition times (s) give the time step."""
+    pytest.importorskip("pydicom")
+    folder = _dicom_phases(tmp_path / "run", steps, "TemporalPositionIdentifier", rng=rng)
+    import pydicom
+
+    for f in folder.iterdir():
+        ds = pydicom.dcmread(f)
+        del ds.TriggerTime
+        ds.save_as(f)
+    s = load_series(folder)
+    assert len(s) == 4 and (s.time_step, s.time_unit) == (pytest.approx(1.0), "s")
+
+
+def test_cli_dicom_phases_info_render_and_uneven_phases(tmp_path, steps, capsys, gl, rng):
+    pytest.importorskip("pydicom")
+    imageio = pytest.importorskip("imageio.v3")
+    folder = _dicom_phases(tmp_path / "cine", steps, "TemporalPositionIdentifier", rng=rng)
+    assert main(["info", str(folder)]) == 0
+    assert "4 steps, every 40 ms" in capsys.readouterr().out
+    out = tmp_path / "cine.gif"
+    argv = ["render", str(folder), "--series", "-o", str(out), "--size", "24x24"]
+    assert main([*argv, "--slices", "16", "--window", "0,1100"]) == 0
+    assert len(imageio.imread(out, index=None)) == 4
+    capsys.readouterr()
+    # a phase with a slice fewer: one error line, exit 2
+    bad = _dicom_phases(tmp_path / "bad", steps, "TemporalPositionIdentifier", rng=rng)
+    import pydicom
+
+    last = [f for f in bad.iterdir() if pydicom.dcmread(f).TemporalPositionIdentifier == 3]
+    last[0].unlink()
+    for command in (["info", str(bad)], ["render", str(bad), "--series", "-o", str(out)]):
+        _err(capsys, command, "phases (by TemporalPositionIdentifier) have different slice")
 
 
 def _err(capsys, argv, match):

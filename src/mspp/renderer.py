@@ -24,12 +24,14 @@ from dataclasses import dataclass, replace
 import moderngl
 import numpy as np
 
-from .errors import InputError
+from .errors import GLError, InputError
 from .frame import FRAME, IMAGES, SAMPLERS, SHADERS
 from .gpu.context import capabilities, create_context, describe
+from .gpu.egl import flusher
 from .gpu.executor import Executor, PassTimer
 from .gpu.occupancy import BlockReducer, gpu_exact
 from .gpu.specs import TextureSpec
+from .gpu.staging import TextureStager
 from .gpu.upload import VolumeUpload, plan_upload
 from .mesh import Ground, Mesh, scene_surfaces
 from .bricks import BrickLayout, BudgetError, choose_layout
@@ -37,7 +39,7 @@ from .emptyspace import block_min_max
 from .lazy import LazyBricks, is_lazy
 from .methods import get_method
 from .plan import FramePlan
-from .planner import plan_frame, volume_info
+from .planner import plan_frame, volume_info, warm_occupancy
 from .settings import AUTO
 from .resample import fit
 from .windows import choose_window
@@ -260,6 +262,7 @@ class Renderer:
         self.ctx = create_context() if ctx is None else ctx
         self.caps = capabilities(self.ctx)
         self.executor = Executor(self.ctx, SHADERS, SAMPLERS, IMAGES, FRAME)
+        self.executor.flush = flusher()  # llvmpipe's rasterising without Python's lock
         self.stats: FrameStats | None = None
         self.profile = False  # time each pass (FrameStats.breakdown) instead of the frame
         # sort-last rendering (mspp.mpi): this rank's share of the bricks, planned with, and
@@ -277,6 +280,8 @@ class Renderer:
         self._planned: tuple | None = None  # (windowed Volume, tf, camera) of the last plan
         self._fallback: str | None = None  # why the last bricked plan was downsampled instead
         self._reducer: BlockReducer | None = None
+        self._stager: TextureStager | None = None  # None: not made yet; False: cannot be
+        self._scene_settings: tuple | None = None  # (tf, settings) of the last plan
         self.occupancy = "auto"
 
     @property
@@ -340,6 +345,9 @@ class Renderer:
         """Free all GL resources (and the context, when this renderer created it)."""
         if self.ctx is None:
             return
+        if self._stager:
+            self._stager.close()
+        self._stager = None
         self.executor.release()
         if self._reducer is not None:
             self._reducer.release()
@@ -518,6 +526,7 @@ class Renderer:
         if ground is not None and not isinstance(ground, Ground):
             raise InputError(f"ground must be a mspp.Ground or a bool, got {type(ground).__name__}")
         m = get_method(s.method)
+        self._scene_settings = (tf, s)  # what a series' next step is planned ahead for
         scene = dict(tf=tf, camera=camera, light=light, illumination=illumination)
         self._planned = (volume, tf, camera)  # what overlays describe (render(overlays=...))
         self._fallback = None
@@ -549,6 +558,10 @@ class Renderer:
         fitted = volume if stream else self.fit_volume(volume, s.max_volume_mib)
         slot = self._slot
         slot.hold(fitted)
+        staged = self._stager.staged_for(fitted.data) if self._stager else None
+        if staged is not None and slot._upload is None:  # written by the series' reader
+            slot._upload = staged.upload
+            slot.cache.update(staged.cache)  # and what it planned ahead
         wants_blocks = s.skip_empty and m.uses_occupancy and slot.blocks is None
         if wants_blocks and fitted._blocks is not None:  # computed ahead (a series' reader)
             slot.blocks = fitted._blocks
@@ -567,6 +580,7 @@ class Renderer:
             cache=slot.cache,
             layout=layout,
         )
+        self._swap_staged(info, fitted is volume)
         blocks_used = m.uses_occupancy or layout is not None or s.light_volume
         if s.skip_empty and blocks_used and slot.blocks is None:
             slot.blocks = self._blocks(fitted, upload, info)
@@ -584,6 +598,53 @@ class Renderer:
             surfaces_key=surfaces_key,
             share=self.share,
         )
+
+    def stager(self) -> TextureStager | None:
+        """The writer of a time series' next step into a spare volume texture from the
+        series' reader thread (:meth:`mspp.series.Series.playing`, :mod:`mspp.gpu.staging`),
+        made once; None where the context is not EGL's (a window's), which cannot share."""
+        if self._stager is None:
+            try:
+                self._stager = TextureStager(self.ctx)
+            except GLError:
+                self._stager = False
+            else:
+                self._stager.prepare = self._plan_ahead
+        return self._stager or None
+
+    def _plan_ahead(self, volume: Volume, upload: VolumeUpload) -> dict:
+        """Planning's cache for a series' next step, computed on the reader's thread (NumPy
+        only): its occupied blocks for the last frame's transfer function and settings."""
+        if self._scene_settings is None or volume._blocks is None:
+            return {}
+        tf, s = self._scene_settings
+        info = volume_info(volume, upload, volume._blocks, need_blocks=False, cache={})
+        warm_occupancy(info, tf, s)
+        return info.cache
+
+    def _swap_staged(self, info, whole: bool) -> None:
+        """Draw with the texture a series' reader filled with the volume just held, the one
+        drawn with before becoming the reader's next spare; or, as playback starts, give the
+        reader its first spare. Only for a volume drawn whole in one texture (else the reader
+        is told not to wait for a spare)."""
+        stager = self._stager
+        if not stager:
+            return
+        slot = self._slot
+        staged = stager.take(slot.data)
+        whole = whole and info.layout is None and not is_lazy(slot.volume.data)
+        if not whole:
+            stager.decline()
+        if staged is not None and (not whole or staged.spec != info.texture):
+            stager.offer(staged.texture, staged.spec)  # not this frame's format: a spare again
+            staged = None
+        if staged is not None:
+            old = self.executor.adopt("volume", info.texture, slot.key, staged.texture)
+            if old is not None:
+                self.ctx.finish()  # the frames drawn with it are done before it is written
+                stager.offer(old, info.texture)
+        elif whole and stager.wants_spare:
+            stager.offer(self.executor.pool.create(info.texture), info.texture)
 
     def _gpu_blocks(self) -> bool:
         if self._occupancy == "auto":

@@ -1,7 +1,8 @@
 """Time series: a lazy sequence of volumes of one shape and type, read one step at a time.
 
 :func:`load_series` takes a 4-D NIfTI file (all its volumes, the time step from the header), an
-OME-Zarr image with a t axis (one step's chunks read at a time), a folder, a glob or a list of
+OME-Zarr image with a t axis (one step's chunks read at a time), a DICOM folder of several
+temporal phases (:func:`mspp.io.dicom.phases`: one step a phase), a folder, a glob or a list of
 volume files (sorted by the numbers in their names), or a 4-D NumPy / dask / xarray array whose
 first dimension (an xarray's ``t`` or ``time``) is time. The :class:`Series` it returns has a
 length, indexing and iteration; a step is read when it is asked for and only the last one read
@@ -133,27 +134,33 @@ class Series(Sequence):
         for k in range(1, self._count):
             self._check(k, self._read(k))
 
-    def prefetch(self, k: int) -> None:
+    def prefetch(self, k: int, stage: Callable[[Volume], object] | None = None) -> None:
         """Start reading step ``k`` (wrapping round) in a background thread, so that reading
         it overlaps drawing the one before; ``self[k]`` then takes it (an error reading it is
-        raised there). At most one step is read ahead: memory holds two steps at most."""
+        raised there). At most one step is read ahead: memory holds two steps at most.
+        ``stage(volume)``, when given, is then called on that thread too (a renderer's
+        :meth:`~mspp.gpu.staging.TextureStager.stage`: the step written into a spare
+        texture while the one before is drawn)."""
         k %= self._count
         if k == 0 or (self._ahead is not None and self._ahead[0] == k):
             return  # step 0 is kept
         if self._pool is None:
             self._pool = ThreadPoolExecutor(1, thread_name_prefix="mspp-series")
-        self._ahead = (k, self._pool.submit(self._read_ahead, k))
+        self._ahead = (k, self._pool.submit(self._read_ahead, k, stage))
 
-    def _read_ahead(self, k: int) -> Volume:
+    def _read_ahead(self, k: int, stage=None) -> Volume:
         """Step ``k`` as the background reader gives it: read, and for integer data in memory
         its empty-space blocks and value range computed too, so that drawing it costs little
-        more than its upload (the renderer takes them, :attr:`Volume._blocks`)."""
+        more than its upload (the renderer takes them, :attr:`Volume._blocks`); then
+        ``stage(step)`` when given."""
         v = self._read(k)
         if isinstance(v.data, np.ndarray) and v.data.dtype.kind in "ui" and v._range is None:
             from .emptyspace import block_min_max
 
             v._blocks = block_min_max(v.data)
             v._range = (float(v._blocks[0].min()), float(v._blocks[1].max()))
+        if stage is not None:
+            stage(v if self.window is None else v.with_window(self.window))
         return v
 
     def close(self) -> None:
@@ -175,14 +182,30 @@ class Series(Sequence):
     def __iter__(self) -> Iterator[Volume]:
         """The steps in order, each next one read in the background while the caller uses
         the one before (:meth:`prefetch`)."""
+        return self.playing(None)
+
+    def playing(self, renderer=None) -> Iterator[Volume]:
+        """The steps in order as :meth:`__iter__` gives them, for drawing with ``renderer``
+        (a :class:`~mspp.renderer.Renderer`): the background reader also writes each next
+        step into a spare texture of it (:meth:`~mspp.renderer.Renderer.stager`), which the
+        renderer then draws with instead of uploading the step itself. Without a renderer,
+        or one whose context cannot share (a window's), the same as iterating."""
+        stager = renderer.stager() if renderer is not None else None
+        stage = stager.stage if stager is not None else None
+        if stager is not None:
+            stager.start()
         try:
             for k in range(self._count):
                 v = self[k]
                 if k + 1 < self._count:
-                    self.prefetch(k + 1)
+                    self.prefetch(k + 1, stage)
                 yield v
         finally:
+            if stager is not None:
+                stager.stop()  # a step waiting for a spare gives up
             self.close()
+            if stager is not None:
+                stager.release()  # the spare: memory stays one texture after playback
 
     def step_ref(self, k: int) -> StepRef:
         """Step ``k`` as a small picklable :class:`StepRef`, read where it is loaded (a Dask
@@ -403,7 +426,7 @@ def _file_series(files, options, read, time_step, time_unit) -> Series:
 def _single(source: str, options, read, time_step, time_unit) -> Series:
     """One file or store: a 4-D NIfTI or an OME-Zarr with a t axis is a series of its
     volumes, anything else a series of one step."""
-    from .io import detect, finish_step, load, nifti, zarrstore
+    from .io import detect, dicom, finish_step, load, nifti, zarrstore
 
     opts = _options(options, read)
     url = zarrstore.is_url(source)
@@ -425,6 +448,15 @@ def _single(source: str, options, read, time_step, time_unit) -> Series:
                 return load(source, options, **read)
             v = zarrstore.read(source, opts, step=k)
             return finish_step(v, "zarr", opts)
+
+    elif fmt == "dicom":  # temporal phases: one step each
+        phases = dicom.phases(Path(source))
+        count, step, unit = len(phases.groups), phases.time_step, phases.time_unit
+
+        def read_step(k: int) -> Volume:
+            if count == 1:  # one phase, as load() reads it
+                return load(source, options, **read)
+            return finish_step(dicom.read_phase(Path(source), phases, k, opts), "dicom", opts)
 
     else:
         count, step, unit = 1, None, None
