@@ -79,7 +79,8 @@ def test_frames_release_what_they_no_longer_use(make_renderer, gl):
         assert live["Texture"] == textures, kw
         assert live["Renderbuffer"] == len(plan.textures) - textures, kw
         assert live["Framebuffer"] == len(plan.framebuffers), kw
-        assert live["Buffer"] == len(plan.vertices) + 1, kw  # + the frame's uniform buffer
+        buffers = sum(vd.records is not None for vd in plan.vertices.values())
+        assert live["Buffer"] == buffers + 1, kw  # + the frame's uniform buffer
         assert live["VertexArray"] == len(vaos), kw
         assert live["Program"] == len(seen_programs), kw
         spec_bytes = sum(s.nbytes for s in plan.textures.values() if s.target)

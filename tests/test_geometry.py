@@ -3,6 +3,8 @@ stacks have the right count, spacing and order for any direction (hypothesis).""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -629,3 +631,65 @@ def test_grown_slices_contain_the_box_polygons_by_a_quarter_pixel(cam, wl, exten
             normals = np.c_[edges[:, 1], -edges[:, 0]] / np.linalg.norm(edges, axis=1)[:, None]
             inside = -((_pixels(exact, clip, raster)[:, None, :] - hull[None]) * normals).sum(-1)
             assert inside.min() >= 0.2 * stack.margin / own, (k, inside.min())
+
+
+def _polygon_area(p: np.ndarray) -> float:
+    if len(p) < 3:
+        return 0.0
+    return 0.5 * float(np.linalg.norm(np.cross(p[1:-1] - p[0], p[2:] - p[0]).sum(axis=0)))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_cut_polygons_are_the_cpu_polygons(seed):
+    """The vertex shader's cut (geometry.cut_polygons, its NumPy reference): the same vertices
+    as the CPU's de-duplicated polygons, the same area (repeated vertices add triangles of none),
+    also for planes through corners and along edges, and nothing for planes off the box."""
+    from mspp.geometry import _polygons, cut_live, cut_polygons
+
+    rng = np.random.default_rng(seed)
+    normals = [rng.normal(size=3) for _ in range(12)]
+    normals += [np.array(v, dtype=float) for v in ((1, 1, 0), (0, 0, -1), (1, -1, 1), (0, 1, 2))]
+    for n in normals:
+        n = n / np.linalg.norm(n)
+        ext = rng.uniform(0.3, 1.0, 3)
+        lo, hi = -ext / 2 - rng.uniform(0, 0.02), ext / 2 + rng.uniform(0, 0.02)
+        d, _ = slice_distances(n, ext, 37)
+        proj = np.array(list(itertools.product(*zip(lo, hi, strict=True)))) @ n
+        # through corners (those between the extremes: a plane that only touches the box
+        # gets no area, where the CPU may keep a face), and off the box
+        inner = proj[(proj > proj.min() + 1e-12) & (proj < proj.max() - 1e-12)]
+        d = np.concatenate([d, inner, [proj.min() - 0.1, proj.max() + 0.1]])
+        rows, counts = _polygons(n, d, ext, (lo, hi))
+        poly = cut_polygons(n, d, lo, hi)
+        live = cut_live(n, d, lo, hi)
+        start = np.cumsum(counts) - counts
+        for k in range(len(d)):
+            ref = rows[start[k] : start[k] + counts[k]]
+            assert abs(_polygon_area(poly[k]) - _polygon_area(ref)) < 1e-12
+            assert live[k] == (proj.min() <= d[k] <= proj.max()) >= (counts[k] >= 3)
+            if counts[k] >= 3:
+                gap = np.linalg.norm(poly[k][:, None] - ref[None], axis=-1)
+                assert gap.min(axis=1).max() < 1e-12 and gap.min(axis=0).max() < 1e-12
+            want = d[k] if live[k] else poly[k][0] @ n  # off the box: one corner, repeated
+            np.testing.assert_allclose(poly[k] @ n, want, atol=1e-12)
+
+
+def test_a_cut_stack_holds_no_vertices():
+    """A stack left to the vertex shader: 12 vertices a slice, no CPU arrays; its ``vertices``
+    (the fans of cut_polygons) cover what the CPU stack covers."""
+    wv, wl, ext = _unit([0.3, -0.2, -0.9]), _unit([0.5, -0.7, -0.5]), np.array([1.0, 0.8, 0.6])
+    cut = half_angle_stack(wv, wl, ext, 40, slab=1.2, cut=True)
+    cpu = half_angle_stack(wv, wl, ext, 40, slab=1.2)
+    assert cut.cut and not cpu.cut and cut.cpu_vertices is None
+    np.testing.assert_array_equal(cut.first, 12 * np.arange(41))
+    from mspp.geometry import _grown
+
+    np.testing.assert_allclose(cut.bounds, _grown(ext, cpu.bounds, 0.0))
+    assert cut.margin == cpu.margin and len(cut.vertices) == 12 * 40
+
+    def areas(s):
+        t = s.vertices.reshape(-1, 3, 3).astype(np.float64)
+        a = 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
+        return np.bincount(s.slice_ids[::3], weights=a, minlength=s.count)
+
+    np.testing.assert_allclose(areas(cut), areas(cpu), atol=1e-6)

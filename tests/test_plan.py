@@ -201,17 +201,23 @@ def test_planning_loads_no_gl():
 
 def test_fused_cuts_only_the_polygons_its_covers_need():
     """Fused MSPP draws no slice polygons: its stack has those of each group's first and last
-    plane, bit for bit the full stack's, and none of the others; the covers are the same."""
+    plane (cut on the CPU), the polygons the vertex shader cuts for MSPP's stack of the same
+    planes, and none of the others; the covers are the same."""
     fused = plan("mspp-fused", slices=40, n=16)
     st = fused.frame.stack
-    full = plan("mspp", slices=40, n=8).frame.stack  # the same planes, every polygon
+    full = plan("mspp", slices=40, n=8).frame.stack  # the same planes, cut in slice.vert
+    assert not st.cut and full.cut
+    np.testing.assert_array_equal(st.distances, full.distances)
     ends = {0, 15, 16, 31, 32, 39}
     for k in range(40):
         a, c = st.vertex_range(k, k + 1)
         if k in ends:
             b, d = full.vertex_range(k, k + 1)
-            assert c == d > 0
-            np.testing.assert_array_equal(st.vertices[a : a + c], full.vertices[b : b + d])
+            assert c > 0 and d == 12
+            # the same polygon: each vertex of one lies on a vertex of the other
+            mine, theirs = st.vertices[a : a + c], full.vertices[b : b + d]
+            gap = np.linalg.norm(mine[:, None] - theirs[None], axis=-1)
+            assert gap.min(axis=1).max() < 1e-6 and gap.min(axis=0).max() < 1e-6
         else:
             assert c == 0
     from mspp.geometry import slab_hulls
@@ -221,3 +227,22 @@ def test_fused_cuts_only_the_polygons_its_covers_need():
     want = slab_hulls(full, groups, fused.frame.extent, fused.frame.eye_vp)
     np.testing.assert_array_equal(got[0], want[0])
     assert got[1] == want[1]
+
+
+@pytest.mark.parametrize("method", ["half-angle", "mspp", "view-aligned"])
+def test_slice_polygons_are_cut_in_the_vertex_shader(method):
+    """The slice methods' plans carry no slice geometry: the passes draw 12 vertices a slice
+    from gl_VertexID, and the frame block holds the box slice.vert cuts them from."""
+    p = plan(method, slices=20)
+    st = p.frame.stack
+    assert st.cut and p.vertices["slices"].records is None
+    assert p.vertices["slices"].attributes == ()
+    values = FRAME.unpack(p.uniforms)
+    np.testing.assert_allclose(values["u_cut_lo"], st.bounds[0], rtol=1e-6)
+    np.testing.assert_allclose(values["u_cut_hi"], st.bounds[1], rtol=1e-6)
+    assert st.margin > 0 and np.all(st.bounds[1] > 0.5 * p.frame.extent)
+    slice_cmds = [
+        c for c in p.commands if c.program is not None and "slice.vert" in str(c.program.vert)
+    ]
+    assert slice_cmds and all(c.first == 12 * c.start for c in slice_cmds)
+    assert all(c.count == 12 * (c.stop - c.start) for c in slice_cmds)

@@ -171,3 +171,63 @@ def test_glsl_reads_the_packed_block(gl):
     np.testing.assert_allclose(got, expected, rtol=1e-6)
     for obj in (prog, ubo, out):
         obj.release()
+
+
+@pytest.mark.parametrize(
+    ("method", "camera"),
+    [
+        ("mspp", {}),
+        ("half-angle", {"azimuth": 90.0, "elevation": 0.0}),  # planes through box corners
+        ("view-aligned", {"azimuth": 45.0, "elevation": 0.0}),  # planes along z edges
+    ],
+)
+def test_slice_vert_cuts_the_polygons_of_the_numpy_reference(gl, method, camera):
+    """slice.vert with CUT, captured by transform feedback from a planned frame's block: every
+    vertex is where geometry.cut_polygons puts it (the stack's ``vertices``), on its plane, and
+    each slice's fan covers the area of the CPU's polygon (geometry._polygons)."""
+    import mspp
+    from mspp.geometry import _polygons
+    from mspp.gpu.specs import Capabilities
+    from mspp.planner import plan_frame, volume_info
+
+    data = np.zeros((12, 20, 16), dtype=np.float32)
+    vol = mspp.Volume(data, spacing=(1.0, 1.0, 1.3))
+    settings = mspp.RenderSettings(method=method, slices=33, slices_per_pass=4, light_size=16)
+    plan = plan_frame(
+        volume_info(vol),
+        settings,
+        (24, 16),
+        Capabilities(),
+        tf=mspp.TransferFunction.preset("grayscale"),
+        camera=mspp.Camera(**camera),
+    )
+    st = plan.frame.stack
+    assert st.cut and plan.vertices["slices"].records is None
+    src = SHADERS.compose("slice.vert", SPACE=0, CUT=1)
+    prog = gl.program(vertex_shader=src, varyings=["v_world"])
+    vao = gl.vertex_array(prog, [])
+    ubo = gl.buffer(plan.uniforms)
+    ubo.bind_to_uniform_block(FRAME.binding)
+    out = gl.buffer(reserve=12 * len(st.vertices))
+    fbo = gl.simple_framebuffer((1, 1))  # a complete framebuffer bound (nothing rasterised)
+    fbo.use()
+    vao.transform(out, vertices=int(st.first[-1]))
+    gl.detect_framebuffer(0).use()  # not the one released below
+    got = np.frombuffer(out.read(), dtype=np.float32).reshape(-1, 3)
+    np.testing.assert_allclose(got, st.vertices, atol=2e-6)
+    tri = got.reshape(st.count, 4, 3, 3).astype(np.float64)
+    area = 0.5 * np.linalg.norm(
+        np.cross(tri[..., 1, :] - tri[..., 0, :], tri[..., 2, :] - tri[..., 0, :]), axis=-1
+    ).sum(axis=1)
+    rows, counts = _polygons(st.normal, st.distances, vol.extents, st.bounds)
+    start = np.cumsum(counts) - counts
+    for k in range(st.count):
+        p = rows[start[k] : start[k] + counts[k]]
+        want = 0.0
+        if len(p) >= 3:
+            e = np.cross(p[1:-1] - p[0], p[2:] - p[0])
+            want = 0.5 * float(np.linalg.norm(e.sum(axis=0)))
+        assert abs(area[k] - want) < 1e-5, k
+        assert np.allclose(got[12 * k : 12 * k + 12] @ st.normal, st.distances[k], atol=2e-6)
+    for obj in (vao, prog, ubo, out, fbo):
+        obj.release()

@@ -208,6 +208,8 @@ FRAME = UniformBlock(
         ("u_lv_at_plane", "int", "1: eye samples read the light volume on their slice plane"),
         ("u_lv_map", "mat4", "directional: (x, 1) -> light volume texture coordinate of the"),
         ("u_lv_d", "vec3", "... light ray's crossing with plane d: + u_lv_d * d"),
+        ("u_cut_lo", "vec3", "slice.vert (CUT): the low corner of the box the polygons are cut"),
+        ("u_cut_hi", "vec3", "... and its high corner, world"),
     ],
 )
 """The frame's constants (see :func:`mspp.plan.frame_values` for how they are computed)."""

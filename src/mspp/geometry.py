@@ -26,6 +26,8 @@ __all__ = [
     "band_covers",
     "box_corners",
     "brick_stack",
+    "cut_live",
+    "cut_polygons",
     "half_angle_direction",
     "half_angle_stack",
     "light_matrix",
@@ -187,15 +189,18 @@ class SliceStack:
         Distance ``dh`` between neighbouring planes.
     front_to_back : bool
         Eye compositing order: "under" (True) or "over" (False).
-    vertices : numpy.ndarray, shape (M, 3), float32
-        Triangle-list positions; slice ``k``'s triangles are ``vertices[first[k]:first[k+1]]``.
-    slice_ids : numpy.ndarray, shape (M,), int32
-        Each vertex's slice number in drawing order.
+    cpu_vertices : numpy.ndarray, shape (M, 3), float32, or None
+        Triangle-list positions cut on the CPU; slice ``k``'s triangles are
+        ``cpu_vertices[first[k]:first[k+1]]``. None: the polygons are cut in the vertex shader
+        (:attr:`cut`), :data:`FAN_VERTICES` vertices a slice, from the plane index alone.
+    cpu_slice_ids : numpy.ndarray, shape (M,), int32, or None
+        Each CPU vertex's slice number in drawing order (None with :attr:`cut`).
     first : numpy.ndarray, shape (N + 1,), int64
         Vertex offsets of each slice; a run of slices is one contiguous range.
     bounds : tuple of numpy.ndarray or None
-        The sub-box ``(lo, hi)`` the polygons were cut from (None: the whole box). The planes
-        are always those of the whole box, so the samples do not depend on it.
+        The sub-box ``(lo, hi)`` the polygons were cut from (None: the whole box; always set
+        with :attr:`cut`). The planes are always those of the whole box, so the samples do
+        not depend on it.
     margin : float
         How far that box was grown beyond the box (or the sub-box) so that the rasteriser's
         rounding never drops a sample inside (:func:`raster_margin`); 0: not grown. With a
@@ -206,8 +211,8 @@ class SliceStack:
     distances: np.ndarray
     spacing: float
     front_to_back: bool
-    vertices: np.ndarray
-    slice_ids: np.ndarray
+    cpu_vertices: np.ndarray | None
+    cpu_slice_ids: np.ndarray | None
     first: np.ndarray
     bounds: tuple | None = None
     margin: float = 0.0
@@ -216,6 +221,29 @@ class SliceStack:
     def count(self) -> int:
         """Number of slices ``N``."""
         return len(self.distances)
+
+    @property
+    def cut(self) -> bool:
+        """Whether the polygons are cut in the vertex shader (slice.vert with ``CUT``): the
+        stack then holds no vertices, and nothing is uploaded for it."""
+        return self.cpu_vertices is None
+
+    @functools.cached_property
+    def vertices(self) -> np.ndarray:
+        """Triangle-list positions ``(M, 3)`` float32 as drawn: the CPU's, or for a
+        :attr:`cut` stack the vertex shader's fans as :func:`cut_polygons` computes them
+        (degenerate triangles where a polygon has fewer than 6 vertices)."""
+        if self.cpu_vertices is not None:
+            return self.cpu_vertices
+        poly = cut_polygons(self.normal, self.distances, *self.bounds)
+        return poly[:, _FAN].reshape(-1, 3).astype(np.float32)
+
+    @functools.cached_property
+    def slice_ids(self) -> np.ndarray:
+        """Each vertex's slice number in drawing order ``(M,)`` int32."""
+        if self.cpu_slice_ids is not None:
+            return self.cpu_slice_ids
+        return np.repeat(np.arange(self.count, dtype=np.int32), FAN_VERTICES)
 
     def vertex_range(self, start: int, stop: int) -> tuple[int, int]:
         """``(first_vertex, vertex_count)`` of slices ``start..stop-1``."""
@@ -228,6 +256,64 @@ class SliceStack:
         rec["p"] = self.vertices
         rec["s"] = self.slice_ids
         return rec
+
+
+FAN_VERTICES = 12
+"""Vertices of a slice cut in the vertex shader: the 4 triangles ``(0, j, j + 1)`` of the fan
+over :func:`cut_polygons`' 6 vertices (slice.vert, ``CUT``)."""
+
+_FAN = np.array([0, 1, 2, 0, 2, 3, 0, 3, 4, 0, 4, 5])
+
+
+def cut_polygons(normal, distances, lo, hi) -> np.ndarray:
+    """The slice polygons as slice.vert cuts them (``CUT``): ``(N, 6, 3)`` float64, the NumPy
+    reference of the vertex shader (Rezk-Salama and Kolb's box-plane intersection, GPU Gems 1
+    ch. 39).
+
+    From the box corner ``F`` of ``[lo, hi]`` least along ``normal``, three paths of three
+    edges each run to the opposite corner (path ``a`` flips axes ``a, a + 1, a + 2`` in turn),
+    and along each the offset grows monotonically, so every plane between the two corners
+    crosses each path once: vertices 0, 2, 4. Vertex ``2a + 1`` is the crossing with the one
+    edge between paths ``a`` and ``a + 1`` that no path takes (from ``F`` flipped in axis
+    ``a + 1`` to path ``a``'s third corner) where the plane crosses it, else vertex ``2a``
+    again. That is the polygon of the box's edges the plane crosses, in order around it, with
+    repeated vertices where it has fewer than 6 (a plane through a corner repeats that corner:
+    the fan's triangles there have no area, as the CPU cut's de-duplicated points give none); a
+    plane that misses the box gives 6 copies of one corner, and one that only touches it (at
+    its least or greatest corner, or along a face there) a polygon of no area.
+    """
+    n = np.asarray(normal, dtype=np.float64)
+    d = np.asarray(distances, dtype=np.float64)[:, None]
+    corners = _corners(None, (lo, hi))
+    proj = corners @ n
+    front = int((n[0] < 0) | ((n[1] < 0) << 1) | ((n[2] < 0) << 2))
+    out = np.empty((len(d), 6, 3))
+    for a in range(3):
+        b = (a + 1) % 3
+        c1 = front ^ (1 << a)
+        path = [front, c1, c1 ^ (1 << b), front ^ 7]
+        # the plane's way along the path: each edge's share of it, 0 before the edge, 1 past
+        e, step = proj[path[:-1]], proj[path[1:]] - proj[path[:-1]]
+        t = np.where(
+            step > 0, np.clip((d - e) / np.where(step > 0, step, 1.0), 0.0, 1.0), 1.0 * (d > e)
+        )
+        pa = corners[front] + t @ (corners[path[1:]] - corners[path[:-1]])
+        out[:, 2 * a] = pa
+        q0, q1 = front ^ (1 << b), path[2]  # the edge between paths a and a + 1
+        r0, r1 = proj[q0], proj[q1]
+        crosses = (d >= r0) & (d <= r1) & (r1 > r0)  # an end too: a plane along an edge
+        s = (d - r0) / (r1 - r0 if r1 > r0 else 1.0)
+        out[:, 2 * a + 1] = np.where(crosses, corners[q0] + s * (corners[q1] - corners[q0]), pa)
+    return out
+
+
+def cut_live(normal, distances, lo, hi) -> np.ndarray:
+    """Which planes of :func:`cut_polygons` meet the box ``[lo, hi]`` (between its least and
+    greatest corner along ``normal``, those included): the others miss it, and their
+    polygons are one corner repeated."""
+    proj = _corners(None, (lo, hi)) @ np.asarray(normal, dtype=np.float64)
+    d = np.asarray(distances, dtype=np.float64)
+    return (d >= proj.min()) & (d <= proj.max())
 
 
 def _edge_frame(normal: np.ndarray, extents, bounds=None):
@@ -352,11 +438,25 @@ def _fan(counts: np.ndarray) -> np.ndarray:
 
 
 def _stack(
-    normal, distances, spacing, front_to_back, extents, bounds=None, planes=None, margin=0.0
+    normal,
+    distances,
+    spacing,
+    front_to_back,
+    extents,
+    bounds=None,
+    planes=None,
+    margin=0.0,
+    cut=False,
 ) -> SliceStack:
     normal = np.asarray(normal, dtype=np.float64)
     extents = np.asarray(extents, dtype=np.float64)
     distances = np.asarray(distances, dtype=np.float64)
+    if cut and planes is None:  # cut in the vertex shader: no vertices, a fixed fan a slice
+        first = np.arange(len(distances) + 1, dtype=np.int64) * FAN_VERTICES
+        box = _grown(extents, bounds, 0.0)
+        return SliceStack(
+            normal, distances, float(spacing), front_to_back, None, None, first, box, margin
+        )
     if planes is None:
         rows, counts = _polygons(normal, distances, extents, bounds)
     else:  # polygons for these planes only (increasing); the others get none
@@ -448,17 +548,25 @@ def _polygon_bounds(normal, extents, bounds, reach: float, rasters):
 
 
 def view_aligned_stack(
-    wv, extents, count: int, box=None, bounds=None, slab: float = 0.0, rasters=()
+    wv,
+    extents,
+    count: int,
+    box=None,
+    bounds=None,
+    slab: float = 0.0,
+    rasters=(),
+    cut: bool = False,
 ) -> SliceStack:
     """``count`` planes perpendicular to ``wv``, back-to-front (ALGORITHMS.md §3), spanning
     the sub-box ``box`` (a crop; None: the whole box), their polygons cut from ``bounds``
     grown by ``slab`` plane spacings (:func:`slab_reach`; recorded as the margin) and by the
-    largest :func:`raster_margin` of ``rasters`` (as :func:`half_angle_stack`)."""
+    largest :func:`raster_margin` of ``rasters`` (as :func:`half_angle_stack`; ``cut`` as
+    there)."""
     wv = np.asarray(wv, dtype=np.float64)
     wv = wv / np.linalg.norm(wv)
     d, dh = slice_distances(wv, extents, count, box)
     bounds, margin = _polygon_bounds(wv, extents, bounds, slab * dh, rasters)
-    return _stack(wv, d[::-1].copy(), dh, False, extents, bounds, None, margin)
+    return _stack(wv, d[::-1].copy(), dh, False, extents, bounds, None, margin, cut)
 
 
 def slab_reach(normal, extents, eye=None, view=None, light_position=None, light=None) -> float:
@@ -541,6 +649,7 @@ def half_angle_stack(
     rasters=(),
     box=None,
     slab: float = 0.0,
+    cut: bool = False,
 ) -> SliceStack:
     """``count`` planes perpendicular to the half-angle vector, nearest the light first (§4).
 
@@ -555,6 +664,8 @@ def half_angle_stack(
     recorded as :attr:`SliceStack.margin` (the fragments outside the box are to be discarded).
     ``slab``: the box (or ``bounds``) is grown by that many plane spacings first
     (:func:`slab_reach`, for pre-integrated slabs that enter the box between two planes).
+    ``cut``: the polygons are left to the vertex shader (:attr:`SliceStack.cut`,
+    :func:`cut_polygons`) unless ``planes`` asks for some.
     """
     if light_position is None:
         h, front_to_back = half_angle_direction(wv, wl)
@@ -562,7 +673,7 @@ def half_angle_stack(
         h, front_to_back = point_light_direction(wv, light_position, extents)
     d, dh = slice_distances(h, extents, count, box)
     bounds, margin = _polygon_bounds(h, extents, bounds, slab * dh, rasters)
-    return _stack(h, d, dh, front_to_back, extents, bounds, planes, margin)
+    return _stack(h, d, dh, front_to_back, extents, bounds, planes, margin, cut)
 
 
 def light_matrix(

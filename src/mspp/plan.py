@@ -109,9 +109,11 @@ class Pass:
 @dataclass(frozen=True)
 class VertexData:
     """A vertex buffer's content: records and their attributes ``(name, format)``; ``key``
-    (hashable) lets an executor skip re-uploading content it already holds."""
+    (hashable) lets an executor skip re-uploading content it already holds. ``records`` None
+    (and no attributes): no buffer, the vertex shader makes the vertices from ``gl_VertexID``
+    (slice polygons cut in slice.vert)."""
 
-    records: np.ndarray
+    records: np.ndarray | None
     attributes: tuple[tuple[str, str], ...]
     key: object = None
 

@@ -488,7 +488,10 @@ def plan_frame(
 
     # The slice polygons go through the eye's rasteriser and, shadowed, the light's.
     rasters = [(eye_vp, (w, h))] + ([(light_vp, (light_size,) * 2)] if shadows else [])
-    stack = m.slices(wv, wl, extents, slices, bounds, light_pos, planes, rasters, clip.box, slab)
+    # the slice passes' polygons are cut in the vertex shader (slice.vert), bricked ones below
+    stack = m.slices(
+        wv, wl, extents, slices, bounds, light_pos, planes, rasters, clip.box, slab, cut=True
+    )
     bricks = None
     if volume.layout is not None:
         bricks = _brick_plan(volume, lut, clip, m, s, reach, caps, share)
@@ -607,6 +610,8 @@ def plan_frame(
         "u_lv_d": (0.0, 0.0, 0.0),
         # half-angle slicing: read on the sample's plane, as half-angle's buffer holds it
         "u_lv_at_plane": int(m.casts_shadows),
+        "u_cut_lo": stack.bounds[0] if stack.cut else zero3,
+        "u_cut_hi": stack.bounds[1] if stack.cut else zero3,
     }
     lvol = None
     if light_volume:
@@ -650,7 +655,10 @@ def plan_frame(
         b.frame_textures.append((Binding.BRICKS, "bricks"))
     b.external["volume"] = volume.key
     declare_tables(b, volume, lut, occ_grid)
-    b.vertex_data("slices", stack.interleaved(), SLICE_ATTRIBUTES)
+    if stack.cut:  # drawn from gl_VertexID alone
+        b.vertex_data("slices", None, ())
+    else:
+        b.vertex_data("slices", stack.interleaved(), SLICE_ATTRIBUTES)
     declare_eye(b)
     if lvol is not None:  # built before the frame when it does not hold its key
         b.texture(LIGHT_VOLUME, lvol.spec)

@@ -232,10 +232,10 @@ class Executor:
         vao = self._vaos.get(key)
         if vao is None:
             prog = built.program
-            if geometry == "fullscreen":
+            attrs = () if geometry == "fullscreen" else plan.vertices[geometry].attributes
+            if not attrs:  # the vertex shader makes its vertices from gl_VertexID
                 vao = self.ctx.vertex_array(prog, [])
             else:
-                attrs = plan.vertices[geometry].attributes
                 fmt = " ".join(f if n in prog else _PAD[f] for n, f in attrs)
                 used = [n for n, _ in attrs if n in prog]
                 vao = self.ctx.vertex_array(prog, [(self.pool.get_buffer(geometry), fmt, *used)])
@@ -262,7 +262,7 @@ class Executor:
         used = (
             set(plan.textures.items()),
             set(plan.framebuffers.items()),
-            set(plan.vertices),
+            {n for n, vd in plan.vertices.items() if vd.records is not None},  # buffers
             {(p.program, p.geometry) for p in plan.passes if p.program is not None},
         )
         self._recent.append(used)
@@ -300,6 +300,8 @@ class Executor:
             for name, spec in plan.framebuffers.items()
         }
         for name, vd in plan.vertices.items():
+            if vd.records is None:
+                continue
             had = self._uploaded.get(("vertices", name))
             if vd.key is None or had is None or had[1] != vd.key:
                 buf = pool.buffer(name, vd.records)

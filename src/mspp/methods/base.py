@@ -70,6 +70,7 @@ class Method:
         rasters=(),
         box=None,
         slab=0.0,
+        cut=False,
     ) -> SliceStack:
         """The slice stack of one frame, in drawing order (``bounds``: the sub-box that
         polygons are cut from: what the crop and the clip planes keep, and for methods that
@@ -79,7 +80,8 @@ class Method:
         the polygons go through, for methods whose samples must not depend on its rounding,
         :func:`~mspp.geometry.raster_margin`; ``box``: the sub-box the planes span, the
         crop; ``slab``: plane spacings to grow the polygons' box by, for pre-integrated slabs
-        that start outside it, :func:`~mspp.geometry.slab_reach`)."""
+        that start outside it, :func:`~mspp.geometry.slab_reach`; ``cut``: leave the polygons
+        to the vertex shader, :attr:`~mspp.geometry.SliceStack.cut`)."""
         raise NotImplementedError
 
     def normal(self, wv: np.ndarray, wl: np.ndarray, extents: np.ndarray, light_position=None):
@@ -126,9 +128,10 @@ class HalfAngleSlicing(Method):
         rasters=(),
         box=None,
         slab=0.0,
+        cut=False,
     ):
         return half_angle_stack(
-            wv, wl, extents, count, bounds, light_position, planes, rasters, box, slab
+            wv, wl, extents, count, bounds, light_position, planes, rasters, box, slab, cut
         )
 
     def normal(self, wv, wl, extents, light_position=None):

@@ -34,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..frame import Binding, Composite, Occluders, Shadow, Space, SurfaceRead
-from ..geometry import band_covers
+from ..geometry import band_covers, cut_live, cut_polygons
 from ..gpu.specs import TextureSpec
 from ..lightvolume import ROLE as LIGHT_VOLUME
 from ..plan import Frame, Pass, PlanBuilder, Program
@@ -134,7 +134,7 @@ def slice_eye_pass(b: PlanBuilder, shadow: Shadow, light: str | None = None, n: 
     prog = Program.of(
         "slice.vert",
         "eye.frag",
-        {"SPACE": Space.EYE},
+        {"SPACE": Space.EYE, "CUT": int(f.stack.cut)},
         SHADOW=int(shadow),
         LV_POINT=int(shadow == Shadow.VOLUME and f.point_light),
         N_LIGHT=n if shadow == Shadow.MULTI else 1,
@@ -226,9 +226,16 @@ def light_regions(f: Frame) -> np.ndarray:
     st, r = f.stack, f.light_size
     # float32 is plenty: the rectangle grows by two texels
     m = f.light_vp[[0, 1, 3]].astype(np.float32)
-    clip = st.vertices @ m[:, :3].T + m[:, 3]
+    if st.cut:  # the polygons slice.vert cuts, 6 vertices a slice, those of no area left out
+        live = cut_live(st.normal, st.distances, *st.bounds)
+        verts = cut_polygons(st.normal, st.distances, *st.bounds).astype(np.float32)
+        verts = verts.reshape(-1, 3)[np.repeat(live, 6)]
+        first = np.concatenate([[0], np.cumsum(6 * live)])
+    else:
+        verts, first = st.vertices, st.first
+    clip = verts @ m[:, :3].T + m[:, 3]
     texels = (clip[:, :2] / clip[:, 2:] * 0.5 + 0.5) * r
-    a, b = st.first[f.groups[:, 0]], st.first[f.groups[:, 1]]
+    a, b = first[f.groups[:, 0]], first[f.groups[:, 1]]
     out = np.zeros((len(f.groups), 4), dtype=np.int64)
     live = b > a
     if len(texels) and live.any():

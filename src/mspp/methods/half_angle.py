@@ -52,7 +52,7 @@ class HalfAngle(HalfAngleSlicing):
         prog = Program.of(
             "slice.vert",
             "light.frag",
-            {"SPACE": Space.LIGHT},
+            {"SPACE": Space.LIGHT, "CUT": int(f.stack.cut)},
             N_TARGETS=0,
             CLIP=int(f.stack.margin > 0),
             PREINT=int(f.preintegrate),

@@ -65,7 +65,7 @@ class MSPP(HalfAngleSlicing):
         prog = Program.of(
             "slice.vert",
             "light.frag",
-            {"SPACE": Space.LIGHT},
+            {"SPACE": Space.LIGHT, "CUT": int(f.stack.cut)},
             N_TARGETS=n,
             CLIP=int(f.stack.margin > 0),
             PREINT=int(f.preintegrate),

@@ -29,8 +29,9 @@ class ViewAligned(Method):
         rasters=(),
         box=None,
         slab=0.0,
+        cut=False,
     ):
-        return view_aligned_stack(wv, extents, count, box, bounds, slab, rasters)
+        return view_aligned_stack(wv, extents, count, box, bounds, slab, rasters, cut)
 
     def steps(self, stack, wv, wl):
         return stack.spacing, stack.spacing
