@@ -126,6 +126,7 @@ def test_glsl_reads_the_packed_block(gl):
     values, expected = {}, []
     for name, gtype, _ in FRAME.fields:
         shape = {"float": (), "int": (), "vec2": (2,), "vec3": (3,), "mat4": (4, 4)}.get(gtype)
+        shape = {"double": (), "dvec2": (2,), "dvec3": (3,)}.get(gtype, shape)
         if gtype.startswith("vec4["):  # an array of vec4: element by element
             shape = (int(gtype[5:-1]), 4)
         v = rng.integers(-1000, 1000, shape) if gtype == "int" else rng.normal(size=shape)
@@ -143,7 +144,7 @@ def test_glsl_reads_the_packed_block(gl):
                 for row in range(4):
                     lines.append(f"out_v[{k}] = {name}[{col}][{row}];")
                     k += 1
-        elif gtype in ("float", "int"):
+        elif gtype in ("float", "int", "double"):
             lines.append(f"out_v[{k}] = float({name});")
             k += 1
         elif gtype.startswith("vec4["):
@@ -153,7 +154,7 @@ def test_glsl_reads_the_packed_block(gl):
                     k += 1
         else:
             for c in range(int(gtype[-1])):
-                lines.append(f"out_v[{k}] = {name}[{c}];")
+                lines.append(f"out_v[{k}] = float({name}[{c}]);")
                 k += 1
     src = (
         "#version 430\n" + FRAME.glsl() + "\nlayout(local_size_x = 1) in;\n"
@@ -182,9 +183,10 @@ def test_glsl_reads_the_packed_block(gl):
     ],
 )
 def test_slice_vert_cuts_the_polygons_of_the_numpy_reference(gl, method, camera):
-    """slice.vert with CUT, captured by transform feedback from a planned frame's block: every
-    vertex is where geometry.cut_polygons puts it (the stack's ``vertices``), on its plane, and
-    each slice's fan covers the area of the CPU's polygon (geometry._polygons)."""
+    """slice.vert with CUT, captured by transform feedback from a planned frame's block: the
+    fans of the CPU's polygons, vertex for vertex and bit for bit (geometry.cut_fans, the
+    stack's ``vertices``: the same triangles, so the rasteriser rounds as it did), on their
+    planes, each slice's fan covering the area of the CPU's polygon."""
     import mspp
     from mspp.geometry import _polygons
     from mspp.gpu.specs import Capabilities
@@ -214,7 +216,7 @@ def test_slice_vert_cuts_the_polygons_of_the_numpy_reference(gl, method, camera)
     vao.transform(out, vertices=int(st.first[-1]))
     gl.detect_framebuffer(0).use()  # not the one released below
     got = np.frombuffer(out.read(), dtype=np.float32).reshape(-1, 3)
-    np.testing.assert_allclose(got, st.vertices, atol=2e-6)
+    np.testing.assert_array_equal(got, st.vertices)
     tri = got.reshape(st.count, 4, 3, 3).astype(np.float64)
     area = 0.5 * np.linalg.norm(
         np.cross(tri[..., 1, :] - tri[..., 0, :], tri[..., 2, :] - tri[..., 0, :]), axis=-1

@@ -208,8 +208,11 @@ FRAME = UniformBlock(
         ("u_lv_at_plane", "int", "1: eye samples read the light volume on their slice plane"),
         ("u_lv_map", "mat4", "directional: (x, 1) -> light volume texture coordinate of the"),
         ("u_lv_d", "vec3", "... light ray's crossing with plane d: + u_lv_d * d"),
-        ("u_cut_lo", "vec3", "slice.vert (CUT): the low corner of the box the polygons are cut"),
-        ("u_cut_hi", "vec3", "... and its high corner, world"),
+        ("u_cut_reverse", "int", "slice.vert (CUT): 1: slice k is plane N - 1 - k"),
+        ("u_cut_d", "dvec2", "CUT: plane j's offset along u_cut_h is x + (j + 1/2) y"),
+        ("u_cut_h", "dvec3", "CUT: the unit slice normal, float64 as the CPU cuts"),
+        ("u_cut_lo", "dvec3", "CUT: the box the polygons are cut from, low corner, world"),
+        ("u_cut_hi", "dvec3", "CUT: ... its high corner"),
     ],
 )
 """The frame's constants (see :func:`mspp.plan.frame_values` for how they are computed)."""

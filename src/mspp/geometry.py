@@ -26,6 +26,7 @@ __all__ = [
     "band_covers",
     "box_corners",
     "brick_stack",
+    "cut_fans",
     "cut_live",
     "cut_polygons",
     "half_angle_direction",
@@ -150,12 +151,18 @@ def slice_distances(normal, extents, count: int, box=None) -> tuple[np.ndarray, 
     along the unit ``normal`` (ALGORITHMS.md §4), or that of the sub-box ``box = (lo, hi)`` (a
     crop: the planes span what is kept).
     """
+    d_min, dh = _slice_span(normal, extents, count, box)
+    return d_min + (np.arange(count) + 0.5) * dh, dh
+
+
+def _slice_span(normal, extents, count: int, box=None) -> tuple[float, float]:
+    """``d_min`` and ``dh`` of :func:`slice_distances` (its offsets, the way it computes them:
+    ``d_min + (k + 1/2) dh``, as slice.vert does from these two in float64)."""
     n = np.asarray(normal, dtype=np.float64)
     n = n / np.linalg.norm(n)
     proj = _corners(extents, box) @ n
     d_min, d_max = proj.min(), proj.max()
-    dh = (d_max - d_min) / count
-    return d_min + (np.arange(count) + 0.5) * dh, float(dh)
+    return float(d_min), float((d_max - d_min) / count)
 
 
 def half_angle_direction(wv, wl) -> tuple[np.ndarray, bool]:
@@ -205,6 +212,10 @@ class SliceStack:
         How far that box was grown beyond the box (or the sub-box) so that the rasteriser's
         rounding never drops a sample inside (:func:`raster_margin`); 0: not grown. With a
         margin the passes that draw the polygons discard the fragments outside the box.
+    span : tuple or None
+        With :attr:`cut`: ``(d_min, dh, reversed)``, slice ``k`` lies on plane ``j = k`` (or
+        ``N - 1 - k`` reversed) at ``d_min + (j + 1/2) dh``, which slice.vert computes so in
+        float64 (the values of :attr:`distances`).
     """
 
     normal: np.ndarray
@@ -216,6 +227,7 @@ class SliceStack:
     first: np.ndarray
     bounds: tuple | None = None
     margin: float = 0.0
+    span: tuple | None = None
 
     @property
     def count(self) -> int:
@@ -226,17 +238,15 @@ class SliceStack:
     def cut(self) -> bool:
         """Whether the polygons are cut in the vertex shader (slice.vert with ``CUT``): the
         stack then holds no vertices, and nothing is uploaded for it."""
-        return self.cpu_vertices is None
+        return self.span is not None
 
     @functools.cached_property
     def vertices(self) -> np.ndarray:
         """Triangle-list positions ``(M, 3)`` float32 as drawn: the CPU's, or for a
-        :attr:`cut` stack the vertex shader's fans as :func:`cut_polygons` computes them
-        (degenerate triangles where a polygon has fewer than 6 vertices)."""
+        :attr:`cut` stack what slice.vert draws, :func:`cut_fans`."""
         if self.cpu_vertices is not None:
             return self.cpu_vertices
-        poly = cut_polygons(self.normal, self.distances, *self.bounds)
-        return poly[:, _FAN].reshape(-1, 3).astype(np.float32)
+        return cut_fans(self.normal, self.distances, *self.bounds).reshape(-1, 3)
 
     @functools.cached_property
     def slice_ids(self) -> np.ndarray:
@@ -283,28 +293,55 @@ def cut_polygons(normal, distances, lo, hi) -> np.ndarray:
     its least or greatest corner, or along a face there) a polygon of no area.
     """
     n = np.asarray(normal, dtype=np.float64)
-    d = np.asarray(distances, dtype=np.float64)[:, None]
+    d = np.asarray(distances, dtype=np.float64)
     corners = _corners(None, (lo, hi))
     proj = corners @ n
     front = int((n[0] < 0) | ((n[1] < 0) << 1) | ((n[2] < 0) << 2))
     out = np.empty((len(d), 6, 3))
+
+    def crossing(i, j, where):
+        """Where each plane crosses the edge between corners ``i`` and ``j`` (index arrays),
+        as the CPU cut computes it (:func:`_edge_hits`: from the corner of the lower index)."""
+        i, j = np.minimum(i, j), np.maximum(i, j)
+        a, den = proj[i], proj[j] - proj[i]
+        t = np.clip((d - a) / np.where(den != 0, den, 1.0), 0.0, 1.0)[:, None]
+        return np.where(where[:, None], corners[i] + t * (corners[j] - corners[i]), 0.0)
+
+    every = np.ones(len(d), dtype=bool)
     for a in range(3):
         b = (a + 1) % 3
         c1 = front ^ (1 << a)
-        path = [front, c1, c1 ^ (1 << b), front ^ 7]
-        # the plane's way along the path: each edge's share of it, 0 before the edge, 1 past
-        e, step = proj[path[:-1]], proj[path[1:]] - proj[path[:-1]]
-        t = np.where(
-            step > 0, np.clip((d - e) / np.where(step > 0, step, 1.0), 0.0, 1.0), 1.0 * (d > e)
-        )
-        pa = corners[front] + t @ (corners[path[1:]] - corners[path[:-1]])
+        path = np.array([front, c1, c1 ^ (1 << b), front ^ 7])
+        k = (d > proj[path[1]]).astype(np.int64) + (d > proj[path[2]])  # the edge crossed
+        pa = crossing(path[k], path[k + 1], every)
+        # a plane off the box, or touching it at an end: that end (no area)
+        pa[d <= proj[front]] = corners[front]
+        pa[d >= proj[front ^ 7]] = corners[front ^ 7]
         out[:, 2 * a] = pa
         q0, q1 = front ^ (1 << b), path[2]  # the edge between paths a and a + 1
         r0, r1 = proj[q0], proj[q1]
         crosses = (d >= r0) & (d <= r1) & (r1 > r0)  # an end too: a plane along an edge
-        s = (d - r0) / (r1 - r0 if r1 > r0 else 1.0)
-        out[:, 2 * a + 1] = np.where(crosses, corners[q0] + s * (corners[q1] - corners[q0]), pa)
+        q = crossing(np.full(len(d), q0), np.full(len(d), q1), crosses)
+        out[:, 2 * a + 1] = np.where(crosses[:, None], q, pa)
     return out
+
+
+def cut_fans(normal, distances, lo, hi) -> np.ndarray:
+    """What slice.vert draws for each plane: ``(N, 12, 3)`` float32, the fan of 4 triangles
+    ``(0, j, j + 1)`` over the CPU's polygon (:func:`_polygons`: its 3 to 6 distinct vertices by
+    angle about their centroid), the vertex past the last repeated (triangles of no area); a
+    plane that misses the box repeats :func:`cut_polygons`' first vertex."""
+    lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    d = np.asarray(distances, dtype=np.float64)
+    rows, counts = _polygons(np.asarray(normal, dtype=np.float64), d, hi - lo, (lo, hi))
+    rows = rows.astype(np.float32)
+    start = np.cumsum(counts) - counts
+    pick = start[:, None] + np.minimum(_FAN[None, :], np.maximum(counts, 1)[:, None] - 1)
+    out = rows[np.minimum(pick, max(len(rows) - 1, 0))] if len(rows) else np.zeros((len(d), 12, 3))
+    empty = counts < 3
+    if empty.any():
+        out[empty] = cut_polygons(normal, d[empty], lo, hi)[:, :1].astype(np.float32)
+    return out.astype(np.float32)
 
 
 def cut_live(normal, distances, lo, hi) -> np.ndarray:
@@ -446,16 +483,16 @@ def _stack(
     bounds=None,
     planes=None,
     margin=0.0,
-    cut=False,
+    span=None,
 ) -> SliceStack:
     normal = np.asarray(normal, dtype=np.float64)
     extents = np.asarray(extents, dtype=np.float64)
     distances = np.asarray(distances, dtype=np.float64)
-    if cut and planes is None:  # cut in the vertex shader: no vertices, a fixed fan a slice
+    if span is not None and planes is None:  # cut in slice.vert: no vertices, a fan a slice
         first = np.arange(len(distances) + 1, dtype=np.int64) * FAN_VERTICES
         box = _grown(extents, bounds, 0.0)
         return SliceStack(
-            normal, distances, float(spacing), front_to_back, None, None, first, box, margin
+            normal, distances, float(spacing), front_to_back, None, None, first, box, margin, span
         )
     if planes is None:
         rows, counts = _polygons(normal, distances, extents, bounds)
@@ -564,9 +601,11 @@ def view_aligned_stack(
     there)."""
     wv = np.asarray(wv, dtype=np.float64)
     wv = wv / np.linalg.norm(wv)
-    d, dh = slice_distances(wv, extents, count, box)
+    d_min, dh = _slice_span(wv, extents, count, box)
+    d = d_min + (np.arange(count) + 0.5) * dh
     bounds, margin = _polygon_bounds(wv, extents, bounds, slab * dh, rasters)
-    return _stack(wv, d[::-1].copy(), dh, False, extents, bounds, None, margin, cut)
+    span = (d_min, dh, True) if cut else None
+    return _stack(wv, d[::-1].copy(), dh, False, extents, bounds, None, margin, span)
 
 
 def slab_reach(normal, extents, eye=None, view=None, light_position=None, light=None) -> float:
@@ -671,9 +710,11 @@ def half_angle_stack(
         h, front_to_back = half_angle_direction(wv, wl)
     else:
         h, front_to_back = point_light_direction(wv, light_position, extents)
-    d, dh = slice_distances(h, extents, count, box)
+    d_min, dh = _slice_span(h, extents, count, box)
+    d = d_min + (np.arange(count) + 0.5) * dh
     bounds, margin = _polygon_bounds(h, extents, bounds, slab * dh, rasters)
-    return _stack(h, d, dh, front_to_back, extents, bounds, planes, margin, cut)
+    span = (d_min, dh, False) if cut else None
+    return _stack(h, d, dh, front_to_back, extents, bounds, planes, margin, span)
 
 
 def light_matrix(

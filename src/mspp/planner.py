@@ -610,6 +610,9 @@ def plan_frame(
         "u_lv_d": (0.0, 0.0, 0.0),
         # half-angle slicing: read on the sample's plane, as half-angle's buffer holds it
         "u_lv_at_plane": int(m.casts_shadows),
+        "u_cut_reverse": int(stack.cut and stack.span[2]),
+        "u_cut_d": stack.span[:2] if stack.cut else (0.0, 0.0),
+        "u_cut_h": stack.normal,
         "u_cut_lo": stack.bounds[0] if stack.cut else zero3,
         "u_cut_hi": stack.bounds[1] if stack.cut else zero3,
     }

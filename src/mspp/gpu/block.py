@@ -8,8 +8,8 @@ missing or an unknown name: a value cannot silently stay zero, nor be provided f
 
 std140 (OpenGL 4.6 core spec §7.6.2.2): scalars align to 4 bytes, ``vec2`` to 8, ``vec3`` and
 ``vec4`` to 16 (a ``vec3`` occupies 12, so a scalar can follow it in the same 16 bytes),
-``mat4`` is four ``vec4`` columns, ``vec4[N]`` N consecutive ``vec4``; the block's size is
-rounded up to 16.
+``mat4`` is four ``vec4`` columns, ``vec4[N]`` N consecutive ``vec4``; ``double`` aligns to 8,
+``dvec2`` to 16, ``dvec3`` to 32 (occupying 24); the block's size is rounded up to 16.
 """
 
 from __future__ import annotations
@@ -29,6 +29,9 @@ _TYPES = {
     "vec4": ("<f4", (4,), 16),
     "ivec2": ("<i4", (2,), 8),
     "mat4": ("<f4", (4, 4), 16),
+    "double": ("<f8", (), 8),
+    "dvec2": ("<f8", (2,), 16),
+    "dvec3": ("<f8", (3,), 32),
 }
 
 
@@ -69,7 +72,7 @@ class UniformBlock:
             names.append(fname)
             formats.append((base, shape) if shape else base)
             offsets.append(offset)
-            offset += int(np.dtype((base, shape)).itemsize) if shape else 4
+            offset += int(np.dtype((base, shape)).itemsize if shape else np.dtype(base).itemsize)
         if len(set(names)) != len(names):
             raise ShaderError(f"uniform block {name}: a member is declared twice")
         self.size = -(-offset // 16) * 16
