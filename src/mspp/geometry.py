@@ -26,6 +26,7 @@ __all__ = [
     "band_covers",
     "box_corners",
     "brick_stack",
+    "crossing_bounds",
     "cut_fans",
     "cut_live",
     "cut_polygons",
@@ -342,6 +343,27 @@ def cut_fans(normal, distances, lo, hi) -> np.ndarray:
     if empty.any():
         out[empty] = cut_polygons(normal, d[empty], lo, hi)[:, :1].astype(np.float32)
     return out.astype(np.float32)
+
+
+def crossing_bounds(normal, distances, lo, hi, clip: np.ndarray, size):
+    """Per plane, the pixel rectangle of its polygon's vertices (where it crosses the edges of
+    the box ``[lo, hi]``) projected through ``clip`` onto a ``size = (W, H)`` raster: ``(lo,
+    hi)``, each ``(N, 2)``; ``inf`` and ``-inf`` for a plane that misses the box. From the
+    ``(12, N)`` edge parameters alone, no polygon: a point's projection is linear in its
+    parameter along its edge."""
+    p0, diff, a, den, parallel = _edge_frame(np.asarray(normal, dtype=np.float64), None, (lo, hi))
+    t = (np.asarray(distances, dtype=np.float64)[None, :] - a[:, None]) / den[:, None]
+    valid = (~parallel)[:, None] & (t >= -_EPS) & (t <= 1 + _EPS)
+    t = np.clip(t, 0.0, 1.0)
+    m = np.asarray(clip, dtype=np.float64)[[0, 1, 3]]
+    base, step = p0 @ m[:, :3].T + m[:, 3], diff @ m[:, :3].T  # (12, 3): x, y, w
+    w = base[:, 2, None] + t * step[:, 2, None]
+    out = np.empty((2, len(t[0]), 2))
+    for c in range(2):
+        px = ((base[:, c, None] + t * step[:, c, None]) / w * 0.5 + 0.5) * size[c]
+        out[0, :, c] = np.where(valid, px, np.inf).min(axis=0)
+        out[1, :, c] = np.where(valid, px, -np.inf).max(axis=0)
+    return out[0], out[1]
 
 
 def cut_live(normal, distances, lo, hi) -> np.ndarray:
@@ -825,7 +847,13 @@ def raster_margin(clip: np.ndarray, size, normal, box, pixels: float = 0.25) -> 
     )
     jac *= 0.5 * np.asarray(size, dtype=np.float64)[None, :, None]  # pixels per world unit
     u, v = _plane_basis(np.asarray(normal, dtype=np.float64))
-    stretch = np.linalg.svd(jac @ np.stack([u, v], axis=1), compute_uv=False)[:, -1].min()
+    # the smaller singular value of each corner's 2 x 2 map of the plane onto the raster, in
+    # closed form (an SVD of eight 2 x 2 matrices costs a NumPy call's overhead many times)
+    a, b = jac @ u, jac @ v  # (8, 2): its columns
+    frob = (a * a).sum(axis=1) + (b * b).sum(axis=1)
+    det = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    small = 2.0 * det * det / (frob + np.sqrt(np.maximum(frob * frob - 4.0 * det * det, 0.0)))
+    stretch = float(np.sqrt(np.maximum(small, 0.0)).min())
     return cap if stretch * cap <= pixels else pixels / float(stretch)
 
 

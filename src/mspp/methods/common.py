@@ -34,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..frame import Binding, Composite, Occluders, Shadow, Space, SurfaceRead
-from ..geometry import band_covers, cut_live, cut_polygons
+from ..geometry import band_covers, crossing_bounds
 from ..gpu.specs import TextureSpec
 from ..lightvolume import ROLE as LIGHT_VOLUME
 from ..plan import Frame, Pass, PlanBuilder, Program
@@ -224,19 +224,22 @@ def light_regions(f: Frame) -> np.ndarray:
     """Per group, the light-buffer rectangle ``(x, y, w, h)`` its slices cover, grown by two
     texels for the 2 x 2 footprint of the bilinear reads (``(0, 0, 0, 0)`` for none)."""
     st, r = f.stack, f.light_size
+    out = np.zeros((len(f.groups), 4), dtype=np.int64)
+    if st.cut:  # the polygons slice.vert cuts: from each plane's edge crossings
+        plo, phi = crossing_bounds(st.normal, st.distances, *st.bounds, f.light_vp, (r, r))
+        if len(plo):  # the groups are consecutive runs of slices from slice 0
+            lo = np.minimum.reduceat(plo, f.groups[:, 0], axis=0)
+            hi = np.maximum.reduceat(phi, f.groups[:, 0], axis=0)
+            live = np.isfinite(lo[:, 0])
+            lo = np.clip(np.floor(lo[live]) - 2, 0, r).astype(np.int64)
+            hi = np.clip(np.ceil(hi[live]) + 2, 0, r).astype(np.int64)
+            out[live] = np.concatenate([lo, hi - lo], axis=1)
+        return out
     # float32 is plenty: the rectangle grows by two texels
     m = f.light_vp[[0, 1, 3]].astype(np.float32)
-    if st.cut:  # the polygons slice.vert cuts, 6 vertices a slice, those of no area left out
-        live = cut_live(st.normal, st.distances, *st.bounds)
-        verts = cut_polygons(st.normal, st.distances, *st.bounds).astype(np.float32)
-        verts = verts.reshape(-1, 3)[np.repeat(live, 6)]
-        first = np.concatenate([[0], np.cumsum(6 * live)])
-    else:
-        verts, first = st.vertices, st.first
-    clip = verts @ m[:, :3].T + m[:, 3]
+    clip = st.vertices @ m[:, :3].T + m[:, 3]
     texels = (clip[:, :2] / clip[:, 2:] * 0.5 + 0.5) * r
-    a, b = first[f.groups[:, 0]], first[f.groups[:, 1]]
-    out = np.zeros((len(f.groups), 4), dtype=np.int64)
+    a, b = st.first[f.groups[:, 0]], st.first[f.groups[:, 1]]
     live = b > a
     if len(texels) and live.any():
         # the groups' vertex ranges follow one another (empty ones hold nothing), so each
