@@ -444,3 +444,36 @@ def test_bad_render_arguments(make_renderer):
         r.render("engine.nrrd")
     with pytest.raises(mspp.InputError, match="real number type"):
         r.render(np.zeros((4, 4, 4), complex))
+
+
+@pytest.mark.parametrize(
+    ("method", "n"), [("view-aligned", None), ("mip", None), ("half-angle", None), ("mspp", 4)]
+)
+def test_slices_cut_in_the_vertex_shader_give_the_cpu_image(make_renderer, is_llvmpipe, method, n):
+    """Renderer.slice_cut "gpu" (slice.vert cuts each plane) and "cpu" (NumPy cuts them, the
+    vertex buffer of before): the same triangles, so the same image bit for bit, also with a
+    point light, a crop and a clip plane, surfaces, translucency and an orthographic camera;
+    "auto" takes the CPU on llvmpipe."""
+    vol = _synthetic()
+    gpu, cpu = make_renderer((72, 56)), make_renderer((72, 56))
+    assert cpu.slice_cut == "auto"
+    assert cpu.plan(vol, tf=SYN_TF, method=method).frame.stack.cut != is_llvmpipe
+    gpu.slice_cut, cpu.slice_cut = "gpu", "cpu"
+    base = {**synthetic_scene(LIGHTS["front-to-back"]), "slices": 61, "light_size": 40}
+    if n is not None:
+        base["slices_per_pass"] = n
+    for extra in (
+        {},
+        {"shadows": False},
+        {"light": mspp.PointLight(position=(1.2, 1.4, 1.6), space="world")},
+        {"crop": (0.1, 0.9, 0.0, 0.8, 0.2, 1.0), "clip_planes": [(1, 1, 0, 0.05)]},
+        {"illumination": mspp.Illumination(translucency=0.5)},
+        {"camera": Camera(azimuth=90, elevation=0, projection="orthographic")},
+        {"ground": True},
+    ):
+        kw = {**base, **extra}
+        pa, pb = gpu.plan(vol, method=method, **kw), cpu.plan(vol, method=method, **kw)
+        assert pa.frame.stack.cut and not pb.frame.stack.cut, extra
+        np.testing.assert_array_equal(gpu.execute(pa), cpu.execute(pb), err_msg=str(extra))
+    with pytest.raises(mspp.InputError, match="slice_cut"):
+        gpu.slice_cut = "vertex"

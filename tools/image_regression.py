@@ -1,13 +1,15 @@
 """Image regression across a refactoring: every method x every illumination variant on two
 datasets, written to PNGs, and a comparison of two such folders.
 
-    .venv/bin/python tools/image_regression.py write DIR [--fresh]  # every case into DIR
+    .venv/bin/python tools/image_regression.py write DIR [--fresh] [--slice-cut gpu]
     .venv/bin/python tools/image_regression.py compare OLD NEW [--tolerance 1]
 
 Run ``write`` on the code before a change (e.g. in a ``git worktree`` of the old commit, with
 ``PYTHONPATH=OLD_CHECKOUT/src``) and after it, then ``compare``: it prints the largest channel
 difference (in 1/255) of every case and exits 1 when one exceeds the tolerance. The images are
-not committed. Only the public API is used, so the same script runs on old and new code.
+not committed. Only the public API is used, so the same script runs on old and new code
+(``--slice-cut`` sets ``Renderer.slice_cut`` where the code has it: ``gpu`` renders llvmpipe's
+images with the polygons cut in the vertex shader, which ``auto`` leaves to the CPU there).
 """
 
 from __future__ import annotations
@@ -65,9 +67,16 @@ def variants():
     )
 
 
-def write(out: Path, fresh: bool) -> None:
+def _renderer(cut: str | None) -> mspp.Renderer:
+    r = mspp.Renderer(size=SIZE)
+    if cut is not None and hasattr(r, "slice_cut"):
+        r.slice_cut = cut
+    return r
+
+
+def write(out: Path, fresh: bool, cut: str | None = None) -> None:
     out.mkdir(parents=True, exist_ok=True)
-    shared = None if fresh else mspp.Renderer(size=SIZE)
+    shared = None if fresh else _renderer(cut)
     for dname, (fname, tf) in DATA.items():
         vol = mspp.load(DATASETS / fname)
         vol = vol.with_window(vol.suggested_window())
@@ -76,7 +85,7 @@ def write(out: Path, fresh: bool) -> None:
                 kw = {"camera": mspp.Camera(azimuth=40, elevation=25), **kw}
                 if n is not None:
                     kw["slices_per_pass"] = n
-                r = shared or mspp.Renderer(size=SIZE)
+                r = shared or _renderer(cut)
                 img = r.render(vol, tf=tf, method=method, slices=SLICES, **kw)
                 name = f"{dname}-{method}{'' if n is None else f'-n{n}'}-{vname}.png"
                 Image.fromarray(img).save(out / name)
@@ -116,13 +125,14 @@ def main() -> int:
         action="store_true",
         help="a new Renderer for every image (by default one renders all, as a viewer would)",
     )
+    w.add_argument("--slice-cut", choices=("auto", "gpu", "cpu"), help="Renderer.slice_cut")
     c = sub.add_parser("compare")
     c.add_argument("old", type=Path)
     c.add_argument("new", type=Path)
     c.add_argument("--tolerance", type=int, default=1)
     a = p.parse_args()
     if a.cmd == "write":
-        write(a.dir, a.fresh)
+        write(a.dir, a.fresh, a.slice_cut)
         return 0
     return compare(a.old, a.new, a.tolerance)
 

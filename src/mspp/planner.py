@@ -365,6 +365,7 @@ def plan_frame(
     surfaces: SurfaceSet | None = None,
     surfaces_key: object = None,
     share=None,
+    gpu_cut: bool = True,
 ) -> FramePlan:
     """Plan one frame (no GL).
 
@@ -388,6 +389,10 @@ def plan_frame(
         Sort-last rendering (ALGORITHMS.md §10): the frame is the global one (slices, groups,
         matrices), drawn over this rank's box of bricks only: its bricks and their neighbours
         resident, its box the crop every sample is tested against (clip.glsl).
+    gpu_cut : bool
+        Cut the slice polygons in the vertex shader (slice.vert, ``CUT``; the plan then holds
+        no slice vertices) rather than in NumPy; the same triangles either way
+        (:attr:`mspp.Renderer.slice_cut`).
     """
     s = settings
     camera = camera or _DEFAULTS[0]
@@ -490,7 +495,7 @@ def plan_frame(
     rasters = [(eye_vp, (w, h))] + ([(light_vp, (light_size,) * 2)] if shadows else [])
     # the slice passes' polygons are cut in the vertex shader (slice.vert), bricked ones below
     stack = m.slices(
-        wv, wl, extents, slices, bounds, light_pos, planes, rasters, clip.box, slab, cut=True
+        wv, wl, extents, slices, bounds, light_pos, planes, rasters, clip.box, slab, gpu_cut
     )
     bricks = None
     if volume.layout is not None:

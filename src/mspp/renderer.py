@@ -226,6 +226,14 @@ class _VolumeSlot:
         return up.array
 
 
+def _one_of(name: str, value: str, choices: tuple[str, ...]) -> str:
+    """``value`` if it is one of ``choices``, else an :class:`InputError` naming them."""
+    if value not in choices:
+        listed = ", ".join(repr(c) for c in choices[:-1]) + f" or {choices[-1]!r}"
+        raise InputError(f"{name} must be {listed}, got {value!r}")
+    return value
+
+
 class Renderer:
     """Offscreen volume renderer that keeps its GPU resources between frames.
 
@@ -278,6 +286,23 @@ class Renderer:
         self._fallback: str | None = None  # why the last bricked plan was downsampled instead
         self._reducer: BlockReducer | None = None
         self.occupancy = "auto"
+        self.slice_cut = "auto"
+
+    @property
+    def slice_cut(self) -> str:
+        """Where the slice polygons of half-angle, MSPP and view-aligned frames are cut:
+        ``"gpu"``, in the vertex shader from the plane index (slice.vert; the plan holds no
+        slice vertices and nothing is uploaded for them); ``"cpu"``, in NumPy
+        (:mod:`mspp.geometry`); ``"auto"`` (the default), the GPU on a hardware driver and
+        the CPU on a software one (llvmpipe), where the shader's vertices, 12 a slice each
+        cutting the whole polygon in float64, cost the same CPU cores several times what
+        planning them does. The same triangles bit for bit (tested), hence the same image.
+        Bricked frames are always cut on the CPU, per brick."""
+        return self._slice_cut
+
+    @slice_cut.setter
+    def slice_cut(self, value: str) -> None:
+        self._slice_cut = _one_of("slice_cut", value, ("auto", "gpu", "cpu"))
 
     @property
     def occupancy(self) -> str:
@@ -292,9 +317,7 @@ class Renderer:
 
     @occupancy.setter
     def occupancy(self, value: str) -> None:
-        if value not in ("auto", "gpu", "numpy"):
-            raise InputError(f"occupancy must be 'auto', 'gpu' or 'numpy', got {value!r}")
-        self._occupancy = value
+        self._occupancy = _one_of("occupancy", value, ("auto", "gpu", "numpy"))
 
     @property
     def keep_frames(self) -> int:
@@ -583,13 +606,19 @@ class Renderer:
             surfaces=surfaces,
             surfaces_key=surfaces_key,
             share=self.share,
+            gpu_cut=self._choice(self._slice_cut),
         )
 
-    def _gpu_blocks(self) -> bool:
-        if self._occupancy == "auto":
+    def _choice(self, setting: str) -> bool:
+        """An ``"auto"`` / ``"gpu"`` setting: the GPU, or with ``"auto"`` the GPU on a
+        hardware driver only (a software one runs the GPU's work on the CPU cores)."""
+        if setting == "auto":
             software = ("llvmpipe", "softpipe", "swrast")
             return not any(name in self.caps.renderer.lower() for name in software)
-        return self._occupancy == "gpu"
+        return setting == "gpu"
+
+    def _gpu_blocks(self) -> bool:
+        return self._choice(self._occupancy)
 
     def _blocks(self, volume: Volume, upload: VolumeUpload, info) -> tuple:
         """The per-block min / max of the volume held (:attr:`occupancy` says where): on the

@@ -202,6 +202,14 @@ def add_bench_parser(sub) -> None:
         " that costs nothing",
     )
     c.add_argument(
+        "--slice-cut",
+        choices=("auto", "gpu", "cpu"),
+        default="auto",
+        help="the paper's tables and --table overhead: where the slice polygons are cut"
+        " (mspp.Renderer.slice_cut: in the vertex shader, in NumPy; default auto: the GPU on"
+        " a hardware driver, the CPU on llvmpipe)",
+    )
+    c.add_argument(
         "--slices",
         nargs="+",
         type=setting_type(SETTINGS["slices"]),
@@ -429,6 +437,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     peer_slices = args.peer_slices or [max(n for t in tables for n in t.slices)]
     # peers are released after mspp's renderer (see PeerResult.release)
     with ExitStack() as releases, Renderer(size=opts.size) as r:
+        r.slice_cut = args.slice_cut
         # the cases are interleaved frame by frame: each keeps its buffers (Renderer.keep_frames)
         r.keep_frames = sum(len(t.cases) for t in tables)
         check_cases(tables, r.max_targets)
@@ -494,6 +503,7 @@ def _cmd_overhead(args: argparse.Namespace, table: Table) -> int:
                     f" {r.gl_description}); or an earlier context of this process came first"
                 )
             threading = check_threading(r.ctx, before)
+            r.slice_cut = args.slice_cut
             r.keep_frames = len(table.cases)  # interleaved: each case keeps its buffers
             check_cases([table], r.max_targets)
             out.mkdir(parents=True, exist_ok=True)
