@@ -32,7 +32,8 @@ TF = mspp.TransferFunction.preset("grayscale")
 
 
 def plan(method="mspp", slices=10, n=4, shadows=True, size=(32, 24), **kw) -> mspp.FramePlan:
-    scene = {k: kw.pop(k) for k in ("camera", "light", "illumination", "surfaces") if k in kw}
+    keys = ("camera", "light", "illumination", "surfaces", "gpu_cut")
+    scene = {k: kw.pop(k) for k in keys if k in kw}
     settings = mspp.RenderSettings(
         method=method, slices=slices, slices_per_pass=n, shadows=shadows, light_size=32, **kw
     )
@@ -246,3 +247,21 @@ def test_slice_polygons_are_cut_in_the_vertex_shader(method):
     ]
     assert slice_cmds and all(c.first == 12 * c.start for c in slice_cmds)
     assert all(c.count == 12 * (c.stop - c.start) for c in slice_cmds)
+
+
+@pytest.mark.parametrize("point", [False, True])
+def test_light_rectangles_from_edge_crossings_are_those_of_the_polygons(point):
+    """MSPP's attenuation rectangles from the planes' edge crossings (geometry.crossing_bounds)
+    are those of the polygons' vertices (the path a bricked frame takes), on several views."""
+    from dataclasses import replace
+
+    from mspp.methods.common import light_regions
+
+    light = mspp.PointLight(position=(1.2, 1.4, 1.6), space="world") if point else None
+    for az in range(0, 360, 45):
+        cam = mspp.Camera(azimuth=az, elevation=30 - az / 8)
+        for cut in (True, False):
+            f = plan("mspp", slices=48, n=4, camera=cam, light=light, gpu_cut=cut).frame
+            want = light_regions(replace(f, bricked=True))  # from st.vertices
+            np.testing.assert_array_equal(light_regions(f), want)
+            assert (want[:, 2:] > 0).any()

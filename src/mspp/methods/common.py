@@ -225,8 +225,10 @@ def light_regions(f: Frame) -> np.ndarray:
     texels for the 2 x 2 footprint of the bilinear reads (``(0, 0, 0, 0)`` for none)."""
     st, r = f.stack, f.light_size
     out = np.zeros((len(f.groups), 4), dtype=np.int64)
-    if st.cut:  # the polygons slice.vert cuts: from each plane's edge crossings
-        plo, phi = crossing_bounds(st.normal, st.distances, *st.bounds, f.light_vp, (r, r))
+    if not f.bricked:  # from each plane's edge crossings: its polygon's vertices, unordered
+        half = 0.5 * np.asarray(f.extent, dtype=np.float64)
+        lo, hi = (-half, half) if st.bounds is None else st.bounds
+        plo, phi = crossing_bounds(st.normal, st.distances, lo, hi, f.light_vp, (r, r))
         if len(plo):  # the groups are consecutive runs of slices from slice 0
             lo = np.minimum.reduceat(plo, f.groups[:, 0], axis=0)
             hi = np.maximum.reduceat(phi, f.groups[:, 0], axis=0)
@@ -235,7 +237,7 @@ def light_regions(f: Frame) -> np.ndarray:
             hi = np.clip(np.ceil(hi[live]) + 2, 0, r).astype(np.int64)
             out[live] = np.concatenate([lo, hi - lo], axis=1)
         return out
-    # float32 is plenty: the rectangle grows by two texels
+    # bricked: the pieces drawn. float32 is plenty: the rectangle grows by two texels
     m = f.light_vp[[0, 1, 3]].astype(np.float32)
     clip = st.vertices @ m[:, :3].T + m[:, 3]
     texels = (clip[:, :2] / clip[:, 2:] * 0.5 + 0.5) * r
