@@ -644,7 +644,7 @@ def test_cut_polygons_are_the_cpu_polygons(seed):
     """The vertex shader's cut (geometry.cut_polygons, its NumPy reference): the same vertices
     as the CPU's de-duplicated polygons, the same area (repeated vertices add triangles of none),
     also for planes through corners and along edges, and nothing for planes off the box."""
-    from mspp.geometry import _polygons, cut_live, cut_polygons
+    from mspp.geometry import _polygons, cut_polygons
 
     rng = np.random.default_rng(seed)
     normals = [rng.normal(size=3) for _ in range(12)]
@@ -661,12 +661,12 @@ def test_cut_polygons_are_the_cpu_polygons(seed):
         d = np.concatenate([d, inner, [proj.min() - 0.1, proj.max() + 0.1]])
         rows, counts = _polygons(n, d, ext, (lo, hi))
         poly = cut_polygons(n, d, lo, hi)
-        live = cut_live(n, d, lo, hi)
+        live = (d >= proj.min()) & (d <= proj.max())  # the planes that meet the box
         start = np.cumsum(counts) - counts
         for k in range(len(d)):
             ref = rows[start[k] : start[k] + counts[k]]
             assert abs(_polygon_area(poly[k]) - _polygon_area(ref)) < 1e-12
-            assert live[k] == (proj.min() <= d[k] <= proj.max()) >= (counts[k] >= 3)
+            assert live[k] >= (counts[k] >= 3)
             if counts[k] >= 3:
                 gap = np.linalg.norm(poly[k][:, None] - ref[None], axis=-1)
                 assert gap.min(axis=1).max() < 1e-12 and gap.min(axis=0).max() < 1e-12

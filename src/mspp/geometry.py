@@ -3,7 +3,9 @@
 The volume's box is centred at the origin with the given extents. A slice is the polygon where a
 plane ``dot(normal, x) = d`` cuts the box: 3 to 6 vertices, ordered counter-clockwise about the
 normal. A :class:`SliceStack` is the ``N`` slices an algorithm draws, in the order it draws them,
-triangulated into one vertex array where each vertex carries its slice number.
+triangulated into one vertex array where each vertex carries its slice number, or (a ``cut``
+stack) only the planes and the box, which slice.vert cuts the same triangles from on the GPU:
+:func:`cut_polygons` is that cut in NumPy, :func:`cut_fans` what it draws.
 
 Lights: a directional light gets an orthographic light projection along its direction
 (:func:`light_matrix`); a point light a perspective one from its position
@@ -28,7 +30,6 @@ __all__ = [
     "brick_stack",
     "crossing_bounds",
     "cut_fans",
-    "cut_live",
     "cut_polygons",
     "half_angle_direction",
     "half_angle_stack",
@@ -364,15 +365,6 @@ def crossing_bounds(normal, distances, lo, hi, clip: np.ndarray, size):
         out[0, :, c] = np.where(valid, px, np.inf).min(axis=0)
         out[1, :, c] = np.where(valid, px, -np.inf).max(axis=0)
     return out[0], out[1]
-
-
-def cut_live(normal, distances, lo, hi) -> np.ndarray:
-    """Which planes of :func:`cut_polygons` meet the box ``[lo, hi]`` (between its least and
-    greatest corner along ``normal``, those included): the others miss it, and their
-    polygons are one corner repeated."""
-    proj = _corners(None, (lo, hi)) @ np.asarray(normal, dtype=np.float64)
-    d = np.asarray(distances, dtype=np.float64)
-    return (d >= proj.min()) & (d <= proj.max())
 
 
 def _edge_frame(normal: np.ndarray, extents, bounds=None):
