@@ -127,6 +127,7 @@ def test_glsl_reads_the_packed_block(gl):
     values, expected = {}, []
     for name, gtype, _ in FRAME.fields:
         shape = {"float": (), "int": (), "vec2": (2,), "vec3": (3,), "mat4": (4, 4)}.get(gtype)
+        shape = {"double": (), "dvec2": (2,), "dvec3": (3,)}.get(gtype, shape)
         if gtype.startswith("vec4["):  # an array of vec4: element by element
             shape = (int(gtype[5:-1]), 4)
         v = rng.integers(-1000, 1000, shape) if gtype == "int" else rng.normal(size=shape)
@@ -144,7 +145,7 @@ def test_glsl_reads_the_packed_block(gl):
                 for row in range(4):
                     lines.append(f"out_v[{k}] = {name}[{col}][{row}];")
                     k += 1
-        elif gtype in ("float", "int"):
+        elif gtype in ("float", "int", "double"):
             lines.append(f"out_v[{k}] = float({name});")
             k += 1
         elif gtype.startswith("vec4["):
@@ -154,7 +155,7 @@ def test_glsl_reads_the_packed_block(gl):
                     k += 1
         else:
             for c in range(int(gtype[-1])):
-                lines.append(f"out_v[{k}] = {name}[{c}];")
+                lines.append(f"out_v[{k}] = float({name}[{c}]);")
                 k += 1
     src = (
         "#version 430\n" + FRAME.glsl() + "\nlayout(local_size_x = 1) in;\n"
@@ -171,4 +172,65 @@ def test_glsl_reads_the_packed_block(gl):
     assert got.shape == expected.shape
     np.testing.assert_allclose(got, expected, rtol=1e-6)
     for obj in (prog, ubo, out):
+        obj.release()
+
+
+@pytest.mark.parametrize(
+    ("method", "camera"),
+    [
+        ("mspp", {}),
+        ("half-angle", {"azimuth": 90.0, "elevation": 0.0}),  # planes through box corners
+        ("view-aligned", {"azimuth": 45.0, "elevation": 0.0}),  # planes along z edges
+    ],
+)
+def test_slice_vert_cuts_the_polygons_of_the_numpy_reference(gl, method, camera):
+    """slice.vert with CUT, captured by transform feedback from a planned frame's block: the
+    fans of the CPU's polygons, vertex for vertex and bit for bit (geometry.cut_fans, the
+    stack's ``vertices``: the same triangles, so the rasteriser rounds as it did), on their
+    planes, each slice's fan covering the area of the CPU's polygon."""
+    import mspp
+    from mspp.geometry import _polygons
+    from mspp.gpu.specs import Capabilities
+    from mspp.planner import plan_frame, volume_info
+
+    data = np.zeros((12, 20, 16), dtype=np.float32)
+    vol = mspp.Volume(data, spacing=(1.0, 1.0, 1.3))
+    settings = mspp.RenderSettings(method=method, slices=33, slices_per_pass=4, light_size=16)
+    plan = plan_frame(
+        volume_info(vol),
+        settings,
+        (24, 16),
+        Capabilities(),
+        tf=mspp.TransferFunction.preset("grayscale"),
+        camera=mspp.Camera(**camera),
+    )
+    st = plan.frame.stack
+    assert st.cut and plan.vertices["slices"].records is None
+    src = SHADERS.compose("slice.vert", SPACE=0, CUT=1)
+    prog = gl.program(vertex_shader=src, varyings=["v_world"])
+    vao = gl.vertex_array(prog, [])
+    ubo = gl.buffer(plan.uniforms)
+    ubo.bind_to_uniform_block(FRAME.binding)
+    out = gl.buffer(reserve=12 * len(st.vertices))
+    fbo = gl.simple_framebuffer((1, 1))  # a complete framebuffer bound (nothing rasterised)
+    fbo.use()
+    vao.transform(out, vertices=int(st.first[-1]))
+    gl.detect_framebuffer(0).use()  # not the one released below
+    got = np.frombuffer(out.read(), dtype=np.float32).reshape(-1, 3)
+    np.testing.assert_array_equal(got, st.vertices)
+    tri = got.reshape(st.count, 4, 3, 3).astype(np.float64)
+    area = 0.5 * np.linalg.norm(
+        np.cross(tri[..., 1, :] - tri[..., 0, :], tri[..., 2, :] - tri[..., 0, :]), axis=-1
+    ).sum(axis=1)
+    rows, counts = _polygons(st.normal, st.distances, vol.extents, st.bounds)
+    start = np.cumsum(counts) - counts
+    for k in range(st.count):
+        p = rows[start[k] : start[k] + counts[k]]
+        want = 0.0
+        if len(p) >= 3:
+            e = np.cross(p[1:-1] - p[0], p[2:] - p[0])
+            want = 0.5 * float(np.linalg.norm(e.sum(axis=0)))
+        assert abs(area[k] - want) < 1e-5, k
+        assert np.allclose(got[12 * k : 12 * k + 12] @ st.normal, st.distances[k], atol=2e-6)
+    for obj in (vao, prog, ubo, out, fbo):
         obj.release()

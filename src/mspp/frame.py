@@ -207,6 +207,11 @@ FRAME = UniformBlock(
         ("u_lv_offset", "float", "... + u_lv_offset"),
         ("u_lv_map", "mat4", "directional: (x, 1) -> light volume texture coordinate of the"),
         ("u_lv_d", "vec3", "... light ray's crossing with plane d: + u_lv_d * d"),
+        ("u_cut_reverse", "int", "slice.vert (CUT): 1: slice k is plane N - 1 - k"),
+        ("u_cut_d", "dvec2", "CUT: plane j's offset along u_cut_h is x + (j + 1/2) y"),
+        ("u_cut_h", "dvec3", "CUT: the unit slice normal, float64 as the CPU cuts"),
+        ("u_cut_lo", "dvec3", "CUT: the box the polygons are cut from, low corner, world"),
+        ("u_cut_hi", "dvec3", "CUT: ... its high corner"),
     ],
 )
 """The frame's constants (see :func:`mspp.plan.frame_values` for how they are computed)."""

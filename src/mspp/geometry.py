@@ -3,7 +3,9 @@
 The volume's box is centred at the origin with the given extents. A slice is the polygon where a
 plane ``dot(normal, x) = d`` cuts the box: 3 to 6 vertices, ordered counter-clockwise about the
 normal. A :class:`SliceStack` is the ``N`` slices an algorithm draws, in the order it draws them,
-triangulated into one vertex array where each vertex carries its slice number.
+triangulated into one vertex array where each vertex carries its slice number, or (a ``cut``
+stack) only the planes and the box, which slice.vert cuts the same triangles from on the GPU:
+:func:`cut_polygons` is that cut in NumPy, :func:`cut_fans` what it draws.
 
 Lights: a directional light gets an orthographic light projection along its direction
 (:func:`light_matrix`); a point light a perspective one from its position
@@ -26,6 +28,9 @@ __all__ = [
     "band_covers",
     "box_corners",
     "brick_stack",
+    "crossing_bounds",
+    "cut_fans",
+    "cut_polygons",
     "half_angle_direction",
     "half_angle_stack",
     "light_matrix",
@@ -148,12 +153,18 @@ def slice_distances(normal, extents, count: int, box=None) -> tuple[np.ndarray, 
     along the unit ``normal`` (ALGORITHMS.md §4), or that of the sub-box ``box = (lo, hi)`` (a
     crop: the planes span what is kept).
     """
+    d_min, dh = _slice_span(normal, extents, count, box)
+    return d_min + (np.arange(count) + 0.5) * dh, dh
+
+
+def _slice_span(normal, extents, count: int, box=None) -> tuple[float, float]:
+    """``d_min`` and ``dh`` of :func:`slice_distances` (its offsets, the way it computes them:
+    ``d_min + (k + 1/2) dh``, as slice.vert does from these two in float64)."""
     n = np.asarray(normal, dtype=np.float64)
     n = n / np.linalg.norm(n)
     proj = _corners(extents, box) @ n
     d_min, d_max = proj.min(), proj.max()
-    dh = (d_max - d_min) / count
-    return d_min + (np.arange(count) + 0.5) * dh, float(dh)
+    return float(d_min), float((d_max - d_min) / count)
 
 
 def half_angle_direction(wv, wl) -> tuple[np.ndarray, bool]:
@@ -187,35 +198,64 @@ class SliceStack:
         Distance ``dh`` between neighbouring planes.
     front_to_back : bool
         Eye compositing order: "under" (True) or "over" (False).
-    vertices : numpy.ndarray, shape (M, 3), float32
-        Triangle-list positions; slice ``k``'s triangles are ``vertices[first[k]:first[k+1]]``.
-    slice_ids : numpy.ndarray, shape (M,), int32
-        Each vertex's slice number in drawing order.
+    cpu_vertices : numpy.ndarray, shape (M, 3), float32, or None
+        Triangle-list positions cut on the CPU; slice ``k``'s triangles are
+        ``cpu_vertices[first[k]:first[k+1]]``. None: the polygons are cut in the vertex shader
+        (:attr:`cut`), :data:`FAN_VERTICES` vertices a slice, from the plane index alone.
+    cpu_slice_ids : numpy.ndarray, shape (M,), int32, or None
+        Each CPU vertex's slice number in drawing order (None with :attr:`cut`).
     first : numpy.ndarray, shape (N + 1,), int64
         Vertex offsets of each slice; a run of slices is one contiguous range.
     bounds : tuple of numpy.ndarray or None
-        The sub-box ``(lo, hi)`` the polygons were cut from (None: the whole box). The planes
-        are always those of the whole box, so the samples do not depend on it.
+        The sub-box ``(lo, hi)`` the polygons were cut from (None: the whole box; always set
+        with :attr:`cut`). The planes are always those of the whole box, so the samples do
+        not depend on it.
     margin : float
         How far that box was grown beyond the box (or the sub-box) so that the rasteriser's
         rounding never drops a sample inside (:func:`raster_margin`); 0: not grown. With a
         margin the passes that draw the polygons discard the fragments outside the box.
+    span : tuple or None
+        With :attr:`cut`: ``(d_min, dh, reversed)``, slice ``k`` lies on plane ``j = k`` (or
+        ``N - 1 - k`` reversed) at ``d_min + (j + 1/2) dh``, which slice.vert computes so in
+        float64 (the values of :attr:`distances`).
     """
 
     normal: np.ndarray
     distances: np.ndarray
     spacing: float
     front_to_back: bool
-    vertices: np.ndarray
-    slice_ids: np.ndarray
+    cpu_vertices: np.ndarray | None
+    cpu_slice_ids: np.ndarray | None
     first: np.ndarray
     bounds: tuple | None = None
     margin: float = 0.0
+    span: tuple | None = None
 
     @property
     def count(self) -> int:
         """Number of slices ``N``."""
         return len(self.distances)
+
+    @property
+    def cut(self) -> bool:
+        """Whether the polygons are cut in the vertex shader (slice.vert with ``CUT``): the
+        stack then holds no vertices, and nothing is uploaded for it."""
+        return self.span is not None
+
+    @functools.cached_property
+    def vertices(self) -> np.ndarray:
+        """Triangle-list positions ``(M, 3)`` float32 as drawn: the CPU's, or for a
+        :attr:`cut` stack what slice.vert draws, :func:`cut_fans`."""
+        if self.cpu_vertices is not None:
+            return self.cpu_vertices
+        return cut_fans(self.normal, self.distances, *self.bounds).reshape(-1, 3)
+
+    @functools.cached_property
+    def slice_ids(self) -> np.ndarray:
+        """Each vertex's slice number in drawing order ``(M,)`` int32."""
+        if self.cpu_slice_ids is not None:
+            return self.cpu_slice_ids
+        return np.repeat(np.arange(self.count, dtype=np.int32), FAN_VERTICES)
 
     def vertex_range(self, start: int, stop: int) -> tuple[int, int]:
         """``(first_vertex, vertex_count)`` of slices ``start..stop-1``."""
@@ -228,6 +268,103 @@ class SliceStack:
         rec["p"] = self.vertices
         rec["s"] = self.slice_ids
         return rec
+
+
+FAN_VERTICES = 12
+"""Vertices of a slice cut in the vertex shader: the 4 triangles ``(0, j, j + 1)`` of the fan
+over :func:`cut_polygons`' 6 vertices (slice.vert, ``CUT``)."""
+
+_FAN = np.array([0, 1, 2, 0, 2, 3, 0, 3, 4, 0, 4, 5])
+
+
+def cut_polygons(normal, distances, lo, hi) -> np.ndarray:
+    """The slice polygons as slice.vert cuts them (``CUT``): ``(N, 6, 3)`` float64, the NumPy
+    reference of the vertex shader (Rezk-Salama and Kolb's box-plane intersection, GPU Gems 1
+    ch. 39).
+
+    From the box corner ``F`` of ``[lo, hi]`` least along ``normal``, three paths of three
+    edges each run to the opposite corner (path ``a`` flips axes ``a, a + 1, a + 2`` in turn),
+    and along each the offset grows monotonically, so every plane between the two corners
+    crosses each path once: vertices 0, 2, 4. Vertex ``2a + 1`` is the crossing with the one
+    edge between paths ``a`` and ``a + 1`` that no path takes (from ``F`` flipped in axis
+    ``a + 1`` to path ``a``'s third corner) where the plane crosses it, else vertex ``2a``
+    again. That is the polygon of the box's edges the plane crosses, in order around it, with
+    repeated vertices where it has fewer than 6 (a plane through a corner repeats that corner:
+    the fan's triangles there have no area, as the CPU cut's de-duplicated points give none); a
+    plane that misses the box gives 6 copies of one corner, and one that only touches it (at
+    its least or greatest corner, or along a face there) a polygon of no area.
+    """
+    n = np.asarray(normal, dtype=np.float64)
+    d = np.asarray(distances, dtype=np.float64)
+    corners = _corners(None, (lo, hi))
+    proj = corners @ n
+    front = int((n[0] < 0) | ((n[1] < 0) << 1) | ((n[2] < 0) << 2))
+    out = np.empty((len(d), 6, 3))
+
+    def crossing(i, j, where):
+        """Where each plane crosses the edge between corners ``i`` and ``j`` (index arrays),
+        as the CPU cut computes it (:func:`_edge_hits`: from the corner of the lower index)."""
+        i, j = np.minimum(i, j), np.maximum(i, j)
+        a, den = proj[i], proj[j] - proj[i]
+        t = np.clip((d - a) / np.where(den != 0, den, 1.0), 0.0, 1.0)[:, None]
+        return np.where(where[:, None], corners[i] + t * (corners[j] - corners[i]), 0.0)
+
+    every = np.ones(len(d), dtype=bool)
+    for a in range(3):
+        b = (a + 1) % 3
+        c1 = front ^ (1 << a)
+        path = np.array([front, c1, c1 ^ (1 << b), front ^ 7])
+        k = (d > proj[path[1]]).astype(np.int64) + (d > proj[path[2]])  # the edge crossed
+        pa = crossing(path[k], path[k + 1], every)
+        # a plane off the box, or touching it at an end: that end (no area)
+        pa[d <= proj[front]] = corners[front]
+        pa[d >= proj[front ^ 7]] = corners[front ^ 7]
+        out[:, 2 * a] = pa
+        q0, q1 = front ^ (1 << b), path[2]  # the edge between paths a and a + 1
+        r0, r1 = proj[q0], proj[q1]
+        crosses = (d >= r0) & (d <= r1) & (r1 > r0)  # an end too: a plane along an edge
+        q = crossing(np.full(len(d), q0), np.full(len(d), q1), crosses)
+        out[:, 2 * a + 1] = np.where(crosses[:, None], q, pa)
+    return out
+
+
+def cut_fans(normal, distances, lo, hi) -> np.ndarray:
+    """What slice.vert draws for each plane: ``(N, 12, 3)`` float32, the fan of 4 triangles
+    ``(0, j, j + 1)`` over the CPU's polygon (:func:`_polygons`: its 3 to 6 distinct vertices by
+    angle about their centroid), the vertex past the last repeated (triangles of no area); a
+    plane that misses the box repeats :func:`cut_polygons`' first vertex."""
+    lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    d = np.asarray(distances, dtype=np.float64)
+    rows, counts = _polygons(np.asarray(normal, dtype=np.float64), d, hi - lo, (lo, hi))
+    rows = rows.astype(np.float32)
+    start = np.cumsum(counts) - counts
+    pick = start[:, None] + np.minimum(_FAN[None, :], np.maximum(counts, 1)[:, None] - 1)
+    out = rows[np.minimum(pick, max(len(rows) - 1, 0))] if len(rows) else np.zeros((len(d), 12, 3))
+    empty = counts < 3
+    if empty.any():
+        out[empty] = cut_polygons(normal, d[empty], lo, hi)[:, :1].astype(np.float32)
+    return out.astype(np.float32)
+
+
+def crossing_bounds(normal, distances, lo, hi, clip: np.ndarray, size):
+    """Per plane, the pixel rectangle of its polygon's vertices (where it crosses the edges of
+    the box ``[lo, hi]``) projected through ``clip`` onto a ``size = (W, H)`` raster: ``(lo,
+    hi)``, each ``(N, 2)``; ``inf`` and ``-inf`` for a plane that misses the box. From the
+    ``(12, N)`` edge parameters alone, no polygon: a point's projection is linear in its
+    parameter along its edge."""
+    p0, diff, a, den, parallel = _edge_frame(np.asarray(normal, dtype=np.float64), None, (lo, hi))
+    t = (np.asarray(distances, dtype=np.float64)[None, :] - a[:, None]) / den[:, None]
+    valid = (~parallel)[:, None] & (t >= -_EPS) & (t <= 1 + _EPS)
+    t = np.clip(t, 0.0, 1.0)
+    m = np.asarray(clip, dtype=np.float64)[[0, 1, 3]]
+    base, step = p0 @ m[:, :3].T + m[:, 3], diff @ m[:, :3].T  # (12, 3): x, y, w
+    w = base[:, 2, None] + t * step[:, 2, None]
+    out = np.empty((2, len(t[0]), 2))
+    for c in range(2):
+        px = ((base[:, c, None] + t * step[:, c, None]) / w * 0.5 + 0.5) * size[c]
+        out[0, :, c] = np.where(valid, px, np.inf).min(axis=0)
+        out[1, :, c] = np.where(valid, px, -np.inf).max(axis=0)
+    return out[0], out[1]
 
 
 def _edge_frame(normal: np.ndarray, extents, bounds=None):
@@ -352,11 +489,25 @@ def _fan(counts: np.ndarray) -> np.ndarray:
 
 
 def _stack(
-    normal, distances, spacing, front_to_back, extents, bounds=None, planes=None, margin=0.0
+    normal,
+    distances,
+    spacing,
+    front_to_back,
+    extents,
+    bounds=None,
+    planes=None,
+    margin=0.0,
+    span=None,
 ) -> SliceStack:
     normal = np.asarray(normal, dtype=np.float64)
     extents = np.asarray(extents, dtype=np.float64)
     distances = np.asarray(distances, dtype=np.float64)
+    if span is not None and planes is None:  # cut in slice.vert: no vertices, a fan a slice
+        first = np.arange(len(distances) + 1, dtype=np.int64) * FAN_VERTICES
+        box = _grown(extents, bounds, 0.0)
+        return SliceStack(
+            normal, distances, float(spacing), front_to_back, None, None, first, box, margin, span
+        )
     if planes is None:
         rows, counts = _polygons(normal, distances, extents, bounds)
     else:  # polygons for these planes only (increasing); the others get none
@@ -448,17 +599,27 @@ def _polygon_bounds(normal, extents, bounds, reach: float, rasters):
 
 
 def view_aligned_stack(
-    wv, extents, count: int, box=None, bounds=None, slab: float = 0.0, rasters=()
+    wv,
+    extents,
+    count: int,
+    box=None,
+    bounds=None,
+    slab: float = 0.0,
+    rasters=(),
+    cut: bool = False,
 ) -> SliceStack:
     """``count`` planes perpendicular to ``wv``, back-to-front (ALGORITHMS.md §3), spanning
     the sub-box ``box`` (a crop; None: the whole box), their polygons cut from ``bounds``
     grown by ``slab`` plane spacings (:func:`slab_reach`; recorded as the margin) and by the
-    largest :func:`raster_margin` of ``rasters`` (as :func:`half_angle_stack`)."""
+    largest :func:`raster_margin` of ``rasters`` (as :func:`half_angle_stack`; ``cut`` as
+    there)."""
     wv = np.asarray(wv, dtype=np.float64)
     wv = wv / np.linalg.norm(wv)
-    d, dh = slice_distances(wv, extents, count, box)
+    d_min, dh = _slice_span(wv, extents, count, box)
+    d = d_min + (np.arange(count) + 0.5) * dh
     bounds, margin = _polygon_bounds(wv, extents, bounds, slab * dh, rasters)
-    return _stack(wv, d[::-1].copy(), dh, False, extents, bounds, None, margin)
+    span = (d_min, dh, True) if cut else None
+    return _stack(wv, d[::-1].copy(), dh, False, extents, bounds, None, margin, span)
 
 
 def slab_reach(normal, extents, eye=None, view=None, light_position=None, light=None) -> float:
@@ -541,6 +702,7 @@ def half_angle_stack(
     rasters=(),
     box=None,
     slab: float = 0.0,
+    cut: bool = False,
 ) -> SliceStack:
     """``count`` planes perpendicular to the half-angle vector, nearest the light first (§4).
 
@@ -555,14 +717,18 @@ def half_angle_stack(
     recorded as :attr:`SliceStack.margin` (the fragments outside the box are to be discarded).
     ``slab``: the box (or ``bounds``) is grown by that many plane spacings first
     (:func:`slab_reach`, for pre-integrated slabs that enter the box between two planes).
+    ``cut``: the polygons are left to the vertex shader (:attr:`SliceStack.cut`,
+    :func:`cut_polygons`) unless ``planes`` asks for some.
     """
     if light_position is None:
         h, front_to_back = half_angle_direction(wv, wl)
     else:
         h, front_to_back = point_light_direction(wv, light_position, extents)
-    d, dh = slice_distances(h, extents, count, box)
+    d_min, dh = _slice_span(h, extents, count, box)
+    d = d_min + (np.arange(count) + 0.5) * dh
     bounds, margin = _polygon_bounds(h, extents, bounds, slab * dh, rasters)
-    return _stack(h, d, dh, front_to_back, extents, bounds, planes, margin)
+    span = (d_min, dh, False) if cut else None
+    return _stack(h, d, dh, front_to_back, extents, bounds, planes, margin, span)
 
 
 def light_matrix(
@@ -673,7 +839,13 @@ def raster_margin(clip: np.ndarray, size, normal, box, pixels: float = 0.25) -> 
     )
     jac *= 0.5 * np.asarray(size, dtype=np.float64)[None, :, None]  # pixels per world unit
     u, v = _plane_basis(np.asarray(normal, dtype=np.float64))
-    stretch = np.linalg.svd(jac @ np.stack([u, v], axis=1), compute_uv=False)[:, -1].min()
+    # the smaller singular value of each corner's 2 x 2 map of the plane onto the raster, in
+    # closed form (an SVD of eight 2 x 2 matrices costs a NumPy call's overhead many times)
+    a, b = jac @ u, jac @ v  # (8, 2): its columns
+    frob = (a * a).sum(axis=1) + (b * b).sum(axis=1)
+    det = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    small = 2.0 * det * det / (frob + np.sqrt(np.maximum(frob * frob - 4.0 * det * det, 0.0)))
+    stretch = float(np.sqrt(np.maximum(small, 0.0)).min())
     return cap if stretch * cap <= pixels else pixels / float(stretch)
 
 

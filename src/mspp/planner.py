@@ -403,6 +403,7 @@ def plan_frame(
     surfaces: SurfaceSet | None = None,
     surfaces_key: object = None,
     share=None,
+    gpu_cut: bool = True,
 ) -> FramePlan:
     """Plan one frame (no GL).
 
@@ -426,6 +427,10 @@ def plan_frame(
         Sort-last rendering (ALGORITHMS.md §10): the frame is the global one (slices, groups,
         matrices), drawn over this rank's box of bricks only: its bricks and their neighbours
         resident, its box the crop every sample is tested against (clip.glsl).
+    gpu_cut : bool
+        Cut the slice polygons in the vertex shader (slice.vert, ``CUT``; the plan then holds
+        no slice vertices) rather than in NumPy; the same triangles either way
+        (:attr:`mspp.Renderer.slice_cut`).
     """
     s = settings
     camera = camera or _DEFAULTS[0]
@@ -517,7 +522,10 @@ def plan_frame(
 
     # The slice polygons go through the eye's rasteriser and, shadowed, the light's.
     rasters = [(eye_vp, (w, h))] + ([(light_vp, (light_size,) * 2)] if shadows else [])
-    stack = m.slices(wv, wl, extents, slices, bounds, light_pos, planes, rasters, clip.box, slab)
+    # the slice passes' polygons are cut in the vertex shader (slice.vert), bricked ones below
+    stack = m.slices(
+        wv, wl, extents, slices, bounds, light_pos, planes, rasters, clip.box, slab, gpu_cut
+    )
     layers = None
     if light_volume:
         layers = light_volume_layers(volume, s, caps, wl, light_pos, clip)
@@ -644,6 +652,11 @@ def plan_frame(
         "u_lv_offset": 0.0,
         "u_lv_map": np.eye(4),
         "u_lv_d": (0.0, 0.0, 0.0),
+        "u_cut_reverse": int(stack.cut and stack.span[2]),
+        "u_cut_d": stack.span[:2] if stack.cut else (0.0, 0.0),
+        "u_cut_h": stack.normal,
+        "u_cut_lo": stack.bounds[0] if stack.cut else zero3,
+        "u_cut_hi": stack.bounds[1] if stack.cut else zero3,
     }
     lvol = None
     if light_volume:
@@ -673,7 +686,10 @@ def plan_frame(
     b.meta["slices"] = slices  # the count asked for or worked out (the stack may hold fewer)
     declare_volume(b, volume, bricks)
     declare_tables(b, volume, lut, occ_grid)
-    b.vertex_data("slices", stack.interleaved(), SLICE_ATTRIBUTES)
+    if stack.cut:  # drawn from gl_VertexID alone
+        b.vertex_data("slices", None, ())
+    else:
+        b.vertex_data("slices", stack.interleaved(), SLICE_ATTRIBUTES)
     declare_eye(b)
     if lvol is not None:  # built before the frame when it does not hold its key
         b.texture(LIGHT_VOLUME, lvol.spec)

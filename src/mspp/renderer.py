@@ -228,6 +228,14 @@ class _VolumeSlot:
         return up.array
 
 
+def _one_of(name: str, value: str, choices: tuple[str, ...]) -> str:
+    """``value`` if it is one of ``choices``, else an :class:`InputError` naming them."""
+    if value not in choices:
+        listed = ", ".join(repr(c) for c in choices[:-1]) + f" or {choices[-1]!r}"
+        raise InputError(f"{name} must be {listed}, got {value!r}")
+    return value
+
+
 class Renderer:
     """Offscreen volume renderer that keeps its GPU resources between frames.
 
@@ -262,7 +270,10 @@ class Renderer:
         self.ctx = create_context() if ctx is None else ctx
         self.caps = capabilities(self.ctx)
         self.executor = Executor(self.ctx, SHADERS, SAMPLERS, IMAGES, FRAME)
-        self.executor.flush = flusher()  # llvmpipe's rasterising without Python's lock
+        # llvmpipe rasterises in the thread that flushes: flushed at each target change without
+        # Python's lock, so a series' reader thread runs beside it; a hardware driver's GL calls
+        # return at once, and a flush a pass would only add to the CPU's cost per pass there
+        self.executor.flush = flusher() if self._software() else None
         self.stats: FrameStats | None = None
         self.profile = False  # time each pass (FrameStats.breakdown) instead of the frame
         # sort-last rendering (mspp.mpi): this rank's share of the bricks, planned with, and
@@ -283,6 +294,23 @@ class Renderer:
         self._stager: TextureStager | None = None  # None: not made yet; False: cannot be
         self._scene_settings: tuple | None = None  # (tf, settings) of the last plan
         self.occupancy = "auto"
+        self.slice_cut = "auto"
+
+    @property
+    def slice_cut(self) -> str:
+        """Where the slice polygons of half-angle, MSPP and view-aligned frames are cut:
+        ``"gpu"``, in the vertex shader from the plane index (slice.vert; the plan holds no
+        slice vertices and nothing is uploaded for them); ``"cpu"``, in NumPy
+        (:mod:`mspp.geometry`); ``"auto"`` (the default), the GPU on a hardware driver and
+        the CPU on a software one (llvmpipe), where the shader's vertices, 12 a slice each
+        cutting the whole polygon in float64, cost the same CPU cores several times what
+        planning them does. The same triangles bit for bit (tested), hence the same image.
+        Bricked frames are always cut on the CPU, per brick."""
+        return self._slice_cut
+
+    @slice_cut.setter
+    def slice_cut(self, value: str) -> None:
+        self._slice_cut = _one_of("slice_cut", value, ("auto", "gpu", "cpu"))
 
     @property
     def occupancy(self) -> str:
@@ -297,9 +325,7 @@ class Renderer:
 
     @occupancy.setter
     def occupancy(self, value: str) -> None:
-        if value not in ("auto", "gpu", "numpy"):
-            raise InputError(f"occupancy must be 'auto', 'gpu' or 'numpy', got {value!r}")
-        self._occupancy = value
+        self._occupancy = _one_of("occupancy", value, ("auto", "gpu", "numpy"))
 
     @property
     def keep_frames(self) -> int:
@@ -597,6 +623,7 @@ class Renderer:
             surfaces=surfaces,
             surfaces_key=surfaces_key,
             share=self.share,
+            gpu_cut=self._choice(self._slice_cut),
         )
 
     def stager(self) -> TextureStager | None:
@@ -646,11 +673,21 @@ class Renderer:
         elif whole and stager.wants_spare:
             stager.offer(self.executor.pool.create(info.texture), info.texture)
 
+    def _choice(self, setting: str) -> bool:
+        """An ``"auto"`` / ``"gpu"`` setting: the GPU, or with ``"auto"`` the GPU on a
+        hardware driver only (a software one runs the GPU's work on the CPU cores)."""
+        if setting == "auto":
+            return not self._software()
+        return setting == "gpu"
+
+    def _software(self) -> bool:
+        """Whether the context's driver runs on the CPU (llvmpipe, softpipe)."""
+        return any(
+            name in self.caps.renderer.lower() for name in ("llvmpipe", "softpipe", "swrast")
+        )
+
     def _gpu_blocks(self) -> bool:
-        if self._occupancy == "auto":
-            software = ("llvmpipe", "softpipe", "swrast")
-            return not any(name in self.caps.renderer.lower() for name in software)
-        return self._occupancy == "gpu"
+        return self._choice(self._occupancy)
 
     def _blocks(self, volume: Volume, upload: VolumeUpload, info) -> tuple:
         """The per-block min / max of the volume held (:attr:`occupancy` says where): on the

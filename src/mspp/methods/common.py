@@ -34,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..frame import Binding, Composite, Occluders, Shadow, Space, SurfaceRead
-from ..geometry import band_covers
+from ..geometry import band_covers, crossing_bounds
 from ..gpu.specs import TextureSpec
 from ..lightvolume import ROLE as LIGHT_VOLUME
 from ..plan import Frame, Pass, PlanBuilder, Program
@@ -136,7 +136,7 @@ def slice_eye_pass(b: PlanBuilder, shadow: Shadow, light: str | None = None, n: 
     prog = Program.of(
         "slice.vert",
         "eye.frag",
-        {"SPACE": Space.EYE},
+        {"SPACE": Space.EYE, "CUT": int(f.stack.cut)},
         SHADOW=int(shadow),
         LV_POINT=int(shadow == Shadow.VOLUME and f.point_light),
         # half-angle slicing reads the light volume on the sample's plane (light_volume_sample)
@@ -228,12 +228,24 @@ def light_regions(f: Frame) -> np.ndarray:
     """Per group, the light-buffer rectangle ``(x, y, w, h)`` its slices cover, grown by two
     texels for the 2 x 2 footprint of the bilinear reads (``(0, 0, 0, 0)`` for none)."""
     st, r = f.stack, f.light_size
-    # float32 is plenty: the rectangle grows by two texels
+    out = np.zeros((len(f.groups), 4), dtype=np.int64)
+    if not f.bricked:  # from each plane's edge crossings: its polygon's vertices, unordered
+        half = 0.5 * np.asarray(f.extent, dtype=np.float64)
+        lo, hi = (-half, half) if st.bounds is None else st.bounds
+        plo, phi = crossing_bounds(st.normal, st.distances, lo, hi, f.light_vp, (r, r))
+        if len(plo):  # the groups are consecutive runs of slices from slice 0
+            lo = np.minimum.reduceat(plo, f.groups[:, 0], axis=0)
+            hi = np.maximum.reduceat(phi, f.groups[:, 0], axis=0)
+            live = np.isfinite(lo[:, 0])
+            lo = np.clip(np.floor(lo[live]) - 2, 0, r).astype(np.int64)
+            hi = np.clip(np.ceil(hi[live]) + 2, 0, r).astype(np.int64)
+            out[live] = np.concatenate([lo, hi - lo], axis=1)
+        return out
+    # bricked: the pieces drawn. float32 is plenty: the rectangle grows by two texels
     m = f.light_vp[[0, 1, 3]].astype(np.float32)
     clip = st.vertices @ m[:, :3].T + m[:, 3]
     texels = (clip[:, :2] / clip[:, 2:] * 0.5 + 0.5) * r
     a, b = st.first[f.groups[:, 0]], st.first[f.groups[:, 1]]
-    out = np.zeros((len(f.groups), 4), dtype=np.int64)
     live = b > a
     if len(texels) and live.any():
         # the groups' vertex ranges follow one another (empty ones hold nothing), so each
