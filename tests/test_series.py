@@ -470,3 +470,33 @@ def test_notebook_widget_plays_a_series(steps, make_renderer):
             v.play(500)
     finally:
         v.close()
+
+
+def test_dicom_phases_of_unsigned_values_share_one_type(tmp_path, steps, rng):
+    """16-bit unsigned phases, one with values beyond int16's and one without, are steps of one
+    type (the range BitsStored allows picks it, not each phase's own values): a series, not
+    two dtypes refused as mixed."""
+    pytest.importorskip("pydicom")
+    from pydicom.uid import generate_uid
+
+    from .volume_writers import write_dicom_series
+
+    folder, uid = tmp_path / "mr", generate_uid()
+    low = np.abs(steps[0]).astype(np.int64)
+    for t, a in enumerate((low, low + 40000)):
+        extra = {"TemporalPositionIdentifier": t + 1, "TriggerTime": 50.0 * t}
+        write_dicom_series(
+            folder,
+            a,
+            intercept=0,
+            series_uid=uid,
+            rng=rng,
+            prefix=f"p{t}_",
+            extra=extra,
+            stored="<u2",
+        )
+    s = load_series(folder)
+    assert len(s) == 2
+    first, second = s[0], s[1]
+    assert first.data.dtype == second.data.dtype == np.uint16
+    assert np.array_equal(first.data, low) and np.array_equal(second.data, low + 40000)

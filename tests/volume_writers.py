@@ -145,8 +145,10 @@ def write_dicom_series(
     rng: np.random.Generator | None = None,
     prefix: str = "img",
     extra: dict | None = None,
+    stored: str = "<i2",
 ) -> list[Path]:
-    """One CT slice file per z, stored as ``(value - intercept) / slope`` int16, file names in
+    """One CT slice file per z, stored as ``(value - intercept) / slope`` of type ``stored``
+    (int16; ``"<u2"``: unsigned, PixelRepresentation 0), file names in
     a shuffled order so that only the positions tell the order; ``extra`` (DICOM keywords to
     values) is set in every slice (a temporal phase's TriggerTime, ...)."""
     from pydicom.dataset import Dataset, FileMetaDataset
@@ -180,11 +182,11 @@ def write_dicom_series(
         ds.PhotometricInterpretation = "MONOCHROME2"
         ds.BitsAllocated = ds.BitsStored = 16
         ds.HighBit = 15
-        ds.PixelRepresentation = 1
+        ds.PixelRepresentation = int(np.dtype(stored).kind == "i")
         ds.RescaleSlope = slope
         ds.RescaleIntercept = intercept
-        stored = np.rint((a[k].astype(np.float64) - intercept) / slope).astype("<i2")
-        ds.PixelData = stored.tobytes()
+        values = np.rint((a[k].astype(np.float64) - intercept) / slope).astype(stored)
+        ds.PixelData = values.tobytes()
         for key, value in (extra or {}).items():
             setattr(ds, key, value)
         p = folder / f"{prefix}{names[k]:03d}.dcm"

@@ -332,6 +332,15 @@ def _int_type(lo: int, hi: int, raw: np.dtype) -> np.dtype:
     )
 
 
+def _stored_range(ds, bits: int, raw: np.dtype) -> tuple[int, int]:
+    """The stored values' range the header allows: ``BitsStored`` bits (else all allocated),
+    signed or not as the stored type."""
+    stored = min(int(ds.get("BitsStored", bits) or bits), 8 * raw.itemsize)
+    if raw.kind == "i":
+        return -(2 ** (stored - 1)), 2 ** (stored - 1) - 1
+    return 0, 2**stored - 1
+
+
 def _pixels(slices: list, what: str, options) -> tuple[np.ndarray, str, int]:
     """The rescaled voxels ``[z][y][x]``, the rescale said for ``mspp info``, and the factor
     they were shrunk by while read.
@@ -382,6 +391,14 @@ def _pixels(slices: list, what: str, options) -> tuple[np.ndarray, str, int]:
         a_lo, a_hi = int(a.min()) + int(shift[k]), int(a.max()) + int(shift[k])
         lo, hi = (a_lo, a_hi) if lo is None else (min(lo, a_lo), max(hi, a_hi))
     dt = _int_type(lo, hi, raw_t)
+    # Where the range the header allows (BitsStored, the intercepts) fits the stored type's
+    # size, its type instead: the same for every temporal phase of a series, whatever each
+    # phase's own values (a phase of uint16 values all below 32768 is not int16 beside one
+    # that is uint16), at no cost in memory
+    s_lo, s_hi = _stored_range(d0, bits, raw_t)
+    s_lo, s_hi = s_lo + int(shift.min()), s_hi + int(shift.max())
+    if s_lo <= lo and hi <= s_hi and _int_type(s_lo, s_hi, raw_t).itemsize <= raw_t.itemsize:
+        dt = _int_type(s_lo, s_hi, raw_t)
     # The stored values and intercepts taken modulo 2**bits of dt: their sums are right, since
     # the rescaled values fit dt.
     step = shift.astype(dt)
