@@ -15,6 +15,7 @@ import pytest
 import mspp
 from mspp.errors import InputError, ShaderError
 from mspp.frame import FRAME, IMAGES, SAMPLERS, SHADERS, Binding
+from mspp.gpu import egl
 from mspp.gpu.executor import Executor
 from mspp.gpu.shader import ShaderLibrary
 
@@ -228,3 +229,52 @@ def test_voxels_come_back_for_a_new_texture(make_renderer):
     r.executor.release()
     r.executor = Executor(r.ctx, SHADERS, SAMPLERS, IMAGES, FRAME)
     assert np.array_equal(r.render(vol, tf=SYN_TF, slices=24), a)
+
+
+def test_a_renderer_gives_back_the_context_current_before_its_own(gl):
+    """A renderer that makes its own context makes it current (moderngl draws into the current
+    one) and draws as a renderer on another context does; released, the context current before
+    is current again instead of the destroyed one. With none current before, none is after."""
+    gl.__enter__()
+    before = egl.current()
+    on_gl = mspp.Renderer((8, 8), ctx=gl)
+    want = on_gl.render(_synthetic(), tf=SYN_TF, slices=8)
+    r = mspp.Renderer((8, 8))
+    assert egl.current()[3] != before[3]
+    assert np.array_equal(r.render(_synthetic(), tf=SYN_TF, slices=8), want)
+    r.release()
+    assert egl.current() == before
+    on_gl.release()
+
+    display = before[0]
+    egl.library().eglMakeCurrent(display, None, None, None)
+    try:
+        assert not egl.current()[3]
+        mspp.Renderer((8, 8)).release()
+        assert not egl.current()[3]
+    finally:
+        gl.__enter__()
+    assert egl.current() == before
+
+
+def test_two_renderers_with_their_own_contexts_draw_in_turn(gl):
+    """Two renderers that each made their own context (two notebook widgets in one kernel)
+    draw in turn, each in its own context whichever was made or used last, and a renderer on
+    the session's context between them: the images of each alone."""
+    kw = dict(tf=SYN_TF, slices=16, method="mspp", slices_per_pass=4)
+    gl.__enter__()
+    on_gl = mspp.Renderer((16, 16), ctx=gl)
+    want = [on_gl.render(_synthetic(), **kw, shadows=s) for s in (True, False)]
+    a, b = mspp.Renderer((16, 16)), mspp.Renderer((16, 16))  # b's context is current
+    try:
+        for _ in range(2):
+            assert np.array_equal(a.render(_synthetic(), **kw, shadows=True), want[0])
+            assert np.array_equal(on_gl.render(_synthetic(), **kw, shadows=False), want[1])
+            assert np.array_equal(b.render(_synthetic(), **kw, shadows=False), want[1])
+        a.release()
+        assert np.array_equal(b.render(_synthetic(), **kw, shadows=True), want[0])
+    finally:
+        a.release()
+        b.release()
+        on_gl.release()
+        gl.__enter__()

@@ -26,8 +26,8 @@ import numpy as np
 
 from .errors import GLError, InputError
 from .frame import FRAME, IMAGES, SAMPLERS, SHADERS
-from .gpu.context import capabilities, create_context, describe
-from .gpu.egl import flusher
+from .gpu import egl
+from .gpu.context import capabilities, create_context, describe, egl_binding
 from .gpu.executor import Executor, PassTimer
 from .gpu.occupancy import BlockReducer, gpu_exact
 from .gpu.specs import TextureSpec
@@ -267,13 +267,17 @@ class Renderer:
         self.size = check_size(size)
         self.settings = settings or RenderSettings()
         self._owns_ctx = ctx is None
+        # the context current before this renderer made its own: current again on release
+        self._before = egl.current() if ctx is None else None
         self.ctx = create_context() if ctx is None else ctx
+        self._mine = egl_binding(self.ctx)  # what makes it current (None: a window's context)
+        self._make_current()  # the objects made below are its context's
         self.caps = capabilities(self.ctx)
         self.executor = Executor(self.ctx, SHADERS, SAMPLERS, IMAGES, FRAME)
         # llvmpipe rasterises in the thread that flushes: flushed at each target change without
         # Python's lock, so a series' reader thread runs beside it; a hardware driver's GL calls
         # return at once, and a flush a pass would only add to the CPU's cost per pass there
-        self.executor.flush = flusher() if self._software() else None
+        self.executor.flush = egl.flusher() if self._software() else None
         self.stats: FrameStats | None = None
         self.profile = False  # time each pass (FrameStats.breakdown) instead of the frame
         # sort-last rendering (mspp.mpi): this rank's share of the bricks, planned with, and
@@ -367,10 +371,19 @@ class Renderer:
     def __exit__(self, *exc) -> None:
         self.release()
 
+    def _make_current(self) -> None:
+        """Make this renderer's context the current one where another is (a renderer made
+        since, a notebook's other widget): moderngl draws into the current context. Only for
+        contexts :func:`~mspp.gpu.context.create_context` made; a window's is its toolkit's."""
+        if self._mine is not None and egl.library().eglGetCurrentContext() != self._mine[3]:
+            egl.make_current(self._mine)
+
     def release(self) -> None:
         """Free all GL resources (and the context, when this renderer created it)."""
         if self.ctx is None:
             return
+        now = egl.current() if self._mine is not None else None
+        self._make_current()  # its objects are deleted in its context, whichever is current
         if self._stager:
             self._stager.close()
         self._stager = None
@@ -381,12 +394,17 @@ class Renderer:
         self._output = None
         if self._owns_ctx:
             self.ctx.release()
+        if now is not None:  # current again: what was at this call, unless that was its own
+            if self._owns_ctx and now[3] == self._mine[3]:
+                now = self._before  # (else the destroyed context would stay current)
+            egl.make_current(now)
         self.ctx = None
 
     def light_buffer(self) -> np.ndarray | None:
         """The last frame's final light transmittance (half-angle's ``T`` after the last slice,
         MSPP's attenuation ``A``) as float32 ``(R, R)`` in [0, 1], row 0 at the top as seen
         from the light; None when the last frame had no shadows."""
+        self._make_current()
         plan = self._last
         if plan is None or plan.light_result is None:
             return None
@@ -513,6 +531,7 @@ class Renderer:
         replayed with :meth:`execute`, here (the volume is remembered) or on another renderer
         (``execute(plan, volume=...)``).
         """
+        self._make_current()
         t0 = time.perf_counter()
         if self.ctx is None:
             raise InputError("this Renderer was released; create a new one")
@@ -726,6 +745,7 @@ class Renderer:
         t0 = time.perf_counter()
         if self.ctx is None:
             raise InputError("this Renderer was released; create a new one")
+        self._make_current()
         slot = self._slot
         if volume is not None:
             v = self._volume(volume, None)

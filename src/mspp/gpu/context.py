@@ -58,7 +58,18 @@ def create_context() -> moderngl.Context:
             "(Debian: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri)"
         ) from None
     check_context(ctx)
+    from . import egl
+
+    # the EGL binding that makes it current: renderers on it make it so before they use it
+    ctx.extra = {"egl": egl.current()}
     return ctx
+
+
+def egl_binding(ctx: moderngl.Context) -> tuple | None:
+    """The EGL binding that makes ``ctx`` current, for a context :func:`create_context` made
+    (None for others: a window's, whose toolkit makes it current)."""
+    extra = getattr(ctx, "extra", None)
+    return extra.get("egl") if isinstance(extra, dict) else None
 
 
 def check_context(ctx: moderngl.Context) -> None:

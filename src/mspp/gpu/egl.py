@@ -22,6 +22,7 @@ PTR, INT, UINT = ctypes.c_void_p, ctypes.c_int, ctypes.c_uint
 _FUNCTIONS = {
     "eglGetCurrentDisplay": (PTR, []),
     "eglGetCurrentContext": (PTR, []),
+    "eglGetCurrentSurface": (PTR, [INT]),
     "eglQueryContext": (UINT, [PTR, PTR, INT, ctypes.POINTER(INT)]),
     "eglChooseConfig": (
         UINT,
@@ -69,6 +70,40 @@ def gl_function(name: str, restype, *argtypes) -> Callable:
     if not address:
         raise GLError(f"{name} not found through eglGetProcAddress")
     return ctypes.CFUNCTYPE(restype, *argtypes)(address)
+
+
+EGL_DRAW, EGL_READ = 0x3059, 0x305A
+
+
+def current() -> tuple | None:
+    """The calling thread's current EGL binding (display, draw and read surfaces, context),
+    to give back with :func:`make_current`; None without EGL."""
+    try:
+        lib = library()
+    except GLError:
+        return None
+    return (
+        lib.eglGetCurrentDisplay(),
+        lib.eglGetCurrentSurface(EGL_DRAW),
+        lib.eglGetCurrentSurface(EGL_READ),
+        lib.eglGetCurrentContext(),
+    )
+
+
+def make_current(binding: tuple | None) -> None:
+    """Make ``binding`` (from :func:`current`) the calling thread's again. With none current
+    then, release whatever is now: a context destroyed while current stays current (and
+    drawn into) until another is made so. Quiet where the old context is gone too."""
+    if binding is None:
+        return
+    lib = library()
+    display, draw, read, context = binding
+    if context:
+        if lib.eglMakeCurrent(display, draw, read, context):
+            return
+    display = lib.eglGetCurrentDisplay()
+    if display:
+        lib.eglMakeCurrent(display, None, None, None)
 
 
 def flusher() -> Callable[[], None] | None:
