@@ -253,6 +253,20 @@ def test_cli_mpi_refuses_a_light_volume(tmp_path):
     assert not out.exists()
 
 
+def test_cli_mpi_warning_said_once(tmp_path):
+    """A warning every rank meets (here: a point light too far away, lit as a directional one)
+    is one line, rank 0's, and the render goes on."""
+    src = tmp_path / "v.npy"
+    np.save(src, mpi_case.scene().data)
+    out = tmp_path / "mpi.png"
+    far = ["--light-pos", "1e7,0,0", "--size", "24x24", "--slices", "16"]
+    run = mpiexec(2, BIN / "mspp", "render", src, "-o", out, *far, "--mpi")
+    assert run.returncode == 0, (run.stdout, run.stderr)
+    said = [line for line in run.stderr.splitlines() if "mspp: warning:" in line]
+    assert len(said) == 1 and "lit as a directional light" in said[0], run.stderr
+    assert out.exists()
+
+
 def test_cli_mpi_input_error_said_once(tmp_path):
     """A mistake every rank meets before rendering (here: no such file) is one line, rank 0's."""
     out = tmp_path / "mpi.png"

@@ -777,7 +777,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.argv = argv
     try:
         with warnings.catch_warnings():
-            warnings.simplefilter("always", MsppWarning)
+            # under --mpi every rank meets the same warnings: rank 0 says them
+            warnings.simplefilter("ignore" if _other_rank(args) else "always", MsppWarning)
             warnings.showwarning = _show_warning
             return args.func(args)
     except MsppError as exc:
