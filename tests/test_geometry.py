@@ -22,6 +22,7 @@ from mspp.geometry import (
     light_matrix,
     plane_box_polygon,
     raster_margin,
+    raster_margins,
     slab_hulls,
     slice_distances,
     view_aligned_stack,
@@ -591,6 +592,26 @@ def test_raster_margin_computed():
     behind = clip.copy()
     behind[3] = [0.0, 0.0, 1.0, 0.2]  # w < 0 at z = -0.5
     assert raster_margin(behind, (100, 50), [0, 0, 1], box) == pytest.approx(0.01)
+
+
+@settings(max_examples=60, deadline=None)
+@given(cameras, lights, extents_st, st.sampled_from([(64, 48), (8, 8), (512, 512)]))
+def test_raster_margins_is_the_largest_margin_bit_for_bit(cam, wl, extents, size):
+    """The batched margin of a frame's rasters (eye and light) is the largest single one,
+    exactly: the slice polygons, and so the images, are those of one margin at a time."""
+    wv, eye_vp = _eye(cam, extents)
+    wl = _unit(wl)
+    half = 0.5 * np.asarray(extents, dtype=np.float64)
+    behind = np.diag([2.0, 2.0, 1.0, 1.0])
+    behind[3] = [0.0, 0.0, 1.0, 0.2]  # w < 0 somewhere in the box: the cap
+    for rasters in (
+        [(eye_vp, size), (light_matrix(wl, extents), (size[0], size[0]))],
+        [(eye_vp, size)],
+        [(behind, size), (eye_vp, size)],
+    ):
+        for normal in (wl, half_angle_direction(wv, wl)[0]):
+            want = max(raster_margin(c, s, normal, (-half, half)) for c, s in rasters)
+            assert raster_margins(rasters, normal, (-half, half)) == want
 
 
 @settings(max_examples=60, deadline=None)

@@ -38,6 +38,7 @@ __all__ = [
     "point_light_direction",
     "point_light_matrix",
     "raster_margin",
+    "raster_margins",
     "slab_reach",
     "slice_distances",
     "view_aligned_stack",
@@ -359,12 +360,15 @@ def crossing_bounds(normal, distances, lo, hi, clip: np.ndarray, size):
     m = np.asarray(clip, dtype=np.float64)[[0, 1, 3]]
     base, step = p0 @ m[:, :3].T + m[:, 3], diff @ m[:, :3].T  # (12, 3): x, y, w
     w = base[:, 2, None] + t * step[:, 2, None]
-    out = np.empty((2, len(t[0]), 2))
-    for c in range(2):
-        px = ((base[:, c, None] + t * step[:, c, None]) / w * 0.5 + 0.5) * size[c]
-        out[0, :, c] = np.where(valid, px, np.inf).min(axis=0)
-        out[1, :, c] = np.where(valid, px, -np.inf).max(axis=0)
-    return out[0], out[1]
+    # x and y at once, (12, 2, N): each element's arithmetic as one coordinate at a time
+    scale = np.asarray(size, dtype=np.float64)[None, :, None]
+    px = (
+        (base[:, :2, None] + t[:, None, :] * step[:, :2, None]) / w[:, None, :] * 0.5 + 0.5
+    ) * scale
+    keep = valid[:, None, :]
+    lo = np.where(keep, px, np.inf).min(axis=0).T
+    hi = np.where(keep, px, -np.inf).max(axis=0).T
+    return lo, hi
 
 
 def _edge_frame(normal: np.ndarray, extents, bounds=None):
@@ -592,7 +596,7 @@ def _polygon_bounds(normal, extents, bounds, reach: float, rasters):
         bounds = _grown(extents, bounds, margin)
     if len(rasters):
         cut = _grown(extents, bounds, 0.0)
-        grow = max(raster_margin(clip, size, normal, cut) for clip, size in rasters)
+        grow = raster_margins(rasters, normal, cut)
         bounds = _grown(extents, cut, grow)
         margin += grow
     return bounds, margin
@@ -847,6 +851,42 @@ def raster_margin(clip: np.ndarray, size, normal, box, pixels: float = 0.25) -> 
     small = 2.0 * det * det / (frob + np.sqrt(np.maximum(frob * frob - 4.0 * det * det, 0.0)))
     stretch = float(np.sqrt(np.maximum(small, 0.0)).min())
     return cap if stretch * cap <= pixels else pixels / float(stretch)
+
+
+def raster_margins(rasters, normal, box, pixels: float = 0.25) -> float:
+    """The largest :func:`raster_margin` of ``rasters``, a sequence of ``(clip, size)``, the
+    same bits as ``max(raster_margin(clip, size, normal, box) ...)``: every raster's eight
+    corners go through one set of NumPy calls (each element's arithmetic as there), which is
+    what a frame's margins cost, not the arithmetic."""
+    if len(rasters) == 1:
+        return raster_margin(rasters[0][0], rasters[0][1], normal, box, pixels)
+    corners = _corners(None, box)
+    cap = 0.01 * float(np.max(corners[7] - corners[0]))
+    clip = np.stack([np.asarray(c, dtype=np.float64) for c, _ in rasters])  # (R, 4, 4)
+    h = np.c_[corners, np.ones(8)]
+    c = np.stack([h @ m.T for m in clip])  # (R, 8, 4), each product as raster_margin's
+    w = c[:, :, 3]
+    behind = np.any(w <= 1e-9, axis=1)
+    jac = (
+        clip[:, None, :2, :3] * w[:, :, None, None] - c[:, :, :2, None] * clip[:, None, 3:4, :3]
+    ) / (w[:, :, None, None] ** 2)
+    size = np.array([s for _, s in rasters], dtype=np.float64)  # (R, 2)
+    jac *= 0.5 * size[:, None, :, None]
+    u, v = _plane_basis(np.asarray(normal, dtype=np.float64))
+    a, b = jac @ u, jac @ v  # (R, 8, 2)
+    frob = (a * a).sum(axis=2) + (b * b).sum(axis=2)
+    det = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        small = 2.0 * det * det / (frob + np.sqrt(np.maximum(frob * frob - 4.0 * det * det, 0.0)))
+        stretch = np.sqrt(np.maximum(small, 0.0)).min(axis=1)
+    out = cap
+    for r in range(len(rasters)):
+        if behind[r] or stretch[r] * cap <= pixels:
+            m = cap
+        else:
+            m = pixels / float(stretch[r])
+        out = m if r == 0 else max(out, m)
+    return out
 
 
 def convex_hull_2d(points: np.ndarray) -> np.ndarray:
