@@ -80,6 +80,7 @@ class UniformBlock:
             {"names": names, "formats": formats, "offsets": offsets, "itemsize": self.size}
         )
         self._types = {f: t for f, t, _ in self.fields}
+        self._mats = frozenset(f for f, t, _ in self.fields if t == "mat4")
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -109,11 +110,11 @@ class UniformBlock:
                 parts.append(f"{', '.join(unknown)} not declared")
             raise ShaderError(f"uniform block {self.name}: {'; '.join(parts)}")
         rec = np.zeros((), dtype=self.dtype)
+        mats = self._mats
         for fname, value in values.items():
-            v = np.asarray(value, dtype=np.float64)
-            if self._types[fname] == "mat4":
-                v = v.T
-            rec[fname] = v
+            # a number or a sequence goes in as it is (cast to the member's type as through
+            # float64: the same values); a matrix transposed
+            rec[fname] = np.asarray(value, dtype=np.float64).T if fname in mats else value
         return rec.tobytes()
 
     def unpack(self, data: bytes) -> dict[str, np.ndarray]:
