@@ -53,11 +53,15 @@ BOX_EDGES = np.array(
 _EPS = 1e-9
 
 
+_BITS = (np.arange(8)[:, None] >> np.arange(3)[None, :]) & 1
+"""Corner ``i``'s bit ``k`` ``(8, 3)``: set on the + side of axis ``k`` (made once)."""
+_SIGNS, _HIGH = 2 * _BITS - 1, _BITS == 1
+
+
 def box_corners(extents: np.ndarray) -> np.ndarray:
     """The 8 corners ``(8, 3)`` of the origin-centred box with the given extents."""
     half = 0.5 * np.asarray(extents, dtype=np.float64)
-    bits = (np.arange(8)[:, None] >> np.arange(3)[None, :]) & 1
-    return (2 * bits - 1) * half
+    return _SIGNS * half
 
 
 def _cross(a, b) -> np.ndarray:
@@ -82,8 +86,7 @@ def _corners(extents, bounds=None) -> np.ndarray:
     if bounds is None:
         return box_corners(extents)
     lo, hi = (np.asarray(b, dtype=np.float64) for b in bounds)
-    bits = (np.arange(8)[:, None] >> np.arange(3)[None, :]) & 1
-    return np.where(bits == 1, hi, lo)
+    return np.where(_HIGH, hi, lo)
 
 
 def _edge_hits(normal: np.ndarray, d: np.ndarray, extents: np.ndarray, bounds=None):

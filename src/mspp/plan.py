@@ -365,16 +365,18 @@ class GroupRows:
         self._cols: list[tuple] = []
 
     def column(self, template, first=-1, count=0, keep=True) -> GroupRows:
-        n = len(self.start)
-        self._cols.append(
-            tuple(np.broadcast_to(np.asarray(v), (n,)) for v in (template, first, count, keep))
-        )
+        self._cols.append((template, first, count, keep))
         return self
 
     def emit(self) -> None:
         if not self._cols:
             return
-        t, first, count, keep = (np.stack(c, axis=1) for c in zip(*self._cols, strict=True))
+        n, k = len(self.start), len(self._cols)
+        # (groups, passes) arrays filled column by column (a scalar or one value per group)
+        t, first, count = (np.empty((n, k), dtype=np.int64) for _ in range(3))
+        keep = np.empty((n, k), dtype=bool)
+        for j, (tj, fj, cj, kj) in enumerate(self._cols):
+            t[:, j], first[:, j], count[:, j], keep[:, j] = tj, fj, cj, kj
         start = self.start[:, None]
         self.b.add_rows(t, start, self.stop[:, None], first, count, keep)
 

@@ -32,6 +32,7 @@ from . import preintegration
 from .errors import InputError
 from .frame import FRAME, Binding, Composite, Occluders
 from .geometry import (
+    _corners,
     box_corners,
     brick_stack,
     check_point_light,
@@ -144,8 +145,7 @@ def warm_occupancy(volume: VolumeInfo, tf, settings) -> None:
 
 def _aabb(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """The 8 corners of the box ``[lo, hi]``."""
-    bits = (np.arange(8)[:, None] >> np.arange(3)[None, :]) & 1
-    return np.where(bits == 1, hi, lo)
+    return _corners(None, (lo, hi))
 
 
 def _caster_projection(light_vp, wl, light_pos, extents, surfaces, size: int):

@@ -55,6 +55,10 @@ def cover_records(verts: np.ndarray, ranges) -> np.ndarray:
     return rec
 
 
+_RECT_CORNERS = np.array([[0, 1], [2, 1], [2, 3], [0, 1], [2, 3], [0, 3]])
+"""Per vertex of :func:`rect_records`' two triangles, its x and y among ``(x0, y0, x1, y1)``."""
+
+
 def rect_records(rects: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Two triangles per texel rectangle ``(x, y, w, h)`` of a ``size`` x ``size`` target,
     in NDC, each vertex carrying its rectangle's index: drawn, they cover exactly the pixels a
@@ -62,12 +66,11 @@ def rect_records(rects: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, 
     pixel centre). Returns the records and each rectangle's first vertex and vertex count
     (0 for an empty rectangle)."""
     r = np.asarray(rects, dtype=np.float64).reshape(-1, 4)
-    x0, y0 = r[:, 0] / size * 2 - 1, r[:, 1] / size * 2 - 1
-    x1, y1 = (r[:, 0] + r[:, 2]) / size * 2 - 1, (r[:, 1] + r[:, 3]) / size * 2 - 1
+    # the corners' NDC (x0, y0, x1, y1) per rectangle, at once
+    ndc = np.concatenate([r[:, :2], r[:, :2] + r[:, 2:]], axis=1) / size * 2 - 1
     rec = np.empty(6 * len(r), dtype=COVER_RECORD)
-    p = rec["p"].reshape(len(r), 6, 2)  # triangles (x0 y0, x1 y0, x1 y1), (x0 y0, x1 y1, x0 y1)
-    p[:, :, 0] = np.stack([x0, x1, x1, x0, x1, x0], axis=1)
-    p[:, :, 1] = np.stack([y0, y0, y1, y0, y1, y1], axis=1)
+    # triangles (x0 y0, x1 y0, x1 y1), (x0 y0, x1 y1, x0 y1)
+    rec["p"].reshape(len(r), 6, 2)[:] = ndc[:, _RECT_CORNERS]
     rec["g"] = np.repeat(np.arange(len(r), dtype=np.int32), 6)
     first = 6 * np.arange(len(r), dtype=np.int64)
     count = np.where((r[:, 2] > 0) & (r[:, 3] > 0), 6, 0)
