@@ -469,11 +469,13 @@ class PlanBuilder:
         """Append many commands at once: each argument an array (or scalar) broadcast to a
         common shape, taken in row-major order (e.g. ``(groups, passes per group)``);
         ``keep`` (bool, same shape) drops commands. As :meth:`add` otherwise."""
-        cols = np.broadcast_arrays(*(np.asarray(c) for c in (template, start, stop, first, count)))
-        mask = None if keep is None else np.broadcast_to(keep, cols[0].shape).ravel()
-        rows = np.empty(cols[0].size, dtype=ROW)
+        cols = (template, start, stop, first, count)
+        shape = np.broadcast_shapes(*(np.shape(c) for c in cols))
+        rows = np.empty(shape, dtype=ROW)
         for name, c in zip(ROW.names, cols, strict=True):
-            rows[name] = c.ravel()
+            rows[name] = c  # broadcast as it is assigned
+        rows = rows.ravel()
+        mask = None if keep is None else np.broadcast_to(keep, shape).ravel()
         self._flush()
         self._chunks.append(rows if mask is None else rows[mask])
 

@@ -292,6 +292,35 @@ def mip_lut(lut: np.ndarray) -> np.ndarray:
     return out
 
 
+_EYE4 = np.eye(4)
+_EYE4.setflags(write=False)  # shared by every frame's constants
+
+
+@functools.lru_cache(maxsize=64)
+def _linear(color: tuple) -> np.ndarray:
+    """:func:`srgb_to_linear` of a colour, made once per colour (read-only)."""
+    out = srgb_to_linear(color)
+    out.setflags(write=False)
+    return out
+
+
+@functools.lru_cache(maxsize=16)
+def _volume_values(dims: tuple) -> tuple[np.ndarray, dict]:
+    """The volume's dimensions as floats and the frame constants that only they decide, made
+    once per shape (read-only)."""
+    d = np.asarray(dims, dtype=np.float64)
+    values = {
+        "u_voxel": 1.0 / d,
+        "u_occ_scale": d / (BLOCK * np.ceil(d / BLOCK)),
+        # texture coordinate -> voxels over the block edge: the reach of one lookup of the
+        # dilated grid is below 1 in these units
+        "u_occ_blocks": d / BLOCK,
+    }
+    for v in (d, *values.values()):
+        v.setflags(write=False)
+    return d, values
+
+
 ALL_SAMPLES = {"u_own": (-1e30, 1e30), "u_own_axis": 0}
 """The frame block's sort-last share (clip.glsl, ``owned``) of a single-process frame."""
 
@@ -593,7 +622,7 @@ def plan_frame(
         light_volume=light_volume,
     )
 
-    dims = np.asarray(volume.dims, dtype=np.float64)
+    dims, per_volume = _volume_values(volume.dims)
     ground = surfaces.ground if surfaces is not None else None
     zero3 = (0.0, 0.0, 0.0)
     d = stack.distances
@@ -602,7 +631,7 @@ def plan_frame(
         "u_inv_eye_vp": np.linalg.inv(eye_vp),
         "u_light_vp": light_vp,
         "u_inv_light_vp": np.linalg.inv(light_vp),
-        "u_caster_vp": np.eye(4) if caster_vp is None else caster_vp,
+        "u_caster_vp": _EYE4 if caster_vp is None else caster_vp,
         "u_extent": extents,
         "u_eye_exponent": eye_step / d0,
         "u_h": stack.normal,
@@ -611,23 +640,19 @@ def plan_frame(
         "u_ambient": light.ambient,
         "u_light_pos": zero3 if light_pos is None else light_pos,
         "u_point_light": int(light_pos is not None),
-        "u_light_color": srgb_to_linear(light.color),
+        "u_light_color": _linear(tuple(light.color)),
         "u_masked": int(volume.masked),
         "u_tint_exponent": tuple(2.0 - t for t in illum.shadow_tint),
         "u_ert": s.early_termination,
-        "u_background": srgb_to_linear(s.background),
+        "u_background": _linear(tuple(s.background)),
         "u_orthographic": int(camera.projection == "orthographic"),
         "u_eye_pos": camera.eye(extents),
         "u_light_size": light_size,
         "u_view_dir": wv,
         "u_diffuse": illum.diffuse,
-        "u_voxel": 1.0 / dims,
+        **per_volume,  # u_voxel, u_occ_scale, u_occ_blocks
         "u_specular": illum.specular,
-        "u_occ_scale": dims / (BLOCK * np.ceil(dims / BLOCK)),
         "u_shininess": illum.shininess,
-        # texture coordinate -> voxels over the block edge: the reach of one lookup of the
-        # dilated grid is below 1 in these units
-        "u_occ_blocks": dims / BLOCK,
         "u_caster_texel": caster_texel,
         "u_ground_centre": zero3 if ground is None else ground[0],
         "u_ground_half": 0.0 if ground is None else ground[4],
@@ -647,10 +672,10 @@ def plan_frame(
         "u_brick_last": zero3 if bricks is None else np.asarray(bricks.layout.grid) - 1.0,
         "u_atlas": (1.0, 1.0, 1.0) if bricks is None else _atlas_size(bricks),
         **(ALL_SAMPLES if share is None else share.frame_values(volume.layout)),
-        "u_lv_vp": np.eye(4),
+        "u_lv_vp": _EYE4,
         "u_lv_plane": (0.0, 0.0, 0.0),
         "u_lv_offset": 0.0,
-        "u_lv_map": np.eye(4),
+        "u_lv_map": _EYE4,
         "u_lv_d": (0.0, 0.0, 0.0),
         "u_cut_reverse": int(stack.cut and stack.span[2]),
         "u_cut_d": stack.span[:2] if stack.cut else (0.0, 0.0),
