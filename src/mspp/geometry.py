@@ -1221,8 +1221,13 @@ def slab_hulls(
     :func:`_cover` on each group's :func:`slab_points`, which is what a group gets when its
     points come too close to a tie for the vectorised hull to be sure of that.
     """
+    return slab_hulls_seen(stack, groups, extents, [(clip, margin)])[0]
+
+
+def slab_hulls_seen(stack: SliceStack, groups, extents, views) -> list[tuple[np.ndarray, list]]:
+    """:func:`slab_hulls` of the same groups through each ``(clip, margin)`` of ``views`` (a
+    fused frame's eye and light): the groups' point sets are gathered once."""
     spans = np.asarray(groups, dtype=np.int64).reshape(-1, 2)
-    clip = np.asarray(clip, dtype=np.float64)
     start, last = spans[:, 0], spans[:, 1] - 1
     proper = (last >= start) & (start >= 0) & (spans[:, 1] <= stack.count)
     start, last = np.where(proper, start, 0), np.where(proper, last, 0)
@@ -1247,11 +1252,16 @@ def slab_hulls(
     old_len = (first[start + 1] - first[start]) + (first[last + 1] - first[last]) + between.sum(1)
     old_len = np.where(proper, old_len, 1)  # anything unusual: the sequential path
 
-    def fallback(i):
-        p = slab_points(stack, int(spans[i, 0]), int(spans[i, 1]), extents)
-        return _cover(p, clip, margin) if len(p) else None
+    def covers(clip, margin):
+        clip = np.asarray(clip, dtype=np.float64)
 
-    return _set_covers(points, index, live, old_len, clip, margin, fallback)
+        def fallback(i):
+            p = slab_points(stack, int(spans[i, 0]), int(spans[i, 1]), extents)
+            return _cover(p, clip, margin) if len(p) else None
+
+        return _set_covers(points, index, live, old_len, clip, margin, fallback)
+
+    return [covers(clip, margin) for clip, margin in views]
 
 
 def band_covers(

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..frame import Binding, ImageBinding, Occluders, Shadow, SurfaceRead
-from ..geometry import slab_hulls
+from ..geometry import slab_hulls_seen
 from ..gpu.specs import TextureSpec
 from ..lightvolume import ROLE as LIGHT_VOLUME
 from ..plan import Pass, PlanBuilder, Program
@@ -60,11 +60,11 @@ class MSPPFused(HalfAngleSlicing):
     def emit(self, b: PlanBuilder) -> None:
         f = b.frame
         groups = f.groups.tolist()
-        eye_verts, eye_covers = slab_hulls(f.stack, groups, f.extent, f.eye_vp)
         # Light covers grow by 2.5 texels: the eye pass's bilinear reads of T_j reach one texel
         # beyond the slices' own footprint, and those texels must hold this group's values.
-        light_verts, light_covers = slab_hulls(
-            f.stack, groups, f.extent, f.light_vp, margin=5.0 / f.light_size
+        views = [(f.eye_vp, 0.0), (f.light_vp, 5.0 / f.light_size)]
+        (eye_verts, eye_covers), (light_verts, light_covers) = slab_hulls_seen(
+            f.stack, groups, f.extent, views
         )
         offset = len(eye_verts)
         light_covers = [(a + offset, c) for a, c in light_covers]
