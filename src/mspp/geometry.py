@@ -865,8 +865,8 @@ def raster_margins(rasters, normal, box, pixels: float = 0.25) -> float:
         return raster_margin(rasters[0][0], rasters[0][1], normal, box, pixels)
     corners = _corners(None, box)
     cap = 0.01 * float(np.max(corners[7] - corners[0]))
-    clip = np.stack([np.asarray(c, dtype=np.float64) for c, _ in rasters])  # (R, 4, 4)
-    h = np.c_[corners, np.ones(8)]
+    clip = np.array([c for c, _ in rasters], dtype=np.float64)  # (R, 4, 4)
+    h = np.concatenate([corners, np.ones((8, 1))], axis=1)
     c = np.stack([h @ m.T for m in clip])  # (R, 8, 4), each product as raster_margin's
     w = c[:, :, 3]
     behind = np.any(w <= 1e-9, axis=1)
