@@ -24,6 +24,7 @@ from mspp.geometry import (
     raster_margin,
     raster_margins,
     slab_hulls,
+    slab_hulls_seen,
     slice_distances,
     view_aligned_stack,
 )
@@ -440,6 +441,21 @@ def test_slab_hulls_equal_the_reference(cam, wl, extents, count, per, margin, da
             slab_hulls(stack, groups, extents, clip, margin),
             _ref_slab_hulls(stack, groups, extents, clip, margin),
         )
+
+
+@settings(max_examples=100, deadline=None)
+@given(cameras, lights, any_extents, st.integers(1, 300), st.integers(1, 70), margins, margins)
+def test_covers_of_several_views_in_one_pass_equal_the_reference(
+    cam, wl, extents, count, per, margin, other
+):
+    # the fused frame's eye (no margin) and light (a margin) covers, planned in one pass with a
+    # margin per row, are each view's own covers
+    wv, eye_vp = _eye(cam, extents)
+    stack = half_angle_stack(wv, _unit(wl), extents, count)
+    groups = [(s, min(s + per, count)) for s in range(0, count, per)]
+    views = [(eye_vp, 0.0), (light_matrix(_unit(wl), extents), margin), (eye_vp, other)]
+    for (clip, m), new in zip(views, slab_hulls_seen(stack, groups, extents, views), strict=True):
+        _assert_same_covers(new, _ref_slab_hulls(stack, groups, extents, clip, m))
 
 
 @settings(max_examples=100, deadline=None)

@@ -1063,9 +1063,10 @@ _DIAMOND = np.array([0, 2, 1, 3])
 _FULL_SCREEN = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], dtype=np.float64)
 
 
-def _covers(ndc: np.ndarray, live: np.ndarray, margin: float):
-    """Fans of the hulls of padded NDC point sets ``(G, K, 2)``, grown by ``margin`` as
-    :func:`_cover` grows them: the hull of each point shifted by ``+-margin`` along both axes.
+def _covers(ndc: np.ndarray, live: np.ndarray, margin: np.ndarray):
+    """Fans of the hulls of padded NDC point sets ``(G, K, 2)``, each grown by its ``margin``
+    ``(G,)`` as :func:`_cover` grows them: the hull of each point shifted by ``+-margin`` along
+    both axes (none where the margin is not positive).
 
     That hull is the Minkowski sum of the points' hull and the diamond of the shifts, whose
     vertices pair each hull vertex with the diamond corners whose normal cones overlap its own:
@@ -1088,7 +1089,8 @@ def _covers(ndc: np.ndarray, live: np.ndarray, margin: float):
     at = gid * k_count + hull[np.arange(k_count)[None, :] < size[:, None]]
     pts = ndc.reshape(-1, 2).take(at, axis=0)  # set after set
     start = np.cumsum(size) - size  # each set's first (lexicographically smallest) vertex
-    if margin > 0 and len(pts):
+    grown = margin > 0
+    if grown.any() and len(pts):
         own = np.arange(len(pts))
         last = (start + size - 1)[gid]
         e = pts[np.where(own < last, own + 1, start[gid])] - pts  # edge to the next vertex
@@ -1097,26 +1099,29 @@ def _covers(ndc: np.ndarray, live: np.ndarray, margin: float):
         # 1e-6 of it turns by up to 1e-10 there, so it is left to the sequential algorithm, as
         # is an edge within a tolerance of a diagonal.
         shaky = (np.abs(ax - ay) <= _TOL * (ax + ay)) | (ax + ay <= 1e-6 * scale[gid])
-        sound[gid[shaky & (size[gid] > 1)]] = False
-        sound &= margin >= 1e-5 * scale
+        sound[gid[shaky & (size[gid] > 1) & grown[gid]]] = False
+        sound &= ~grown | (margin >= 1e-5 * scale)
         # sector of the edge's outward normal (e_y, -e_x): right, up, left, down
         sector = np.where(ay > ax, np.where(e[:, 1] > 0, 0, 2), np.where(e[:, 0] < 0, 1, 3))
         s_in = sector[np.where(own > start[gid], own - 1, last)]
         single = size[gid] == 1
         many = np.where(single, 4, (sector - s_in) % 4 + 1)  # corners of each vertex
+        many = np.where(grown[gid], many, 1)  # not grown: the vertex itself
         s_in = np.where(single, 0, s_in)
         src = np.repeat(own, many)
         corner = (s_in[src] + np.arange(len(src)) - np.repeat(np.cumsum(many) - many, many)) % 4
-        poly = pts.take(src, axis=0) + (margin * _SHIFTS).take(_DIAMOND[corner], axis=0)
+        shift = margin[gid[src], None] * _SHIFTS.take(_DIAMOND[corner], axis=0)
+        base = pts.take(src, axis=0)
+        poly = np.where(grown[gid[src], None], base + shift, base)
         count = np.bincount(gid, weights=many, minlength=g_count).astype(np.int64)
         # start at the lexicographically smallest corner (after rounding: two corners of a
-        # near-vertical edge may share x)
+        # near-vertical edge may share x); a hull not grown starts at its first vertex
         owner = np.repeat(np.arange(g_count), count)
         place = np.arange(len(poly)) - (np.cumsum(count) - count)[owner]
-        grid = np.full((2, g_count, int(count.max())), np.inf)
+        grid = np.full((2, g_count, int(count.max(initial=1))), np.inf)
         grid[:, owner, place] = poly.T
         low = grid[0] == grid[0, np.arange(g_count), np.argmin(grid[0], axis=1)][:, None]
-        rot = np.argmin(np.where(low, grid[1], np.inf), axis=1)
+        rot = np.where(grown, np.argmin(np.where(low, grid[1], np.inf), axis=1), 0)
     else:
         poly, count, rot = pts, size, np.zeros(g_count, dtype=np.int64)
     layout = np.cumsum(count) - count
@@ -1161,40 +1166,56 @@ def _project(points: np.ndarray, clip: np.ndarray):
         return h[:, 3], h[:, :2] / h[:, 3:4]
 
 
-def _set_covers(points, index_in, live_in, old_len, clip, margin, fallback):
+def _set_covers(points, index_in, live_in, old_len, views, fallbacks):
     """Covers of point sets given as rows ``index_in`` ``(G, K)`` (where ``live_in``) of the
-    world ``points``; ``old_len`` is the length of the point list :func:`_cover` gets for each
-    set (0: no cover; 1: left to ``fallback``, whose one-row product rounds differently)."""
-    w, ndc = _project(points, clip)
+    world ``points`` through each ``(clip, margin)`` of ``views``, all in one vectorised pass
+    (a margin per row); ``fallbacks`` holds each view's ``fallback``. ``old_len`` is the length
+    of the point list :func:`_cover` gets for each set (0: no cover; 1: left to ``fallback``,
+    whose one-row product rounds differently). Returns one :func:`_pack_covers` per view."""
+    g_count, v_count = len(live_in), len(views)
     # compact: live points first, no more columns than the largest set needs
     place = np.cumsum(live_in, axis=1) - 1
     total = place[:, -1] + 1
     k = max(int(total.max(initial=0)), 1)
-    rows = np.repeat(np.arange(len(live_in)), total)
-    index = np.zeros((len(live_in), k), dtype=np.int64)
+    rows = np.repeat(np.arange(g_count), total)
+    index = np.zeros((g_count, k), dtype=np.int64)
     live = np.arange(k)[None, :] < total[:, None]
     index[rows, place[live_in]] = index_in[live_in]
+    projected = [_project(points, np.asarray(clip, dtype=np.float64)) for clip, _ in views]
+    w = np.concatenate([p[0] for p in projected])
+    ndc = np.concatenate([p[1] for p in projected])
+    index = (index[None] + len(points) * np.arange(v_count)[:, None, None]).reshape(-1, k)
+    live = np.tile(live, (v_count, 1))
+    old_len = np.tile(old_len, v_count)
+    margin = np.repeat(np.array([float(m) for _, m in views]), g_count)
     behind = np.any(live & (w.take(index) <= 1e-9), axis=1)
     pts = np.where(live[..., None], ndc.take(index, axis=0), 0.0)
     todo = (old_len > 0) & ~behind
-    fast, fast_count, sound = _covers(pts[todo], live[todo], margin)
+    fast, fast_count, sound = _covers(pts[todo], live[todo], margin[todo])
     usable = np.ones(len(live), dtype=bool)
     usable[todo] = sound
     usable &= old_len != 1
     count = np.zeros(len(live), dtype=np.int64)
     count[todo] = fast_count
+    ends = np.cumsum(np.where(todo, count, 0))
     count[behind] = len(_FULL_SCREEN)
-    if behind.any():  # splice in the full-screen covers
-        pieces, at = [], 0
-        for i in range(len(live)):
-            if behind[i]:
-                pieces.append(_FULL_SCREEN)
-            elif todo[i]:
-                c = count[i]
-                pieces.append(fast[at : at + c])
-                at += c
-        fast = np.concatenate(pieces) if pieces else np.zeros((0, 2))
-    return _pack_covers(len(live), fast, count, usable, fallback)
+    out = []
+    for v in range(v_count):
+        lo, hi = v * g_count, (v + 1) * g_count
+        at = int(ends[lo - 1]) if lo else 0
+        mine = fast[at : int(ends[hi - 1]) if g_count else at]
+        if behind[lo:hi].any():  # splice in the full-screen covers
+            pieces, at = [], 0
+            for i in range(lo, hi):
+                if behind[i]:
+                    pieces.append(_FULL_SCREEN)
+                elif todo[i]:
+                    c = count[i]
+                    pieces.append(mine[at : at + c])
+                    at += c
+            mine = np.concatenate(pieces) if pieces else np.zeros((0, 2))
+        out.append(_pack_covers(g_count, mine, count[lo:hi], usable[lo:hi], fallbacks[v]))
+    return out
 
 
 def _polygon_rows(first: np.ndarray, slices: np.ndarray):
@@ -1226,7 +1247,8 @@ def slab_hulls(
 
 def slab_hulls_seen(stack: SliceStack, groups, extents, views) -> list[tuple[np.ndarray, list]]:
     """:func:`slab_hulls` of the same groups through each ``(clip, margin)`` of ``views`` (a
-    fused frame's eye and light): the groups' point sets are gathered once."""
+    fused frame's eye and light): the groups' point sets are gathered once and the hulls of
+    all views found in one vectorised pass (:func:`_set_covers`)."""
     spans = np.asarray(groups, dtype=np.int64).reshape(-1, 2)
     start, last = spans[:, 0], spans[:, 1] - 1
     proper = (last >= start) & (start >= 0) & (spans[:, 1] <= stack.count)
@@ -1252,16 +1274,17 @@ def slab_hulls_seen(stack: SliceStack, groups, extents, views) -> list[tuple[np.
     old_len = (first[start + 1] - first[start]) + (first[last + 1] - first[last]) + between.sum(1)
     old_len = np.where(proper, old_len, 1)  # anything unusual: the sequential path
 
-    def covers(clip, margin):
+    def fallback(clip, margin):
         clip = np.asarray(clip, dtype=np.float64)
 
-        def fallback(i):
+        def one(i):
             p = slab_points(stack, int(spans[i, 0]), int(spans[i, 1]), extents)
             return _cover(p, clip, margin) if len(p) else None
 
-        return _set_covers(points, index, live, old_len, clip, margin, fallback)
+        return one
 
-    return [covers(clip, margin) for clip, margin in views]
+    fallbacks = [fallback(clip, margin) for clip, margin in views]
+    return _set_covers(points, index, live, old_len, views, fallbacks)
 
 
 def band_covers(
@@ -1304,4 +1327,4 @@ def band_covers(
         p = np.concatenate([q[ok], corners[(proj >= d0[i]) & (proj <= d1[i])]])
         return _cover(p, clip, margin) if len(p) else None
 
-    return _set_covers(points, index, live, old_len, clip, margin, fallback)
+    return _set_covers(points, index, live, old_len, [(clip, margin)], [fallback])[0]
