@@ -650,6 +650,7 @@ class Renderer:
         series' reader thread (:meth:`mspp.series.Series.playing`, :mod:`mspp.gpu.staging`),
         made once; None where the context is not EGL's (a window's), which cannot share."""
         if self._stager is None:
+            self._make_current()  # shared with this renderer's context, not the last one made
             try:
                 self._stager = TextureStager(self.ctx)
             except GLError:

@@ -105,6 +105,7 @@ class TextureStager:
         self.prepare: Callable[[Volume, VolumeUpload], dict] | None = None
         self.staged_steps = 0  # steps written here (tests, the benchmark)
         self.taken_steps = 0  # steps the renderer drew from a staged texture
+        self.takes = 0  # the renderer's frames that looked for a staged texture (take)
 
     # -- the renderer's thread -------------------------------------------------------------
 
@@ -142,6 +143,8 @@ class TextureStager:
         texture staged with other data becomes the spare again)."""
         with self._free:
             staged, self._staged = self._staged, None
+            self.takes += 1
+            self._free.notify_all()  # a stage() waiting for this frame
             if staged is None:
                 return None
             if staged.data is data:
@@ -176,11 +179,14 @@ class TextureStager:
 
     # -- the writer's thread ---------------------------------------------------------------
 
-    def stage(self, volume: Volume) -> bool:
+    def stage(self, volume: Volume, after: int | None = None) -> bool:
         """Write ``volume`` into the spare texture (waiting for the renderer to offer one, at
         most :attr:`WAIT` seconds) and finish it; False when it is not (not an in-memory array
         of the spare's size and format, playback stopped or declined, no spare in time: the
-        renderer then uploads the step itself)."""
+        renderer then uploads the step itself). With ``after`` (:attr:`takes` when the step
+        before was asked for), not before the renderer's frame of the step before has looked
+        for its own (a spare left free by a jump is not written with the next step before that
+        frame, which would find the next step there instead of its own and give it back)."""
         data = volume.data
         if not isinstance(data, np.ndarray) or data.ndim != 3 or self._context is None:
             return False
@@ -191,9 +197,16 @@ class TextureStager:
         cache = self.prepare(volume, upload) if self.prepare is not None else {}
         with self._free:
             self._free.wait_for(
-                lambda: self._spare is not None or self._stopped or self._declined, self.WAIT
+                lambda: (
+                    (self._spare is not None and (after is None or self.takes > after))
+                    or self._stopped
+                    or self._declined
+                ),
+                self.WAIT,
             )
             if self._stopped or self._declined or self._spare is None:
+                return False
+            if after is not None and self.takes <= after:
                 return False
             texture, spec = self._spare
             if spec.size != tuple(reversed(data.shape)) or (spec.components, spec.dtype) != (
@@ -212,6 +225,8 @@ class TextureStager:
                 self._spare = (texture, spec)
             raise
         with self._free:
+            if self._staged is not None and self._spare is None:  # not drawn: the next spare
+                self._spare = (self._staged.texture, self._staged.spec)
             self._staged = _Staged(data, replace(upload, array=None), texture, spec, cache)
             self.staged_steps += 1
         return True
