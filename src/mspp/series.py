@@ -20,6 +20,7 @@ import re
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +29,7 @@ from .arrays import _coordinate_step, _is_dataarray, as_volume
 from .errors import InputError
 from .scene import Volume
 
-__all__ = ["Series", "StepRef", "load_series", "series_files"]
+__all__ = ["Series", "SeriesPlayer", "StepRef", "load_series", "series_files"]
 
 SERIES_SUFFIXES = (".nrrd", ".nhdr", ".nii", ".nii.gz", ".npy", ".npz", ".vti", ".vtk", ".slc")
 """Files a folder or glob of a time series is made of (a DICOM or TIFF folder is one volume)."""
@@ -78,6 +79,7 @@ class Series(Sequence):
         self._read_args: tuple = (None, {})  # (ReadOptions, load's keywords) of a file series
         self.window: tuple[float, float] | None = None  # given to every step when set
         self._first: Volume | None = None
+        self._zero: Volume | None = None  # step 0 with the window
         self._last: tuple[int, Volume] | None = None
         self._ahead: tuple[int, Future] | None = None  # the step read in the background
         self._pool: ThreadPoolExecutor | None = None
@@ -114,18 +116,28 @@ class Series(Sequence):
             k += self._count
         if not 0 <= k < self._count:
             raise IndexError(f"step {k} out of range: the series has {self._count}")
+        if k == 0:  # kept: the last step read and the one read ahead stay (a player's
+            return self._step_zero()  # window or panel asks for step 0 between steps)
         if self._last is not None and self._last[0] == k:
             return self._last[1]
         ahead, self._ahead = self._ahead, None
         if ahead is not None and ahead[0] == k:
             v = ahead[1].result()  # read while the step before was drawn
         else:
-            v = self.first if k == 0 else self._read(k)
-        if k:
-            self._check(k, v)
+            v = self._read(k)
+        self._check(k, v)
         if self.window is not None and v.window != self.window:
             v = v.with_window(self.window)
         self._last = (k, v)
+        return v
+
+    def _step_zero(self) -> Volume:
+        """Step 0 with the series' window (made once per window)."""
+        v = self.first
+        if self.window is not None and v.window != self.window:
+            if self._zero is None or self._zero.window != self.window:
+                self._zero = v.with_window(self.window)
+            v = self._zero
         return v
 
     def check_steps(self) -> None:
@@ -190,22 +202,17 @@ class Series(Sequence):
         step into a spare texture of it (:meth:`~mspp.renderer.Renderer.stager`), which the
         renderer then draws with instead of uploading the step itself. Without a renderer,
         or one whose context cannot share (a window's), the same as iterating."""
-        stager = renderer.stager() if renderer is not None else None
-        stage = stager.stage if stager is not None else None
-        if stager is not None:
-            stager.start()
+        player = self.player(renderer)
         try:
             for k in range(self._count):
-                v = self[k]
-                if k + 1 < self._count:
-                    self.prefetch(k + 1, stage)
-                yield v
+                yield player.step(k, ahead=k + 1 < self._count)
         finally:
-            if stager is not None:
-                stager.stop()  # a step waiting for a spare gives up
-            self.close()
-            if stager is not None:
-                stager.release()  # the spare: memory stays one texture after playback
+            player.stop()
+
+    def player(self, renderer=None) -> SeriesPlayer:
+        """A :class:`SeriesPlayer` of this series for ``renderer`` (what :meth:`playing`
+        drives; a player that steps itself, the notebook widget, drives one too)."""
+        return SeriesPlayer(self, renderer)
 
     def step_ref(self, k: int) -> StepRef:
         """Step ``k`` as a small picklable :class:`StepRef`, read where it is loaded (a Dask
@@ -239,6 +246,41 @@ class Series(Sequence):
             unit = f" {self.time_unit}" if self.time_unit else ""
             return f"{text}, every {self.time_step:g}{unit}"
         return f"{text}, time step not given"
+
+
+class SeriesPlayer:
+    """Plays a :class:`Series` with a renderer: :meth:`step` gives step ``k`` and has the
+    background reader read step ``k + 1`` and write it into the renderer's spare texture
+    (:meth:`mspp.renderer.Renderer.stager`), which the renderer draws with when the step it
+    draws next is that one (else it uploads the step itself: a jump, a reversed step, a
+    bricked or lazy volume, :meth:`~mspp.gpu.staging.TextureStager.decline`); :meth:`stop`
+    ends playback (the reader stopped, the spare released). Made, stepped and stopped on
+    the renderer's thread."""
+
+    def __init__(self, series: Series, renderer=None) -> None:
+        self.series = series
+        self.stager = renderer.stager() if renderer is not None else None
+        if self.stager is not None:
+            self.stager.start()
+
+    def step(self, k: int, ahead: bool = True) -> Volume:
+        """Step ``k``, and (``ahead``) step ``k + 1`` read and staged meanwhile (wrapping
+        round: step 0 is kept, not read again)."""
+        v = self.series[k]  # taken before the next is asked for: it may be the one read ahead
+        if ahead:
+            stager = self.stager
+            stage = None if stager is None else partial(stager.stage, after=stager.takes)
+            self.series.prefetch(k + 1, stage)  # written once step k's frame has looked
+        return v
+
+    def stop(self) -> None:
+        """Playback ends: a step waiting for a spare gives up, the reader stops, and the spare
+        is released (memory stays one texture after playback)."""
+        if self.stager is not None:
+            self.stager.stop()
+        self.series.close()
+        if self.stager is not None:
+            self.stager.release()
 
 
 @dataclass(frozen=True)
