@@ -472,6 +472,54 @@ def test_notebook_widget_plays_a_series(steps, make_renderer):
         v.close()
 
 
+def test_notebook_widget_plays_a_series_from_staged_textures(steps, make_renderer):
+    """The widget playing a series draws each next step from the texture the series' reader
+    wrote it into (its renderer's context is EGL's, so it shares); a step read afresh (step
+    0, kept; a jump with the frame slider, forward or back) is uploaded instead, and every
+    frame is a fresh renderer's render of the step shown."""
+    pytest.importorskip("jupyter_rfb", reason="the notebook extra: pip install 'mspp[notebook]'")
+    settings = mspp.RenderSettings(slices=24, light_size=32)
+    data = np.concatenate([steps, steps[::-1] + 7])  # 8 steps
+    v = mspp.Viewer(
+        data, tf="ct-bone", window=(0, 1100), size=(40, 40), settings=settings, overlays=()
+    )
+    try:
+
+        def ref(k):
+            fresh = make_renderer((40, 40), settings=settings)
+            return fresh.render(mspp.Volume(data[k], window=(0, 1100)), tf="ct-bone")
+
+        stager = v.renderer.stager()
+        assert stager is not None
+        v.playback.due = lambda now: True  # a step is due at every draw
+        v.play(0.5)  # slow: full-quality frames keep up
+        shown = []
+        for _ in range(5):
+            image = v.get_frame().copy()  # advances a step, then draws it
+            shown.append((v.state.frame, image))
+        v.set("frame", 6)  # a jump: step 7 is next, not the step staged (step 6)
+        for _ in range(4):
+            image = v.get_frame().copy()  # advances a step, then draws it
+            shown.append((v.state.frame, image))
+        v.set("frame", 0)  # back: step 1 is next, step 3 was staged
+        for _ in range(2):
+            image = v.get_frame().copy()
+            shown.append((v.state.frame, image))
+        frames = [k for k, _ in shown]
+        assert frames == [1, 2, 3, 4, 5, 7, 0, 1, 2, 1, 2]
+        # taken: 2, 3, 4, 5 (each staged while the one before was drawn), 1 and 2 after 0,
+        # 2 after 1; step 1 (the first played), 7 and 1 (after the jumps) and 0 (kept) are
+        # uploaded
+        assert stager.taken_steps == 7
+        for k, image in shown:
+            assert np.array_equal(image, ref(k)), k
+        v.pause()
+        assert np.array_equal(v.get_frame(), ref(2))
+        assert v._player is None and stager._spare is None and stager._staged is None
+    finally:
+        v.close()
+
+
 def test_dicom_phases_of_unsigned_values_share_one_type(tmp_path, steps, rng):
     """16-bit unsigned phases, one with values beyond int16's and one without, are steps of one
     type (the range BitsStored allows picks it, not each phase's own values): a series, not

@@ -141,6 +141,7 @@ def viewer_class() -> type:
         """
 
         renderer: Renderer | None = None  # before __init__ runs: close() may see it
+        _player = None  # likewise
         preview_renderer: Renderer | None = None  # a coarse pyramid level's frames
         _ready = False  # jupyter_rfb's __init__ has run (the widget exists)
 
@@ -194,6 +195,10 @@ def viewer_class() -> type:
             self._controls = None
             self._still: tuple[tuple, object] | None = None  # (render key, image)
             self.playback = Playback()
+            # while a series plays (mspp.series.SeriesPlayer): the next step is written into
+            # the renderer's spare texture by the series' reader, drawn from it when it is
+            # the step shown next (else uploaded: a jump, a bricked or lazy volume)
+            self._player = None
             self._renderer()  # the GPU's colour attachments bound the slices per pass
 
         # -- rendering ---------------------------------------------------------------------
@@ -228,7 +233,9 @@ def viewer_class() -> type:
         def get_frame(self):
             """jupyter_rfb's draw hook: preview quality while a drag goes on, or while a
             playing series' full-quality frames cannot keep up with its rate; a playing series
-            advances when its next step is due and asks for the next draw."""
+            advances when its next step is due and asks for the next draw, its step after that
+            read and written into the renderer's spare texture meanwhile
+            (:class:`mspp.series.SeriesPlayer`)."""
             s, pb = self.state, self.playback
             playing = s.playing and len(s.frames) > 1
             if playing:
@@ -237,14 +244,23 @@ def viewer_class() -> type:
                 if pb.due(now):
                     s.step_frame(1)
                     pb.stepped(now)
-                    if hasattr(s.frames, "prefetch"):  # read the next step meanwhile
-                        s.frames.prefetch(s.frame + 1)
+                    if hasattr(s.frames, "player"):  # the next step read and staged meanwhile
+                        if self._player is None:
+                            self._player = s.frames.player(self._renderer())
+                        self._player.step(s.frame)
                 self.request_draw()  # the frontend asks again once this frame is shown
             else:
                 pb.stop()
+                self._stop_playing()
             if self._drag is not None or (playing and pb.behind):
                 return self.render_frame(preview=True)
             return self._still_frame()
+
+        def _stop_playing(self) -> None:
+            """The series' player stopped: its reader, and the renderer's spare texture."""
+            if self._player is not None:
+                self._player.stop()
+                self._player = None
 
         def play(self, rate: float | None = None) -> None:
             """Play the time series at ``rate`` steps per second (default: the last rate,
@@ -363,6 +379,7 @@ def viewer_class() -> type:
 
         def close(self, *args, **kwargs) -> None:
             """Close the widget and free the renderer's GL resources."""
+            self._stop_playing()
             if self.preview_renderer is not None:
                 self.preview_renderer.release()
                 self.preview_renderer = None
