@@ -259,6 +259,7 @@ class SeriesPlayer:
 
     def __init__(self, series: Series, renderer=None) -> None:
         self.series = series
+        self.renderer = renderer
         self.stager = renderer.stager() if renderer is not None else None
         if self.stager is not None:
             self.stager.start()
@@ -280,6 +281,7 @@ class SeriesPlayer:
             self.stager.stop()
         self.series.close()
         if self.stager is not None:
+            self.renderer._make_current()  # its textures are deleted in its own context
             self.stager.release()
 
 
