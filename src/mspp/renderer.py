@@ -277,7 +277,11 @@ class Renderer:
         # llvmpipe rasterises in the thread that flushes: flushed at each target change without
         # Python's lock, so a series' reader thread runs beside it; a hardware driver's GL calls
         # return at once, and a flush a pass would only add to the CPU's cost per pass there
-        self.executor.flush = egl.flusher() if self._software() else None
+        # whether the driver runs on the CPU (llvmpipe, softpipe): decided once, read per frame
+        self._on_cpu = any(
+            n in self.caps.renderer.lower() for n in ("llvmpipe", "softpipe", "swrast")
+        )
+        self.executor.flush = egl.flusher() if self._on_cpu else None
         self.stats: FrameStats | None = None
         self.profile = False  # time each pass (FrameStats.breakdown) instead of the frame
         # sort-last rendering (mspp.mpi): this rank's share of the bricks, planned with, and
@@ -650,7 +654,6 @@ class Renderer:
         series' reader thread (:meth:`mspp.series.Series.playing`, :mod:`mspp.gpu.staging`),
         made once; None where the context is not EGL's (a window's), which cannot share."""
         if self._stager is None:
-            self._make_current()  # shared with this renderer's context, not the last one made
             try:
                 self._stager = TextureStager(self.ctx)
             except GLError:
@@ -697,14 +700,8 @@ class Renderer:
         """An ``"auto"`` / ``"gpu"`` setting: the GPU, or with ``"auto"`` the GPU on a
         hardware driver only (a software one runs the GPU's work on the CPU cores)."""
         if setting == "auto":
-            return not self._software()
+            return not self._on_cpu
         return setting == "gpu"
-
-    def _software(self) -> bool:
-        """Whether the context's driver runs on the CPU (llvmpipe, softpipe)."""
-        return any(
-            name in self.caps.renderer.lower() for name in ("llvmpipe", "softpipe", "swrast")
-        )
 
     def _gpu_blocks(self) -> bool:
         return self._choice(self._occupancy)

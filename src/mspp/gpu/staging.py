@@ -26,6 +26,7 @@ import numpy as np
 
 from ..errors import GLError
 from ..scene import Volume
+from .context import egl_binding
 from .egl import INT, PTR, UINT, gl_function, library
 from .specs import TextureSpec
 from .upload import VolumeUpload, plan_upload
@@ -77,10 +78,10 @@ class TextureStager:
     def __init__(self, ctx) -> None:
         self.ctx = ctx
         egl = self._egl = library()
-        self._display = egl.eglGetCurrentDisplay()
-        share = egl.eglGetCurrentContext()
+        binding = egl_binding(ctx)  # the renderer's context, whichever is current
+        self._display, share = (binding[0], binding[3]) if binding else (None, None)
         if not self._display or not share:
-            raise GLError("staging uploads needs the renderer's context current through EGL")
+            raise GLError("staging uploads needs an EGL context that mspp made")
         config_id, config, found = INT(), PTR(), INT()
         attribs = (INT * 3)(_EGL_CONFIG_ID, 0, _EGL_NONE)
         if egl.eglQueryContext(self._display, share, _EGL_CONFIG_ID, ctypes.byref(config_id)):
