@@ -329,6 +329,36 @@ def test_dicom_phases_are_time_steps(tmp_path, steps, by, rng):
         assert np.array_equal(first.data, steps[0]) and first.meta["phases"].startswith("4")
 
 
+def test_one_phase_dicom_series_reads_each_file_twice_not_three_times(tmp_path, steps, rng):
+    """A folder of one phase as a series (what ``mspp info`` and ``view`` open): its headers
+    are read once, by the phase split, and its pixels once; the volume is mspp.load's."""
+    pytest.importorskip("pydicom")
+    from mspp.io import dicom
+
+    from .volume_writers import write_dicom_series
+
+    folder = tmp_path / "ct"
+    write_dicom_series(folder, steps[1], rng=rng)
+    reads = []
+    real = dicom._dcmread
+
+    def counting(path, **kw):  # the real reader, counted
+        reads.append(path.name)
+        return real(path, **kw)
+
+    expected = mspp.load(folder)
+    dicom._dcmread = counting
+    try:
+        s = load_series(folder)
+        v = s[0]
+    finally:
+        dicom._dcmread = real
+    assert len(s) == 1 and np.array_equal(v.data, expected.data)
+    assert v.spacing == expected.spacing and v.meta == expected.meta
+    files = sorted(p.name for p in folder.iterdir())
+    assert sorted(set(reads)) == files and len(reads) == 2 * len(files)
+
+
 def test_dicom_phases_time_from_acquisition_times(tmp_path, steps, rng):
     """Without trigger times the acquisition times (s) give the time step."""
     pytest.importorskip("pydicom")

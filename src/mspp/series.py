@@ -498,8 +498,9 @@ def _single(source: str, options, read, time_step, time_unit) -> Series:
         count, step, unit = len(phases.groups), phases.time_step, phases.time_unit
 
         def read_step(k: int) -> Volume:
-            if count == 1:  # one phase, as load() reads it
+            if count == 1 and read.get("lazy"):  # refused, in load()'s words
                 return load(source, options, **read)
+            # from the headers phases() read: a one-phase folder is not read twice
             return finish_step(dicom.read_phase(Path(source), phases, k, opts), "dicom", opts)
 
     else:

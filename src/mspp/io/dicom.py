@@ -243,7 +243,9 @@ def phases(path: Path) -> Phases:
 def read_phase(path: Path, ph: Phases, k: int, options: ReadOptions | None = None) -> Volume:
     """Phase ``k`` of :func:`phases` as a :class:`Volume` (as :func:`read` reads one)."""
     path = Path(path)
-    what = f"cannot read DICOM series {path} (phase {k + 1} of {len(ph.groups)})"
+    what = f"cannot read DICOM series {path}"
+    if len(ph.groups) > 1:
+        what += f" (phase {k + 1} of {len(ph.groups)})"
     v = _volume(path, ph.groups[k], options, what)
     if len(ph.groups) > 1:
         v.meta["phase"] = f"{k + 1} of {len(ph.groups)} (by {ph.key})"
