@@ -40,3 +40,20 @@ def test_compare_figure(make_renderer):
     assert r.light_buffer().shape == (48, 48)
     r.render(_synthetic(), tf=SYN_TF, slices=16, shadows=False)
     assert r.light_buffer() is None
+
+
+def test_compare_with_the_light_volume_keeps_the_exact_reference(make_renderer):
+    """With the light volume on, only the compared method takes it: the reference is the
+    half-angle image with its own shadows, so the PSNR measures the light volume."""
+    from mspp import RenderSettings
+
+    kw = dict(tf=SYN_TF, slices=48, light_size=48, light_volume_divisor=1)
+    r = make_renderer((48, 40))
+    exact = r.render(_synthetic(), method="half-angle", **kw)
+    approx = r.render(_synthetic(), method="half-angle", light_volume=True, **kw)
+    lv = r.render(_synthetic(), method="mspp", slices_per_pass=4, light_volume=True, **kw)
+    assert r.stats.light_volume_bytes > 0 and psnr(exact, lv) != psnr(approx, lv)
+    on_settings = make_renderer((48, 40), settings=RenderSettings(light_volume=True))
+    for renderer, on in ((r, dict(light_volume=True)), (on_settings, {})):
+        _, scores = compare(renderer, _synthetic(), slices_per_pass=(4,), **kw, **on)
+        assert scores[4] == pytest.approx(psnr(exact, lv))

@@ -331,8 +331,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
             **scene.render_kwargs(),
         )
     save_image(figure, out)
+    lv = " with the light volume" if scene.settings.light_volume else ""
     for n, db in scores.items():
-        print(f"{args.compare_method} n={n}: PSNR {db:.2f} dB against half-angle")
+        print(f"{args.compare_method} n={n}{lv}: PSNR {db:.2f} dB against half-angle")
     print(f"wrote {out}")
     return 0
 

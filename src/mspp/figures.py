@@ -63,9 +63,12 @@ def compare(
     """Half-angle next to ``method`` for each ``n``, over their difference images (x10).
 
     Returns the figure (top row: half-angle then each ``n``; bottom row: the differences to
-    half-angle with their PSNR) and ``{n: PSNR in dB}``.
+    half-angle with their PSNR) and ``{n: PSNR in dB}``. The half-angle reference always has
+    its own, exact shadows: with the light volume on (``light_volume=True``, or the
+    renderer's settings) only ``method``'s images take it, so the figure measures the light
+    volume against the shadows it stands in for.
     """
-    ref = renderer.render(volume, method="half-angle", **render_kwargs)
+    ref = renderer.render(volume, method="half-angle", **{**render_kwargs, "light_volume": False})
     ref_buf = renderer.light_buffer()
     top = [_label(inset(ref, ref_buf) if with_inset and ref_buf is not None else ref, "half-angle")]
     bottom = [_label(np.zeros_like(ref) + np.array([0, 0, 0, 255], np.uint8), "difference x10")]
@@ -75,7 +78,8 @@ def compare(
         buf = renderer.light_buffer()
         scores[n] = psnr(ref, img)
         shown = inset(img, buf) if with_inset and buf is not None else img
-        top.append(_label(shown, f"{method} n={n}"))
+        lv = " light volume" if renderer.stats.light_volume_bytes else ""
+        top.append(_label(shown, f"{method} n={n}{lv}"))
         bottom.append(_label(difference_image(ref, img), f"PSNR {scores[n]:.1f} dB"))
     figure = np.concatenate([np.concatenate(top, axis=1), np.concatenate(bottom, axis=1)], axis=0)
     return figure, scores
