@@ -105,6 +105,95 @@ class PassTimer:
             self._kind = None
 
 
+_TRIANGLES = moderngl.TRIANGLES
+_BARRIER = (moderngl.ALL_BARRIER_BITS, False)
+
+
+class _Replay:
+    """The GL calls of a frame's rows, each row's found once per frame for the GL state it
+    meets (:meth:`step`): the state the executor tracks (bound framebuffer, enabled flags,
+    blend function and equation, textures and images by unit) is interned as a number, and
+    ``memo[(state, template)]`` holds the calls that row makes from that state (only the
+    changes: a framebuffer, blend state, texture or image already bound is not bound again;
+    the pass's clear), the state after them, its draw and its barrier. The calls go to
+    moderngl's C objects (``.mglo``) directly, bound methods with their arguments."""
+
+    def __init__(self, ctx, prepared, frame_textures, textures, flush):
+        self.ctx = ctx
+        self.prepared = prepared
+        self.flush = flush
+        self.memo: dict = {}
+        self._states: list[tuple] = []
+        self._ids: dict[tuple, int] = {}
+        self._fbos: dict[int, moderngl.Framebuffer] = {}
+        bound = tuple(sorted((unit, id(textures[role])) for unit, role in frame_textures))
+        # (framebuffer, flags, blend function, blend equation, textures, images): None unknown
+        self.start = self._intern((None, None, None, None, bound, ()))
+
+    def _intern(self, state: tuple) -> int:
+        sid = self._ids.get(state)
+        if sid is None:
+            sid = self._ids[state] = len(self._states)
+            self._states.append(state)
+        return sid
+
+    def unbound(self, sid: int) -> int:
+        """The state ``sid`` with the framebuffer unknown (a hook bound its own)."""
+        return self._intern((None, *self._states[sid][1:]))
+
+    def step(self, sid: int, t: int) -> tuple:
+        """The entry of ``memo`` for template ``t`` met in state ``sid``."""
+        fbo_id, flags, func, eq, bound, images = self._states[sid]
+        p = self.prepared[t]
+        calls = []
+        if p.clear_only:
+            depth = 1.0 if p.clear_depth is None else p.clear_depth
+            calls.append((p.fbo.mglo.clear, (*p.clear, depth, None)))
+            self.memo[sid, t] = entry = (tuple(calls), sid, None, None)
+            return entry
+        mctx = self.ctx.mglo
+        if id(p.fbo) != fbo_id:
+            if fbo_id is not None and self.flush is not None:
+                calls.append((self.flush, ()))  # the last target's draws rasterised
+            calls.append((p.fbo.mglo.use, ()))
+            fbo_id = id(p.fbo)
+            self._fbos[fbo_id] = p.fbo
+        new_flags, new_func, new_eq = p.state
+        if new_flags != flags:
+            calls.append((mctx.enable_only, (new_flags,)))
+            flags = new_flags
+        if new_func is not None and new_func != func:
+            calls.append((setattr, (mctx, "blend_func", tuple(new_func))))
+            func = new_func
+        if new_eq is not None and new_eq != eq:
+            calls.append((setattr, (mctx, "blend_equation", (new_eq,))))
+            eq = new_eq
+        units = dict(bound)
+        for unit, tex in p.textures:
+            if units.get(unit) != id(tex):
+                calls.append((tex.mglo.use, (unit,)))
+                units[unit] = id(tex)
+        held = dict(images)
+        for unit, tex, r, w in p.images:
+            if held.get(unit) != id(tex):
+                calls.append((tex.mglo.bind, (unit, r, w, 0, 0)))
+                held[unit] = id(tex)
+        if p.clear is not None:
+            calls.append((p.fbo.mglo.clear, (*p.clear, 1.0, None)))
+        state = (fbo_id, flags, func, eq, tuple(sorted(units.items())), tuple(sorted(held.items())))
+        after = mctx.memory_barrier if p.barrier else None
+        entry = (tuple(calls), self._intern(state), p.vao.mglo.render, after)
+        self.memo[sid, t] = entry
+        return entry
+
+    def finish(self, sid: int) -> None:
+        """Leave moderngl's record of the bound framebuffer (``ctx.fbo``) as its own ``use``
+        would have."""
+        fbo = self._fbos.get(self._states[sid][0])
+        if fbo is not None:
+            self.ctx.fbo = fbo
+
+
 class Executor:
     """Replays :class:`~mspp.plan.FramePlan` objects on ``ctx``.
 
@@ -463,65 +552,38 @@ class Executor:
         self._ubo.write(plan.uniforms)
         self._ubo.bind_to_uniform_block(self.block.binding)
         ctx.depth_func = "<"
-        bound = {}
         for unit, role in plan.frame_textures:
-            tex = self.textures[role]
-            tex.use(unit)
-            bound[unit] = tex
-        images: dict[int, object] = {}
+            self.textures[role].use(unit)
+        replay = _Replay(ctx, prepared, plan.frame_textures, self.textures, self.flush)
         rows = plan.rows[["template", "first", "count"]].tolist()
         stream = {} if plan.bricks is None else dict(plan.bricks.schedule or ())
         stops = stream if hook is None else {**stream, **dict.fromkeys(hook.rows)}
-        fbo = state = None
-        flags = func = eq = None
-        barrier = ctx.memory_barrier
-        flush = self.flush
+        kinds = [p.kind for p in prepared] if timer is not None else None
+        step = replay.step
+        memo = replay.memo
+        sid = replay.start
         for i, (t, first, count) in enumerate(rows):
-            if i in stops:
+            if stops and i in stops:
                 if i in stream:  # bricks stream through the atlas: those this row reads
                     self._fill_atlas(stream[i])
                 if hook is not None and i in hook.rows:
                     hook(i, self)
-                    fbo = None  # the hook may have bound another framebuffer
-            p = prepared[t]
-            if p.clear_only:
-                if p.clear_depth is None:
-                    p.fbo.clear(*p.clear)
-                else:
-                    p.fbo.clear(*p.clear, depth=p.clear_depth)
-                continue
-            if timer is not None:
-                timer(p.kind)
-            if p.fbo is not fbo:
-                if fbo is not None and flush is not None:
-                    flush()  # the last target's draws rasterised outside Python's lock
-                fbo = p.fbo
-                fbo.use()
-            if p.state is not state:
-                state = p.state
-                if state[0] != flags:
-                    flags = state[0]
-                    ctx.enable_only(flags)
-                if state[1] is not None and state[1] != func:
-                    func = ctx.blend_func = state[1]
-                if state[2] is not None and state[2] != eq:
-                    eq = ctx.blend_equation = state[2]
-            for unit, tex in p.textures:
-                if bound.get(unit) is not tex:
-                    tex.use(unit)
-                    bound[unit] = tex
-            for unit, tex, r, w in p.images:
-                if images.get(unit) is not tex:
-                    tex.bind_to_image(unit, read=r, write=w)
-                    images[unit] = tex
-            if p.clear is not None:
-                fbo.clear(*p.clear)
-            if count:
-                p.vao.render(moderngl.TRIANGLES, vertices=count, first=first)
-            if p.barrier:
-                barrier()
-        if flush is not None:
-            flush()
+                    sid = replay.unbound(sid)  # the hook may have bound another framebuffer
+            if kinds is not None and prepared[t].vao is not None:
+                timer(kinds[t])
+            entry = memo.get((sid, t))
+            if entry is None:
+                entry = step(sid, t)
+            calls, sid, draw, after = entry
+            for call, args in calls:
+                call(*args)
+            if count and draw is not None:
+                draw(_TRIANGLES, count, first, -1)
+            if after is not None:
+                after(*_BARRIER)
+        if self.flush is not None:
+            self.flush()
+        replay.finish(sid)
         return self.framebuffers[plan.output]
 
     def release(self) -> None:
