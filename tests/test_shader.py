@@ -234,3 +234,65 @@ def test_slice_vert_cuts_the_polygons_of_the_numpy_reference(gl, method, camera)
         assert np.allclose(got[12 * k : 12 * k + 12] @ st.normal, st.distances[k], atol=2e-6)
     for obj in (vao, prog, ubo, out, fbo):
         obj.release()
+
+
+@pytest.mark.parametrize(
+    ("camera", "light", "cut"),
+    [
+        ({}, None, True),
+        ({"azimuth": 90.0, "elevation": 0.0}, None, False),  # planes through box corners
+        ({"azimuth": 30.0, "elevation": 60.0}, (1.1, 1.3, -1.5), True),  # a point light
+    ],
+)
+def test_rect_vert_covers_the_cpu_attenuation_rectangles(gl, camera, light, cut):
+    """MSPP's attenuation rectangles made in rect.vert from the group's planes, captured by
+    transform feedback: on texel boundaries, each holding the rectangle
+    methods.common.light_regions finds on the CPU (from the planes' edge crossings) and at
+    most a texel wider on a side; a group whose rectangle is empty there gets no area."""
+    import mspp
+    from mspp.gpu.specs import Capabilities
+    from mspp.methods.common import light_regions
+    from mspp.planner import plan_frame, volume_info
+
+    data = np.zeros((12, 20, 16), dtype=np.float32)
+    vol = mspp.Volume(data, spacing=(1.0, 1.0, 1.3))
+    settings = mspp.RenderSettings(method="mspp", slices=37, slices_per_pass=4, light_size=16)
+    lit = mspp.PointLight(position=light, space="world") if light else None
+    plan = plan_frame(
+        volume_info(vol),
+        settings,
+        (24, 16),
+        Capabilities(),
+        tf=mspp.TransferFunction.preset("grayscale"),
+        camera=mspp.Camera(**camera),
+        light=lit,
+        gpu_cut=cut,
+    )
+    f = plan.frame
+    want = light_regions(f)
+    groups = len(f.groups)
+    src = SHADERS.compose("rect.vert")
+    prog = gl.program(vertex_shader=src, varyings=["gl_Position"])
+    vao = gl.vertex_array(prog, [])
+    ubo = gl.buffer(plan.uniforms)
+    ubo.bind_to_uniform_block(FRAME.binding)
+    out = gl.buffer(reserve=16 * 6 * groups)
+    fbo = gl.simple_framebuffer((1, 1))
+    fbo.use()
+    vao.transform(out, vertices=6 * groups)
+    gl.detect_framebuffer(0).use()
+    pos = np.frombuffer(out.read(), dtype=np.float32).reshape(groups, 6, 4)
+    texel = (pos[..., :2].astype(np.float64) + 1) / 2 * f.light_size
+    np.testing.assert_array_equal(texel, np.round(texel))  # on texel boundaries
+    lo, hi = texel.min(axis=1), texel.max(axis=1)
+    got = np.concatenate([lo, hi - lo], axis=1)
+    for g in range(groups):
+        x, y, w, h = want[g]
+        if w == 0 or h == 0:
+            assert got[g, 2] == 0 or got[g, 3] == 0, g
+            continue
+        assert lo[g, 0] <= x and lo[g, 1] <= y, g
+        assert hi[g, 0] >= x + w and hi[g, 1] >= y + h, g
+        assert np.all(lo[g] >= (x - 1, y - 1)) and np.all(hi[g] <= (x + w + 1, y + h + 1)), g
+    for obj in (vao, prog, ubo, out, fbo):
+        obj.release()

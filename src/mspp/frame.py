@@ -210,7 +210,7 @@ FRAME = UniformBlock(
         ("u_cut_reverse", "int", "slice.vert (CUT): 1: slice k is plane N - 1 - k"),
         ("u_cut_d", "dvec2", "CUT: plane j's offset along u_cut_h is x + (j + 1/2) y"),
         ("u_cut_h", "dvec3", "CUT: the unit slice normal, float64 as the CPU cuts"),
-        ("u_cut_lo", "dvec3", "CUT: the box the polygons are cut from, low corner, world"),
+        ("u_cut_lo", "dvec3", "the box the polygons are cut from (CUT, rect.vert), low corner"),
         ("u_cut_hi", "dvec3", "CUT: ... its high corner"),
     ],
 )

@@ -623,6 +623,9 @@ def plan_frame(
     )
 
     dims, per_volume = _volume_values(volume.dims)
+    # the box the polygons are cut from (slice.vert's CUT, MSPP's rect.vert)
+    half = 0.5 * np.asarray(extents, dtype=np.float64)
+    cut_box = (-half, half) if stack.bounds is None else stack.bounds
     ground = surfaces.ground if surfaces is not None else None
     zero3 = (0.0, 0.0, 0.0)
     d = stack.distances
@@ -680,8 +683,8 @@ def plan_frame(
         "u_cut_reverse": int(stack.cut and stack.span[2]),
         "u_cut_d": stack.span[:2] if stack.cut else (0.0, 0.0),
         "u_cut_h": stack.normal,
-        "u_cut_lo": stack.bounds[0] if stack.cut else zero3,
-        "u_cut_hi": stack.bounds[1] if stack.cut else zero3,
+        "u_cut_lo": cut_box[0],
+        "u_cut_hi": cut_box[1],
     }
     lvol = None
     if light_volume:

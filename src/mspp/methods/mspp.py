@@ -97,9 +97,16 @@ class MSPP(HalfAngleSlicing):
                 for i, r in enumerate(roles)
             ]
             rows.column(np.take(att, current), first=3 * g, count=3)
+        elif not f.bricked:
+            # A <- A * prod (1 - L_j) over a light-buffer rectangle holding what the group's
+            # slices cover (outside it every L_j is 0), drawn as that rectangle: no scissor
+            # state to change; rect.vert makes it from the group's planes, vertices 6g..6g+5
+            prog = Program.of("rect.vert", "attenuate.frag", N_LIGHT=n)
+            att = Pass("attenuation", roles[0], prog, "fullscreen", "multiply", textures=lj)
+            rows.column(b.template(att), first=6 * g, count=6)
         else:
-            # A <- A * prod (1 - L_j) over the light-buffer rectangle the group's slices cover
-            # (outside it every L_j is 0), drawn as that rectangle: no scissor state to change
+            # bricked: the rectangles of the pieces drawn, from their vertices on the CPU (a
+            # sort-last rank's are widened to the union of the ranks', mpi._global_rects)
             records, first, count = rect_records(light_regions(f), f.light_size)
             b.vertex_data("rects", records, COVER_ATTRIBUTES)
             prog = Program.of("hull.vert", "attenuate.frag", N_LIGHT=n)
