@@ -175,6 +175,46 @@ def test_glsl_reads_the_packed_block(gl):
         obj.release()
 
 
+def _small_plan(method: str, camera: dict, **kwargs):
+    """A planned frame of a small empty volume (and the volume), for the vertex-shader tests."""
+    import mspp
+    from mspp.gpu.specs import Capabilities
+    from mspp.planner import plan_frame, volume_info
+
+    data = np.zeros((12, 20, 16), dtype=np.float32)
+    vol = mspp.Volume(data, spacing=(1.0, 1.0, 1.3))
+    slices = kwargs.pop("slices", 33)
+    settings = mspp.RenderSettings(method=method, slices=slices, slices_per_pass=4, light_size=16)
+    plan = plan_frame(
+        volume_info(vol),
+        settings,
+        (24, 16),
+        Capabilities(),
+        tf=mspp.TransferFunction.preset("grayscale"),
+        camera=mspp.Camera(**camera),
+        **kwargs,
+    )
+    return plan, vol
+
+
+def _captured(gl, src: str, varying: str, plan, vertices: int, floats: int) -> np.ndarray:
+    """``varying`` (``floats`` components) of the first ``vertices`` vertices of vertex shader
+    ``src``, drawn without a vertex buffer with ``plan``'s frame block, by transform feedback."""
+    prog = gl.program(vertex_shader=src, varyings=[varying])
+    vao = gl.vertex_array(prog, [])
+    ubo = gl.buffer(plan.uniforms)
+    ubo.bind_to_uniform_block(FRAME.binding)
+    out = gl.buffer(reserve=4 * floats * max(vertices, 1))
+    fbo = gl.simple_framebuffer((1, 1))  # a complete framebuffer bound (nothing rasterised)
+    fbo.use()
+    vao.transform(out, vertices=vertices)
+    gl.detect_framebuffer(0).use()  # not the one released below
+    got = np.frombuffer(out.read(), dtype=np.float32).reshape(-1, floats)
+    for obj in (vao, prog, ubo, out, fbo):
+        obj.release()
+    return got
+
+
 @pytest.mark.parametrize(
     ("method", "camera"),
     [
@@ -188,35 +228,13 @@ def test_slice_vert_cuts_the_polygons_of_the_numpy_reference(gl, method, camera)
     fans of the CPU's polygons, vertex for vertex and bit for bit (geometry.cut_fans, the
     stack's ``vertices``: the same triangles, so the rasteriser rounds as it did), on their
     planes, each slice's fan covering the area of the CPU's polygon."""
-    import mspp
     from mspp.geometry import _polygons
-    from mspp.gpu.specs import Capabilities
-    from mspp.planner import plan_frame, volume_info
 
-    data = np.zeros((12, 20, 16), dtype=np.float32)
-    vol = mspp.Volume(data, spacing=(1.0, 1.0, 1.3))
-    settings = mspp.RenderSettings(method=method, slices=33, slices_per_pass=4, light_size=16)
-    plan = plan_frame(
-        volume_info(vol),
-        settings,
-        (24, 16),
-        Capabilities(),
-        tf=mspp.TransferFunction.preset("grayscale"),
-        camera=mspp.Camera(**camera),
-    )
+    plan, vol = _small_plan(method, camera)
     st = plan.frame.stack
     assert st.cut and plan.vertices["slices"].records is None
     src = SHADERS.compose("slice.vert", SPACE=0, CUT=1)
-    prog = gl.program(vertex_shader=src, varyings=["v_world"])
-    vao = gl.vertex_array(prog, [])
-    ubo = gl.buffer(plan.uniforms)
-    ubo.bind_to_uniform_block(FRAME.binding)
-    out = gl.buffer(reserve=12 * len(st.vertices))
-    fbo = gl.simple_framebuffer((1, 1))  # a complete framebuffer bound (nothing rasterised)
-    fbo.use()
-    vao.transform(out, vertices=int(st.first[-1]))
-    gl.detect_framebuffer(0).use()  # not the one released below
-    got = np.frombuffer(out.read(), dtype=np.float32).reshape(-1, 3)
+    got = _captured(gl, src, "v_world", plan, int(st.first[-1]), 3)
     np.testing.assert_array_equal(got, st.vertices)
     tri = got.reshape(st.count, 4, 3, 3).astype(np.float64)
     area = 0.5 * np.linalg.norm(
@@ -232,8 +250,6 @@ def test_slice_vert_cuts_the_polygons_of_the_numpy_reference(gl, method, camera)
             want = 0.5 * float(np.linalg.norm(e.sum(axis=0)))
         assert abs(area[k] - want) < 1e-5, k
         assert np.allclose(got[12 * k : 12 * k + 12] @ st.normal, st.distances[k], atol=2e-6)
-    for obj in (vao, prog, ubo, out, fbo):
-        obj.release()
 
 
 @pytest.mark.parametrize(
@@ -250,38 +266,15 @@ def test_rect_vert_covers_the_cpu_attenuation_rectangles(gl, camera, light, cut)
     methods.common.light_regions finds on the CPU (from the planes' edge crossings) and at
     most a texel wider on a side; a group whose rectangle is empty there gets no area."""
     import mspp
-    from mspp.gpu.specs import Capabilities
     from mspp.methods.common import light_regions
-    from mspp.planner import plan_frame, volume_info
 
-    data = np.zeros((12, 20, 16), dtype=np.float32)
-    vol = mspp.Volume(data, spacing=(1.0, 1.0, 1.3))
-    settings = mspp.RenderSettings(method="mspp", slices=37, slices_per_pass=4, light_size=16)
     lit = mspp.PointLight(position=light, space="world") if light else None
-    plan = plan_frame(
-        volume_info(vol),
-        settings,
-        (24, 16),
-        Capabilities(),
-        tf=mspp.TransferFunction.preset("grayscale"),
-        camera=mspp.Camera(**camera),
-        light=lit,
-        gpu_cut=cut,
-    )
+    plan, _ = _small_plan("mspp", camera, slices=37, light=lit, gpu_cut=cut)
     f = plan.frame
     want = light_regions(f)
     groups = len(f.groups)
-    src = SHADERS.compose("rect.vert")
-    prog = gl.program(vertex_shader=src, varyings=["gl_Position"])
-    vao = gl.vertex_array(prog, [])
-    ubo = gl.buffer(plan.uniforms)
-    ubo.bind_to_uniform_block(FRAME.binding)
-    out = gl.buffer(reserve=16 * 6 * groups)
-    fbo = gl.simple_framebuffer((1, 1))
-    fbo.use()
-    vao.transform(out, vertices=6 * groups)
-    gl.detect_framebuffer(0).use()
-    pos = np.frombuffer(out.read(), dtype=np.float32).reshape(groups, 6, 4)
+    got = _captured(gl, SHADERS.compose("rect.vert"), "gl_Position", plan, 6 * groups, 4)
+    pos = got.reshape(groups, 6, 4)
     texel = (pos[..., :2].astype(np.float64) + 1) / 2 * f.light_size
     np.testing.assert_array_equal(texel, np.round(texel))  # on texel boundaries
     lo, hi = texel.min(axis=1), texel.max(axis=1)
@@ -294,5 +287,3 @@ def test_rect_vert_covers_the_cpu_attenuation_rectangles(gl, camera, light, cut)
         assert lo[g, 0] <= x and lo[g, 1] <= y, g
         assert hi[g, 0] >= x + w and hi[g, 1] >= y + h, g
         assert np.all(lo[g] >= (x - 1, y - 1)) and np.all(hi[g] <= (x + w + 1, y + h + 1)), g
-    for obj in (vao, prog, ubo, out, fbo):
-        obj.release()
