@@ -278,3 +278,48 @@ def test_two_renderers_with_their_own_contexts_draw_in_turn(gl):
         b.release()
         on_gl.release()
         gl.__enter__()
+
+
+@pytest.mark.parametrize(
+    ("method", "n"), [("half-angle", None), ("mspp", 4), ("mspp-fused", 8), ("view-aligned", None)]
+)
+def test_a_frame_binds_only_what_changes_and_replays_its_calls(
+    make_renderer, monkeypatch, method, n
+):
+    """The executor's calls of a frame (gpu.executor._Replay): one framebuffer bind per change
+    of target (plan.target_switches), one draw per pass that draws; the same plan again
+    reuses them (no new compilation) and draws the same image, and a plan with other rows
+    gets its own calls."""
+    import mspp.gpu.executor as ex
+
+    vol = _synthetic()
+    r = make_renderer((40, 32))
+    kw = dict(tf=SYN_TF, method=method, slices=24, light_size=16)
+    if n is not None:
+        kw["slices_per_pass"] = n
+    plan = r.plan(vol, **kw)
+    first = r.execute(plan)
+    compiled = r.executor._compiled
+    calls, _, prepared, _ = next(reversed(compiled.values()))
+    fbos = {id(p.fbo.mglo) for p in prepared}
+    draws = {id(p.vao.mglo) for p in prepared if p.vao is not None}
+    binds = [c for c, _ in calls if getattr(c, "__name__", "") == "use"]
+    binds = [c for c in binds if id(c.__self__) in fbos]
+    assert len(binds) == plan.target_switches
+    rendered = [c for c, _ in calls if getattr(c, "__self__", None) is not None]
+    rendered = [c for c in rendered if id(c.__self__) in draws and c.__name__ == "render"]
+    assert len(rendered) == plan.draw_calls
+    count = len(compiled)
+    made = []
+    original = ex._Replay.compile
+
+    def counting(self, *args):
+        made.append(1)
+        return original(self, *args)
+
+    monkeypatch.setattr(ex._Replay, "compile", counting)
+    again = r.execute(plan)
+    assert not made and len(compiled) == count
+    np.testing.assert_array_equal(again, first)
+    r.execute(r.plan(vol, **{**kw, "slices": 20}))
+    assert made

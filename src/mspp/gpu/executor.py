@@ -186,12 +186,54 @@ class _Replay:
         self.memo[sid, t] = entry
         return entry
 
-    def finish(self, sid: int) -> None:
-        """Leave moderngl's record of the bound framebuffer (``ctx.fbo``) as its own ``use``
-        would have."""
-        fbo = self._fbos.get(self._states[sid][0])
-        if fbo is not None:
-            self.ctx.fbo = fbo
+    def compile(self, rows, stops, stream, hook, timer, executor) -> tuple[list, object]:
+        """The frame's calls in order, ``(function, arguments)`` each, and the framebuffer
+        bound last (None: none). ``stops`` holds the rows before which bricks stream through
+        the atlas (``stream``) or ``hook`` runs; ``timer`` is called before every pass."""
+        memo, step = self.memo, self.step
+        sid = self.start
+        out: list = []
+        add, extend = out.append, out.extend
+        kinds = [p.kind if p.vao is not None else None for p in self.prepared]
+        for i, (t, first, count) in enumerate(rows[["template", "first", "count"]].tolist()):
+            if stops and i in stops:
+                if i in stream:  # bricks stream through the atlas: those this row reads
+                    add((executor._fill_atlas, (stream[i],)))
+                if hook is not None and i in hook.rows:
+                    add((hook, (i, executor)))
+                    sid = self.unbound(sid)  # the hook may have bound another framebuffer
+            if timer is not None and kinds[t] is not None:
+                add((timer, (kinds[t],)))
+            entry = memo.get((sid, t))
+            if entry is None:
+                entry = step(sid, t)
+            calls, sid, draw, after = entry
+            extend(calls)
+            if count and draw is not None:
+                add((draw, (_TRIANGLES, count, first, -1)))
+            if after is not None:
+                add((after, _BARRIER))
+        return out, self._fbos.get(self._states[sid][0])
+
+
+def _signature(p: _Prepared) -> tuple:
+    """What a prepared pass's calls are made of, by object identity."""
+    return (
+        p.clear_only,
+        id(p.fbo),
+        p.state,
+        id(p.vao),
+        tuple((u, id(t)) for u, t in p.textures),
+        tuple((u, id(t), r, w) for u, t, r, w in p.images),
+        p.clear,
+        p.clear_depth,
+        p.barrier,
+    )
+
+
+_COMPILED = 16
+"""Compiled frames an executor keeps (a viewer's preview and still frames, the benchmark's
+interleaved cases)."""
 
 
 class Executor:
@@ -228,6 +270,7 @@ class Executor:
         self._uploaded: dict[str, tuple[object, object]] = {}  # role -> (object, key)
         self._ubo = ctx.buffer(reserve=block.size)
         self._states: dict = {}
+        self._compiled: dict = {}  # the calls of recent frames by what they were made from
         self.keep_plans = 1  # resources of the last this many plans stay resident
         self._recent: deque = deque()
         self.textures: dict = {}  # the last plan's texture objects by role
@@ -554,36 +597,27 @@ class Executor:
         ctx.depth_func = "<"
         for unit, role in plan.frame_textures:
             self.textures[role].use(unit)
-        replay = _Replay(ctx, prepared, plan.frame_textures, self.textures, self.flush)
-        rows = plan.rows[["template", "first", "count"]].tolist()
         stream = {} if plan.bricks is None else dict(plan.bricks.schedule or ())
         stops = stream if hook is None else {**stream, **dict.fromkeys(hook.rows)}
-        kinds = [p.kind for p in prepared] if timer is not None else None
-        step = replay.step
-        memo = replay.memo
-        sid = replay.start
-        for i, (t, first, count) in enumerate(rows):
-            if stops and i in stops:
-                if i in stream:  # bricks stream through the atlas: those this row reads
-                    self._fill_atlas(stream[i])
-                if hook is not None and i in hook.rows:
-                    hook(i, self)
-                    sid = replay.unbound(sid)  # the hook may have bound another framebuffer
-            if kinds is not None and prepared[t].vao is not None:
-                timer(kinds[t])
-            entry = memo.get((sid, t))
-            if entry is None:
-                entry = step(sid, t)
-            calls, sid, draw, after = entry
-            for call, args in calls:
-                call(*args)
-            if count and draw is not None:
-                draw(_TRIANGLES, count, first, -1)
-            if after is not None:
-                after(*_BARRIER)
+        key = None
+        if not stops and timer is None:  # the same rows on the same objects: the same calls
+            frame = tuple(id(self.textures[r]) for _, r in plan.frame_textures)
+            key = (plan.rows.tobytes(), frame, *map(_signature, prepared))
+        compiled = self._compiled.pop(key, None) if key is not None else None
+        if compiled is None:
+            replay = _Replay(ctx, prepared, plan.frame_textures, self.textures, self.flush)
+            calls, fbo = replay.compile(plan.rows, stops, stream, hook, timer, self)
+            compiled = (calls, fbo, prepared, dict(self.textures))  # (these keep the ids)
+        if key is not None:
+            self._compiled[key] = compiled  # the most recent last
+            while len(self._compiled) > _COMPILED:
+                self._compiled.pop(next(iter(self._compiled)))
+        for call, args in compiled[0]:
+            call(*args)
         if self.flush is not None:
             self.flush()
-        replay.finish(sid)
+        if compiled[1] is not None:
+            ctx.fbo = compiled[1]  # moderngl's record of the bound framebuffer, as use() sets it
         return self.framebuffers[plan.output]
 
     def release(self) -> None:
@@ -593,6 +627,7 @@ class Executor:
         for built in self._programs.values():
             built.program.release()
         self._vaos, self._programs, self._checked = {}, {}, set()
+        self._compiled = {}
         self.pool.release()
         self._ubo.release()
         self._uploaded = {}

@@ -8,9 +8,8 @@ needs no context (:class:`~mspp.gpu.resources.ResourcePool` turns them into GL o
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-
-import numpy as np
 
 # bytes per component of a moderngl dtype
 _ITEMSIZE = {"f1": 1, "u1": 1, "i1": 1, "f2": 2, "nu2": 2, "u2": 2, "i2": 2, "f4": 4, "u4": 4}
@@ -60,7 +59,7 @@ class TextureSpec:
             per = 4
         else:
             per = self.components * _ITEMSIZE[self.dtype]
-        return int(np.prod(self.size)) * self.layers * per
+        return int(math.prod(self.size)) * self.layers * per
 
 
 @dataclass(frozen=True)
