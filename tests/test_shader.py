@@ -287,3 +287,54 @@ def test_rect_vert_covers_the_cpu_attenuation_rectangles(gl, camera, light, cut)
         assert lo[g, 0] <= x and lo[g, 1] <= y, g
         assert hi[g, 0] >= x + w and hi[g, 1] >= y + h, g
         assert np.all(lo[g] >= (x - 1, y - 1)) and np.all(hi[g] <= (x + w + 1, y + h + 1)), g
+
+
+@pytest.mark.parametrize(
+    ("camera", "light"),
+    [
+        ({}, None),
+        ({"azimuth": 90.0, "elevation": 0.0}, None),  # planes through box corners
+        ({"azimuth": 30.0, "elevation": 60.0}, (1.1, 1.3, -1.5)),  # a point light
+        ({"distance": 1.2, "fov": 60.0}, None),  # slabs reaching behind the eye
+    ],
+)
+def test_slab_vert_covers_the_cpu_covers_of_fused_mspp(gl, camera, light):
+    """Fused MSPP's covers made in slab.vert (a plan cut on the GPU), captured by transform
+    feedback: each group's fan holds the CPU's cover of the same slab
+    (geometry.slab_hulls_seen, in a plan cut on the CPU) and is hardly larger (the same hull
+    grown by a 1e-5 pad): every CPU cover vertex inside the GPU's convex fan, and the areas
+    within 0.2 %. The fan's triangles do not overlap (their areas add up to the hull's)."""
+    import mspp
+    from mspp.frame import SLAB_VERTICES
+
+    lit = mspp.PointLight(position=light, space="world") if light else None
+    kw = dict(slices=37, light=lit)
+    gpu, _ = _small_plan("mspp-fused", camera, gpu_cut=True, **kw)
+    cpu, _ = _small_plan("mspp-fused", camera, gpu_cut=False, **kw)
+    assert gpu.frame.stack.cut and "covers" not in gpu.vertices
+    groups = len(gpu.frame.groups)
+    records = cpu.vertices["covers"].records
+    for space, margin in ((0, 0), (1, 2.5)):
+        src = SHADERS.compose("slab.vert", SPACE=space, MARGIN_TEXELS=margin)
+        got = _captured(gl, src, "gl_Position", gpu, SLAB_VERTICES * groups, 4)
+        tris = got[:, :2].astype(np.float64).reshape(groups, -1, 3, 2)
+        kind = "fused-eye" if space == 0 else "fused-light"
+        t = next(i for i, p in enumerate(cpu.passes) if p.kind == kind)
+        rows = cpu.rows[cpu.rows["template"] == t]
+        for g in range(groups):
+            e1, e2 = tris[g, :, 1] - tris[g, :, 0], tris[g, :, 2] - tris[g, :, 0]
+            area = 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+            assert np.all(area >= -1e-12), g  # one orientation: a convex fan
+            want = records["p"][rows["first"][g] : rows["first"][g] + rows["count"][g]]
+            if not len(want):
+                continue
+            w1, w2 = want[1::3] - want[::3], want[2::3] - want[::3]
+            want_area = 0.5 * np.abs(w1[:, 0] * w2[:, 1] - w1[:, 1] * w2[:, 0]).sum()
+            assert area.sum() >= want_area * (1 - 1e-6), g
+            assert area.sum() <= want_area * 1.002 + 1e-4, g
+            hull = tris[g, area > 0]  # the hull's vertices, counter-clockwise around vertex 0
+            ring = np.concatenate([hull[:1, 0], hull[:, 1], hull[-1:, 2]])
+            edge = np.roll(ring, -1, axis=0) - ring
+            rel = want[:, None, :].astype(np.float64) - ring[None]
+            side = edge[None, :, 0] * rel[..., 1] - edge[None, :, 1] * rel[..., 0]
+            assert np.all(side >= -1e-7), g

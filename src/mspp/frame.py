@@ -72,6 +72,14 @@ class Occluders(IntEnum):
     MESHES = 2  # meshes, through the caster map
 
 
+SLAB_HULL = 16
+"""The most vertices of a fused group's cover made in slab.vert: the slab's part of the box
+has at most 12 (a polytope of 8 faces), growing it by a margin adds 4."""
+
+SLAB_VERTICES = 3 * (SLAB_HULL - 2)
+"""Vertices slab.vert draws per group: the fan of a hull of :data:`SLAB_HULL` vertices."""
+
+
 class Space(IntEnum):
     """Which projection a vertex shader draws with: the eye's, the light's, the caster map's."""
 
@@ -229,6 +237,7 @@ SHADERS = ShaderLibrary(
         **{f"BINDING_{m.name}": int(m) for m in Binding},
         **{f"IMAGE_{m.name}": int(m) for m in ImageBinding},
         "MAX_SLICES_PER_PASS": MAX_SLICES_PER_PASS,
+        "SLAB_HULL": SLAB_HULL,
         "PREINT_SIZE": preintegration.SIZE,
         "PREINT_EPSILON": preintegration.EPSILON,
         "PREINT_ALPHA_MAX": preintegration.ALPHA_MAX,

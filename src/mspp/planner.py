@@ -459,7 +459,8 @@ def plan_frame(
     gpu_cut : bool
         Cut the slice polygons in the vertex shader (slice.vert, ``CUT``; the plan then holds
         no slice vertices) rather than in NumPy; the same triangles either way
-        (:attr:`mspp.Renderer.slice_cut`).
+        (:attr:`mspp.Renderer.slice_cut`). For fused MSPP (unbricked): its slabs' covers are
+        made in the vertex shader too (slab.vert), no polygons are cut.
     """
     s = settings
     camera = camera or _DEFAULTS[0]
@@ -516,6 +517,8 @@ def plan_frame(
     starts = np.arange(0, slices, group, dtype=np.int64)
     groups = np.stack([starts, np.minimum(starts + group, slices)], axis=1).reshape(-1, 2)
     planes = m.polygon_planes(groups)
+    if planes is not None and gpu_cut and volume.layout is None and m.gpu_covers:
+        planes = None  # the covers are made in the vertex shader: no polygons cut (slab.vert)
 
     # A pre-integrated slab runs from its plane to the next along its ray: the polygons reach
     # as far outside the box as a slab does (`reach`, world units), so the slab of the plane

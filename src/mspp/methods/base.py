@@ -29,6 +29,9 @@ class Method:
     # the n a frame uses when slices_per_pass is "auto" (the fastest on llvmpipe), and the
     # examples and tests; capped by what the GPU takes (default_n)
     default_slices_per_pass: int = 1
+    # the polygons of polygon_planes are only for covers the method can make in the vertex
+    # shader too: plan_frame(gpu_cut=True) then cuts none (fused MSPP, slab.vert)
+    gpu_covers: bool = False
 
     def max_slices_per_pass(self, max_targets: int, shadows: bool = True) -> int:
         """Largest ``n`` this method can draw per pass.

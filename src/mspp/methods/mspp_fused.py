@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..frame import Binding, ImageBinding, Occluders, Shadow, SurfaceRead
+from ..frame import SLAB_VERTICES, Binding, ImageBinding, Occluders, Shadow, Space, SurfaceRead
 from ..geometry import slab_hulls_seen
 from ..gpu.specs import TextureSpec
 from ..lightvolume import ROLE as LIGHT_VOLUME
@@ -53,6 +53,8 @@ class MSPPFused(HalfAngleSlicing):
         # T_j are layers of one texture array: nothing bounds n but the loop length
         return MAX_SLICES_PER_PASS
 
+    gpu_covers = True  # its covers can be made in the vertex shader (slab.vert)
+
     def polygon_planes(self, groups: np.ndarray) -> np.ndarray:
         # no slice polygons are drawn: the slabs' covers need each group's first and last
         return np.concatenate([groups[:, 0], groups[:, 1] - 1])
@@ -60,18 +62,32 @@ class MSPPFused(HalfAngleSlicing):
     def emit(self, b: PlanBuilder) -> None:
         f = b.frame
         groups = f.groups.tolist()
-        # Light covers grow by 2.5 texels: the eye pass's bilinear reads of T_j reach one texel
-        # beyond the slices' own footprint, and those texels must hold this group's values.
-        views = [(f.eye_vp, 0.0), (f.light_vp, 5.0 / f.light_size)]
-        (eye_verts, eye_covers), (light_verts, light_covers) = slab_hulls_seen(
-            f.stack, groups, f.extent, views
-        )
-        offset = len(eye_verts)
-        light_covers = [(a + offset, c) for a, c in light_covers]
-        records = np.concatenate(
-            [cover_records(eye_verts, eye_covers), cover_records(light_verts, light_covers)]
-        )
-        b.vertex_data("covers", records, COVER_ATTRIBUTES)
+        g = np.arange(len(groups))
+        if f.stack.cut:
+            # the covers made in slab.vert from the group's planes (no polygons were cut)
+            drawn = "fullscreen"
+            eye_vert = ("slab.vert", {"SPACE": Space.EYE, "MARGIN_TEXELS": 0})
+            light_vert = ("slab.vert", {"SPACE": Space.LIGHT, "MARGIN_TEXELS": 2.5})
+            eye_first = light_first = SLAB_VERTICES * g
+            eye_count = light_count = np.full(len(g), SLAB_VERTICES, dtype=np.int64)
+        else:
+            drawn = "covers"
+            eye_vert = light_vert = ("hull.vert", None)
+            # Light covers grow by 2.5 texels: the eye pass's bilinear reads of T_j reach one
+            # texel beyond the slices' own footprint, and those texels must hold this group's
+            # values.
+            views = [(f.eye_vp, 0.0), (f.light_vp, 5.0 / f.light_size)]
+            (eye_verts, eye_covers), (light_verts, light_covers) = slab_hulls_seen(
+                f.stack, groups, f.extent, views
+            )
+            offset = len(eye_verts)
+            light_covers = [(a + offset, c) for a, c in light_covers]
+            records = np.concatenate(
+                [cover_records(eye_verts, eye_covers), cover_records(light_verts, light_covers)]
+            )
+            b.vertex_data("covers", records, COVER_ATTRIBUTES)
+            eye_first, eye_count = cover_columns(eye_covers, len(g))
+            light_first, light_count = cover_columns(light_covers, len(g))
         b.texture("raster.eye", TextureSpec("renderbuffer", f.size, 1, "f1"))
         b.framebuffer("raster.eye", ["raster.eye"])
         image_fmt = "32f" if f.precision == "float32" else "16f"
@@ -89,8 +105,9 @@ class MSPPFused(HalfAngleSlicing):
             eye_textures.append((Binding.DEPTH, "surfaces.depth"))
         ftb = f.stack.front_to_back
         eye_prog = Program.of(
-            "hull.vert",
+            eye_vert[0],
             "fused_eye.frag",
+            eye_vert[1],
             SHADOW=int(Shadow.VOLUME) if f.light_volume else int(f.shadows),
             LV_POINT=int(f.light_volume and f.point_light),
             LV_AT_PLANE=1,  # half-angle slicing: on the sample's plane (light_volume_sample)
@@ -111,15 +128,13 @@ class MSPPFused(HalfAngleSlicing):
                 "fused-eye",
                 "raster.eye",
                 eye_prog,
-                "covers",
+                drawn,
                 textures=tuple(eye_textures),
                 images=eye_images,
                 barrier=True,
             )
         )
-        g = np.arange(len(groups))
         rows = b.groups(f.groups[:, 0], f.groups[:, 1])
-        eye_first, eye_count = cover_columns(eye_covers, len(g))
         if not f.shadows:
             rows.column(eye, eye_first, eye_count).emit()
             return
@@ -139,10 +154,11 @@ class MSPPFused(HalfAngleSlicing):
             b.framebuffer("light.layers", ["light.layers"])
             rows.column(b.template(Pass("clear", "light.layers", clear=(-1.0, -1.0, -1.0, -1.0))))
         # a blur changes every texel: the light pass covers the whole buffer then
-        vert, geom = ("fullscreen.vert", "fullscreen") if f.blur else ("hull.vert", "covers")
+        vert = ("fullscreen.vert", None) if f.blur else light_vert
         prog = Program.of(
-            vert,
+            vert[0],
             "fused_light.frag",
+            vert[1],
             A_FORMAT=f"r{image_fmt}",
             ESS=int(f.skip_empty),
             BLUR=int(f.blur),
@@ -159,7 +175,7 @@ class MSPPFused(HalfAngleSlicing):
                     "fused-light",
                     "raster.light",
                     prog,
-                    geom,
+                    "fullscreen" if f.blur else drawn,
                     textures=((Binding.T, role),) if f.blur else (),
                     images=(
                         (ImageBinding.LAYERS, "light.layers", "w"),
@@ -172,7 +188,7 @@ class MSPPFused(HalfAngleSlicing):
         if f.blur:
             rows.column(np.take(light, current), first=3 * g, count=3)
         else:
-            rows.column(light[0], *cover_columns(light_covers, len(g)))
+            rows.column(light[0], light_first, light_count)
         after = 1 - current if f.blur else current
         if covers is not None:
             first, count = cover_columns(covers, len(g))
