@@ -3,6 +3,7 @@ group covers, the resources they declare, the frame constants, pickling."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import pickle
 import subprocess
@@ -32,7 +33,7 @@ TF = mspp.TransferFunction.preset("grayscale")
 
 
 def plan(method="mspp", slices=10, n=4, shadows=True, size=(32, 24), **kw) -> mspp.FramePlan:
-    keys = ("camera", "light", "illumination", "surfaces", "gpu_cut")
+    keys = ("camera", "light", "illumination", "surfaces", "gpu_cut", "reuse")
     scene = {k: kw.pop(k) for k in keys if k in kw}
     settings = mspp.RenderSettings(
         method=method, slices=slices, slices_per_pass=n, shadows=shadows, light_size=32, **kw
@@ -275,3 +276,37 @@ def test_light_rectangles_from_edge_crossings_are_those_of_the_polygons(point):
             want = light_regions(replace(f, bricked=True))  # from st.vertices
             np.testing.assert_array_equal(light_regions(f), want)
             assert (want[:, 2:] > 0).any()
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {},
+        {"shadows": False},
+        {"precision": "float16", "transparent": True},
+        {"preintegrate": False, "gpu_cut": False},
+        {"illumination": mspp.Illumination(translucency=0.5, shadow_tint=(1.0, 0.6, 0.3))},
+        {"light": mspp.PointLight(position=(1.2, 1.4, 1.6), space="world")},
+        {"crop": (0.1, 0.9, 0.0, 0.8, 0.2, 1.0), "early_termination": 0.9},
+    ],
+)
+@pytest.mark.parametrize("method", sorted(METHODS))
+def test_plans_reusing_the_passes_of_other_views_are_the_same(method, kw):
+    """plan_frame takes a frame's passes from a recent frame with the same emission_key (an
+    orbit's next view): every field of every plan, pickled, is byte for byte that of the plan
+    made without reuse (a whole plan's pickle shares its objects differently), over
+    views where the compositing order flips, for every method and setting."""
+    from mspp.planner import EMISSIONS, emission_key
+
+    n = {"mspp": 4, "mspp-fused": 8}.get(method, 1)
+    EMISSIONS.clear()
+    views = [(0, 20), (35, 20), (170, -40), (250, 70), (35, 20)]
+    for azimuth, elevation in views:
+        cam = mspp.Camera(azimuth=azimuth, elevation=elevation)
+        a = plan(method, slices=21, n=n, camera=cam, **kw)
+        b = plan(method, slices=21, n=n, camera=cam, reuse=False, **kw)
+        for field in dataclasses.fields(a):
+            got, want = (pickle.dumps(getattr(p, field.name)) for p in (a, b))
+            assert got == want, (azimuth, elevation, field.name)
+    if kw.get("gpu_cut", True):  # reused: fewer recorded than views (at most one per order)
+        assert emission_key(a.frame) is not None and len(EMISSIONS._items) <= 2

@@ -27,6 +27,7 @@ from .mesh import SurfaceSet
 __all__ = [
     "BrickPlan",
     "Command",
+    "Emission",
     "Frame",
     "FramePlan",
     "Pass",
@@ -350,6 +351,21 @@ class FramePlan:
         return "\n".join(lines)
 
 
+@dataclass(frozen=True, eq=False)
+class Emission:
+    """The declarations and commands a frame's passes added to a :class:`PlanBuilder`
+    (:meth:`PlanBuilder.recorded`): what :func:`mspp.planner.plan_frame` reuses for the next
+    frame whose passes depend on nothing else that differs (another view of the same scene)."""
+
+    textures: tuple
+    framebuffers: tuple
+    vertices: tuple
+    frame_textures: tuple
+    passes: tuple
+    chunks: tuple  # ROW arrays, never written (finish concatenates them into a new one)
+    light_result: str | None
+
+
 class GroupRows:
     """The commands of a sequence of groups (or slices), one column per pass of a group.
 
@@ -491,6 +507,49 @@ class PlanBuilder:
     def clear(self, target: str, value: Sequence[float], depth: float | None = None) -> None:
         """A clear of a whole framebuffer outside any pass."""
         self.add(self.template(Pass("clear", target, clear=tuple(value), clear_depth=depth)))
+
+    # -- a recorded emission -----------------------------------------------------------------
+
+    def mark(self) -> tuple[int, int, int, int]:
+        """Where the builder stands (before the passes are emitted): :meth:`recorded` takes
+        what was declared and emitted since."""
+        if self._passes or self._rows or self._chunks:
+            raise ValueError("mark() before any command is emitted")
+        return (
+            len(self.textures),
+            len(self.framebuffers),
+            len(self.vertices),
+            len(self.frame_textures),
+        )
+
+    def recorded(self, mark: tuple[int, int, int, int]) -> Emission:
+        """What was declared and emitted since ``mark``: replayed onto a builder at the same
+        mark (:meth:`replay`) it leaves it as this one is."""
+        self._flush()
+        for chunk in self._chunks:
+            chunk.setflags(write=False)
+        t, f, v, ft = mark
+        return Emission(
+            tuple(list(self.textures.items())[t:]),
+            tuple(list(self.framebuffers.items())[f:]),
+            tuple(list(self.vertices.items())[v:]),
+            tuple(self.frame_textures[ft:]),
+            tuple(self._passes),
+            tuple(self._chunks),
+            self.light_result,
+        )
+
+    def replay(self, e: Emission) -> None:
+        """Declare and emit what :meth:`recorded` recorded (the builder at the same mark)."""
+        for role, spec in e.textures:
+            self.texture(role, spec)
+        self.framebuffers.update(e.framebuffers)
+        self.vertices.update(e.vertices)
+        self.frame_textures.extend(e.frame_textures)
+        self._passes = list(e.passes)
+        self._index = {p: i for i, p in enumerate(e.passes)}
+        self._chunks = list(e.chunks)
+        self.light_result = e.light_result
 
     # -- result ------------------------------------------------------------------------------
 

@@ -419,6 +419,69 @@ def declare_tables(b: PlanBuilder, volume: VolumeInfo, lut: np.ndarray, occ_grid
         b.frame_textures.append((Binding.OCCUPANCY, "occupancy"))
 
 
+class _Emissions:
+    """The passes of recent frames by :func:`emission_key` (a few: a viewer's preview and still
+    frames, the benchmark's interleaved cases), the most recent last."""
+
+    SIZE = 16
+
+    def __init__(self) -> None:
+        self._items: dict = {}
+
+    def get(self, key):
+        hit = self._items.pop(key, None)
+        if hit is not None:
+            self._items[key] = hit
+        return hit
+
+    def put(self, key, emission) -> None:
+        self._items[key] = emission
+        while len(self._items) > self.SIZE:
+            self._items.pop(next(iter(self._items)))
+
+    def clear(self) -> None:
+        self._items.clear()
+
+
+EMISSIONS = _Emissions()
+"""What :func:`plan_frame` reuses: the declarations and commands of the frame's passes."""
+
+
+def emission_key(f: Frame) -> tuple | None:
+    """What the passes a frame emits (its eye buffer, the method's passes, the resolve:
+    their templates, resources and command rows) depend on, or None where they depend on the
+    view: they read the frame's settings, sizes and groups, never its matrices, except for
+    what is left out here (covers and rectangles planned on the CPU, opaque surfaces, bricks,
+    sort-last shares, the light volume, slice polygons cut on the CPU, whose vertex ranges the
+    rows hold)."""
+    st = f.stack
+    if not st.cut or f.surfaces is not None or f.bricked or f.sort_last or f.light_volume:
+        return None
+    return (
+        f.method,
+        f.size,
+        f.light_size,
+        f.precision,
+        f.shadows,
+        f.n,
+        f.groups.shape,
+        f.groups.tobytes(),
+        st.count,
+        st.front_to_back,
+        st.margin > 0,
+        f.composite,
+        f.shading,
+        f.tinted,
+        f.blur,
+        f.skip_empty,
+        f.early_termination,
+        f.point_light,
+        f.occluders,
+        f.transparent,
+        f.preintegrate,
+    )
+
+
 def plan_frame(
     volume: VolumeInfo,
     settings: RenderSettings,
@@ -433,6 +496,7 @@ def plan_frame(
     surfaces_key: object = None,
     share=None,
     gpu_cut: bool = True,
+    reuse: bool = True,
 ) -> FramePlan:
     """Plan one frame (no GL).
 
@@ -461,6 +525,11 @@ def plan_frame(
         no slice vertices) rather than in NumPy; the same triangles either way
         (:attr:`mspp.Renderer.slice_cut`). For fused MSPP (unbricked): its slabs' covers are
         made in the vertex shader too (slab.vert), no polygons are cut.
+    reuse : bool
+        Take the frame's passes (templates, resources, command rows) from a recent frame
+        whose passes depend on nothing that differs (:func:`emission_key`: another view of
+        the same scene and settings) instead of emitting them again; the plan is the same
+        byte for byte either way.
     """
     s = settings
     camera = camera or _DEFAULTS[0]
@@ -721,16 +790,24 @@ def plan_frame(
         b.vertex_data("slices", None, ())
     else:
         b.vertex_data("slices", stack.interleaved(), SLICE_ATTRIBUTES)
-    declare_eye(b)
-    if lvol is not None:  # built before the frame when it does not hold its key
-        b.texture(LIGHT_VOLUME, lvol.spec)
-        b.derived[LIGHT_VOLUME] = (lvol.key, lvol.build)
-        b.meta["light_volume"] = lvol
-    surface_setup(b)
-    clear_eye(b)
-    m.emit(b)
-    light_volume_surfaces(b)
-    resolve(b)
+    key = emission_key(frame) if reuse else None  # None with a light volume
+    emitted = EMISSIONS.get(key) if key is not None else None
+    if emitted is not None:
+        b.replay(emitted)
+    else:
+        mark = b.mark()
+        declare_eye(b)
+        if lvol is not None:  # built before the frame when it does not hold its key
+            b.texture(LIGHT_VOLUME, lvol.spec)
+            b.derived[LIGHT_VOLUME] = (lvol.key, lvol.build)
+            b.meta["light_volume"] = lvol
+        surface_setup(b)
+        clear_eye(b)
+        m.emit(b)
+        light_volume_surfaces(b)
+        resolve(b)
+        if key is not None:
+            EMISSIONS.put(key, b.recorded(mark))
     plan = b.finish(FRAME.pack(values), "output")
     if bricks is not None and bricks.capacity < len(bricks.needed):
         _stream(plan, volume)
