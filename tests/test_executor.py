@@ -303,10 +303,11 @@ def test_a_frame_binds_only_what_changes_and_replays_its_calls(
     calls, _, prepared, _ = next(reversed(compiled.values()))
     fbos = {id(p.fbo.mglo) for p in prepared}
     draws = {id(p.vao.mglo) for p in prepared if p.vao is not None}
-    binds = [c for c, _ in calls if getattr(c, "__name__", "") == "use"]
+    functions = [c[0] for c in calls]  # each call (function, *arguments)
+    binds = [c for c in functions if getattr(c, "__name__", "") == "use"]
     binds = [c for c in binds if id(c.__self__) in fbos]
     assert len(binds) == plan.target_switches
-    rendered = [c for c, _ in calls if getattr(c, "__self__", None) is not None]
+    rendered = [c for c in functions if getattr(c, "__self__", None) is not None]
     rendered = [c for c in rendered if id(c.__self__) in draws and c.__name__ == "render"]
     assert len(rendered) == plan.draw_calls
     count = len(compiled)

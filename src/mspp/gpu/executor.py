@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from itertools import starmap
+from operator import call
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
@@ -116,7 +118,8 @@ class _Replay:
     ``memo[(state, template)]`` holds the calls that row makes from that state (only the
     changes: a framebuffer, blend state, texture or image already bound is not bound again;
     the pass's clear), the state after them, its draw and its barrier. The calls go to
-    moderngl's C objects (``.mglo``) directly, bound methods with their arguments."""
+    moderngl's C objects (``.mglo``) directly, bound methods with their arguments: each call a
+    tuple ``(function, *arguments)``, which ``starmap(operator.call, ...)`` makes in C."""
 
     def __init__(self, ctx, prepared, frame_textures, textures, flush):
         self.ctx = ctx
@@ -148,38 +151,38 @@ class _Replay:
         calls = []
         if p.clear_only:
             depth = 1.0 if p.clear_depth is None else p.clear_depth
-            calls.append((p.fbo.mglo.clear, (*p.clear, depth, None)))
+            calls.append((p.fbo.mglo.clear, *p.clear, depth, None))
             self.memo[sid, t] = entry = (tuple(calls), sid, None, None)
             return entry
         mctx = self.ctx.mglo
         if id(p.fbo) != fbo_id:
             if fbo_id is not None and self.flush is not None:
-                calls.append((self.flush, ()))  # the last target's draws rasterised
-            calls.append((p.fbo.mglo.use, ()))
+                calls.append((self.flush,))  # the last target's draws rasterised
+            calls.append((p.fbo.mglo.use,))
             fbo_id = id(p.fbo)
             self._fbos[fbo_id] = p.fbo
         new_flags, new_func, new_eq = p.state
         if new_flags != flags:
-            calls.append((mctx.enable_only, (new_flags,)))
+            calls.append((mctx.enable_only, new_flags))
             flags = new_flags
         if new_func is not None and new_func != func:
-            calls.append((setattr, (mctx, "blend_func", tuple(new_func))))
+            calls.append((setattr, mctx, "blend_func", tuple(new_func)))
             func = new_func
         if new_eq is not None and new_eq != eq:
-            calls.append((setattr, (mctx, "blend_equation", (new_eq,))))
+            calls.append((setattr, mctx, "blend_equation", (new_eq,)))
             eq = new_eq
         units = dict(bound)
         for unit, tex in p.textures:
             if units.get(unit) != id(tex):
-                calls.append((tex.mglo.use, (unit,)))
+                calls.append((tex.mglo.use, unit))
                 units[unit] = id(tex)
         held = dict(images)
         for unit, tex, r, w in p.images:
             if held.get(unit) != id(tex):
-                calls.append((tex.mglo.bind, (unit, r, w, 0, 0)))
+                calls.append((tex.mglo.bind, unit, r, w, 0, 0))
                 held[unit] = id(tex)
         if p.clear is not None:
-            calls.append((p.fbo.mglo.clear, (*p.clear, 1.0, None)))
+            calls.append((p.fbo.mglo.clear, *p.clear, 1.0, None))
         state = (fbo_id, flags, func, eq, tuple(sorted(units.items())), tuple(sorted(held.items())))
         after = mctx.memory_barrier if p.barrier else None
         entry = (tuple(calls), self._intern(state), p.vao.mglo.render, after)
@@ -187,7 +190,7 @@ class _Replay:
         return entry
 
     def compile(self, rows, stops, stream, hook, timer, executor) -> tuple[list, object]:
-        """The frame's calls in order, ``(function, arguments)`` each, and the framebuffer
+        """The frame's calls in order, ``(function, *arguments)`` each, and the framebuffer
         bound last (None: none). ``stops`` holds the rows before which bricks stream through
         the atlas (``stream``) or ``hook`` runs; ``timer`` is called before every pass."""
         memo, step = self.memo, self.step
@@ -198,21 +201,21 @@ class _Replay:
         for i, (t, first, count) in enumerate(rows[["template", "first", "count"]].tolist()):
             if stops and i in stops:
                 if i in stream:  # bricks stream through the atlas: those this row reads
-                    add((executor._fill_atlas, (stream[i],)))
+                    add((executor._fill_atlas, stream[i]))
                 if hook is not None and i in hook.rows:
-                    add((hook, (i, executor)))
+                    add((hook, i, executor))
                     sid = self.unbound(sid)  # the hook may have bound another framebuffer
             if timer is not None and kinds[t] is not None:
-                add((timer, (kinds[t],)))
+                add((timer, kinds[t]))
             entry = memo.get((sid, t))
             if entry is None:
                 entry = step(sid, t)
             calls, sid, draw, after = entry
             extend(calls)
             if count and draw is not None:
-                add((draw, (_TRIANGLES, count, first, -1)))
+                add((draw, _TRIANGLES, count, first, -1))
             if after is not None:
-                add((after, _BARRIER))
+                add((after, *_BARRIER))
         return out, self._fbos.get(self._states[sid][0])
 
 
@@ -612,8 +615,7 @@ class Executor:
             self._compiled[key] = compiled  # the most recent last
             while len(self._compiled) > _COMPILED:
                 self._compiled.pop(next(iter(self._compiled)))
-        for call, args in compiled[0]:
-            call(*args)
+        deque(starmap(call, compiled[0]), maxlen=0)  # each (function, *arguments), in C
         if self.flush is not None:
             self.flush()
         if compiled[1] is not None:
