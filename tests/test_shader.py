@@ -175,6 +175,46 @@ def test_glsl_reads_the_packed_block(gl):
         obj.release()
 
 
+def _small_plan(method: str, camera: dict, **kwargs):
+    """A planned frame of a small empty volume (and the volume), for the vertex-shader tests."""
+    import mspp
+    from mspp.gpu.specs import Capabilities
+    from mspp.planner import plan_frame, volume_info
+
+    data = np.zeros((12, 20, 16), dtype=np.float32)
+    vol = mspp.Volume(data, spacing=(1.0, 1.0, 1.3))
+    slices = kwargs.pop("slices", 33)
+    settings = mspp.RenderSettings(method=method, slices=slices, slices_per_pass=4, light_size=16)
+    plan = plan_frame(
+        volume_info(vol),
+        settings,
+        (24, 16),
+        Capabilities(),
+        tf=mspp.TransferFunction.preset("grayscale"),
+        camera=mspp.Camera(**camera),
+        **kwargs,
+    )
+    return plan, vol
+
+
+def _captured(gl, src: str, varying: str, plan, vertices: int, floats: int) -> np.ndarray:
+    """``varying`` (``floats`` components) of the first ``vertices`` vertices of vertex shader
+    ``src``, drawn without a vertex buffer with ``plan``'s frame block, by transform feedback."""
+    prog = gl.program(vertex_shader=src, varyings=[varying])
+    vao = gl.vertex_array(prog, [])
+    ubo = gl.buffer(plan.uniforms)
+    ubo.bind_to_uniform_block(FRAME.binding)
+    out = gl.buffer(reserve=4 * floats * max(vertices, 1))
+    fbo = gl.simple_framebuffer((1, 1))  # a complete framebuffer bound (nothing rasterised)
+    fbo.use()
+    vao.transform(out, vertices=vertices)
+    gl.detect_framebuffer(0).use()  # not the one released below
+    got = np.frombuffer(out.read(), dtype=np.float32).reshape(-1, floats)
+    for obj in (vao, prog, ubo, out, fbo):
+        obj.release()
+    return got
+
+
 @pytest.mark.parametrize(
     ("method", "camera"),
     [
@@ -188,35 +228,13 @@ def test_slice_vert_cuts_the_polygons_of_the_numpy_reference(gl, method, camera)
     fans of the CPU's polygons, vertex for vertex and bit for bit (geometry.cut_fans, the
     stack's ``vertices``: the same triangles, so the rasteriser rounds as it did), on their
     planes, each slice's fan covering the area of the CPU's polygon."""
-    import mspp
     from mspp.geometry import _polygons
-    from mspp.gpu.specs import Capabilities
-    from mspp.planner import plan_frame, volume_info
 
-    data = np.zeros((12, 20, 16), dtype=np.float32)
-    vol = mspp.Volume(data, spacing=(1.0, 1.0, 1.3))
-    settings = mspp.RenderSettings(method=method, slices=33, slices_per_pass=4, light_size=16)
-    plan = plan_frame(
-        volume_info(vol),
-        settings,
-        (24, 16),
-        Capabilities(),
-        tf=mspp.TransferFunction.preset("grayscale"),
-        camera=mspp.Camera(**camera),
-    )
+    plan, vol = _small_plan(method, camera)
     st = plan.frame.stack
     assert st.cut and plan.vertices["slices"].records is None
     src = SHADERS.compose("slice.vert", SPACE=0, CUT=1)
-    prog = gl.program(vertex_shader=src, varyings=["v_world"])
-    vao = gl.vertex_array(prog, [])
-    ubo = gl.buffer(plan.uniforms)
-    ubo.bind_to_uniform_block(FRAME.binding)
-    out = gl.buffer(reserve=12 * len(st.vertices))
-    fbo = gl.simple_framebuffer((1, 1))  # a complete framebuffer bound (nothing rasterised)
-    fbo.use()
-    vao.transform(out, vertices=int(st.first[-1]))
-    gl.detect_framebuffer(0).use()  # not the one released below
-    got = np.frombuffer(out.read(), dtype=np.float32).reshape(-1, 3)
+    got = _captured(gl, src, "v_world", plan, int(st.first[-1]), 3)
     np.testing.assert_array_equal(got, st.vertices)
     tri = got.reshape(st.count, 4, 3, 3).astype(np.float64)
     area = 0.5 * np.linalg.norm(
@@ -232,5 +250,91 @@ def test_slice_vert_cuts_the_polygons_of_the_numpy_reference(gl, method, camera)
             want = 0.5 * float(np.linalg.norm(e.sum(axis=0)))
         assert abs(area[k] - want) < 1e-5, k
         assert np.allclose(got[12 * k : 12 * k + 12] @ st.normal, st.distances[k], atol=2e-6)
-    for obj in (vao, prog, ubo, out, fbo):
-        obj.release()
+
+
+@pytest.mark.parametrize(
+    ("camera", "light", "cut"),
+    [
+        ({}, None, True),
+        ({"azimuth": 90.0, "elevation": 0.0}, None, False),  # planes through box corners
+        ({"azimuth": 30.0, "elevation": 60.0}, (1.1, 1.3, -1.5), True),  # a point light
+    ],
+)
+def test_rect_vert_covers_the_cpu_attenuation_rectangles(gl, camera, light, cut):
+    """MSPP's attenuation rectangles made in rect.vert from the group's planes, captured by
+    transform feedback: on texel boundaries, each holding the rectangle
+    methods.common.light_regions finds on the CPU (from the planes' edge crossings) and at
+    most a texel wider on a side; a group whose rectangle is empty there gets no area."""
+    import mspp
+    from mspp.methods.common import light_regions
+
+    lit = mspp.PointLight(position=light, space="world") if light else None
+    plan, _ = _small_plan("mspp", camera, slices=37, light=lit, gpu_cut=cut)
+    f = plan.frame
+    want = light_regions(f)
+    groups = len(f.groups)
+    got = _captured(gl, SHADERS.compose("rect.vert"), "gl_Position", plan, 6 * groups, 4)
+    pos = got.reshape(groups, 6, 4)
+    texel = (pos[..., :2].astype(np.float64) + 1) / 2 * f.light_size
+    np.testing.assert_array_equal(texel, np.round(texel))  # on texel boundaries
+    lo, hi = texel.min(axis=1), texel.max(axis=1)
+    got = np.concatenate([lo, hi - lo], axis=1)
+    for g in range(groups):
+        x, y, w, h = want[g]
+        if w == 0 or h == 0:
+            assert got[g, 2] == 0 or got[g, 3] == 0, g
+            continue
+        assert lo[g, 0] <= x and lo[g, 1] <= y, g
+        assert hi[g, 0] >= x + w and hi[g, 1] >= y + h, g
+        assert np.all(lo[g] >= (x - 1, y - 1)) and np.all(hi[g] <= (x + w + 1, y + h + 1)), g
+
+
+@pytest.mark.parametrize(
+    ("camera", "light"),
+    [
+        ({}, None),
+        ({"azimuth": 90.0, "elevation": 0.0}, None),  # planes through box corners
+        ({"azimuth": 30.0, "elevation": 60.0}, (1.1, 1.3, -1.5)),  # a point light
+        ({"distance": 1.2, "fov": 60.0}, None),  # slabs reaching behind the eye
+    ],
+)
+def test_slab_vert_covers_the_cpu_covers_of_fused_mspp(gl, camera, light):
+    """Fused MSPP's covers made in slab.vert (a plan cut on the GPU), captured by transform
+    feedback: each group's fan holds the CPU's cover of the same slab
+    (geometry.slab_hulls_seen, in a plan cut on the CPU) and is hardly larger (the same hull
+    grown by a 1e-5 pad): every CPU cover vertex inside the GPU's convex fan, and the areas
+    within 0.2 %. The fan's triangles do not overlap (their areas add up to the hull's)."""
+    import mspp
+    from mspp.frame import SLAB_VERTICES
+
+    lit = mspp.PointLight(position=light, space="world") if light else None
+    kw = dict(slices=37, light=lit)
+    gpu, _ = _small_plan("mspp-fused", camera, gpu_cut=True, **kw)
+    cpu, _ = _small_plan("mspp-fused", camera, gpu_cut=False, **kw)
+    assert gpu.frame.stack.cut and "covers" not in gpu.vertices
+    groups = len(gpu.frame.groups)
+    records = cpu.vertices["covers"].records
+    for space, margin in ((0, 0), (1, 2.5)):
+        src = SHADERS.compose("slab.vert", SPACE=space, MARGIN_TEXELS=margin)
+        got = _captured(gl, src, "gl_Position", gpu, SLAB_VERTICES * groups, 4)
+        tris = got[:, :2].astype(np.float64).reshape(groups, -1, 3, 2)
+        kind = "fused-eye" if space == 0 else "fused-light"
+        t = next(i for i, p in enumerate(cpu.passes) if p.kind == kind)
+        rows = cpu.rows[cpu.rows["template"] == t]
+        for g in range(groups):
+            e1, e2 = tris[g, :, 1] - tris[g, :, 0], tris[g, :, 2] - tris[g, :, 0]
+            area = 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+            assert np.all(area >= -1e-12), g  # one orientation: a convex fan
+            want = records["p"][rows["first"][g] : rows["first"][g] + rows["count"][g]]
+            if not len(want):
+                continue
+            w1, w2 = want[1::3] - want[::3], want[2::3] - want[::3]
+            want_area = 0.5 * np.abs(w1[:, 0] * w2[:, 1] - w1[:, 1] * w2[:, 0]).sum()
+            assert area.sum() >= want_area * (1 - 1e-6), g
+            assert area.sum() <= want_area * 1.002 + 1e-4, g
+            hull = tris[g, area > 0]  # the hull's vertices, counter-clockwise around vertex 0
+            ring = np.concatenate([hull[:1, 0], hull[:, 1], hull[-1:, 2]])
+            edge = np.roll(ring, -1, axis=0) - ring
+            rel = want[:, None, :].astype(np.float64) - ring[None]
+            side = edge[None, :, 0] * rel[..., 1] - edge[None, :, 1] * rel[..., 0]
+            assert np.all(side >= -1e-7), g
