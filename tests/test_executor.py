@@ -8,6 +8,9 @@ import ctypes
 import dataclasses
 import pickle
 import shutil
+import sys
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -278,3 +281,44 @@ def test_two_renderers_with_their_own_contexts_draw_in_turn(gl):
         b.release()
         on_gl.release()
         gl.__enter__()
+
+
+def _ran_during(barrier) -> bool:
+    """Whether a thread waiting for Python's lock ran while ``barrier()`` was called: with
+    the switch interval made long, the caller lets go of the lock only where a call does."""
+    go, ran = threading.Event(), []
+    t = threading.Thread(target=lambda: (go.wait(), ran.append(True)))
+    t.start()
+    go.set()
+    until = time.perf_counter() + 0.01
+    while time.perf_counter() < until:  # the thread woken meanwhile, waiting for the lock
+        pass
+    barrier()
+    during = bool(ran)
+    t.join()
+    return during
+
+
+def test_memory_barriers_let_go_of_pythons_lock(make_renderer):
+    """Fused MSPP's passes meet memory barriers, where llvmpipe rasterises what was drawn
+    (almost all of the frame's time): on an EGL context they are called without Python's
+    lock (mspp.gpu.egl.barrier), so another thread runs meanwhile, where moderngl's keep it;
+    the images are those of moderngl's barriers."""
+    kw = dict(tf=SYN_TF, method="mspp-fused", slices=64, slices_per_pass=8)
+    r = make_renderer((96, 96))
+    assert r.executor.barrier is not None
+    want = r.render(_synthetic(), **kw)
+    ours, theirs = r.executor.barrier, r.ctx.memory_barrier
+    met = {"ctypes": [], "moderngl": []}
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(100.0)
+    try:
+        for name, barrier in (("ctypes", ours), ("moderngl", theirs)):
+            r.executor.barrier = lambda b=barrier, seen=met[name]: seen.append(_ran_during(b))
+            image = r.render(_synthetic(), **kw)
+            assert np.array_equal(image, want), name
+    finally:
+        sys.setswitchinterval(interval)
+        r.executor.barrier = ours
+    assert len(met["ctypes"]) == len(met["moderngl"]) >= 8  # a barrier after every group
+    assert any(met["ctypes"]) and not any(met["moderngl"])

@@ -274,14 +274,16 @@ class Renderer:
         self._make_current()  # the objects made below are its context's
         self.caps = capabilities(self.ctx)
         self.executor = Executor(self.ctx, SHADERS, SAMPLERS, IMAGES, FRAME)
-        # llvmpipe rasterises in the thread that flushes: flushed at each target change without
-        # Python's lock, so a series' reader thread runs beside it; a hardware driver's GL calls
+        # llvmpipe rasterises in the thread that flushes or meets a memory barrier: flushed at
+        # each target change and barriers met without Python's lock, so a series' reader
+        # thread runs beside it; a hardware driver's GL calls
         # return at once, and a flush a pass would only add to the CPU's cost per pass there
         # whether the driver runs on the CPU (llvmpipe, softpipe): decided once, read per frame
         self._on_cpu = any(
             n in self.caps.renderer.lower() for n in ("llvmpipe", "softpipe", "swrast")
         )
         self.executor.flush = egl.flusher() if self._on_cpu else None
+        self.executor.barrier = egl.barrier() if self._on_cpu else None
         self.stats: FrameStats | None = None
         self.profile = False  # time each pass (FrameStats.breakdown) instead of the frame
         # sort-last rendering (mspp.mpi): this rank's share of the bricks, planned with, and

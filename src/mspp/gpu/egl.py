@@ -3,10 +3,11 @@ length of each call (moderngl keeps it through its own).
 
 Two uses (issue 18): a second thread writing a time series' next step into a texture through
 a context shared with the renderer's (:mod:`.staging`), and the renderer's own ``glFlush`` at
-each change of render target (:attr:`.executor.Executor.flush`): llvmpipe rasterises what was
-drawn when it is flushed, in the calling thread where ``LP_NUM_THREADS=0``, so done here that
-work leaves Python's lock to the other thread instead of holding it inside moderngl's next
-call.
+each change of render target and ``glMemoryBarrier`` between passes that write images
+(:attr:`.executor.Executor.flush`, :attr:`.executor.Executor.barrier`): llvmpipe rasterises
+what was drawn when it is flushed or a barrier is met, in the calling thread where
+``LP_NUM_THREADS=0``, so done here that work leaves Python's lock to the other thread instead
+of holding it inside moderngl's call.
 """
 
 from __future__ import annotations
@@ -106,12 +107,30 @@ def make_current(binding: tuple | None) -> None:
         lib.eglMakeCurrent(display, None, None, None)
 
 
-def flusher() -> Callable[[], None] | None:
-    """``glFlush`` through ctypes when the calling thread's current context is EGL's (the
-    renderer's standalone one), else None (a window's context, or no EGL)."""
+GL_ALL_BARRIER_BITS = 0xFFFFFFFF
+
+
+def _released(name: str, restype, *argtypes) -> Callable | None:
+    """The GL function ``name`` through ctypes when the calling thread's current context is
+    EGL's (the renderer's standalone one), else None (a window's context, or no EGL)."""
     try:
         if not library().eglGetCurrentContext():
             return None
-        return gl_function("glFlush", None)
+        return gl_function(name, restype, *argtypes)
     except (GLError, AttributeError):
         return None
+
+
+def flusher() -> Callable[[], None] | None:
+    """``glFlush`` without Python's lock (:func:`_released`), or None."""
+    return _released("glFlush", None)
+
+
+def barrier() -> Callable[[], None] | None:
+    """``glMemoryBarrier(GL_ALL_BARRIER_BITS)`` without Python's lock, what moderngl's
+    ``Context.memory_barrier()`` calls with it, or None (:func:`_released`). On llvmpipe a
+    barrier rasterises everything drawn before it, in the calling thread: fused MSPP's
+    barriers between passes are where almost all of its frame's time goes (512^3, 256
+    slices: 32 a frame, 104 of 117 ms), which moderngl would spend holding the lock."""
+    fn = _released("glMemoryBarrier", None, UINT)
+    return None if fn is None else functools.partial(fn, GL_ALL_BARRIER_BITS)

@@ -155,6 +155,9 @@ class Executor:
         # called at each change of render target and at the frame's end (the renderer's
         # glFlush without Python's lock, mspp.gpu.egl.flusher; None: not called)
         self.flush: Callable[[], None] | None = None
+        # called for a pass's memory barrier instead of moderngl's (the renderer's
+        # glMemoryBarrier without Python's lock, mspp.gpu.egl.barrier; None: moderngl's)
+        self.barrier: Callable[[], None] | None = None
 
     # -- programs ----------------------------------------------------------------------------
 
@@ -474,7 +477,7 @@ class Executor:
         stops = stream if hook is None else {**stream, **dict.fromkeys(hook.rows)}
         fbo = state = None
         flags = func = eq = None
-        barrier = ctx.memory_barrier
+        barrier = self.barrier or ctx.memory_barrier
         flush = self.flush
         for i, (t, first, count) in enumerate(rows):
             if i in stops:
