@@ -49,17 +49,26 @@ def volume_of(kind: str, shape, seed: int) -> np.ndarray:
     return rng.integers(lo, hi, shape, endpoint=True).astype(kind)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(
+    kind=st.sampled_from(DTYPES),
     shape=st.tuples(*[st.integers(1, 19)] * 3),
     block=st.integers(1, 9),
     seed=st.integers(0, 2**16),
 )
-def test_numpy_blocks_are_the_definition(shape, block, seed):
-    a = np.random.default_rng(seed).integers(0, 1000, shape).astype(np.int16)
-    mn, mx = block_min_max(a, block=block)
-    bmn, bmx = brute(a, block)
-    assert np.array_equal(mn, bmn) and np.array_equal(mx, bmx)
+def test_numpy_blocks_are_the_definition(kind, shape, block, seed):
+    """Every dtype, float data as its texture holds it: divided by the upload's texel scale
+    in float32, NaN and Inf as 0, the results multiplied back."""
+    a = volume_of(kind, shape, seed)
+    scale = plan_upload(Volume(a)).texel_scale if a.dtype.kind == "f" else 1.0
+    mn, mx = block_min_max(a, scale, block=block)
+    texels = a
+    if a.dtype.kind == "f":
+        with np.errstate(over="ignore"):
+            texels = (a / scale).astype(np.float32)
+        texels[~np.isfinite(texels)] = 0
+    bmn, bmx = brute(texels, block)
+    assert np.array_equal(mn, bmn * scale) and np.array_equal(mx, bmx * scale)
 
 
 @pytest.fixture

@@ -25,10 +25,14 @@ def block_min_max(
     results multiplied back; NaN and Inf count as 0 (the masked texture's value channel).
 
     The reduction is separable (a box's min is the min over z of the min over y of the min over
-    x), taken z first, a block's slab of planes at a time for the min and the max together
-    (the slab is read from memory once), then rows, then the small remainder (Engine,
-    256 x 256 x 128 uint8: 2.5 ms; the GPU's version is
-    :meth:`mspp.gpu.occupancy.BlockReducer.min_max`). A lazy array
+    x), taken a block's slab of z planes at a time: its min plane, then its max plane (the slab
+    read from memory once, the second time from the cache), each plane's rows at once while it
+    is in the cache, and at the end x over the block rows (CPU time, Engine 256 x 256 x 128
+    uint8: 3.6 ms, 512^3 uint8: 33 ms, where reducing the rows and x of all the slabs' planes
+    at once took 4.3 and 63 ms; the GPU's version is
+    :meth:`mspp.gpu.occupancy.BlockReducer.min_max`). Blocks
+    along y and x are taken by combining ``block`` strided views, never reducing over a short
+    inner axis (which costs NumPy a loop call per block). A lazy array
     (:class:`mspp.lazy.LazyArray`) answers from its one pass over the data."""
     if hasattr(data, "block_min_max"):
         return data.block_min_max(scale)
@@ -38,41 +42,49 @@ def block_min_max(
         d = np.where(np.isfinite(d), d, np.float32(0))
     else:
         d = np.asarray(data)
-    n = d.shape[0]
-    count = -(-n // block)
-    lo = np.empty((count, *d.shape[1:]), dtype=d.dtype)
-    hi = np.empty_like(lo)
+    nz, ny, nx = d.shape
+    count = -(-nz // block)
+    rows = np.empty((2, count, -(-ny // block), nx), dtype=d.dtype)  # min, max
+    plane = np.empty((ny, nx), dtype=d.dtype)
+    ops = (np.minimum, np.maximum)
     for b in range(count):  # z: each block's planes grown by one on either side
-        slab = d[max(b * block - 1, 0) : min(b * block + block + 1, n)]
-        np.minimum.reduce(slab, axis=0, out=lo[b])
-        np.maximum.reduce(slab, axis=0, out=hi[b])
+        slab = d[max(b * block - 1, 0) : min(b * block + block + 1, nz)]
+        for k, op in enumerate(ops):
+            op.reduce(slab, axis=0, out=plane)
+            _grown_reduce(plane, 0, op, block, rows[k, b])
     out = []
-    for op, r in ((np.minimum, lo), (np.maximum, hi)):
-        for axis in (1, 2):
-            r = _grown_reduce(r, axis, op, block)
-        r = r.astype(np.float64)
+    for k, op in enumerate(ops):
+        r = _grown_reduce(rows[k], 2, op, block).astype(np.float64)
         if data.dtype.kind == "f" and scale != 1.0:
-            r = r * scale
+            r *= scale
         out.append(r)
     return out[0], out[1]
 
 
-def _grown_reduce(a: np.ndarray, axis: int, op: np.ufunc, block: int) -> np.ndarray:
+def _grown_reduce(
+    a: np.ndarray, axis: int, op: np.ufunc, block: int, out: np.ndarray | None = None
+) -> np.ndarray:
     """``op`` (minimum or maximum) of ``a`` over blocks of ``block`` along ``axis``, each grown
-    by the voxel on either side that exists."""
-    a = np.moveaxis(a, axis, 0)
-    n = a.shape[0]
+    by the element on either side that exists (into ``out`` when given)."""
+    n = a.shape[axis]
     full, count = n // block, -(-n // block)
-    parts = []
-    if full:
-        parts.append(op.reduce(a[: full * block].reshape(full, block, *a.shape[1:]), axis=1))
+    at = (slice(None),) * axis
+    if out is None:
+        out = np.empty((*a.shape[:axis], count, *a.shape[axis + 1 :]), dtype=a.dtype)
+    if full:  # element k of every full block, k < block
+        head = out[(*at, slice(0, full))]
+        head[...] = a[(*at, slice(0, full * block, block))]
+        for k in range(1, block):
+            op(head, a[(*at, slice(k, full * block, block))], out=head)
     if full < count:  # the short last block
-        parts.append(op.reduce(a[full * block :], axis=0)[None])
-    r = parts[0] if len(parts) == 1 else np.concatenate(parts)
-    if count > 1:  # the ghosts: the last voxel of the block below, the first of the one above
-        r[1:] = op(r[1:], a[block - 1 : block * (count - 1) : block])
-        r[:-1] = op(r[:-1], a[block : block * (count - 1) + 1 : block])
-    return np.moveaxis(r, 0, axis)
+        last = out[(*at, slice(full, count))]
+        op.reduce(a[(*at, slice(full * block, n))], axis=axis, out=last, keepdims=True)
+    if count > 1:  # the ghosts: the last element of the block below, the first of the one above
+        o = out[(*at, slice(1, count))]
+        op(o, a[(*at, slice(block - 1, block * (count - 1), block))], out=o)
+        o = out[(*at, slice(0, count - 1))]
+        op(o, a[(*at, slice(block, block * (count - 1) + 1, block))], out=o)
+    return out
 
 
 def occupancy(bmin: np.ndarray, bmax: np.ndarray, lut: np.ndarray, window) -> np.ndarray:
