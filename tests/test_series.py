@@ -207,6 +207,40 @@ def test_played_steps_occupancy_planned_by_the_reader(
     assert all(np.array_equal(a, fresh.render(s[k], **kw)) for k, a in enumerate(images))
 
 
+def test_playback_wrapping_round_stages_step_zero(make_renderer, own_renderer, steps, monkeypatch):
+    """A player that wraps round (the viewer, the widget) has step 0 written into the spare
+    texture while the last step is drawn, as any other step, its blocks computed by the
+    reader and kept with step 0: the frame's thread uploads step 0 once (the first frame)
+    and computes its blocks once; every image is a fresh renderer's."""
+    import threading
+
+    import mspp.renderer as renderer
+
+    where = []
+    blocks = renderer.block_min_max
+
+    def counted(*args, **kwargs):
+        where.append(threading.current_thread() is threading.main_thread())
+        return blocks(*args, **kwargs)
+
+    monkeypatch.setattr(renderer, "block_min_max", counted)
+    s = load_series((steps // 5).astype(np.uint8)).with_window((0, 220))
+    kw = dict(tf="ct-bone", method="mspp-fused", slices=32, slices_per_pass=8)
+    r = own_renderer((32, 32))
+    player = s.player(r)
+    order = [0, 1, 2, 3, 0, 1, 2, 3, 0, 1]
+    try:
+        images = [r.render(player.step(k), **kw) for k in order]
+    finally:
+        player.stop()
+    assert r.stager().taken_steps == len(order) - 1  # all but the first frame's step 0
+    assert sum(where) <= 1  # step 0's blocks on the frame's thread at the first frame only
+    fresh = make_renderer((32, 32))
+    want = [fresh.render(s[k], **kw) for k in range(4)]
+    assert all(np.array_equal(a, want[k]) for k, a in zip(order, images, strict=True))
+    assert not np.array_equal(want[0], want[2])
+
+
 def test_playback_stopped_early_then_played_again(make_renderer, own_renderer, steps):
     """A player that stops mid-series (the reader waiting for a spare) ends at once, and the
     renderer plays again from its staged textures."""
@@ -507,10 +541,10 @@ def test_notebook_widget_plays_a_series_from_staged_textures(steps, make_rendere
             shown.append((v.state.frame, image))
         frames = [k for k, _ in shown]
         assert frames == [1, 2, 3, 4, 5, 7, 0, 1, 2, 1, 2]
-        # taken: 2, 3, 4, 5 (each staged while the one before was drawn), 1 and 2 after 0,
-        # 2 after 1; step 1 (the first played), 7 and 1 (after the jumps) and 0 (kept) are
-        # uploaded
-        assert stager.taken_steps == 7
+        # taken: 2, 3, 4, 5 (each staged while the one before was drawn), 0 after 7
+        # (playback wraps round), 1 and 2 after 0, 2 after 1; step 1 (the first played),
+        # 7 and 1 (after the jumps) are uploaded
+        assert stager.taken_steps == 8
         for k, image in shown:
             assert np.array_equal(image, ref(k)), k
         v.pause()

@@ -154,26 +154,35 @@ class Series(Sequence):
         :meth:`~mspp.gpu.staging.TextureStager.stage`: the step written into a spare
         texture while the one before is drawn)."""
         k %= self._count
-        if k == 0 or (self._ahead is not None and self._ahead[0] == k):
-            return  # step 0 is kept
+        if self._ahead is not None and self._ahead[0] == k:
+            return
+        if k == 0 and (stage is None or self._count == 1):
+            return  # step 0 is kept (and staged only as playback wraps round to it)
         if self._pool is None:
             self._pool = ThreadPoolExecutor(1, thread_name_prefix="mspp-series")
         self._ahead = (k, self._pool.submit(self._read_ahead, k, stage))
 
     def _read_ahead(self, k: int, stage=None) -> Volume:
-        """Step ``k`` as the background reader gives it: read, and for integer data in memory
-        its empty-space blocks and value range computed too, so that drawing it costs little
-        more than its upload (the renderer takes them, :attr:`Volume._blocks`); then
-        ``stage(step)`` when given."""
-        v = self._read(k)
-        if isinstance(v.data, np.ndarray) and v.data.dtype.kind in "ui" and v._range is None:
+        """Step ``k`` as the background reader gives it: read (step 0: the one kept), and for
+        integer data in memory its empty-space blocks and value range computed too, so that
+        drawing it costs little more than its upload (the renderer takes them,
+        :attr:`Volume._blocks`; step 0 keeps them); then ``stage(step)`` when given."""
+        v = self._step_zero() if k == 0 else self._read(k)
+        if isinstance(v.data, np.ndarray) and v.data.dtype.kind in "ui" and v._blocks is None:
             from .emptyspace import block_min_max
 
             v._blocks = block_min_max(v.data)
             v._range = (float(v._blocks[0].min()), float(v._blocks[1].max()))
         if stage is not None:
-            stage(v if self.window is None else v.with_window(self.window))
+            stage(v if self.window is None or k == 0 else v.with_window(self.window))
         return v
+
+    def settle(self, k: int) -> None:
+        """Wait for step ``k`` when it is the one being read ahead (a player drawing step 0
+        next, which indexing gives at once, kept: its staging done first)."""
+        ahead = self._ahead
+        if ahead is not None and ahead[0] == k % self._count:
+            ahead[1].result()
 
     def close(self) -> None:
         """Stop the background reader (a step being read is finished first)."""
@@ -266,7 +275,9 @@ class SeriesPlayer:
 
     def step(self, k: int, ahead: bool = True) -> Volume:
         """Step ``k``, and (``ahead``) step ``k + 1`` read and staged meanwhile (wrapping
-        round: step 0 is kept, not read again)."""
+        round: step 0 is kept, not read again, and staged as any other step)."""
+        if k % len(self.series) == 0:
+            self.series.settle(0)  # staged as playback wrapped round
         v = self.series[k]  # taken before the next is asked for: it may be the one read ahead
         if ahead:
             stager = self.stager
