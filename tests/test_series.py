@@ -180,6 +180,30 @@ def test_played_steps_drawn_from_staged_textures_equal_a_fresh_renderer(
     assert player.stats.volume_bytes == data[0].nbytes * (2 if kind.endswith("NaN") else 1)
 
 
+@pytest.mark.parametrize("kind", ["uint8", "float32 with NaN"])
+def test_staged_steps_written_in_pieces_equal_a_fresh_renderer(
+    make_renderer, own_renderer, steps, kind, monkeypatch
+):
+    """The reader writes a step in pieces of whole z planes (TextureStager.CHUNK_BYTES: a
+    draw of the renderer's waits for one piece at most): 3 planes a piece, the last of 1
+    (10 planes), one and two channels; the images are a fresh renderer's."""
+    from mspp.gpu.staging import TextureStager
+
+    data = (steps // 5).astype(np.uint8) if kind == "uint8" else steps.astype(np.float32)
+    if kind.endswith("NaN"):
+        data[:, 0, 0, 0] = np.nan  # a masked (two-channel) texture
+    channels = 2 if kind.endswith("NaN") else 1
+    monkeypatch.setattr(TextureStager, "CHUNK_BYTES", 3 * data[0, 0].nbytes * channels + 1)
+    s = load_series(data).with_window((0, 220) if kind == "uint8" else (0, 1100))
+    kw = dict(tf="ct-bone", method="mspp-fused", slices=48, slices_per_pass=8)
+    player = own_renderer((40, 40))
+    played = [player.render(v, **kw) for v in s.playing(player)]
+    assert player.stager().taken_steps == len(data) - 1
+    fresh = make_renderer((40, 40))
+    for k, image in enumerate(played):
+        assert np.array_equal(image, fresh.render(s[k], **kw)), k
+
+
 def test_played_steps_occupancy_planned_by_the_reader(
     make_renderer, own_renderer, steps, monkeypatch
 ):

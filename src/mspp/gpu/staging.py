@@ -4,8 +4,11 @@ While the renderer draws step k on its own thread, the series' reader (:meth:`ms
 Series.playing`) writes step k+1 into a second volume texture through an EGL context shared
 with the renderer's, and finishes it there (``glFinish``); the renderer then takes that texture
 in place of its own (:meth:`TextureStager.take`) and hands the one it drew with back as the
-next spare. The GL calls here go through :mod:`ctypes`, which lets go of Python's lock for the
-length of each call: moderngl keeps it through its own, so its ``Texture3D.write`` in a second
+next spare. The step is written in pieces of a few z planes
+(:attr:`TextureStager.CHUNK_BYTES`): Mesa locks the textures shared between the contexts for
+the length of each write, and the renderer's draws wait for that lock. The GL calls here go
+through :mod:`ctypes`, which lets go of Python's lock for the length of each call: moderngl
+keeps it through its own, so its ``Texture3D.write`` in a second
 thread would wait for the renderer instead of overlapping it.
 
 glcontext's ``share`` mode needs a current surface, which a standalone (surfaceless) context
@@ -74,6 +77,13 @@ class TextureStager:
     WAIT = 2.0
     """Seconds :meth:`stage` waits for a spare (a player that stops drawing does not hold
     the reader for longer)."""
+
+    CHUNK_BYTES = 2**21
+    """The most bytes one ``glTexSubImage3D`` writes (whole z planes, at least one): Mesa
+    holds the textures' lock shared between contexts for the length of a texture write, and
+    the renderer's next draw waits for it (in moderngl, holding Python's lock too). Written
+    in one call a 512^3 uint8 step held the renderer's frame 18 ms in one draw; in pieces of
+    2 MiB a draw waits for one piece at most."""
 
     def __init__(self, ctx) -> None:
         self.ctx = ctx
@@ -239,21 +249,17 @@ class TextureStager:
             raise GLError(f"eglMakeCurrent failed (0x{egl.eglGetError():x})")
         try:
             depth, height, width = array.shape[:3]
+            plane = array[0].nbytes
+            step = max(1, self.CHUNK_BYTES // max(plane, 1))  # z planes a call
             gl["glBindTexture"](_GL_TEXTURE_3D, name)
             gl["glPixelStorei"](_GL_UNPACK_ALIGNMENT, 1)
-            gl["glTexSubImage3D"](
-                _GL_TEXTURE_3D,
-                0,
-                0,
-                0,
-                0,
-                width,
-                height,
-                depth,
-                _FORMATS[upload.components],
-                _TYPES[upload.dtype],
-                array.ctypes.data,
-            )
+            fmt, kind = _FORMATS[upload.components], _TYPES[upload.dtype]
+            for z in range(0, depth, step):
+                count = min(step, depth - z)
+                pixels = array.ctypes.data + z * plane
+                gl["glTexSubImage3D"](
+                    _GL_TEXTURE_3D, 0, 0, 0, z, width, height, count, fmt, kind, pixels
+                )
             gl["glBindTexture"](_GL_TEXTURE_3D, 0)
             gl["glFinish"]()  # complete before the renderer's context binds it
             error = gl["glGetError"]()
