@@ -474,6 +474,9 @@ def test_bench_series_quick(tmp_path, datasets, capsys):
     assert [r["series"] for r in rows] == ["Engine", "synthetic 40^3"]
     assert rows[0]["dims"] == "256x256x128"
     assert all(float(r[k]) > 0 for r in rows for k in ("same_ms", "new_ms", "upload_ms"))
+    assert all(
+        float(r[k]) >= 0 for r in rows for k in ("same_main_queued_ms", "played_main_queued_ms")
+    )
     text = (tmp_path / "quick-series.md").read_text()
     assert "| Engine | 256x256x128 |" in text
     assert main(["bench", "--table", "series", "--workers", "2"]) == 2

@@ -22,6 +22,7 @@ where a Dask cluster is given).
 from __future__ import annotations
 
 import csv
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -53,6 +54,8 @@ class SeriesRun:
     played_ms: float
     same_main_ms: float  # CPU time of the frame's own thread per same-volume frame
     played_main_ms: float  # the same per played frame
+    same_queued_ms: float  # time the frame's thread was ready but waited for a core, per frame
+    played_queued_ms: float  # (NaN where Linux's schedstat is not there)
     upload_ms: float
     blocks_numpy_ms: float
     blocks_gpu_ms: float
@@ -103,6 +106,19 @@ def synthetic_series(side: int, steps: int = STEPS) -> list[Volume]:
     return out
 
 
+def thread_times() -> tuple[float, float]:
+    """The calling thread's (CPU, waiting for a core while ready to run) seconds so far; the
+    second from Linux's ``schedstat``, NaN without it. Waiting for a core means another
+    process (or thread) had the cores: a figure taken meanwhile is not a quiet machine's."""
+    cpu = time.thread_time()
+    try:
+        with open(f"/proc/self/task/{threading.get_native_id()}/schedstat") as f:
+            queued = int(f.read().split()[1]) / 1e9
+    except (OSError, ValueError, IndexError):
+        queued = float("nan")
+    return cpu, queued
+
+
 def _mean(fn: Callable[[int], object], count: int) -> float:
     """Mean ms of ``fn(i)`` over ``i < count`` (the steps differ in what they draw, so each
     kind of frame is averaged over the same steps)."""
@@ -143,16 +159,19 @@ def run_series(
             v = steps[i % len(steps)]
             return Volume(v.data, v.spacing, v.window, v.name)
 
-        same_ms = new_ms = same_cpu = 0.0
+        same_ms = new_ms = same_cpu = same_queued = 0.0
         for i in range(opts.frames):  # each step drawn new, then again: the same volume
             v = fresh(i + 1)
             new_ms += _mean(lambda _, v=v: r.render(v, **kw), 1)
-            cpu = time.thread_time()
+            before = thread_times()
             same_ms += _mean(lambda _, v=v: r.render(v, **kw), 1)
-            same_cpu += time.thread_time() - cpu
+            after = thread_times()
+            same_cpu += after[0] - before[0]
+            same_queued += after[1] - before[1]
             step(f"{name}: new step, same again")
         same_ms, new_ms = same_ms / opts.frames, new_ms / opts.frames
         same_main_ms = same_cpu / opts.frames * 1e3
+        same_queued_ms = same_queued / opts.frames * 1e3
         # played: one series of the steps cycled, each frame's step read ahead (its first is
         # not, and is not timed)
         from ..series import load_series
@@ -161,9 +180,11 @@ def run_series(
         series = load_series(cycled, spacing=steps[0].spacing).with_window(_window(steps))
         played = series.playing(r)
         r.render(next(played), **kw)
-        cpu = time.thread_time()  # the frame's thread: what the reader thread took off it
+        before = thread_times()  # the frame's thread: what the reader thread took off it
         played_ms = _mean(lambda _: r.render(next(played), **kw), opts.frames)
-        played_main_ms = (time.thread_time() - cpu) / opts.frames * 1e3
+        after = thread_times()
+        played_main_ms = (after[0] - before[0]) / opts.frames * 1e3
+        played_queued_ms = (after[1] - before[1]) / opts.frames * 1e3
         played.close()
         step(f"{name}: played")
         up = plan_upload(steps[1])
@@ -190,6 +211,8 @@ def run_series(
         played_ms,
         same_main_ms,
         played_main_ms,
+        same_queued_ms,
+        played_queued_ms,
         upload_ms,
         numpy_ms,
         gpu_ms,
@@ -217,16 +240,19 @@ def series_markdown(
         " played: the same from a series played with the renderer, which reads each step,"
         " its blocks and its texture upload in the background while the one before is drawn"
         " (main CPU: the CPU time of the frame's own thread per frame, same and played,"
-        " and what a played step adds to it);"
+        " and what a played step adds to it; queued: the time that thread was ready to run"
+        " but waited for a core, per frame, same and played: other processes on the machine,"
+        " whose figures are then not a quiet machine's);"
         " same: that step drawn again right after (its texture and blocks reused);"
         " upload: `Texture3D.write` of a step's bytes, finished;"
         " blocks: the step's per-block min / max with NumPy and with the GPU compute pass"
         " (the renderer took the one in the last column)",
         "",
         "| Series | Dims | Same (ms) | New step (ms) | Added | Played (ms) | Added |"
-        " Main CPU, same / played (ms) | CPU added | Upload (ms) | Blocks NumPy (ms) |"
-        " Blocks GPU (ms) | Renderer's blocks |",
-        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+        " Main CPU, same / played (ms) | CPU added | Main queued, same / played (ms) |"
+        " Upload (ms) | Blocks NumPy (ms) | Blocks GPU (ms) | Renderer's blocks |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"
+        " --- |",
     ]
     for run in runs:
         lines.append(
@@ -234,7 +260,8 @@ def series_markdown(
             f" | {run.new_ms:.1f} | {100 * run.added:+.0f}% | {run.played_ms:.1f}"
             f" | {100 * run.played_added:+.0f}%"
             f" | {run.same_main_ms:.1f} / {run.played_main_ms:.1f}"
-            f" | {100 * run.played_main_added:+.0f}% | {run.upload_ms:.1f}"
+            f" | {100 * run.played_main_added:+.0f}%"
+            f" | {run.same_queued_ms:.1f} / {run.played_queued_ms:.1f} | {run.upload_ms:.1f}"
             f" | {run.blocks_numpy_ms:.1f} | {run.blocks_gpu_ms:.1f} | {run.occupancy} |"
         )
     return "\n".join(lines) + "\n"
@@ -254,6 +281,8 @@ def write_series_csv(path: Path, runs: list[SeriesRun]) -> None:
                 "played_added",
                 "same_main_cpu_ms",
                 "played_main_cpu_ms",
+                "same_main_queued_ms",
+                "played_main_queued_ms",
                 "upload_ms",
                 "blocks_numpy_ms",
                 "blocks_gpu_ms",
@@ -272,6 +301,8 @@ def write_series_csv(path: Path, runs: list[SeriesRun]) -> None:
                     f"{run.played_added:.4f}",
                     f"{run.same_main_ms:.3f}",
                     f"{run.played_main_ms:.3f}",
+                    f"{run.same_queued_ms:.3f}",
+                    f"{run.played_queued_ms:.3f}",
                     f"{run.upload_ms:.3f}",
                     f"{run.blocks_numpy_ms:.3f}",
                     f"{run.blocks_gpu_ms:.3f}",
