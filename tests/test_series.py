@@ -204,6 +204,55 @@ def test_staged_steps_written_in_pieces_equal_a_fresh_renderer(
         assert np.array_equal(image, fresh.render(s[k], **kw)), k
 
 
+def test_staged_steps_handed_over_by_fences(make_renderer, own_renderer, steps, monkeypatch):
+    """The reader's write and the renderer's frames are ordered by fences instead of glFinish:
+    the renderer's context waits for the fence after each staged write before drawing with it,
+    the reader's for the fence after the frames that drew with a spare before writing it
+    again; every fence is deleted, and a played frame calls no glFinish."""
+    import threading
+
+    import moderngl
+
+    finishes = []
+    finish = moderngl.Context.finish
+    monkeypatch.setattr(
+        moderngl.Context, "finish", lambda self: (finishes.append(1), finish(self))[1]
+    )
+    s = load_series((steps // 5).astype(np.uint8)).with_window((0, 220))
+    kw = dict(tf="ct-bone", method="mspp-fused", slices=32, slices_per_pass=8)
+    r = own_renderer((32, 32))
+    stager = r.stager()
+    made, waited, deleted = [], [], []
+    gl = dict(stager._gl)
+
+    def fence_sync(*args):
+        made.append(gl["glFenceSync"](*args))
+        return made[-1]
+
+    def wait_sync(fence, *args):
+        waited.append((fence, threading.current_thread() is threading.main_thread()))
+        return gl["glWaitSync"](fence, *args)
+
+    stager._gl["glFenceSync"] = fence_sync
+    stager._gl["glWaitSync"] = wait_sync
+    stager._gl["glDeleteSync"] = lambda fence: (deleted.append(fence), gl["glDeleteSync"](fence))
+    images = []
+    for k, v in enumerate(s.playing(r)):
+        if k == 1:
+            finishes.clear()  # from the first played step on
+        images.append(r.render(v, **kw))
+    assert finishes == []
+    assert stager.taken_steps == stager.staged_steps == len(s) - 1
+    # a fence after each write and after the frames of each texture swapped out
+    assert sorted(deleted) == sorted(made) and len(made) == 2 * stager.taken_steps
+    by_renderer = [f for f, main in waited if main]
+    by_reader = [f for f, main in waited if not main]
+    assert len(by_renderer) == stager.taken_steps  # each staged write waited for once
+    assert len(by_reader) == stager.staged_steps - 1  # each spare but the first, a new one
+    fresh = make_renderer((32, 32))
+    assert all(np.array_equal(a, fresh.render(s[k], **kw)) for k, a in enumerate(images))
+
+
 def test_played_steps_occupancy_planned_by_the_reader(
     make_renderer, own_renderer, steps, monkeypatch
 ):

@@ -692,9 +692,8 @@ class Renderer:
             staged = None
         if staged is not None:
             old = self.executor.adopt("volume", info.texture, slot.key, staged.texture)
-            if old is not None:
-                self.ctx.finish()  # the frames drawn with it are done before it is written
-                stager.offer(old, info.texture)
+            if old is not None:  # written once the frames drawn with it are done (a fence)
+                stager.offer(old, info.texture, drawn=True)
         elif whole and stager.wants_spare:
             stager.offer(self.executor.pool.create(info.texture), info.texture)
 

@@ -2,14 +2,15 @@
 
 While the renderer draws step k on its own thread, the series' reader (:meth:`mspp.series.
 Series.playing`) writes step k+1 into a second volume texture through an EGL context shared
-with the renderer's, and finishes it there (``glFinish``); the renderer then takes that texture
-in place of its own (:meth:`TextureStager.take`) and hands the one it drew with back as the
-next spare. The step is written in pieces of a few z planes
-(:attr:`TextureStager.CHUNK_BYTES`): Mesa locks the textures shared between the contexts for
-the length of each write, and the renderer's draws wait for that lock. The GL calls here go
-through :mod:`ctypes`, which lets go of Python's lock for the length of each call: moderngl
-keeps it through its own, so its ``Texture3D.write`` in a second
-thread would wait for the renderer instead of overlapping it.
+with the renderer's, and puts a fence after it there (``glFenceSync``); the renderer then
+takes that texture in place of its own (:meth:`TextureStager.take`: its context waits for the
+fence, ``glWaitSync``) and hands the one it drew with back as the next spare, with a fence
+after its last frame that the reader's context waits for before writing it again. The step is
+written in pieces of a few z planes (:attr:`TextureStager.CHUNK_BYTES`): Mesa locks the
+textures shared between the contexts for the length of each write, and the renderer's draws
+wait for that lock. The GL calls here go through :mod:`ctypes`, which lets go of Python's lock
+for the length of each call: moderngl keeps it through its own, so its ``Texture3D.write`` in a
+second thread would wait for the renderer instead of overlapping it.
 
 glcontext's ``share`` mode needs a current surface, which a standalone (surfaceless) context
 has not, so the shared context is made here with EGL directly: the renderer's display and
@@ -44,11 +45,16 @@ _GL_TEXTURE_3D = 0x806F
 _GL_UNPACK_ALIGNMENT = 0x0CF5
 _FORMATS = {1: 0x1903, 2: 0x8227}  # GL_RED, GL_RG
 _TYPES = {"f1": 0x1401, "nu2": 0x1403, "f4": 0x1406}  # unsigned byte, unsigned short, float
+_GL_SYNC_GPU_COMMANDS_COMPLETE = 0x9117
+_GL_TIMEOUT_IGNORED = 0xFFFFFFFFFFFFFFFF
 _GL_FUNCTIONS = {
     "glBindTexture": (None, [UINT, UINT]),
     "glPixelStorei": (None, [UINT, INT]),
     "glTexSubImage3D": (None, [UINT, INT, INT, INT, INT, INT, INT, INT, UINT, UINT, PTR]),
-    "glFinish": (None, []),
+    "glFenceSync": (PTR, [UINT, UINT]),
+    "glWaitSync": (None, [PTR, UINT, ctypes.c_uint64]),
+    "glDeleteSync": (None, [PTR]),
+    "glFlush": (None, []),
     "glGetError": (UINT, []),
 }
 
@@ -60,6 +66,7 @@ class _Staged:
     texture: object  # the spare texture, now holding the step
     spec: TextureSpec  # what the renderer made it as
     cache: dict  # planning's, computed ahead for the step (VolumeInfo.cache)
+    fence: int | None = None  # after the write, in the writer's context (glFenceSync)
 
 
 class TextureStager:
@@ -108,7 +115,8 @@ class TextureStager:
         self._lock = threading.Lock()
         self._writing = threading.Lock()  # held while the shared context is current
         self._free = threading.Condition(self._lock)
-        self._spare: tuple[object, TextureSpec] | None = None
+        # (texture, spec, fence after the frames drawn with it, or None)
+        self._spare: tuple[object, TextureSpec, int | None] | None = None
         self._staged: _Staged | None = None
         self._stopped = self._declined = False
         self.active = False  # between start() and stop(): the renderer offers spares
@@ -142,11 +150,13 @@ class TextureStager:
             staged = self._staged
             return staged if staged is not None and staged.data is data else None
 
-    def offer(self, texture, spec: TextureSpec) -> None:
-        """``texture`` (of ``spec``, no longer drawn with: the caller has finished its frames)
-        is the spare the next :meth:`stage` writes into."""
+    def offer(self, texture, spec: TextureSpec, drawn: bool = False) -> None:
+        """``texture`` (of ``spec``) is the spare the next :meth:`stage` writes into; ``drawn``:
+        the caller's frames drew with it, and a fence put after them in the caller's context
+        (current) has the writer's context wait for them before it writes."""
+        fence = self._fence() if drawn else None
         with self._free:
-            self._spare = (texture, spec)
+            self._spare = (texture, spec, fence)
             self._free.notify_all()
 
     def take(self, data: np.ndarray) -> _Staged | None:
@@ -160,8 +170,10 @@ class TextureStager:
                 return None
             if staged.data is data:
                 self.taken_steps += 1
+                self._wait(staged.fence)  # the caller's context waits for the write
+                staged.fence = None
                 return staged
-            self._spare = (staged.texture, staged.spec)
+            self._spare = (staged.texture, staged.spec, staged.fence)
             self._free.notify_all()
             return None
 
@@ -174,9 +186,11 @@ class TextureStager:
     def release(self) -> None:
         """Release the textures held here (after :meth:`stop`, the writer finished)."""
         with self._lock:
-            held = [s[0] for s in (self._spare,) if s] + [s.texture for s in (self._staged,) if s]
+            held = [s[:3:2] for s in (self._spare,) if s]
+            held += [(s.texture, s.fence) for s in (self._staged,) if s]
             self._spare = self._staged = None
-        for texture in held:
+        for texture, fence in held:
+            self._delete(fence)
             texture.release()
 
     def close(self) -> None:
@@ -219,7 +233,7 @@ class TextureStager:
                 return False
             if after is not None and self.takes <= after:
                 return False
-            texture, spec = self._spare
+            texture, spec, fence = self._spare
             if spec.size != tuple(reversed(data.shape)) or (spec.components, spec.dtype) != (
                 upload.components,
                 upload.dtype,
@@ -230,24 +244,49 @@ class TextureStager:
             with self._writing:
                 if self._context is None:
                     return False  # closed meanwhile
-                self._write(texture.glo, array, upload)
+                written = self._write(texture.glo, array, upload, fence)
         except GLError:
             with self._free:
-                self._spare = (texture, spec)
+                self._spare = (texture, spec, None)
             raise
         with self._free:
             if self._staged is not None and self._spare is None:  # not drawn: the next spare
-                self._spare = (self._staged.texture, self._staged.spec)
-            self._staged = _Staged(data, replace(upload, array=None), texture, spec, cache)
+                old = self._staged
+                self._spare = (old.texture, old.spec, old.fence)
+            self._staged = _Staged(data, replace(upload, array=None), texture, spec, cache, written)
             self.staged_steps += 1
         return True
 
-    def _write(self, name: int, array: np.ndarray, upload: VolumeUpload) -> None:
+    def _fence(self) -> int:
+        """A fence after what the current context was given so far, flushed (another context
+        can wait for it only then)."""
+        fence = self._gl["glFenceSync"](_GL_SYNC_GPU_COMMANDS_COMPLETE, 0)
+        self._gl["glFlush"]()
+        return fence
+
+    def _wait(self, fence: int | None) -> None:
+        """The current context's next commands wait for ``fence`` (``glWaitSync``: the GPU
+        waits, not the calling thread), which is then deleted."""
+        if fence:
+            self._gl["glWaitSync"](fence, 0, _GL_TIMEOUT_IGNORED)
+            self._gl["glDeleteSync"](fence)
+
+    def _delete(self, fence: int | None) -> None:
+        if fence:
+            self._gl["glDeleteSync"](fence)
+
+    def _write(
+        self, name: int, array: np.ndarray, upload: VolumeUpload, after: int | None = None
+    ) -> int:
+        """Write ``array`` into texture ``name`` through the shared context, once ``after``
+        (the fence after the renderer's frames that drew with it) is passed; the fence after
+        the write."""
         egl, gl = self._egl, self._gl
         egl.eglBindAPI(_EGL_OPENGL_API)  # per thread
         if not egl.eglMakeCurrent(self._display, None, None, self._context):
             raise GLError(f"eglMakeCurrent failed (0x{egl.eglGetError():x})")
         try:
+            self._wait(after)
             depth, height, width = array.shape[:3]
             plane = array[0].nbytes
             step = max(1, self.CHUNK_BYTES // max(plane, 1))  # z planes a call
@@ -261,9 +300,11 @@ class TextureStager:
                     _GL_TEXTURE_3D, 0, 0, 0, z, width, height, count, fmt, kind, pixels
                 )
             gl["glBindTexture"](_GL_TEXTURE_3D, 0)
-            gl["glFinish"]()  # complete before the renderer's context binds it
+            fence = self._fence()  # the renderer's context waits for it before drawing
             error = gl["glGetError"]()
         finally:
             egl.eglMakeCurrent(self._display, None, None, None)
         if error:
+            self._delete(fence)
             raise GLError(f"writing a staged volume texture failed (GL error 0x{error:x})")
+        return fence
