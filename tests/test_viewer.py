@@ -244,16 +244,18 @@ def test_time_series_steps_frames_in_place(xvfb, tmp_path, make_renderer, rng):
         {"type": "stats", "path": "playing.json"},
         {"type": "set", "name": "playing", "value": False},
         {"type": "stats", "path": "played.json"},
+        {"type": "screenshot", "path": "paused.png"},
     ]
     scene = ["--window", "0,1", "--slices", "48", "--size", "80x80", "--light-size", "64"]
     scene += ["--overlay", "none"]
     p = run_view(xvfb, [folder, *scene], events, tmp_path)
     assert p.returncode == 0, p.stderr
     shots = [np.asarray(Image.open(tmp_path / f"f{k}.png")) for k in range(3)]
+    refs = []
     for k in range(3):
         vol = load(folder / f"t{k:02d}.npy")
-        ref = offscreen(make_renderer, [folder / "t00.npy", *scene], volume=vol)
-        assert diff(shots[k], ref) <= WINDOW_TOLERANCE
+        refs.append(offscreen(make_renderer, [folder / "t00.npy", *scene], volume=vol))
+        assert diff(shots[k], refs[k]) <= WINDOW_TOLERANCE
     assert diff(shots[0], shots[1]) > 20
     stats = json.loads((tmp_path / "stats.json").read_text())
     assert stats["frame"] == 2
@@ -264,6 +266,14 @@ def test_time_series_steps_frames_in_place(xvfb, tmp_path, make_renderer, rng):
     assert json.loads((tmp_path / "played.json").read_text())["frame"] == 5 % 3
     play = json.loads((tmp_path / "playing.json").read_text())["play"]
     assert play["rate"] == 30 and play["steps_per_second"] > 0
+    # the window's context is EGL's, which a series' reader shares: the steps played after
+    # the first are drawn from the texture the reader wrote (step 2, 0 as playback wraps
+    # round, 1, then 2 again at the stats), and the paused frame, step 2 drawn from it, is
+    # the step's offscreen image
+    assert play["staged"] == 3
+    assert json.loads((tmp_path / "played.json").read_text())["play"]["staged"] == 4
+    paused = np.asarray(Image.open(tmp_path / "paused.png"))
+    assert diff(paused, refs[2]) <= WINDOW_TOLERANCE
 
 
 @pytest.mark.parametrize(

@@ -170,6 +170,11 @@ class ViewerApp:
             raise
         self.ctx = moderngl.create_context(require=REQUIRED_GL)
         check_context(self.ctx)
+        egl_window = glfw.get_window_attrib(self.window, glfw.CONTEXT_CREATION_API)
+        if egl_window == glfw.EGL_CONTEXT_API:  # the binding a series' stager shares with
+            surface = glfw.get_egl_surface(self.window)
+            context = glfw.get_egl_context(self.window)
+            self.ctx.extra = {"egl": (glfw.get_egl_display(), surface, surface, context)}
         self.renderer = Renderer(self.view_size, ctx=self.ctx, settings=state.settings)
         self.renderer.keep_frames = 2  # preview and still frames keep their own light buffers
         self.active = self.renderer  # the one whose framebuffer the view shows
@@ -193,6 +198,7 @@ class ViewerApp:
         self.history_ms: deque[float] = deque(maxlen=HISTORY)  # both kinds, in order
         self.gpu_ms: deque[float] = deque(maxlen=HISTORY)
         self.playback = Playback(state.play_rate)
+        self._player = None  # a playing series' SeriesPlayer (its next step staged)
         self.screenshot_request: tuple[Path, str, tuple[int, int] | None] | None = None
         self.screenshots_written: list[Path] = []
         self.message = ""
@@ -210,13 +216,20 @@ class ViewerApp:
         self.panel = Panel(self)
 
     def _create_window(self, size, visible: bool, title: str) -> None:
+        """The window, its context made through EGL where the display allows (a series'
+        next step is then written by its reader thread through a context shared with it,
+        :mod:`mspp.gpu.staging`), else through the display's own API (GLX)."""
         glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, REQUIRED_GL // 100)
         glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, REQUIRED_GL % 100 // 10)
         glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
         glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
         glfw.window_hint(glfw.VISIBLE, visible)
         glfw.window_hint(glfw.SCALE_TO_MONITOR, False)
-        self.window = glfw.create_window(size[0], size[1], title, None, None)
+        for api in (glfw.EGL_CONTEXT_API, glfw.NATIVE_CONTEXT_API):
+            glfw.window_hint(glfw.CONTEXT_CREATION_API, api)
+            self.window = glfw.create_window(size[0], size[1], title, None, None)
+            if self.window:
+                break
         if not self.window:
             raise GLError(
                 f"cannot create a window with an OpenGL {REQUIRED_GL // 100}."
@@ -474,6 +487,7 @@ class ViewerApp:
         """GL objects owned by the renderer and the viewer, RSS, frames drawn and rendered,
         the layout, the last frame's statistics."""
         st = self.renderer.stats
+        stager = self.renderer._stager or None  # made by a player only
         lay = self.layout
         return {
             "gl_objects": count_gl_objects(self.renderer),
@@ -493,6 +507,8 @@ class ViewerApp:
                 "rate": self.state.play_rate,
                 "steps_per_second": self.playback.steps_per_second(),
                 "behind": self.playback.behind,
+                # steps drawn from a texture the series' reader wrote (None: cannot share)
+                "staged": None if stager is None else stager.taken_steps,
             },
             "crop": list(self.state.settings.crop),
             "clip_planes": [list(p) for p in self.state.settings.clip_planes],
@@ -635,14 +651,25 @@ class ViewerApp:
         pb = self.playback
         if not s.playing or len(s.frames) < 2:
             pb.stop()
+            self._stop_playing()
             return
         pb.rate = s.play_rate
         now = time.perf_counter()
         if scripted or pb.due(now):
             s.step_frame(1)
             pb.stepped(now)
-            if hasattr(s.frames, "prefetch"):  # a lazy series: read the next step meanwhile
+            if hasattr(s.frames, "player") and not s.previews and self.renderer.stager():
+                if self._player is None:  # the next step read and staged meanwhile
+                    self._player = s.frames.player(self.renderer)
+                self._player.step(s.frame)
+            elif hasattr(s.frames, "prefetch"):  # a lazy series: read the next step meanwhile
                 s.frames.prefetch(s.frame + 1)
+
+    def _stop_playing(self) -> None:
+        """The series' player stopped: its reader, and the renderer's spare texture."""
+        if self._player is not None:
+            self._player.stop()
+            self._player = None
 
     def run(self, script: list | None = None) -> None:
         """The main loop, until the window closes (or the script ends)."""
@@ -688,6 +715,7 @@ class ViewerApp:
         imgui.backends.opengl3_shutdown()
         imgui.backends.glfw_shutdown()
         imgui.destroy_context()
+        self._stop_playing()
         if self.preview_renderer is not None:
             self.preview_renderer.release()
         self.renderer.release()
