@@ -180,6 +180,79 @@ def test_played_steps_drawn_from_staged_textures_equal_a_fresh_renderer(
     assert player.stats.volume_bytes == data[0].nbytes * (2 if kind.endswith("NaN") else 1)
 
 
+@pytest.mark.parametrize("kind", ["uint8", "float32 with NaN"])
+def test_staged_steps_written_in_pieces_equal_a_fresh_renderer(
+    make_renderer, own_renderer, steps, kind, monkeypatch
+):
+    """The reader writes a step in pieces of whole z planes (TextureStager.CHUNK_BYTES: a
+    draw of the renderer's waits for one piece at most): 3 planes a piece, the last of 1
+    (10 planes), one and two channels; the images are a fresh renderer's."""
+    from mspp.gpu.staging import TextureStager
+
+    data = (steps // 5).astype(np.uint8) if kind == "uint8" else steps.astype(np.float32)
+    if kind.endswith("NaN"):
+        data[:, 0, 0, 0] = np.nan  # a masked (two-channel) texture
+    channels = 2 if kind.endswith("NaN") else 1
+    monkeypatch.setattr(TextureStager, "CHUNK_BYTES", 3 * data[0, 0].nbytes * channels + 1)
+    s = load_series(data).with_window((0, 220) if kind == "uint8" else (0, 1100))
+    kw = dict(tf="ct-bone", method="mspp-fused", slices=48, slices_per_pass=8)
+    player = own_renderer((40, 40))
+    played = [player.render(v, **kw) for v in s.playing(player)]
+    assert player.stager().taken_steps == len(data) - 1
+    fresh = make_renderer((40, 40))
+    for k, image in enumerate(played):
+        assert np.array_equal(image, fresh.render(s[k], **kw)), k
+
+
+def test_staged_steps_handed_over_by_fences(make_renderer, own_renderer, steps, monkeypatch):
+    """The reader's write and the renderer's frames are ordered by fences instead of glFinish:
+    the renderer's context waits for the fence after each staged write before drawing with it,
+    the reader's for the fence after the frames that drew with a spare before writing it
+    again; every fence is deleted, and a played frame calls no glFinish."""
+    import threading
+
+    import moderngl
+
+    finishes = []
+    finish = moderngl.Context.finish
+    monkeypatch.setattr(
+        moderngl.Context, "finish", lambda self: (finishes.append(1), finish(self))[1]
+    )
+    s = load_series((steps // 5).astype(np.uint8)).with_window((0, 220))
+    kw = dict(tf="ct-bone", method="mspp-fused", slices=32, slices_per_pass=8)
+    r = own_renderer((32, 32))
+    stager = r.stager()
+    made, waited, deleted = [], [], []
+    gl = dict(stager._gl)
+
+    def fence_sync(*args):
+        made.append(gl["glFenceSync"](*args))
+        return made[-1]
+
+    def wait_sync(fence, *args):
+        waited.append((fence, threading.current_thread() is threading.main_thread()))
+        return gl["glWaitSync"](fence, *args)
+
+    stager._gl["glFenceSync"] = fence_sync
+    stager._gl["glWaitSync"] = wait_sync
+    stager._gl["glDeleteSync"] = lambda fence: (deleted.append(fence), gl["glDeleteSync"](fence))
+    images = []
+    for k, v in enumerate(s.playing(r)):
+        if k == 1:
+            finishes.clear()  # from the first played step on
+        images.append(r.render(v, **kw))
+    assert finishes == []
+    assert stager.taken_steps == stager.staged_steps == len(s) - 1
+    # a fence after each write and after the frames of each texture swapped out
+    assert sorted(deleted) == sorted(made) and len(made) == 2 * stager.taken_steps
+    by_renderer = [f for f, main in waited if main]
+    by_reader = [f for f, main in waited if not main]
+    assert len(by_renderer) == stager.taken_steps  # each staged write waited for once
+    assert len(by_reader) == stager.staged_steps - 1  # each spare but the first, a new one
+    fresh = make_renderer((32, 32))
+    assert all(np.array_equal(a, fresh.render(s[k], **kw)) for k, a in enumerate(images))
+
+
 def test_played_steps_occupancy_planned_by_the_reader(
     make_renderer, own_renderer, steps, monkeypatch
 ):
@@ -205,6 +278,40 @@ def test_played_steps_occupancy_planned_by_the_reader(
     assert sum(where) <= 2 and len(where) >= len(s)  # step 0 and perhaps step 1 on the main
     fresh = make_renderer((32, 32))
     assert all(np.array_equal(a, fresh.render(s[k], **kw)) for k, a in enumerate(images))
+
+
+def test_playback_wrapping_round_stages_step_zero(make_renderer, own_renderer, steps, monkeypatch):
+    """A player that wraps round (the viewer, the widget) has step 0 written into the spare
+    texture while the last step is drawn, as any other step, its blocks computed by the
+    reader and kept with step 0: the frame's thread uploads step 0 once (the first frame)
+    and computes its blocks once; every image is a fresh renderer's."""
+    import threading
+
+    import mspp.renderer as renderer
+
+    where = []
+    blocks = renderer.block_min_max
+
+    def counted(*args, **kwargs):
+        where.append(threading.current_thread() is threading.main_thread())
+        return blocks(*args, **kwargs)
+
+    monkeypatch.setattr(renderer, "block_min_max", counted)
+    s = load_series((steps // 5).astype(np.uint8)).with_window((0, 220))
+    kw = dict(tf="ct-bone", method="mspp-fused", slices=32, slices_per_pass=8)
+    r = own_renderer((32, 32))
+    player = s.player(r)
+    order = [0, 1, 2, 3, 0, 1, 2, 3, 0, 1]
+    try:
+        images = [r.render(player.step(k), **kw) for k in order]
+    finally:
+        player.stop()
+    assert r.stager().taken_steps == len(order) - 1  # all but the first frame's step 0
+    assert sum(where) <= 1  # step 0's blocks on the frame's thread at the first frame only
+    fresh = make_renderer((32, 32))
+    want = [fresh.render(s[k], **kw) for k in range(4)]
+    assert all(np.array_equal(a, want[k]) for k, a in zip(order, images, strict=True))
+    assert not np.array_equal(want[0], want[2])
 
 
 def test_playback_stopped_early_then_played_again(make_renderer, own_renderer, steps):
@@ -446,6 +553,9 @@ def test_bench_series_quick(tmp_path, datasets, capsys):
     assert [r["series"] for r in rows] == ["Engine", "synthetic 40^3"]
     assert rows[0]["dims"] == "256x256x128"
     assert all(float(r[k]) > 0 for r in rows for k in ("same_ms", "new_ms", "upload_ms"))
+    assert all(
+        float(r[k]) >= 0 for r in rows for k in ("same_main_queued_ms", "played_main_queued_ms")
+    )
     text = (tmp_path / "quick-series.md").read_text()
     assert "| Engine | 256x256x128 |" in text
     assert main(["bench", "--table", "series", "--workers", "2"]) == 2
@@ -537,10 +647,10 @@ def test_notebook_widget_plays_a_series_from_staged_textures(steps, make_rendere
             shown.append((v.state.frame, image))
         frames = [k for k, _ in shown]
         assert frames == [1, 2, 3, 4, 5, 7, 0, 1, 2, 1, 2]
-        # taken: 2, 3, 4, 5 (each staged while the one before was drawn), 1 and 2 after 0,
-        # 2 after 1; step 1 (the first played), 7 and 1 (after the jumps) and 0 (kept) are
-        # uploaded
-        assert stager.taken_steps == 7
+        # taken: 2, 3, 4, 5 (each staged while the one before was drawn), 0 after 7
+        # (playback wraps round), 1 and 2 after 0, 2 after 1; step 1 (the first played),
+        # 7 and 1 (after the jumps) are uploaded
+        assert stager.taken_steps == 8
         for k, image in shown:
             assert np.array_equal(image, ref(k)), k
         v.pause()

@@ -121,10 +121,12 @@ class _Replay:
     moderngl's C objects (``.mglo``) directly, bound methods with their arguments: each call a
     tuple ``(function, *arguments)``, which ``starmap(operator.call, ...)`` makes in C."""
 
-    def __init__(self, ctx, prepared, frame_textures, textures, flush):
+    def __init__(self, ctx, prepared, frame_textures, textures, flush, barrier=None):
         self.ctx = ctx
         self.prepared = prepared
         self.flush = flush
+        # the executor's barrier (called without arguments), else moderngl's with its bits
+        self.barrier = (barrier,) if barrier is not None else (ctx.mglo.memory_barrier, *_BARRIER)
         self.memo: dict = {}
         self._states: list[tuple] = []
         self._ids: dict[tuple, int] = {}
@@ -184,7 +186,7 @@ class _Replay:
         if p.clear is not None:
             calls.append((p.fbo.mglo.clear, *p.clear, 1.0, None))
         state = (fbo_id, flags, func, eq, tuple(sorted(units.items())), tuple(sorted(held.items())))
-        after = mctx.memory_barrier if p.barrier else None
+        after = self.barrier if p.barrier else None
         entry = (tuple(calls), self._intern(state), p.vao.mglo.render, after)
         self.memo[sid, t] = entry
         return entry
@@ -215,7 +217,7 @@ class _Replay:
             if count and draw is not None:
                 add((draw, _TRIANGLES, count, first, -1))
             if after is not None:
-                add((after, *_BARRIER))
+                add(after)
         return out, self._fbos.get(self._states[sid][0])
 
 
@@ -290,6 +292,9 @@ class Executor:
         # called at each change of render target and at the frame's end (the renderer's
         # glFlush without Python's lock, mspp.gpu.egl.flusher; None: not called)
         self.flush: Callable[[], None] | None = None
+        # called for a pass's memory barrier instead of moderngl's (the renderer's
+        # glMemoryBarrier without Python's lock, mspp.gpu.egl.barrier; None: moderngl's)
+        self.barrier: Callable[[], None] | None = None
 
     # -- programs ----------------------------------------------------------------------------
 
@@ -605,10 +610,12 @@ class Executor:
         key = None
         if not stops and timer is None:  # the same rows on the same objects: the same calls
             frame = tuple(id(self.textures[r]) for _, r in plan.frame_textures)
-            key = (plan.rows.tobytes(), frame, *map(_signature, prepared))
+            key = (plan.rows.tobytes(), frame, self.barrier, *map(_signature, prepared))
         compiled = self._compiled.pop(key, None) if key is not None else None
         if compiled is None:
-            replay = _Replay(ctx, prepared, plan.frame_textures, self.textures, self.flush)
+            replay = _Replay(
+                ctx, prepared, plan.frame_textures, self.textures, self.flush, self.barrier
+            )
             calls, fbo = replay.compile(plan.rows, stops, stream, hook, timer, self)
             compiled = (calls, fbo, prepared, dict(self.textures))  # (these keep the ids)
         if key is not None:
