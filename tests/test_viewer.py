@@ -245,6 +245,12 @@ def test_time_series_steps_frames_in_place(xvfb, tmp_path, make_renderer, rng):
         {"type": "set", "name": "playing", "value": False},
         {"type": "stats", "path": "played.json"},
         {"type": "screenshot", "path": "paused.png"},
+        {"type": "set", "name": "play_rate", "value": 120},
+        {"type": "set", "name": "playing", "value": True},
+        {"type": "wait", "frames": 3},
+        {"type": "stats", "path": "fast.json"},
+        {"type": "screenshot", "path": "playing.png"},
+        {"type": "screenshot", "path": "window.png", "what": "window"},
     ]
     scene = ["--window", "0,1", "--slices", "48", "--size", "80x80", "--light-size", "64"]
     scene += ["--overlay", "none"]
@@ -274,6 +280,14 @@ def test_time_series_steps_frames_in_place(xvfb, tmp_path, make_renderer, rng):
     assert json.loads((tmp_path / "played.json").read_text())["play"]["staged"] == 4
     paused = np.asarray(Image.open(tmp_path / "paused.png"))
     assert diff(paused, refs[2]) <= WINDOW_TOLERANCE
+    # screenshots while playing are written (where full-quality frames cannot keep up with
+    # 120 steps/s, as here, the window shows interaction quality all along): the volume's a
+    # full-quality still of a step, the window's the whole window
+    fast = json.loads((tmp_path / "fast.json").read_text())
+    shot = np.asarray(Image.open(tmp_path / "playing.png"))
+    assert min(diff(shot, ref) for ref in refs) <= WINDOW_TOLERANCE, fast["play"]
+    window = Image.open(tmp_path / "window.png")
+    assert window.size[0] > 80 and window.size[1] >= 80
 
 
 @pytest.mark.parametrize(

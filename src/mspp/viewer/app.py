@@ -545,8 +545,8 @@ class ViewerApp:
         # a drag in the view, or of the panel's edge (the view's size follows it): preview;
         # so is a playing series whose full-quality frames cannot keep up with its rate
         playing = s.playing and len(s.frames) > 1
-        preview = (self.drag is not None and self.drag.moved) or self.panel.resizing
-        preview = preview or (playing and self.playback.behind)
+        dragging = (self.drag is not None and self.drag.moved) or self.panel.resizing
+        preview = dragging or (playing and self.playback.behind)
         self.preview = preview
         key = (*s.render_key(preview), (w, h))
         if key != self.last_key:
@@ -578,11 +578,16 @@ class ViewerApp:
         if s.overlays:
             self._draw_overlays((w, h))
         self.ctx.viewport = (0, 0, fw, fh)
+        # a screenshot waits for the end of a drag; a series playing behind its rate shows
+        # interaction-quality frames all along, so its volume shot is a still frame rendered
+        # offscreen and its window shot what the window shows
         req = self.screenshot_request
-        if req is not None and not preview and req[1] == "volume":
+        if req is not None and not dragging and req[1] == "volume":
             size, shown = req[2], (w, h)
-            if (size or shown) != shown or s.settings.transparent:
+            if (size or shown) != shown or s.settings.transparent or preview:
                 image = self._offscreen_shot(size or shown)
+                if not s.settings.transparent:  # opaque: RGB, as the window's pixels are
+                    image = image[..., :3]
             else:
                 image = self._grab(self.layout.view)
             self._save(image, req[0])
@@ -596,7 +601,7 @@ class ViewerApp:
         imgui.render()
         imgui.backends.opengl3_render_draw_data(imgui.get_draw_data())
         req = self.screenshot_request
-        if req is not None and not preview:
+        if req is not None and not dragging:
             self._save(self._grab((0, 0, *self.layout.window)), req[0])
             self.screenshot_request = None
         glfw.swap_buffers(self.window)
