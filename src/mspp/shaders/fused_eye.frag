@@ -4,7 +4,8 @@
 //! requires: SHADOW FTB ERT EYE_FORMAT GEOMETRY
 // GEOMETRY 1: the walk stops at the opaque surfaces' depth (samples at or behind it are hidden).
 // SHADOW 0: T = 1; 1: the group's layers T_j; SHADOW_VOLUME: the light volume built before the
-// frame (light_volume.glsl), at each sample. FTB 1: front-to-back "under" (early ray termination possible), 0: "over".
+// frame (light_volume.glsl), at each sample. FTB 1: front-to-back "under" (early ray
+// termination possible), 0: "over".
 
 #include "fused_common.glsl"
 #include "shade.glsl"

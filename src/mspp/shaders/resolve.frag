@@ -36,7 +36,8 @@ void main() {
 #if GEOMETRY == 1
     if (texelFetch(u_depth, p, 0).r < 1.0) {
         vec3 T = pow(vec3(texelFetch(u_surface_T, p, 0).r), u_tint_exponent);
-        behind = texelFetch(u_surface_ambient, p, 0).rgb + texelFetch(u_surface_direct, p, 0).rgb * T;
+        behind = texelFetch(u_surface_ambient, p, 0).rgb
+            + texelFetch(u_surface_direct, p, 0).rgb * T;
         behind_a = 1.0;
     }
 #endif

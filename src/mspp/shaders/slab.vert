@@ -13,7 +13,8 @@
 // image geometry.slab_hulls_seen's covers (the same hulls, on the CPU) do.
 // Each vertex finds the whole hull (gift wrapping, at most SLAB_HULL vertices: the slab's part
 // of the box has at most 12 and the growth adds 4) and takes its own; a march that does not
-// close in that many steps (SLAB_HULL, mspp.frame) (rounding) takes the points' bounding rectangle instead.
+// close in that many steps (SLAB_HULL, mspp.frame) (rounding) takes the points' bounding
+// rectangle instead.
 //! requires: SPACE MARGIN_TEXELS
 #include "slab.glsl"
 
