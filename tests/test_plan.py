@@ -310,3 +310,34 @@ def test_plans_reusing_the_passes_of_other_views_are_the_same(method, kw):
             assert got == want, (azimuth, elevation, field.name)
     if kw.get("gpu_cut", True):  # reused: fewer recorded than views (at most one per order)
         assert emission_key(a.frame) is not None and len(EMISSIONS._items) <= 2
+
+
+def test_plan_counts_are_the_properties_and_follow_the_commands():
+    """FramePlan.counts() (remembered per command list and templates) gives what the three
+    properties compute, for the first plan of a setting, its next views (a hit), a plan that
+    reuses nothing, and another setting (other rows: counted again)."""
+    from mspp.plan import _COUNTS
+
+    _COUNTS.clear()
+    seen = []
+    for method, n, slices in [
+        ("mspp", 4, 21),
+        ("mspp", 4, 21),
+        ("mspp", 4, 13),
+        ("half-angle", 1, 9),
+    ]:
+        for azimuth in (0, 35, 170):
+            for reuse in (True, False):
+                p = plan(
+                    method, slices=slices, n=n, camera=mspp.Camera(azimuth=azimuth), reuse=reuse
+                )
+                want = (p.pass_count, p.draw_calls, p.target_switches)
+                assert p.counts() == want == p.counts()
+                seen.append(want)
+    assert len(set(seen)) >= 2  # the settings differ in what they count
+    assert 0 < len(_COUNTS) <= 16
+    # a plan whose rows change after a count is counted again (the rows are the key)
+    p = plan("half-angle", slices=7)
+    before = p.counts()
+    p.rows = p.rows[:-1].copy()
+    assert p.counts() == (p.pass_count, p.draw_calls, p.target_switches) != before

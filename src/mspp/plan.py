@@ -253,6 +253,12 @@ class Frame:
         return "f4" if self.precision == "float32" else "f2"
 
 
+_COUNTS: dict = {}
+""":meth:`FramePlan.counts` of recent command lists, by their rows' bytes and their templates'
+identities (the templates held with the counts)."""
+_COUNTS_KEPT = 16
+
+
 @dataclass(eq=False)
 class FramePlan:
     """One frame, planned. See the module docstring.
@@ -338,6 +344,20 @@ class FramePlan:
             return 0
         names = np.array([p.target for p in self.passes], dtype=object)[rows["template"]]
         return 1 + int(np.count_nonzero(names[1:] != names[:-1]))
+
+    def counts(self) -> tuple[int, int, int]:
+        """``(pass_count, draw_calls, target_switches)`` at once, as the three properties
+        give them; remembered for the last few command lists (:data:`_COUNTS`), since the
+        next views of a scene replay the same rows with the same templates."""
+        passes = self.passes
+        key = (self.rows.tobytes(), tuple(map(id, passes)))
+        hit = _COUNTS.pop(key, None)
+        if hit is None:  # the templates are held with the counts: their ids stay theirs
+            hit = (passes, (self.pass_count, self.draw_calls, self.target_switches))
+        _COUNTS[key] = hit  # the most recent last
+        while len(_COUNTS) > _COUNTS_KEPT:
+            _COUNTS.pop(next(iter(_COUNTS)))
+        return hit[1]
 
     def describe(self) -> str:
         """A readable listing of the commands (one line each)."""

@@ -787,6 +787,7 @@ class Renderer:
             image = np.frombuffer(data, dtype=np.uint8).reshape(h, w, 4)[::-1].copy()
         plan_ms = plan.meta.get("plan_ms", float("nan"))
         lv = plan.meta.get("light_volume")
+        passes, draw_calls, switches = plan.counts()
         self.stats = FrameStats(
             method=f.method,
             slices=plan.meta.get("slices", f.stack.count),
@@ -794,9 +795,9 @@ class Renderer:
             shadows=f.shadows or f.light_volume,
             size=f.size,
             light_size=f.light_size,
-            passes=plan.pass_count,
-            target_switches=plan.target_switches,
-            draw_calls=plan.draw_calls,
+            passes=passes,
+            target_switches=switches,
+            draw_calls=draw_calls,
             gpu_ms=gpu_ms,
             breakdown=breakdown,
             wall_ms=(time.perf_counter() - t0) * 1e3,
