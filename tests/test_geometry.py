@@ -630,6 +630,45 @@ def test_raster_margins_is_the_largest_margin_bit_for_bit(cam, wl, extents, size
             assert raster_margins(rasters, normal, (-half, half)) == want
 
 
+def _numpy_margin(clip, size, normal, box, pixels=0.25):
+    """raster_margin as NumPy arrays of the eight corners (its definition before the floats)."""
+    lo, hi = (np.asarray(b, dtype=np.float64) for b in box)
+    corners = np.where(((np.arange(8)[:, None] >> np.arange(3)) & 1) == 1, hi, lo)
+    cap = 0.01 * float(np.max(hi - lo))
+    c = np.c_[corners, np.ones(8)] @ clip.T
+    w = c[:, 3]
+    if np.any(w <= 1e-9):
+        return cap
+    jac = (clip[None, :2, :3] * w[:, None, None] - c[:, :2, None] * clip[None, 3:4, :3]) / (
+        w[:, None, None] ** 2
+    )
+    jac *= 0.5 * np.asarray(size, dtype=np.float64)[None, :, None]
+    n = np.asarray(normal, dtype=np.float64) / np.linalg.norm(normal)
+    u = np.cross([1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0], n)
+    u /= np.linalg.norm(u)
+    a, b = jac @ u, jac @ np.cross(n, u)
+    frob = (a * a).sum(axis=1) + (b * b).sum(axis=1)
+    det = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    small = 2.0 * det * det / (frob + np.sqrt(np.maximum(frob * frob - 4.0 * det * det, 0.0)))
+    stretch = float(np.sqrt(np.maximum(small, 0.0)).min())
+    return cap if stretch * cap <= pixels else pixels / stretch
+
+
+@settings(max_examples=60, deadline=None)
+@given(cameras, lights, extents_st, st.sampled_from([(64, 48), (8, 8), (512, 512)]))
+def test_raster_margin_in_floats_is_numpys_to_rounding(cam, wl, extents, size):
+    """The margin worked in Python floats is the one of NumPy arrays to rounding (a few ulps:
+    NumPy's products of matrices add in their own order)."""
+    wv, eye_vp = _eye(cam, extents)
+    wl = _unit(wl)
+    half = 0.5 * np.asarray(extents, dtype=np.float64)
+    box = (-half * 0.9, half)
+    for clip, raster in ((eye_vp, size), (light_matrix(wl, extents), (size[0], size[0]))):
+        for normal in (wl, half_angle_direction(wv, wl)[0], (0.0, 0.0, 1.0)):
+            want = _numpy_margin(clip, raster, normal, box)
+            assert raster_margin(clip, raster, normal, box) == pytest.approx(want, rel=1e-12)
+
+
 @settings(max_examples=60, deadline=None)
 @given(
     cameras.filter(lambda c: c["distance"] != 0.3),

@@ -16,6 +16,7 @@ order (:func:`point_light_direction`).
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -834,62 +835,77 @@ def raster_margin(clip: np.ndarray, size, normal, box, pixels: float = 0.25) -> 
     in the plane at the box's corners; capped at 1% of the box where the plane is nearly
     edge-on or the box reaches behind the eye.
     """
-    corners = _corners(None, box)
-    cap = 0.01 * float(np.max(corners[7] - corners[0]))
-    c = np.c_[corners, np.ones(8)] @ clip.T  # (8, 4)
-    w = c[:, 3]
-    if np.any(w <= 1e-9):
-        return cap
-    # d(ndc)/d(world) at each corner, (8, 2, 3): (row_i * w - row_3 * clip_i) / w^2
-    jac = (clip[None, :2, :3] * w[:, None, None] - c[:, :2, None] * clip[None, 3:4, :3]) / (
-        w[:, None, None] ** 2
-    )
-    jac *= 0.5 * np.asarray(size, dtype=np.float64)[None, :, None]  # pixels per world unit
-    u, v = _plane_basis(np.asarray(normal, dtype=np.float64))
-    # the smaller singular value of each corner's 2 x 2 map of the plane onto the raster, in
-    # closed form (an SVD of eight 2 x 2 matrices costs a NumPy call's overhead many times)
-    a, b = jac @ u, jac @ v  # (8, 2): its columns
-    frob = (a * a).sum(axis=1) + (b * b).sum(axis=1)
-    det = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    small = 2.0 * det * det / (frob + np.sqrt(np.maximum(frob * frob - 4.0 * det * det, 0.0)))
-    stretch = float(np.sqrt(np.maximum(small, 0.0)).min())
-    return cap if stretch * cap <= pixels else pixels / float(stretch)
+    return raster_margins([(clip, size)], normal, box, pixels)
 
 
 def raster_margins(rasters, normal, box, pixels: float = 0.25) -> float:
     """The largest :func:`raster_margin` of ``rasters``, a sequence of ``(clip, size)``, the
-    same bits as ``max(raster_margin(clip, size, normal, box) ...)``: every raster's eight
-    corners go through one set of NumPy calls (each element's arithmetic as there), which is
-    what a frame's margins cost, not the arithmetic."""
-    if len(rasters) == 1:
-        return raster_margin(rasters[0][0], rasters[0][1], normal, box, pixels)
-    corners = _corners(None, box)
-    cap = 0.01 * float(np.max(corners[7] - corners[0]))
-    clip = np.array([c for c, _ in rasters], dtype=np.float64)  # (R, 4, 4)
-    h = np.concatenate([corners, np.ones((8, 1))], axis=1)
-    c = np.stack([h @ m.T for m in clip])  # (R, 8, 4), each product as raster_margin's
-    w = c[:, :, 3]
-    behind = np.any(w <= 1e-9, axis=1)
-    jac = (
-        clip[:, None, :2, :3] * w[:, :, None, None] - c[:, :, :2, None] * clip[:, None, 3:4, :3]
-    ) / (w[:, :, None, None] ** 2)
-    size = np.array([s for _, s in rasters], dtype=np.float64)  # (R, 2)
-    jac *= 0.5 * size[:, None, :, None]
-    u, v = _plane_basis(np.asarray(normal, dtype=np.float64))
-    a, b = jac @ u, jac @ v  # (R, 8, 2)
-    frob = (a * a).sum(axis=2) + (b * b).sum(axis=2)
-    det = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        small = 2.0 * det * det / (frob + np.sqrt(np.maximum(frob * frob - 4.0 * det * det, 0.0)))
-        stretch = np.sqrt(np.maximum(small, 0.0)).min(axis=1)
-    out = cap
-    for r in range(len(rasters)):
-        if behind[r] or stretch[r] * cap <= pixels:
-            m = cap
-        else:
-            m = pixels / float(stretch[r])
-        out = m if r == 0 else max(out, m)
+    same bits as ``max(raster_margin(clip, size, normal, box) ...)``. Each raster's eight
+    corners are worked in Python floats: in NumPy, some 30 calls on arrays of eight cost a
+    frame more than their arithmetic."""
+    lo = [float(x) for x in box[0]]
+    hi = [float(x) for x in box[1]]
+    cap = 0.01 * max(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2])
+    corners = [
+        (hi[0] if i & 1 else lo[0], hi[1] if i & 2 else lo[1], hi[2] if i & 4 else lo[2])
+        for i in range(8)
+    ]
+    u, v = _plane_basis_floats([float(x) for x in normal])
+    out = None
+    for clip, size in rasters:
+        m = _margin(np.asarray(clip, dtype=np.float64).tolist(), size, corners, u, v, cap, pixels)
+        out = m if out is None else max(out, m)
     return out
+
+
+def _plane_basis_floats(n: list[float]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """:func:`_plane_basis` in Python floats (the same vectors to rounding)."""
+    norm = math.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+    n0, n1, n2 = n[0] / norm, n[1] / norm, n[2] / norm
+    h0, h1, h2 = (1.0, 0.0, 0.0) if abs(n0) < 0.9 else (0.0, 1.0, 0.0)
+    u0, u1, u2 = h1 * n2 - h2 * n1, h2 * n0 - h0 * n2, h0 * n1 - h1 * n0
+    norm = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    u0, u1, u2 = u0 / norm, u1 / norm, u2 / norm
+    return (u0, u1, u2), (n1 * u2 - n2 * u1, n2 * u0 - n0 * u2, n0 * u1 - n1 * u0)
+
+
+def _margin(clip, size, corners, u, v, cap: float, pixels: float) -> float:
+    """:func:`raster_margin` of one raster: ``clip`` as nested lists, the box's ``corners``
+    and the plane's basis ``u, v`` as floats (eight corners' 2 x 2 maps are cheaper in
+    Python floats than in NumPy calls on arrays of eight)."""
+    r0, r1, _, r3 = clip
+    sx, sy = 0.5 * float(size[0]), 0.5 * float(size[1])
+    u0, u1, u2 = u
+    v0, v1, v2 = v
+    stretch = []
+    for x, y, z in corners:
+        w = r3[0] * x + r3[1] * y + r3[2] * z + r3[3]
+        if w <= 1e-9:  # the box reaches behind the eye
+            return cap
+        c0 = r0[0] * x + r0[1] * y + r0[2] * z + r0[3]
+        c1 = r1[0] * x + r1[1] * y + r1[2] * z + r1[3]
+        # d(ndc)/d(world) in pixels per world unit: (row_i * w - row_3 * clip_i) / w^2
+        w2 = w * w
+        j00 = (r0[0] * w - c0 * r3[0]) / w2 * sx
+        j01 = (r0[1] * w - c0 * r3[1]) / w2 * sx
+        j02 = (r0[2] * w - c0 * r3[2]) / w2 * sx
+        j10 = (r1[0] * w - c1 * r3[0]) / w2 * sy
+        j11 = (r1[1] * w - c1 * r3[1]) / w2 * sy
+        j12 = (r1[2] * w - c1 * r3[2]) / w2 * sy
+        # the corner's map of the plane onto the raster, columns (a0, a1) and (b0, b1), and
+        # its smaller singular value in closed form
+        a0, a1 = j00 * u0 + j01 * u1 + j02 * u2, j10 * u0 + j11 * u1 + j12 * u2
+        b0, b1 = j00 * v0 + j01 * v1 + j02 * v2, j10 * v0 + j11 * v1 + j12 * v2
+        frob = (a0 * a0 + a1 * a1) + (b0 * b0 + b1 * b1)
+        det = a0 * b1 - a1 * b0
+        denom = frob + math.sqrt(max(frob * frob - 4.0 * det * det, 0.0))
+        if denom == 0.0:  # a degenerate map: no stretch (0 / 0 is NaN in NumPy too)
+            small = math.nan if det == 0.0 else math.inf
+        else:
+            small = 2.0 * det * det / denom
+        stretch.append(math.sqrt(small) if small > 0.0 else (small if small != small else 0.0))
+    least = math.nan if any(s != s for s in stretch) else min(stretch)
+    return cap if least * cap <= pixels else pixels / least
 
 
 def convex_hull_2d(points: np.ndarray) -> np.ndarray:
