@@ -657,8 +657,10 @@ def _numpy_margin(clip, size, normal, box, pixels=0.25):
 @settings(max_examples=60, deadline=None)
 @given(cameras, lights, extents_st, st.sampled_from([(64, 48), (8, 8), (512, 512)]))
 def test_raster_margin_in_floats_is_numpys_to_rounding(cam, wl, extents, size):
-    """The margin worked in Python floats is the one of NumPy arrays to rounding (a few ulps:
-    NumPy's products of matrices add in their own order)."""
+    """The margin worked in Python floats is the one of NumPy arrays to rounding: NumPy's
+    products of matrices add in their own order, and where a corner's map is nearly
+    isotropic the closed form's sqrt(frob^2 - 4 det^2) keeps only half the digits of either
+    (a relative difference up to about sqrt(eps), 1.5e-8)."""
     wv, eye_vp = _eye(cam, extents)
     wl = _unit(wl)
     half = 0.5 * np.asarray(extents, dtype=np.float64)
@@ -666,7 +668,7 @@ def test_raster_margin_in_floats_is_numpys_to_rounding(cam, wl, extents, size):
     for clip, raster in ((eye_vp, size), (light_matrix(wl, extents), (size[0], size[0]))):
         for normal in (wl, half_angle_direction(wv, wl)[0], (0.0, 0.0, 1.0)):
             want = _numpy_margin(clip, raster, normal, box)
-            assert raster_margin(clip, raster, normal, box) == pytest.approx(want, rel=1e-12)
+            assert raster_margin(clip, raster, normal, box) == pytest.approx(want, rel=1e-7)
 
 
 @settings(max_examples=60, deadline=None)
