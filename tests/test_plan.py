@@ -309,7 +309,7 @@ def test_plans_reusing_the_passes_of_other_views_are_the_same(method, kw):
             got, want = (pickle.dumps(getattr(p, field.name)) for p in (a, b))
             assert got == want, (azimuth, elevation, field.name)
     if kw.get("gpu_cut", True):  # reused: fewer recorded than views (at most one per order)
-        assert emission_key(a.frame) is not None and len(EMISSIONS._items) <= 2
+        assert emission_key(a.frame) is not None and len(EMISSIONS) <= 2
 
 
 def test_plan_counts_are_the_properties_and_follow_the_commands():
@@ -341,3 +341,21 @@ def test_plan_counts_are_the_properties_and_follow_the_commands():
     before = p.counts()
     p.rows = p.rows[:-1].copy()
     assert p.counts() == (p.pass_count, p.draw_calls, p.target_switches) != before
+
+
+def test_recent_keeps_the_most_recently_used():
+    """mspp.recent.Recent, the caches' one mechanism: a get makes its key the most recent,
+    a put beyond the size drops the least recently used, a miss gives the default."""
+    from mspp.recent import Recent
+
+    r = Recent(2)
+    r.put("a", 1)
+    r.put("b", 2)
+    assert r.get("a") == 1  # "b" is now the oldest
+    r.put("c", 3)
+    assert r.get("b", "gone") == "gone" and len(r) == 2
+    assert list(r.values()) == [1, 3]
+    r.put("a", 4)  # a put of a held key replaces it and makes it the most recent
+    assert list(r.values()) == [3, 4]
+    r.clear()
+    assert len(r) == 0 and r.get("a") is None

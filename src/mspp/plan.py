@@ -23,6 +23,7 @@ from .bricks import BrickLayout
 from .geometry import SliceStack
 from .gpu.specs import FramebufferSpec, TextureSpec
 from .mesh import SurfaceSet
+from .recent import Recent
 
 __all__ = [
     "BrickPlan",
@@ -253,10 +254,9 @@ class Frame:
         return "f4" if self.precision == "float32" else "f2"
 
 
-_COUNTS: dict = {}
+_COUNTS = Recent(16)
 """:meth:`FramePlan.counts` of recent command lists, by their rows' bytes and their templates'
 identities (the templates held with the counts)."""
-_COUNTS_KEPT = 16
 
 
 @dataclass(eq=False)
@@ -351,12 +351,10 @@ class FramePlan:
         next views of a scene replay the same rows with the same templates."""
         passes = self.passes
         key = (self.rows.tobytes(), tuple(map(id, passes)))
-        hit = _COUNTS.pop(key, None)
+        hit = _COUNTS.get(key)
         if hit is None:  # the templates are held with the counts: their ids stay theirs
             hit = (passes, (self.pass_count, self.draw_calls, self.target_switches))
-        _COUNTS[key] = hit  # the most recent last
-        while len(_COUNTS) > _COUNTS_KEPT:
-            _COUNTS.pop(next(iter(_COUNTS)))
+            _COUNTS.put(key, hit)
         return hit[1]
 
     def describe(self) -> str:

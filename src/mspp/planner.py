@@ -50,6 +50,7 @@ from .lightvolume import ROLE as LIGHT_VOLUME
 from .lightvolume import eye_map, light_volume_layers, plan_light_volume
 from .methods.common import clear_eye, declare_eye, light_volume_surfaces, resolve, surface_setup
 from .plan import BrickPlan, Frame, FramePlan, PlanBuilder, VolumeInfo
+from .recent import Recent
 from .settings import AUTO
 from .scene import (
     Camera,
@@ -419,31 +420,7 @@ def declare_tables(b: PlanBuilder, volume: VolumeInfo, lut: np.ndarray, occ_grid
         b.frame_textures.append((Binding.OCCUPANCY, "occupancy"))
 
 
-class _Emissions:
-    """The passes of recent frames by :func:`emission_key` (a few: a viewer's preview and still
-    frames, the benchmark's interleaved cases), the most recent last."""
-
-    SIZE = 16
-
-    def __init__(self) -> None:
-        self._items: dict = {}
-
-    def get(self, key):
-        hit = self._items.pop(key, None)
-        if hit is not None:
-            self._items[key] = hit
-        return hit
-
-    def put(self, key, emission) -> None:
-        self._items[key] = emission
-        while len(self._items) > self.SIZE:
-            self._items.pop(next(iter(self._items)))
-
-    def clear(self) -> None:
-        self._items.clear()
-
-
-EMISSIONS = _Emissions()
+EMISSIONS = Recent(16)  # a viewer's preview and still frames, the bench's interleaved cases
 """What :func:`plan_frame` reuses: the declarations and commands of the frame's passes."""
 
 

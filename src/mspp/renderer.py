@@ -26,6 +26,7 @@ import numpy as np
 
 from .errors import GLError, InputError
 from .frame import FRAME, IMAGES, SAMPLERS, SHADERS
+from .recent import Recent
 from .gpu import egl
 from .gpu.context import capabilities, create_context, describe, egl_binding
 from .gpu.executor import Executor, PassTimer
@@ -294,7 +295,7 @@ class Renderer:
         self._fitted: tuple[np.ndarray, int, Volume] | None = None
         self._surfaces: tuple | None = None  # (key, meshes, SurfaceSet): reused while unchanged
         self._slot = _VolumeSlot()
-        self._resolved: dict = {}  # resolve_settings' recent results
+        self._resolved = Recent(16)  # resolve_settings' recent results
         self._output: moderngl.Framebuffer | None = None
         self._last: FramePlan | None = None
         self._wrapped: tuple | None = None  # (array, spacing, Volume) of the last array drawn
@@ -476,9 +477,7 @@ class Renderer:
         if hit is None:
             hit = replace(self.settings, **given)
             if key is not None:
-                if len(self._resolved) >= 16:
-                    self._resolved.pop(next(iter(self._resolved)))
-                self._resolved[key] = hit
+                self._resolved.put(key, hit)
         return hit
 
     # -- frames ----------------------------------------------------------------------------

@@ -29,6 +29,7 @@ import numpy as np
 
 from ..bricks import GHOST
 from ..progress import Bar
+from ..recent import Recent
 from ..errors import ShaderError
 from .block import UniformBlock
 from .resources import ResourcePool
@@ -275,7 +276,7 @@ class Executor:
         self._uploaded: dict[str, tuple[object, object]] = {}  # role -> (object, key)
         self._ubo = ctx.buffer(reserve=block.size)
         self._states: dict = {}
-        self._compiled: dict = {}  # the calls of recent frames by what they were made from
+        self._compiled = Recent(_COMPILED)  # the calls of recent frames by what they were made from
         self.keep_plans = 1  # resources of the last this many plans stay resident
         self._recent: deque = deque()
         self.textures: dict = {}  # the last plan's texture objects by role
@@ -611,17 +612,15 @@ class Executor:
         if not stops and timer is None:  # the same rows on the same objects: the same calls
             frame = tuple(id(self.textures[r]) for _, r in plan.frame_textures)
             key = (plan.rows.tobytes(), frame, self.barrier, *map(_signature, prepared))
-        compiled = self._compiled.pop(key, None) if key is not None else None
+        compiled = self._compiled.get(key) if key is not None else None
         if compiled is None:
             replay = _Replay(
                 ctx, prepared, plan.frame_textures, self.textures, self.flush, self.barrier
             )
             calls, fbo = replay.compile(plan.rows, stops, stream, hook, timer, self)
             compiled = (calls, fbo, prepared, dict(self.textures))  # (these keep the ids)
-        if key is not None:
-            self._compiled[key] = compiled  # the most recent last
-            while len(self._compiled) > _COMPILED:
-                self._compiled.pop(next(iter(self._compiled)))
+            if key is not None:
+                self._compiled.put(key, compiled)
         deque(starmap(call, compiled[0]), maxlen=0)  # each (function, *arguments), in C
         if self.flush is not None:
             self.flush()
@@ -636,7 +635,7 @@ class Executor:
         for built in self._programs.values():
             built.program.release()
         self._vaos, self._programs, self._checked = {}, {}, set()
-        self._compiled = {}
+        self._compiled.clear()
         self.pool.release()
         self._ubo.release()
         self._uploaded = {}
