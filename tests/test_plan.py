@@ -84,17 +84,18 @@ def test_mspp_unshadowed_is_one_eye_pass_per_group():
 
 @pytest.mark.parametrize("gpu_cut", [False, True])
 def test_fused_is_two_passes_per_group_with_layers(gpu_cut):
-    from mspp.frame import SLAB_VERTICES
-
     p = plan("mspp-fused", slices=50, n=16, gpu_cut=gpu_cut)
     assert kinds(p) == ["clear", "clear"] + ["fused-light", "fused-eye"] * 4 + ["resolve"]
     assert p.textures["light.layers"].layers == 16
     eye = [c for c in p.commands if c.kind == "fused-eye"]
     assert [(c.start, c.stop) for c in eye] == [(0, 16), (16, 32), (32, 48), (48, 50)]
-    if gpu_cut:  # slab.vert makes group g's cover as vertices SLAB_VERTICES g.. from its planes
+    if gpu_cut:  # slab.geom makes group g's cover from triangle g, vertices 3g..3g+2
         assert "covers" not in p.vertices and p.frame.stack.cut
         for g, c in enumerate(c for c in p.commands if c.kind.startswith("fused")):
-            assert (c.first, c.count) == (SLAB_VERTICES * (g // 2), SLAB_VERTICES)
+            assert (c.first, c.count) == (3 * (g // 2), 3)
+        for t in p.passes:
+            if t.kind.startswith("fused"):
+                assert (t.program.vert, t.program.geom) == ("group.vert", "slab.geom")
         return
     # the covers carry their group's number: the shader derives its planes from it
     covers = p.vertices["covers"].records
@@ -213,7 +214,7 @@ def test_fused_cuts_only_the_polygons_its_covers_need():
     """Fused MSPP draws no slice polygons: with its covers made on the CPU its stack has those
     of each group's first and last plane (cut on the CPU), the polygons the vertex shader cuts
     for MSPP's stack of the same planes, and none of the others; the covers are the same.
-    With its covers made in the vertex shader (slab.vert) it cuts none."""
+    With its covers made on the GPU (slab.geom) it cuts none."""
     assert plan("mspp-fused", slices=40, n=16).frame.stack.cut
     fused = plan("mspp-fused", slices=40, n=16, gpu_cut=False)
     st = fused.frame.stack

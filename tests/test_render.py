@@ -446,6 +446,19 @@ def test_bad_render_arguments(make_renderer):
         r.render(np.zeros((4, 4, 4), complex))
 
 
+# what the slice cuts and the covers are compared over: a point light, a crop and a clip plane,
+# translucency, an orthographic camera, surfaces
+CUT_EXTRAS = (
+    {},
+    {"shadows": False},
+    {"light": mspp.PointLight(position=(1.2, 1.4, 1.6), space="world")},
+    {"crop": (0.1, 0.9, 0.0, 0.8, 0.2, 1.0), "clip_planes": [(1, 1, 0, 0.05)]},
+    {"illumination": mspp.Illumination(translucency=0.5)},
+    {"camera": Camera(azimuth=90, elevation=0, projection="orthographic")},
+    {"ground": True},
+)
+
+
 @pytest.mark.parametrize(
     ("method", "n"), [("view-aligned", None), ("mip", None), ("half-angle", None), ("mspp", 4)]
 )
@@ -462,18 +475,30 @@ def test_slices_cut_in_the_vertex_shader_give_the_cpu_image(make_renderer, is_ll
     base = {**synthetic_scene(LIGHTS["front-to-back"]), "slices": 61, "light_size": 40}
     if n is not None:
         base["slices_per_pass"] = n
-    for extra in (
-        {},
-        {"shadows": False},
-        {"light": mspp.PointLight(position=(1.2, 1.4, 1.6), space="world")},
-        {"crop": (0.1, 0.9, 0.0, 0.8, 0.2, 1.0), "clip_planes": [(1, 1, 0, 0.05)]},
-        {"illumination": mspp.Illumination(translucency=0.5)},
-        {"camera": Camera(azimuth=90, elevation=0, projection="orthographic")},
-        {"ground": True},
-    ):
+    for extra in CUT_EXTRAS:
         kw = {**base, **extra}
         pa, pb = gpu.plan(vol, method=method, **kw), cpu.plan(vol, method=method, **kw)
         assert pa.frame.stack.cut and not pb.frame.stack.cut, extra
         np.testing.assert_array_equal(gpu.execute(pa), cpu.execute(pb), err_msg=str(extra))
     with pytest.raises(mspp.InputError, match="slice_cut"):
         gpu.slice_cut = "vertex"
+
+
+def test_fused_covers_made_on_the_gpu_give_the_cpu_image(make_renderer):
+    """Fused MSPP's covers from slab.geom, once per group ("gpu", and "auto" on every driver,
+    llvmpipe included) and from NumPy's hulls ("cpu"): the same image bit for bit, also with a
+    point light, a crop and a clip plane, surfaces (their transmittance read at the light
+    covers' texels), translucency (the light pass then covers the whole buffer) and an
+    orthographic camera."""
+    vol = _synthetic()
+    gpu, cpu = make_renderer((72, 56)), make_renderer((72, 56))
+    assert gpu.slice_cut == "auto"
+    cpu.slice_cut = "cpu"
+    base = {**synthetic_scene(LIGHTS["front-to-back"]), "slices": 61, "light_size": 40}
+    base["slices_per_pass"] = 8
+    for extra in CUT_EXTRAS:
+        kw = {**base, **extra}
+        pa, pb = gpu.plan(vol, method="mspp-fused", **kw), cpu.plan(vol, method="mspp-fused", **kw)
+        assert pa.frame.stack.cut and "covers" not in pa.vertices, extra
+        assert not pb.frame.stack.cut and "covers" in pb.vertices, extra
+        np.testing.assert_array_equal(gpu.execute(pa), cpu.execute(pb), err_msg=str(extra))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import re
 
+import moderngl
 import numpy as np
 import pytest
 
@@ -289,6 +290,57 @@ def test_rect_vert_covers_the_cpu_attenuation_rectangles(gl, camera, light, cut)
         assert np.all(lo[g] >= (x - 1, y - 1)) and np.all(hi[g] <= (x + w + 1, y + h + 1)), g
 
 
+def _captured_covers(gl, plan, space: int, margin: float) -> list[np.ndarray]:
+    """The triangles ``(T, 3, 2)`` float64 that slab.geom emits for each group of ``plan``
+    (group.vert's triangle ``3g..3g+2`` in), captured by transform feedback."""
+    from mspp.frame import SLAB_STRIP
+
+    groups = len(plan.frame.groups)
+    prog = gl.program(
+        vertex_shader=SHADERS.compose("group.vert"),
+        geometry_shader=SHADERS.compose("slab.geom", SPACE=space, MARGIN_TEXELS=margin),
+        varyings=["gl_Position", "v_group"],
+    )
+    vao = gl.vertex_array(prog, [])
+    ubo = gl.buffer(plan.uniforms)
+    ubo.bind_to_uniform_block(FRAME.binding)
+    record = np.dtype([("p", "<f4", 4), ("g", "<i4")])
+    out = gl.buffer(reserve=record.itemsize * 3 * (SLAB_STRIP - 2) * groups)
+    fbo = gl.simple_framebuffer((1, 1))  # a complete framebuffer bound (nothing rasterised)
+    fbo.use()
+    query = gl.query(primitives=True)
+    with query:
+        vao.transform(out, moderngl.TRIANGLES, vertices=3 * groups)
+    gl.detect_framebuffer(0).use()  # not the one released below
+    got = np.frombuffer(out.read(), dtype=record)[: 3 * query.primitives]
+    for obj in (vao, prog, ubo, out, fbo):
+        obj.release()
+    tris = got["p"][:, :2].astype(np.float64).reshape(-1, 3, 2)
+    owner = got["g"].reshape(-1, 3)
+    assert np.all(owner == owner[:, :1])  # a triangle is one group's
+    return [tris[owner[:, 0] == g] for g in range(groups)]
+
+
+def _hull_area(points: np.ndarray) -> float:
+    """Area of the convex hull of 2-D ``points`` (Andrew's monotone chain)."""
+    pts = sorted(map(tuple, points))
+
+    def half(seq):
+        chain = []
+        for p in seq:
+            while len(chain) >= 2:
+                (ax, ay), (bx, by) = chain[-2], chain[-1]
+                if (bx - ax) * (p[1] - ay) - (by - ay) * (p[0] - ax) > 0:
+                    break
+                chain.pop()
+            chain.append(p)
+        return chain[:-1]
+
+    ring = np.array(half(pts) + half(pts[::-1]))
+    x, y = ring[:, 0], ring[:, 1]
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
 @pytest.mark.parametrize(
     ("camera", "light"),
     [
@@ -298,43 +350,47 @@ def test_rect_vert_covers_the_cpu_attenuation_rectangles(gl, camera, light, cut)
         ({"distance": 1.2, "fov": 60.0}, None),  # slabs reaching behind the eye
     ],
 )
-def test_slab_vert_covers_the_cpu_covers_of_fused_mspp(gl, camera, light):
-    """Fused MSPP's covers made in slab.vert (a plan cut on the GPU), captured by transform
-    feedback: each group's fan holds the CPU's cover of the same slab
+def test_slab_geom_covers_the_cpu_covers_of_fused_mspp(gl, camera, light):
+    """Fused MSPP's covers made in slab.geom, once per group (a plan cut on the GPU), captured
+    by transform feedback: each group's strip holds the CPU's cover of the same slab
     (geometry.slab_hulls_seen, in a plan cut on the CPU) and is hardly larger (the same hull
-    grown by a 1e-5 pad): every CPU cover vertex inside the GPU's convex fan, and the areas
-    within 0.2 %. The fan's triangles do not overlap (their areas add up to the hull's)."""
+    grown by a 1e-5 pad): every CPU cover vertex inside one of its triangles, the areas
+    within 0.2 %. Its triangles, all of one orientation, do not overlap (their areas add up
+    to the area of their vertices' convex hull), and they are a fan from the vertex the
+    CPU's fan starts from, its lexicographically smallest."""
     import mspp
-    from mspp.frame import SLAB_VERTICES
 
     lit = mspp.PointLight(position=light, space="world") if light else None
     kw = dict(slices=37, light=lit)
     gpu, _ = _small_plan("mspp-fused", camera, gpu_cut=True, **kw)
     cpu, _ = _small_plan("mspp-fused", camera, gpu_cut=False, **kw)
     assert gpu.frame.stack.cut and "covers" not in gpu.vertices
-    groups = len(gpu.frame.groups)
     records = cpu.vertices["covers"].records
     for space, margin in ((0, 0), (1, 2.5)):
-        src = SHADERS.compose("slab.vert", SPACE=space, MARGIN_TEXELS=margin)
-        got = _captured(gl, src, "gl_Position", gpu, SLAB_VERTICES * groups, 4)
-        tris = got[:, :2].astype(np.float64).reshape(groups, -1, 3, 2)
+        covers = _captured_covers(gl, gpu, space, margin)
         kind = "fused-eye" if space == 0 else "fused-light"
         t = next(i for i, p in enumerate(cpu.passes) if p.kind == kind)
         rows = cpu.rows[cpu.rows["template"] == t]
-        for g in range(groups):
-            e1, e2 = tris[g, :, 1] - tris[g, :, 0], tris[g, :, 2] - tris[g, :, 0]
-            area = 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
-            assert np.all(area >= -1e-12), g  # one orientation: a convex fan
+        for g, tris in enumerate(covers):
             want = records["p"][rows["first"][g] : rows["first"][g] + rows["count"][g]]
             if not len(want):
+                assert not len(tris), g
                 continue
+            e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+            area = 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+            assert np.all(area >= -1e-12), g  # one orientation
+            hull_area = _hull_area(tris.reshape(-1, 2))
+            assert area.sum() == pytest.approx(hull_area, rel=1e-6, abs=1e-12), g
+            live = tris[area > 0]
+            apex = np.array(min(map(tuple, tris.reshape(-1, 2))))
+            assert np.all(np.any(np.all(live == apex, axis=2), axis=1)), g  # a fan from it
             w1, w2 = want[1::3] - want[::3], want[2::3] - want[::3]
             want_area = 0.5 * np.abs(w1[:, 0] * w2[:, 1] - w1[:, 1] * w2[:, 0]).sum()
             assert area.sum() >= want_area * (1 - 1e-6), g
             assert area.sum() <= want_area * 1.002 + 1e-4, g
-            hull = tris[g, area > 0]  # the hull's vertices, counter-clockwise around vertex 0
-            ring = np.concatenate([hull[:1, 0], hull[:, 1], hull[-1:, 2]])
-            edge = np.roll(ring, -1, axis=0) - ring
-            rel = want[:, None, :].astype(np.float64) - ring[None]
-            side = edge[None, :, 0] * rel[..., 1] - edge[None, :, 1] * rel[..., 0]
-            assert np.all(side >= -1e-7), g
+            # every CPU vertex inside (or on) one of the triangles
+            rel = want[:, None, None, :].astype(np.float64) - tris[None]
+            edge = np.roll(tris, -1, axis=1) - tris
+            side = edge[None, ..., 0] * rel[..., 1] - edge[None, ..., 1] * rel[..., 0]
+            inside = np.all(side >= -1e-7, axis=2) | (area[None] <= 0)
+            assert np.all(np.any(inside & (area[None] > 0), axis=1)), g

@@ -73,11 +73,12 @@ class Occluders(IntEnum):
 
 
 SLAB_HULL = 16
-"""The most vertices of a fused group's cover made in slab.vert: the slab's part of the box
+"""The most vertices of a fused group's cover made in slab.geom: the slab's part of the box
 has at most 12 (a polytope of 8 faces), growing it by a margin adds 4."""
 
-SLAB_VERTICES = 3 * (SLAB_HULL - 2)
-"""Vertices slab.vert draws per group: the fan of a hull of :data:`SLAB_HULL` vertices."""
+SLAB_STRIP = 2 * SLAB_HULL - 3
+"""The most vertices slab.geom emits per group: the fan of a :data:`SLAB_HULL`-gon as one
+strip, every second triangle without area."""
 
 
 class Space(IntEnum):
@@ -238,6 +239,7 @@ SHADERS = ShaderLibrary(
         **{f"IMAGE_{m.name}": int(m) for m in ImageBinding},
         "MAX_SLICES_PER_PASS": MAX_SLICES_PER_PASS,
         "SLAB_HULL": SLAB_HULL,
+        "SLAB_STRIP": SLAB_STRIP,
         "PREINT_SIZE": preintegration.SIZE,
         "PREINT_EPSILON": preintegration.EPSILON,
         "PREINT_ALPHA_MAX": preintegration.ALPHA_MAX,

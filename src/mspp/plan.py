@@ -41,22 +41,35 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Program:
-    """A shader program by reference: its vertex and fragment files and their defines."""
+    """A shader program by reference: its vertex, optional geometry and fragment files and
+    their defines."""
 
     vert: str
     frag: str
     defines: tuple[tuple[str, int | str], ...] = ()
     vert_defines: tuple[tuple[str, int | str], ...] = ()
+    geom: str | None = None
+    geom_defines: tuple[tuple[str, int | str], ...] = ()
 
     @classmethod
-    def of(cls, vert: str, frag: str, vert_defines: dict | None = None, **defines) -> Program:
-        """``Program.of("slice.vert", "eye.frag", {"SPACE": 0}, SHADOW=1, ...)``."""
+    def of(
+        cls,
+        vert: str,
+        frag: str,
+        vert_defines: dict | None = None,
+        geom: tuple[str, dict | None] | None = None,
+        **defines,
+    ) -> Program:
+        """``Program.of("slice.vert", "eye.frag", {"SPACE": 0}, SHADOW=1, ...)``; ``geom``:
+        a geometry shader and its defines, ``("slab.geom", {"SPACE": 0, ...})``."""
         v = tuple(sorted((vert_defines or {}).items()))
-        return cls(vert, frag, tuple(sorted(defines.items())), v)
+        name, g = (None, ()) if geom is None else (geom[0], tuple(sorted((geom[1] or {}).items())))
+        return cls(vert, frag, tuple(sorted(defines.items())), v, name, g)
 
     def __str__(self) -> str:
         d = ", ".join(f"{k}={v}" for k, v in self.defines)
-        return f"{self.vert}+{self.frag}({d})"
+        stages = self.vert if self.geom is None else f"{self.vert}+{self.geom}"
+        return f"{stages}+{self.frag}({d})"
 
 
 @dataclass(frozen=True)

@@ -501,7 +501,7 @@ def plan_frame(
         Cut the slice polygons in the vertex shader (slice.vert, ``CUT``; the plan then holds
         no slice vertices) rather than in NumPy; the same triangles either way
         (:attr:`mspp.Renderer.slice_cut`). For fused MSPP (unbricked): its slabs' covers are
-        made in the vertex shader too (slab.vert), no polygons are cut.
+        made on the GPU too (slab.geom, once per group), no polygons are cut.
     reuse : bool
         Take the frame's passes (templates, resources, command rows) from a recent frame
         whose passes depend on nothing that differs (:func:`emission_key`: another view of
@@ -564,7 +564,7 @@ def plan_frame(
     groups = np.stack([starts, np.minimum(starts + group, slices)], axis=1).reshape(-1, 2)
     planes = m.polygon_planes(groups)
     if planes is not None and gpu_cut and volume.layout is None and m.gpu_covers:
-        planes = None  # the covers are made in the vertex shader: no polygons cut (slab.vert)
+        planes = None  # the covers are made on the GPU: no polygons cut (slab.geom)
 
     # A pre-integrated slab runs from its plane to the next along its ray: the polygons reach
     # as far outside the box as a slab does (`reach`, world units), so the slab of the plane

@@ -316,7 +316,9 @@ class Renderer:
         the CPU on a software one (llvmpipe), where the shader's vertices, 12 a slice each
         cutting the whole polygon in float64, cost the same CPU cores several times what
         planning them does. The same triangles bit for bit (tested), hence the same image.
-        Bricked frames are always cut on the CPU, per brick."""
+        Bricked frames are always cut on the CPU, per brick. Fused MSPP cuts no slice
+        polygons: its covers are made by a geometry shader once per group (slab.geom) with
+        ``"gpu"`` and ``"auto"`` on every driver, planned in NumPy with ``"cpu"``."""
         return self._slice_cut
 
     @slice_cut.setter
@@ -647,7 +649,7 @@ class Renderer:
             surfaces=surfaces,
             surfaces_key=surfaces_key,
             share=self.share,
-            gpu_cut=self._choice(self._slice_cut),
+            gpu_cut=self._gpu_cut(m),
         )
 
     def stager(self) -> TextureStager | None:
@@ -702,6 +704,15 @@ class Renderer:
         if setting == "auto":
             return not self._on_cpu
         return setting == "gpu"
+
+    def _gpu_cut(self, m) -> bool:
+        """Whether the frame's slice polygons, or its covers, are made on the GPU:
+        :attr:`slice_cut`, whose ``"auto"`` is the GPU on a hardware driver and, for a method
+        whose covers the GPU makes once per group (fused MSPP, slab.geom), on a software one
+        too (cheaper there than NumPy's hulls)."""
+        if self._slice_cut == "auto" and m.gpu_covers:
+            return True
+        return self._choice(self._slice_cut)
 
     def _gpu_blocks(self) -> bool:
         return self._choice(self._occupancy)

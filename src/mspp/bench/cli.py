@@ -207,7 +207,7 @@ def add_bench_parser(sub) -> None:
         default="auto",
         help="the paper's tables and --table overhead: where the slice polygons are cut"
         " (mspp.Renderer.slice_cut: in the vertex shader, in NumPy; default auto: the GPU on"
-        " a hardware driver, the CPU on llvmpipe)",
+        " a hardware driver, the CPU on llvmpipe; fused MSPP's covers on the GPU with auto)",
     )
     c.add_argument(
         "--slices",

@@ -304,8 +304,11 @@ class Executor:
         built = self._programs.get(ref)
         if built is None:
             vs = self.shaders.compose(ref.vert, **dict(ref.vert_defines))
+            gs = None
+            if ref.geom is not None:
+                gs = self.shaders.compose(ref.geom, **dict(ref.geom_defines))
             fs = self.shaders.compose(ref.frag, **dict(ref.defines))
-            prog = self.ctx.program(vertex_shader=vs, fragment_shader=fs)
+            prog = self.ctx.program(vertex_shader=vs, geometry_shader=gs, fragment_shader=fs)
             try:
                 built = self._check(prog, ref)
             except ShaderError:

@@ -108,11 +108,12 @@ class ShaderLibrary:
         return self._compose(name, tuple(sorted((k, str(v)) for k, v in defines.items())))
 
     def sources(self) -> dict[str, str]:
-        """Every ``.glsl``, ``.vert`` and ``.frag`` file of the folder, by name (raw text)."""
+        """Every ``.glsl``, ``.vert``, ``.geom`` and ``.frag`` file of the folder, by name (raw
+        text)."""
         return {
             p.name: p.read_text()
             for p in self.root.iterdir()
-            if p.name.endswith((".glsl", ".vert", ".frag"))
+            if p.name.endswith((".glsl", ".vert", ".geom", ".frag"))
         }
 
 

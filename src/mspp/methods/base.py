@@ -30,7 +30,7 @@ class Method:
     # examples and tests; capped by what the GPU takes (default_n)
     default_slices_per_pass: int = 1
     # the polygons of polygon_planes are only for covers the method can make in the vertex
-    # shader too: plan_frame(gpu_cut=True) then cuts none (fused MSPP, slab.vert)
+    # shader too: plan_frame(gpu_cut=True) then cuts none (fused MSPP, slab.geom)
     gpu_covers: bool = False
 
     def max_slices_per_pass(self, max_targets: int, shadows: bool = True) -> int:

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..frame import SLAB_VERTICES, Binding, ImageBinding, Occluders, Shadow, Space, SurfaceRead
+from ..frame import Binding, ImageBinding, Occluders, Shadow, Space, SurfaceRead
 from ..geometry import slab_hulls_seen
 from ..gpu.specs import TextureSpec
 from ..lightvolume import ROLE as LIGHT_VOLUME
@@ -53,7 +53,7 @@ class MSPPFused(HalfAngleSlicing):
         # T_j are layers of one texture array: nothing bounds n but the loop length
         return MAX_SLICES_PER_PASS
 
-    gpu_covers = True  # its covers can be made in the vertex shader (slab.vert)
+    gpu_covers = True  # its covers can be made on the GPU (slab.geom)
 
     def polygon_planes(self, groups: np.ndarray) -> np.ndarray:
         # no slice polygons are drawn: the slabs' covers need each group's first and last
@@ -64,15 +64,20 @@ class MSPPFused(HalfAngleSlicing):
         groups = f.groups.tolist()
         g = np.arange(len(groups))
         if f.stack.cut:
-            # the covers made in slab.vert from the group's planes (no polygons were cut)
+            # the covers made in slab.geom from the group's planes, once per group (no polygons
+            # were cut): one triangle of group.vert each
             drawn = "fullscreen"
-            eye_vert = ("slab.vert", {"SPACE": Space.EYE, "MARGIN_TEXELS": 0})
-            light_vert = ("slab.vert", {"SPACE": Space.LIGHT, "MARGIN_TEXELS": 2.5})
-            eye_first = light_first = SLAB_VERTICES * g
-            eye_count = light_count = np.full(len(g), SLAB_VERTICES, dtype=np.int64)
+            eye_vert = ("group.vert", None, ("slab.geom", {"SPACE": Space.EYE, "MARGIN_TEXELS": 0}))
+            light_vert = (
+                "group.vert",
+                None,
+                ("slab.geom", {"SPACE": Space.LIGHT, "MARGIN_TEXELS": 2.5}),
+            )
+            eye_first = light_first = 3 * g
+            eye_count = light_count = np.full(len(g), 3, dtype=np.int64)
         else:
             drawn = "covers"
-            eye_vert = light_vert = ("hull.vert", None)
+            eye_vert = light_vert = ("hull.vert", None, None)
             # Light covers grow by 2.5 texels: the eye pass's bilinear reads of T_j reach one
             # texel beyond the slices' own footprint, and those texels must hold this group's
             # values.
@@ -108,6 +113,7 @@ class MSPPFused(HalfAngleSlicing):
             eye_vert[0],
             "fused_eye.frag",
             eye_vert[1],
+            eye_vert[2],
             SHADOW=int(Shadow.VOLUME) if f.light_volume else int(f.shadows),
             LV_POINT=int(f.light_volume and f.point_light),
             LV_AT_PLANE=1,  # half-angle slicing: on the sample's plane (light_volume_sample)
@@ -154,11 +160,12 @@ class MSPPFused(HalfAngleSlicing):
             b.framebuffer("light.layers", ["light.layers"])
             rows.column(b.template(Pass("clear", "light.layers", clear=(-1.0, -1.0, -1.0, -1.0))))
         # a blur changes every texel: the light pass covers the whole buffer then
-        vert = ("fullscreen.vert", None) if f.blur else light_vert
+        vert = ("fullscreen.vert", None, None) if f.blur else light_vert
         prog = Program.of(
             vert[0],
             "fused_light.frag",
             vert[1],
+            vert[2],
             A_FORMAT=f"r{image_fmt}",
             ESS=int(f.skip_empty),
             BLUR=int(f.blur),

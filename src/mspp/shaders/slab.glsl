@@ -1,6 +1,6 @@
 // A group's slab in the box the polygons are cut from ([u_cut_lo, u_cut_hi]): the part between
 // its first and last planes, whose vertices are where the box's 12 edges enter and leave it
-// (rect.vert, slab.vert make covers from them). The slab is grown by SLAB_PAD along the normal
+// (rect.vert, slab.geom make covers from them). The slab is grown by SLAB_PAD along the normal
 // against the rounding of the float32 plane offsets: a cover from it holds every sample.
 #include "groups.glsl"
 

@@ -1,0 +1,184 @@
+// Fused MSPP's covers (ALGORITHMS.md §7) made from the group's planes alone, no vertex buffer:
+// group g is one input triangle (vertices 3g .. 3g + 2, group.vert), and this makes the
+// group's cover once from it: the convex hull, in normalised device coordinates of the eye
+// (SPACE_EYE) or the light (SPACE_LIGHT), of the group's slab (slab.glsl: the part of the
+// polygons' box between its first and last planes), grown by MARGIN_TEXELS texels of the light
+// buffer (the light pass: the eye pass's bilinear reads of T_j reach beyond the slab) and
+// HULL_PAD in every direction, as geometry._cover grows it: the hull of each vertex shifted by
+// that much along both axes. A slab reaching behind the eye gets the full screen, one that
+// misses the box no area.
+// The cover only has to hold the fragments whose ray meets the slab inside the box: a fused
+// pass's fragment elsewhere walks its ray through the group's planes, meets no sample and
+// stores what it read (the eye colour, the light's A and T_j = A), so any such cover draws the
+// image geometry.slab_hulls_seen's covers (the same hulls, on the CPU) do. What it must not do
+// is draw a pixel twice (the passes read and write their images once per pixel): it is drawn
+// as the CPU's covers are, a fan from its lexicographically smallest vertex (a strip that
+// splits the polygon otherwise, 0, 1, n - 1, 2, ..., drew some pixels twice: the eye cover's
+// 1e-5 growth makes vertices a thousandth of a pixel apart, whose long thin triangles the
+// rasteriser's snapping can fold over their neighbours).
+// Made once per group, not per vertex: the hull of the slab's at most 24 projected vertices by
+// gift wrapping (at most SLAB_HULL - 4 of them), then its Minkowski sum with the diamond of
+// the shifts (each hull vertex with the diamond corners whose normal sectors its own normal
+// cone meets, as geometry._covers pairs them); a march that does not close in that many steps
+// (rounding) takes the points' bounding rectangle, grown, instead.
+//! requires: SPACE MARGIN_TEXELS
+#include "slab.glsl"
+
+layout(triangles) in;
+layout(triangle_strip, max_vertices = SLAB_STRIP) out;
+
+flat in int v_group_in[];
+flat out int v_group;
+
+const float HULL_PAD = 1e-5;  // NDC
+const int SLAB_POINTS = 24;  // 12 edges x 2 ends
+
+vec4 slab_clip(vec3 p) {
+#if SPACE == SPACE_LIGHT
+    return u_light_vp * vec4(p, 1.0);
+#else
+    return u_eye_vp * vec4(p, 1.0);
+#endif
+}
+
+// The diamond corner k (0: +x, 1: +y, 2: -x, 3: -y; counter-clockwise) of radius r.
+vec2 corner(int k, float r) {
+    return k == 0 ? vec2(r, 0.0) : (k == 1 ? vec2(0.0, r) : (k == 2 ? vec2(-r, 0.0) : vec2(0.0, -r)));
+}
+
+// The diamond corner whose normal sector (a quarter turn about its axis) holds the outward
+// normal (e.y, -e.x) of a counter-clockwise edge e; on a sector's edge, the x corner.
+int sector(vec2 e) {
+    vec2 n = vec2(e.y, -e.x);
+    return abs(n.x) >= abs(n.y) ? (n.x >= 0.0 ? 0 : 2) : (n.y >= 0.0 ? 1 : 3);
+}
+
+void emit(vec2 p) {
+    gl_Position = vec4(p, 0.0, 1.0);
+    v_group = v_group_in[0];
+    EmitVertex();
+}
+
+void main() {
+    vec2 range = slab_range(v_group_in[0]);
+    float grow = HULL_PAD + 2.0 * float(MARGIN_TEXELS) / float(u_light_size);
+
+    vec2 pts[SLAB_POINTS];
+    int count = 0;
+    bool behind = false;
+    vec2 lo = vec2(1e30), hi = vec2(-1e30);
+    for (int e = 0; e < 12; ++e) {
+        vec3 ends[2];
+        if (!slab_edge(e, range, ends[0], ends[1])) {
+            continue;
+        }
+        for (int k = 0; k < 2; ++k) {
+            vec4 q = slab_clip(ends[k]);
+            behind = behind || q.w <= 1e-9;
+            vec2 ndc = q.xy / q.w;
+            pts[count++] = ndc;
+            lo = min(lo, ndc);
+            hi = max(hi, ndc);
+        }
+    }
+    if (count == 0) {
+        return;  // the slab misses the box
+    }
+
+    vec2 ring[SLAB_HULL];
+    int size = 0;
+    vec2 hull[SLAB_HULL - 4];
+    int n = 0;
+    bool closed = behind;
+    if (!behind) {
+        int start = 0;  // the lexicographically smallest point (x, then y)
+        for (int i = 1; i < count; ++i) {
+            if (pts[i].x < pts[start].x || (pts[i].x == pts[start].x && pts[i].y < pts[start].y)) {
+                start = i;
+            }
+        }
+        int cur = start;
+        for (int s = 0; s < SLAB_HULL - 4 && !closed; ++s) {
+            hull[n++] = pts[cur];
+            int next = -1;
+            for (int i = 0; i < count; ++i) {
+                if (pts[i] == pts[cur]) {
+                    continue;
+                }
+                if (next < 0) {
+                    next = i;
+                    continue;
+                }
+                vec2 a = pts[next] - pts[cur], b = pts[i] - pts[cur];
+                float turn = a.x * b.y - a.y * b.x;
+                if (turn < 0.0 || (turn == 0.0 && dot(b, b) > dot(a, a))) {
+                    next = i;  // right of cur -> next, or on it and farther: more clockwise
+                }
+            }
+            closed = next < 0 || pts[next] == pts[start];
+            cur = next;
+        }
+    }
+    if (behind) {
+        ring[0] = vec2(-1.0, -1.0);
+        ring[1] = vec2(1.0, -1.0);
+        ring[2] = vec2(1.0, 1.0);
+        ring[3] = vec2(-1.0, 1.0);
+        size = 4;
+    } else if (!closed) {  // the bounding rectangle holds the grown hull
+        ring[0] = lo - grow;
+        ring[1] = vec2(hi.x + grow, lo.y - grow);
+        ring[2] = hi + grow;
+        ring[3] = vec2(lo.x - grow, hi.y + grow);
+        size = 4;
+    } else if (n == 1) {  // a point: the diamond about it
+        for (int k = 0; k < 4; ++k) {
+            ring[size++] = hull[0] + corner(k, grow);
+        }
+    } else {
+        // hull vertex i takes the corners from its incoming edge's sector to its outgoing
+        // edge's, counter-clockwise: n + 4 in all, the normals turning once round (more only
+        // where rounding has turned one back: then the grown bounding rectangle)
+        bool fits = true;
+        for (int i = 0; i < n && fits; ++i) {
+            vec2 v = hull[i];
+            int k = sector(v - hull[(i + n - 1) % n]);
+            int last = sector(hull[(i + 1) % n] - v);
+            for (int step = 0; step < 4; ++step) {
+                if (size == SLAB_HULL) {
+                    fits = false;
+                    break;
+                }
+                ring[size++] = v + corner(k, grow);
+                if (k == last) {
+                    break;
+                }
+                k = (k + 1) % 4;
+            }
+        }
+        if (!fits) {
+            ring[0] = lo - grow;
+            ring[1] = vec2(hi.x + grow, lo.y - grow);
+            ring[2] = hi + grow;
+            ring[3] = vec2(lo.x - grow, hi.y + grow);
+            size = 4;
+        }
+    }
+    // the fan (0, i, i + 1) over the ring from its lexicographically smallest vertex, as the
+    // CPU's covers are fanned, counter-clockwise, in one strip: n - 1, 0, n - 2, 0, ..., 1
+    // (each second triangle has two equal vertices: no area)
+    int first = 0;
+    for (int i = 1; i < size; ++i) {
+        vec2 p = ring[i], q = ring[first];
+        if (p.x < q.x || (p.x == q.x && p.y < q.y)) {
+            first = i;
+        }
+    }
+    for (int i = size - 1; i >= 1; --i) {
+        emit(ring[(first + i) % size]);
+        if (i > 1) {
+            emit(ring[first]);
+        }
+    }
+    EndPrimitive();
+}
