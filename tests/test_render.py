@@ -408,6 +408,7 @@ def test_float16_buffers_close_to_float32(make_renderer, method, n):
 
 def test_renderer_reuses_resources(make_renderer):
     vol, r = _synthetic(), make_renderer((32, 32))
+    r.slice_cut = "cpu"  # polygons and covers from NumPy, in vertex buffers, on any driver
     r.render(vol, tf=SYN_TF, slices=20)
     pool = r.executor.pool
     tex, vbo, progs = (
