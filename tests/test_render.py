@@ -369,6 +369,31 @@ def test_frame_statistics(make_renderer, method, n, shadows, passes, draws):
     assert (s.gpu_ms >= 0 or np.isnan(s.gpu_ms)) and s.wall_ms > 0
 
 
+def test_gpu_time_beyond_32_bits_is_kept_and_llvmpipes_first_answer_is_not():
+    """gpu_time_ms: a result of 2**32 ns (4.3 s) or more is a time (moderngl's 32-bit read
+    saturated it, which dropped long frames from the benchmarks); one longer than the wall time
+    around it, or a saturated 32-bit read, is not (llvmpipe's first timed frame)."""
+    from mspp.renderer import gpu_time_ms
+
+    assert gpu_time_ms(5_000_000_000, 6.0) == 5000.0
+    assert gpu_time_ms(1_500_000, 0.01) == 1.5
+    for ns, wall in ((2**32 - 1, 10.0), (44_221_740_394_843, 0.01), (-1, 1.0), (2_000_000, 0.001)):
+        assert np.isnan(gpu_time_ms(ns, wall)), (ns, wall)
+
+
+def test_frame_gpu_time_is_read_in_64_bits_on_egl(make_renderer):
+    """The renderer's own EGL context times frames with a 64-bit query (egl.TimeQuery), and a
+    frame's GPU time, after the context's first, lies within its wall time."""
+    from mspp.gpu import egl
+
+    r = make_renderer((32, 32))
+    assert isinstance(r._query, egl.TimeQuery)
+    vol = _synthetic()
+    for _ in range(3):
+        r.render(vol, tf=SYN_TF, slices=40)
+    assert 0 < r.stats.gpu_ms <= r.stats.wall_ms
+
+
 @pytest.mark.parametrize(
     "method,n,shadows,light_targets",
     [

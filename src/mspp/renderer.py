@@ -229,6 +229,17 @@ class _VolumeSlot:
         return up.array
 
 
+def gpu_time_ms(ns: int, wall_s: float) -> float:
+    """A frame's timer query result ``ns`` in milliseconds, or NaN where it is not a time:
+    longer than ``wall_s``, the wall time from before the query began to after its result
+    was read (a read that waits for it, so the GPU cannot have taken longer), or 2**32 - 1,
+    where a 32-bit read saturates. llvmpipe answers a context's first timed frame with such
+    values (2**32 - 1 read in 32 bits, some 10**13 ns read in 64)."""
+    if ns < 0 or ns == 2**32 - 1 or ns > wall_s * 1e9:
+        return float("nan")
+    return ns / 1e6
+
+
 def _one_of(name: str, value: str, choices: tuple[str, ...]) -> str:
     """``value`` if it is one of ``choices``, else an :class:`InputError` naming them."""
     if value not in choices:
@@ -291,7 +302,8 @@ class Renderer:
         # the hook the executor calls between passes (None: the whole volume, no hook)
         self.share = None
         self.frame_hook = None
-        self._query = self.ctx.query(time=True)
+        # the frame's GPU time, read in 64 bits where the context is EGL's
+        self._query = egl.time_query() or self.ctx.query(time=True)
         self._fitted: tuple[np.ndarray, int, Volume] | None = None
         self._surfaces: tuple | None = None  # (key, meshes, SurfaceSet): reused while unchanged
         self._slot = _VolumeSlot()
@@ -397,6 +409,8 @@ class Renderer:
             self._stager.close()
         self._stager = None
         self.executor.release()
+        if isinstance(self._query, egl.TimeQuery):
+            self._query.release()
         if self._reducer is not None:
             self._reducer.release()
             self._reducer = None
@@ -436,10 +450,11 @@ class Renderer:
             self._surfaces = (key, meshes, surfaces, token)  # the meshes keep their ids valid
         return self._surfaces[2], self._surfaces[3]
 
-    def _gpu_ms(self) -> float:
+    def _gpu_ms(self, since: float) -> float:
+        """The frame's timer query in ms (its read waits for it); ``since`` is
+        ``time.perf_counter()`` before the query began (:func:`gpu_time_ms`)."""
         ns = self._query.elapsed
-        # llvmpipe answers the first timed frame of a context with 2**32 - 1 ns: not a time.
-        return float("nan") if ns >= 2**32 - 1 or ns < 0 else ns / 1e6
+        return gpu_time_ms(ns, time.perf_counter() - since)
 
     # -- volumes ---------------------------------------------------------------------------
 
@@ -784,11 +799,12 @@ class Renderer:
             breakdown = timer.times
             gpu_ms = sum(breakdown.values())
         else:
+            begun = time.perf_counter()
             with self._query:
                 fbo = self.executor.execute(plan, sources, hook=self.frame_hook)
             submit = (time.perf_counter() - t0) * 1e3
             breakdown = None
-            gpu_ms = self._gpu_ms()
+            gpu_ms = self._gpu_ms(begun)
         self._output = fbo
         self._last = plan
         image = None

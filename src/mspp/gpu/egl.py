@@ -7,7 +7,8 @@ each change of render target and ``glMemoryBarrier`` between passes that write i
 (:attr:`.executor.Executor.flush`, :attr:`.executor.Executor.barrier`): llvmpipe rasterises
 what was drawn when it is flushed or a barrier is met, in the calling thread where
 ``LP_NUM_THREADS=0``, so done here that work leaves Python's lock to the other thread instead
-of holding it inside moderngl's call.
+of holding it inside moderngl's call. And the frame's timer query read in 64 bits
+(:class:`TimeQuery`), which moderngl reads in 32.
 """
 
 from __future__ import annotations
@@ -134,3 +135,57 @@ def barrier() -> Callable[[], None] | None:
     slices: 32 a frame, 104 of 117 ms), which moderngl would spend holding the lock."""
     fn = _released("glMemoryBarrier", None, UINT)
     return None if fn is None else functools.partial(fn, GL_ALL_BARRIER_BITS)
+
+
+GL_TIME_ELAPSED, GL_QUERY_RESULT = 0x88BF, 0x8866
+
+
+class TimeQuery:
+    """A ``GL_TIME_ELAPSED`` query read in 64 bits, through ctypes (:func:`time_query`):
+    moderngl's ``Query.elapsed`` reads the result in 32, so a frame of 2**32 ns (4.3 s) or
+    more comes back as 2**32 - 1, which is also what llvmpipe answers a context's first timed
+    frame with. Used as moderngl's: ``with query: ...`` then ``query.elapsed`` (ns)."""
+
+    def __init__(self, functions: dict):
+        self._fn = functions
+        name = UINT()
+        functions["glGenQueries"](1, ctypes.byref(name))
+        self._name = name
+
+    def __enter__(self) -> TimeQuery:
+        self._fn["glBeginQuery"](GL_TIME_ELAPSED, self._name)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._fn["glEndQuery"](GL_TIME_ELAPSED)
+
+    @property
+    def elapsed(self) -> int:
+        """The last query's nanoseconds (waits for the result)."""
+        value = ctypes.c_uint64()
+        self._fn["glGetQueryObjectui64v"](self._name, GL_QUERY_RESULT, ctypes.byref(value))
+        return int(value.value)
+
+    def release(self) -> None:
+        if self._name.value:
+            self._fn["glDeleteQueries"](1, ctypes.byref(self._name))
+            self._name = UINT()
+
+
+def time_query() -> TimeQuery | None:
+    """A :class:`TimeQuery` in the calling thread's current context when it is EGL's, else
+    None (a window's context, or no EGL: moderngl's query then)."""
+    names = {
+        "glGenQueries": (None, INT, ctypes.POINTER(UINT)),
+        "glDeleteQueries": (None, INT, ctypes.POINTER(UINT)),
+        "glBeginQuery": (None, UINT, UINT),
+        "glEndQuery": (None, UINT),
+        "glGetQueryObjectui64v": (None, UINT, UINT, ctypes.POINTER(ctypes.c_uint64)),
+    }
+    functions = {}
+    for name, (restype, *argtypes) in names.items():
+        fn = _released(name, restype, *argtypes)
+        if fn is None:
+            return None
+        functions[name] = fn
+    return TimeQuery(functions)
