@@ -8,6 +8,8 @@ import re
 import moderngl
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from mspp.errors import ShaderError
 from mspp.frame import FRAME, IMAGES, SAMPLERS, SHADERS, Binding, ImageBinding, Shadow
@@ -176,7 +178,7 @@ def test_glsl_reads_the_packed_block(gl):
         obj.release()
 
 
-def _small_plan(method: str, camera: dict, **kwargs):
+def _small_plan(method: str, camera: dict, size=(24, 16), light_size=16, **kwargs):
     """A planned frame of a small empty volume (and the volume), for the vertex-shader tests."""
     import mspp
     from mspp.gpu.specs import Capabilities
@@ -185,11 +187,13 @@ def _small_plan(method: str, camera: dict, **kwargs):
     data = np.zeros((12, 20, 16), dtype=np.float32)
     vol = mspp.Volume(data, spacing=(1.0, 1.0, 1.3))
     slices = kwargs.pop("slices", 33)
-    settings = mspp.RenderSettings(method=method, slices=slices, slices_per_pass=4, light_size=16)
+    settings = mspp.RenderSettings(
+        method=method, slices=slices, slices_per_pass=4, light_size=light_size
+    )
     plan = plan_frame(
         volume_info(vol),
         settings,
-        (24, 16),
+        size,
         Capabilities(),
         tf=mspp.TransferFunction.preset("grayscale"),
         camera=mspp.Camera(**camera),
@@ -341,6 +345,85 @@ def _hull_area(points: np.ndarray) -> float:
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
+_COUNT_FS = "#version 430 core\nout vec4 f;\nvoid main() { f = vec4(1.0); }\n"
+
+
+def _coverage(gl, vao, ranges, size) -> np.ndarray:
+    """How often each pixel of a ``size`` raster is drawn by each ``(first, count)`` vertex
+    range of ``vao`` ``(G, h, w)``, counted by additive blending."""
+    tex = gl.texture(size, 1, dtype="f4")
+    fbo = gl.framebuffer([tex])
+    out = []
+    for first, count in ranges:
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 0.0)
+        gl.enable(moderngl.BLEND)
+        gl.blend_func = moderngl.ONE, moderngl.ONE
+        vao.render(moderngl.TRIANGLES, vertices=int(count), first=int(first))
+        gl.disable(moderngl.BLEND)
+        out.append(np.frombuffer(fbo.read(components=1, dtype="f4"), np.float32))
+    gl.detect_framebuffer(0).use()
+    fbo.release()
+    tex.release()
+    return np.array(out).reshape(len(out), size[1], size[0])
+
+
+@settings(
+    max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    azimuth=st.floats(0.0, 360.0),
+    elevation=st.floats(-80.0, 80.0),
+    distance=st.floats(1.6, 4.0),
+    light=st.one_of(
+        st.none(),
+        st.tuples(st.floats(-2.0, 2.0), st.floats(1.2, 2.0), st.floats(-2.0, 2.0)),
+    ),
+)
+def test_slab_geom_covers_draw_each_pixel_once_holding_the_cpu_covers(
+    gl, azimuth, elevation, distance, light
+):
+    """Rasterised, each group's cover from slab.geom (eye and light rasters) draws no pixel
+    twice (the fused passes read and write each pixel once) and every pixel the CPU's cover of
+    the same slab draws, in random views and lights."""
+    import mspp
+
+    lit = mspp.PointLight(position=light, space="world") if light else None
+    cam = {"azimuth": azimuth, "elevation": elevation, "distance": distance}
+    kw = dict(size=(192, 160), light_size=128, slices=37, light=lit)
+    gpu, _ = _small_plan("mspp-fused", cam, gpu_cut=True, **kw)
+    cpu, _ = _small_plan("mspp-fused", cam, gpu_cut=False, **kw)
+    f = gpu.frame
+    groups = len(f.groups)
+    ubo = gl.buffer(gpu.uniforms)
+    ubo.bind_to_uniform_block(FRAME.binding)
+    vbo = gl.buffer(np.ascontiguousarray(cpu.vertices["covers"].records["p"]).tobytes())
+    flat = gl.program(
+        vertex_shader="#version 430 core\nin vec2 p;\n"
+        "void main() { gl_Position = vec4(p, 0.0, 1.0); }\n",
+        fragment_shader=_COUNT_FS,
+    )
+    flat_vao = gl.vertex_array(flat, [(vbo, "2f", "p")])
+    rasters = ((0, 0, "fused-eye", f.size), (1, 2.5, "fused-light", (f.light_size,) * 2))
+    for space, margin, kind, size in rasters:
+        geom = gl.program(
+            vertex_shader=SHADERS.compose("group.vert"),
+            geometry_shader=SHADERS.compose("slab.geom", SPACE=space, MARGIN_TEXELS=margin),
+            fragment_shader=_COUNT_FS,
+        )
+        geom_vao = gl.vertex_array(geom, [])
+        got = _coverage(gl, geom_vao, [(3 * g, 3) for g in range(groups)], size)
+        t = next(i for i, p in enumerate(cpu.passes) if p.kind == kind)
+        rows = cpu.rows[cpu.rows["template"] == t]
+        want = _coverage(gl, flat_vao, zip(rows["first"], rows["count"], strict=True), size)
+        geom_vao.release()
+        geom.release()
+        assert got.max() <= 1.0, (kind, np.argwhere(got > 1)[:3].tolist())
+        assert np.all(got >= want), (kind, np.argwhere(got < want)[:3].tolist())
+    for obj in (flat_vao, flat, ubo, vbo):
+        obj.release()
+
+
 @pytest.mark.parametrize(
     ("camera", "light"),
     [
@@ -353,11 +436,12 @@ def _hull_area(points: np.ndarray) -> float:
 def test_slab_geom_covers_the_cpu_covers_of_fused_mspp(gl, camera, light):
     """Fused MSPP's covers made in slab.geom, once per group (a plan cut on the GPU), captured
     by transform feedback: each group's strip holds the CPU's cover of the same slab
-    (geometry.slab_hulls_seen, in a plan cut on the CPU) and is hardly larger (the same hull
-    grown by a 1e-5 pad): every CPU cover vertex inside one of its triangles, the areas
-    within 0.2 %. Its triangles, all of one orientation, do not overlap (their areas add up
-    to the area of their vertices' convex hull), and they are a fan from the vertex the
-    CPU's fan starts from, its lexicographically smallest."""
+    (geometry.slab_hulls_seen, in a plan cut on the CPU), every CPU cover vertex inside one of
+    its triangles, and is at most the half pixel (of the raster's coarser axis) larger that
+    slab.geom grows it by beyond the CPU's growth: its area at most that of the CPU cover's
+    Minkowski sum with a square of that half side. Its triangles, all of one orientation, do
+    not overlap (their areas add up to the area of their vertices' convex hull), and they are
+    a fan from the ring's lexicographically smallest vertex."""
     import mspp
 
     lit = mspp.PointLight(position=light, space="world") if light else None
@@ -387,7 +471,10 @@ def test_slab_geom_covers_the_cpu_covers_of_fused_mspp(gl, camera, light):
             w1, w2 = want[1::3] - want[::3], want[2::3] - want[::3]
             want_area = 0.5 * np.abs(w1[:, 0] * w2[:, 1] - w1[:, 1] * w2[:, 0]).sum()
             assert area.sum() >= want_area * (1 - 1e-6), g
-            assert area.sum() <= want_area * 1.002 + 1e-4, g
+            size = gpu.frame.size if space == 0 else (gpu.frame.light_size,) * 2
+            r = 1.0 / min(size)  # half the coarser pixel, in NDC
+            w, h = np.ptp(want.astype(np.float64), axis=0)
+            assert area.sum() <= (want_area + 2 * r * (w + h) + 4 * r * r) * (1 + 1e-6), g
             # every CPU vertex inside (or on) one of the triangles
             rel = want[:, None, None, :].astype(np.float64) - tris[None]
             edge = np.roll(tris, -1, axis=1) - tris

@@ -3,24 +3,26 @@
 // group's cover once from it: the convex hull, in normalised device coordinates of the eye
 // (SPACE_EYE) or the light (SPACE_LIGHT), of the group's slab (slab.glsl: the part of the
 // polygons' box between its first and last planes), grown by MARGIN_TEXELS texels of the light
-// buffer (the light pass: the eye pass's bilinear reads of T_j reach beyond the slab) and
-// HULL_PAD in every direction, as geometry._cover grows it: the hull of each vertex shifted by
-// that much along both axes. A slab reaching behind the eye gets the full screen, one that
-// misses the box no area.
+// buffer (the light pass: the eye pass's bilinear reads of T_j reach beyond the slab), HULL_PAD
+// and half a pixel of its raster in every direction: the hull of each vertex shifted by that
+// much along both axes (geometry._cover grows the CPU's covers the same way, without the half
+// pixel). A slab reaching behind the eye gets the full screen, one that misses the box none.
 // The cover only has to hold the fragments whose ray meets the slab inside the box: a fused
 // pass's fragment elsewhere walks its ray through the group's planes, meets no sample and
 // stores what it read (the eye colour, the light's A and T_j = A), so any such cover draws the
 // image geometry.slab_hulls_seen's covers (the same hulls, on the CPU) do. What it must not do
-// is draw a pixel twice (the passes read and write their images once per pixel): it is drawn
-// as the CPU's covers are, a fan from its lexicographically smallest vertex (a strip that
-// splits the polygon otherwise, 0, 1, n - 1, 2, ..., drew some pixels twice: the eye cover's
-// 1e-5 growth makes vertices a thousandth of a pixel apart, whose long thin triangles the
-// rasteriser's snapping can fold over their neighbours).
+// is draw a pixel twice (the passes read and write their images once per pixel), or miss one
+// of those. The half pixel and the ring's cleaning below see to both: with the growth of
+// HULL_PAD alone (slab.vert's, before) the hull's vertices came in clusters a thousandth of a
+// pixel apart, whose long thin fan triangles the rasteriser's snapping folded over their
+// neighbours (a pixel drawn two or three times: in 9 of 160 random views and rasters, axis-
+// aligned ones among them), and a pixel on the cover's edge could fall either side of it.
 // Made once per group, not per vertex: the hull of the slab's at most 24 projected vertices by
 // gift wrapping (at most SLAB_HULL - 4 of them), then its Minkowski sum with the diamond of
 // the shifts (each hull vertex with the diamond corners whose normal sectors its own normal
 // cone meets, as geometry._covers pairs them); a march that does not close in that many steps
-// (rounding) takes the points' bounding rectangle, grown, instead.
+// (rounding) takes the points' bounding rectangle, grown, instead. It is drawn as the CPU's
+// covers are, a fan from its lexicographically smallest vertex, in one strip.
 //! requires: SPACE MARGIN_TEXELS
 #include "slab.glsl"
 
@@ -43,7 +45,8 @@ vec4 slab_clip(vec3 p) {
 
 // The diamond corner k (0: +x, 1: +y, 2: -x, 3: -y; counter-clockwise) of radius r.
 vec2 corner(int k, float r) {
-    return k == 0 ? vec2(r, 0.0) : (k == 1 ? vec2(0.0, r) : (k == 2 ? vec2(-r, 0.0) : vec2(0.0, -r)));
+    vec2 c = (k & 1) == 0 ? vec2(r, 0.0) : vec2(0.0, r);
+    return k < 2 ? c : -c;
 }
 
 // The diamond corner whose normal sector (a quarter turn about its axis) holds the outward
@@ -61,7 +64,13 @@ void emit(vec2 p) {
 
 void main() {
     vec2 range = slab_range(v_group_in[0]);
-    float grow = HULL_PAD + 2.0 * float(MARGIN_TEXELS) / float(u_light_size);
+    // the raster's pixel extents in NDC: the larger (coarse) and the smaller (fine)
+#if SPACE == SPACE_LIGHT
+    float coarse = 2.0 / float(u_light_size), fine = coarse;
+#else
+    float coarse = 2.0 / min(u_size.x, u_size.y), fine = 2.0 / max(u_size.x, u_size.y);
+#endif
+    float grow = HULL_PAD + 2.0 * float(MARGIN_TEXELS) / float(u_light_size) + 0.5 * coarse;
 
     vec2 pts[SLAB_POINTS];
     int count = 0;
@@ -163,6 +172,36 @@ void main() {
             ring[3] = vec2(lo.x - grow, hi.y + grow);
             size = 4;
         }
+    }
+    // Drop each vertex less than 1/64 pixel outside the chord between its neighbours (or
+    // inside it: rounding), until none is: every fan triangle then stands at least that high,
+    // four times what the rasteriser's snapping (1/256 pixel) moves a vertex, so none folds
+    // over its neighbour; the at most SLAB_HULL / 64 of a pixel dropped lie in the half pixel
+    // of growth.
+    float keep = fine / 64.0;
+    bool dropped = true;
+    for (int sweep = 0; sweep < SLAB_HULL && dropped; ++sweep) {
+        dropped = false;
+        for (int i = 0; i < size && size > 3; ++i) {
+            vec2 a = ring[(i + size - 1) % size], b = ring[i], c = ring[(i + 1) % size];
+            vec2 ac = c - a, ab = b - a;
+            float out_of_chord = (ac.y * ab.x - ac.x * ab.y) / max(length(ac), 1e-30);
+            if (out_of_chord < keep) {
+                for (int j = i; j + 1 < size; ++j) {
+                    ring[j] = ring[j + 1];
+                }
+                --size;
+                dropped = true;
+                break;
+            }
+        }
+    }
+    if (size < 3) {  // (cannot happen after the growth; the bounding rectangle holds it)
+        ring[0] = lo - grow;
+        ring[1] = vec2(hi.x + grow, lo.y - grow);
+        ring[2] = hi + grow;
+        ring[3] = vec2(lo.x - grow, hi.y + grow);
+        size = 4;
     }
     // the fan (0, i, i + 1) over the ring from its lexicographically smallest vertex, as the
     // CPU's covers are fanned, counter-clockwise, in one strip: n - 1, 0, n - 2, 0, ..., 1
