@@ -437,9 +437,9 @@ def test_slab_geom_covers_the_cpu_covers_of_fused_mspp(gl, camera, light):
     """Fused MSPP's covers made in slab.geom, once per group (a plan cut on the GPU), captured
     by transform feedback: each group's strip holds the CPU's cover of the same slab
     (geometry.slab_hulls_seen, in a plan cut on the CPU), every CPU cover vertex inside one of
-    its triangles, and is at most the half pixel (of the raster's coarser axis) larger that
-    slab.geom grows it by beyond the CPU's growth: its area at most that of the CPU cover's
-    Minkowski sum with a square of that half side. Its triangles, all of one orientation, do
+    its triangles, and is at most the eighth of a pixel (of the raster's coarser axis) larger
+    that slab.geom grows it by beyond the CPU's growth: its area at most that of the CPU
+    cover's Minkowski sum with a square of that half side. Its triangles, all of one orientation, do
     not overlap (their areas add up to the area of their vertices' convex hull), and they are
     a fan from the ring's lexicographically smallest vertex."""
     import mspp
@@ -472,7 +472,7 @@ def test_slab_geom_covers_the_cpu_covers_of_fused_mspp(gl, camera, light):
             want_area = 0.5 * np.abs(w1[:, 0] * w2[:, 1] - w1[:, 1] * w2[:, 0]).sum()
             assert area.sum() >= want_area * (1 - 1e-6), g
             size = gpu.frame.size if space == 0 else (gpu.frame.light_size,) * 2
-            r = 1.0 / min(size)  # half the coarser pixel, in NDC
+            r = 0.25 / min(size)  # an eighth of the coarser pixel, in NDC
             w, h = np.ptp(want.astype(np.float64), axis=0)
             assert area.sum() <= (want_area + 2 * r * (w + h) + 4 * r * r) * (1 + 1e-6), g
             # every CPU vertex inside (or on) one of the triangles

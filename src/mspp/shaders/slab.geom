@@ -4,15 +4,15 @@
 // (SPACE_EYE) or the light (SPACE_LIGHT), of the group's slab (slab.glsl: the part of the
 // polygons' box between its first and last planes), grown by MARGIN_TEXELS texels of the light
 // buffer (the light pass: the eye pass's bilinear reads of T_j reach beyond the slab), HULL_PAD
-// and half a pixel of its raster in every direction: the hull of each vertex shifted by that
-// much along both axes (geometry._cover grows the CPU's covers the same way, without the half
-// pixel). A slab reaching behind the eye gets the full screen, one that misses the box none.
+// and an eighth of a pixel of its raster in every direction: the hull of each vertex shifted
+// by that much along both axes (geometry._cover grows the CPU's covers the same way, without
+// the eighth of a pixel). A slab reaching behind the eye gets the full screen, one that misses the box none.
 // The cover only has to hold the fragments whose ray meets the slab inside the box: a fused
 // pass's fragment elsewhere walks its ray through the group's planes, meets no sample and
 // stores what it read (the eye colour, the light's A and T_j = A), so any such cover draws the
 // image geometry.slab_hulls_seen's covers (the same hulls, on the CPU) do. What it must not do
 // is draw a pixel twice (the passes read and write their images once per pixel), or miss one
-// of those. The half pixel and the ring's cleaning below see to both: with the growth of
+// of those. The eighth of a pixel and the ring's cleaning below see to both: with the growth of
 // HULL_PAD alone (slab.vert's, before) the hull's vertices came in clusters a thousandth of a
 // pixel apart, whose long thin fan triangles the rasteriser's snapping folded over their
 // neighbours (a pixel drawn two or three times: in 9 of 160 random views and rasters, axis-
@@ -70,7 +70,7 @@ void main() {
 #else
     float coarse = 2.0 / min(u_size.x, u_size.y), fine = 2.0 / max(u_size.x, u_size.y);
 #endif
-    float grow = HULL_PAD + 2.0 * float(MARGIN_TEXELS) / float(u_light_size) + 0.5 * coarse;
+    float grow = HULL_PAD + 2.0 * float(MARGIN_TEXELS) / float(u_light_size) + 0.125 * coarse;
 
     vec2 pts[SLAB_POINTS];
     int count = 0;
@@ -173,12 +173,12 @@ void main() {
             size = 4;
         }
     }
-    // Drop each vertex less than 1/64 pixel outside the chord between its neighbours (or
+    // Drop each vertex less than 1/128 pixel outside the chord between its neighbours (or
     // inside it: rounding), until none is: every fan triangle then stands at least that high,
-    // four times what the rasteriser's snapping (1/256 pixel) moves a vertex, so none folds
-    // over its neighbour; the at most SLAB_HULL / 64 of a pixel dropped lie in the half pixel
-    // of growth.
-    float keep = fine / 64.0;
+    // more than the rasteriser's snapping to 1/256 pixel can move two of its vertices towards
+    // each other, so none folds over its neighbour; the at most SLAB_HULL - 3 drops take off
+    // less than the eighth of a pixel of growth.
+    float keep = fine / 128.0;
     bool dropped = true;
     for (int sweep = 0; sweep < SLAB_HULL && dropped; ++sweep) {
         dropped = false;
