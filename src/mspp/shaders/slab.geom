@@ -128,34 +128,22 @@ void main() {
             cur = next;
         }
     }
-    if (behind) {
-        ring[0] = vec2(-1.0, -1.0);
-        ring[1] = vec2(1.0, -1.0);
-        ring[2] = vec2(1.0, 1.0);
-        ring[3] = vec2(-1.0, 1.0);
-        size = 4;
-    } else if (!closed) {  // the bounding rectangle holds the grown hull
-        ring[0] = lo - grow;
-        ring[1] = vec2(hi.x + grow, lo.y - grow);
-        ring[2] = hi + grow;
-        ring[3] = vec2(lo.x - grow, hi.y + grow);
-        size = 4;
-    } else if (n == 1) {  // a point: the diamond about it
+    bool rectangle = behind || !closed;  // behind the eye, or a march that did not close
+    if (!rectangle && n == 1) {  // a point: the diamond about it
         for (int k = 0; k < 4; ++k) {
             ring[size++] = hull[0] + corner(k, grow);
         }
-    } else {
+    } else if (!rectangle) {
         // hull vertex i takes the corners from its incoming edge's sector to its outgoing
         // edge's, counter-clockwise: n + 4 in all, the normals turning once round (more only
         // where rounding has turned one back: then the grown bounding rectangle)
-        bool fits = true;
-        for (int i = 0; i < n && fits; ++i) {
+        for (int i = 0; i < n && !rectangle; ++i) {
             vec2 v = hull[i];
             int k = sector(v - hull[(i + n - 1) % n]);
             int last = sector(hull[(i + 1) % n] - v);
             for (int step = 0; step < 4; ++step) {
                 if (size == SLAB_HULL) {
-                    fits = false;
+                    rectangle = true;
                     break;
                 }
                 ring[size++] = v + corner(k, grow);
@@ -165,13 +153,6 @@ void main() {
                 k = (k + 1) % 4;
             }
         }
-        if (!fits) {
-            ring[0] = lo - grow;
-            ring[1] = vec2(hi.x + grow, lo.y - grow);
-            ring[2] = hi + grow;
-            ring[3] = vec2(lo.x - grow, hi.y + grow);
-            size = 4;
-        }
     }
     // Drop each vertex less than 1/128 pixel outside the chord between its neighbours (or
     // inside it: rounding), until none is: every fan triangle then stands at least that high,
@@ -179,7 +160,7 @@ void main() {
     // each other, so none folds over its neighbour; the at most SLAB_HULL - 3 drops take off
     // less than the eighth of a pixel of growth.
     float keep = fine / 128.0;
-    bool dropped = true;
+    bool dropped = !rectangle;
     for (int sweep = 0; sweep < SLAB_HULL && dropped; ++sweep) {
         dropped = false;
         for (int i = 0; i < size && size > 3; ++i) {
@@ -196,11 +177,12 @@ void main() {
             }
         }
     }
-    if (size < 3) {  // (cannot happen after the growth; the bounding rectangle holds it)
-        ring[0] = lo - grow;
-        ring[1] = vec2(hi.x + grow, lo.y - grow);
-        ring[2] = hi + grow;
-        ring[3] = vec2(lo.x - grow, hi.y + grow);
+    if (rectangle || size < 3) {  // the full screen behind the eye, else the grown bounds
+        vec2 a = behind ? vec2(-1.0) : lo - grow, b = behind ? vec2(1.0) : hi + grow;
+        ring[0] = a;
+        ring[1] = vec2(b.x, a.y);
+        ring[2] = b;
+        ring[3] = vec2(a.x, b.y);
         size = 4;
     }
     // the fan (0, i, i + 1) over the ring from its lexicographically smallest vertex, as the
