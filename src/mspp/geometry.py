@@ -899,11 +899,9 @@ def _margin(clip, size, corners, u, v, cap: float, pixels: float) -> float:
         frob = (a0 * a0 + a1 * a1) + (b0 * b0 + b1 * b1)
         det = a0 * b1 - a1 * b0
         denom = frob + math.sqrt(max(frob * frob - 4.0 * det * det, 0.0))
-        if denom == 0.0:  # a degenerate map: no stretch (0 / 0 is NaN in NumPy too)
-            small = math.nan if det == 0.0 else math.inf
-        else:
-            small = 2.0 * det * det / denom
-        stretch.append(math.sqrt(small) if small > 0.0 else (small if small != small else 0.0))
+        # denom 0: a, b and so det all 0, which NumPy's 0 / 0 makes NaN (max and sqrt keep it)
+        small = 2.0 * det * det / denom if denom else math.nan
+        stretch.append(math.sqrt(max(small, 0.0)))
     least = math.nan if any(s != s for s in stretch) else min(stretch)
     return cap if least * cap <= pixels else pixels / least
 

@@ -288,9 +288,9 @@ class Renderer:
         self.executor = Executor(self.ctx, SHADERS, SAMPLERS, IMAGES, FRAME)
         # llvmpipe rasterises in the thread that flushes or meets a memory barrier: flushed at
         # each target change and barriers met without Python's lock, so a series' reader
-        # thread runs beside it; a hardware driver's GL calls
-        # return at once, and a flush a pass would only add to the CPU's cost per pass there
-        # whether the driver runs on the CPU (llvmpipe, softpipe): decided once, read per frame
+        # thread runs beside it; a hardware driver's GL calls return at once, and a flush a
+        # pass would only add to the CPU's cost per pass there. Whether the driver runs on the
+        # CPU (llvmpipe, softpipe) is decided once, read per frame.
         self._on_cpu = any(
             n in self.caps.renderer.lower() for n in ("llvmpipe", "softpipe", "swrast")
         )
