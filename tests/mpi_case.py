@@ -2,6 +2,8 @@
 
 ``mpiexec -n R python tests/mpi_case.py OUT.npz METHOD...``: every rank renders the scene
 with :class:`mspp.mpi.SortLastRenderer`; rank 0 saves the images and each frame's traffic.
+A METHOD ending in ``+lv`` reads the light volume (:func:`case`), rendered twice: the first
+frame builds it, the second (``METHOD+lv.again``) reuses it.
 """
 
 from __future__ import annotations
@@ -33,17 +35,30 @@ def scene() -> Volume:
     return Volume(a, window=(0.0, 1.0))
 
 
+def case(name: str) -> tuple[dict, list[str]]:
+    """The keywords of a METHOD argument (``mspp-fused+lv``: fused MSPP reading the light
+    volume) and the names of its frames."""
+    method, _, lv = name.partition("+")
+    if lv:
+        return {"method": method, "light_volume": True}, [name, f"{name}.again"]
+    return {"method": method}, [name]
+
+
 def main(out: str, methods: list[str]) -> None:
     from mspp.mpi import SortLastRenderer
 
     with SortLastRenderer(size=SIZE) as r:
         images, traffic = {}, {}
         for m in methods:
-            image = r.render(scene(), method=m, **KW)
-            s = r.mpi_stats
-            if image is not None:
-                images[m] = image
-                traffic[m] = (s.allreduces, s.allreduce_bytes, s.composite_bytes)
+            kw, frames = case(m)
+            volume = scene()  # the same data for both frames of a light volume
+            for name in frames:
+                image = r.render(volume, **kw, **KW)
+                s = r.mpi_stats
+                if image is not None:
+                    images[name] = image
+                    built = int(r.stats.light_volume_built)
+                    traffic[name] = (s.allreduces, s.allreduce_bytes, s.composite_bytes, built)
         if r.rank == 0:
             np.savez(out, **images, **{f"{m}.traffic": np.array(t) for m, t in traffic.items()})
 

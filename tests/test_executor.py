@@ -368,3 +368,24 @@ def test_memory_barriers_let_go_of_pythons_lock(make_renderer):
         r.executor.barrier = ours
     assert len(met["ctypes"]) == len(met["moderngl"]) >= 8  # a barrier after every group
     assert any(met["ctypes"]) and not any(met["moderngl"])
+
+
+@pytest.mark.parametrize("kind", ["array", "3d"])
+@pytest.mark.parametrize("dtype", ["f4", "f2"])
+def test_layer_reader_reads_the_layers_asked_for(gl, kind, dtype):
+    """egl.layer_reader: layers first..first+count-1 of a one-channel texture array or 3-D
+    texture, as float32, what moderngl's whole read holds there."""
+    gl.__enter__()
+    read = egl.layer_reader()
+    assert read is not None  # the tests' context is EGL's
+    w, h, d = 5, 3, 6
+    data = np.arange(w * h * d, dtype=np.float32).reshape(d, h, w) / 8.0  # exact in float16
+    make = gl.texture_array if kind == "array" else gl.texture3d
+    tex = make((w, h, d), 1, data.astype(np.float16 if dtype == "f2" else np.float32), dtype=dtype)
+    try:
+        for first, count in ((0, d), (2, 3), (5, 1)):
+            got = read(tex, first, count)
+            assert got.dtype == np.float32 and got.shape == (count, h, w)
+            np.testing.assert_array_equal(got, data[first : first + count])
+    finally:
+        tex.release()

@@ -129,6 +129,13 @@ def test_rebuilt_only_when_its_key_changes(make_renderer):
     assert frame(light=view, camera=Camera(azimuth=10))
     assert frame(light=view, camera=Camera(azimuth=20))
     assert not frame(light=view, camera=Camera(azimuth=20))
+    # what the executor will build (sort-last ranks agree on it), and forgetting it
+    plan = r.plan(vol, **{**base, "light": view, "camera": Camera(azimuth=20)})
+    assert ex.stale(plan) == []
+    ex.invalidate(ROLE)
+    assert ex.stale(plan) == [ROLE]
+    assert frame(light=view, camera=Camera(azimuth=20))
+    assert ex.stale(plan) == []
 
 
 def test_memory_counted_and_released_when_the_mode_is_left(make_renderer):

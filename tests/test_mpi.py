@@ -1,7 +1,8 @@
 """Sort-last rendering on MPI (ALGORITHMS.md §10, mspp.mpi): 2 and 4 ranks (started here under
 MPICH's ``mpiexec``, oversubscribed on llvmpipe) give the single-process image within 2/255
 for half-angle, MSPP and fused MSPP, an occluder in the first ranks' bricks shadowing a
-receiver in the last ranks'; the traffic is what the plan says; the CLI's ``--mpi`` writes the
+receiver in the last ranks', and with the light volume built across the ranks; the traffic is
+what the plan says; the CLI's ``--mpi`` writes the
 serial image; ``--mpi`` without a launcher, and more ranks than bricks along the cut axis, are
 one error line each."""
 
@@ -34,6 +35,7 @@ import mpi_case
 CASE = Path(__file__).with_name("mpi_case.py")
 BIN = Path(sys.executable).parent
 METHODS = ["half-angle", "mspp", "mspp-fused"]
+LIGHT_VOLUME = ["mspp-fused+lv", "half-angle+lv"]  # the light volume read by fused MSPP, half-angle
 
 
 def _env() -> dict:
@@ -129,6 +131,25 @@ def test_sync_points(make_renderer, method):
     assert len(points) - 1 == len(plan.frame.groups)
 
 
+def test_sync_points_of_a_light_volume_build(make_renderer):
+    """A frame reading the light volume reduces nothing of its own (the composite only); its
+    build reduces after each pass the layers of the group's planes and A."""
+    from mspp.lightvolume import ROLE
+
+    r = make_renderer(mpi_case.SIZE)
+    plan = r.plan(mpi_case.scene(), method="mspp-fused", light_volume=True, **mpi_case.KW)
+    assert [a for acts in sync_points(plan).values() for a in acts] == [("composite", "eye")]
+    ((_, build),) = plan.derived.values()
+    points = sync_points(build)
+    kinds = [c.kind for c in build.commands]
+    assert sorted(points) == [i + 1 for i, k in enumerate(kinds) if k == "light-volume"]
+    actions = [a for i in sorted(points) for a in points[i]]
+    groups = build.frame.groups
+    assert len(groups) > 1 and groups[-1, 1] == build.textures[ROLE].size[2]
+    assert [a[:2] for a in actions] == [("fused", ROLE)] * len(groups)
+    assert [(a[2], a[3]) for a in actions] == [(int(a), int(b - a)) for a, b in groups]
+
+
 def test_single_process_plan_unchanged(make_renderer):
     """A frame not under MPI: the executor gets no hook, the frame block owns every sample."""
     r = make_renderer(mpi_case.SIZE)
@@ -161,9 +182,10 @@ def serial(ctx):
     from mspp import Renderer
 
     with Renderer(size=mpi_case.SIZE, ctx=ctx) as r:
-        images = {m: r.render(mpi_case.scene(), method=m, **mpi_case.KW) for m in METHODS}
+        cases = {m: mpi_case.case(m)[0] for m in METHODS + LIGHT_VOLUME}
+        images = {m: r.render(mpi_case.scene(), **kw, **mpi_case.KW) for m, kw in cases.items()}
         unlit = r.render(mpi_case.scene(), method="half-angle", shadows=False, **mpi_case.KW)
-        plans = {m: r.plan(mpi_case.scene(), method=m, **mpi_case.KW) for m in METHODS}
+        plans = {m: r.plan(mpi_case.scene(), **kw, **mpi_case.KW) for m, kw in cases.items()}
     return images, unlit, plans
 
 
@@ -174,7 +196,7 @@ def test_sort_last_equals_single_process(tmp_path, serial, ranks):
     # sort-last frame must reproduce
     assert np.abs(images["half-angle"].astype(int) - unlit).max() > 60
     out = tmp_path / "mpi.npz"
-    run = mpiexec(ranks, sys.executable, CASE, out, *METHODS)
+    run = mpiexec(ranks, sys.executable, CASE, out, *METHODS, *LIGHT_VOLUME)
     assert run.returncode == 0, run.stderr[-3000:]
     got = np.load(out)
     for m in METHODS:
@@ -186,8 +208,23 @@ def test_sort_last_equals_single_process(tmp_path, serial, ranks):
         counts = f.groups[:, 1] - f.groups[:, 0]
         layers = {"half-angle": counts, "mspp": counts, "mspp-fused": counts + 1}[m]
         w, h = f.size
-        expect = (len(f.groups), 4 * texels * int(layers.sum()), 16 * w * h)
+        expect = (len(f.groups), 4 * texels * int(layers.sum()), 16 * w * h, 0)
         assert tuple(got[f"{m}.traffic"]) == expect, m
+    for m in LIGHT_VOLUME:
+        # the light volume, built on the ranks, shadows the receiver as in one process
+        assert np.abs(images[m].astype(int) - unlit).max() > 60, m
+        for name in (m, f"{m}.again"):
+            diff = int(np.abs(got[name].astype(int) - images[m]).max())
+            assert diff <= 2, (ranks, name, diff)
+        # the first frame reduces each group of the build's planes and A; the second
+        # reuses the light volume: no reduction, the eye partial only
+        ((_, build),) = plans[m].derived.values()
+        f = build.frame
+        layers = int((f.groups[:, 1] - f.groups[:, 0] + 1).sum())
+        w, h = plans[m].frame.size
+        expect = (len(f.groups), 4 * f.light_size**2 * layers, 16 * w * h, 1)
+        assert tuple(got[f"{m}.traffic"]) == expect, m
+        assert tuple(got[f"{m}.again.traffic"]) == (0, 0, 16 * w * h, 0), m
 
 
 def _mpi_against_serial(tmp_path, gl, src, flags, *more):
@@ -240,17 +277,20 @@ def test_cli_mpi_more_ranks_than_bricks(tmp_path):
     assert not out.exists()
 
 
-def test_cli_mpi_refuses_a_light_volume(tmp_path):
-    """The light volume's build passes are not reduced across ranks: one line, exit 2."""
+def test_cli_mpi_light_volume(tmp_path, gl):
+    """``--light-volume --mpi`` on 2 ranks writes the serial light-volume image (the light fixed
+    in the world, as an orbit keeps it); ``--stats``' warm frame reuses the light volume."""
     src = tmp_path / "v.npy"
     np.save(src, mpi_case.scene().data)
-    out = tmp_path / "mpi.png"
-    run = mpiexec(2, BIN / "mspp", "render", src, "-o", out, "--light-volume", "--mpi")
-    assert run.returncode == 2, (run.stdout, run.stderr)
-    err = [line for line in run.stderr.splitlines() if line.startswith("mspp: error:")]
-    assert err == ["mspp: error: --mpi does not build a light volume yet; leave out --light-volume"]
-    assert "Traceback" not in run.stderr
-    assert not out.exists()
+    flags = ["--size", "48x48", "--window", "0,1", "--azimuth", "30", "--elevation", "20"]
+    flags += ["--light-dir", "1,0.2,0.1", "--light-space", "world", "--light-volume"]
+    run, out, _ = _mpi_against_serial(tmp_path, gl, src, flags, "--stats")
+    assert run.stdout.count(f"wrote {out}") == 1
+    # --stats describes a warm frame: the light volume kept from the first, nothing reduced
+    assert [line for line in run.stdout.splitlines() if "light volume" in line and "reused" in line]
+    assert [
+        line for line in run.stdout.splitlines() if "allreduces per frame" in line and " 0 " in line
+    ]
 
 
 def test_cli_mpi_warning_said_once(tmp_path):

@@ -206,6 +206,7 @@ def plan_light_volume(
     clip,
     occupancy: np.ndarray | None,
     bricks=None,
+    share=None,
 ):
     """The light volume of a frame: its shape, key and build plan (the build cached in the
     volume's cache per key, so an orbit plans it once). ``values`` are the eye frame's
@@ -213,7 +214,10 @@ def plan_light_volume(
     ``geometry``: :func:`light_volume_layers`; ``occupancy``: the grown block grid of the
     transfer function (empty-space skipping); ``bricks``: a bricked volume's
     :class:`~mspp.plan.BrickPlan`, the eye frame's (the build reads the same atlas, so every
-    brick it reads must be resident at once: no streaming schedule)."""
+    brick it reads must be resident at once: no streaming schedule); ``share``: a sort-last
+    rank's (:class:`mspp.mpi.Share`), whose build walks only the samples of its slab (``values``
+    holds its ``u_own``) and is completed across the ranks between passes
+    (:class:`mspp.mpi.FrameSync`)."""
     from .frame import FRAME, Binding, ImageBinding
     from .methods.common import AttenuationPair
     from .plan import Frame, Pass, PlanBuilder, Program
@@ -252,6 +256,7 @@ def plan_light_volume(
         # the content does not depend on which bricks are resident (the build's own plan,
         # cached with the key, reads those it was planned with), only on how the volume is held
         None if bricks is None else bricks.layout,
+        None if share is None else (share.rank, share.ranks),  # a rank's build is partial
     )
     eye_values = {"u_lv_vp": vp, "u_lv_plane": plane, "u_lv_offset": offset}
     cached = volume.cache.get(key)
@@ -290,6 +295,7 @@ def plan_light_volume(
         point_light=light_pos is not None,
         preintegrate=bool(s.preintegrate),
         bricked=bricks is not None,
+        sort_last=share is not None,
     )
     build_values = {
         **values,
@@ -327,7 +333,7 @@ def plan_light_volume(
         BLUR=int(frame.blur),
         PREINT=int(frame.preintegrate),
         BRICKED=int(frame.bricked),
-        SORT_LAST=0,  # (refused under mspp.mpi)
+        SORT_LAST=int(share is not None),
         VOLUME_OUT=1,
     )
     passes = []

@@ -20,7 +20,11 @@ eye pass and the attenuation update read the global layers and shadows cross ran
 - half-angle (``light``): the buffer holds ``T_prev * (1 - alpha)``; each rank sends its
   factor ``T / T_prev``, and ``T_prev`` times the product is the global buffer;
 - fused MSPP (``fused-light``): the layers hold ``A * prod_{j<i} (1 - alpha_j)`` and ``A``
-  the group's result; each rank sends them divided by the group's ``A`` from before.
+  the group's result; each rank sends them divided by the group's ``A`` from before;
+- a light volume's build (``light-volume``, before the frames that read it): as fused MSPP's,
+  its layers those of the group's planes in the 3-D texture, so every rank ends with the whole
+  light volume and the eye passes read it as in one process (all ranks build together, when
+  any rank's texture does not hold the light volume's key).
 
 Before the resolve, each rank's eye buffer (premultiplied RGBA, float32) is gathered on rank 0
 (``MPI.Gather``, direct-send) and composited front to back in the slabs' visibility order from
@@ -43,6 +47,7 @@ import numpy as np
 from .arrays import as_volume
 from .bricks import GHOST, BrickLayout
 from .errors import InputError, MsppError
+from .gpu import egl
 from .renderer import Renderer
 from .scene import Camera, RenderSettings
 from .settings import AUTO
@@ -202,9 +207,11 @@ def sync_points(plan) -> dict[int, list[tuple]]:
     """Where :class:`FrameSync` acts in ``plan``: before row ``i``, what to do, in order.
 
     ``("alpha", roles)`` after an MSPP light pass (its layers, one per slice of the group),
-    ``("ratio", role)`` after a half-angle light pass, ``("fused", layers, count, A)`` after a
-    fused MSPP light pass, ``("composite", "eye")`` before the resolve. A light pass split by
-    brick streaming is synchronised after its last part."""
+    ``("ratio", role)`` after a half-angle light pass, ``("fused", layers, first, count, A)``
+    after a fused MSPP light pass (its layers ``0..count-1``) and after a pass of a light
+    volume's build (the layers of its planes, ``first..first+count-1`` of the volume),
+    ``("composite", "eye")`` before the resolve. A light pass split by brick streaming is
+    synchronised after its last part."""
     rows = plan.rows.tolist()
     kinds = [plan.passes[r[0]].kind for r in rows]
     out: dict[int, list[tuple]] = {}
@@ -215,10 +222,11 @@ def sync_points(plan) -> dict[int, list[tuple]]:
             action = ("alpha", plan.framebuffers[p.target].color[: stop - start])
         elif p.kind == "light" and last:
             action = ("ratio", plan.framebuffers[p.target].color[0])
-        elif p.kind == "fused-light":
+        elif p.kind in ("fused-light", "light-volume"):
             layers = next(r for _, r, a in p.images if a == "w")
             a_role = next(r for _, r, a in p.images if a == "rw")
-            action = ("fused", layers, stop - start, a_role)
+            first = start if p.kind == "light-volume" else 0
+            action = ("fused", layers, first, stop - start, a_role)
         elif p.kind == "resolve":  # after a last light pass's reduction in the same place
             out.setdefault(i, []).append(("composite", "eye"))
             continue
@@ -290,9 +298,25 @@ class FrameSync:
     rows: dict = field(init=False)
     _prev: dict = field(init=False, default_factory=dict)
     _reduce_ms: float = field(init=False, default=0.0)
+    _reader: object = field(init=False, default=None)  # egl.layer_reader's, False: none
 
     def __post_init__(self):
         self.rows = sync_points(self.plan)
+
+    def for_build(self, build) -> FrameSync:
+        """The hook for the plan that builds one of the frame's derived textures (the light
+        volume, whose build passes are reduced as fused MSPP's light passes are)."""
+        return FrameSync(self.comm, build, self.order, self.stats)
+
+    def _layers(self, tex, first: int, count: int) -> np.ndarray:
+        """Layers ``first..first+count-1`` of ``tex`` as float32 (only those where the
+        context is EGL's, :func:`mspp.gpu.egl.layer_reader`)."""
+        if self._reader is None:
+            self._reader = egl.layer_reader() or False
+        if self._reader:
+            return self._reader(tex, first, count)
+        w, h = tex.size[:2]
+        return _read(tex, (tex.size[2], h, w))[first : first + count]
 
     def _allreduce(self, buf: np.ndarray) -> None:
         from mpi4py import MPI
@@ -340,14 +364,14 @@ class FrameSync:
             prev *= buf
             _write(t, prev)
         else:  # fused: the group's layers and A, relative to A before the group
-            _, layers_role, m, a_role = action
+            _, layers_role, k, m, a_role = action
             layers, a_tex = tex[layers_role], tex[a_role]
             prev = self._before(a_role, ls)
-            all_layers = _read(layers, (layers.layers, *ls))
-            buf = _ratio(np.concatenate([all_layers[:m], _read(a_tex, ls)[None]]), prev)
+            group = self._layers(layers, k, m)
+            buf = _ratio(np.concatenate([group, _read(a_tex, ls)[None]]), prev)
             self._allreduce(buf)
             buf *= prev
-            _write(layers, buf[:m], viewport=(0, 0, 0, *ls, m))  # the group's layers only
+            _write(layers, buf[:m], viewport=(0, 0, k, *ls, m))  # the group's layers only
             prev[...] = buf[m]
             _write(a_tex, prev)
         self.stats.readback_ms += _since(t0) - self._reduce_ms
@@ -471,7 +495,11 @@ class SortLastRenderer:
         """Render one frame on every rank (call it on all of them, with the same arguments).
 
         Keywords as :meth:`Renderer.render` (``brick_size="auto"``: the longest axis in as
-        many bricks as there are ranks); no meshes, ground, translucency or light volume.
+        many bricks as there are ranks); no meshes, ground or translucency. A light volume
+        (``light_volume=True``) is built by every rank for the samples of its slab and
+        completed across the ranks after each pass of its build, as fused MSPP's light
+        passes are; every rank then holds the whole light volume, and later frames with the
+        same light reuse it.
 
         Returns
         -------
@@ -482,23 +510,16 @@ class SortLastRenderer:
         Raises
         ------
         InputError
-            A method other than :data:`METHODS`, meshes, a ground, translucency, a light
-            volume, or more ranks than bricks along the volume's longest axis (the same on
-            every rank).
+            A method other than :data:`METHODS`, meshes, a ground, translucency, or more
+            ranks than bricks along the volume's longest axis (the same on every rank).
         """
         r = self.renderer
         volume = (
             volume if hasattr(volume, "dims") else as_volume(volume, kwargs.pop("spacing", None))
         )
         s = r.resolve_settings(
-            **{
-                k: kwargs[k]
-                for k in ("method", "brick_size", "light_volume")
-                if kwargs.get(k) is not None
-            }
+            **{k: kwargs[k] for k in ("method", "brick_size") if kwargs.get(k) is not None}
         )
-        if s.light_volume:  # its build passes are not reduced across the ranks
-            raise InputError("--mpi does not build a light volume yet; leave out --light-volume")
         if s.method not in METHODS:
             raise InputError(f"--mpi renders the methods {', '.join(METHODS)}, not {s.method}")
         if kwargs.get("meshes") or kwargs.get("ground"):
@@ -508,7 +529,7 @@ class SortLastRenderer:
             brick = brick_size_for(volume.dims, self.ranks, r.max_texture_size)
         share = Share(self.rank, self.ranks)
         plan = self._plan(volume, share, {**kwargs, "brick_size": brick})
-        if plan.frame.blur:
+        if plan.frame.blur or any(build.frame.blur for _, build in plan.derived.values()):
             raise InputError("--mpi does not support translucency yet; use --translucency 0")
         _global_rects(self.comm, plan)
         layout = plan.bricks.layout
@@ -518,6 +539,13 @@ class SortLastRenderer:
         stats = MPIStats(self.ranks, bricks=share.bricks(layout), resident=len(plan.bricks.needed))
         # one rank has nothing to reduce or composite: its frame is the bricked one
         r.frame_hook = FrameSync(self.comm, plan, order, stats) if self.ranks > 1 else None
+        if self.ranks > 1 and plan.derived:
+            # a light volume's build reduces across the ranks: all build it or none does
+            # (whatever one rank's texture pool kept)
+            stale = r.executor.stale(plan)
+            if max(self.comm.allgather(len(stale))) > 0:
+                for role in plan.derived:
+                    r.executor.invalidate(role)
         try:
             image = r.execute(plan)
         finally:

@@ -752,6 +752,7 @@ def plan_frame(
             clip=clip,
             occupancy=build_occupancy,
             bricks=bricks,
+            share=share,
         )
         values.update(lvol.values)
         if light_pos is None:

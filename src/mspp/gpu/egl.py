@@ -8,7 +8,8 @@ each change of render target and ``glMemoryBarrier`` between passes that write i
 what was drawn when it is flushed or a barrier is met, in the calling thread where
 ``LP_NUM_THREADS=0``, so done here that work leaves Python's lock to the other thread instead
 of holding it inside moderngl's call. And the frame's timer query read in 64 bits
-(:class:`TimeQuery`), which moderngl reads in 32.
+(:class:`TimeQuery`), which moderngl reads in 32, and some layers of a texture read back
+(:func:`layer_reader`, sort-last ranks' light layers), which moderngl reads whole.
 """
 
 from __future__ import annotations
@@ -135,6 +136,31 @@ def barrier() -> Callable[[], None] | None:
     slices: 32 a frame, 104 of 117 ms), which moderngl would spend holding the lock."""
     fn = _released("glMemoryBarrier", None, UINT)
     return None if fn is None else functools.partial(fn, GL_ALL_BARRIER_BITS)
+
+
+GL_RED, GL_FLOAT = 0x1903, 0x1406
+
+
+def layer_reader() -> Callable | None:
+    """``read(texture, first, count)``: layers ``first..first+count-1`` of a one-channel
+    moderngl texture array or 3-D texture as a float32 ``(count, height, width)`` array, by
+    ``glGetTextureSubImage`` (GL 4.5) without Python's lock (:func:`_released`); moderngl's
+    ``read`` returns every layer. None where the context is not EGL's."""
+    fn = _released(
+        "glGetTextureSubImage", None, UINT, INT, INT, INT, INT, INT, INT, INT, UINT, UINT, INT, PTR
+    )
+    if fn is None:
+        return None
+
+    def read(texture, first: int, count: int):
+        import numpy as np
+
+        w, h = texture.size[:2]
+        out = np.empty((count, h, w), np.float32)
+        fn(texture.glo, 0, 0, 0, first, w, h, count, GL_RED, GL_FLOAT, out.nbytes, out.ctypes.data)
+        return out
+
+    return read
 
 
 GL_TIME_ELAPSED, GL_QUERY_RESULT = 0x88BF, 0x8866

@@ -219,6 +219,9 @@ class _Replay:
                 add((draw, _TRIANGLES, count, first, -1))
             if after is not None:
                 add(after)
+        if hook is not None and len(rows) in hook.rows:  # after the last row
+            add((hook, len(rows), executor))
+            sid = self.unbound(sid)
         return out, self._fbos.get(self._states[sid][0])
 
 
@@ -585,20 +588,22 @@ class Executor:
         (:meth:`prepare`). Returns the output framebuffer. ``timer`` is called with the
         pass kind before every pass (:class:`PassTimer`). ``hook`` (sort-last rendering,
         :class:`mspp.mpi.FrameSync`) is called as ``hook(i, self)`` before each row ``i`` of
-        ``hook.rows``: it may read and write the frame's textures (:attr:`textures`).
+        ``hook.rows`` (after the last row where ``i`` is the number of rows): it may read and
+        write the frame's textures (:attr:`textures`).
 
-        A texture of :attr:`~mspp.plan.FramePlan.derived` that does not hold its key is
-        computed first, by running the plan that builds it."""
+        A texture of :attr:`~mspp.plan.FramePlan.derived` that does not hold its key
+        (:meth:`stale`) is computed first, by running the plan that builds it (with the hook
+        ``hook.for_build(build)``)."""
         sources = sources or {}
         self.built = False
+        stale = self.stale(plan)
         for role, (key, build) in plan.derived.items():
-            spec = plan.textures[role]
-            obj = self.pool.find(role, spec)
-            if obj is None or self._uploaded.get((role, spec), (None, None)) != (obj, key):
+            if role in stale:
                 t0 = time.perf_counter()
-                self.execute(build, sources, timer)
+                self.execute(build, sources, timer, None if hook is None else hook.for_build(build))
                 self.ctx.finish()
                 self.last_build_ms = (time.perf_counter() - t0) * 1e3
+                spec = plan.textures[role]
                 self._uploaded[role, spec] = (self.pool.get(role, spec), key)
                 self.derived_builds += 1
                 self.built = True
@@ -630,6 +635,23 @@ class Executor:
         if compiled[1] is not None:
             ctx.fbo = compiled[1]  # moderngl's record of the bound framebuffer, as use() sets it
         return self.framebuffers[plan.output]
+
+    def stale(self, plan) -> list[str]:
+        """The roles of ``plan``'s derived textures that do not hold their keys: those
+        :meth:`execute` will build."""
+        out = []
+        for role, (key, _) in plan.derived.items():
+            spec = plan.textures[role]
+            obj = self.pool.find(role, spec)
+            if obj is None or self._uploaded.get((role, spec), (None, None)) != (obj, key):
+                out.append(role)
+        return out
+
+    def invalidate(self, role: str) -> None:
+        """Forget what the texture ``role`` holds, so that the next frame deriving it builds
+        it again (sort-last ranks that must build together, :mod:`mspp.mpi`)."""
+        for k in [k for k in self._uploaded if isinstance(k, tuple) and k[:1] == (role,)]:
+            del self._uploaded[k]
 
     def release(self) -> None:
         """Free every GL object: vertex arrays, programs, resources, the uniform buffer."""
