@@ -207,9 +207,42 @@ def test_bricked_light_volume_equals_unbricked(make_renderer, method, light):
         assert int(np.abs(img.astype(int) - ref).max()) <= 1, (size, method)
 
 
-def test_light_volume_beyond_the_budget_downsamples_announced(make_renderer):
-    """The build reads all the bricks it needs at once: where the budget holds fewer (the
-    eye passes alone would stream them), the volume is downsampled, announced."""
+@pytest.mark.parametrize("method", ["mspp-fused", "half-angle"])
+def test_light_volume_streams_through_the_budget(make_renderer, method):
+    """Over the budget the build streams the bricks between its planes through the atlas, as
+    the eye passes do, taking fewer planes a pass where a group's read more than the pool
+    holds: not downsampled, within the budget, the image of the unlimited frame whose light
+    volume has the same resolution (the budget also bounds the light volume's size)."""
+    import warnings
+
+    from .test_bricks import CAMERA, TF, big_wavy
+
+    vol = mspp.Volume(big_wavy(), window=(0, 255))
+    r = make_renderer((48, 48))
+    light = DirectionalLight((0.4, -0.6, -0.7), space="world")
+    kw = dict(tf=TF, method=method, camera=CAMERA, light=light, light_volume=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no downsampling announced
+        plan = r.plan(vol, max_volume_mib=1, **kw)
+    lv = plan.meta["light_volume"]
+    bp, build = plan.bricks, lv.build
+    assert bp is not None and bp.capacity < len(bp.needed)
+    assert build.bricks.schedule is not None and 1 <= build.frame.n < 16
+    # each group's rows read at most the pool's bricks, and every needed brick is read
+    reads = [set(np.asarray(b).tolist()) for _, b in build.bricks.schedule]
+    assert max(map(len, reads)) <= bp.capacity and set().union(*reads) <= set(bp.needed.tolist())
+    before = r.executor.brick_uploads
+    img = r.execute(plan)
+    assert r.stats.light_volume_built and r.stats.volume_bytes <= 2**20
+    assert r.executor.brick_uploads - before > bp.capacity
+    ref = r.render(vol, light_volume_divisor=lv.divisor, **kw)
+    assert r.stats.light_volume_shape == tuple(lv.spec.size)
+    assert int(np.abs(img.astype(int) - ref).max()) <= 1
+
+
+def test_light_volume_beyond_what_one_plane_reads_downsamples_announced(make_renderer):
+    """Bricks so large that one plane of the build reads more of them than the budget holds:
+    the volume is downsampled, announced."""
     from mspp.errors import MsppWarning
 
     from .test_bricks import CAMERA, TF, big_wavy
@@ -218,8 +251,10 @@ def test_light_volume_beyond_the_budget_downsamples_announced(make_renderer):
     r = make_renderer((32, 32))
     kw = dict(tf=TF, method="mspp-fused", camera=CAMERA, max_volume_mib=1, light_volume=True)
     with pytest.warns(MsppWarning, match="downsampled"):
-        plan = r.plan(vol, **kw)
-    assert plan.bricks is None and "light volume" in r._fallback
+        plan = r.plan(vol, brick_size=64, **kw)
+    assert "light-volume pass reads" in r._fallback, r._fallback
+    if plan.bricks is not None:  # the downsampled volume, in the bricks asked for
+        assert all(a < b for a, b in zip(plan.bricks.layout.dims, vol.dims, strict=True))
     r.execute(plan)
     assert r.stats.light_volume_built and r.stats.volume_bytes <= 2**20
 

@@ -217,7 +217,7 @@ class BudgetError(InputError):
     """The memory budget holds fewer bricks than one pass of the frame reads at once."""
 
 
-VOLUME_KINDS = frozenset({"eye", "light", "light-mrt", "fused-light", "fused-eye"})
+VOLUME_KINDS = frozenset({"eye", "light", "light-mrt", "fused-light", "fused-eye", "light-volume"})
 """The pass kinds whose programs read the volume."""
 
 

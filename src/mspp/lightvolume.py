@@ -213,15 +213,18 @@ def plan_light_volume(
     constants, which the build takes with its own planes, projection and sizes in place;
     ``geometry``: :func:`light_volume_layers`; ``occupancy``: the grown block grid of the
     transfer function (empty-space skipping); ``bricks``: a bricked volume's
-    :class:`~mspp.plan.BrickPlan`, the eye frame's (the build reads the same atlas, so every
-    brick it reads must be resident at once: no streaming schedule); ``share``: a sort-last
+    :class:`~mspp.plan.BrickPlan`, the eye frame's (the build reads the same atlas; where its
+    pool holds fewer bricks than are needed, the build's passes stream them, fewer planes a
+    pass where a group reads more than the pool holds: :class:`BudgetError` when one plane
+    does); ``share``: a sort-last
     rank's (:class:`mspp.mpi.Share`), whose build walks only the samples of its slab (``values``
     holds its ``u_own``) and is completed across the ranks between passes
     (:class:`mspp.mpi.FrameSync`)."""
     from .frame import FRAME, Binding, ImageBinding
     from .methods.common import AttenuationPair
     from .plan import Frame, Pass, PlanBuilder, Program
-    from .planner import _blur_radius, declare_tables, declare_volume
+    from .bricks import BudgetError
+    from .planner import _blur_radius, _stream, declare_tables, declare_volume
 
     s = settings
     extents = np.asarray(volume.extents, dtype=np.float64)
@@ -235,10 +238,12 @@ def plan_light_volume(
     # step) / L
     plane = normal / (step * layers)
     offset = (0.5 - d_min / step) / layers
-    n = BUILD_SLICES_PER_PASS
     illum = illumination
-    blur = _blur_radius(illum, step, n, vp, across)
+    blur = _blur_radius(illum, step, BUILD_SLICES_PER_PASS, vp, across)
     skip = occupancy is not None
+    # bricks through a pool that holds fewer than the build reads: streamed (below)
+    streamed = bricks is not None and bricks.capacity is not None
+    streamed = streamed and bricks.capacity < len(bricks.needed)
     key = (
         "light-volume",
         volume.key,
@@ -257,110 +262,130 @@ def plan_light_volume(
         # cached with the key, reads those it was planned with), only on how the volume is held
         None if bricks is None else bricks.layout,
         None if share is None else (share.rank, share.ranks),  # a rank's build is partial
+        bricks.capacity if streamed else None,  # how many planes a pass then takes
     )
     eye_values = {"u_lv_vp": vp, "u_lv_plane": plane, "u_lv_offset": offset}
     cached = volume.cache.get(key)
     if cached is not None:
         return LightVolume(key, spec, eye_values, cached, divisor)
 
-    starts = np.arange(0, layers, n, dtype=np.int64)
-    groups = np.stack([starts, np.minimum(starts + n, layers)], axis=1)
-    stack = SliceStack(
-        normal,
-        distances,
-        step,
-        True,
-        np.zeros((0, 3), dtype=np.float32),
-        np.zeros(0, dtype=np.int32),
-        np.zeros(layers + 1, dtype=np.int64),
-    )
-    frame = Frame(
-        method="light-volume",
-        size=(across, across),
-        light_size=across,
-        precision=s.precision,
-        shadows=True,
-        n=n,
-        stack=stack,
-        groups=groups,
-        eye_vp=vp,
-        light_vp=vp,
-        extent=extents,
-        composite=0,
-        shading=0,
-        tinted=0,
-        blur_radius=blur,
-        skip_empty=skip,
-        early_termination=s.early_termination,
-        point_light=light_pos is not None,
-        preintegrate=bool(s.preintegrate),
-        bricked=bricks is not None,
-        sort_last=share is not None,
-    )
-    build_values = {
-        **values,
-        "u_eye_vp": vp,
-        "u_inv_eye_vp": np.linalg.inv(vp),
-        "u_light_vp": vp,
-        "u_inv_light_vp": np.linalg.inv(vp),
-        "u_h": normal,
-        # the light step of a plane: step / |dot(w, n)| (a point light divides per ray)
-        "u_light_exponent": step / volume.reference_step,  # directional: along the light
-        "u_light_size": across,
-        "u_d0": d_min,
-        "u_d_step": step,
-        "u_blur_radius": blur,
-        "u_size": (float(across), float(across)),
-        "u_slice_count": layers,
-        "u_group_size": n,
-        **eye_values,
-    }
+    def build_plan(n: int):
+        # the build's plan with n planes a pass
+        blur_n = _blur_radius(illum, step, n, vp, across)
+        starts = np.arange(0, layers, n, dtype=np.int64)
+        groups = np.stack([starts, np.minimum(starts + n, layers)], axis=1)
+        stack = SliceStack(
+            normal,
+            distances,
+            step,
+            True,
+            np.zeros((0, 3), dtype=np.float32),
+            np.zeros(0, dtype=np.int32),
+            np.zeros(layers + 1, dtype=np.int64),
+        )
+        frame = Frame(
+            method="light-volume",
+            size=(across, across),
+            light_size=across,
+            precision=s.precision,
+            shadows=True,
+            n=n,
+            stack=stack,
+            groups=groups,
+            eye_vp=vp,
+            light_vp=vp,
+            extent=extents,
+            composite=0,
+            shading=0,
+            tinted=0,
+            blur_radius=blur_n,
+            skip_empty=skip,
+            early_termination=s.early_termination,
+            point_light=light_pos is not None,
+            preintegrate=bool(s.preintegrate),
+            bricked=bricks is not None,
+            sort_last=share is not None,
+        )
+        build_values = {
+            **values,
+            "u_eye_vp": vp,
+            "u_inv_eye_vp": np.linalg.inv(vp),
+            "u_light_vp": vp,
+            "u_inv_light_vp": np.linalg.inv(vp),
+            "u_h": normal,
+            # the light step of a plane: step / |dot(w, n)| (a point light divides per ray)
+            "u_light_exponent": step / volume.reference_step,  # directional: along the light
+            "u_light_size": across,
+            "u_d0": d_min,
+            "u_d_step": step,
+            "u_blur_radius": blur_n,
+            "u_size": (float(across), float(across)),
+            "u_slice_count": layers,
+            "u_group_size": n,
+            **eye_values,
+        }
 
-    b = PlanBuilder(frame)
-    declare_volume(b, volume, bricks)
-    declare_tables(b, volume, lut, occupancy)
-    b.texture(ROLE, spec)
-    b.texture("raster.light", TextureSpec("renderbuffer", (across, across), 1, "f1"))
-    b.framebuffer("raster.light", ["raster.light"])
-    pair = AttenuationPair(b)  # cleared to full transmittance
-    roles = pair.roles
-    image_fmt = "32f" if s.precision == "float32" else "16f"
-    prog = Program.of(
-        "fullscreen.vert",
-        "fused_light.frag",
-        A_FORMAT=f"r{image_fmt}",
-        ESS=int(skip),
-        BLUR=int(frame.blur),
-        PREINT=int(frame.preintegrate),
-        BRICKED=int(frame.bricked),
-        SORT_LAST=int(share is not None),
-        VOLUME_OUT=1,
-    )
-    passes = []
-    for i, role in enumerate(roles):
-        written = roles[1 - i] if frame.blur else role
-        passes.append(
-            b.template(
-                Pass(
-                    "light-volume",
-                    "raster.light",
-                    prog,
-                    "fullscreen",
-                    textures=((Binding.T, role),) if frame.blur else (),
-                    images=(
-                        (ImageBinding.LIGHT_VOLUME, ROLE, "w"),
-                        (ImageBinding.A, written, "rw"),
-                    ),
-                    barrier=True,
+        b = PlanBuilder(frame)
+        declare_volume(b, volume, bricks)
+        declare_tables(b, volume, lut, occupancy)
+        b.texture(ROLE, spec)
+        b.texture("raster.light", TextureSpec("renderbuffer", (across, across), 1, "f1"))
+        b.framebuffer("raster.light", ["raster.light"])
+        pair = AttenuationPair(b)  # cleared to full transmittance
+        roles = pair.roles
+        image_fmt = "32f" if s.precision == "float32" else "16f"
+        prog = Program.of(
+            "fullscreen.vert",
+            "fused_light.frag",
+            A_FORMAT=f"r{image_fmt}",
+            ESS=int(skip),
+            BLUR=int(frame.blur),
+            PREINT=int(frame.preintegrate),
+            BRICKED=int(frame.bricked),
+            SORT_LAST=int(share is not None),
+            VOLUME_OUT=1,
+        )
+        passes = []
+        for i, role in enumerate(roles):
+            written = roles[1 - i] if frame.blur else role
+            passes.append(
+                b.template(
+                    Pass(
+                        "light-volume",
+                        "raster.light",
+                        prog,
+                        "fullscreen",
+                        textures=((Binding.T, role),) if frame.blur else (),
+                        images=(
+                            (ImageBinding.LIGHT_VOLUME, ROLE, "w"),
+                            (ImageBinding.A, written, "rw"),
+                        ),
+                        barrier=True,
+                    )
                 )
             )
-        )
-    g = np.arange(len(groups))
-    current = g % 2 if frame.blur else np.zeros_like(g)
-    rows = b.groups(groups[:, 0], groups[:, 1])
-    rows.column(np.take(passes, current), first=3 * g, count=3)
-    rows.emit()
-    build = b.finish(FRAME.pack(build_values), "raster.light")
+        g = np.arange(len(groups))
+        current = g % 2 if frame.blur else np.zeros_like(g)
+        rows = b.groups(groups[:, 0], groups[:, 1])
+        rows.column(np.take(passes, current), first=3 * g, count=3)
+        rows.emit()
+        return b.finish(FRAME.pack(build_values), "raster.light")
+
+    # over the budget, the build's passes stream the bricks between their planes through the
+    # atlas as the eye passes do (mspp.bricks.stream_schedule); a group whose planes read more
+    # bricks than the pool holds takes fewer planes a pass
+    n = BUILD_SLICES_PER_PASS
+    while True:
+        build = build_plan(n)
+        if not streamed:
+            break
+        try:
+            _stream(build, volume)
+            break
+        except BudgetError:
+            if n == 1:
+                raise
+            n //= 2
     for old in [k for k in volume.cache if isinstance(k, tuple) and k[:1] == ("light-volume",)]:
         del volume.cache[old]  # one light volume's build at a time
     volume.cache[key] = build

@@ -612,11 +612,6 @@ def plan_frame(
         # the light volume's build reads the same atlas: the bricks within its slabs' reach too
         lv_reach = 0.0 if layers is None else layers.reach(extents, wl, light_pos)
         bricks = _brick_plan(volume, lut, clip, m, s, max(reach, lv_reach), caps, share)
-        if layers is not None and bricks.capacity < len(bricks.needed):
-            raise BudgetError(
-                f"the light volume's build reads {len(bricks.needed)} bricks at once and the"
-                f" budget holds {bricks.capacity}"
-            )
         if planes is None:  # the slice passes draw each slice's pieces in the needed bricks
             cells = brick_cells(volume.layout, extents, bricks.needed)
             stack = brick_stack(stack, extents, cells)
