@@ -360,3 +360,32 @@ def test_recent_keeps_the_most_recently_used():
     assert list(r.values()) == [3, 4]
     r.clear()
     assert len(r) == 0 and r.get("a") is None
+
+
+@pytest.mark.parametrize("method", ["half-angle", "mspp", "mspp-fused", "view-aligned"])
+def test_frame_switches_are_defines(method):
+    """What a frame keeps fixed is compiled in: MASKED where the volume has a validity channel
+    (NaN voxels), CLIPPING where a crop or clip planes cut it; every program that samples the
+    volume says so, and the frame block has no u_masked."""
+
+    def defines(p) -> list[dict]:
+        progs = {c.program for c in p.commands if c.program is not None}
+        return [dict(g.defines) for g in progs if "MASKED" in dict(g.defines)]
+
+    assert "u_masked" not in {name for name, *_ in FRAME.fields}
+    plain = defines(plan(method))
+    assert plain and all(d["MASKED"] == 0 for d in plain)
+    assert all(d["CLIPPING"] == 0 for d in plain if "CLIPPING" in d)
+    a = np.array(VOLUME.data)
+    a[5, 5, 5] = np.nan
+    masked = plan_frame(
+        volume_info(mspp.Volume(a)),
+        mspp.RenderSettings(method=method, slices=10),
+        (32, 24),
+        CAPS,
+        tf=TF,
+    )
+    assert all(d["MASKED"] == 1 for d in defines(masked))
+    for kw in ({"crop": (0.1, 0.9, 0.0, 1.0, 0.0, 1.0)}, {"clip_planes": ((1.0, 0.0, 0.0, 0.1),)}):
+        clipped = [d for d in defines(plan(method, **kw)) if "CLIPPING" in d]
+        assert clipped and all(d["CLIPPING"] == 1 for d in clipped), kw

@@ -27,8 +27,24 @@ DATASETS = Path(__file__).resolve().parents[1].parent / "shared" / "datasets"
 SIZE = (192, 160)  # not square: catches transposed viewports
 SLICES = 192
 
-# dataset file, transfer function
-DATA = {"engine": ("engine.nrrd", "engine"), "bonsai": ("bonsai.nrrd", "ct-soft")}
+# dataset file, transfer function, whether to mask a block of it (NaN: the validity channel)
+DATA = {
+    "engine": ("engine.nrrd", "engine", False),
+    "bonsai": ("bonsai.nrrd", "ct-soft", False),
+    "engine-nan": ("engine.nrrd", "engine", True),
+}
+
+
+def _load(fname: str, nan: bool):
+    vol = mspp.load(DATASETS / fname)
+    window = vol.suggested_window()
+    if nan:  # float32 with a block of NaN (masked when rendered)
+        a = np.asarray(vol.data, dtype=np.float32).copy()
+        nz, ny, nx = a.shape
+        a[nz // 3 : nz // 2, ny // 4 : ny // 2, nx // 3 : 2 * nx // 3] = np.nan
+        vol = mspp.Volume(a, spacing=vol.spacing)
+    return vol.with_window(window)
+
 
 # method, slices per pass (None: the method has none)
 METHODS = [
@@ -61,6 +77,15 @@ def variants():
     yield "tint", {"illumination": mspp.Illumination(shadow_tint=(1.0, 0.6, 0.3))}
     yield "phong", {"illumination": mspp.Illumination(shading="phong")}
     yield "float16", {"precision": "float16"}
+    # point-sampled slices (the paper's), cropped and clipped frames, each way
+    yield "point-sampled", {"preintegrate": False}
+    yield (
+        "point-sampled-point-light",
+        {"preintegrate": False, "light": mspp.PointLight(position=(1.2, 1.4, 1.6), space="world")},
+    )
+    yield "crop", {"crop": (0.1, 0.85, 0.0, 0.8, 0.15, 1.0)}
+    yield "clip", {"clip_planes": ((0.6, 0.3, 0.7, 0.05),)}
+    yield "clip-point-sampled", {"clip_planes": ((0.6, 0.3, 0.7, 0.05),), "preintegrate": False}
     yield (
         "orthographic",
         {"camera": mspp.Camera(azimuth=200, elevation=-25, projection="orthographic")},
@@ -77,9 +102,8 @@ def _renderer(cut: str | None) -> mspp.Renderer:
 def write(out: Path, fresh: bool, cut: str | None = None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     shared = None if fresh else _renderer(cut)
-    for dname, (fname, tf) in DATA.items():
-        vol = mspp.load(DATASETS / fname)
-        vol = vol.with_window(vol.suggested_window())
+    for dname, (fname, tf, nan) in DATA.items():
+        vol = _load(fname, nan)
         for method, n in METHODS:
             for vname, kw in variants():
                 kw = {"camera": mspp.Camera(azimuth=40, elevation=25), **kw}

@@ -165,7 +165,6 @@ FRAME = UniformBlock(
         ("u_light_pos", "vec3", "a point light's position, world"),
         ("u_point_light", "int", "1: point light at u_light_pos; 0: directional along u_wl"),
         ("u_light_color", "vec3", "linear RGB"),
-        ("u_masked", "int", "1: .r is value * validity, .g validity (NaN/Inf voxels are 0)"),
         ("u_tint_exponent", "vec3", "2 - shadow tint"),
         ("u_ert", "float", "fused: early termination threshold on the opacity"),
         ("u_background", "vec3", "linear RGB"),

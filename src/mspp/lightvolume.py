@@ -305,6 +305,8 @@ def plan_light_volume(
             preintegrate=bool(s.preintegrate),
             bricked=bricks is not None,
             sort_last=share is not None,
+            masked=volume.masked,
+            clipping=clip.active,
         )
         build_values = {
             **values,
@@ -341,8 +343,10 @@ def plan_light_volume(
             ESS=int(skip),
             BLUR=int(frame.blur),
             PREINT=int(frame.preintegrate),
+            MASKED=int(frame.masked),
             BRICKED=int(frame.bricked),
             SORT_LAST=int(share is not None),
+            CLIPPING=int(frame.clipping),
             VOLUME_OUT=1,
         )
         passes = []

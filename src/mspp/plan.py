@@ -255,6 +255,8 @@ class Frame:
     preintegrate: bool = False  # samples classify slabs (the PREINT define, common.glsl)
     bricked: bool = False  # the volume is a brick atlas (the BRICKED define, common.glsl)
     sort_last: bool = False  # a rank's share of a sort-last frame (SORT_LAST, clip.glsl)
+    masked: bool = False  # .r is value * validity, .g validity (the MASKED define, common.glsl)
+    clipping: bool = False  # a crop or clip planes (the CLIPPING define, clip.glsl)
     light_volume: bool = False  # eye samples read the light volume (mspp.lightvolume)
 
     @property

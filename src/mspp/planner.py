@@ -456,6 +456,8 @@ def emission_key(f: Frame) -> tuple | None:
         f.occluders,
         f.transparent,
         f.preintegrate,
+        f.masked,
+        f.clipping,
     )
 
 
@@ -664,6 +666,8 @@ def plan_frame(
         bricked=volume.layout is not None,
         sort_last=share is not None,
         light_volume=light_volume,
+        masked=volume.masked,
+        clipping=clip.active,
     )
 
     dims, per_volume = _volume_values(volume.dims)
@@ -688,7 +692,6 @@ def plan_frame(
         "u_light_pos": zero3 if light_pos is None else light_pos,
         "u_point_light": int(light_pos is not None),
         "u_light_color": _linear(tuple(light.color)),
-        "u_masked": int(volume.masked),
         "u_tint_exponent": tuple(2.0 - t for t in illum.shadow_tint),
         "u_ert": s.early_termination,
         "u_background": _linear(tuple(s.background)),

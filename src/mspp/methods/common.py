@@ -151,8 +151,10 @@ def slice_eye_pass(b: PlanBuilder, shadow: Shadow, light: str | None = None, n: 
         OCCLUDERS=occluders,
         CLIP=int(f.stack.margin > 0),
         PREINT=int(f.preintegrate),
+        MASKED=int(f.masked),
         BRICKED=int(f.bricked),
         SORT_LAST=int(f.sort_last),
+        CLIPPING=int(f.clipping),
     )
     target = eye_target(f)
     return b.template(
@@ -183,6 +185,7 @@ def resolve(b: PlanBuilder) -> None:
         "resolve.frag",
         COMPOSITE=f.composite,
         PREINT=int(f.preintegrate),
+        MASKED=int(f.masked),
         BRICKED=int(f.bricked),
         GEOMETRY=int(geometry),
         TRANSPARENT=int(f.transparent),

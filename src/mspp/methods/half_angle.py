@@ -56,8 +56,10 @@ class HalfAngle(HalfAngleSlicing):
             N_TARGETS=0,
             CLIP=int(f.stack.margin > 0),
             PREINT=int(f.preintegrate),
+            MASKED=int(f.masked),
             BRICKED=int(f.bricked),
             SORT_LAST=int(f.sort_last),
+            CLIPPING=int(f.clipping),
         )
         light = [b.template(Pass("light", r, prog, "slices", "multiply")) for r in roles]
         rows.column(np.take(light, after))

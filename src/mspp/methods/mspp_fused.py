@@ -126,8 +126,10 @@ class MSPPFused(HalfAngleSlicing):
             GEOMETRY=int(geometry),
             OCCLUDERS=f.occluders if lit else 0,
             PREINT=int(f.preintegrate),
+            MASKED=int(f.masked),
             BRICKED=int(f.bricked),
             SORT_LAST=int(f.sort_last),
+            CLIPPING=int(f.clipping),
         )
         eye = b.template(
             Pass(
@@ -170,8 +172,10 @@ class MSPPFused(HalfAngleSlicing):
             ESS=int(f.skip_empty),
             BLUR=int(f.blur),
             PREINT=int(f.preintegrate),
+            MASKED=int(f.masked),
             BRICKED=int(f.bricked),
             SORT_LAST=int(f.sort_last),
+            CLIPPING=int(f.clipping),
             VOLUME_OUT=0,
         )
         light = []

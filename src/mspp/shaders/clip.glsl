@@ -1,7 +1,9 @@
-//! requires: SORT_LAST
+//! requires: SORT_LAST CLIPPING
 // Cropping and clip planes (RenderSettings.crop, clip_planes; mspp/clipping.py). Every volume
 // sample of every method, eye and light alike, asks clipped() and a sample cut away is skipped:
-// neither seen nor attenuating the light, so it casts no shadow.
+// neither seen nor attenuating the light, so it casts no shadow. CLIPPING 0 (nothing cropped
+// or clipped, ClipRegion.active): compiled out, what the frame block would give (the crop range
+// then holds every sample, there is no plane).
 
 // Frame block: u_extent, u_crop_lo and u_crop_hi (the kept box in texture coordinates; a range
 // no sample leaves when nothing is cropped), u_clip_count, u_clip[i] = (unit n, d) (world:
@@ -22,13 +24,24 @@ bool owned(vec3 t) {
 }
 
 bool clipped(vec3 world) {
+#if CLIPPING
     vec3 t = world / u_extent + 0.5;
     if (any(lessThan(t, u_crop_lo)) || any(greaterThan(t, u_crop_hi))) return true;
     for (int i = 0; i < u_clip_count; ++i) {
         if (dot(u_clip[i].xyz, world) + u_clip[i].w < 0.0) return true;
     }
+#endif
     return false;
 }
+
+// The kept box in texture coordinates: the crop within the box.
+#if CLIPPING
+#define KEPT_LO max(vec3(0.0), u_crop_lo)
+#define KEPT_HI min(vec3(1.0), u_crop_hi)
+#else
+#define KEPT_LO vec3(0.0)
+#define KEPT_HI vec3(1.0)
+#endif
 
 // Pre-integrated slabs: the part u in [u0, u1] of the segment t + u dt (texture coordinates, u in
 // [0, 1]: a slab from its plane to the next) inside the box, the crop box and every clip plane's
@@ -38,8 +51,8 @@ bool clipped(vec3 world) {
 bool kept_segment(vec3 t, vec3 dt, out float u0, out float u1) {
     u0 = 0.0;
     u1 = 1.0;
-    vec3 lo = max(vec3(0.0), u_crop_lo);
-    vec3 hi = min(vec3(1.0), u_crop_hi);
+    vec3 lo = KEPT_LO;
+    vec3 hi = KEPT_HI;
     for (int i = 0; i < 3; ++i) {
         if (abs(dt[i]) < 1e-12) {
             if (t[i] < lo[i] || t[i] > hi[i]) return false;
@@ -50,6 +63,7 @@ bool kept_segment(vec3 t, vec3 dt, out float u0, out float u1) {
             u1 = min(u1, max(a, b));
         }
     }
+#if CLIPPING
     vec3 w = (t - 0.5) * u_extent;
     vec3 dw = dt * u_extent;
     for (int i = 0; i < u_clip_count; ++i) {
@@ -63,6 +77,7 @@ bool kept_segment(vec3 t, vec3 dt, out float u0, out float u1) {
             u1 = min(u1, -f / g);
         }
     }
+#endif
     return u0 < u1;
 }
 
@@ -78,9 +93,9 @@ bool sample_segment(vec3 t, vec3 step, bool first, out vec3 origin, out vec3 spa
     u0 = 0.0;
     u1 = 1.0;
     // most segments lie inside the box with nothing cropped or clipped: no cuts to find
-    vec3 lo = max(vec3(0.0), u_crop_lo), hi = min(vec3(1.0), u_crop_hi);
+    vec3 lo = KEPT_LO, hi = KEPT_HI;
     vec3 end = origin + span;
-    if (u_clip_count == 0 && all(greaterThanEqual(min(origin, end), lo))
+    if ((CLIPPING == 0 || u_clip_count == 0) && all(greaterThanEqual(min(origin, end), lo))
         && all(lessThanEqual(max(origin, end), hi)))
         return true;
     return kept_segment(origin, span, u0, u1);

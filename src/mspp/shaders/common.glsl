@@ -1,13 +1,15 @@
 // Volume sampling, transfer function and opacity correction (ALGORITHMS.md §1-2).
 // Shared by every pass that samples the volume, so all methods do the same arithmetic.
-//! requires: PREINT BRICKED
+//! requires: PREINT BRICKED MASKED
 // PREINT 1: samples classify their slabs by the pre-integration table (§8); 0: point samples.
 // BRICKED 1: u_volume is a brick atlas read through u_bricks (§9, mspp/bricks.py).
+// MASKED 1: the texture's .r is value * validity and .g validity (NaN / Inf voxels are 0,
+// mspp.gpu.upload); 0: one channel of values, all valid.
 // Defines, not uniforms: llvmpipe runs both sides of a branch on a uniform, so the path not
-// taken would cost a frame as much as the one taken.
+// taken would cost a frame as much as the one taken (an unmasked frame reading .g of its
+// one-channel texture for nothing: 9 % of a point-sampled view-aligned frame at 512x512).
 
-// Frame block (mspp.frame.FRAME): u_extent, u_value_map, u_masked, u_h,
-// u_d_step.
+// Frame block (mspp.frame.FRAME): u_extent, u_value_map, u_h, u_d_step.
 
 layout(binding = BINDING_VOLUME) uniform sampler3D u_volume;  // raw texels, trilinear, clamped
 layout(binding = BINDING_LUT) uniform sampler2D u_lut;  // 256 x 1: linear RGB, alpha0
@@ -35,7 +37,7 @@ vec2 volume_texels(vec3 t) {
     vec4 e = texelFetch(u_bricks, ivec3(b), 0);
     if (e.w <= 0.0) return vec2(0.0);
     vec2 r = textureLod(u_volume, (v + e.xyz) / u_atlas, 0.0).rg;
-    return u_masked == 1 ? r : vec2(r.r, 1.0);
+    return MASKED == 1 ? r : vec2(r.r, 1.0);
 #endif
 }
 
@@ -43,8 +45,8 @@ vec2 volume_texels(vec3 t) {
 // and divide, so a NaN never mixes into its neighbours' values.
 vec2 sample_sv(vec3 t) {
     vec2 v = volume_texels(t);
-    float w = u_masked == 1 || BRICKED == 1 ? v.g : 1.0;
-    float texel = u_masked == 1 ? v.r / max(w, 1e-6) : v.r;
+    float w = MASKED == 1 || BRICKED == 1 ? v.g : 1.0;
+    float texel = MASKED == 1 ? v.r / max(w, 1e-6) : v.r;
     return vec2(clamp(texel * u_value_map.x + u_value_map.y, 0.0, 1.0), w);
 }
 

@@ -44,30 +44,35 @@ void main() {
     float s = sv.x * sv.y;  // masked data counts as s = 0
     frag = vec4(s, s, s, 1.0);
 #else
-    // the slab from this plane to the next along the eye ray (common.glsl, classify_slab);
-    // pre-integrated, its part inside what is kept (clip.glsl, kept_segment)
+    if (!owned(v_tex)) discard;  // another rank's (sort-last, mspp.mpi)
+#if PREINT == 1
+    // the slab from this plane to the next along the eye ray (common.glsl, classify_slab), its
+    // part inside what is kept (clip.glsl, kept_segment)
     vec3 step = plane_step(u_orthographic == 1 ? u_view_dir : v_world - u_eye_pos);
     vec3 origin = v_tex, span = step;
     float u0 = 0.0, u1 = 1.0;
-    if (!owned(v_tex)) discard;  // another rank's (sort-last, mspp.mpi)
-#if PREINT == 1
     if (!sample_segment(v_tex, step, v_slice == 0, origin, span, u0, u1)) discard;
+    vec3 front = origin + u0 * span, back = origin + u1 * span;
+    float e = u_eye_exponent * (u1 - u0) * length(span) / length(step);
 #else
+    // point-sampled: the sample is the plane point, its step the stack's (no slab to find)
 #if CLIP == 1
     if (!inside_box(v_tex)) discard;
 #endif
     if (clipped(v_world)) discard;  // cut away: not seen
+    vec3 front = v_tex, back = v_tex;
+    float e = u_eye_exponent;
 #endif
-    vec3 front = origin + u0 * span;
-    float e = u_eye_exponent * (u1 - u0) * length(span) / length(step);
     float centre;
-    vec4 c = classify_slab(v_tex, front, origin + u1 * span, e, SHADOW != SHADOW_VOLUME, centre);
+    vec4 c = classify_slab(v_tex, front, back, e, SHADOW != SHADOW_VOLUME, centre);
     float a = c.a;
     if (a <= 0.0) discard;  // blend-neutral: skip the shadow reads
     float T = 1.0;
-#if SHADOW != SHADOW_NONE
+#if SHADOW != SHADOW_NONE && PREINT == 1
     // the light that crossed this plane, on the light ray through the slab's extinction
     vec3 lit = (origin + (u0 + centre * (u1 - u0)) * span - 0.5) * u_extent;
+#elif SHADOW != SHADOW_NONE
+    vec3 lit = (v_tex - 0.5) * u_extent;  // the light at the sample
 #endif
 #if SHADOW == SHADOW_SINGLE || SHADOW == SHADOW_MULTI
     vec2 luv = light_uv((u_light_vp * vec4(lit, 1.0)).xyw);

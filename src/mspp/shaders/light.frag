@@ -23,22 +23,24 @@ layout(location = 0) out vec4 frag[N_TARGETS];
 #endif
 
 void main() {
-    // the slab from this plane to the next along the light ray; pre-integrated, its part inside
-    // what is kept (clip.glsl, kept_segment): what is cut away casts no shadow
+    if (!owned(v_tex)) discard;  // another rank's (sort-last, mspp.mpi)
+#if PREINT == 1
+    // the slab from this plane to the next along the light ray, its part inside what is kept
+    // (clip.glsl, kept_segment): what is cut away casts no shadow
     vec3 step = plane_step(light_direction(v_world));
     vec3 origin = v_tex, span = step;
     float u0 = 0.0, u1 = 1.0;
-    if (!owned(v_tex)) discard;  // another rank's (sort-last, mspp.mpi)
-#if PREINT == 1
     if (!sample_segment(v_tex, step, v_slice == 0, origin, span, u0, u1)) discard;
+    float e = light_exponent_at(v_world) * (u1 - u0) * length(span) / length(step);
+    float a = classify_slab(v_tex, origin + u0 * span, origin + u1 * span, e).a;
 #else
+    // point-sampled: the sample is the plane point, its step the stack's
 #if CLIP == 1
     if (!inside_box(v_tex)) discard;
 #endif
     if (clipped(v_world)) discard;
+    float a = classify_slab(v_tex, v_tex, v_tex, light_exponent_at(v_world)).a;
 #endif
-    float e = light_exponent_at(v_world) * (u1 - u0) * length(span) / length(step);
-    float a = classify_slab(v_tex, origin + u0 * span, origin + u1 * span, e).a;
     if (a <= 0.0) discard;
 #if N_TARGETS == 0
     frag = vec4(1.0 - a);
