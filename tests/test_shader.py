@@ -41,10 +41,12 @@ def test_includes_and_defines_expanded():
     assert "#include" not in src
 
 
+LIGHT = dict(N_TARGETS=0, CLIP=0, PREINT=1, BRICKED=0, MASKED=0, SORT_LAST=0, CLIPPING=0)
+"""Every define light.frag needs (half-angle's light pass in one process, pre-integrated)."""
+
+
 def test_constants_and_block_come_from_python():
-    src = SHADERS.compose(
-        "light.frag", N_TARGETS=0, CLIP=0, PREINT=1, BRICKED=0, MASKED=0, SORT_LAST=0, CLIPPING=0
-    )
+    src = SHADERS.compose("light.frag", **LIGHT)
     assert f"#define SHADOW_MULTI {int(Shadow.MULTI)}" in src
     assert f"#define BINDING_T {int(Binding.T)}" in src
     assert f"#define IMAGE_LAYERS {int(ImageBinding.LAYERS)}" in src
@@ -58,32 +60,12 @@ def test_missing_define_fails_loudly():
 
 def test_unknown_define_fails_loudly():
     with pytest.raises(ShaderError, match="does not use define"):
-        SHADERS.compose(
-            "light.frag",
-            N_TARGETS=0,
-            CLIP=0,
-            PREINT=1,
-            BRICKED=0,
-            MASKED=0,
-            SORT_LAST=0,
-            CLIPPING=0,
-            N_LIHGT=3,
-        )
+        SHADERS.compose("light.frag", **LIGHT, N_LIHGT=3)
 
 
 def test_define_may_not_shadow_a_constant():
     with pytest.raises(ShaderError, match="are constants"):
-        SHADERS.compose(
-            "light.frag",
-            N_TARGETS=0,
-            CLIP=0,
-            PREINT=1,
-            BRICKED=0,
-            MASKED=0,
-            SORT_LAST=0,
-            CLIPPING=0,
-            SHADOW_MULTI=5,
-        )
+        SHADERS.compose("light.frag", **LIGHT, SHADOW_MULTI=5)
 
 
 def test_missing_file():
