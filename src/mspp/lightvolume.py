@@ -216,10 +216,9 @@ def plan_light_volume(
     :class:`~mspp.plan.BrickPlan`, the eye frame's (the build reads the same atlas; where its
     pool holds fewer bricks than are needed, the build's passes stream them, fewer planes a
     pass where a group reads more than the pool holds: :class:`BudgetError` when one plane
-    does); ``share``: a sort-last
-    rank's (:class:`mspp.mpi.Share`), whose build walks only the samples of its slab (``values``
-    holds its ``u_own``) and is completed across the ranks between passes
-    (:class:`mspp.mpi.FrameSync`)."""
+    does); ``share``: a sort-last rank's (:class:`mspp.mpi.Share`), whose build walks only the
+    samples of its slab (``values`` holds its ``u_own``) and is completed across the ranks
+    between passes (:class:`mspp.mpi.FrameSync`)."""
     from .frame import FRAME, Binding, ImageBinding
     from .methods.common import AttenuationPair
     from .plan import Frame, Pass, PlanBuilder, Program
@@ -269,20 +268,21 @@ def plan_light_volume(
     if cached is not None:
         return LightVolume(key, spec, eye_values, cached, divisor)
 
+    stack = SliceStack(
+        normal,
+        distances,
+        step,
+        True,
+        np.zeros((0, 3), dtype=np.float32),
+        np.zeros(0, dtype=np.int32),
+        np.zeros(layers + 1, dtype=np.int64),
+    )
+
     def build_plan(n: int):
         # the build's plan with n planes a pass
         blur_n = _blur_radius(illum, step, n, vp, across)
         starts = np.arange(0, layers, n, dtype=np.int64)
         groups = np.stack([starts, np.minimum(starts + n, layers)], axis=1)
-        stack = SliceStack(
-            normal,
-            distances,
-            step,
-            True,
-            np.zeros((0, 3), dtype=np.float32),
-            np.zeros(0, dtype=np.int32),
-            np.zeros(layers + 1, dtype=np.int64),
-        )
         frame = Frame(
             method="light-volume",
             size=(across, across),
@@ -342,11 +342,7 @@ def plan_light_volume(
             A_FORMAT=f"r{image_fmt}",
             ESS=int(skip),
             BLUR=int(frame.blur),
-            PREINT=int(frame.preintegrate),
-            MASKED=int(frame.masked),
-            BRICKED=int(frame.bricked),
-            SORT_LAST=int(share is not None),
-            CLIPPING=int(frame.clipping),
+            **frame.sampling_defines(),
             VOLUME_OUT=1,
         )
         passes = []
@@ -379,10 +375,8 @@ def plan_light_volume(
     # atlas as the eye passes do (mspp.bricks.stream_schedule); a group whose planes read more
     # bricks than the pool holds takes fewer planes a pass
     n = BUILD_SLICES_PER_PASS
-    while True:
-        build = build_plan(n)
-        if not streamed:
-            break
+    build = build_plan(n)
+    while streamed:
         try:
             _stream(build, volume)
             break
@@ -390,6 +384,7 @@ def plan_light_volume(
             if n == 1:
                 raise
             n //= 2
+            build = build_plan(n)
     for old in [k for k in volume.cache if isinstance(k, tuple) and k[:1] == ("light-volume",)]:
         del volume.cache[old]  # one light volume's build at a time
     volume.cache[key] = build

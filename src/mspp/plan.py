@@ -263,6 +263,19 @@ class Frame:
     def blur(self) -> bool:
         return self.blur_radius > 0
 
+    def sampling_defines(self, clip: bool = True) -> dict[str, int]:
+        """The defines of a program that samples the volume (common.glsl: ``PREINT``,
+        ``BRICKED``, ``MASKED``; with ``clip``, clip.glsl's ``SORT_LAST`` and ``CLIPPING``):
+        what the frame keeps fixed, compiled in rather than read from the frame block."""
+        out = {
+            "PREINT": int(self.preintegrate),
+            "BRICKED": int(self.bricked),
+            "MASKED": int(self.masked),
+        }
+        if clip:
+            out |= {"SORT_LAST": int(self.sort_last), "CLIPPING": int(self.clipping)}
+        return out
+
     @property
     def float_format(self) -> str:
         """The moderngl dtype of the eye and light buffers."""

@@ -150,11 +150,7 @@ def slice_eye_pass(b: PlanBuilder, shadow: Shadow, light: str | None = None, n: 
         TINT=f.tinted,
         OCCLUDERS=occluders,
         CLIP=int(f.stack.margin > 0),
-        PREINT=int(f.preintegrate),
-        MASKED=int(f.masked),
-        BRICKED=int(f.bricked),
-        SORT_LAST=int(f.sort_last),
-        CLIPPING=int(f.clipping),
+        **f.sampling_defines(),
     )
     target = eye_target(f)
     return b.template(
@@ -184,9 +180,7 @@ def resolve(b: PlanBuilder) -> None:
         "fullscreen.vert",
         "resolve.frag",
         COMPOSITE=f.composite,
-        PREINT=int(f.preintegrate),
-        MASKED=int(f.masked),
-        BRICKED=int(f.bricked),
+        **f.sampling_defines(clip=False),
         GEOMETRY=int(geometry),
         TRANSPARENT=int(f.transparent),
     )

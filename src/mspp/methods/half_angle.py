@@ -55,11 +55,7 @@ class HalfAngle(HalfAngleSlicing):
             {"SPACE": Space.LIGHT, "CUT": int(f.stack.cut)},
             N_TARGETS=0,
             CLIP=int(f.stack.margin > 0),
-            PREINT=int(f.preintegrate),
-            MASKED=int(f.masked),
-            BRICKED=int(f.bricked),
-            SORT_LAST=int(f.sort_last),
-            CLIPPING=int(f.clipping),
+            **f.sampling_defines(),
         )
         light = [b.template(Pass("light", r, prog, "slices", "multiply")) for r in roles]
         rows.column(np.take(light, after))

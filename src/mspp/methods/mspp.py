@@ -68,11 +68,7 @@ class MSPP(HalfAngleSlicing):
             {"SPACE": Space.LIGHT, "CUT": int(f.stack.cut)},
             N_TARGETS=n,
             CLIP=int(f.stack.margin > 0),
-            PREINT=int(f.preintegrate),
-            MASKED=int(f.masked),
-            BRICKED=int(f.bricked),
-            SORT_LAST=int(f.sort_last),
-            CLIPPING=int(f.clipping),
+            **f.sampling_defines(),
         )
         mrt = Pass("light-mrt", "light.mrt", prog, "slices", "add", clear=(0.0, 0.0, 0.0, 0.0))
         rows.column(b.template(mrt))

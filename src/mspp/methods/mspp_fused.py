@@ -125,11 +125,7 @@ class MSPPFused(HalfAngleSlicing):
             TINT=f.tinted,
             GEOMETRY=int(geometry),
             OCCLUDERS=f.occluders if lit else 0,
-            PREINT=int(f.preintegrate),
-            MASKED=int(f.masked),
-            BRICKED=int(f.bricked),
-            SORT_LAST=int(f.sort_last),
-            CLIPPING=int(f.clipping),
+            **f.sampling_defines(),
         )
         eye = b.template(
             Pass(
@@ -171,11 +167,7 @@ class MSPPFused(HalfAngleSlicing):
             A_FORMAT=f"r{image_fmt}",
             ESS=int(f.skip_empty),
             BLUR=int(f.blur),
-            PREINT=int(f.preintegrate),
-            MASKED=int(f.masked),
-            BRICKED=int(f.bricked),
-            SORT_LAST=int(f.sort_last),
-            CLIPPING=int(f.clipping),
+            **f.sampling_defines(),
             VOLUME_OUT=0,
         )
         light = []
